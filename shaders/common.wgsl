@@ -1,0 +1,18 @@
+// common.wgsl: declarations shared by every kernel; mirrors src/layout.rs (SimParams is checked
+// against the Rust struct by tests/naga_layout.rs). The constants (NFIT, ring ids, model ids,
+// SoA field indices, ...) are generated from src/layout.rs by src/shaders.rs and prepended.
+
+struct SimParams {
+    n_traj: u32,
+    model: u32,
+    method: u32,
+    steps: u32,
+    step0: u32,
+    measure_step: u32,
+    total_steps: u32,
+    _pad0: u32,
+    dt: f32,
+    omega_lo: f32,
+    omega_hi: f32,
+    diverge_bound: f32,
+}

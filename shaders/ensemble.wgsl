@@ -1,0 +1,252 @@
+// ensemble.wgsl: the per-trajectory ensemble kernel (one invocation per trajectory; state kept
+// in SoA storage buffers between dispatches). Rust twin: src/kernels/ensemble.rs
+// (`Traj`, `Sim`, `advance`; `main` here is `run_steps` there). Trajectories are initialised on
+// the host by the twin's `init_traj` and uploaded.
+
+struct Sim {
+    model: u32,
+    method: u32,
+    dt: f32,
+    omega_lo: f32,
+    omega_hi: f32,
+    diverge_bound: f32,
+    measure_step: u32,
+    total_steps: u32,
+}
+
+struct Traj {
+    x: f32,
+    v: f32,
+    x2: f32,
+    v2: f32,
+    cd: f32,
+    sd: f32,
+    rc: f32,
+    rs: f32,
+    omega_hat: f32,
+    u: f32,
+    tau: f32,
+    sum_xc: f32,
+    sum_xs: f32,
+    sum_fc: f32,
+    sum_fs: f32,
+    sum_2c: f32,
+    sum_2s: f32,
+    sum_dt: f32,
+    sum_db: f32,
+    beta_prev: f32,
+    amp: f32,
+    amp2: f32,
+    lag: f32,
+    rate: f32,
+    peak: f32,
+    phase_acc: f32,
+    time_acc: f32,
+    rmin1: f32,
+    rmax1: f32,
+    amin1: f32,
+    amax1: f32,
+    rmin2: f32,
+    rmax2: f32,
+    amin2: f32,
+    amax2: f32,
+    _padf: f32,
+    head: u32,
+    count: u32,
+    status: u32,
+    nmeas: u32,
+    ring: array<f32, RING_LEN>,
+}
+
+@group(0) @binding(BIND_SIM) var<uniform> sim_params: SimParams;
+@group(0) @binding(BIND_PARAMS) var<storage, read> params: array<f32>;
+@group(0) @binding(BIND_STATE_F) var<storage, read_write> state_f: array<f32>;
+@group(0) @binding(BIND_STATE_U) var<storage, read_write> state_u: array<u32>;
+@group(0) @binding(BIND_RINGS) var<storage, read_write> rings: array<f32>;
+
+fn load_params(i: u32, n: u32) -> TrajParams {
+    return TrajParams(
+        params[P_PHI0 * n + i],
+        params[P_F0 * n + i],
+        params[P_OMEGA_DRIVE * n + i],
+        params[P_Q_INV * n + i],
+        params[P_BETA * n + i],
+        params[P_OMEGA2 * n + i],
+        params[P_Q2_INV * n + i],
+        params[P_J1 * n + i],
+        params[P_J2 * n + i],
+    );
+}
+
+fn load_traj(i: u32, n: u32) -> Traj {
+    var t: Traj;
+    t.x = state_f[SF_X * n + i];
+    t.v = state_f[SF_V * n + i];
+    t.x2 = state_f[SF_X2 * n + i];
+    t.v2 = state_f[SF_V2 * n + i];
+    t.cd = state_f[SF_CD * n + i];
+    t.sd = state_f[SF_SD * n + i];
+    t.rc = state_f[SF_RC * n + i];
+    t.rs = state_f[SF_RS * n + i];
+    t.omega_hat = state_f[SF_OMEGA_HAT * n + i];
+    t.u = state_f[SF_U * n + i];
+    t.tau = state_f[SF_TAU * n + i];
+    t.sum_xc = state_f[SF_SUM_XC * n + i];
+    t.sum_xs = state_f[SF_SUM_XS * n + i];
+    t.sum_fc = state_f[SF_SUM_FC * n + i];
+    t.sum_fs = state_f[SF_SUM_FS * n + i];
+    t.sum_2c = state_f[SF_SUM_2C * n + i];
+    t.sum_2s = state_f[SF_SUM_2S * n + i];
+    t.sum_dt = state_f[SF_SUM_DT * n + i];
+    t.sum_db = state_f[SF_SUM_DB * n + i];
+    t.beta_prev = state_f[SF_BETA_PREV * n + i];
+    t.amp = state_f[SF_AMP * n + i];
+    t.amp2 = state_f[SF_AMP2 * n + i];
+    t.lag = state_f[SF_LAG * n + i];
+    t.rate = state_f[SF_RATE * n + i];
+    t.peak = state_f[SF_PEAK * n + i];
+    t.phase_acc = state_f[SF_PHASE_ACC * n + i];
+    t.time_acc = state_f[SF_TIME_ACC * n + i];
+    t.rmin1 = state_f[SF_RMIN1 * n + i];
+    t.rmax1 = state_f[SF_RMAX1 * n + i];
+    t.amin1 = state_f[SF_AMIN1 * n + i];
+    t.amax1 = state_f[SF_AMAX1 * n + i];
+    t.rmin2 = state_f[SF_RMIN2 * n + i];
+    t.rmax2 = state_f[SF_RMAX2 * n + i];
+    t.amin2 = state_f[SF_AMIN2 * n + i];
+    t.amax2 = state_f[SF_AMAX2 * n + i];
+    t._padf = state_f[SF__PADF * n + i];
+    t.head = state_u[SU_HEAD * n + i];
+    t.count = state_u[SU_COUNT * n + i];
+    t.status = state_u[SU_STATUS * n + i];
+    t.nmeas = state_u[SU_NMEAS * n + i];
+    for (var k = 0u; k < RING_LEN; k++) {
+        t.ring[k] = rings[k * n + i];
+    }
+    return t;
+}
+
+fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
+    state_f[SF_X * n + i] = (*t).x;
+    state_f[SF_V * n + i] = (*t).v;
+    state_f[SF_X2 * n + i] = (*t).x2;
+    state_f[SF_V2 * n + i] = (*t).v2;
+    state_f[SF_CD * n + i] = (*t).cd;
+    state_f[SF_SD * n + i] = (*t).sd;
+    state_f[SF_RC * n + i] = (*t).rc;
+    state_f[SF_RS * n + i] = (*t).rs;
+    state_f[SF_OMEGA_HAT * n + i] = (*t).omega_hat;
+    state_f[SF_U * n + i] = (*t).u;
+    state_f[SF_TAU * n + i] = (*t).tau;
+    state_f[SF_SUM_XC * n + i] = (*t).sum_xc;
+    state_f[SF_SUM_XS * n + i] = (*t).sum_xs;
+    state_f[SF_SUM_FC * n + i] = (*t).sum_fc;
+    state_f[SF_SUM_FS * n + i] = (*t).sum_fs;
+    state_f[SF_SUM_2C * n + i] = (*t).sum_2c;
+    state_f[SF_SUM_2S * n + i] = (*t).sum_2s;
+    state_f[SF_SUM_DT * n + i] = (*t).sum_dt;
+    state_f[SF_SUM_DB * n + i] = (*t).sum_db;
+    state_f[SF_BETA_PREV * n + i] = (*t).beta_prev;
+    state_f[SF_AMP * n + i] = (*t).amp;
+    state_f[SF_AMP2 * n + i] = (*t).amp2;
+    state_f[SF_LAG * n + i] = (*t).lag;
+    state_f[SF_RATE * n + i] = (*t).rate;
+    state_f[SF_PEAK * n + i] = (*t).peak;
+    state_f[SF_PHASE_ACC * n + i] = (*t).phase_acc;
+    state_f[SF_TIME_ACC * n + i] = (*t).time_acc;
+    state_f[SF_RMIN1 * n + i] = (*t).rmin1;
+    state_f[SF_RMAX1 * n + i] = (*t).rmax1;
+    state_f[SF_AMIN1 * n + i] = (*t).amin1;
+    state_f[SF_AMAX1 * n + i] = (*t).amax1;
+    state_f[SF_RMIN2 * n + i] = (*t).rmin2;
+    state_f[SF_RMAX2 * n + i] = (*t).rmax2;
+    state_f[SF_AMIN2 * n + i] = (*t).amin2;
+    state_f[SF_AMAX2 * n + i] = (*t).amax2;
+    state_f[SF__PADF * n + i] = (*t)._padf;
+    state_u[SU_HEAD * n + i] = (*t).head;
+    state_u[SU_COUNT * n + i] = (*t).count;
+    state_u[SU_STATUS * n + i] = (*t).status;
+    state_u[SU_NMEAS * n + i] = (*t).nmeas;
+    for (var k = 0u; k < RING_LEN; k++) {
+        rings[k * n + i] = (*t).ring[k];
+    }
+}
+
+fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
+    if (*t).status != STATUS_RUNNING {
+        return;
+    }
+    let dt = sim.dt;
+    let coupled = sim.model == MODEL_COUPLED;
+    let m0 = Mech((*t).x, (*t).v, (*t).x2, (*t).v2);
+    let cd0 = (*t).cd;
+    let sd0 = (*t).sd;
+    let h = rotate(cd0, sd0, (*t).rc, (*t).rs);
+    var m1: Mech;
+    if sim.method == METHOD_RK4 {
+        let o = rotate(h.x, h.y, (*t).rc, (*t).rs);
+        m1 = rk4_step(p, coupled, dt, m0, cd0, h.x, o.x);
+    } else {
+        m1 = rk2_step(p, coupled, dt, m0, cd0, h.x);
+    }
+    let bound = sim.diverge_bound;
+    let finite = is_finite(m1.x) && is_finite(m1.v) && is_finite(m1.x2) && is_finite(m1.v2);
+    if !finite || abs(m1.x) > bound || abs(m1.x2) > bound {
+        (*t).status = STATUS_DIVERGED;
+        return;
+    }
+    (*t).x = m1.x;
+    (*t).v = m1.v;
+    (*t).x2 = m1.x2;
+    (*t).v2 = m1.v2;
+    let ph = advance_phasor(cd0, sd0, (*t).rc, (*t).rs);
+    (*t).cd = ph.x;
+    (*t).sd = ph.y;
+    if step >= sim.measure_step {
+        (*t).peak = max((*t).peak, abs(m1.x));
+    }
+
+    let w = (*t).omega_hat;
+    let du = w * dt * (f32(NFIT) / TWO_PI);
+    let u_old = (*t).u;
+    let u_new = u_old + du;
+    var kcross = 1.0;
+    while kcross <= u_new {
+        let s = (kcross - u_old) / du;
+        let xs = hermite(s, dt, m0.x, m0.v, m1.x, m1.v);
+        let x2s = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        let ang = w * dt * s;
+        let fs = cd0 * cos(ang) - sd0 * sin(ang);
+        let dts = (*t).tau + s * dt;
+        (*t).tau = -(s * dt);
+        fit_push(t, p, sim, xs, fs, x2s, dts, (1.0 - s) * dt, step);
+        kcross += 1.0;
+    }
+    (*t).u = u_new - (kcross - 1.0);
+    (*t).tau += dt;
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
+    let n = sim_params.n_traj;
+    if i >= n {
+        return;
+    }
+    let sim = Sim(
+        sim_params.model,
+        sim_params.method,
+        sim_params.dt,
+        sim_params.omega_lo,
+        sim_params.omega_hi,
+        sim_params.diverge_bound,
+        sim_params.measure_step,
+        sim_params.total_steps,
+    );
+    let p = load_params(i, n);
+    var t = load_traj(i, n);
+    for (var k = 0u; k < sim_params.steps; k++) {
+        advance(&t, p, sim, sim_params.step0 + k);
+    }
+    store_traj(i, n, &t);
+}

@@ -1,0 +1,139 @@
+// phase_fit.wgsl: the sliding one-period trigonometric phase fit (sample clock, ring, sliding
+// Fourier sums, averaged rate, phase control, measurement). Rust twin: src/kernels/phase_fit.rs
+// (the method is documented there).
+
+fn hermite(s: f32, h: f32, y0: f32, dy0: f32, y1: f32, dy1: f32) -> f32 {
+    let s2 = s * s;
+    let s3 = s2 * s;
+    let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
+    let h10 = s3 - 2.0 * s2 + s;
+    let h01 = 3.0 * s2 - 2.0 * s3;
+    let h11 = s3 - s2;
+    return h00 * y0 + h10 * h * dy0 + h01 * y1 + h11 * h * dy1;
+}
+
+fn wrap_pi(a: f32) -> f32 {
+    let tp = TWO_PI;
+    return a + tp * floor(0.5 - a / tp);
+}
+
+fn basis(k: u32) -> vec2<f32> {
+    let th = (TWO_PI / f32(NFIT)) * f32(k);
+    return vec2<f32>(cos(th), sin(th));
+}
+
+fn fit_recompute(t: ptr<function, Traj>) {
+    var xc = 0.0;
+    var xs = 0.0;
+    var fc = 0.0;
+    var fs = 0.0;
+    var yc = 0.0;
+    var ys = 0.0;
+    var sdt = 0.0;
+    var sdb = 0.0;
+    for (var k = 0u; k < NFIT; k++) {
+        let b = basis(k);
+        xc += (*t).ring[RING_X * NFIT + k] * b.x;
+        xs += (*t).ring[RING_X * NFIT + k] * b.y;
+        fc += (*t).ring[RING_F * NFIT + k] * b.x;
+        fs += (*t).ring[RING_F * NFIT + k] * b.y;
+        yc += (*t).ring[RING_X2 * NFIT + k] * b.x;
+        ys += (*t).ring[RING_X2 * NFIT + k] * b.y;
+        sdt += (*t).ring[RING_DT * NFIT + k];
+        sdb += (*t).ring[RING_DB * NFIT + k];
+    }
+    (*t).sum_xc = xc;
+    (*t).sum_xs = xs;
+    (*t).sum_fc = fc;
+    (*t).sum_fs = fs;
+    (*t).sum_2c = yc;
+    (*t).sum_2s = ys;
+    (*t).sum_dt = sdt;
+    (*t).sum_db = sdb;
+}
+
+fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x2s: f32, dts: f32, rem: f32, step: u32) {
+    let n = NFIT;
+    (*t).head = ((*t).head + 1u) % n;
+    let k = (*t).head;
+    let b = basis(k);
+    let dx = xs - (*t).ring[RING_X * NFIT + k];
+    let df = fs - (*t).ring[RING_F * NFIT + k];
+    let dy = x2s - (*t).ring[RING_X2 * NFIT + k];
+    (*t).sum_xc += dx * b.x;
+    (*t).sum_xs += dx * b.y;
+    (*t).sum_fc += df * b.x;
+    (*t).sum_fs += df * b.y;
+    (*t).sum_2c += dy * b.x;
+    (*t).sum_2s += dy * b.y;
+    (*t).sum_dt += dts - (*t).ring[RING_DT * NFIT + k];
+    (*t).ring[RING_X * NFIT + k] = xs;
+    (*t).ring[RING_F * NFIT + k] = fs;
+    (*t).ring[RING_X2 * NFIT + k] = x2s;
+    (*t).ring[RING_DT * NFIT + k] = dts;
+    let was_full = (*t).count == n;
+    (*t).count = min((*t).count + 1u, n);
+    let full = (*t).count == n;
+
+    let norm = 2.0 / f32(NFIT);
+    let a = norm * (*t).sum_xc;
+    let bb = norm * (*t).sum_xs;
+    let amp2 = a * a + bb * bb;
+    var db = 0.0;
+    if full {
+        var beta = (*t).beta_prev;
+        if amp2 > TINY {
+            beta = atan2(bb, a);
+        }
+        if was_full {
+            db = wrap_pi(beta - (*t).beta_prev);
+        }
+        (*t).beta_prev = beta;
+    }
+    (*t).sum_db += db - (*t).ring[RING_DB * NFIT + k];
+    (*t).ring[RING_DB * NFIT + k] = db;
+    if k == 0u {
+        fit_recompute(t);
+    }
+    if !full {
+        return;
+    }
+
+    let slot_phase = TWO_PI / f32(NFIT);
+    let rate = (f32((*t).count) * slot_phase - (*t).sum_db) / (*t).sum_dt;
+    let ya = norm * (*t).sum_2c;
+    let yb = norm * (*t).sum_2s;
+    (*t).amp = sqrt(amp2);
+    (*t).amp2 = sqrt(ya * ya + yb * yb);
+    (*t).lag = wrap_pi((*t).beta_prev - atan2((*t).sum_fs, (*t).sum_fc));
+    (*t).rate = rate;
+
+    if sim.model != MODEL_FORCED {
+        let w = clamp(rate, sim.omega_lo, sim.omega_hi);
+        (*t).omega_hat = w;
+        let psi = wrap_pi(slot_phase * f32(k) - (*t).beta_prev + p.phi0 + w * rem);
+        (*t).cd = cos(psi);
+        (*t).sd = sin(psi);
+        let half = w * sim.dt * 0.5;
+        (*t).rc = cos(half);
+        (*t).rs = sin(half);
+    }
+
+    if step >= sim.measure_step {
+        (*t).nmeas += 1u;
+        (*t).phase_acc += slot_phase - db;
+        (*t).time_acc += dts;
+        let mid = sim.measure_step + (sim.total_steps - sim.measure_step) / 2u;
+        if step < mid {
+            (*t).rmin1 = min((*t).rmin1, rate);
+            (*t).rmax1 = max((*t).rmax1, rate);
+            (*t).amin1 = min((*t).amin1, (*t).amp);
+            (*t).amax1 = max((*t).amax1, (*t).amp);
+        } else {
+            (*t).rmin2 = min((*t).rmin2, rate);
+            (*t).rmax2 = max((*t).rmax2, rate);
+            (*t).amin2 = min((*t).amin2, (*t).amp);
+            (*t).amax2 = max((*t).amax2, (*t).amp);
+        }
+    }
+}

@@ -1,0 +1,56 @@
+// stepper.wgsl: one RK4 or RK2 (midpoint) step with the rotating force phasor.
+// Rust twin: src/kernels/stepper.rs (tableaux there).
+
+struct Mech {
+    x: f32,
+    v: f32,
+    x2: f32,
+    v2: f32,
+}
+
+fn rotate(cd: f32, sd: f32, rc: f32, rs: f32) -> vec2<f32> {
+    return vec2<f32>(cd * rc - sd * rs, sd * rc + cd * rs);
+}
+
+fn advance_phasor(cd: f32, sd: f32, rc: f32, rs: f32) -> vec2<f32> {
+    let h = rotate(cd, sd, rc, rs);
+    let o = rotate(h.x, h.y, rc, rs);
+    let g = (3.0 - (o.x * o.x + o.y * o.y)) * 0.5;
+    return vec2<f32>(o.x * g, o.y * g);
+}
+
+fn deriv(p: TrajParams, coupled: bool, m: Mech, dc: f32) -> Mech {
+    let a1 = accel1(p, m.x, m.v, m.x2, dc);
+    var a2 = 0.0;
+    if coupled {
+        a2 = accel2(p, m.x, m.x2, m.v2);
+    }
+    return Mech(m.v, a1, m.v2, a2);
+}
+
+fn axpy(m: Mech, h: f32, k: Mech) -> Mech {
+    return Mech(m.x + h * k.x, m.v + h * k.v, m.x2 + h * k.x2, m.v2 + h * k.v2);
+}
+
+fn rk4_step(p: TrajParams, coupled: bool, dt: f32, m: Mech, c0: f32, ch: f32, c1: f32) -> Mech {
+    let half = dt * 0.5;
+    let k1 = deriv(p, coupled, m, c0);
+    let k2 = deriv(p, coupled, axpy(m, half, k1), ch);
+    let k3 = deriv(p, coupled, axpy(m, half, k2), ch);
+    let k4 = deriv(p, coupled, axpy(m, dt, k3), c1);
+    let w = dt * (1.0 / 6.0);
+    let two = 2.0;
+    return Mech(
+        m.x + w * (k1.x + two * (k2.x + k3.x) + k4.x),
+        m.v + w * (k1.v + two * (k2.v + k3.v) + k4.v),
+        m.x2 + w * (k1.x2 + two * (k2.x2 + k3.x2) + k4.x2),
+        m.v2 + w * (k1.v2 + two * (k2.v2 + k3.v2) + k4.v2),
+    );
+}
+
+fn rk2_step(p: TrajParams, coupled: bool, dt: f32, m: Mech, c0: f32, ch: f32) -> Mech {
+    let half = dt * 0.5;
+    let k1 = deriv(p, coupled, m, c0);
+    let k2 = deriv(p, coupled, axpy(m, half, k1), ch);
+    return axpy(m, dt, k2);
+}

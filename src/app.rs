@@ -1,0 +1,105 @@
+//! The subcommands as library functions: validated config → backend → sweep → output.
+//! The binary (`main.rs`) only parses the CLI and maps errors to exit codes.
+
+use crate::backend::{self, Engine};
+use crate::bench;
+use crate::cli::BenchArgs;
+use crate::config::{SweepConfig, SweepInputs};
+use crate::output::csv_out::CsvSink;
+use crate::output::meta::{write_meta, RunMeta};
+use crate::sweep::run_sweep;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Default sidecar path: `FILE.csv.json` next to the CSV.
+pub fn default_meta_path(cfg: &SweepConfig) -> Option<PathBuf> {
+    cfg.meta.clone().or_else(|| {
+        cfg.output.as_ref().map(|p| {
+            let mut s = p.as_os_str().to_owned();
+            s.push(".json");
+            PathBuf::from(s)
+        })
+    })
+}
+
+/// `duffsweep sweep`.
+pub fn sweep(inp: &SweepInputs) -> anyhow::Result<()> {
+    let cfg = SweepConfig::from_inputs(inp)?;
+    let t0 = Instant::now();
+    let (mut engine, dev) = backend::select(&cfg)?;
+    if !cfg.quiet {
+        eprintln!(
+            "duffsweep: {} trajectories × {} steps on {} ({}): {}",
+            cfg.n_trajectories(),
+            cfg.total_steps(),
+            dev.backend,
+            dev.name,
+            dev.reason
+        );
+    }
+    let mut sink = CsvSink::new(cfg.model, cfg.output.as_deref())?;
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    run_sweep(&cfg, &mut engine, |inputs, obs| {
+        for o in obs {
+            *counts.entry(o.status.as_str().to_string()).or_default() += 1;
+        }
+        sink.write_rows(inputs, obs)
+    })?;
+    let precision = match &engine {
+        Engine::Gpu(_) => "f32".to_string(),
+        Engine::Cpu(p) => format!("{p:?}").to_lowercase(),
+    };
+    let meta = RunMeta {
+        program: "duffsweep",
+        version: env!("CARGO_PKG_VERSION"),
+        config: &cfg,
+        n_trajectories: cfg.n_trajectories(),
+        total_steps: cfg.total_steps(),
+        measure_from_step: cfg.measure_step(),
+        precision,
+        method: format!("{:?}", cfg.method).to_lowercase(),
+        device: &dev,
+        wall_time_s: t0.elapsed().as_secs_f64(),
+        row_order: "Cartesian product in CSV column order: phi0 varies slowest, v2_0 fastest",
+        status_counts: counts,
+    };
+    sink.finish()?;
+    if let Some(mp) = default_meta_path(&cfg) {
+        write_meta(&mp, &meta)?;
+    }
+    Ok(())
+}
+
+/// `duffsweep info`.
+pub fn info() -> anyhow::Result<()> {
+    let adapters = crate::gpu::list_adapters();
+    if adapters.is_empty() {
+        println!("no wgpu adapters found");
+    }
+    for a in &adapters {
+        println!("adapter: {}", a.name);
+        println!("  type: {}  backend: {}  driver: {} {}", a.device_type, a.backend, a.driver, a.driver_info);
+        println!(
+            "  shader f64: {}  max storage binding: {} B  max buffer: {} B  max workgroups/dim: {}",
+            a.shader_f64, a.max_storage_buffer_binding_size, a.max_buffer_size, a.max_compute_workgroups_per_dimension
+        );
+        println!("  hardware: {}", a.hardware);
+    }
+    let auto = adapters.iter().find(|a| a.hardware);
+    match auto {
+        Some(a) => println!("auto picks: gpu ({})", a.name),
+        None => println!(
+            "auto picks: cpu ({}, {} threads); software adapters run only with --backend gpu",
+            backend::cpu_name(),
+            rayon::current_num_threads()
+        ),
+    }
+    Ok(())
+}
+
+/// `duffsweep bench`.
+pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
+    bench::run_report(args.trajectories, args.steps, &args.backends, &args.report)?;
+    Ok(())
+}

@@ -1,0 +1,173 @@
+//! Command-line interface: clap derive types only, and their conversion into validated configs.
+
+use crate::config::{BackendChoice, Method, Precision, SweepInputs};
+use crate::models::{Input, Model};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "duffsweep", version, about = "Ensembles of self-sustained and forced Duffing oscillators on the GPU or CPU")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Integrate the Cartesian product of the given ranges and write one CSV row per trajectory.
+    Sweep(SweepArgs),
+    /// List the GPU adapters wgpu sees and say which backend `auto` would pick.
+    Info,
+    /// Measure trajectory-steps per second per model × backend × precision.
+    Bench(BenchArgs),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModelArg {
+    Forced,
+    SelfSustained,
+    Coupled,
+}
+
+impl From<ModelArg> for Model {
+    fn from(m: ModelArg) -> Model {
+        match m {
+            ModelArg::Forced => Model::Forced,
+            ModelArg::SelfSustained => Model::SelfSustained,
+            ModelArg::Coupled => Model::Coupled,
+        }
+    }
+}
+
+/// Every numeric flag takes a RANGE: a value, a comma list, or start:stop:count; a `pi` suffix
+/// multiplies by π.
+#[derive(Args, Debug, Default)]
+pub struct SweepArgs {
+    /// Model: forced (drive f0 cos Ωt), self-sustained (f0 cos(φ+φ0), default), coupled.
+    #[arg(long, value_enum)]
+    pub model: Option<ModelArg>,
+    /// Phase shift φ0 (RANGE) [default: 0.01pi:0.99pi:99].
+    #[arg(long, allow_hyphen_values = true)]
+    pub phi0: Option<String>,
+    /// Force amplitude f0 (RANGE) [default: 1].
+    #[arg(long, allow_hyphen_values = true)]
+    pub f0: Option<String>,
+    /// Drive frequency Ω of the forced model (RANGE) [default: 0.5:3.5:31].
+    #[arg(long, allow_hyphen_values = true)]
+    pub omega: Option<String>,
+    /// Damping Q⁻¹ (Q1⁻¹ for coupled) (RANGE) [default: 0.1; coupled 0.03].
+    #[arg(long = "q-inv", allow_hyphen_values = true)]
+    pub q_inv: Option<String>,
+    /// Cubic coefficient β (RANGE) [default: β̃ = 0.1, i.e. β = 0.1333…; coupled 0.005].
+    #[arg(long, allow_hyphen_values = true)]
+    pub beta: Option<String>,
+    /// β̃ = 3β/4 instead of --beta (RANGE).
+    #[arg(long = "beta-tilde", allow_hyphen_values = true)]
+    pub beta_tilde: Option<String>,
+    /// Frequency ω2 of the linear mode (coupled) (RANGE) [default: 1.3].
+    #[arg(long, allow_hyphen_values = true)]
+    pub omega2: Option<String>,
+    /// Damping Q2⁻¹ of the linear mode (coupled) (RANGE) [default: 0.0039].
+    #[arg(long = "q2-inv", allow_hyphen_values = true)]
+    pub q2_inv: Option<String>,
+    /// Coupling J1 of x2 into the Duffing mode (coupled) (RANGE) [default: 1e-4].
+    #[arg(long, allow_hyphen_values = true)]
+    pub j1: Option<String>,
+    /// Coupling J2 of x1 into the linear mode (coupled) (RANGE) [default: 1].
+    #[arg(long, allow_hyphen_values = true)]
+    pub j2: Option<String>,
+    /// Initial x (x1) (RANGE) [default: 1].
+    #[arg(long, allow_hyphen_values = true)]
+    pub x0: Option<String>,
+    /// Initial ẋ (RANGE) [default: 0].
+    #[arg(long, allow_hyphen_values = true)]
+    pub v0: Option<String>,
+    /// Initial x2 (coupled) (RANGE) [default: 0].
+    #[arg(long = "x2-0", allow_hyphen_values = true)]
+    pub x2_0: Option<String>,
+    /// Initial ẋ2 (coupled) (RANGE) [default: 0].
+    #[arg(long = "v2-0", allow_hyphen_values = true)]
+    pub v2_0: Option<String>,
+    /// Time step [default: 0.01].
+    #[arg(long, allow_hyphen_values = true)]
+    pub dt: Option<String>,
+    /// Integration time [default: forced 1000, self-sustained 3000, coupled 6000].
+    #[arg(long = "t-end", allow_hyphen_values = true)]
+    pub t_end: Option<String>,
+    /// Final interval over which observables are measured [default: 200; coupled 400].
+    #[arg(long = "t-measure", allow_hyphen_values = true)]
+    pub t_measure: Option<String>,
+    /// Relative spread of Ω and A at most this counts as settled (status ok) [default: 1e-4].
+    #[arg(long = "settle-tol", allow_hyphen_values = true)]
+    pub settle_tol: Option<String>,
+    /// Integration scheme.
+    #[arg(long, value_enum)]
+    pub method: Option<Method>,
+    /// Float precision of the integration.
+    #[arg(long, value_enum)]
+    pub precision: Option<Precision>,
+    /// Where to run: auto (hardware GPU if any, else CPU), gpu, cpu.
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendChoice>,
+    /// CSV output file (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Metadata sidecar path (default: OUTPUT.json next to the CSV; none for stdout unless given).
+    #[arg(long)]
+    pub meta: Option<PathBuf>,
+    /// No progress bar and no backend note on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Trajectories per measurement.
+    #[arg(long, default_value_t = 65536)]
+    pub trajectories: usize,
+    /// Steps per trajectory.
+    #[arg(long, default_value_t = 20000)]
+    pub steps: u32,
+    /// Backends to measure (comma list of cpu, gpu).
+    #[arg(long, default_value = "cpu,gpu")]
+    pub backends: String,
+    /// Markdown report to write (atomically).
+    #[arg(long, default_value = "results/bench.md")]
+    pub report: PathBuf,
+}
+
+impl SweepArgs {
+    /// The raw inputs for `SweepConfig::from_inputs`.
+    pub fn inputs(&self) -> SweepInputs {
+        let r = |s: &Option<String>| s.clone();
+        SweepInputs {
+            model: self.model.map(Model::from),
+            ranges: vec![
+                (Input::Phi0, r(&self.phi0)),
+                (Input::F0, r(&self.f0)),
+                (Input::OmegaDrive, r(&self.omega)),
+                (Input::QInv, r(&self.q_inv)),
+                (Input::Beta, r(&self.beta)),
+                (Input::Omega2, r(&self.omega2)),
+                (Input::Q2Inv, r(&self.q2_inv)),
+                (Input::J1, r(&self.j1)),
+                (Input::J2, r(&self.j2)),
+                (Input::X0, r(&self.x0)),
+                (Input::V0, r(&self.v0)),
+                (Input::X2_0, r(&self.x2_0)),
+                (Input::V2_0, r(&self.v2_0)),
+            ],
+            beta_tilde: r(&self.beta_tilde),
+            dt: r(&self.dt),
+            t_end: r(&self.t_end),
+            t_measure: r(&self.t_measure),
+            settle_tol: r(&self.settle_tol),
+            method: self.method,
+            precision: self.precision,
+            backend: self.backend,
+            output: self.output.clone(),
+            meta: self.meta.clone(),
+            quiet: self.quiet,
+        }
+    }
+}

@@ -1,0 +1,247 @@
+//! Validated run descriptions. Raw strings from the CLI become a [`SweepConfig`] in one step
+//! ([`SweepConfig::from_inputs`]); everything downstream works on the validated form only.
+//! Defaults live in `models.rs`.
+
+use crate::error::{Error, Result};
+use crate::models::{Input, Model};
+use crate::sweep::range::{parse_number, parse_range};
+use serde::Serialize;
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    Rk4,
+    Rk2,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    F32,
+    F64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendChoice {
+    Auto,
+    Gpu,
+    Cpu,
+}
+
+/// Band Ω̂ is clamped to (documented in the README).
+pub const OMEGA_LO: f64 = 0.05;
+pub const OMEGA_HI: f64 = 20.0;
+/// |x| or |x2| beyond this marks a trajectory diverged.
+pub const DIVERGE_BOUND: f64 = 1.0e6;
+/// Largest time step accepted.
+pub const DT_MAX: f64 = 0.1;
+/// t-measure must cover at least this many periods (of the drive for `forced`, of the linear
+/// natural frequency otherwise).
+pub const MIN_MEASURE_PERIODS: f64 = 4.0;
+/// Largest ensemble of one run.
+pub const MAX_TRAJECTORIES: usize = 1 << 31;
+
+/// The raw, unvalidated inputs of `duffsweep sweep` (None: not given on the command line).
+#[derive(Clone, Debug, Default)]
+pub struct SweepInputs {
+    pub model: Option<Model>,
+    /// One RANGE string per `Input`, in `Input::ALL` order.
+    pub ranges: Vec<(Input, Option<String>)>,
+    pub beta_tilde: Option<String>,
+    pub dt: Option<String>,
+    pub t_end: Option<String>,
+    pub t_measure: Option<String>,
+    pub settle_tol: Option<String>,
+    pub method: Option<Method>,
+    pub precision: Option<Precision>,
+    pub backend: Option<BackendChoice>,
+    pub output: Option<PathBuf>,
+    pub meta: Option<PathBuf>,
+    pub quiet: bool,
+}
+
+/// A validated sweep.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepConfig {
+    pub model: Model,
+    /// Values of every input, in `Input::ALL` order (a single 0 for inputs the model lacks).
+    pub values: Vec<(String, Vec<f64>)>,
+    pub dt: f64,
+    pub t_end: f64,
+    pub t_measure: f64,
+    pub settle_tol: f64,
+    pub method: Method,
+    pub precision: Precision,
+    pub backend: BackendChoice,
+    pub omega_band: (f64, f64),
+    pub diverge_bound: f64,
+    pub output: Option<PathBuf>,
+    pub meta: Option<PathBuf>,
+    #[serde(skip)]
+    pub quiet: bool,
+}
+
+fn scalar(flag: &str, s: &Option<String>, default: f64) -> Result<f64> {
+    match s {
+        None => Ok(default),
+        Some(v) => parse_number(flag, v),
+    }
+}
+
+impl SweepConfig {
+    /// Validates raw inputs; every problem is reported as one `Error::Invalid` naming the flag.
+    pub fn from_inputs(inp: &SweepInputs) -> Result<SweepConfig> {
+        let model = inp.model.unwrap_or(Model::SelfSustained);
+        let mut values: Vec<(String, Vec<f64>)> = Vec::new();
+        for &i in Input::ALL.iter() {
+            let given = inp
+                .ranges
+                .iter()
+                .find(|(k, _)| *k == i)
+                .and_then(|(_, v)| v.clone());
+            if i == Input::Beta && given.is_some() && inp.beta_tilde.is_some() {
+                return Err(Error::invalid(
+                    "--beta-tilde",
+                    inp.beta_tilde.as_deref().unwrap_or(""),
+                    "give --beta or --beta-tilde, not both",
+                ));
+            }
+            let given_tilde = i == Input::Beta && inp.beta_tilde.is_some();
+            if !model.uses(i) {
+                if let Some(v) = &given {
+                    return Err(Error::invalid(
+                        i.flag(),
+                        v,
+                        format!("the {} model does not use {}", model.name(), i.flag()),
+                    ));
+                }
+                if given_tilde {
+                    return Err(Error::invalid("--beta-tilde", "", "unused by this model"));
+                }
+                values.push((i.column().to_string(), vec![0.0]));
+                continue;
+            }
+            let vals = if given_tilde {
+                let s = inp.beta_tilde.as_ref().unwrap();
+                parse_range("--beta-tilde", s)?
+                    .into_iter()
+                    .map(|bt| bt * 4.0 / 3.0)
+                    .collect()
+            } else {
+                let s = given.unwrap_or_else(|| model.default_range(i).to_string());
+                parse_range(i.flag(), &s)?
+            };
+            check_input(i, &vals)?;
+            values.push((i.column().to_string(), vals));
+        }
+        let (dt0, te0, tm0) = model.default_times();
+        let dt = scalar("--dt", &inp.dt, dt0)?;
+        if !(dt > 0.0 && dt <= DT_MAX) {
+            return Err(Error::invalid("--dt", fmt(dt), format!("must satisfy 0 < dt ≤ {DT_MAX}")));
+        }
+        let t_end = scalar("--t-end", &inp.t_end, te0)?;
+        if !(t_end > 0.0) {
+            return Err(Error::invalid("--t-end", fmt(t_end), "must be > 0"));
+        }
+        let t_measure = scalar("--t-measure", &inp.t_measure, tm0.min(t_end))?;
+        if !(t_measure > 0.0) || t_measure > t_end {
+            return Err(Error::invalid(
+                "--t-measure",
+                fmt(t_measure),
+                format!("must satisfy 0 < t-measure ≤ t-end ({})", fmt(t_end)),
+            ));
+        }
+        let omega_min = if model == Model::Forced {
+            values[Input::OmegaDrive as usize]
+                .1
+                .iter()
+                .cloned()
+                .fold(f64::INFINITY, f64::min)
+        } else {
+            1.0
+        };
+        let min_measure = MIN_MEASURE_PERIODS * std::f64::consts::TAU / omega_min;
+        if t_measure < min_measure {
+            return Err(Error::invalid(
+                "--t-measure",
+                fmt(t_measure),
+                format!(
+                    "must cover at least {MIN_MEASURE_PERIODS} periods, i.e. be ≥ {min_measure:.4}"
+                ),
+            ));
+        }
+        let steps = (t_end / dt).round();
+        if steps > u32::MAX as f64 / 2.0 {
+            return Err(Error::invalid(
+                "--t-end",
+                fmt(t_end),
+                format!("t-end/dt must be below {} steps", u32::MAX / 2),
+            ));
+        }
+        let settle_tol = scalar("--settle-tol", &inp.settle_tol, 1e-4)?;
+        if !(settle_tol > 0.0 && settle_tol < 1.0) {
+            return Err(Error::invalid("--settle-tol", fmt(settle_tol), "must be in (0, 1)"));
+        }
+        let n: f64 = values.iter().map(|(_, v)| v.len() as f64).product();
+        if n > MAX_TRAJECTORIES as f64 {
+            return Err(Error::invalid(
+                "the parameter ranges",
+                format!("{n:.0} trajectories"),
+                format!("one run holds at most {MAX_TRAJECTORIES} trajectories; split the sweep"),
+            ));
+        }
+        Ok(SweepConfig {
+            model,
+            values,
+            dt,
+            t_end,
+            t_measure,
+            settle_tol,
+            method: inp.method.unwrap_or(Method::Rk4),
+            precision: inp.precision.unwrap_or(Precision::F32),
+            backend: inp.backend.unwrap_or(BackendChoice::Auto),
+            omega_band: (OMEGA_LO, OMEGA_HI),
+            diverge_bound: DIVERGE_BOUND,
+            output: inp.output.clone(),
+            meta: inp.meta.clone(),
+            quiet: inp.quiet,
+        })
+    }
+
+    /// Number of trajectories (the size of the Cartesian product).
+    pub fn n_trajectories(&self) -> usize {
+        self.values.iter().map(|(_, v)| v.len()).product()
+    }
+
+    /// Total number of steps (t-end / dt, rounded).
+    pub fn total_steps(&self) -> u32 {
+        (self.t_end / self.dt).round() as u32
+    }
+
+    /// First measured step (t-end − t-measure, in steps).
+    pub fn measure_step(&self) -> u32 {
+        let m = ((self.t_end - self.t_measure) / self.dt).round() as u32;
+        m.min(self.total_steps().saturating_sub(1))
+    }
+}
+
+fn fmt(v: f64) -> String {
+    format!("{v}")
+}
+
+fn check_input(i: Input, vals: &[f64]) -> Result<()> {
+    let bad = |v: f64, allowed: &str| Err(Error::invalid(i.flag(), fmt(v), allowed));
+    for &v in vals {
+        match i {
+            Input::QInv | Input::Q2Inv if v < 0.0 => return bad(v, "must be ≥ 0"),
+            Input::OmegaDrive if !(v >= 0.2 && v <= 10.0) => {
+                return bad(v, "must be in [0.2, 10] (the phase fit's band)")
+            }
+            Input::Omega2 if v <= 0.0 => return bad(v, "must be > 0"),
+            _ => {}
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,44 @@
+//! Library errors: bad input (exit code 2) versus failures while running (exit code 1).
+
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum Error {
+    /// A flag's value is not allowed; the message names the flag, the value and what is allowed.
+    #[error("invalid value '{value}' for {flag}: {allowed}")]
+    Invalid {
+        flag: String,
+        value: String,
+        allowed: String,
+    },
+    /// The requested backend cannot run (e.g. `--backend gpu` without an adapter).
+    #[error("{0}")]
+    Backend(String),
+    /// A GPU call failed (shader, validation, device lost, mapping).
+    #[error("GPU error in {context}: {message}")]
+    Gpu { context: String, message: String },
+    #[error("I/O error on {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("CSV error: {0}")]
+    Csv(#[from] csv::Error),
+}
+
+impl Error {
+    pub fn invalid(flag: &str, value: impl ToString, allowed: impl ToString) -> Self {
+        Error::Invalid {
+            flag: flag.to_string(),
+            value: value.to_string(),
+            allowed: allowed.to_string(),
+        }
+    }
+    /// True for errors caused by the user's input (exit code 2).
+    pub fn is_usage(&self) -> bool {
+        matches!(self, Error::Invalid { .. } | Error::Backend(_))
+    }
+}
+
+pub type Result<T> = std::result::Result<T, Error>;

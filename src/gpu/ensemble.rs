@@ -1,0 +1,307 @@
+//! The ensemble kernel on the GPU: pipeline (created once, inside an error scope), SoA buffers
+//! per chunk, many short dispatches with the state kept on the GPU between them, and readback
+//! through a staging buffer.
+//!
+//! Dispatch length adapts: each dispatch's wall time is measured and the next one's step count
+//! is scaled towards `TARGET_DISPATCH_S`, so no dispatch comes near a driver watchdog (~2 s).
+
+use super::GpuContext;
+use crate::config::SweepConfig;
+use crate::cpu::sim_for;
+use crate::error::{Error, Result};
+use crate::kernels::ensemble::{init_traj, Traj};
+use crate::layout::*;
+use crate::shaders;
+use crate::sweep::grid::{initial, traj_params, Inputs};
+use std::time::Instant;
+use wgpu::util::DeviceExt;
+
+/// Wall time aimed at per dispatch.
+pub const TARGET_DISPATCH_S: f64 = 0.15;
+/// Most trajectories per chunk (bounds GPU memory at about 450 MB).
+pub const MAX_CHUNK: usize = 1 << 20;
+
+pub struct GpuEnsemble {
+    pub ctx: GpuContext,
+    pipeline: wgpu::ComputePipeline,
+    bind_layout: wgpu::BindGroupLayout,
+    /// Dispatches issued by the last `run` (for tests and benchmarks).
+    pub last_dispatches: usize,
+}
+
+fn gpu_err(context: &str, e: impl std::fmt::Display) -> Error {
+    Error::Gpu {
+        context: context.to_string(),
+        message: e.to_string(),
+    }
+}
+
+fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// The bind group layout entries the ensemble kernel is declared with (checked by the naga test).
+pub fn ensemble_bindings() -> Vec<(u32, &'static str, bool)> {
+    vec![
+        (BIND_SIM, "uniform", true),
+        (BIND_PARAMS, "storage", true),
+        (BIND_STATE_F, "storage", false),
+        (BIND_STATE_U, "storage", false),
+        (BIND_RINGS, "storage", false),
+    ]
+}
+
+impl GpuEnsemble {
+    /// Compiles the kernel on this device; a shader or validation error names the kernel.
+    pub fn new(ctx: GpuContext) -> Result<GpuEnsemble> {
+        let device = &ctx.device;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("ensemble.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(shaders::ensemble_source().into()),
+        });
+        let mut entries = vec![wgpu::BindGroupLayoutEntry {
+            binding: BIND_SIM,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        }];
+        entries.push(storage_entry(BIND_PARAMS, true));
+        entries.push(storage_entry(BIND_STATE_F, false));
+        entries.push(storage_entry(BIND_STATE_U, false));
+        entries.push(storage_entry(BIND_RINGS, false));
+        let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("ensemble bindings"),
+            entries: &entries,
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("ensemble layout"),
+            bind_group_layouts: &[Some(&bind_layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("ensemble"),
+            layout: Some(&layout),
+            module: &module,
+            entry_point: Some(shaders::ENSEMBLE_ENTRY),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(gpu_err("creating the ensemble kernel (shaders/ensemble.wgsl)", e));
+        }
+        Ok(GpuEnsemble {
+            ctx,
+            pipeline,
+            bind_layout,
+            last_dispatches: 0,
+        })
+    }
+
+    /// Most trajectories per chunk: the ring buffer (the largest binding) must fit
+    /// `max_storage_buffer_binding_size` and `max_buffer_size`.
+    pub fn max_chunk(&self) -> usize {
+        let lim = self
+            .ctx
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.ctx.limits.max_buffer_size);
+        let per = (4 * RING_LEN) as u64;
+        ((lim / per) as usize).min(MAX_CHUNK).max(WORKGROUP_SIZE as usize)
+    }
+
+    /// Workgroup grid for `n` trajectories within `max_compute_workgroups_per_dimension`.
+    pub fn grid(&self, n: usize) -> (u32, u32) {
+        let wg = (n as u64).div_ceil(WORKGROUP_SIZE as u64).max(1);
+        let maxd = self.ctx.limits.max_compute_workgroups_per_dimension.max(1) as u64;
+        let x = wg.min(maxd);
+        let y = wg.div_ceil(x);
+        (x as u32, y as u32)
+    }
+
+    /// Integrates `inputs` over the whole run and returns their final states.
+    pub fn run(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<Vec<Traj<f32>>> {
+        let n = inputs.len();
+        if n > self.max_chunk() {
+            return Err(gpu_err("run", format!("chunk of {n} exceeds {}", self.max_chunk())));
+        }
+        let sim = sim_for::<f32>(cfg);
+        let mut trajs: Vec<Traj<f32>> = inputs
+            .iter()
+            .map(|inp| {
+                let p = traj_params::<f32>(inp);
+                let (x0, v0, x20, v20) = initial::<f32>(inp);
+                init_traj(&p, &sim, x0, v0, x20, v20)
+            })
+            .collect();
+        let mut params = vec![0f32; PARAM_FIELDS.len() * n];
+        for (i, inp) in inputs.iter().enumerate() {
+            let p = traj_params::<f32>(inp);
+            let vals = [p.phi0, p.f0, p.omega_drive, p.q_inv, p.beta, p.omega2, p.q2_inv, p.j1, p.j2];
+            for (k, v) in vals.iter().enumerate() {
+                params[k * n + i] = *v;
+            }
+        }
+        let nf = STATE_F_FIELDS.len();
+        let nu = STATE_U_FIELDS.len();
+        let mut sf = vec![0f32; nf * n];
+        let mut su = vec![0u32; nu * n];
+        let mut rg = vec![0f32; RING_LEN * n];
+        for (i, t) in trajs.iter().enumerate() {
+            for (k, v) in t.floats().iter().enumerate() {
+                sf[k * n + i] = *v;
+            }
+            for (k, v) in t.ints().iter().enumerate() {
+                su[k * n + i] = *v;
+            }
+            for k in 0..RING_LEN {
+                rg[k * n + i] = t.ring[k];
+            }
+        }
+        let device = &self.ctx.device;
+        let queue = &self.ctx.queue;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let mk = |label: &str, bytes: &[u8]| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytes,
+                usage: storage,
+            })
+        };
+        let b_params = mk("params", bytemuck::cast_slice(&params));
+        let b_sf = mk("state_f", bytemuck::cast_slice(&sf));
+        let b_su = mk("state_u", bytemuck::cast_slice(&su));
+        let b_rg = mk("rings", bytemuck::cast_slice(&rg));
+        let b_sim = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sim"),
+            size: std::mem::size_of::<SimParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("ensemble"),
+            layout: &self.bind_layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: BIND_SIM, resource: b_sim.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: BIND_PARAMS, resource: b_params.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: BIND_STATE_F, resource: b_sf.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: BIND_STATE_U, resource: b_su.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: BIND_RINGS, resource: b_rg.as_entire_binding() },
+            ],
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(gpu_err("creating the ensemble buffers", e));
+        }
+        let (gx, gy) = self.grid(n);
+        let total = sim.total_steps;
+        // First dispatch: about 2^21 trajectory-steps, then adapt to the measured time.
+        let mut steps_per = ((1u64 << 21) / n as u64).clamp(1, total.max(1) as u64) as u32;
+        let mut step0 = 0u32;
+        self.last_dispatches = 0;
+        while step0 < total {
+            let steps = steps_per.min(total - step0);
+            let sp = SimParams {
+                n_traj: n as u32,
+                model: sim.model,
+                method: sim.method,
+                steps,
+                step0,
+                measure_step: sim.measure_step,
+                total_steps: total,
+                _pad0: 0,
+                dt: sim.dt,
+                omega_lo: sim.omega_lo,
+                omega_hi: sim.omega_hi,
+                diverge_bound: sim.diverge_bound,
+            };
+            queue.write_buffer(&b_sim, 0, bytemuck::bytes_of(&sp));
+            let t0 = Instant::now();
+            let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("ensemble"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &bind, &[]);
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
+            queue.submit([enc.finish()]);
+            device
+                .poll(wgpu::PollType::wait_indefinitely())
+                .map_err(|e| gpu_err("waiting for a dispatch", e))?;
+            let el = t0.elapsed().as_secs_f64().max(1e-4);
+            self.last_dispatches += 1;
+            step0 += steps;
+            let scale = (TARGET_DISPATCH_S / el).clamp(0.25, 4.0);
+            steps_per = ((steps as f64 * scale) as u32).max(1);
+        }
+        let sf = self.read_back::<f32>(&b_sf, nf * n)?;
+        let su = self.read_back::<u32>(&b_su, nu * n)?;
+        let rg = self.read_back::<f32>(&b_rg, RING_LEN * n)?;
+        let mut fv = vec![0f32; nf];
+        let mut uv = vec![0u32; nu];
+        for (i, t) in trajs.iter_mut().enumerate() {
+            for k in 0..nf {
+                fv[k] = sf[k * n + i];
+            }
+            for k in 0..nu {
+                uv[k] = su[k * n + i];
+            }
+            t.set_floats(&fv);
+            t.set_ints(&uv);
+            for k in 0..RING_LEN {
+                t.ring[k] = rg[k * n + i];
+            }
+        }
+        Ok(trajs)
+    }
+
+    /// Copies a storage buffer to a staging buffer, maps it and returns its contents.
+    fn read_back<T: bytemuck::Pod>(&self, src: &wgpu::Buffer, len: usize) -> Result<Vec<T>> {
+        let device = &self.ctx.device;
+        let size = (len * std::mem::size_of::<T>()) as u64;
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("staging"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
+        enc.copy_buffer_to_buffer(src, 0, &staging, 0, size);
+        self.ctx.queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| gpu_err("waiting for readback", e))?;
+        rx.recv()
+            .map_err(|e| gpu_err("readback", e))?
+            .map_err(|e| gpu_err("mapping the staging buffer", e))?;
+        let out = {
+            let view = staging
+                .slice(..)
+                .get_mapped_range()
+                .map_err(|e| gpu_err("mapped range", e))?;
+            bytemuck::cast_slice::<u8, T>(&view).to_vec()
+        };
+        staging.unmap();
+        Ok(out)
+    }
+}

@@ -1,0 +1,241 @@
+//! The per-trajectory ensemble kernel: state, initialisation and the step loop.
+//! Twin of `shaders/ensemble.wgsl` (`Traj`, `init_traj`, `advance`, `run_steps` ↔ `main`).
+//!
+//! One call of `advance` is one time step: the RK step with the force phasor, the divergence
+//! check, the sample clock of the phase fit (`phase_fit::fit_push` at every crossing of a slot
+//! boundary, at its exact fractional time), and the peak measurement.
+
+use super::phase_fit::{fit_push, hermite, TWO_PI};
+use super::real::{c, Real};
+use super::rhs::TrajParams;
+use super::stepper::{advance_phasor, rk2_step, rk4_step, rotate, Mech};
+use crate::layout::{
+    METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, RING_LEN, STATUS_DIVERGED, STATUS_RUNNING,
+};
+
+/// Run-wide settings as the twin sees them (the generic form of `layout::SimParams`).
+#[derive(Clone, Copy, Debug)]
+pub struct Sim<F> {
+    pub model: u32,
+    pub method: u32,
+    pub dt: F,
+    pub omega_lo: F,
+    pub omega_hi: F,
+    pub diverge_bound: F,
+    pub measure_step: u32,
+    pub total_steps: u32,
+}
+
+/// Start value of the measured minima (and, negated, maxima).
+pub const BIG: f64 = 1.0e30;
+
+/// The whole state of one trajectory (fields in the order of `layout::STATE_F_FIELDS`,
+/// `layout::STATE_U_FIELDS`, then the ring).
+#[derive(Clone, Debug)]
+pub struct Traj<F> {
+    pub x: F,
+    pub v: F,
+    pub x2: F,
+    pub v2: F,
+    /// Force phasor (cos ψ, sin ψ).
+    pub cd: F,
+    pub sd: F,
+    /// Half-step rotation (cos ωdt/2, sin ωdt/2) at the drive rate ω.
+    pub rc: F,
+    pub rs: F,
+    pub omega_hat: F,
+    /// Fraction of the current slot of the basis clock.
+    pub u: F,
+    /// Time since the last sample at the start of the current step.
+    pub tau: F,
+    pub sum_xc: F,
+    pub sum_xs: F,
+    pub sum_fc: F,
+    pub sum_fs: F,
+    pub sum_2c: F,
+    pub sum_2s: F,
+    pub sum_dt: F,
+    pub sum_db: F,
+    pub beta_prev: F,
+    pub amp: F,
+    pub amp2: F,
+    pub lag: F,
+    pub rate: F,
+    pub peak: F,
+    pub phase_acc: F,
+    pub time_acc: F,
+    pub rmin1: F,
+    pub rmax1: F,
+    pub amin1: F,
+    pub amax1: F,
+    pub rmin2: F,
+    pub rmax2: F,
+    pub amin2: F,
+    pub amax2: F,
+    pub _padf: F,
+    pub head: u32,
+    pub count: u32,
+    pub status: u32,
+    pub nmeas: u32,
+    pub ring: [F; RING_LEN],
+}
+
+/// Initial state: the given (x0, v0, x2_0, v2_0); Ω̂ = Ω for the forced model, else 1 (the
+/// linear natural frequency), clamped to the band; the force phase ψ(0) = 0 for the forced model,
+/// else φ(0) + φ0 with φ(0) = atan2(−v0, x0) (so 0 at x0 = v0 = 0).
+pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F, v2_0: F) -> Traj<F> {
+    let z = c::<F>(0.0);
+    let big = c::<F>(BIG);
+    let mut w = c::<F>(1.0);
+    let mut psi = (-v0).atan2(x0) + p.phi0;
+    if sim.model == MODEL_FORCED {
+        w = p.omega_drive;
+        psi = z;
+    }
+    w = w.clamp(sim.omega_lo, sim.omega_hi);
+    let half = w * sim.dt * c::<F>(0.5);
+    Traj {
+        x: x0,
+        v: v0,
+        x2: x2_0,
+        v2: v2_0,
+        cd: psi.cos(),
+        sd: psi.sin(),
+        rc: half.cos(),
+        rs: half.sin(),
+        omega_hat: w,
+        u: z,
+        tau: z,
+        sum_xc: z,
+        sum_xs: z,
+        sum_fc: z,
+        sum_fs: z,
+        sum_2c: z,
+        sum_2s: z,
+        sum_dt: z,
+        sum_db: z,
+        beta_prev: z,
+        amp: z,
+        amp2: z,
+        lag: z,
+        rate: w,
+        peak: z,
+        phase_acc: z,
+        time_acc: z,
+        rmin1: big,
+        rmax1: -big,
+        amin1: big,
+        amax1: -big,
+        rmin2: big,
+        rmax2: -big,
+        amin2: big,
+        amax2: -big,
+        _padf: z,
+        head: 0,
+        count: 0,
+        status: STATUS_RUNNING,
+        nmeas: 0,
+        ring: [z; RING_LEN],
+    }
+}
+
+/// One time step of trajectory `t` (global step index `step`).
+#[inline(always)]
+pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: u32) {
+    if t.status != STATUS_RUNNING {
+        return;
+    }
+    let dt = sim.dt;
+    let coupled = sim.model == MODEL_COUPLED;
+    let m0 = Mech {
+        x: t.x,
+        v: t.v,
+        x2: t.x2,
+        v2: t.v2,
+    };
+    let (cd0, sd0) = (t.cd, t.sd);
+    let (ch, sh) = rotate(cd0, sd0, t.rc, t.rs);
+    let m1 = if sim.method == METHOD_RK4 {
+        let (c1, _) = rotate(ch, sh, t.rc, t.rs);
+        rk4_step(p, coupled, dt, m0, cd0, ch, c1)
+    } else {
+        rk2_step(p, coupled, dt, m0, cd0, ch)
+    };
+    let bound = sim.diverge_bound;
+    let finite = m1.x.is_finite() && m1.v.is_finite() && m1.x2.is_finite() && m1.v2.is_finite();
+    if !finite || m1.x.abs() > bound || m1.x2.abs() > bound {
+        t.status = STATUS_DIVERGED;
+        return;
+    }
+    t.x = m1.x;
+    t.v = m1.v;
+    t.x2 = m1.x2;
+    t.v2 = m1.v2;
+    let (cd1, sd1) = advance_phasor(cd0, sd0, t.rc, t.rs);
+    t.cd = cd1;
+    t.sd = sd1;
+    if step >= sim.measure_step {
+        t.peak = t.peak.max(m1.x.abs());
+    }
+
+    // Sample clock: a sample at every crossing of a slot boundary within this step.
+    let w = t.omega_hat;
+    let du = w * dt * (F::from_f64(NFIT as f64) / c::<F>(TWO_PI));
+    let u_old = t.u;
+    let u_new = u_old + du;
+    let mut kcross = c::<F>(1.0);
+    while kcross <= u_new {
+        let s = (kcross - u_old) / du;
+        let xs = hermite(s, dt, m0.x, m0.v, m1.x, m1.v);
+        let x2s = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        let ang = w * dt * s;
+        let fs = cd0 * ang.cos() - sd0 * ang.sin();
+        let dts = t.tau + s * dt;
+        t.tau = -(s * dt);
+        fit_push(t, p, sim, xs, fs, x2s, dts, (c::<F>(1.0) - s) * dt, step);
+        kcross += c(1.0);
+    }
+    t.u = u_new - (kcross - c(1.0));
+    t.tau += dt;
+}
+
+/// `steps` consecutive steps from global step `step0` (the body of the WGSL entry point).
+pub fn run_steps<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step0: u32, steps: u32) {
+    for k in 0..steps {
+        advance(t, p, sim, step0 + k);
+    }
+}
+
+macro_rules! traj_fields {
+    (floats: $($f:ident),* ; ints: $($u:ident),*) => {
+        impl<F: Real> Traj<F> {
+            /// Names of the float fields in SoA order (checked against `layout::STATE_F_FIELDS`).
+            pub const FLOAT_NAMES: &'static [&'static str] = &[$(stringify!($f)),*];
+            /// Names of the integer fields in SoA order (checked against `layout::STATE_U_FIELDS`).
+            pub const INT_NAMES: &'static [&'static str] = &[$(stringify!($u)),*];
+            /// The float fields in SoA order.
+            pub fn floats(&self) -> Vec<F> {
+                vec![$(self.$f),*]
+            }
+            /// The integer fields in SoA order.
+            pub fn ints(&self) -> Vec<u32> {
+                vec![$(self.$u),*]
+            }
+            /// Sets the float fields from SoA order.
+            pub fn set_floats(&mut self, v: &[F]) {
+                let mut it = v.iter();
+                $(self.$f = *it.next().expect("float field");)*
+            }
+            /// Sets the integer fields from SoA order.
+            pub fn set_ints(&mut self, v: &[u32]) {
+                let mut it = v.iter();
+                $(self.$u = *it.next().expect("int field");)*
+            }
+        }
+    };
+}
+
+traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, tau, sum_xc, sum_xs, sum_fc,
+    sum_fs, sum_2c, sum_2s, sum_dt, sum_db, beta_prev, amp, amp2, lag, rate, peak, phase_acc,
+    time_acc, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2, _padf;
+    ints: head, count, status, nmeas);

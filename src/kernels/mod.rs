@@ -1,0 +1,9 @@
+//! CPU twins of the WGSL kernels in `shaders/`, one file per .wgsl file with the same stem and
+//! the same function names, generic over [`real::Real`] so they run as the f32 mirror of the GPU
+//! and as the f64 reference.
+
+pub mod ensemble;
+pub mod phase_fit;
+pub mod real;
+pub mod rhs;
+pub mod stepper;

@@ -1,0 +1,106 @@
+//! One time step of the equations of motion. Twin of `shaders/stepper.wgsl`.
+//!
+//! The force's phase is linear in time within a step (it advances at the drive rate ω: Ω for the
+//! forced model, Ω̂ for the self-sustained ones), so its cosine at the stage times is obtained by
+//! rotating the phasor (cd, sd) = (cos ψ, sin ψ) by (rc, rs) = (cos ωdt/2, sin ωdt/2): no `cos`
+//! on the hot path.
+//!
+//! RK4 (classical, order 4):          RK2 (explicit midpoint, order 2):
+//! ```text
+//!   0  |                              0   |
+//!  1/2 | 1/2                         1/2  | 1/2
+//!  1/2 |  0   1/2                    -----+---------
+//!   1  |  0    0    1                     |  0    1
+//!  ----+--------------------
+//!      | 1/6  1/3  1/3  1/6
+//! ```
+
+use super::real::{c, Real};
+use super::rhs::{accel1, accel2, TrajParams};
+
+/// State of the mechanical degrees of freedom (x, v, x2, v2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mech<F> {
+    pub x: F,
+    pub v: F,
+    pub x2: F,
+    pub v2: F,
+}
+
+/// Rotates the phasor (cd, sd) by the angle whose (cos, sin) is (rc, rs).
+#[inline(always)]
+pub fn rotate<F: Real>(cd: F, sd: F, rc: F, rs: F) -> (F, F) {
+    (cd * rc - sd * rs, sd * rc + cd * rs)
+}
+
+/// The phasor a full step later, re-normalised to unit length by one Newton step.
+#[inline(always)]
+pub fn advance_phasor<F: Real>(cd: F, sd: F, rc: F, rs: F) -> (F, F) {
+    let (ch, sh) = rotate(cd, sd, rc, rs);
+    let (c1, s1) = rotate(ch, sh, rc, rs);
+    let g = (c::<F>(3.0) - (c1 * c1 + s1 * s1)) * c::<F>(0.5);
+    (c1 * g, s1 * g)
+}
+
+/// Derivative of the mechanical state with the force cosine `dc` at the stage time.
+#[inline(always)]
+pub fn deriv<F: Real>(p: &TrajParams<F>, coupled: bool, m: Mech<F>, dc: F) -> Mech<F> {
+    let a1 = accel1(p, m.x, m.v, m.x2, dc);
+    let a2 = if coupled {
+        accel2(p, m.x, m.x2, m.v2)
+    } else {
+        c(0.0)
+    };
+    Mech {
+        x: m.v,
+        v: a1,
+        x2: m.v2,
+        v2: a2,
+    }
+}
+
+/// m + h·k, componentwise.
+#[inline(always)]
+pub fn axpy<F: Real>(m: Mech<F>, h: F, k: Mech<F>) -> Mech<F> {
+    Mech {
+        x: m.x + h * k.x,
+        v: m.v + h * k.v,
+        x2: m.x2 + h * k.x2,
+        v2: m.v2 + h * k.v2,
+    }
+}
+
+/// Classical RK4 step of length dt; the force cosine is `c0` at t, `ch` at t + dt/2, `c1` at t + dt.
+#[inline(always)]
+pub fn rk4_step<F: Real>(
+    p: &TrajParams<F>,
+    coupled: bool,
+    dt: F,
+    m: Mech<F>,
+    c0: F,
+    ch: F,
+    c1: F,
+) -> Mech<F> {
+    let half = dt * c::<F>(0.5);
+    let k1 = deriv(p, coupled, m, c0);
+    let k2 = deriv(p, coupled, axpy(m, half, k1), ch);
+    let k3 = deriv(p, coupled, axpy(m, half, k2), ch);
+    let k4 = deriv(p, coupled, axpy(m, dt, k3), c1);
+    let w = dt * c::<F>(1.0 / 6.0);
+    let two = c::<F>(2.0);
+    Mech {
+        x: m.x + w * (k1.x + two * (k2.x + k3.x) + k4.x),
+        v: m.v + w * (k1.v + two * (k2.v + k3.v) + k4.v),
+        x2: m.x2 + w * (k1.x2 + two * (k2.x2 + k3.x2) + k4.x2),
+        v2: m.v2 + w * (k1.v2 + two * (k2.v2 + k3.v2) + k4.v2),
+    }
+}
+
+/// Explicit midpoint RK2 step of length dt (the paper's second-order Runge–Kutta).
+#[inline(always)]
+pub fn rk2_step<F: Real>(p: &TrajParams<F>, coupled: bool, dt: F, m: Mech<F>, c0: F, ch: F) -> Mech<F> {
+    let half = dt * c::<F>(0.5);
+    let k1 = deriv(p, coupled, m, c0);
+    let k2 = deriv(p, coupled, axpy(m, half, k1), ch);
+    axpy(m, dt, k2)
+}

@@ -1,0 +1,122 @@
+//! Every struct and index table the GPU sees, declared once.
+//!
+//! `SimParams` is the uniform of `shaders/ensemble.wgsl` (its WGSL declaration lives in
+//! `shaders/common.wgsl` and is checked against this one by `tests/naga_layout.rs`). The
+//! structure-of-arrays tables (`PARAM_FIELDS`, `STATE_F_FIELDS`, `STATE_U_FIELDS`) and the fit
+//! constants are emitted into the WGSL source by `shaders.rs` from these Rust definitions, so they
+//! cannot drift apart.
+
+use bytemuck::{Pod, Zeroable};
+
+/// Samples per period of the sliding phase fit (one ring slot per 2π/NFIT of basis phase).
+pub const NFIT: usize = 16;
+/// Rings per trajectory: x, force, x2, Δt, Δβ (each `NFIT` long).
+pub const N_RINGS: usize = 5;
+/// Floats of ring storage per trajectory.
+pub const RING_LEN: usize = NFIT * N_RINGS;
+/// Ring ids (offset `id * NFIT` in a trajectory's ring).
+pub const RING_X: usize = 0;
+pub const RING_F: usize = 1;
+pub const RING_X2: usize = 2;
+pub const RING_DT: usize = 3;
+pub const RING_DB: usize = 4;
+
+/// Invocations per workgroup of the ensemble kernel (1-D).
+pub const WORKGROUP_SIZE: u32 = 64;
+
+/// Model ids as the kernels see them.
+pub const MODEL_FORCED: u32 = 0;
+pub const MODEL_SELF_SUSTAINED: u32 = 1;
+pub const MODEL_COUPLED: u32 = 2;
+/// Integration scheme ids.
+pub const METHOD_RK4: u32 = 0;
+pub const METHOD_RK2: u32 = 1;
+/// Integer status kept in the state: running (finite so far) or diverged (stopped).
+pub const STATUS_RUNNING: u32 = 0;
+pub const STATUS_DIVERGED: u32 = 1;
+
+/// Per-dispatch uniform of the ensemble kernel. Mirrors `struct SimParams` in common.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct SimParams {
+    /// Trajectories in this chunk (the SoA stride).
+    pub n_traj: u32,
+    /// `MODEL_*`.
+    pub model: u32,
+    /// `METHOD_*`.
+    pub method: u32,
+    /// Steps to take in this dispatch.
+    pub steps: u32,
+    /// Global index of the first step of this dispatch.
+    pub step0: u32,
+    /// Global step index from which observables are measured.
+    pub measure_step: u32,
+    /// Total steps of the run (the measurement's halves split at its midpoint).
+    pub total_steps: u32,
+    pub _pad0: u32,
+    /// Time step.
+    pub dt: f32,
+    /// Lower end of the band Ω̂ is clamped to.
+    pub omega_lo: f32,
+    /// Upper end of the band Ω̂ is clamped to.
+    pub omega_hi: f32,
+    /// |x| (or |x2|) beyond this marks a trajectory diverged.
+    pub diverge_bound: f32,
+}
+
+const _: () = assert!(std::mem::size_of::<SimParams>() == 48);
+const _: () = assert!(std::mem::size_of::<SimParams>() % 16 == 0);
+
+/// Offsets of `SimParams` members, for the naga check.
+pub fn sim_params_offsets() -> Vec<(&'static str, usize)> {
+    use std::mem::offset_of;
+    vec![
+        ("n_traj", offset_of!(SimParams, n_traj)),
+        ("model", offset_of!(SimParams, model)),
+        ("method", offset_of!(SimParams, method)),
+        ("steps", offset_of!(SimParams, steps)),
+        ("step0", offset_of!(SimParams, step0)),
+        ("measure_step", offset_of!(SimParams, measure_step)),
+        ("total_steps", offset_of!(SimParams, total_steps)),
+        ("_pad0", offset_of!(SimParams, _pad0)),
+        ("dt", offset_of!(SimParams, dt)),
+        ("omega_lo", offset_of!(SimParams, omega_lo)),
+        ("omega_hi", offset_of!(SimParams, omega_hi)),
+        ("diverge_bound", offset_of!(SimParams, diverge_bound)),
+    ]
+}
+
+/// Per-trajectory parameters, stored SoA: field `k` of trajectory `i` at `k * n + i`.
+pub const PARAM_FIELDS: [&str; 9] = [
+    "phi0",
+    "f0",
+    "omega_drive",
+    "q_inv",
+    "beta",
+    "omega2",
+    "q2_inv",
+    "j1",
+    "j2",
+];
+
+/// Float state of a trajectory, stored SoA in this order (`Traj` in kernels/ensemble.rs and in
+/// ensemble.wgsl load and store these fields in exactly this order).
+pub const STATE_F_FIELDS: [&str; 36] = [
+    "x", "v", "x2", "v2", "cd", "sd", "rc", "rs", "omega_hat", "u", "tau", "sum_xc", "sum_xs",
+    "sum_fc", "sum_fs", "sum_2c", "sum_2s", "sum_dt", "sum_db", "beta_prev", "amp", "amp2", "lag",
+    "rate", "peak", "phase_acc", "time_acc", "rmin1", "rmax1", "amin1", "amax1", "rmin2", "rmax2",
+    "amin2", "amax2", "_padf",
+];
+/// Integer state of a trajectory, stored SoA in this order.
+pub const STATE_U_FIELDS: [&str; 4] = ["head", "count", "status", "nmeas"];
+
+/// Binding numbers of the ensemble kernel (group 0).
+pub const BIND_SIM: u32 = 0;
+pub const BIND_PARAMS: u32 = 1;
+pub const BIND_STATE_F: u32 = 2;
+pub const BIND_STATE_U: u32 = 3;
+pub const BIND_RINGS: u32 = 4;
+
+/// Bytes of GPU storage one trajectory needs (params + float state + integer state + rings).
+pub const BYTES_PER_TRAJ: usize =
+    4 * (PARAM_FIELDS.len() + STATE_F_FIELDS.len() + STATE_U_FIELDS.len() + RING_LEN);

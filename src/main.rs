@@ -1,0 +1,37 @@
+//! The `duffsweep` binary: parse the CLI, call the library, map errors to exit codes
+//! (2 for bad input, 1 for failures while running).
+
+use clap::Parser;
+use duffsweep::cli::{Cli, Command};
+use duffsweep::error::Error;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let res = match cli.command {
+        Command::Sweep(a) => duffsweep::app::sweep(&a.inputs()),
+        Command::Info => duffsweep::app::info(),
+        Command::Bench(b) => duffsweep::app::bench(&b),
+    };
+    match res {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            if let Some(Error::Io { source, .. }) = e.downcast_ref::<Error>() {
+                if source.kind() == std::io::ErrorKind::BrokenPipe {
+                    return ExitCode::SUCCESS;
+                }
+            }
+            let usage = e.downcast_ref::<Error>().map(|x| x.is_usage()).unwrap_or(false);
+            let mut msg = format!("error: {e}");
+            for c in e.chain().skip(1) {
+                msg.push_str(&format!(": {c}"));
+            }
+            eprintln!("{msg}");
+            if usage {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}

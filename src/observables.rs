@@ -1,0 +1,102 @@
+//! Per-trajectory observables from a finished trajectory's accumulators, and the settling verdict.
+//!
+//! Runs on the host after either backend; both hand it the same `Traj` fields (the GPU's are read
+//! back from its state buffers), so the verdict cannot differ between backends by construction.
+
+use crate::kernels::ensemble::Traj;
+use crate::kernels::real::Real;
+use crate::layout::{NFIT, STATUS_DIVERGED};
+
+/// Settling verdict of one trajectory.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// Periodic and settled: both relative spreads at most the tolerance.
+    Ok,
+    /// Spreads above the tolerance but shrinking (second half of the window below half the first).
+    Unsettled,
+    /// Spreads above 10× the tolerance and not shrinking: non-periodic motion.
+    Irregular,
+    /// Non-finite state or |x| beyond the bound; the trajectory was stopped.
+    Diverged,
+}
+
+impl Status {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Unsettled => "unsettled",
+            Status::Irregular => "irregular",
+            Status::Diverged => "diverged",
+        }
+    }
+}
+
+/// What one trajectory's CSV row reports (the measured columns).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observables {
+    /// Ω: mean advance rate of x's fundamental phase over the measurement interval.
+    pub frequency: f64,
+    /// A: fundamental amplitude of x (x1) at the end.
+    pub amplitude: f64,
+    /// max |x| over the measurement interval.
+    pub peak: f64,
+    /// Lag of x's fundamental behind the force's fundamental, in (−π, π].
+    pub phase_lag: f64,
+    /// Fundamental amplitude of x2 at the end.
+    pub amplitude2: f64,
+    /// Relative max−min of the one-period frequency over the interval.
+    pub freq_spread: f64,
+    /// Relative max−min of the fitted amplitude over the interval.
+    pub amp_spread: f64,
+    pub status: Status,
+}
+
+fn rel_spread(lo: f64, hi: f64) -> f64 {
+    if hi < lo {
+        return 0.0;
+    }
+    let scale = hi.abs().max(lo.abs());
+    if scale > 0.0 {
+        (hi - lo) / scale
+    } else {
+        0.0
+    }
+}
+
+/// Observables of a finished trajectory; `settle_tol` is the spread tolerance of status `ok`.
+pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
+    let g = |v: F| v.to_f64();
+    let (rmin, rmax) = (g(t.rmin1).min(g(t.rmin2)), g(t.rmax1).max(g(t.rmax2)));
+    let (amin, amax) = (g(t.amin1).min(g(t.amin2)), g(t.amax1).max(g(t.amax2)));
+    let freq_spread = rel_spread(rmin, rmax);
+    let amp_spread = rel_spread(amin, amax);
+    let s1 = rel_spread(g(t.rmin1), g(t.rmax1)).max(rel_spread(g(t.amin1), g(t.amax1)));
+    let s2 = rel_spread(g(t.rmin2), g(t.rmax2)).max(rel_spread(g(t.amin2), g(t.amax2)));
+    let frequency = if g(t.time_acc) > 0.0 {
+        g(t.phase_acc) / g(t.time_acc)
+    } else {
+        f64::NAN
+    };
+    let spread = freq_spread.max(amp_spread);
+    let status = if t.status == STATUS_DIVERGED {
+        Status::Diverged
+    } else if (t.nmeas as usize) < 2 * NFIT || !frequency.is_finite() {
+        Status::Unsettled
+    } else if spread <= settle_tol {
+        Status::Ok
+    } else if s2 > 10.0 * settle_tol && s2 >= 0.5 * s1 {
+        Status::Irregular
+    } else {
+        Status::Unsettled
+    };
+    Observables {
+        frequency,
+        amplitude: g(t.amp),
+        peak: g(t.peak),
+        phase_lag: g(t.lag),
+        amplitude2: g(t.amp2),
+        freq_spread,
+        amp_spread,
+        status,
+    }
+}

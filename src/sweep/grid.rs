@@ -1,0 +1,49 @@
+//! The ensemble layout: the Cartesian product of the swept inputs, one trajectory per
+//! combination, in row-major order of the CSV columns (`phi0` varies slowest, `v2_0` fastest).
+
+use crate::config::SweepConfig;
+use crate::kernels::real::Real;
+use crate::kernels::rhs::TrajParams;
+use crate::models::Input;
+
+/// One trajectory's inputs, in `Input::ALL` order.
+pub type Inputs = [f64; 13];
+
+/// Inputs of trajectory `index` of the sweep.
+pub fn inputs_at(cfg: &SweepConfig, index: usize) -> Inputs {
+    let mut out = [0.0; 13];
+    let mut rem = index;
+    for k in (0..13).rev() {
+        let vals = &cfg.values[k].1;
+        out[k] = vals[rem % vals.len()];
+        rem /= vals.len();
+    }
+    out
+}
+
+/// Inputs of trajectories `start..start + len`.
+pub fn chunk_inputs(cfg: &SweepConfig, start: usize, len: usize) -> Vec<Inputs> {
+    (start..start + len).map(|i| inputs_at(cfg, i)).collect()
+}
+
+/// Kernel parameters of one trajectory.
+pub fn traj_params<F: Real>(inp: &Inputs) -> TrajParams<F> {
+    let g = |i: Input| F::from_f64(inp[i as usize]);
+    TrajParams {
+        phi0: g(Input::Phi0),
+        f0: g(Input::F0),
+        omega_drive: g(Input::OmegaDrive),
+        q_inv: g(Input::QInv),
+        beta: g(Input::Beta),
+        omega2: g(Input::Omega2),
+        q2_inv: g(Input::Q2Inv),
+        j1: g(Input::J1),
+        j2: g(Input::J2),
+    }
+}
+
+/// Initial conditions (x0, v0, x2_0, v2_0) of one trajectory.
+pub fn initial<F: Real>(inp: &Inputs) -> (F, F, F, F) {
+    let g = |i: Input| F::from_f64(inp[i as usize]);
+    (g(Input::X0), g(Input::V0), g(Input::X2_0), g(Input::V2_0))
+}

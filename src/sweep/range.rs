@@ -1,0 +1,65 @@
+//! RANGE values of numeric flags: a value, a comma list, or `start:stop:count` (inclusive, evenly
+//! spaced); every number may carry a `pi` suffix that multiplies it by π (`0.01pi`, `pi`, `-2pi`).
+
+use crate::error::{Error, Result};
+
+const RANGE_HELP: &str =
+    "expected a number, a comma list, or start:stop:count (a 'pi' suffix multiplies by π), all finite";
+
+/// Parses one number with an optional `pi` suffix.
+pub fn parse_number(flag: &str, s: &str) -> Result<f64> {
+    let t = s.trim();
+    let bad = || Error::invalid(flag, s, RANGE_HELP);
+    let v = if let Some(head) = t.strip_suffix("pi") {
+        let head = head.trim_end_matches('*').trim();
+        let m = match head {
+            "" | "+" => 1.0,
+            "-" => -1.0,
+            h => h.parse::<f64>().map_err(|_| bad())?,
+        };
+        m * std::f64::consts::PI
+    } else {
+        t.parse::<f64>().map_err(|_| bad())?
+    };
+    if !v.is_finite() {
+        return Err(bad());
+    }
+    Ok(v)
+}
+
+/// Parses a RANGE into its values, in order.
+pub fn parse_range(flag: &str, s: &str) -> Result<Vec<f64>> {
+    let t = s.trim();
+    if t.is_empty() {
+        return Err(Error::invalid(flag, s, RANGE_HELP));
+    }
+    if t.contains(':') {
+        let parts: Vec<&str> = t.split(':').collect();
+        if parts.len() != 3 {
+            return Err(Error::invalid(flag, s, "a range is start:stop:count"));
+        }
+        let start = parse_number(flag, parts[0])?;
+        let stop = parse_number(flag, parts[1])?;
+        let count: usize = parts[2]
+            .trim()
+            .parse()
+            .map_err(|_| Error::invalid(flag, s, "the count of start:stop:count is a whole number ≥ 1"))?;
+        if count == 0 {
+            return Err(Error::invalid(flag, s, "the count of start:stop:count must be at least 1"));
+        }
+        if stop < start {
+            return Err(Error::invalid(flag, s, "in start:stop:count, stop must not be below start"));
+        }
+        if count == 1 {
+            if stop != start {
+                return Err(Error::invalid(flag, s, "a count of 1 needs start = stop"));
+            }
+            return Ok(vec![start]);
+        }
+        let h = (stop - start) / (count - 1) as f64;
+        return Ok((0..count)
+            .map(|i| if i + 1 == count { stop } else { start + h * i as f64 })
+            .collect());
+    }
+    t.split(',').map(|p| parse_number(flag, p)).collect()
+}
