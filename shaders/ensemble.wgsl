@@ -55,6 +55,7 @@ struct Traj {
     count: u32,
     status: u32,
     nmeas: u32,
+    steps_done: u32,
     ring: array<f32, RING_LEN>,
 }
 
@@ -120,6 +121,7 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.count = state_u[SU_COUNT * n + i];
     t.status = state_u[SU_STATUS * n + i];
     t.nmeas = state_u[SU_NMEAS * n + i];
+    t.steps_done = state_u[SU_STEPS_DONE * n + i];
     for (var k = 0u; k < RING_LEN; k++) {
         t.ring[k] = rings[k * n + i];
     }
@@ -167,12 +169,20 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_u[SU_COUNT * n + i] = (*t).count;
     state_u[SU_STATUS * n + i] = (*t).status;
     state_u[SU_NMEAS * n + i] = (*t).nmeas;
+    state_u[SU_STEPS_DONE * n + i] = (*t).steps_done;
     for (var k = 0u; k < RING_LEN; k++) {
         rings[k * n + i] = (*t).ring[k];
     }
 }
 
+// WGSL has no isFinite built-in: NaN fails every comparison, ±inf exceeds the largest f32.
+// (The twin uses Rust's `is_finite`, which says the same.)
+fn is_finite(a: f32) -> bool {
+    return abs(a) <= 3.4028234e38;
+}
+
 fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
+    (*t).steps_done += 1u;
     if (*t).status != STATUS_RUNNING {
         return;
     }

@@ -108,7 +108,7 @@ pub const STATE_F_FIELDS: [&str; 36] = [
     "amin2", "amax2", "_padf",
 ];
 /// Integer state of a trajectory, stored SoA in this order.
-pub const STATE_U_FIELDS: [&str; 4] = ["head", "count", "status", "nmeas"];
+pub const STATE_U_FIELDS: [&str; 5] = ["head", "count", "status", "nmeas", "steps_done"];
 
 /// Binding numbers of the ensemble kernel (group 0).
 pub const BIND_SIM: u32 = 0;

@@ -20,6 +20,9 @@ use wgpu::util::DeviceExt;
 pub const TARGET_DISPATCH_S: f64 = 0.15;
 /// Most trajectories per chunk (bounds GPU memory at about 450 MB).
 pub const MAX_CHUNK: usize = 1 << 20;
+/// Most steps per dispatch. lavapipe was seen to end a dispatch early, silently, after about
+/// 32,000 steps of one invocation; every run also checks `steps_done` on readback.
+pub const MAX_STEPS_PER_DISPATCH: u32 = 4096;
 
 pub struct GpuEnsemble {
     pub ctx: GpuContext,
@@ -209,7 +212,7 @@ impl GpuEnsemble {
         let (gx, gy) = self.grid(n);
         let total = sim.total_steps;
         // First dispatch: about 2^21 trajectory-steps, then adapt to the measured time.
-        let mut steps_per = ((1u64 << 21) / n as u64).clamp(1, total.max(1) as u64) as u32;
+        let mut steps_per = ((1u64 << 20) / n as u64).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32;
         let mut step0 = 0u32;
         self.last_dispatches = 0;
         while step0 < total {
@@ -248,7 +251,7 @@ impl GpuEnsemble {
             self.last_dispatches += 1;
             step0 += steps;
             let scale = (TARGET_DISPATCH_S / el).clamp(0.25, 4.0);
-            steps_per = ((steps as f64 * scale) as u32).max(1);
+            steps_per = ((steps as f64 * scale) as u32).clamp(1, MAX_STEPS_PER_DISPATCH);
         }
         let sf = self.read_back::<f32>(&b_sf, nf * n)?;
         let su = self.read_back::<u32>(&b_su, nu * n)?;
@@ -267,6 +270,15 @@ impl GpuEnsemble {
             for k in 0..RING_LEN {
                 t.ring[k] = rg[k * n + i];
             }
+        }
+        if let Some(t) = trajs.iter().find(|t| t.steps_done != total) {
+            return Err(gpu_err(
+                "the ensemble kernel",
+                format!(
+                    "a trajectory took {} of {} steps: the device cut a dispatch short",
+                    t.steps_done, total
+                ),
+            ));
         }
         Ok(trajs)
     }

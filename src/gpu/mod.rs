@@ -84,7 +84,8 @@ impl GpuContext {
             let want = want.to_lowercase();
             adapters.retain(|a| a.get_info().name.to_lowercase().contains(&want));
         }
-        adapters.sort_by_key(|a| !report(a).hardware);
+        // Hardware first; among equals, native APIs before OpenGL.
+        adapters.sort_by_key(|a| (!report(a).hardware, a.get_info().backend == wgpu::Backend::Gl));
         if require_hardware {
             adapters.retain(|a| report(a).hardware);
         }

@@ -77,6 +77,8 @@ pub struct Traj<F> {
     pub count: u32,
     pub status: u32,
     pub nmeas: u32,
+    /// Steps taken (the GPU's readback is checked against the run's total).
+    pub steps_done: u32,
     pub ring: [F; RING_LEN],
 }
 
@@ -135,6 +137,7 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
         count: 0,
         status: STATUS_RUNNING,
         nmeas: 0,
+        steps_done: 0,
         ring: [z; RING_LEN],
     }
 }
@@ -142,6 +145,7 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
 /// One time step of trajectory `t` (global step index `step`).
 #[inline(always)]
 pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: u32) {
+    t.steps_done += 1;
     if t.status != STATUS_RUNNING {
         return;
     }
@@ -238,4 +242,4 @@ macro_rules! traj_fields {
 traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, tau, sum_xc, sum_xs, sum_fc,
     sum_fs, sum_2c, sum_2s, sum_dt, sum_db, beta_prev, amp, amp2, lag, rate, peak, phase_acc,
     time_acc, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2, _padf;
-    ints: head, count, status, nmeas);
+    ints: head, count, status, nmeas, steps_done);
