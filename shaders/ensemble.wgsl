@@ -1,5 +1,6 @@
-// ensemble.wgsl: the per-trajectory ensemble kernel (one invocation per trajectory; state kept
-// in SoA storage buffers between dispatches). Rust twin: src/kernels/ensemble.rs
+// ensemble.wgsl, Rust twin: src/kernels/ensemble.rs
+// the per-trajectory ensemble kernel (one invocation per trajectory; state kept
+// in SoA storage buffers between dispatches).
 // (`Traj`, `Sim`, `advance`; `main` here is `run_steps` there). Trajectories are initialised on
 // the host by the twin's `init_traj` and uploaded.
 
@@ -25,14 +26,13 @@ struct Traj {
     rs: f32,
     omega_hat: f32,
     u: f32,
-    tau: f32,
+    tloc: f32,
     sum_xc: f32,
     sum_xs: f32,
     sum_fc: f32,
     sum_fs: f32,
     sum_2c: f32,
     sum_2s: f32,
-    sum_dt: f32,
     sum_db: f32,
     beta_prev: f32,
     amp: f32,
@@ -50,7 +50,6 @@ struct Traj {
     rmax2: f32,
     amin2: f32,
     amax2: f32,
-    _padf: f32,
     head: u32,
     count: u32,
     status: u32,
@@ -91,14 +90,13 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.rs = state_f[SF_RS * n + i];
     t.omega_hat = state_f[SF_OMEGA_HAT * n + i];
     t.u = state_f[SF_U * n + i];
-    t.tau = state_f[SF_TAU * n + i];
+    t.tloc = state_f[SF_TLOC * n + i];
     t.sum_xc = state_f[SF_SUM_XC * n + i];
     t.sum_xs = state_f[SF_SUM_XS * n + i];
     t.sum_fc = state_f[SF_SUM_FC * n + i];
     t.sum_fs = state_f[SF_SUM_FS * n + i];
     t.sum_2c = state_f[SF_SUM_2C * n + i];
     t.sum_2s = state_f[SF_SUM_2S * n + i];
-    t.sum_dt = state_f[SF_SUM_DT * n + i];
     t.sum_db = state_f[SF_SUM_DB * n + i];
     t.beta_prev = state_f[SF_BETA_PREV * n + i];
     t.amp = state_f[SF_AMP * n + i];
@@ -116,7 +114,6 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.rmax2 = state_f[SF_RMAX2 * n + i];
     t.amin2 = state_f[SF_AMIN2 * n + i];
     t.amax2 = state_f[SF_AMAX2 * n + i];
-    t._padf = state_f[SF__PADF * n + i];
     t.head = state_u[SU_HEAD * n + i];
     t.count = state_u[SU_COUNT * n + i];
     t.status = state_u[SU_STATUS * n + i];
@@ -139,14 +136,13 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_f[SF_RS * n + i] = (*t).rs;
     state_f[SF_OMEGA_HAT * n + i] = (*t).omega_hat;
     state_f[SF_U * n + i] = (*t).u;
-    state_f[SF_TAU * n + i] = (*t).tau;
+    state_f[SF_TLOC * n + i] = (*t).tloc;
     state_f[SF_SUM_XC * n + i] = (*t).sum_xc;
     state_f[SF_SUM_XS * n + i] = (*t).sum_xs;
     state_f[SF_SUM_FC * n + i] = (*t).sum_fc;
     state_f[SF_SUM_FS * n + i] = (*t).sum_fs;
     state_f[SF_SUM_2C * n + i] = (*t).sum_2c;
     state_f[SF_SUM_2S * n + i] = (*t).sum_2s;
-    state_f[SF_SUM_DT * n + i] = (*t).sum_dt;
     state_f[SF_SUM_DB * n + i] = (*t).sum_db;
     state_f[SF_BETA_PREV * n + i] = (*t).beta_prev;
     state_f[SF_AMP * n + i] = (*t).amp;
@@ -164,7 +160,6 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_f[SF_RMAX2 * n + i] = (*t).rmax2;
     state_f[SF_AMIN2 * n + i] = (*t).amin2;
     state_f[SF_AMAX2 * n + i] = (*t).amax2;
-    state_f[SF__PADF * n + i] = (*t)._padf;
     state_u[SU_HEAD * n + i] = (*t).head;
     state_u[SU_COUNT * n + i] = (*t).count;
     state_u[SU_STATUS * n + i] = (*t).status;
@@ -227,13 +222,12 @@ fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
         let x2s = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
         let ang = w * dt * s;
         let fs = cd0 * cos(ang) - sd0 * sin(ang);
-        let dts = (*t).tau + s * dt;
-        (*t).tau = -(s * dt);
-        fit_push(t, p, sim, xs, fs, x2s, dts, (1.0 - s) * dt, step);
+        let ts = (*t).tloc + s * dt;
+        fit_push(t, p, sim, xs, fs, x2s, ts, (1.0 - s) * dt, step);
         kcross += 1.0;
     }
     (*t).u = u_new - (kcross - 1.0);
-    (*t).tau += dt;
+    (*t).tloc += dt;
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)

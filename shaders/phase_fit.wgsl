@@ -1,5 +1,6 @@
-// phase_fit.wgsl: the sliding one-period trigonometric phase fit (sample clock, ring, sliding
-// Fourier sums, averaged rate, phase control, measurement). Rust twin: src/kernels/phase_fit.rs
+// phase_fit.wgsl, Rust twin: src/kernels/phase_fit.rs
+// the sliding one-period trigonometric phase fit (sample clock, ring, sliding
+// Fourier sums, averaged rate, phase control, measurement).
 // (the method is documented there).
 
 fn hermite(s: f32, h: f32, y0: f32, dy0: f32, y1: f32, dy1: f32) -> f32 {
@@ -22,6 +23,10 @@ fn basis(k: u32) -> vec2<f32> {
     return vec2<f32>(cos(th), sin(th));
 }
 
+fn time_slot(head: u32, j: u32) -> u32 {
+    return (head + NTIME - j) % NTIME;
+}
+
 fn fit_recompute(t: ptr<function, Traj>) {
     var xc = 0.0;
     var xs = 0.0;
@@ -29,7 +34,6 @@ fn fit_recompute(t: ptr<function, Traj>) {
     var fs = 0.0;
     var yc = 0.0;
     var ys = 0.0;
-    var sdt = 0.0;
     var sdb = 0.0;
     for (var k = 0u; k < NFIT; k++) {
         let b = basis(k);
@@ -39,7 +43,6 @@ fn fit_recompute(t: ptr<function, Traj>) {
         fs += (*t).ring[RING_F * NFIT + k] * b.y;
         yc += (*t).ring[RING_X2 * NFIT + k] * b.x;
         ys += (*t).ring[RING_X2 * NFIT + k] * b.y;
-        sdt += (*t).ring[RING_DT * NFIT + k];
         sdb += (*t).ring[RING_DB * NFIT + k];
     }
     (*t).sum_xc = xc;
@@ -48,14 +51,15 @@ fn fit_recompute(t: ptr<function, Traj>) {
     (*t).sum_fs = fs;
     (*t).sum_2c = yc;
     (*t).sum_2s = ys;
-    (*t).sum_dt = sdt;
     (*t).sum_db = sdb;
 }
 
-fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x2s: f32, dts: f32, rem: f32, step: u32) {
+fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x2s: f32, ts: f32, rem: f32, step: u32) {
     let n = NFIT;
-    (*t).head = ((*t).head + 1u) % n;
-    let k = (*t).head;
+    let nt = NTIME;
+    (*t).head = ((*t).head + 1u) % nt;
+    let h = (*t).head;
+    let k = h % n;
     let b = basis(k);
     let dx = xs - (*t).ring[RING_X * NFIT + k];
     let df = fs - (*t).ring[RING_F * NFIT + k];
@@ -66,14 +70,14 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x
     (*t).sum_fs += df * b.y;
     (*t).sum_2c += dy * b.x;
     (*t).sum_2s += dy * b.y;
-    (*t).sum_dt += dts - (*t).ring[RING_DT * NFIT + k];
     (*t).ring[RING_X * NFIT + k] = xs;
     (*t).ring[RING_F * NFIT + k] = fs;
     (*t).ring[RING_X2 * NFIT + k] = x2s;
-    (*t).ring[RING_DT * NFIT + k] = dts;
-    let was_full = (*t).count == n;
-    (*t).count = min((*t).count + 1u, n);
-    let full = (*t).count == n;
+    let dts = ts - (*t).ring[RING_T * NFIT + time_slot(h, 1u)];
+    (*t).ring[RING_T * NFIT + h] = ts;
+    let was_full = (*t).count >= n;
+    (*t).count = min((*t).count + 1u, nt);
+    let full = (*t).count >= n;
 
     let norm = 2.0 / f32(NFIT);
     let a = norm * (*t).sum_xc;
@@ -95,12 +99,27 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x
     if k == 0u {
         fit_recompute(t);
     }
+    if h == 0u {
+        let off = ts;
+        for (var j = 0u; j < NTIME; j++) {
+            (*t).ring[RING_T * NFIT + j] -= off;
+        }
+        (*t).tloc -= off;
+    }
     if !full {
         return;
     }
 
+    let m = n / 2u;
+    let half = 0.5;
+    let tnow = (*t).ring[RING_T * NFIT + time_slot(h, 0u)];
+    let tc_now = half * ((*t).ring[RING_T * NFIT + time_slot(h, m - 1u)] + (*t).ring[RING_T * NFIT + time_slot(h, m)]);
+    var span = tnow - (*t).ring[RING_T * NFIT + time_slot(h, n)];
+    if (*t).count >= n + m + 1u {
+        span = tc_now - half * ((*t).ring[RING_T * NFIT + time_slot(h, n + m - 1u)] + (*t).ring[RING_T * NFIT + time_slot(h, n + m)]);
+    }
     let slot_phase = TWO_PI / f32(NFIT);
-    let rate = (f32((*t).count) * slot_phase - (*t).sum_db) / (*t).sum_dt;
+    let rate = (TWO_PI - (*t).sum_db) / span;
     let ya = norm * (*t).sum_2c;
     let yb = norm * (*t).sum_2s;
     (*t).amp = sqrt(amp2);
@@ -111,12 +130,13 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x
     if sim.model != MODEL_FORCED {
         let w = clamp(rate, sim.omega_lo, sim.omega_hi);
         (*t).omega_hat = w;
-        let psi = wrap_pi(slot_phase * f32(k) - (*t).beta_prev + p.phi0 + w * rem);
+        let theta_c = slot_phase * f32(k) - PI + half * slot_phase;
+        let psi = wrap_pi(theta_c - (*t).beta_prev + p.phi0 + w * (tnow - tc_now + rem));
         (*t).cd = cos(psi);
         (*t).sd = sin(psi);
-        let half = w * sim.dt * 0.5;
-        (*t).rc = cos(half);
-        (*t).rs = sin(half);
+        let hw = w * sim.dt * half;
+        (*t).rc = cos(hw);
+        (*t).rs = sin(hw);
     }
 
     if step >= sim.measure_step {

@@ -1,4 +1,5 @@
-// rhs.wgsl: right-hand sides of the models. Rust twin: src/kernels/rhs.rs.
+// rhs.wgsl, Rust twin: src/kernels/rhs.rs
+// right-hand sides of the models.
 
 struct TrajParams {
     phi0: f32,

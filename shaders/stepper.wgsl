@@ -1,5 +1,6 @@
-// stepper.wgsl: one RK4 or RK2 (midpoint) step with the rotating force phasor.
-// Rust twin: src/kernels/stepper.rs (tableaux there).
+// stepper.wgsl, Rust twin: src/kernels/stepper.rs
+// one RK4 or RK2 (midpoint) step with the rotating force phasor.
+// (tableaux there).
 
 struct Mech {
     x: f32,

@@ -10,16 +10,16 @@ use bytemuck::{Pod, Zeroable};
 
 /// Samples per period of the sliding phase fit (one ring slot per 2π/NFIT of basis phase).
 pub const NFIT: usize = 16;
-/// Rings per trajectory: x, force, x2, Δt, Δβ (each `NFIT` long).
-pub const N_RINGS: usize = 5;
-/// Floats of ring storage per trajectory.
-pub const RING_LEN: usize = NFIT * N_RINGS;
-/// Ring ids (offset `id * NFIT` in a trajectory's ring).
+/// Ring storage per trajectory: x, force, x2 and Δβ rings of `NFIT` samples each (ids 0–3, at
+/// offset `id * NFIT`), then the sample times, `2 * NFIT` long, at offset `RING_T * NFIT`.
+pub const RING_LEN: usize = 6 * NFIT;
 pub const RING_X: usize = 0;
 pub const RING_F: usize = 1;
 pub const RING_X2: usize = 2;
-pub const RING_DT: usize = 3;
-pub const RING_DB: usize = 4;
+pub const RING_DB: usize = 3;
+pub const RING_T: usize = 4;
+/// Length of the sample-time ring (two periods of samples).
+pub const NTIME: usize = 2 * NFIT;
 
 /// Invocations per workgroup of the ensemble kernel (1-D).
 pub const WORKGROUP_SIZE: u32 = 64;
@@ -101,11 +101,11 @@ pub const PARAM_FIELDS: [&str; 9] = [
 
 /// Float state of a trajectory, stored SoA in this order (`Traj` in kernels/ensemble.rs and in
 /// ensemble.wgsl load and store these fields in exactly this order).
-pub const STATE_F_FIELDS: [&str; 36] = [
-    "x", "v", "x2", "v2", "cd", "sd", "rc", "rs", "omega_hat", "u", "tau", "sum_xc", "sum_xs",
-    "sum_fc", "sum_fs", "sum_2c", "sum_2s", "sum_dt", "sum_db", "beta_prev", "amp", "amp2", "lag",
-    "rate", "peak", "phase_acc", "time_acc", "rmin1", "rmax1", "amin1", "amax1", "rmin2", "rmax2",
-    "amin2", "amax2", "_padf",
+pub const STATE_F_FIELDS: [&str; 34] = [
+    "x", "v", "x2", "v2", "cd", "sd", "rc", "rs", "omega_hat", "u", "tloc", "sum_xc", "sum_xs",
+    "sum_fc", "sum_fs", "sum_2c", "sum_2s", "sum_db", "beta_prev", "amp", "amp2", "lag", "rate",
+    "peak", "phase_acc", "time_acc", "rmin1", "rmax1", "amin1", "amax1", "rmin2", "rmax2", "amin2",
+    "amax2",
 ];
 /// Integer state of a trajectory, stored SoA in this order.
 pub const STATE_U_FIELDS: [&str; 5] = ["head", "count", "status", "nmeas", "steps_done"];

@@ -28,8 +28,9 @@ pub fn constants_wgsl() -> String {
     u(&mut s, "RING_X", RING_X as u32);
     u(&mut s, "RING_F", RING_F as u32);
     u(&mut s, "RING_X2", RING_X2 as u32);
-    u(&mut s, "RING_DT", RING_DT as u32);
     u(&mut s, "RING_DB", RING_DB as u32);
+    u(&mut s, "RING_T", RING_T as u32);
+    u(&mut s, "NTIME", NTIME as u32);
     u(&mut s, "WORKGROUP_SIZE", WORKGROUP_SIZE);
     u(&mut s, "MODEL_FORCED", MODEL_FORCED);
     u(&mut s, "MODEL_SELF_SUSTAINED", MODEL_SELF_SUSTAINED);
@@ -53,8 +54,9 @@ pub fn constants_wgsl() -> String {
         u(&mut s, &format!("SU_{}", upper(f)), k as u32);
     }
     s.push_str(&format!(
-        "const TWO_PI: f32 = {:?};\nconst TINY: f32 = {:e};\n",
+        "const TWO_PI: f32 = {:?};\nconst PI: f32 = {:?};\nconst TINY: f32 = {:e};\n",
         std::f64::consts::TAU,
+        std::f64::consts::PI,
         <f32 as crate::kernels::real::Real>::TINY
     ));
     s

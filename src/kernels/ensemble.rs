@@ -46,15 +46,14 @@ pub struct Traj<F> {
     pub omega_hat: F,
     /// Fraction of the current slot of the basis clock.
     pub u: F,
-    /// Time since the last sample at the start of the current step.
-    pub tau: F,
+    /// Local time at the start of the current step (re-based every two periods of samples).
+    pub tloc: F,
     pub sum_xc: F,
     pub sum_xs: F,
     pub sum_fc: F,
     pub sum_fs: F,
     pub sum_2c: F,
     pub sum_2s: F,
-    pub sum_dt: F,
     pub sum_db: F,
     pub beta_prev: F,
     pub amp: F,
@@ -72,7 +71,6 @@ pub struct Traj<F> {
     pub rmax2: F,
     pub amin2: F,
     pub amax2: F,
-    pub _padf: F,
     pub head: u32,
     pub count: u32,
     pub status: u32,
@@ -107,14 +105,13 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
         rs: half.sin(),
         omega_hat: w,
         u: z,
-        tau: z,
+        tloc: z,
         sum_xc: z,
         sum_xs: z,
         sum_fc: z,
         sum_fs: z,
         sum_2c: z,
         sum_2s: z,
-        sum_dt: z,
         sum_db: z,
         beta_prev: z,
         amp: z,
@@ -132,7 +129,6 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
         rmax2: -big,
         amin2: big,
         amax2: -big,
-        _padf: z,
         head: 0,
         count: 0,
         status: STATUS_RUNNING,
@@ -194,13 +190,12 @@ pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: 
         let x2s = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
         let ang = w * dt * s;
         let fs = cd0 * ang.cos() - sd0 * ang.sin();
-        let dts = t.tau + s * dt;
-        t.tau = -(s * dt);
-        fit_push(t, p, sim, xs, fs, x2s, dts, (c::<F>(1.0) - s) * dt, step);
+        let ts = t.tloc + s * dt;
+        fit_push(t, p, sim, xs, fs, x2s, ts, (c::<F>(1.0) - s) * dt, step);
         kcross += c(1.0);
     }
     t.u = u_new - (kcross - c(1.0));
-    t.tau += dt;
+    t.tloc += dt;
 }
 
 /// `steps` consecutive steps from global step `step0` (the body of the WGSL entry point).
@@ -239,7 +234,7 @@ macro_rules! traj_fields {
     };
 }
 
-traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, tau, sum_xc, sum_xs, sum_fc,
-    sum_fs, sum_2c, sum_2s, sum_dt, sum_db, beta_prev, amp, amp2, lag, rate, peak, phase_acc,
-    time_acc, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2, _padf;
+traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, tloc, sum_xc, sum_xs, sum_fc,
+    sum_fs, sum_2c, sum_2s, sum_db, beta_prev, amp, amp2, lag, rate, peak, phase_acc,
+    time_acc, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2;
     ints: head, count, status, nmeas, steps_done);

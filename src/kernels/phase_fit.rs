@@ -26,9 +26,7 @@
 use super::ensemble::{Sim, Traj};
 use super::real::{c, Real};
 use super::rhs::TrajParams;
-use crate::layout::{
-    MODEL_FORCED, NFIT, RING_DB, RING_DT, RING_F, RING_X, RING_X2,
-};
+use crate::layout::{MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, RING_X2};
 
 pub const TWO_PI: f64 = std::f64::consts::TAU;
 
@@ -59,10 +57,16 @@ pub fn basis<F: Real>(k: u32) -> (F, F) {
     (th.cos(), th.sin())
 }
 
+/// Index in the sample-time ring of the sample `j` samples before the one at `head`.
+#[inline(always)]
+pub fn time_slot(head: u32, j: u32) -> usize {
+    ((head + NTIME as u32 - j) % NTIME as u32) as usize
+}
+
 /// Recomputes every sliding sum from the ring (done once per period, at slot 0).
 pub fn fit_recompute<F: Real>(t: &mut Traj<F>) {
     let z = c::<F>(0.0);
-    let (mut xc, mut xs, mut fc, mut fs, mut yc, mut ys, mut sdt, mut sdb) = (z, z, z, z, z, z, z, z);
+    let (mut xc, mut xs, mut fc, mut fs, mut yc, mut ys, mut sdb) = (z, z, z, z, z, z, z);
     for k in 0..NFIT as u32 {
         let (bc, bs) = basis::<F>(k);
         let i = k as usize;
@@ -72,7 +76,6 @@ pub fn fit_recompute<F: Real>(t: &mut Traj<F>) {
         fs += t.ring[RING_F * NFIT + i] * bs;
         yc += t.ring[RING_X2 * NFIT + i] * bc;
         ys += t.ring[RING_X2 * NFIT + i] * bs;
-        sdt += t.ring[RING_DT * NFIT + i];
         sdb += t.ring[RING_DB * NFIT + i];
     }
     t.sum_xc = xc;
@@ -81,14 +84,13 @@ pub fn fit_recompute<F: Real>(t: &mut Traj<F>) {
     t.sum_fs = fs;
     t.sum_2c = yc;
     t.sum_2s = ys;
-    t.sum_dt = sdt;
     t.sum_db = sdb;
 }
 
 /// Pushes one sample into the ring and updates the fit, the controller and the measurement.
 ///
-/// `xs`, `fs`, `x2s`: x, the force cosine and x2 at the sample; `dts`: time since the previous
-/// sample; `rem`: time from the sample to the end of the current step; `step`: the step's index.
+/// `xs`, `fs`, `x2s`: x, the force cosine and x2 at the sample; `ts`: the sample's local time;
+/// `rem`: time from the sample to the end of the current step; `step`: the step's index.
 pub fn fit_push<F: Real>(
     t: &mut Traj<F>,
     p: &TrajParams<F>,
@@ -96,13 +98,15 @@ pub fn fit_push<F: Real>(
     xs: F,
     fs: F,
     x2s: F,
-    dts: F,
+    ts: F,
     rem: F,
     step: u32,
 ) {
     let n = NFIT as u32;
-    t.head = (t.head + 1) % n;
-    let k = t.head;
+    let nt = NTIME as u32;
+    t.head = (t.head + 1) % nt;
+    let h = t.head;
+    let k = h % n;
     let i = k as usize;
     let (bc, bs) = basis::<F>(k);
     let dx = xs - t.ring[RING_X * NFIT + i];
@@ -114,14 +118,14 @@ pub fn fit_push<F: Real>(
     t.sum_fs += df * bs;
     t.sum_2c += dy * bc;
     t.sum_2s += dy * bs;
-    t.sum_dt += dts - t.ring[RING_DT * NFIT + i];
     t.ring[RING_X * NFIT + i] = xs;
     t.ring[RING_F * NFIT + i] = fs;
     t.ring[RING_X2 * NFIT + i] = x2s;
-    t.ring[RING_DT * NFIT + i] = dts;
-    let was_full = t.count == n;
-    t.count = (t.count + 1).min(n);
-    let full = t.count == n;
+    let dts = ts - t.ring[RING_T * NFIT + time_slot(h, 1)];
+    t.ring[RING_T * NFIT + h as usize] = ts;
+    let was_full = t.count >= n;
+    t.count = (t.count + 1).min(nt);
+    let full = t.count >= n;
 
     // The fit of x over the window; Δβ = 0 while filling or when there is no defined phase.
     let norm = c::<F>(2.0) / F::from_f64(NFIT as f64);
@@ -144,12 +148,32 @@ pub fn fit_push<F: Real>(
     if k == 0 {
         fit_recompute(t);
     }
+    // Re-base the local time every two periods of samples, so it stays small in f32.
+    if h == 0 {
+        let off = ts;
+        for j in 0..NTIME {
+            t.ring[RING_T * NFIT + j] -= off;
+        }
+        t.tloc -= off;
+    }
     if !full {
         return;
     }
 
+    // Ω̂: the fitted phase's advance over the last period of samples, 2π − ΣΔβ, divided by the
+    // time between the centroids of the two windows (where a fit's phase is unbiased when Ω̂ is
+    // off); until 1.5 periods of sample times exist, by the time between the windows' ends.
+    let m = n / 2;
+    let tt = |j: u32| t.ring[RING_T * NFIT + time_slot(h, j)];
+    let half = c::<F>(0.5);
+    let tnow = tt(0);
+    let tc_now = half * (tt(m - 1) + tt(m));
+    let mut span = tnow - tt(n);
+    if t.count >= n + m + 1 {
+        span = tc_now - half * (tt(n + m - 1) + tt(n + m));
+    }
     let slot_phase = c::<F>(TWO_PI) / F::from_f64(NFIT as f64);
-    let rate = (F::from_f64(t.count as f64) * slot_phase - t.sum_db) / t.sum_dt;
+    let rate = (c::<F>(TWO_PI) - t.sum_db) / span;
     let ya = norm * t.sum_2c;
     let yb = norm * t.sum_2s;
     t.amp = amp2.sqrt();
@@ -157,17 +181,18 @@ pub fn fit_push<F: Real>(
     t.lag = wrap_pi(t.beta_prev - t.sum_fs.atan2(t.sum_fc));
     t.rate = rate;
 
-    // Phase control: the force's phase is reset to the fit's phase of x plus φ0 and free-runs
-    // at the new Ω̂ until the next sample.
+    // Phase control: the force's phase is set to the fit's phase of x at the window centroid,
+    // carried to the end of the step at the new Ω̂, plus φ0; it free-runs until the next sample.
     if sim.model != MODEL_FORCED {
         let w = rate.clamp(sim.omega_lo, sim.omega_hi);
         t.omega_hat = w;
-        let psi = wrap_pi(slot_phase * F::from_f64(k as f64) - t.beta_prev + p.phi0 + w * rem);
+        let theta_c = slot_phase * F::from_f64(k as f64) - c::<F>(std::f64::consts::PI) + half * slot_phase;
+        let psi = wrap_pi(theta_c - t.beta_prev + p.phi0 + w * (tnow - tc_now + rem));
         t.cd = psi.cos();
         t.sd = psi.sin();
-        let half = w * sim.dt * c::<F>(0.5);
-        t.rc = half.cos();
-        t.rs = half.sin();
+        let hw = w * sim.dt * half;
+        t.rc = hw.cos();
+        t.rs = hw.sin();
     }
 
     // Measurement over the last t-measure, split in two halves for the settling verdict.

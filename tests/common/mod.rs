@@ -1,0 +1,80 @@
+//! Helpers shared by the integration tests: GPU availability (skip, or fail under
+//! `DUFFSWEEP_REQUIRE_GPU=1`), configs from flag-like pairs, elementwise comparison with a report
+//! of the worst trajectory, and artifacts under `target/test-artifacts/` on failure.
+#![allow(dead_code)]
+
+use duffsweep::config::{SweepConfig, SweepInputs};
+use duffsweep::gpu::{GpuContext, GpuEnsemble};
+use duffsweep::models::{Input, Model};
+use std::path::PathBuf;
+
+/// A GPU ensemble on the first adapter, or None (printed) when there is none; panics instead when
+/// `DUFFSWEEP_REQUIRE_GPU=1`, so a run meant to exercise the GPU cannot pass silently.
+pub fn gpu_or_skip(test: &str) -> Option<GpuEnsemble> {
+    let require = std::env::var("DUFFSWEEP_REQUIRE_GPU").map(|v| v == "1").unwrap_or(false);
+    match GpuContext::open(false) {
+        Ok(Some(ctx)) => {
+            eprintln!("{test}: running on adapter {} ({})", ctx.info.name, ctx.info.backend);
+            Some(GpuEnsemble::new(ctx).expect("ensemble kernel compiles"))
+        }
+        Ok(None) | Err(_) if !require => {
+            eprintln!("{test}: SKIPPED: no wgpu adapter (set DUFFSWEEP_REQUIRE_GPU=1 to make this fail)");
+            None
+        }
+        other => panic!(
+            "{test}: DUFFSWEEP_REQUIRE_GPU=1 but no usable wgpu adapter: {:?}",
+            other.err()
+        ),
+    }
+}
+
+/// A validated config from (input, RANGE) pairs and optional times.
+pub fn config(model: Model, ranges: &[(Input, &str)], dt: f64, t_end: f64, t_measure: f64) -> SweepConfig {
+    let inp = SweepInputs {
+        model: Some(model),
+        ranges: ranges.iter().map(|(i, s)| (*i, Some(s.to_string()))).collect(),
+        dt: Some(format!("{dt}")),
+        t_end: Some(format!("{t_end}")),
+        t_measure: Some(format!("{t_measure}")),
+        quiet: true,
+        ..Default::default()
+    };
+    SweepConfig::from_inputs(&inp).expect("valid test config")
+}
+
+/// Folder for artifacts of failed comparisons.
+pub fn artifact_dir() -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .map(|p| p.join("test-artifacts"))
+        .unwrap_or_else(|| PathBuf::from("target/test-artifacts"));
+    std::fs::create_dir_all(&d).ok();
+    d
+}
+
+/// Asserts |g − c| ≤ atol + rtol |c| elementwise; on failure writes both series to
+/// `target/test-artifacts/NAME.csv` and reports the worst element.
+pub fn assert_close(name: &str, what: &str, g: &[f64], c: &[f64], atol: f64, rtol: f64) {
+    assert_eq!(g.len(), c.len());
+    let mut worst = (0usize, 0.0f64, 0.0f64);
+    for (i, (a, b)) in g.iter().zip(c).enumerate() {
+        let err = (a - b).abs();
+        let excess = err / (atol + rtol * b.abs());
+        if !(excess <= worst.2) {
+            worst = (i, err, excess);
+        }
+    }
+    if !(worst.2 <= 1.0) {
+        let path = artifact_dir().join(format!("{name}-{what}.csv"));
+        let mut s = String::from("index,first,second\n");
+        for (i, (a, b)) in g.iter().zip(c).enumerate() {
+            s.push_str(&format!("{i},{a:e},{b:e}\n"));
+        }
+        std::fs::write(&path, s).ok();
+        panic!(
+            "{name}: {what} differs at trajectory {} by {:e} (atol {atol:e}, rtol {rtol:e}); values {} vs {}; both series in {}",
+            worst.0, worst.1, g[worst.0], c[worst.0], path.display()
+        );
+    }
+    eprintln!("{name}: {what} worst error {:e} at trajectory {}", worst.1, worst.0);
+}

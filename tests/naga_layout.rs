@@ -1,0 +1,113 @@
+//! The WGSL kernels against the Rust side, CPU only: every shared struct's size and member
+//! offsets, every binding and the workgroup size, the SoA field tables, and validation of the
+//! assembled kernel with the capabilities the device is actually opened with (no f64).
+
+use duffsweep::gpu::ensemble::ensemble_bindings;
+use duffsweep::kernels::ensemble::Traj;
+use duffsweep::layout::*;
+use duffsweep::shaders;
+use naga::valid::{Capabilities, ValidationFlags, Validator};
+
+fn module() -> naga::Module {
+    let src = shaders::ensemble_source();
+    naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("ensemble WGSL does not parse:\n{}", e.emit_to_string(&src)))
+}
+
+#[test]
+fn ensemble_kernel_validates_without_f64() {
+    let m = module();
+    // wgpu requests no features: validate with naga's defaults less SHADER_FLOAT64.
+    let caps = Capabilities::default() - Capabilities::FLOAT64;
+    let mut v = Validator::new(ValidationFlags::all(), caps);
+    v.validate(&m).unwrap_or_else(|e| panic!("ensemble kernel fails validation: {e:?}"));
+}
+
+#[test]
+fn sim_params_matches_rust() {
+    let m = module();
+    let (_, ty) = m
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some("SimParams"))
+        .expect("SimParams declared in common.wgsl");
+    let naga::TypeInner::Struct { members, span } = &ty.inner else {
+        panic!("SimParams is not a struct")
+    };
+    assert_eq!(*span as usize, std::mem::size_of::<SimParams>(), "SimParams size");
+    let rust = sim_params_offsets();
+    assert_eq!(members.len(), rust.len(), "SimParams member count");
+    for (mem, (name, off)) in members.iter().zip(rust) {
+        assert_eq!(mem.name.as_deref(), Some(name), "member order");
+        assert_eq!(mem.offset as usize, off, "offset of {name}");
+    }
+}
+
+#[test]
+fn bindings_and_workgroup_size_match_gpu_module() {
+    let m = module();
+    let mut found = Vec::new();
+    for (_, g) in m.global_variables.iter() {
+        if let Some(rb) = &g.binding {
+            assert_eq!(rb.group, 0);
+            let (kind, read_only) = match g.space {
+                naga::AddressSpace::Uniform => ("uniform", true),
+                naga::AddressSpace::Storage { access } => {
+                    ("storage", !access.contains(naga::StorageAccess::STORE))
+                }
+                other => panic!("unexpected address space {other:?}"),
+            };
+            found.push((rb.binding, kind, read_only));
+        }
+    }
+    found.sort();
+    let mut want = ensemble_bindings();
+    want.sort();
+    assert_eq!(found, want);
+    let ep = m
+        .entry_points
+        .iter()
+        .find(|e| e.name == shaders::ENSEMBLE_ENTRY)
+        .expect("entry point");
+    assert_eq!(ep.stage, naga::ShaderStage::Compute);
+    assert_eq!(ep.workgroup_size, [WORKGROUP_SIZE, 1, 1]);
+}
+
+#[test]
+fn state_field_tables_match_the_twin() {
+    assert_eq!(Traj::<f32>::FLOAT_NAMES, &STATE_F_FIELDS[..]);
+    assert_eq!(Traj::<f32>::INT_NAMES, &STATE_U_FIELDS[..]);
+    // The WGSL Traj struct declares the same fields in the same order, then the ring.
+    let m = module();
+    let (_, ty) = m
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some("Traj"))
+        .expect("Traj declared in ensemble.wgsl");
+    let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+        panic!("Traj is not a struct")
+    };
+    let names: Vec<&str> = members.iter().filter_map(|m| m.name.as_deref()).collect();
+    let mut want: Vec<&str> = STATE_F_FIELDS.iter().chain(STATE_U_FIELDS.iter()).copied().collect();
+    want.push("ring");
+    assert_eq!(names, want);
+    let ring = members.last().unwrap();
+    match &m.types[ring.ty].inner {
+        naga::TypeInner::Array { size: naga::ArraySize::Constant(n), .. } => {
+            assert_eq!(n.get() as usize, RING_LEN)
+        }
+        other => panic!("ring is {other:?}"),
+    }
+}
+
+#[test]
+fn every_wgsl_file_names_its_twin() {
+    for (name, src) in shaders::ENSEMBLE_FILES {
+        let first = src.lines().next().unwrap_or("");
+        let stem = name.trim_end_matches(".wgsl");
+        if stem == "common" {
+            assert!(first.contains("layout.rs"), "{name} first line: {first}");
+        } else {
+            assert!(first.contains(&format!("src/kernels/{stem}.rs")), "{name} first line: {first}");
+        }
+    }
+}
