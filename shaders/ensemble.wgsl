@@ -26,7 +26,6 @@ struct Traj {
     rs: f32,
     omega_hat: f32,
     u: f32,
-    tloc: f32,
     sum_xc: f32,
     sum_xs: f32,
     sum_fc: f32,
@@ -41,7 +40,9 @@ struct Traj {
     rate: f32,
     peak: f32,
     phase_acc: f32,
+    phase_c: f32,
     time_acc: f32,
+    time_c: f32,
     rmin1: f32,
     rmax1: f32,
     amin1: f32,
@@ -55,6 +56,7 @@ struct Traj {
     status: u32,
     nmeas: u32,
     steps_done: u32,
+    nloc: u32,
     ring: array<f32, RING_LEN>,
 }
 
@@ -90,7 +92,6 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.rs = state_f[SF_RS * n + i];
     t.omega_hat = state_f[SF_OMEGA_HAT * n + i];
     t.u = state_f[SF_U * n + i];
-    t.tloc = state_f[SF_TLOC * n + i];
     t.sum_xc = state_f[SF_SUM_XC * n + i];
     t.sum_xs = state_f[SF_SUM_XS * n + i];
     t.sum_fc = state_f[SF_SUM_FC * n + i];
@@ -105,7 +106,9 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.rate = state_f[SF_RATE * n + i];
     t.peak = state_f[SF_PEAK * n + i];
     t.phase_acc = state_f[SF_PHASE_ACC * n + i];
+    t.phase_c = state_f[SF_PHASE_C * n + i];
     t.time_acc = state_f[SF_TIME_ACC * n + i];
+    t.time_c = state_f[SF_TIME_C * n + i];
     t.rmin1 = state_f[SF_RMIN1 * n + i];
     t.rmax1 = state_f[SF_RMAX1 * n + i];
     t.amin1 = state_f[SF_AMIN1 * n + i];
@@ -119,6 +122,7 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.status = state_u[SU_STATUS * n + i];
     t.nmeas = state_u[SU_NMEAS * n + i];
     t.steps_done = state_u[SU_STEPS_DONE * n + i];
+    t.nloc = state_u[SU_NLOC * n + i];
     for (var k = 0u; k < RING_LEN; k++) {
         t.ring[k] = rings[k * n + i];
     }
@@ -136,7 +140,6 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_f[SF_RS * n + i] = (*t).rs;
     state_f[SF_OMEGA_HAT * n + i] = (*t).omega_hat;
     state_f[SF_U * n + i] = (*t).u;
-    state_f[SF_TLOC * n + i] = (*t).tloc;
     state_f[SF_SUM_XC * n + i] = (*t).sum_xc;
     state_f[SF_SUM_XS * n + i] = (*t).sum_xs;
     state_f[SF_SUM_FC * n + i] = (*t).sum_fc;
@@ -151,7 +154,9 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_f[SF_RATE * n + i] = (*t).rate;
     state_f[SF_PEAK * n + i] = (*t).peak;
     state_f[SF_PHASE_ACC * n + i] = (*t).phase_acc;
+    state_f[SF_PHASE_C * n + i] = (*t).phase_c;
     state_f[SF_TIME_ACC * n + i] = (*t).time_acc;
+    state_f[SF_TIME_C * n + i] = (*t).time_c;
     state_f[SF_RMIN1 * n + i] = (*t).rmin1;
     state_f[SF_RMAX1 * n + i] = (*t).rmax1;
     state_f[SF_AMIN1 * n + i] = (*t).amin1;
@@ -165,6 +170,7 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_u[SU_STATUS * n + i] = (*t).status;
     state_u[SU_NMEAS * n + i] = (*t).nmeas;
     state_u[SU_STEPS_DONE * n + i] = (*t).steps_done;
+    state_u[SU_NLOC * n + i] = (*t).nloc;
     for (var k = 0u; k < RING_LEN; k++) {
         rings[k * n + i] = (*t).ring[k];
     }
@@ -222,12 +228,12 @@ fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
         let x2s = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
         let ang = w * dt * s;
         let fs = cd0 * cos(ang) - sd0 * sin(ang);
-        let ts = (*t).tloc + s * dt;
+        let ts = (f32((*t).nloc) + s) * dt;
         fit_push(t, p, sim, xs, fs, x2s, ts, (1.0 - s) * dt, step);
         kcross += 1.0;
     }
     (*t).u = u_new - (kcross - 1.0);
-    (*t).tloc += dt;
+    (*t).nloc += 1u;
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)

@@ -23,6 +23,13 @@ fn basis(k: u32) -> vec2<f32> {
     return vec2<f32>(cos(th), sin(th));
 }
 
+// Kahan-compensated sum + x; returns (sum, compensation).
+fn kahan_add(sum: f32, comp: f32, x: f32) -> vec2<f32> {
+    let y = x - comp;
+    let s = sum + y;
+    return vec2<f32>(s, (s - sum) - y);
+}
+
 fn time_slot(head: u32, j: u32) -> u32 {
     return (head + NTIME - j) % NTIME;
 }
@@ -100,11 +107,11 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x
         fit_recompute(t);
     }
     if h == 0u {
-        let off = ts;
+        let off = f32((*t).nloc) * sim.dt;
         for (var j = 0u; j < NTIME; j++) {
             (*t).ring[RING_T * NFIT + j] -= off;
         }
-        (*t).tloc -= off;
+        (*t).nloc = 0u;
     }
     if !full {
         return;
@@ -141,8 +148,12 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x
 
     if step >= sim.measure_step {
         (*t).nmeas += 1u;
-        (*t).phase_acc += slot_phase - db;
-        (*t).time_acc += dts;
+        let pa = kahan_add((*t).phase_acc, (*t).phase_c, slot_phase - db);
+        (*t).phase_acc = pa.x;
+        (*t).phase_c = pa.y;
+        let ta = kahan_add((*t).time_acc, (*t).time_c, dts);
+        (*t).time_acc = ta.x;
+        (*t).time_c = ta.y;
         let mid = sim.measure_step + (sim.total_steps - sim.measure_step) / 2u;
         if step < mid {
             (*t).rmin1 = min((*t).rmin1, rate);

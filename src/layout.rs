@@ -101,14 +101,14 @@ pub const PARAM_FIELDS: [&str; 9] = [
 
 /// Float state of a trajectory, stored SoA in this order (`Traj` in kernels/ensemble.rs and in
 /// ensemble.wgsl load and store these fields in exactly this order).
-pub const STATE_F_FIELDS: [&str; 34] = [
-    "x", "v", "x2", "v2", "cd", "sd", "rc", "rs", "omega_hat", "u", "tloc", "sum_xc", "sum_xs",
+pub const STATE_F_FIELDS: [&str; 35] = [
+    "x", "v", "x2", "v2", "cd", "sd", "rc", "rs", "omega_hat", "u", "sum_xc", "sum_xs",
     "sum_fc", "sum_fs", "sum_2c", "sum_2s", "sum_db", "beta_prev", "amp", "amp2", "lag", "rate",
-    "peak", "phase_acc", "time_acc", "rmin1", "rmax1", "amin1", "amax1", "rmin2", "rmax2", "amin2",
+    "peak", "phase_acc", "phase_c", "time_acc", "time_c", "rmin1", "rmax1", "amin1", "amax1", "rmin2", "rmax2", "amin2",
     "amax2",
 ];
 /// Integer state of a trajectory, stored SoA in this order.
-pub const STATE_U_FIELDS: [&str; 5] = ["head", "count", "status", "nmeas", "steps_done"];
+pub const STATE_U_FIELDS: [&str; 6] = ["head", "count", "status", "nmeas", "steps_done", "nloc"];
 
 /// Binding numbers of the ensemble kernel (group 0).
 pub const BIND_SIM: u32 = 0;

@@ -46,8 +46,6 @@ pub struct Traj<F> {
     pub omega_hat: F,
     /// Fraction of the current slot of the basis clock.
     pub u: F,
-    /// Local time at the start of the current step (re-based every two periods of samples).
-    pub tloc: F,
     pub sum_xc: F,
     pub sum_xs: F,
     pub sum_fc: F,
@@ -62,7 +60,11 @@ pub struct Traj<F> {
     pub rate: F,
     pub peak: F,
     pub phase_acc: F,
+    /// Compensation of the Kahan sum `phase_acc`.
+    pub phase_c: F,
     pub time_acc: F,
+    /// Compensation of the Kahan sum `time_acc`.
+    pub time_c: F,
     pub rmin1: F,
     pub rmax1: F,
     pub amin1: F,
@@ -77,6 +79,9 @@ pub struct Traj<F> {
     pub nmeas: u32,
     /// Steps taken (the GPU's readback is checked against the run's total).
     pub steps_done: u32,
+    /// Steps since the local time origin (re-based every two periods of samples): local time is
+    /// `nloc · dt`, one rounding, never a running f32 sum of dt.
+    pub nloc: u32,
     pub ring: [F; RING_LEN],
 }
 
@@ -105,7 +110,6 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
         rs: half.sin(),
         omega_hat: w,
         u: z,
-        tloc: z,
         sum_xc: z,
         sum_xs: z,
         sum_fc: z,
@@ -120,7 +124,9 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
         rate: w,
         peak: z,
         phase_acc: z,
+        phase_c: z,
         time_acc: z,
+        time_c: z,
         rmin1: big,
         rmax1: -big,
         amin1: big,
@@ -134,6 +140,7 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
         status: STATUS_RUNNING,
         nmeas: 0,
         steps_done: 0,
+        nloc: 0,
         ring: [z; RING_LEN],
     }
 }
@@ -190,12 +197,12 @@ pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: 
         let x2s = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
         let ang = w * dt * s;
         let fs = cd0 * ang.cos() - sd0 * ang.sin();
-        let ts = t.tloc + s * dt;
+        let ts = (F::from_f64(t.nloc as f64) + s) * dt;
         fit_push(t, p, sim, xs, fs, x2s, ts, (c::<F>(1.0) - s) * dt, step);
         kcross += c(1.0);
     }
     t.u = u_new - (kcross - c(1.0));
-    t.tloc += dt;
+    t.nloc += 1;
 }
 
 /// `steps` consecutive steps from global step `step0` (the body of the WGSL entry point).
@@ -234,7 +241,7 @@ macro_rules! traj_fields {
     };
 }
 
-traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, tloc, sum_xc, sum_xs, sum_fc,
+traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, sum_xc, sum_xs, sum_fc,
     sum_fs, sum_2c, sum_2s, sum_db, beta_prev, amp, amp2, lag, rate, peak, phase_acc,
-    time_acc, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2;
-    ints: head, count, status, nmeas, steps_done);
+    phase_c, time_acc, time_c, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2;
+    ints: head, count, status, nmeas, steps_done, nloc);

@@ -57,6 +57,15 @@ pub fn basis<F: Real>(k: u32) -> (F, F) {
     (th.cos(), th.sin())
 }
 
+/// Kahan-compensated `sum += x` (the measurement's long sums stay exact to f32 rounding).
+#[inline(always)]
+pub fn kahan_add<F: Real>(sum: &mut F, comp: &mut F, x: F) {
+    let y = x - *comp;
+    let s = *sum + y;
+    *comp = (s - *sum) - y;
+    *sum = s;
+}
+
 /// Index in the sample-time ring of the sample `j` samples before the one at `head`.
 #[inline(always)]
 pub fn time_slot(head: u32, j: u32) -> usize {
@@ -149,12 +158,13 @@ pub fn fit_push<F: Real>(
         fit_recompute(t);
     }
     // Re-base the local time every two periods of samples, so it stays small in f32.
+    // The origin moves to the start of the current step (a whole number of steps).
     if h == 0 {
-        let off = ts;
+        let off = F::from_f64(t.nloc as f64) * sim.dt;
         for j in 0..NTIME {
             t.ring[RING_T * NFIT + j] -= off;
         }
-        t.tloc -= off;
+        t.nloc = 0;
     }
     if !full {
         return;
@@ -198,8 +208,8 @@ pub fn fit_push<F: Real>(
     // Measurement over the last t-measure, split in two halves for the settling verdict.
     if step >= sim.measure_step {
         t.nmeas += 1;
-        t.phase_acc += slot_phase - db;
-        t.time_acc += dts;
+        kahan_add(&mut t.phase_acc, &mut t.phase_c, slot_phase - db);
+        kahan_add(&mut t.time_acc, &mut t.time_c, dts);
         let mid = sim.measure_step + (sim.total_steps - sim.measure_step) / 2;
         if step < mid {
             t.rmin1 = t.rmin1.min(rate);
