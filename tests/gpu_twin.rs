@@ -1,0 +1,129 @@
+//! GPU against the CPU f32 twin: the same ensembles (each model, both methods) on the wgpu
+//! adapter and on the CPU agree on every observable within the tolerances below; and the f32
+//! twin against f64. Skips with a message without an adapter; fails under DUFFSWEEP_REQUIRE_GPU=1.
+//!
+//! Tolerances (non-chaotic, settled cases): frequency, amplitude and peak 2e-5 relative, phase lag
+//! 2e-5 rad absolute. GPU and CPU differ only in cos/sin/atan2/sqrt rounding. Exception: the
+//! coupled model's amplitudes get 2e-4 relative, because near the plateau the high-Q linear mode
+//! amplifies frequency differences (d ln A2 / d ln Ω = 2Ω²/(ω2² − Ω²) is of order 100 there).
+
+mod common;
+
+use common::{assert_close, config, gpu_or_skip};
+use duffsweep::config::{Method, SweepConfig};
+use duffsweep::cpu;
+use duffsweep::models::{Input, Model};
+use duffsweep::observables::{observe, Observables, Status};
+use duffsweep::sweep::grid::chunk_inputs;
+
+fn cases() -> Vec<(&'static str, SweepConfig)> {
+    let ss = config(
+        Model::SelfSustained,
+        &[(Input::Phi0, "0.1pi:0.9pi:10"), (Input::X0, "0,3")],
+        0.01,
+        600.0,
+        60.0,
+    );
+    let forced = config(Model::Forced, &[(Input::OmegaDrive, "0.6:2.4:10"), (Input::X0, "0,3")], 0.01, 300.0, 60.0);
+    let coupled = config(
+        Model::Coupled,
+        &[(Input::Phi0, "0.2pi,0.44pi,0.56pi"), (Input::X2_0, "0,0.2")],
+        0.01,
+        1500.0,
+        100.0,
+    );
+    let mut out = Vec::new();
+    for (name, c) in [("self-sustained", ss), ("forced", forced), ("coupled", coupled)] {
+        for m in [Method::Rk4, Method::Rk2] {
+            let mut c2 = c.clone();
+            c2.method = m;
+            let label = if m == Method::Rk4 { "rk4" } else { "rk2" };
+            out.push((Box::leak(format!("{name}-{label}").into_boxed_str()) as &str, c2));
+        }
+    }
+    out
+}
+
+/// (atol, rtol) of one observable in one case.
+fn tolerance(case: &str, what: &str) -> (f64, f64) {
+    match what {
+        "phase_lag" => (2e-5, 0.0),
+        "amplitude" | "amplitude2" | "peak" if case.starts_with("coupled") => (1e-6, 2e-4),
+        _ => (1e-6, 2e-5),
+    }
+}
+
+fn columns(o: &[Observables]) -> Vec<(&'static str, Vec<f64>)> {
+    vec![
+        ("frequency", o.iter().map(|x| x.frequency).collect()),
+        ("amplitude", o.iter().map(|x| x.amplitude).collect()),
+        ("amplitude2", o.iter().map(|x| x.amplitude2).collect()),
+        ("peak", o.iter().map(|x| x.peak).collect()),
+        ("phase_lag", o.iter().map(|x| x.phase_lag).collect()),
+    ]
+}
+
+#[test]
+fn gpu_matches_cpu_f32_twin_for_every_model_and_method() {
+    let Some(mut gpu) = gpu_or_skip("gpu_matches_cpu_f32_twin") else { return };
+    for (name, cfg) in cases() {
+        let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+        let g: Vec<Observables> = gpu.run(&cfg, &inputs).unwrap().iter().map(|t| observe(t, cfg.settle_tol)).collect();
+        let c = cpu::run_chunk::<f32>(&cfg, &inputs);
+        assert!(g.iter().all(|o| o.status != Status::Diverged), "{name}: a GPU trajectory diverged");
+        for ((what, gv), (_, cv)) in columns(&g).into_iter().zip(columns(&c)) {
+            let (atol, rtol) = tolerance(name, what);
+            assert_close(name, what, &gv, &cv, atol, rtol);
+        }
+    }
+}
+
+#[test]
+fn f32_twin_matches_f64_reference() {
+    for (name, cfg) in cases() {
+        let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+        let a = cpu::run_chunk::<f32>(&cfg, &inputs);
+        let b = cpu::run_chunk::<f64>(&cfg, &inputs);
+        for ((what, av), (_, bv)) in columns(&a).into_iter().zip(columns(&b)) {
+            let (atol, rtol) = tolerance(name, what);
+            assert_close(name, what, &av, &bv, atol, rtol);
+        }
+    }
+}
+
+#[test]
+fn gpu_readback_round_trips_the_state_layout() {
+    // Zero-length runs are refused by validation, so use a run of 1 step and compare the full
+    // state (every SoA field, the ring) with the twin after the same step.
+    let Some(mut gpu) = gpu_or_skip("gpu_readback_round_trips") else { return };
+    let mut cfg = config(Model::Coupled, &[(Input::Phi0, "0.3,0.7"), (Input::X2_0, "0.1")], 0.01, 30.0, 30.0);
+    cfg.t_end = 0.05; // 5 steps: the first samples land in the ring
+    let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let g = gpu.run(&cfg, &inputs).unwrap();
+    for (gt, inp) in g.iter().zip(&inputs) {
+        let ct = cpu::run_one::<f32>(&cfg, inp);
+        assert_eq!(gt.ints(), ct.ints());
+        for (k, (a, b)) in gt.floats().iter().zip(ct.floats()).enumerate() {
+            assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "field {} : {a} vs {b}", duffsweep::layout::STATE_F_FIELDS[k]);
+        }
+        for k in 0..duffsweep::layout::RING_LEN {
+            assert!((gt.ring[k] - ct.ring[k]).abs() <= 1e-5 * (1.0 + ct.ring[k].abs()), "ring {k}");
+        }
+    }
+}
+
+#[test]
+fn one_diverging_trajectory_does_not_spoil_the_others() {
+    // β < 0 with a large start escapes to infinity (softening Duffing); its neighbours settle.
+    let cfg = config(Model::Forced, &[(Input::OmegaDrive, "1.2"), (Input::Beta, "-1,0.1"), (Input::X0, "3")], 0.01, 200.0, 40.0);
+    let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let c = cpu::run_chunk::<f32>(&cfg, &inputs);
+    assert_eq!(c[0].status, Status::Diverged);
+    assert_eq!(c[1].status, Status::Ok);
+    if let Some(mut gpu) = gpu_or_skip("one_diverging_trajectory") {
+        let g: Vec<Observables> = gpu.run(&cfg, &inputs).unwrap().iter().map(|t| observe(t, cfg.settle_tol)).collect();
+        assert_eq!(g[0].status, Status::Diverged);
+        assert_eq!(g[1].status, Status::Ok);
+        assert!((g[1].amplitude - c[1].amplitude).abs() < 1e-5 * c[1].amplitude);
+    }
+}

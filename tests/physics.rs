@@ -1,0 +1,127 @@
+//! Known answers of the ensemble numerics (CPU, f64):
+//! - the paper's Fig. 2 set with the default times: every φ0 = k·0.01π, k = 1…99, from rest and
+//!   from x0 = 5 settles (status ok) with phase_lag = φ0 within 1e-4 rad;
+//! - self-consistency: the forced model at Ω = the measured frequency, started from the
+//!   self-sustained final state, stays on the same orbit (same amplitude, lag φ0);
+//! - the weakly nonlinear limit matches harmonic balance, eq. (algeb), within 1e-3.
+
+mod common;
+
+use common::config;
+use duffsweep::analysis::hb;
+use duffsweep::config::{SweepConfig, SweepInputs};
+use duffsweep::cpu;
+use duffsweep::kernels::ensemble::{init_traj, run_steps};
+use duffsweep::layout::MODEL_FORCED;
+use duffsweep::models::{Input, Model};
+use duffsweep::observables::{observe, Status};
+use duffsweep::sweep::grid::{chunk_inputs, traj_params};
+use std::f64::consts::PI;
+
+#[test]
+fn fig2_every_phi0_settles_on_its_phase_lag_from_rest_and_from_x0_5() {
+    let inp = SweepInputs {
+        ranges: vec![(Input::X0, Some("0,5".into()))],
+        precision: Some(duffsweep::config::Precision::F64),
+        quiet: true,
+        ..Default::default()
+    };
+    let cfg = SweepConfig::from_inputs(&inp).unwrap();
+    assert_eq!(cfg.n_trajectories(), 198);
+    let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let obs = cpu::run_chunk::<f64>(&cfg, &inputs);
+    let mut worst = 0.0f64;
+    for (inp, o) in inputs.iter().zip(&obs) {
+        let phi0 = inp[Input::Phi0 as usize];
+        let err = (o.phase_lag - phi0).abs();
+        worst = worst.max(err);
+        assert_eq!(o.status, Status::Ok, "φ0 = {phi0}, x0 = {}: {o:?}", inp[Input::X0 as usize]);
+        assert!(err < 1e-4, "φ0 = {phi0}, x0 = {}: lag {} (error {err:e})", inp[Input::X0 as usize], o.phase_lag);
+    }
+    eprintln!("worst |phase_lag − φ0| = {worst:e}");
+}
+
+/// The forced model at Ω = `omega`, started from the self-sustained final state `ts` with the
+/// drive phase continuing the self-sustaining force's phase, observed over the last `t_measure`.
+fn forced_from(ts: &duffsweep::kernels::ensemble::Traj<f64>, omega: f64, t_end: f64, t_measure: f64) -> duffsweep::observables::Observables {
+    let fcfg = config(Model::Forced, &[(Input::OmegaDrive, &format!("{omega}"))], 0.01, t_end, t_measure);
+    let finp = chunk_inputs(&fcfg, 0, 1)[0];
+    let p = traj_params::<f64>(&finp);
+    let sim = cpu::sim_for::<f64>(&fcfg);
+    assert_eq!(sim.model, MODEL_FORCED);
+    let mut tf = init_traj(&p, &sim, ts.x, ts.v, 0.0, 0.0);
+    tf.cd = ts.cd;
+    tf.sd = ts.sd;
+    run_steps(&mut tf, &p, &sim, 0, sim.total_steps);
+    observe(&tf, fcfg.settle_tol)
+}
+
+#[test]
+fn forced_run_at_the_measured_frequency_stays_on_the_self_sustained_orbit() {
+    for &phi0 in &[0.3 * PI, 0.5 * PI, 5.0 * PI / 6.0] {
+        let cfg = config(Model::SelfSustained, &[(Input::Phi0, &format!("{phi0}"))], 0.01, 2000.0, 200.0);
+        let inp = chunk_inputs(&cfg, 0, 1)[0];
+        let ts = cpu::run_one::<f64>(&cfg, &inp);
+        let o = observe(&ts, cfg.settle_tol);
+        assert_eq!(o.status, Status::Ok);
+        let of = forced_from(&ts, o.frequency, 60.0, 40.0);
+        assert!((of.amplitude - o.amplitude).abs() < 1e-6 * o.amplitude, "φ0 = {phi0}: A {} vs {}", of.amplitude, o.amplitude);
+        assert!((of.phase_lag - phi0).abs() < 1e-5, "φ0 = {phi0}: forced lag {}", of.phase_lag);
+        assert!((of.frequency - o.frequency).abs() < 1e-7 * o.frequency);
+        // The paper's point: φ0 = 5π/6 lies on the middle branch, unstable under frequency
+        // control, so given time the forced run leaves the orbit; the others stay on it.
+        let long = forced_from(&ts, o.frequency, 1500.0, 200.0);
+        let moved = (long.amplitude - o.amplitude).abs() / o.amplitude;
+        if phi0 > 0.8 * PI {
+            assert!(moved > 0.1, "φ0 = 5π/6 should be unstable under frequency control: moved {moved}");
+        } else {
+            assert!(moved < 1e-6, "φ0 = {phi0}: stable forced orbit moved by {moved}");
+        }
+    }
+}
+
+#[test]
+fn weakly_nonlinear_limit_matches_harmonic_balance() {
+    let (q_inv, beta_tilde, f0) = (0.01, 1e-4, 0.01);
+    let cfg = {
+        let inp = SweepInputs {
+            ranges: vec![
+                (Input::Phi0, Some("0.1pi:0.9pi:9".into())),
+                (Input::QInv, Some(format!("{q_inv}"))),
+                (Input::F0, Some(format!("{f0}"))),
+            ],
+            beta_tilde: Some(format!("{beta_tilde}")),
+            t_end: Some("4000".into()),
+            t_measure: Some("200".into()),
+            precision: Some(duffsweep::config::Precision::F64),
+            quiet: true,
+            ..Default::default()
+        };
+        SweepConfig::from_inputs(&inp).unwrap()
+    };
+    let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let obs = cpu::run_chunk::<f64>(&cfg, &inputs);
+    for (inp, o) in inputs.iter().zip(&obs) {
+        let phi0 = inp[Input::Phi0 as usize];
+        let sols = hb::self_sustained(phi0, f0, q_inv, beta_tilde);
+        assert_eq!(sols.len(), 1, "one HB branch at φ0 = {phi0}");
+        let s = sols[0];
+        let (r1, r2) = hb::residual(s, phi0, f0, q_inv, beta_tilde);
+        assert!(r1.abs() < 1e-12 && r2.abs() < 1e-12);
+        assert_eq!(o.status, Status::Ok, "φ0 = {phi0}: {o:?}");
+        assert!((o.frequency - s.frequency).abs() < 1e-3 * s.frequency, "φ0 = {phi0}: Ω {} vs HB {}", o.frequency, s.frequency);
+        assert!((o.amplitude - s.amplitude).abs() < 1e-3 * s.amplitude, "φ0 = {phi0}: A {} vs HB {}", o.amplitude, s.amplitude);
+    }
+}
+
+#[test]
+fn harmonic_balance_branch_count_for_the_fig2_set() {
+    // Fig. 2 set: one solution for each φ0 (the resonance curve is single-valued in φ0).
+    for k in 1..100 {
+        let phi0 = k as f64 * 0.01 * PI;
+        let sols = hb::self_sustained(phi0, 1.0, 0.1, 0.1);
+        assert_eq!(sols.len(), 1, "φ0 = {phi0}: {sols:?}");
+        let (r1, r2) = hb::residual(sols[0], phi0, 1.0, 0.1, 0.1);
+        assert!(r1.abs() < 1e-10 && r2.abs() < 1e-10);
+    }
+}
