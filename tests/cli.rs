@@ -1,0 +1,200 @@
+//! The real binary in a fresh temp folder per test: CSV header and row order, the metadata
+//! sidecar, stdout output, and every bad-input case (one sentence naming the flag, exit code 2,
+//! no output file, no temporary left behind). Plus property tests of RANGE parsing.
+
+use duffsweep::output::csv_out::header;
+use duffsweep::sweep::range::parse_range;
+use proptest::prelude::*;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn run(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .args(args)
+        .current_dir(dir)
+        .env("XDG_RUNTIME_DIR", dir)
+        .output()
+        .expect("binary runs")
+}
+
+fn files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    v.sort();
+    v
+}
+
+const QUICK: [&str; 6] = ["--backend", "cpu", "--t-end", "200", "--t-measure", "50"];
+
+#[test]
+fn sweep_writes_header_rows_in_order_and_sidecar() {
+    let d = tempfile::tempdir().unwrap();
+    let args = vec![
+        "sweep", "--phi0", "0.2pi:0.8pi:4", "--x0", "0,1", "-o", "out.csv", "--quiet", "--backend", "cpu",
+        "--t-end", "800", "--t-measure", "100",
+    ];
+    let o = run(d.path(), &args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(files(d.path()), vec!["out.csv", "out.csv.json"]);
+    let mut r = csv::Reader::from_path(d.path().join("out.csv")).unwrap();
+    let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(h, header());
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    assert_eq!(rows.len(), 8);
+    // phi0 varies slowest, x0 fastest; unused inputs are empty.
+    let phi: Vec<f64> = rows.iter().map(|x| x[0].parse().unwrap()).collect();
+    let x0: Vec<f64> = rows.iter().map(|x| x[9].parse().unwrap()).collect();
+    assert!(phi.windows(2).all(|w| w[0] <= w[1]));
+    assert!((phi[0] - 0.2 * std::f64::consts::PI).abs() < 1e-15);
+    assert_eq!(x0, vec![0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0]);
+    assert_eq!(&rows[0][2], "", "omega_drive is empty for self-sustained");
+    assert_eq!(&rows[0][17], "", "amplitude2 is empty for self-sustained");
+    assert!(rows.iter().all(|x| &x[20] == "ok"));
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("out.csv.json")).unwrap()).unwrap();
+    assert_eq!(meta["device"]["backend"], "cpu");
+    assert_eq!(meta["n_trajectories"], 8);
+    assert_eq!(meta["precision"], "f32");
+    assert_eq!(meta["method"], "rk4");
+    assert!(meta["wall_time_s"].as_f64().unwrap() > 0.0);
+    assert!(meta["version"].is_string());
+}
+
+#[test]
+fn sweep_to_stdout_and_meta_flag() {
+    let d = tempfile::tempdir().unwrap();
+    let mut args = vec!["sweep", "--model", "forced", "--omega", "1.2,1.5", "--meta", "m.json"];
+    args.extend(QUICK);
+    let o = run(d.path(), &args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8(o.stdout).unwrap();
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 3);
+    assert_eq!(lines[0], header().join(","));
+    assert_eq!(files(d.path()), vec!["m.json"]);
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert!(err.contains("cpu"), "stderr names the backend: {err}");
+}
+
+#[test]
+fn coupled_model_writes_amplitude2() {
+    let d = tempfile::tempdir().unwrap();
+    let o = run(d.path(), &["sweep", "--model", "coupled", "--phi0", "0.5", "--backend", "cpu", "--t-end", "300", "--t-measure", "50", "--quiet"]);
+    assert!(o.status.success());
+    let out = String::from_utf8(o.stdout).unwrap();
+    let row: Vec<&str> = out.lines().nth(1).unwrap().split(',').collect();
+    assert!(row[17].parse::<f64>().unwrap() > 0.0, "amplitude2 = {}", row[17]);
+    assert_eq!(row[5], "1.3");
+}
+
+fn bad(args: &[&str], flag: &str) {
+    bad_lines(args, flag, true)
+}
+
+/// Like `bad`, for errors found by clap itself (an unknown enum value), whose message also lists
+/// the possible values on a second line.
+fn bad_clap(args: &[&str], flag: &str) {
+    bad_lines(args, flag, false)
+}
+
+fn bad_lines(args: &[&str], flag: &str, one_line: bool) {
+    let d = tempfile::tempdir().unwrap();
+    let mut all = vec!["sweep", "-o", "out.csv", "--backend", "cpu"];
+    all.extend(args);
+    let o = run(d.path(), &all);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{args:?}: exit {:?}, stderr {err}", o.status.code());
+    assert!(err.contains(flag), "{args:?}: message should name {flag}: {err}");
+    if one_line {
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: one line: {err}");
+    }
+    assert!(files(d.path()).is_empty(), "{args:?} left files: {:?}", files(d.path()));
+}
+
+#[test]
+fn bad_input_is_one_sentence_exit_2_and_no_file() {
+    bad(&["--dt", "0"], "--dt");
+    bad(&["--dt", "-0.01"], "--dt");
+    bad(&["--dt", "nan"], "--dt");
+    bad(&["--dt", "0.5"], "--dt");
+    bad(&["--t-end", "0"], "--t-end");
+    bad(&["--t-end", "100", "--t-measure", "200"], "--t-measure");
+    bad(&["--t-measure", "5"], "--t-measure");
+    bad(&["--phi0", "1:0:5"], "--phi0");
+    bad(&["--phi0", "0:1:0"], "--phi0");
+    bad(&["--phi0", "0:1"], "--phi0");
+    bad(&["--phi0", "inf"], "--phi0");
+    bad(&["--phi0", ""], "--phi0");
+    bad(&["--f0", "1,,2"], "--f0");
+    bad(&["--x0", "abc"], "--x0");
+    bad(&["--q-inv", "-0.1"], "--q-inv");
+    bad(&["--beta", "0.1", "--beta-tilde", "0.1"], "--beta-tilde");
+    bad(&["--omega", "1.2"], "--omega");
+    bad(&["--omega2", "1.2"], "--omega2");
+    bad(&["--j1", "0.1"], "--j1");
+    bad(&["--x2-0", "0.1"], "--x2-0");
+    bad(&["--model", "forced", "--phi0", "1"], "--phi0");
+    bad(&["--model", "forced", "--omega", "0"], "--omega");
+    bad(&["--model", "coupled", "--omega2", "-1"], "--omega2");
+    bad(&["--phi0", "0:1:100000", "--f0", "0:1:100000"], "trajectories");
+    bad(&["--settle-tol", "0"], "--settle-tol");
+    bad_clap(&["--method", "rk3"], "--method");
+    bad_clap(&["--model", "van-der-pol"], "--model");
+}
+
+#[test]
+fn info_lists_adapters_and_the_auto_choice() {
+    let d = tempfile::tempdir().unwrap();
+    let o = run(d.path(), &["info"]);
+    assert!(o.status.success());
+    let s = String::from_utf8(o.stdout).unwrap();
+    assert!(s.contains("auto picks:"), "{s}");
+}
+
+proptest! {
+    #[test]
+    fn ranges_are_inclusive_evenly_spaced(start in -100.0f64..100.0, len in 0.0f64..50.0, count in 1usize..200) {
+        let stop = start + len;
+        let s = if count == 1 { format!("{start}:{start}:1") } else { format!("{start}:{stop}:{count}") };
+        let v = parse_range("--x", &s).unwrap();
+        prop_assert_eq!(v.len(), count);
+        prop_assert_eq!(v[0], start);
+        if count > 1 {
+            prop_assert_eq!(v[count - 1], stop);
+            let h = (stop - start) / (count - 1) as f64;
+            for w in v.windows(2) {
+                prop_assert!(w[1] >= w[0]);
+                prop_assert!(((w[1] - w[0]) - h).abs() <= 1e-9 * (1.0 + h.abs() + start.abs()));
+            }
+        }
+    }
+
+    #[test]
+    fn comma_lists_round_trip(vals in proptest::collection::vec(-1e6f64..1e6, 1..20)) {
+        let s = vals.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(",");
+        prop_assert_eq!(parse_range("--x", &s).unwrap(), vals);
+    }
+
+    #[test]
+    fn pi_suffix_multiplies(m in -10.0f64..10.0) {
+        let v = parse_range("--x", &format!("{m}pi")).unwrap();
+        prop_assert!((v[0] - m * std::f64::consts::PI).abs() <= 1e-12 * (1.0 + m.abs()));
+    }
+
+    #[test]
+    fn garbage_is_rejected_naming_the_flag(s in "[a-oq-z#@ ]{1,8}") {
+        let e = parse_range("--phi0", &s).unwrap_err().to_string();
+        prop_assert!(e.contains("--phi0"));
+    }
+}
+
+#[test]
+fn pi_forms() {
+    assert_eq!(parse_range("--x", "pi").unwrap(), vec![std::f64::consts::PI]);
+    assert_eq!(parse_range("--x", "-pi").unwrap(), vec![-std::f64::consts::PI]);
+    let v = parse_range("--x", "0.01pi:0.99pi:99").unwrap();
+    assert_eq!(v.len(), 99);
+    assert!((v[49] - 0.5 * std::f64::consts::PI).abs() < 1e-15);
+}
