@@ -29,7 +29,7 @@ pub fn bench_config(model: Model, n: usize, steps: u32, precision: Precision) ->
         ranges: vec![(sweep_input, Some(range))],
         dt: Some(format!("{dt}")),
         t_end: Some(format!("{t_end}")),
-        t_measure: Some(format!("{}", (t_end / 4.0).max(26.0).min(t_end))),
+        t_measure: Some(format!("{}", (t_end / 4.0).max(60.0).min(t_end))),
         precision: Some(precision),
         backend: Some(BackendChoice::Cpu),
         quiet: true,
