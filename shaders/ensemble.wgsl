@@ -1,7 +1,7 @@
 // ensemble.wgsl, Rust twin: src/kernels/ensemble.rs
 // the per-trajectory ensemble kernel (one invocation per trajectory; state kept
 // in SoA storage buffers between dispatches).
-// (`Traj`, `Sim`, `advance`; `main` here is `run_steps` there). Trajectories are initialised on
+// (`Traj`, `Sim`, `mech_ok`, `sample_clock`, `advance`; `main` here is `run_steps` there). Trajectories are initialised on
 // the host by the twin's `init_traj` and uploaded.
 
 struct Sim {
@@ -57,7 +57,7 @@ struct Traj {
     nmeas: u32,
     steps_done: u32,
     nloc: u32,
-    ring: array<f32, RING_LEN>,
+    fit_from: u32,
 }
 
 @group(0) @binding(BIND_SIM) var<uniform> sim_params: SimParams;
@@ -65,6 +65,19 @@ struct Traj {
 @group(0) @binding(BIND_STATE_F) var<storage, read_write> state_f: array<f32>;
 @group(0) @binding(BIND_STATE_U) var<storage, read_write> state_u: array<u32>;
 @group(0) @binding(BIND_RINGS) var<storage, read_write> rings: array<f32>;
+
+// This invocation's trajectory and the SoA stride; the ring stays in storage (coalesced:
+// entry k of consecutive trajectories is contiguous), the twin keeps it in `Traj::ring`.
+var<private> traj_index: u32;
+var<private> traj_stride: u32;
+
+fn ring_get(k: u32) -> f32 {
+    return rings[k * traj_stride + traj_index];
+}
+
+fn ring_set(k: u32, v: f32) {
+    rings[k * traj_stride + traj_index] = v;
+}
 
 fn load_params(i: u32, n: u32) -> TrajParams {
     return TrajParams(
@@ -123,9 +136,7 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.nmeas = state_u[SU_NMEAS * n + i];
     t.steps_done = state_u[SU_STEPS_DONE * n + i];
     t.nloc = state_u[SU_NLOC * n + i];
-    for (var k = 0u; k < RING_LEN; k++) {
-        t.ring[k] = rings[k * n + i];
-    }
+    t.fit_from = state_u[SU_FIT_FROM * n + i];
     return t;
 }
 
@@ -171,9 +182,7 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_u[SU_NMEAS * n + i] = (*t).nmeas;
     state_u[SU_STEPS_DONE * n + i] = (*t).steps_done;
     state_u[SU_NLOC * n + i] = (*t).nloc;
-    for (var k = 0u; k < RING_LEN; k++) {
-        rings[k * n + i] = (*t).ring[k];
-    }
+    state_u[SU_FIT_FROM * n + i] = (*t).fit_from;
 }
 
 // WGSL has no isFinite built-in: NaN fails every comparison, ±inf exceeds the largest f32.
@@ -182,41 +191,13 @@ fn is_finite(a: f32) -> bool {
     return abs(a) <= 3.4028234e38;
 }
 
-fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
-    (*t).steps_done += 1u;
-    if (*t).status != STATUS_RUNNING {
-        return;
-    }
-    let dt = sim.dt;
-    let coupled = sim.model == MODEL_COUPLED;
-    let m0 = Mech((*t).x, (*t).v, (*t).x2, (*t).v2);
-    let cd0 = (*t).cd;
-    let sd0 = (*t).sd;
-    let h = rotate(cd0, sd0, (*t).rc, (*t).rs);
-    var m1: Mech;
-    if sim.method == METHOD_RK4 {
-        let o = rotate(h.x, h.y, (*t).rc, (*t).rs);
-        m1 = rk4_step(p, coupled, dt, m0, cd0, h.x, o.x);
-    } else {
-        m1 = rk2_step(p, coupled, dt, m0, cd0, h.x);
-    }
-    let bound = sim.diverge_bound;
+fn mech_ok(m1: Mech, bound: f32) -> bool {
     let finite = is_finite(m1.x) && is_finite(m1.v) && is_finite(m1.x2) && is_finite(m1.v2);
-    if !finite || abs(m1.x) > bound || abs(m1.x2) > bound {
-        (*t).status = STATUS_DIVERGED;
-        return;
-    }
-    (*t).x = m1.x;
-    (*t).v = m1.v;
-    (*t).x2 = m1.x2;
-    (*t).v2 = m1.v2;
-    let ph = advance_phasor(cd0, sd0, (*t).rc, (*t).rs);
-    (*t).cd = ph.x;
-    (*t).sd = ph.y;
-    if step >= sim.measure_step {
-        (*t).peak = max((*t).peak, abs(m1.x));
-    }
+    return finite && abs(m1.x) <= bound && abs(m1.x2) <= bound;
+}
 
+fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: Mech, cd0: f32, sd0: f32, step: u32) {
+    let dt = sim.dt;
     let w = (*t).omega_hat;
     let du = w * dt * (f32(NFIT) / TWO_PI);
     let u_old = (*t).u;
@@ -233,6 +214,35 @@ fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
         kcross += 1.0;
     }
     (*t).u = u_new - (kcross - 1.0);
+}
+
+fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
+    (*t).steps_done += 1u;
+    if (*t).status != STATUS_RUNNING {
+        return;
+    }
+    let coupled = sim.model == MODEL_COUPLED;
+    let m0 = Mech((*t).x, (*t).v, (*t).x2, (*t).v2);
+    let cd0 = (*t).cd;
+    let sd0 = (*t).sd;
+    let r = step_mech(p, coupled, sim.method == METHOD_RK4, sim.dt, m0, cd0, sd0, (*t).rc, (*t).rs);
+    let m1 = r.m;
+    if !mech_ok(m1, sim.diverge_bound) {
+        (*t).status = STATUS_DIVERGED;
+        return;
+    }
+    (*t).x = m1.x;
+    (*t).v = m1.v;
+    (*t).x2 = m1.x2;
+    (*t).v2 = m1.v2;
+    (*t).cd = r.ph.x;
+    (*t).sd = r.ph.y;
+    if step >= sim.measure_step {
+        (*t).peak = max((*t).peak, abs(m1.x));
+    }
+    if step >= (*t).fit_from {
+        sample_clock(t, p, sim, m0, m1, cd0, sd0, step);
+    }
     (*t).nloc += 1u;
 }
 
@@ -253,6 +263,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         sim_params.measure_step,
         sim_params.total_steps,
     );
+    traj_index = i;
+    traj_stride = n;
     let p = load_params(i, n);
     var t = load_traj(i, n);
     for (var k = 0u; k < sim_params.steps; k++) {

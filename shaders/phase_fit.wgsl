@@ -44,13 +44,13 @@ fn fit_recompute(t: ptr<function, Traj>) {
     var sdb = 0.0;
     for (var k = 0u; k < NFIT; k++) {
         let b = basis(k);
-        xc += (*t).ring[RING_X * NFIT + k] * b.x;
-        xs += (*t).ring[RING_X * NFIT + k] * b.y;
-        fc += (*t).ring[RING_F * NFIT + k] * b.x;
-        fs += (*t).ring[RING_F * NFIT + k] * b.y;
-        yc += (*t).ring[RING_X2 * NFIT + k] * b.x;
-        ys += (*t).ring[RING_X2 * NFIT + k] * b.y;
-        sdb += (*t).ring[RING_DB * NFIT + k];
+        xc += ring_get(RING_X * NFIT + k) * b.x;
+        xs += ring_get(RING_X * NFIT + k) * b.y;
+        fc += ring_get(RING_F * NFIT + k) * b.x;
+        fs += ring_get(RING_F * NFIT + k) * b.y;
+        yc += ring_get(RING_X2 * NFIT + k) * b.x;
+        ys += ring_get(RING_X2 * NFIT + k) * b.y;
+        sdb += ring_get(RING_DB * NFIT + k);
     }
     (*t).sum_xc = xc;
     (*t).sum_xs = xs;
@@ -68,20 +68,20 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x
     let h = (*t).head;
     let k = h % n;
     let b = basis(k);
-    let dx = xs - (*t).ring[RING_X * NFIT + k];
-    let df = fs - (*t).ring[RING_F * NFIT + k];
-    let dy = x2s - (*t).ring[RING_X2 * NFIT + k];
+    let dx = xs - ring_get(RING_X * NFIT + k);
+    let df = fs - ring_get(RING_F * NFIT + k);
+    let dy = x2s - ring_get(RING_X2 * NFIT + k);
     (*t).sum_xc += dx * b.x;
     (*t).sum_xs += dx * b.y;
     (*t).sum_fc += df * b.x;
     (*t).sum_fs += df * b.y;
     (*t).sum_2c += dy * b.x;
     (*t).sum_2s += dy * b.y;
-    (*t).ring[RING_X * NFIT + k] = xs;
-    (*t).ring[RING_F * NFIT + k] = fs;
-    (*t).ring[RING_X2 * NFIT + k] = x2s;
-    let dts = ts - (*t).ring[RING_T * NFIT + time_slot(h, 1u)];
-    (*t).ring[RING_T * NFIT + h] = ts;
+    ring_set(RING_X * NFIT + k, xs);
+    ring_set(RING_F * NFIT + k, fs);
+    ring_set(RING_X2 * NFIT + k, x2s);
+    let dts = ts - ring_get(RING_T * NFIT + time_slot(h, 1u));
+    ring_set(RING_T * NFIT + h, ts);
     let was_full = (*t).count >= n;
     (*t).count = min((*t).count + 1u, nt);
     let full = (*t).count >= n;
@@ -101,15 +101,15 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x
         }
         (*t).beta_prev = beta;
     }
-    (*t).sum_db += db - (*t).ring[RING_DB * NFIT + k];
-    (*t).ring[RING_DB * NFIT + k] = db;
+    (*t).sum_db += db - ring_get(RING_DB * NFIT + k);
+    ring_set(RING_DB * NFIT + k, db);
     if k == 0u {
         fit_recompute(t);
     }
     if h == 0u {
         let off = f32((*t).nloc) * sim.dt;
         for (var j = 0u; j < NTIME; j++) {
-            (*t).ring[RING_T * NFIT + j] -= off;
+            ring_set(RING_T * NFIT + j, ring_get(RING_T * NFIT + j) - off);
         }
         (*t).nloc = 0u;
     }
@@ -119,11 +119,11 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x
 
     let m = n / 2u;
     let half = 0.5;
-    let tnow = (*t).ring[RING_T * NFIT + time_slot(h, 0u)];
-    let tc_now = half * ((*t).ring[RING_T * NFIT + time_slot(h, m - 1u)] + (*t).ring[RING_T * NFIT + time_slot(h, m)]);
-    var span = tnow - (*t).ring[RING_T * NFIT + time_slot(h, n)];
+    let tnow = ring_get(RING_T * NFIT + time_slot(h, 0u));
+    let tc_now = half * (ring_get(RING_T * NFIT + time_slot(h, m - 1u)) + ring_get(RING_T * NFIT + time_slot(h, m)));
+    var span = tnow - ring_get(RING_T * NFIT + time_slot(h, n));
     if (*t).count >= n + m + 1u {
-        span = tc_now - half * ((*t).ring[RING_T * NFIT + time_slot(h, n + m - 1u)] + (*t).ring[RING_T * NFIT + time_slot(h, n + m)]);
+        span = tc_now - half * (ring_get(RING_T * NFIT + time_slot(h, n + m - 1u)) + ring_get(RING_T * NFIT + time_slot(h, n + m)));
     }
     let slot_phase = TWO_PI / f32(NFIT);
     let rate = (TWO_PI - (*t).sum_db) / span;

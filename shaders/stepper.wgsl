@@ -55,3 +55,21 @@ fn rk2_step(p: TrajParams, coupled: bool, dt: f32, m: Mech, c0: f32, ch: f32) ->
     let k2 = deriv(p, coupled, axpy(m, half, k1), ch);
     return axpy(m, dt, k2);
 }
+
+struct MechStep {
+    m: Mech,
+    ph: vec2<f32>,
+}
+
+fn step_mech(p: TrajParams, coupled: bool, rk4: bool, dt: f32, m0: Mech, cd0: f32, sd0: f32, rc: f32, rs: f32) -> MechStep {
+    let h = rotate(cd0, sd0, rc, rs);
+    var m1: Mech;
+    if rk4 {
+        let o = rotate(h.x, h.y, rc, rs);
+        m1 = rk4_step(p, coupled, dt, m0, cd0, h.x, o.x);
+    } else {
+        m1 = rk2_step(p, coupled, dt, m0, cd0, h.x);
+    }
+    let ph = advance_phasor(cd0, sd0, rc, rs);
+    return MechStep(m1, ph);
+}

@@ -13,11 +13,11 @@ pub const NFIT: usize = 16;
 /// Ring storage per trajectory: x, force, x2 and Δβ rings of `NFIT` samples each (ids 0–3, at
 /// offset `id * NFIT`), then the sample times, `2 * NFIT` long, at offset `RING_T * NFIT`.
 pub const RING_LEN: usize = 6 * NFIT;
-pub const RING_X: usize = 0;
-pub const RING_F: usize = 1;
-pub const RING_X2: usize = 2;
-pub const RING_DB: usize = 3;
-pub const RING_T: usize = 4;
+pub const RING_X: u32 = 0;
+pub const RING_F: u32 = 1;
+pub const RING_X2: u32 = 2;
+pub const RING_DB: u32 = 3;
+pub const RING_T: u32 = 4;
 /// Length of the sample-time ring (two periods of samples).
 pub const NTIME: usize = 2 * NFIT;
 
@@ -108,7 +108,7 @@ pub const STATE_F_FIELDS: [&str; 35] = [
     "amax2",
 ];
 /// Integer state of a trajectory, stored SoA in this order.
-pub const STATE_U_FIELDS: [&str; 6] = ["head", "count", "status", "nmeas", "steps_done", "nloc"];
+pub const STATE_U_FIELDS: [&str; 7] = ["head", "count", "status", "nmeas", "steps_done", "nloc", "fit_from"];
 
 /// Binding numbers of the ensemble kernel (group 0).
 pub const BIND_SIM: u32 = 0;

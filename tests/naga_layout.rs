@@ -76,7 +76,7 @@ fn bindings_and_workgroup_size_match_gpu_module() {
 fn state_field_tables_match_the_twin() {
     assert_eq!(Traj::<f32>::FLOAT_NAMES, &STATE_F_FIELDS[..]);
     assert_eq!(Traj::<f32>::INT_NAMES, &STATE_U_FIELDS[..]);
-    // The WGSL Traj struct declares the same fields in the same order, then the ring.
+    // The WGSL Traj struct declares the same fields in the same order.
     let m = module();
     let (_, ty) = m
         .types
@@ -88,15 +88,7 @@ fn state_field_tables_match_the_twin() {
     };
     let names: Vec<&str> = members.iter().filter_map(|m| m.name.as_deref()).collect();
     let mut want: Vec<&str> = STATE_F_FIELDS.iter().chain(STATE_U_FIELDS.iter()).copied().collect();
-    want.push("ring");
-    assert_eq!(names, want);
-    let ring = members.last().unwrap();
-    match &m.types[ring.ty].inner {
-        naga::TypeInner::Array { size: naga::ArraySize::Constant(n), .. } => {
-            assert_eq!(n.get() as usize, RING_LEN)
-        }
-        other => panic!("ring is {other:?}"),
-    }
+    assert_eq!(names, want, "the WGSL Traj (its ring stays in the rings buffer)");
 }
 
 #[test]

@@ -29,7 +29,7 @@ fn drive(model: u32, omega0: f64, signal: &dyn Fn(f64) -> f64, t_end: f64) -> (T
         let dts = TWO_PI / NFIT as f64 / t.omega_hat;
         time += dts;
         // One "step" per sample, ending at the sample (as `advance` does with s = 1).
-        let ts = t.ring[duffsweep::layout::RING_T * NFIT + duffsweep::kernels::phase_fit::time_slot(t.head, 0)] + dts;
+        let ts = t.ring_get(duffsweep::layout::RING_T * NFIT as u32 + duffsweep::kernels::phase_fit::time_slot(t.head, 0)) + dts;
         fit_push(&mut t, &p, &s, signal(time), 0.0, 0.0, ts, 0.0, 0);
         hist.push((time, t.rate));
     }

@@ -8,7 +8,7 @@
 use super::phase_fit::{fit_push, hermite, TWO_PI};
 use super::real::{c, Real};
 use super::rhs::TrajParams;
-use super::stepper::{advance_phasor, rk2_step, rk4_step, rotate, Mech};
+use super::stepper::{step_mech, Mech};
 use crate::layout::{
     METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, RING_LEN, STATUS_DIVERGED, STATUS_RUNNING,
 };
@@ -82,10 +82,13 @@ pub struct Traj<F> {
     /// Steps since the local time origin (re-based every two periods of samples): local time is
     /// `nloc · dt`, one rounding, never a running f32 sum of dt.
     pub nloc: u32,
+    /// First step of the sample clock: 0, except for the forced model, whose drive does not
+    /// need the fit: there it starts three drive periods before the measurement.
+    pub fit_from: u32,
     pub ring: [F; RING_LEN],
 }
 
-/// Initial state: the given (x0, v0, x2_0, v2_0); Ω̂ = Ω for the forced model, else 1 (the
+/// Initial state (host side for both backends): the given (x0, v0, x2_0, v2_0); Ω̂ = Ω for the forced model, else 1 (the
 /// linear natural frequency), clamped to the band; the force phase ψ(0) = 0 for the forced model,
 /// else φ(0) + φ0 with φ(0) = atan2(−v0, x0) (so 0 at x0 = v0 = 0).
 pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F, v2_0: F) -> Traj<F> {
@@ -98,6 +101,11 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
         psi = z;
     }
     w = w.clamp(sim.omega_lo, sim.omega_hi);
+    let mut fit_from = 0u32;
+    if sim.model == MODEL_FORCED {
+        let lead = (c::<F>(3.0 * TWO_PI) / (w * sim.dt)).to_f64().ceil() as u32 + 1;
+        fit_from = sim.measure_step.saturating_sub(lead);
+    }
     let half = w * sim.dt * c::<F>(0.5);
     Traj {
         x: x0,
@@ -141,51 +149,32 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
         nmeas: 0,
         steps_done: 0,
         nloc: 0,
+        fit_from,
         ring: [z; RING_LEN],
     }
 }
 
-/// One time step of trajectory `t` (global step index `step`).
+/// True when the new mechanical state is finite and within the divergence bound.
 #[inline(always)]
-pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: u32) {
-    t.steps_done += 1;
-    if t.status != STATUS_RUNNING {
-        return;
-    }
-    let dt = sim.dt;
-    let coupled = sim.model == MODEL_COUPLED;
-    let m0 = Mech {
-        x: t.x,
-        v: t.v,
-        x2: t.x2,
-        v2: t.v2,
-    };
-    let (cd0, sd0) = (t.cd, t.sd);
-    let (ch, sh) = rotate(cd0, sd0, t.rc, t.rs);
-    let m1 = if sim.method == METHOD_RK4 {
-        let (c1, _) = rotate(ch, sh, t.rc, t.rs);
-        rk4_step(p, coupled, dt, m0, cd0, ch, c1)
-    } else {
-        rk2_step(p, coupled, dt, m0, cd0, ch)
-    };
-    let bound = sim.diverge_bound;
+pub fn mech_ok<F: Real>(m1: &Mech<F>, bound: F) -> bool {
     let finite = m1.x.is_finite() && m1.v.is_finite() && m1.x2.is_finite() && m1.v2.is_finite();
-    if !finite || m1.x.abs() > bound || m1.x2.abs() > bound {
-        t.status = STATUS_DIVERGED;
-        return;
-    }
-    t.x = m1.x;
-    t.v = m1.v;
-    t.x2 = m1.x2;
-    t.v2 = m1.v2;
-    let (cd1, sd1) = advance_phasor(cd0, sd0, t.rc, t.rs);
-    t.cd = cd1;
-    t.sd = sd1;
-    if step >= sim.measure_step {
-        t.peak = t.peak.max(m1.x.abs());
-    }
+    finite && m1.x.abs() <= bound && m1.x2.abs() <= bound
+}
 
-    // Sample clock: a sample at every crossing of a slot boundary within this step.
+/// The phase fit's sample clock over one step from `m0` to `m1` (force phasor `cd0, sd0` at the
+/// step's start): a sample at every crossing of a slot boundary, at its exact fractional time.
+#[inline(always)]
+pub fn sample_clock<F: Real>(
+    t: &mut Traj<F>,
+    p: &TrajParams<F>,
+    sim: &Sim<F>,
+    m0: Mech<F>,
+    m1: Mech<F>,
+    cd0: F,
+    sd0: F,
+    step: u32,
+) {
+    let dt = sim.dt;
     let w = t.omega_hat;
     let du = w * dt * (F::from_f64(NFIT as f64) / c::<F>(TWO_PI));
     let u_old = t.u;
@@ -202,6 +191,41 @@ pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: 
         kcross += c(1.0);
     }
     t.u = u_new - (kcross - c(1.0));
+}
+
+/// One time step of trajectory `t` (global step index `step`): the mechanical step, the
+/// divergence check, the peak, and — from step `fit_from` on — the phase fit's sample clock.
+#[inline(always)]
+pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: u32) {
+    t.steps_done += 1;
+    if t.status != STATUS_RUNNING {
+        return;
+    }
+    let coupled = sim.model == MODEL_COUPLED;
+    let m0 = Mech {
+        x: t.x,
+        v: t.v,
+        x2: t.x2,
+        v2: t.v2,
+    };
+    let (cd0, sd0) = (t.cd, t.sd);
+    let (m1, cd1, sd1) = step_mech(p, coupled, sim.method == METHOD_RK4, sim.dt, m0, cd0, sd0, t.rc, t.rs);
+    if !mech_ok(&m1, sim.diverge_bound) {
+        t.status = STATUS_DIVERGED;
+        return;
+    }
+    t.x = m1.x;
+    t.v = m1.v;
+    t.x2 = m1.x2;
+    t.v2 = m1.v2;
+    t.cd = cd1;
+    t.sd = sd1;
+    if step >= sim.measure_step {
+        t.peak = t.peak.max(m1.x.abs());
+    }
+    if step >= t.fit_from {
+        sample_clock(t, p, sim, m0, m1, cd0, sd0, step);
+    }
     t.nloc += 1;
 }
 
@@ -209,6 +233,19 @@ pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: 
 pub fn run_steps<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step0: u32, steps: u32) {
     for k in 0..steps {
         advance(t, p, sim, step0 + k);
+    }
+}
+
+impl<F: Real> Traj<F> {
+    /// Ring entry `k` (the WGSL twin reads its ring straight from the `rings` storage buffer).
+    #[inline(always)]
+    pub fn ring_get(&self, k: u32) -> F {
+        self.ring[k as usize]
+    }
+    /// Sets ring entry `k`.
+    #[inline(always)]
+    pub fn ring_set(&mut self, k: u32, v: F) {
+        self.ring[k as usize] = v;
     }
 }
 
@@ -244,4 +281,4 @@ macro_rules! traj_fields {
 traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, sum_xc, sum_xs, sum_fc,
     sum_fs, sum_2c, sum_2s, sum_db, beta_prev, amp, amp2, lag, rate, peak, phase_acc,
     phase_c, time_acc, time_c, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2;
-    ints: head, count, status, nmeas, steps_done, nloc);
+    ints: head, count, status, nmeas, steps_done, nloc, fit_from);

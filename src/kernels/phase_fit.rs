@@ -68,8 +68,8 @@ pub fn kahan_add<F: Real>(sum: &mut F, comp: &mut F, x: F) {
 
 /// Index in the sample-time ring of the sample `j` samples before the one at `head`.
 #[inline(always)]
-pub fn time_slot(head: u32, j: u32) -> usize {
-    ((head + NTIME as u32 - j) % NTIME as u32) as usize
+pub fn time_slot(head: u32, j: u32) -> u32 {
+    (head + NTIME as u32 - j) % NTIME as u32
 }
 
 /// Recomputes every sliding sum from the ring (done once per period, at slot 0).
@@ -78,14 +78,13 @@ pub fn fit_recompute<F: Real>(t: &mut Traj<F>) {
     let (mut xc, mut xs, mut fc, mut fs, mut yc, mut ys, mut sdb) = (z, z, z, z, z, z, z);
     for k in 0..NFIT as u32 {
         let (bc, bs) = basis::<F>(k);
-        let i = k as usize;
-        xc += t.ring[RING_X * NFIT + i] * bc;
-        xs += t.ring[RING_X * NFIT + i] * bs;
-        fc += t.ring[RING_F * NFIT + i] * bc;
-        fs += t.ring[RING_F * NFIT + i] * bs;
-        yc += t.ring[RING_X2 * NFIT + i] * bc;
-        ys += t.ring[RING_X2 * NFIT + i] * bs;
-        sdb += t.ring[RING_DB * NFIT + i];
+            xc += t.ring_get(RING_X * NFIT as u32 + k) * bc;
+        xs += t.ring_get(RING_X * NFIT as u32 + k) * bs;
+        fc += t.ring_get(RING_F * NFIT as u32 + k) * bc;
+        fs += t.ring_get(RING_F * NFIT as u32 + k) * bs;
+        yc += t.ring_get(RING_X2 * NFIT as u32 + k) * bc;
+        ys += t.ring_get(RING_X2 * NFIT as u32 + k) * bs;
+        sdb += t.ring_get(RING_DB * NFIT as u32 + k);
     }
     t.sum_xc = xc;
     t.sum_xs = xs;
@@ -116,22 +115,21 @@ pub fn fit_push<F: Real>(
     t.head = (t.head + 1) % nt;
     let h = t.head;
     let k = h % n;
-    let i = k as usize;
     let (bc, bs) = basis::<F>(k);
-    let dx = xs - t.ring[RING_X * NFIT + i];
-    let df = fs - t.ring[RING_F * NFIT + i];
-    let dy = x2s - t.ring[RING_X2 * NFIT + i];
+    let dx = xs - t.ring_get(RING_X * NFIT as u32 + k);
+    let df = fs - t.ring_get(RING_F * NFIT as u32 + k);
+    let dy = x2s - t.ring_get(RING_X2 * NFIT as u32 + k);
     t.sum_xc += dx * bc;
     t.sum_xs += dx * bs;
     t.sum_fc += df * bc;
     t.sum_fs += df * bs;
     t.sum_2c += dy * bc;
     t.sum_2s += dy * bs;
-    t.ring[RING_X * NFIT + i] = xs;
-    t.ring[RING_F * NFIT + i] = fs;
-    t.ring[RING_X2 * NFIT + i] = x2s;
-    let dts = ts - t.ring[RING_T * NFIT + time_slot(h, 1)];
-    t.ring[RING_T * NFIT + h as usize] = ts;
+    t.ring_set(RING_X * NFIT as u32 + k, xs);
+    t.ring_set(RING_F * NFIT as u32 + k, fs);
+    t.ring_set(RING_X2 * NFIT as u32 + k, x2s);
+    let dts = ts - t.ring_get(RING_T * NFIT as u32 + time_slot(h, 1));
+    t.ring_set(RING_T * NFIT as u32 + h, ts);
     let was_full = t.count >= n;
     t.count = (t.count + 1).min(nt);
     let full = t.count >= n;
@@ -152,8 +150,8 @@ pub fn fit_push<F: Real>(
         }
         t.beta_prev = beta;
     }
-    t.sum_db += db - t.ring[RING_DB * NFIT + i];
-    t.ring[RING_DB * NFIT + i] = db;
+    t.sum_db += db - t.ring_get(RING_DB * NFIT as u32 + k);
+    t.ring_set(RING_DB * NFIT as u32 + k, db);
     if k == 0 {
         fit_recompute(t);
     }
@@ -161,8 +159,8 @@ pub fn fit_push<F: Real>(
     // The origin moves to the start of the current step (a whole number of steps).
     if h == 0 {
         let off = F::from_f64(t.nloc as f64) * sim.dt;
-        for j in 0..NTIME {
-            t.ring[RING_T * NFIT + j] -= off;
+        for j in 0..NTIME as u32 {
+            t.ring_set(RING_T * NFIT as u32 + j, t.ring_get(RING_T * NFIT as u32 + j) - off);
         }
         t.nloc = 0;
     }
@@ -174,7 +172,7 @@ pub fn fit_push<F: Real>(
     // time between the centroids of the two windows (where a fit's phase is unbiased when Ω̂ is
     // off); until 1.5 periods of sample times exist, by the time between the windows' ends.
     let m = n / 2;
-    let tt = |j: u32| t.ring[RING_T * NFIT + time_slot(h, j)];
+    let tt = |j: u32| t.ring_get(RING_T * NFIT as u32 + time_slot(h, j));
     let half = c::<F>(0.5);
     let tnow = tt(0);
     let tc_now = half * (tt(m - 1) + tt(m));

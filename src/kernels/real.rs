@@ -1,17 +1,17 @@
-//! The float type the CPU twins are generic over.
+//! The float types the CPU twins are generic over.
 //!
-//! Every kernel twin in `src/kernels/` is written once against [`Real`], so the same code runs as
-//! the f32 mirror of the WGSL kernels (to check the GPU) and as f64 (the numerical reference).
-//! No WGSL twin: WGSL is f32 throughout and uses the built-ins these methods stand for.
+//! Every kernel twin in `src/kernels/` is written once: the arithmetic-only parts (`rhs.rs`,
+//! `stepper.rs`) against [`Num`], the rest against [`Real`], so the same code runs as the f32
+//! mirror of the WGSL kernels (to check the GPU), as f64 (the numerical reference), and — for the
+//! arithmetic-only parts — on SIMD lanes ([`Lanes`]: one trajectory per lane, plain arrays that
+//! the compiler vectorises). No WGSL twin: WGSL is f32 throughout.
 
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// A real scalar: f32 or f64. Methods are named after the WGSL built-ins they mirror.
-pub trait Real:
+/// Arithmetic only: what the equations of motion and the RK steps need.
+pub trait Num:
     Copy
-    + Debug
-    + PartialOrd
     + Send
     + Sync
     + 'static
@@ -24,6 +24,12 @@ pub trait Real:
     + SubAssign
     + MulAssign
 {
+    /// The constant `v` in this type (every lane, for `Lanes`).
+    fn cst(v: f64) -> Self;
+}
+
+/// A real scalar: f32 or f64. Methods are named after the WGSL built-ins they mirror.
+pub trait Real: Num + Debug + PartialOrd {
     /// Name used in metadata (`"f32"` or `"f64"`).
     const NAME: &'static str;
     /// Below this, a fitted squared amplitude counts as zero (no defined phase).
@@ -61,6 +67,12 @@ pub trait Real:
 
 macro_rules! impl_real {
     ($t:ty, $name:expr, $tiny:expr) => {
+        impl Num for $t {
+            #[inline(always)]
+            fn cst(v: f64) -> Self {
+                v as $t
+            }
+        }
         impl Real for $t {
             const NAME: &'static str = $name;
             const TINY: Self = $tiny;
@@ -109,6 +121,69 @@ impl_real!(f64, "f64", 1.0e-60);
 
 /// Shorthand for a constant in the kernel's float type.
 #[inline(always)]
-pub fn c<F: Real>(v: f64) -> F {
-    F::from_f64(v)
+pub fn c<F: Num>(v: f64) -> F {
+    F::cst(v)
+}
+
+/// `L` trajectories side by side, one per lane; every operation is lane-wise over a plain array,
+/// which the compiler turns into SIMD instructions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lanes<T, const L: usize>(pub [T; L]);
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt, $tra:ident, $fa:ident, $opa:tt) => {
+        impl<T: Real, const L: usize> $tr for Lanes<T, L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                let mut r = self.0;
+                for l in 0..L {
+                    r[l] = self.0[l] $op o.0[l];
+                }
+                Lanes(r)
+            }
+        }
+        impl<T: Real, const L: usize> $tra for Lanes<T, L> {
+            #[inline(always)]
+            fn $fa(&mut self, o: Self) {
+                for l in 0..L {
+                    self.0[l] $opa o.0[l];
+                }
+            }
+        }
+    };
+}
+lane_op!(Add, add, +, AddAssign, add_assign, +=);
+lane_op!(Sub, sub, -, SubAssign, sub_assign, -=);
+lane_op!(Mul, mul, *, MulAssign, mul_assign, *=);
+
+impl<T: Real, const L: usize> Div for Lanes<T, L> {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        let mut r = self.0;
+        for l in 0..L {
+            r[l] = self.0[l] / o.0[l];
+        }
+        Lanes(r)
+    }
+}
+
+impl<T: Real, const L: usize> Neg for Lanes<T, L> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        let mut r = self.0;
+        for l in 0..L {
+            r[l] = -self.0[l];
+        }
+        Lanes(r)
+    }
+}
+
+impl<T: Real, const L: usize> Num for Lanes<T, L> {
+    #[inline(always)]
+    fn cst(v: f64) -> Self {
+        Lanes([T::from_f64(v); L])
+    }
 }

@@ -6,7 +6,7 @@
 //!
 //! For the forced and self-sustained models J1 = 0 and x2 stays 0, so `accel1` serves all three.
 
-use super::real::Real;
+use super::real::Num;
 
 /// Per-trajectory parameters as the kernels see them (SoA fields in `layout::PARAM_FIELDS`).
 #[derive(Clone, Copy, Debug)]
@@ -24,12 +24,12 @@ pub struct TrajParams<F> {
 
 /// ẍ1 = f0·drive_c − Q⁻¹ v − x − β x³ + J1 x2, where `drive_c` is the cosine of the force's phase.
 #[inline(always)]
-pub fn accel1<F: Real>(p: &TrajParams<F>, x: F, v: F, x2: F, drive_c: F) -> F {
+pub fn accel1<F: Num>(p: &TrajParams<F>, x: F, v: F, x2: F, drive_c: F) -> F {
     p.f0 * drive_c - p.q_inv * v - x - p.beta * x * x * x + p.j1 * x2
 }
 
 /// ẍ2 = ω2² (J2 x1 − x2) − ω2 Q2⁻¹ v2.
 #[inline(always)]
-pub fn accel2<F: Real>(p: &TrajParams<F>, x1: F, x2: F, v2: F) -> F {
+pub fn accel2<F: Num>(p: &TrajParams<F>, x1: F, x2: F, v2: F) -> F {
     p.omega2 * p.omega2 * (p.j2 * x1 - x2) - p.omega2 * p.q2_inv * v2
 }

@@ -15,7 +15,7 @@
 //!      | 1/6  1/3  1/3  1/6
 //! ```
 
-use super::real::{c, Real};
+use super::real::{c, Num};
 use super::rhs::{accel1, accel2, TrajParams};
 
 /// State of the mechanical degrees of freedom (x, v, x2, v2).
@@ -29,13 +29,13 @@ pub struct Mech<F> {
 
 /// Rotates the phasor (cd, sd) by the angle whose (cos, sin) is (rc, rs).
 #[inline(always)]
-pub fn rotate<F: Real>(cd: F, sd: F, rc: F, rs: F) -> (F, F) {
+pub fn rotate<F: Num>(cd: F, sd: F, rc: F, rs: F) -> (F, F) {
     (cd * rc - sd * rs, sd * rc + cd * rs)
 }
 
 /// The phasor a full step later, re-normalised to unit length by one Newton step.
 #[inline(always)]
-pub fn advance_phasor<F: Real>(cd: F, sd: F, rc: F, rs: F) -> (F, F) {
+pub fn advance_phasor<F: Num>(cd: F, sd: F, rc: F, rs: F) -> (F, F) {
     let (ch, sh) = rotate(cd, sd, rc, rs);
     let (c1, s1) = rotate(ch, sh, rc, rs);
     let g = (c::<F>(3.0) - (c1 * c1 + s1 * s1)) * c::<F>(0.5);
@@ -44,7 +44,7 @@ pub fn advance_phasor<F: Real>(cd: F, sd: F, rc: F, rs: F) -> (F, F) {
 
 /// Derivative of the mechanical state with the force cosine `dc` at the stage time.
 #[inline(always)]
-pub fn deriv<F: Real>(p: &TrajParams<F>, coupled: bool, m: Mech<F>, dc: F) -> Mech<F> {
+pub fn deriv<F: Num>(p: &TrajParams<F>, coupled: bool, m: Mech<F>, dc: F) -> Mech<F> {
     let a1 = accel1(p, m.x, m.v, m.x2, dc);
     let a2 = if coupled {
         accel2(p, m.x, m.x2, m.v2)
@@ -61,7 +61,7 @@ pub fn deriv<F: Real>(p: &TrajParams<F>, coupled: bool, m: Mech<F>, dc: F) -> Me
 
 /// m + h·k, componentwise.
 #[inline(always)]
-pub fn axpy<F: Real>(m: Mech<F>, h: F, k: Mech<F>) -> Mech<F> {
+pub fn axpy<F: Num>(m: Mech<F>, h: F, k: Mech<F>) -> Mech<F> {
     Mech {
         x: m.x + h * k.x,
         v: m.v + h * k.v,
@@ -72,7 +72,7 @@ pub fn axpy<F: Real>(m: Mech<F>, h: F, k: Mech<F>) -> Mech<F> {
 
 /// Classical RK4 step of length dt; the force cosine is `c0` at t, `ch` at t + dt/2, `c1` at t + dt.
 #[inline(always)]
-pub fn rk4_step<F: Real>(
+pub fn rk4_step<F: Num>(
     p: &TrajParams<F>,
     coupled: bool,
     dt: F,
@@ -98,9 +98,35 @@ pub fn rk4_step<F: Real>(
 
 /// Explicit midpoint RK2 step of length dt (the paper's second-order Runge–Kutta).
 #[inline(always)]
-pub fn rk2_step<F: Real>(p: &TrajParams<F>, coupled: bool, dt: F, m: Mech<F>, c0: F, ch: F) -> Mech<F> {
+pub fn rk2_step<F: Num>(p: &TrajParams<F>, coupled: bool, dt: F, m: Mech<F>, c0: F, ch: F) -> Mech<F> {
     let half = dt * c::<F>(0.5);
     let k1 = deriv(p, coupled, m, c0);
     let k2 = deriv(p, coupled, axpy(m, half, k1), ch);
     axpy(m, dt, k2)
+}
+
+/// One step of the mechanical state and of the force phasor: the scheme's step with the force
+/// cosine at the stage times, then the phasor a full step later. Arithmetic only, so it also runs
+/// on SIMD lanes (`real::Lanes`, the CPU backend's hot loop).
+#[inline(always)]
+pub fn step_mech<F: Num>(
+    p: &TrajParams<F>,
+    coupled: bool,
+    rk4: bool,
+    dt: F,
+    m0: Mech<F>,
+    cd0: F,
+    sd0: F,
+    rc: F,
+    rs: F,
+) -> (Mech<F>, F, F) {
+    let (ch, sh) = rotate(cd0, sd0, rc, rs);
+    let m1 = if rk4 {
+        let (c1, _) = rotate(ch, sh, rc, rs);
+        rk4_step(p, coupled, dt, m0, cd0, ch, c1)
+    } else {
+        rk2_step(p, coupled, dt, m0, cd0, ch)
+    };
+    let (cd1, sd1) = advance_phasor(cd0, sd0, rc, rs);
+    (m1, cd1, sd1)
 }
