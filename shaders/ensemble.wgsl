@@ -1,7 +1,9 @@
 // ensemble.wgsl, Rust twin: src/kernels/ensemble.rs
 // the per-trajectory ensemble kernel (one invocation per trajectory; state kept
 // in SoA storage buffers between dispatches).
-// (`Traj`, `Sim`, `mech_ok`, `sample_clock`, `advance`; `main` here is `run_steps` there). Trajectories are initialised on
+// (`Traj`, `Sim`, `mech_ok`, `sample_clock`, `step_traj`, `advance`, `advance_integrate`;
+// the entry points `main` and `main_integrate` loop over `advance` / `advance_integrate`, as
+// `run_steps` and `run_steps_integrate` do there). Trajectories are initialised on
 // the host by the twin's `init_traj` and uploaded.
 
 struct Sim {
@@ -33,6 +35,14 @@ struct Traj {
     sum_2c: f32,
     sum_2s: f32,
     sum_db: f32,
+    acc_xc: f32,
+    acc_xs: f32,
+    acc_fc: f32,
+    acc_fs: f32,
+    acc_2c: f32,
+    acc_2s: f32,
+    acc_db: f32,
+    prev_off: f32,
     beta_prev: f32,
     amp: f32,
     amp2: f32,
@@ -112,6 +122,14 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.sum_2c = state_f[SF_SUM_2C * n + i];
     t.sum_2s = state_f[SF_SUM_2S * n + i];
     t.sum_db = state_f[SF_SUM_DB * n + i];
+    t.acc_xc = state_f[SF_ACC_XC * n + i];
+    t.acc_xs = state_f[SF_ACC_XS * n + i];
+    t.acc_fc = state_f[SF_ACC_FC * n + i];
+    t.acc_fs = state_f[SF_ACC_FS * n + i];
+    t.acc_2c = state_f[SF_ACC_2C * n + i];
+    t.acc_2s = state_f[SF_ACC_2S * n + i];
+    t.acc_db = state_f[SF_ACC_DB * n + i];
+    t.prev_off = state_f[SF_PREV_OFF * n + i];
     t.beta_prev = state_f[SF_BETA_PREV * n + i];
     t.amp = state_f[SF_AMP * n + i];
     t.amp2 = state_f[SF_AMP2 * n + i];
@@ -158,6 +176,14 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_f[SF_SUM_2C * n + i] = (*t).sum_2c;
     state_f[SF_SUM_2S * n + i] = (*t).sum_2s;
     state_f[SF_SUM_DB * n + i] = (*t).sum_db;
+    state_f[SF_ACC_XC * n + i] = (*t).acc_xc;
+    state_f[SF_ACC_XS * n + i] = (*t).acc_xs;
+    state_f[SF_ACC_FC * n + i] = (*t).acc_fc;
+    state_f[SF_ACC_FS * n + i] = (*t).acc_fs;
+    state_f[SF_ACC_2C * n + i] = (*t).acc_2c;
+    state_f[SF_ACC_2S * n + i] = (*t).acc_2s;
+    state_f[SF_ACC_DB * n + i] = (*t).acc_db;
+    state_f[SF_PREV_OFF * n + i] = (*t).prev_off;
     state_f[SF_BETA_PREV * n + i] = (*t).beta_prev;
     state_f[SF_AMP * n + i] = (*t).amp;
     state_f[SF_AMP2 * n + i] = (*t).amp2;
@@ -216,20 +242,29 @@ fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: M
     (*t).u = u_new - (kcross - 1.0);
 }
 
-fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
+struct StepOut {
+    ok: bool,
+    m0: Mech,
+    m1: Mech,
+    cd0: f32,
+    sd0: f32,
+}
+
+fn step_traj(t: ptr<function, Traj>, p: TrajParams, sim: Sim) -> StepOut {
     (*t).steps_done += 1u;
-    if (*t).status != STATUS_RUNNING {
-        return;
-    }
-    let coupled = sim.model == MODEL_COUPLED;
     let m0 = Mech((*t).x, (*t).v, (*t).x2, (*t).v2);
     let cd0 = (*t).cd;
     let sd0 = (*t).sd;
+    var out = StepOut(false, m0, m0, cd0, sd0);
+    if (*t).status != STATUS_RUNNING {
+        return out;
+    }
+    let coupled = sim.model == MODEL_COUPLED;
     let r = step_mech(p, coupled, sim.method == METHOD_RK4, sim.dt, m0, cd0, sd0, (*t).rc, (*t).rs);
     let m1 = r.m;
     if !mech_ok(m1, sim.diverge_bound) {
         (*t).status = STATUS_DIVERGED;
-        return;
+        return out;
     }
     (*t).x = m1.x;
     (*t).v = m1.v;
@@ -237,15 +272,36 @@ fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
     (*t).v2 = m1.v2;
     (*t).cd = r.ph.x;
     (*t).sd = r.ph.y;
+    out.ok = true;
+    out.m1 = m1;
+    return out;
+}
+
+fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
+    let o = step_traj(t, p, sim);
+    if !o.ok {
+        return;
+    }
     if step >= sim.measure_step {
-        (*t).peak = max((*t).peak, abs(m1.x));
+        (*t).peak = max((*t).peak, abs(o.m1.x));
     }
     if step >= (*t).fit_from {
-        sample_clock(t, p, sim, m0, m1, cd0, sd0, step);
+        sample_clock(t, p, sim, o.m0, o.m1, o.cd0, o.sd0, step);
     }
     (*t).nloc += 1u;
 }
 
+fn advance_integrate(t: ptr<function, Traj>, p: TrajParams, sim: Sim) {
+    if step_traj(t, p, sim).ok {
+        (*t).nloc += 1u;
+    }
+}
+
+fn sim_of(sp: SimParams) -> Sim {
+    return Sim(sp.model, sp.method, sp.dt, sp.omega_lo, sp.omega_hi, sp.diverge_bound, sp.measure_step, sp.total_steps);
+}
+
+// The full step (fit, control, measurement).
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
@@ -253,22 +309,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if i >= n {
         return;
     }
-    let sim = Sim(
-        sim_params.model,
-        sim_params.method,
-        sim_params.dt,
-        sim_params.omega_lo,
-        sim_params.omega_hi,
-        sim_params.diverge_bound,
-        sim_params.measure_step,
-        sim_params.total_steps,
-    );
     traj_index = i;
     traj_stride = n;
+    let sim = sim_of(sim_params);
     let p = load_params(i, n);
     var t = load_traj(i, n);
     for (var k = 0u; k < sim_params.steps; k++) {
         advance(&t, p, sim, sim_params.step0 + k);
+    }
+    store_traj(i, n, &t);
+}
+
+// Steps before every trajectory's fit_from and before the measurement (forced model): no fit.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn main_integrate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * WORKGROUP_SIZE;
+    let n = sim_params.n_traj;
+    if i >= n {
+        return;
+    }
+    let sim = sim_of(sim_params);
+    let p = load_params(i, n);
+    var t = load_traj(i, n);
+    for (var k = 0u; k < sim_params.steps; k++) {
+        advance_integrate(&t, p, sim);
     }
     store_traj(i, n, &t);
 }

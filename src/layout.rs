@@ -101,9 +101,10 @@ pub const PARAM_FIELDS: [&str; 9] = [
 
 /// Float state of a trajectory, stored SoA in this order (`Traj` in kernels/ensemble.rs and in
 /// ensemble.wgsl load and store these fields in exactly this order).
-pub const STATE_F_FIELDS: [&str; 35] = [
+pub const STATE_F_FIELDS: [&str; 43] = [
     "x", "v", "x2", "v2", "cd", "sd", "rc", "rs", "omega_hat", "u", "sum_xc", "sum_xs",
-    "sum_fc", "sum_fs", "sum_2c", "sum_2s", "sum_db", "beta_prev", "amp", "amp2", "lag", "rate",
+    "sum_fc", "sum_fs", "sum_2c", "sum_2s", "sum_db", "acc_xc", "acc_xs", "acc_fc", "acc_fs",
+    "acc_2c", "acc_2s", "acc_db", "prev_off", "beta_prev", "amp", "amp2", "lag", "rate",
     "peak", "phase_acc", "phase_c", "time_acc", "time_c", "rmin1", "rmax1", "amin1", "amax1", "rmin2", "rmax2", "amin2",
     "amax2",
 ];

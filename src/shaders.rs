@@ -12,8 +12,10 @@ pub const ENSEMBLE_FILES: [(&str, &str); 5] = [
     ("ensemble.wgsl", include_str!("../shaders/ensemble.wgsl")),
 ];
 
-/// Entry point of the ensemble kernel.
+/// Entry point of the ensemble kernel (full steps).
 pub const ENSEMBLE_ENTRY: &str = "main";
+/// Entry point for steps before every trajectory's `fit_from` (integration only).
+pub const ENSEMBLE_INTEGRATE_ENTRY: &str = "main_integrate";
 
 fn upper(name: &str) -> String {
     name.to_ascii_uppercase()
@@ -53,6 +55,12 @@ pub fn constants_wgsl() -> String {
     for (k, f) in STATE_U_FIELDS.iter().enumerate() {
         u(&mut s, &format!("SU_{}", upper(f)), k as u32);
     }
+    let list = |v: &[f64]| v.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(", ");
+    s.push_str(&format!(
+        "const BASIS_COS = array<f32, {NFIT}>({});\nconst BASIS_SIN = array<f32, {NFIT}>({});\n",
+        list(&crate::kernels::phase_fit::BASIS_COS),
+        list(&crate::kernels::phase_fit::BASIS_SIN)
+    ));
     s.push_str(&format!(
         "const TWO_PI: f32 = {:?};\nconst PI: f32 = {:?};\nconst TINY: f32 = {:e};\n",
         std::f64::consts::TAU,

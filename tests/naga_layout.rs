@@ -63,13 +63,11 @@ fn bindings_and_workgroup_size_match_gpu_module() {
     let mut want = ensemble_bindings();
     want.sort();
     assert_eq!(found, want);
-    let ep = m
-        .entry_points
-        .iter()
-        .find(|e| e.name == shaders::ENSEMBLE_ENTRY)
-        .expect("entry point");
-    assert_eq!(ep.stage, naga::ShaderStage::Compute);
-    assert_eq!(ep.workgroup_size, [WORKGROUP_SIZE, 1, 1]);
+    for name in [shaders::ENSEMBLE_ENTRY, shaders::ENSEMBLE_INTEGRATE_ENTRY] {
+        let ep = m.entry_points.iter().find(|e| e.name == name).expect("entry point");
+        assert_eq!(ep.stage, naga::ShaderStage::Compute);
+        assert_eq!(ep.workgroup_size, [WORKGROUP_SIZE, 1, 1], "{name}");
+    }
 }
 
 #[test]

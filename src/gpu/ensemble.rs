@@ -27,6 +27,7 @@ pub const MAX_STEPS_PER_DISPATCH: u32 = 4096;
 pub struct GpuEnsemble {
     pub ctx: GpuContext,
     pipeline: wgpu::ComputePipeline,
+    pipeline_integrate: wgpu::ComputePipeline,
     bind_layout: wgpu::BindGroupLayout,
     /// Dispatches issued by the last `run` (for tests and benchmarks).
     pub last_dispatches: usize,
@@ -95,20 +96,25 @@ impl GpuEnsemble {
             bind_group_layouts: &[Some(&bind_layout)],
             immediate_size: 0,
         });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("ensemble"),
-            layout: Some(&layout),
-            module: &module,
-            entry_point: Some(shaders::ENSEMBLE_ENTRY),
-            compilation_options: Default::default(),
-            cache: None,
-        });
+        let make = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let pipeline = make(shaders::ENSEMBLE_ENTRY);
+        let pipeline_integrate = make(shaders::ENSEMBLE_INTEGRATE_ENTRY);
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(gpu_err("creating the ensemble kernel (shaders/ensemble.wgsl)", e));
         }
         Ok(GpuEnsemble {
             ctx,
             pipeline,
+            pipeline_integrate,
             bind_layout,
             last_dispatches: 0,
         })
@@ -213,10 +219,14 @@ impl GpuEnsemble {
         let total = sim.total_steps;
         // First dispatch: about 2^21 trajectory-steps, then adapt to the measured time.
         let mut steps_per = ((1u64 << 20) / n as u64).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32;
+        // Until every trajectory's fit starts, dispatches run the integration-only entry point.
+        let fit_from = trajs.iter().map(|t| t.fit_from).min().unwrap_or(0);
         let mut step0 = 0u32;
         self.last_dispatches = 0;
         while step0 < total {
-            let steps = steps_per.min(total - step0);
+            let integrate_only = step0 < fit_from;
+            let end = if integrate_only { fit_from } else { total };
+            let steps = steps_per.min(end - step0);
             let sp = SimParams {
                 n_traj: n as u32,
                 model: sim.model,
@@ -239,7 +249,7 @@ impl GpuEnsemble {
                     label: Some("ensemble"),
                     timestamp_writes: None,
                 });
-                pass.set_pipeline(&self.pipeline);
+                pass.set_pipeline(if integrate_only { &self.pipeline_integrate } else { &self.pipeline });
                 pass.set_bind_group(0, &bind, &[]);
                 pass.dispatch_workgroups(gx, gy, 1);
             }

@@ -53,6 +53,16 @@ pub struct Traj<F> {
     pub sum_2c: F,
     pub sum_2s: F,
     pub sum_db: F,
+    /// Fresh sums over the current period (they replace the sliding ones at slot 0).
+    pub acc_xc: F,
+    pub acc_xs: F,
+    pub acc_fc: F,
+    pub acc_fs: F,
+    pub acc_2c: F,
+    pub acc_2s: F,
+    pub acc_db: F,
+    /// Length of the last move of the local time origin.
+    pub prev_off: F,
     pub beta_prev: F,
     pub amp: F,
     pub amp2: F,
@@ -125,6 +135,14 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
         sum_2c: z,
         sum_2s: z,
         sum_db: z,
+        acc_xc: z,
+        acc_xs: z,
+        acc_fc: z,
+        acc_fs: z,
+        acc_2c: z,
+        acc_2s: z,
+        acc_db: z,
+        prev_off: z,
         beta_prev: z,
         amp: z,
         amp2: z,
@@ -193,15 +211,21 @@ pub fn sample_clock<F: Real>(
     t.u = u_new - (kcross - c(1.0));
 }
 
-/// One time step of trajectory `t` (global step index `step`): the mechanical step, the
-/// divergence check, the peak, and — from step `fit_from` on — the phase fit's sample clock.
+/// What the mechanical part of a step hands to the rest of it.
+#[derive(Clone, Copy, Debug)]
+pub struct StepOut<F> {
+    /// False when the trajectory is stopped (diverged now or earlier).
+    pub ok: bool,
+    pub m0: Mech<F>,
+    pub m1: Mech<F>,
+    pub cd0: F,
+    pub sd0: F,
+}
+
+/// The mechanical part of a step: the RK step and the phasor, the divergence check, the store.
 #[inline(always)]
-pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: u32) {
+pub fn step_traj<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>) -> StepOut<F> {
     t.steps_done += 1;
-    if t.status != STATUS_RUNNING {
-        return;
-    }
-    let coupled = sim.model == MODEL_COUPLED;
     let m0 = Mech {
         x: t.x,
         v: t.v,
@@ -209,10 +233,21 @@ pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: 
         v2: t.v2,
     };
     let (cd0, sd0) = (t.cd, t.sd);
+    let mut out = StepOut {
+        ok: false,
+        m0,
+        m1: m0,
+        cd0,
+        sd0,
+    };
+    if t.status != STATUS_RUNNING {
+        return out;
+    }
+    let coupled = sim.model == MODEL_COUPLED;
     let (m1, cd1, sd1) = step_mech(p, coupled, sim.method == METHOD_RK4, sim.dt, m0, cd0, sd0, t.rc, t.rs);
     if !mech_ok(&m1, sim.diverge_bound) {
         t.status = STATUS_DIVERGED;
-        return;
+        return out;
     }
     t.x = m1.x;
     t.v = m1.v;
@@ -220,16 +255,46 @@ pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: 
     t.v2 = m1.v2;
     t.cd = cd1;
     t.sd = sd1;
+    out.ok = true;
+    out.m1 = m1;
+    out
+}
+
+/// One time step of trajectory `t` (global step index `step`): the mechanical step, the peak,
+/// and — from step `fit_from` on — the phase fit's sample clock.
+#[inline(always)]
+pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: u32) {
+    let o = step_traj(t, p, sim);
+    if !o.ok {
+        return;
+    }
     if step >= sim.measure_step {
-        t.peak = t.peak.max(m1.x.abs());
+        t.peak = t.peak.max(o.m1.x.abs());
     }
     if step >= t.fit_from {
-        sample_clock(t, p, sim, m0, m1, cd0, sd0, step);
+        sample_clock(t, p, sim, o.m0, o.m1, o.cd0, o.sd0, step);
     }
     t.nloc += 1;
 }
 
-/// `steps` consecutive steps from global step `step0` (the body of the WGSL entry point).
+/// A step before `fit_from` and before the measurement: `advance` without the fit and the peak
+/// (the GPU runs whole dispatches of these through its `main_integrate` entry point, which then
+/// carries none of the fit's code).
+#[inline(always)]
+pub fn advance_integrate<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>) {
+    if step_traj(t, p, sim).ok {
+        t.nloc += 1;
+    }
+}
+
+/// `steps` consecutive `advance_integrate` steps (the body of the WGSL entry `main_integrate`).
+pub fn run_steps_integrate<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, steps: u32) {
+    for _ in 0..steps {
+        advance_integrate(t, p, sim);
+    }
+}
+
+/// `steps` consecutive steps from global step `step0` (the body of the WGSL entry `main`).
 pub fn run_steps<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step0: u32, steps: u32) {
     for k in 0..steps {
         advance(t, p, sim, step0 + k);
@@ -279,6 +344,7 @@ macro_rules! traj_fields {
 }
 
 traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, sum_xc, sum_xs, sum_fc,
-    sum_fs, sum_2c, sum_2s, sum_db, beta_prev, amp, amp2, lag, rate, peak, phase_acc,
+    sum_fs, sum_2c, sum_2s, sum_db, acc_xc, acc_xs, acc_fc, acc_fs, acc_2c, acc_2s, acc_db,
+    prev_off, beta_prev, amp, amp2, lag, rate, peak, phase_acc,
     phase_c, time_acc, time_c, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2;
     ints: head, count, status, nmeas, steps_done, nloc, fit_from);

@@ -3,32 +3,46 @@
 //! A *basis clock* θ(t) advances at the current estimate Ω̂ (θ = 2π (head + u) / NFIT, with `u`
 //! the fraction of a slot elapsed). Each time θ crosses a multiple of 2π/NFIT, x (and the force
 //! cosine, and x2) is sampled there by cubic Hermite interpolation inside the step, at its exact
-//! fractional time, and written to ring slot `head`, whose basis phase is exactly 2π·head/NFIT.
-//! The last NFIT samples therefore span exactly one period of the estimate, however Ω̂ moves,
-//! and the fit x(s) ≈ a cos θ(s) + b sin θ(s) over that window is the discrete Fourier sum
+//! fractional time, and written to ring slot k = head mod NFIT, whose basis phase is exactly
+//! 2πk/NFIT. The last NFIT samples therefore span exactly one period of the estimate, however Ω̂
+//! moves, and the fit x(s) ≈ a cos θ(s) + b sin θ(s) over that window is the discrete Fourier sum
 //!
 //! ```text
 //!   a = (2/N) Σ x_k cos(2πk/N),   b = (2/N) Σ x_k sin(2πk/N),   A = √(a² + b²),
-//!   φ = θ − atan2(b, a)           (x ≈ A cos φ),
+//!   φ = θ − β,  β = atan2(b, a)   (x ≈ A cos φ),
 //! ```
 //!
 //! exact for a pure cosine at Ω̂ and for any periodic signal of period 2π/Ω̂ with harmonics below
-//! NFIT − 1 (only the O(dt⁴) interpolation error remains). The sums slide in O(1) per sample and
-//! are recomputed from the ring once per period (slot 0), so f32 rounding cannot accumulate.
-//! Ω̂ is the advance rate of φ averaged over the last period of samples:
-//! Ω̂ = (count·2π/N − ΣΔβ) / ΣΔt, where Δβ = wrap(β_k − β_{k−1}) and Δt are the ring's per-sample
-//! increments; it is clamped to [omega_lo, omega_hi]. While the ring is filling, or when the fitted
-//! amplitude is zero (x = v = 0: atan2(0, 0)), Δβ = 0 and the phase free-runs at Ω̂.
-//! Phases never involve Ω̂·t: θ is a slot index plus a fraction, and every angle is wrapped.
+//! NFIT − 1 (only the O(dt⁴) interpolation error remains). The sums slide in O(1) per sample; a
+//! fresh accumulation of the same sums over each period replaces them when slot 0 comes round,
+//! so f32 rounding cannot accumulate, and no step ever loops over the ring.
 //!
-//! Memory per trajectory: `layout::RING_LEN` = 5·NFIT floats, independent of dt and Ω̂.
+//! Ω̂ is the fitted phase's advance over the last period of samples, 2π − ΣΔβ (Δβ = wrap(β_k −
+//! β_{k−1})), divided by the time between the centroids of the last window and of the window one
+//! period earlier: a fit's phase is unbiased at its window's centroid even while Ω̂ is off, so
+//! the estimate locks in about 1.5 periods instead of ringing (until 1.5 periods of sample times
+//! exist, the windows' ends are used). Ω̂ is clamped to [omega_lo, omega_hi]. While the ring is
+//! filling, or when the fitted amplitude is zero (x = v = 0: atan2(0, 0)), Δβ = 0 and the phase
+//! free-runs at Ω̂. Phase control: at each sample the force's phase is set to φ at the window
+//! centroid, carried forward at the new Ω̂, plus φ0.
+//!
+//! f32 safety: phases are a slot index plus a fraction and are wrapped; never Ω̂·t. Sample times
+//! are `(nloc + s)·dt` in a local frame whose origin moves to the current step every 2·NFIT
+//! samples; entries of the time ring written before the move are read back minus `prev_off`
+//! (the move's length), so no loop re-bases them.
+//!
+//! Memory per trajectory: `layout::RING_LEN` = 6·NFIT floats, independent of dt and Ω̂.
 
 use super::ensemble::{Sim, Traj};
 use super::real::{c, Real};
 use super::rhs::TrajParams;
-use crate::layout::{MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, RING_X2};
+use crate::layout::{MODEL_COUPLED, MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, RING_X2};
 
 pub const TWO_PI: f64 = std::f64::consts::TAU;
+
+/// cos(2πk/NFIT) and sin(2πk/NFIT), k = 0…15 (the WGSL gets the same literals from `shaders.rs`).
+pub const BASIS_COS: [f64; NFIT] = [1.0, 0.9238795325112867, 0.7071067811865476, 0.38268343236508984, 6.123233995736766e-17, -0.3826834323650897, -0.7071067811865475, -0.9238795325112867, -1.0, -0.9238795325112868, -0.7071067811865477, -0.38268343236509034, -1.8369701987210297e-16, 0.38268343236509, 0.7071067811865474, 0.9238795325112865];
+pub const BASIS_SIN: [f64; NFIT] = [0.0, 0.3826834323650898, 0.7071067811865475, 0.9238795325112867, 1.0, 0.9238795325112867, 0.7071067811865476, 0.3826834323650899, 1.2246467991473532e-16, -0.38268343236508967, -0.7071067811865475, -0.9238795325112865, -1.0, -0.9238795325112866, -0.7071067811865477, -0.3826834323650904];
 
 /// Cubic Hermite interpolant at fraction s ∈ [0, 1] of a step of length h with end values
 /// (y0, dy0), (y1, dy1).
@@ -53,8 +67,7 @@ pub fn wrap_pi<F: Real>(a: F) -> F {
 /// Basis (cos, sin) of ring slot `k`: the basis phase there is exactly 2πk/N.
 #[inline(always)]
 pub fn basis<F: Real>(k: u32) -> (F, F) {
-    let th = (c::<F>(TWO_PI) / F::from_f64(NFIT as f64)) * F::from_f64(k as f64);
-    (th.cos(), th.sin())
+    (F::from_f64(BASIS_COS[k as usize]), F::from_f64(BASIS_SIN[k as usize]))
 }
 
 /// Kahan-compensated `sum += x` (the measurement's long sums stay exact to f32 rounding).
@@ -72,27 +85,16 @@ pub fn time_slot(head: u32, j: u32) -> u32 {
     (head + NTIME as u32 - j) % NTIME as u32
 }
 
-/// Recomputes every sliding sum from the ring (done once per period, at slot 0).
-pub fn fit_recompute<F: Real>(t: &mut Traj<F>) {
-    let z = c::<F>(0.0);
-    let (mut xc, mut xs, mut fc, mut fs, mut yc, mut ys, mut sdb) = (z, z, z, z, z, z, z);
-    for k in 0..NFIT as u32 {
-        let (bc, bs) = basis::<F>(k);
-            xc += t.ring_get(RING_X * NFIT as u32 + k) * bc;
-        xs += t.ring_get(RING_X * NFIT as u32 + k) * bs;
-        fc += t.ring_get(RING_F * NFIT as u32 + k) * bc;
-        fs += t.ring_get(RING_F * NFIT as u32 + k) * bs;
-        yc += t.ring_get(RING_X2 * NFIT as u32 + k) * bc;
-        ys += t.ring_get(RING_X2 * NFIT as u32 + k) * bs;
-        sdb += t.ring_get(RING_DB * NFIT as u32 + k);
+/// Local time of the sample `j` samples before the newest: entries at slots above `head` were
+/// written before the origin last moved, and are shifted by `prev_off`.
+#[inline(always)]
+pub fn sample_time<F: Real>(t: &Traj<F>, j: u32) -> F {
+    let k = time_slot(t.head, j);
+    let mut v = t.ring_get(RING_T * NFIT as u32 + k);
+    if k > t.head {
+        v -= t.prev_off;
     }
-    t.sum_xc = xc;
-    t.sum_xs = xs;
-    t.sum_fc = fc;
-    t.sum_fs = fs;
-    t.sum_2c = yc;
-    t.sum_2s = ys;
-    t.sum_db = sdb;
+    v
 }
 
 /// Pushes one sample into the ring and updates the fit, the controller and the measurement.
@@ -115,6 +117,17 @@ pub fn fit_push<F: Real>(
     t.head = (t.head + 1) % nt;
     let h = t.head;
     let k = h % n;
+    // Every 2·NFIT samples the local origin moves to the start of the current step.
+    let mut tsl = ts;
+    if h == 0 {
+        let off = F::from_f64(t.nloc as f64) * sim.dt;
+        t.prev_off = off;
+        t.nloc = 0;
+        tsl = ts - off;
+    }
+    let dts = tsl - sample_time(t, 1);
+    t.ring_set(RING_T * NFIT as u32 + h, tsl);
+
     let (bc, bs) = basis::<F>(k);
     let dx = xs - t.ring_get(RING_X * NFIT as u32 + k);
     let df = fs - t.ring_get(RING_F * NFIT as u32 + k);
@@ -125,11 +138,15 @@ pub fn fit_push<F: Real>(
     t.sum_fs += df * bs;
     t.sum_2c += dy * bc;
     t.sum_2s += dy * bs;
+    t.acc_xc += xs * bc;
+    t.acc_xs += xs * bs;
+    t.acc_fc += fs * bc;
+    t.acc_fs += fs * bs;
+    t.acc_2c += x2s * bc;
+    t.acc_2s += x2s * bs;
     t.ring_set(RING_X * NFIT as u32 + k, xs);
     t.ring_set(RING_F * NFIT as u32 + k, fs);
     t.ring_set(RING_X2 * NFIT as u32 + k, x2s);
-    let dts = ts - t.ring_get(RING_T * NFIT as u32 + time_slot(h, 1));
-    t.ring_set(RING_T * NFIT as u32 + h, ts);
     let was_full = t.count >= n;
     t.count = (t.count + 1).min(nt);
     let full = t.count >= n;
@@ -151,46 +168,43 @@ pub fn fit_push<F: Real>(
         t.beta_prev = beta;
     }
     t.sum_db += db - t.ring_get(RING_DB * NFIT as u32 + k);
+    t.acc_db += db;
     t.ring_set(RING_DB * NFIT as u32 + k, db);
+    // Slot 0 closes a period of fresh sums: they replace the sliding ones.
     if k == 0 {
-        fit_recompute(t);
-    }
-    // Re-base the local time every two periods of samples, so it stays small in f32.
-    // The origin moves to the start of the current step (a whole number of steps).
-    if h == 0 {
-        let off = F::from_f64(t.nloc as f64) * sim.dt;
-        for j in 0..NTIME as u32 {
-            t.ring_set(RING_T * NFIT as u32 + j, t.ring_get(RING_T * NFIT as u32 + j) - off);
-        }
-        t.nloc = 0;
+        t.sum_xc = t.acc_xc;
+        t.sum_xs = t.acc_xs;
+        t.sum_fc = t.acc_fc;
+        t.sum_fs = t.acc_fs;
+        t.sum_2c = t.acc_2c;
+        t.sum_2s = t.acc_2s;
+        t.sum_db = t.acc_db;
+        let z = c::<F>(0.0);
+        t.acc_xc = z;
+        t.acc_xs = z;
+        t.acc_fc = z;
+        t.acc_fs = z;
+        t.acc_2c = z;
+        t.acc_2s = z;
+        t.acc_db = z;
     }
     if !full {
         return;
     }
 
-    // Ω̂: the fitted phase's advance over the last period of samples, 2π − ΣΔβ, divided by the
-    // time between the centroids of the two windows (where a fit's phase is unbiased when Ω̂ is
-    // off); until 1.5 periods of sample times exist, by the time between the windows' ends.
     let m = n / 2;
-    let tt = |j: u32| t.ring_get(RING_T * NFIT as u32 + time_slot(h, j));
     let half = c::<F>(0.5);
-    let tnow = tt(0);
-    let tc_now = half * (tt(m - 1) + tt(m));
-    let mut span = tnow - tt(n);
+    let tnow = tsl;
+    let tc_now = half * (sample_time(t, m - 1) + sample_time(t, m));
+    let mut span = tnow - sample_time(t, n);
     if t.count >= n + m + 1 {
-        span = tc_now - half * (tt(n + m - 1) + tt(n + m));
+        span = tc_now - half * (sample_time(t, n + m - 1) + sample_time(t, n + m));
     }
     let slot_phase = c::<F>(TWO_PI) / F::from_f64(NFIT as f64);
     let rate = (c::<F>(TWO_PI) - t.sum_db) / span;
-    let ya = norm * t.sum_2c;
-    let yb = norm * t.sum_2s;
     t.amp = amp2.sqrt();
-    t.amp2 = (ya * ya + yb * yb).sqrt();
-    t.lag = wrap_pi(t.beta_prev - t.sum_fs.atan2(t.sum_fc));
     t.rate = rate;
 
-    // Phase control: the force's phase is set to the fit's phase of x at the window centroid,
-    // carried to the end of the step at the new Ω̂, plus φ0; it free-runs until the next sample.
     if sim.model != MODEL_FORCED {
         let w = rate.clamp(sim.omega_lo, sim.omega_hi);
         t.omega_hat = w;
@@ -205,6 +219,12 @@ pub fn fit_push<F: Real>(
 
     // Measurement over the last t-measure, split in two halves for the settling verdict.
     if step >= sim.measure_step {
+        t.lag = wrap_pi(t.beta_prev - t.sum_fs.atan2(t.sum_fc));
+        if sim.model == MODEL_COUPLED {
+            let ya = norm * t.sum_2c;
+            let yb = norm * t.sum_2s;
+            t.amp2 = (ya * ya + yb * yb).sqrt();
+        }
         t.nmeas += 1;
         kahan_add(&mut t.phase_acc, &mut t.phase_c, slot_phase - db);
         kahan_add(&mut t.time_acc, &mut t.time_c, dts);
