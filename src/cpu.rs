@@ -1,20 +1,37 @@
 //! The CPU backend: runs the kernel twins (`kernels/`) on all cores with rayon, in f32 (the
 //! mirror of the GPU) or f64 (the reference).
+//!
+//! Trajectories go in groups of `lanes::<F>()` side by side: the mechanical step
+//! (`stepper::step_mech`, arithmetic only) runs on [`Lanes`], which the compiler vectorises, and a
+//! lane whose sample clock crosses a slot boundary runs the scalar `ensemble::sample_clock` on its
+//! own `Traj`. Every lane does exactly the arithmetic of `ensemble::advance` (the divergence test
+//! is `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for
+//! bit (tested in tests/gpu_twin.rs).
 
-use crate::config::SweepConfig;
-use crate::kernels::ensemble::{init_traj, run_steps, Sim, Traj};
-use crate::kernels::real::Real;
+use crate::config::{Method, SweepConfig};
+use crate::kernels::ensemble::{init_traj, run_steps, sample_clock, Sim, Traj};
+use crate::kernels::phase_fit::TWO_PI;
+use crate::kernels::real::{Lanes, Real};
+use crate::kernels::rhs::TrajParams;
+use crate::kernels::stepper::{step_mech, Mech};
+use crate::layout::{METHOD_RK2, METHOD_RK4, MODEL_COUPLED, NFIT, STATUS_DIVERGED, STATUS_RUNNING};
 use crate::observables::{observe, Observables};
 use crate::sweep::grid::{initial, traj_params, Inputs};
 use rayon::prelude::*;
+
+/// Lanes per group: 32 (f32) or 16 (f64), four AVX2 registers' worth, so independent lanes hide
+/// the latency of the RK stages (measured on the 2-core EPYC: f32 with 8/16/32/64 lanes ran the
+/// forced benchmark in 6.75/5.99/4.45/5.69 s).
+pub const LANES_F32: usize = 32;
+pub const LANES_F64: usize = 16;
 
 /// The twin's run-wide settings for a sweep.
 pub fn sim_for<F: Real>(cfg: &SweepConfig) -> Sim<F> {
     Sim {
         model: cfg.model.id(),
         method: match cfg.method {
-            crate::config::Method::Rk4 => crate::layout::METHOD_RK4,
-            crate::config::Method::Rk2 => crate::layout::METHOD_RK2,
+            Method::Rk4 => METHOD_RK4,
+            Method::Rk2 => METHOD_RK2,
         },
         dt: F::from_f64(cfg.dt),
         omega_lo: F::from_f64(cfg.omega_band.0),
@@ -25,21 +42,145 @@ pub fn sim_for<F: Real>(cfg: &SweepConfig) -> Sim<F> {
     }
 }
 
-/// Integrates one trajectory over the whole run and returns its final state.
-pub fn run_one<F: Real>(cfg: &SweepConfig, inp: &Inputs) -> Traj<F> {
+/// The initial state of one trajectory.
+pub fn init_one<F: Real>(cfg: &SweepConfig, inp: &Inputs) -> Traj<F> {
     let sim = sim_for::<F>(cfg);
     let p = traj_params::<F>(inp);
     let (x0, v0, x20, v20) = initial::<F>(inp);
-    let mut t = init_traj(&p, &sim, x0, v0, x20, v20);
+    init_traj(&p, &sim, x0, v0, x20, v20)
+}
+
+/// Integrates one trajectory over the whole run with the scalar twin (`ensemble::run_steps`).
+pub fn run_one<F: Real>(cfg: &SweepConfig, inp: &Inputs) -> Traj<F> {
+    let sim = sim_for::<F>(cfg);
+    let p = traj_params::<F>(inp);
+    let mut t = init_one::<F>(cfg, inp);
     run_steps(&mut t, &p, &sim, 0, sim.total_steps);
     t
 }
 
-/// Observables of a chunk of trajectories, in parallel.
-pub fn run_chunk<F: Real>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Observables> {
+fn lanes_of<F: Real, const L: usize>(v: &[F]) -> Lanes<F, L> {
+    let mut a = [v[0]; L];
+    a[..v.len()].copy_from_slice(v);
+    Lanes(a)
+}
+
+/// Integrates up to `L` trajectories side by side over the whole run (see the module doc).
+pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Traj<F>> {
+    assert!(!inputs.is_empty() && inputs.len() <= L);
+    let sim = sim_for::<F>(cfg);
+    let used = inputs.len();
+    // Pad the group with copies of its last trajectory; their results are dropped.
+    let mut trajs: Vec<Traj<F>> = (0..L).map(|l| init_one::<F>(cfg, &inputs[l.min(used - 1)])).collect();
+    let ps: Vec<TrajParams<F>> = (0..L).map(|l| traj_params::<F>(&inputs[l.min(used - 1)])).collect();
+    let field = |f: fn(&TrajParams<F>) -> F| lanes_of::<F, L>(&ps.iter().map(f).collect::<Vec<_>>());
+    let pl = TrajParams {
+        phi0: field(|p| p.phi0),
+        f0: field(|p| p.f0),
+        omega_drive: field(|p| p.omega_drive),
+        q_inv: field(|p| p.q_inv),
+        beta: field(|p| p.beta),
+        omega2: field(|p| p.omega2),
+        q2_inv: field(|p| p.q2_inv),
+        j1: field(|p| p.j1),
+        j2: field(|p| p.j2),
+    };
+    let hot = |f: fn(&Traj<F>) -> F| -> [F; L] { std::array::from_fn(|l| f(&trajs[l])) };
+    let (mut x, mut v, mut x2, mut v2) = (hot(|t| t.x), hot(|t| t.v), hot(|t| t.x2), hot(|t| t.v2));
+    let (mut cd, mut sd, mut rc, mut rs) = (hot(|t| t.cd), hot(|t| t.sd), hot(|t| t.rc), hot(|t| t.rs));
+    let (mut u, mut w, mut peak) = (hot(|t| t.u), hot(|t| t.omega_hat), hot(|t| t.peak));
+    let mut nloc: [u32; L] = std::array::from_fn(|l| trajs[l].nloc);
+    let fit_from: [u32; L] = std::array::from_fn(|l| trajs[l].fit_from);
+    let mut alive = [true; L];
+    let coupled = sim.model == MODEL_COUPLED;
+    let rk4 = sim.method == METHOD_RK4;
+    let dt = sim.dt;
+    let dtl = Lanes([dt; L]);
+    // du = Ω̂·dt·N/2π, evaluated in the order of `sample_clock`.
+    let per_2pi = F::from_f64(NFIT as f64) / F::from_f64(TWO_PI);
+    let one = F::from_f64(1.0);
+    let bound = sim.diverge_bound;
+    for step in 0..sim.total_steps {
+        let m0 = Mech { x: Lanes(x), v: Lanes(v), x2: Lanes(x2), v2: Lanes(v2) };
+        let (m1, cd1, sd1) = step_mech(&pl, coupled, rk4, dtl, m0, Lanes(cd), Lanes(sd), Lanes(rc), Lanes(rs));
+        let (cd_old, sd_old, u_old) = (cd, sd, u);
+        // Branch-free per-lane bookkeeping (vectorised): divergence, store, clock, local time.
+        let mut cross = false;
+        for l in 0..L {
+            let (m1x, m1v, m1x2, m1v2) = (m1.x.0[l], m1.v.0[l], m1.x2.0[l], m1.v2.0[l]);
+            let okl = alive[l]
+                & (m1x.abs() <= bound)
+                & (m1x2.abs() <= bound)
+                & m1v.is_finite()
+                & m1v2.is_finite();
+            alive[l] = okl;
+            x[l] = if okl { m1x } else { x[l] };
+            v[l] = if okl { m1v } else { v[l] };
+            x2[l] = if okl { m1x2 } else { x2[l] };
+            v2[l] = if okl { m1v2 } else { v2[l] };
+            cd[l] = if okl { cd1.0[l] } else { cd[l] };
+            sd[l] = if okl { sd1.0[l] } else { sd[l] };
+            let fitting = okl & (step >= fit_from[l]);
+            let un = u[l] + w[l] * dt * per_2pi;
+            cross |= fitting & (un >= one);
+            u[l] = if fitting { un } else { u[l] };
+            nloc[l] += okl as u32;
+        }
+        if step >= sim.measure_step {
+            for l in 0..L {
+                peak[l] = if alive[l] { peak[l].max(x[l].abs()) } else { peak[l] };
+            }
+        }
+        if cross {
+            // Lanes whose clock crossed a slot boundary run the scalar sample clock.
+            for l in 0..L {
+                if !(alive[l] && step >= fit_from[l] && u_old[l] + w[l] * dt * per_2pi >= one) {
+                    continue;
+                }
+                let t = &mut trajs[l];
+                let l0 = Mech { x: m0.x.0[l], v: m0.v.0[l], x2: m0.x2.0[l], v2: m0.v2.0[l] };
+                let l1 = Mech { x: x[l], v: v[l], x2: x2[l], v2: v2[l] };
+                (t.cd, t.sd, t.rc, t.rs) = (cd[l], sd[l], rc[l], rs[l]);
+                (t.u, t.omega_hat, t.nloc) = (u_old[l], w[l], nloc[l] - 1);
+                sample_clock(t, &ps[l], &sim, l0, l1, cd_old[l], sd_old[l], step);
+                (cd[l], sd[l], rc[l], rs[l]) = (t.cd, t.sd, t.rc, t.rs);
+                (u[l], w[l], nloc[l]) = (t.u, t.omega_hat, t.nloc + 1);
+            }
+        }
+    }
+    for (l, t) in trajs.iter_mut().enumerate() {
+        (t.x, t.v, t.x2, t.v2) = (x[l], v[l], x2[l], v2[l]);
+        (t.cd, t.sd, t.rc, t.rs) = (cd[l], sd[l], rc[l], rs[l]);
+        (t.u, t.omega_hat, t.peak, t.nloc) = (u[l], w[l], peak[l], nloc[l]);
+        if !alive[l] {
+            t.status = STATUS_DIVERGED;
+        }
+        debug_assert!(t.status == STATUS_RUNNING || !alive[l]);
+        t.steps_done = sim.total_steps;
+    }
+    trajs.truncate(used);
+    trajs
+}
+
+/// Final states of a chunk of trajectories, groups of lanes in parallel.
+pub fn run_chunk_states<F: Real>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Traj<F>> {
+    let lanes = if F::NAME == "f32" { LANES_F32 } else { LANES_F64 };
     inputs
-        .par_iter()
-        .with_min_len(1)
-        .map(|inp| observe(&run_one::<F>(cfg, inp), cfg.settle_tol))
+        .par_chunks(lanes)
+        .flat_map_iter(|g| {
+            if F::NAME == "f32" {
+                run_group::<F, LANES_F32>(cfg, g)
+            } else {
+                run_group::<F, LANES_F64>(cfg, g)
+            }
+        })
+        .collect()
+}
+
+/// Observables of a chunk of trajectories.
+pub fn run_chunk<F: Real>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Observables> {
+    run_chunk_states::<F>(cfg, inputs)
+        .iter()
+        .map(|t| observe(t, cfg.settle_tol))
         .collect()
 }
