@@ -1,1 +1,28 @@
-fn main(){}
+//! Criterion benchmark of trajectory-steps per second; the bodies are the library's
+//! (`duffsweep::bench`), which `duffsweep bench` also runs for results/bench.md.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use duffsweep::backend::Engine;
+use duffsweep::bench::{bench_config, measure};
+use duffsweep::config::Precision;
+use duffsweep::models::Model;
+
+fn cpu(c: &mut Criterion) {
+    let (n, steps) = (4096, 6000);
+    let mut g = c.benchmark_group("cpu");
+    g.sample_size(10);
+    for model in [Model::Forced, Model::SelfSustained, Model::Coupled] {
+        for (p, name) in [(Precision::F32, "f32"), (Precision::F64, "f64")] {
+            let cfg = bench_config(model, n, steps, p).expect("bench config");
+            g.throughput(Throughput::Elements((n as u64) * steps as u64));
+            g.bench_function(format!("{}-{name}", model.name()), |b| {
+                let mut e = Engine::Cpu(p);
+                b.iter(|| measure(&mut e, &cfg).expect("run"))
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, cpu);
+criterion_main!(benches);
