@@ -124,8 +124,10 @@ pub fn run_report(n: usize, steps: u32, backends: &str, report: &Path) -> Result
     let mut md = String::new();
     md.push_str("# Throughput (`duffsweep bench`)\n\n");
     md.push_str(&format!(
-        "Command: `duffsweep bench --trajectories {n} --steps {steps} --backends {backends}`; RK4, dt = 0.01; \
-         whole runs timed (initialisation, integration, readback, observables).\n\n"
+        "Command: `duffsweep bench --trajectories {n} --steps {steps} --backends {backends}`; RK4, dt = 0.01, \
+         t-measure = max(t-end/4, 60); forced: Ω = 0.5…3.5, self-sustained and coupled: φ0 = 0.01π…0.99π, \
+         from x0 = 1. Whole runs timed (initialisation, integration with the phase fit, readback, \
+         observables; not the CSV).\n\n"
     ));
     md.push_str("| model | backend | device | precision | trajectories | steps | seconds | trajectory-steps/s |\n");
     md.push_str("|---|---|---|---|---|---|---|---|\n");

@@ -104,28 +104,38 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
         let m0 = Mech { x: Lanes(x), v: Lanes(v), x2: Lanes(x2), v2: Lanes(v2) };
         let (m1, cd1, sd1) = step_mech(&pl, coupled, rk4, dtl, m0, Lanes(cd), Lanes(sd), Lanes(rc), Lanes(rs));
         let (cd_old, sd_old, u_old) = (cd, sd, u);
-        // Branch-free per-lane bookkeeping (vectorised): divergence, store, clock, local time.
-        let mut cross = false;
+        // Branch-free per-lane bookkeeping in short loops that vectorise: divergence, store,
+        // clock, local time.
+        let mut ok = [false; L];
         for l in 0..L {
-            let (m1x, m1v, m1x2, m1v2) = (m1.x.0[l], m1.v.0[l], m1.x2.0[l], m1.v2.0[l]);
-            let okl = alive[l]
-                & (m1x.abs() <= bound)
-                & (m1x2.abs() <= bound)
-                & m1v.is_finite()
-                & m1v2.is_finite();
-            alive[l] = okl;
-            x[l] = if okl { m1x } else { x[l] };
-            v[l] = if okl { m1v } else { v[l] };
-            x2[l] = if okl { m1x2 } else { x2[l] };
-            v2[l] = if okl { m1v2 } else { v2[l] };
-            cd[l] = if okl { cd1.0[l] } else { cd[l] };
-            sd[l] = if okl { sd1.0[l] } else { sd[l] };
-            let fitting = okl & (step >= fit_from[l]);
-            let un = u[l] + w[l] * dt * per_2pi;
-            cross |= fitting & (un >= one);
-            u[l] = if fitting { un } else { u[l] };
-            nloc[l] += okl as u32;
+            ok[l] = alive[l]
+                & (m1.x.0[l].abs() <= bound)
+                & (m1.x2.0[l].abs() <= bound)
+                & m1.v.0[l].is_finite()
+                & m1.v2.0[l].is_finite();
         }
+        alive = ok;
+        if ok.iter().fold(true, |a, &o| a & o) {
+            // The common case: every lane is running; plain copies vectorise.
+            (x, v, x2, v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
+            (cd, sd) = (cd1.0, sd1.0);
+        } else {
+            for l in 0..L {
+                if ok[l] {
+                    (x[l], v[l], x2[l], v2[l]) = (m1.x.0[l], m1.v.0[l], m1.x2.0[l], m1.v2.0[l]);
+                    (cd[l], sd[l]) = (cd1.0[l], sd1.0[l]);
+                }
+            }
+        }
+        let mut crossing = [false; L];
+        for l in 0..L {
+            let fitting = ok[l] & (step >= fit_from[l]);
+            let un = u[l] + w[l] * dt * per_2pi;
+            crossing[l] = fitting & (un >= one);
+            u[l] = if fitting { un } else { u[l] };
+            nloc[l] += ok[l] as u32;
+        }
+        let cross = crossing.iter().fold(false, |a, &c| a | c);
         if step >= sim.measure_step {
             for l in 0..L {
                 peak[l] = if alive[l] { peak[l].max(x[l].abs()) } else { peak[l] };
@@ -134,7 +144,7 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
         if cross {
             // Lanes whose clock crossed a slot boundary run the scalar sample clock.
             for l in 0..L {
-                if !(alive[l] && step >= fit_from[l] && u_old[l] + w[l] * dt * per_2pi >= one) {
+                if !crossing[l] {
                     continue;
                 }
                 let t = &mut trajs[l];

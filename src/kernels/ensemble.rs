@@ -93,7 +93,8 @@ pub struct Traj<F> {
     /// `nloc · dt`, one rounding, never a running f32 sum of dt.
     pub nloc: u32,
     /// First step of the sample clock: 0, except for the forced model, whose drive does not
-    /// need the fit: there it starts three drive periods before the measurement.
+    /// need the fit: there it starts two drive periods before the measurement (one to fill the ring, the rest
+    /// to fill the sample-time ring for the centroid rate).
     pub fit_from: u32,
     pub ring: [F; RING_LEN],
 }
@@ -113,7 +114,7 @@ pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F
     w = w.clamp(sim.omega_lo, sim.omega_hi);
     let mut fit_from = 0u32;
     if sim.model == MODEL_FORCED {
-        let lead = (c::<F>(3.0 * TWO_PI) / (w * sim.dt)).to_f64().ceil() as u32 + 1;
+        let lead = (c::<F>(2.0 * TWO_PI) / (w * sim.dt)).to_f64().ceil() as u32 + 1;
         fit_from = sim.measure_step.saturating_sub(lead);
     }
     let half = w * sim.dt * c::<F>(0.5);

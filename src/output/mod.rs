@@ -24,11 +24,15 @@ impl AtomicFile {
             path: path.display().to_string(),
             source: e,
         };
-        let tmp = tempfile::Builder::new()
-            .prefix(".duffsweep-")
-            .suffix(".part")
-            .tempfile_in(&dir)
-            .map_err(io)?;
+        let mut b = tempfile::Builder::new();
+        b.prefix(".duffsweep-").suffix(".part");
+        // An ordinary file once renamed (rw-r--r-- before the umask), not tempfile's 0600.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            b.permissions(std::fs::Permissions::from_mode(0o644));
+        }
+        let tmp = b.tempfile_in(&dir).map_err(io)?;
         Ok(AtomicFile {
             tmp,
             path: path.to_path_buf(),
