@@ -79,10 +79,16 @@ pub fn info() -> anyhow::Result<()> {
     }
     for a in &adapters {
         println!("adapter: {}", a.name);
-        println!("  type: {}  backend: {}  driver: {} {}", a.device_type, a.backend, a.driver, a.driver_info);
+        println!(
+            "  type: {}  backend: {}  driver: {} {}",
+            a.device_type, a.backend, a.driver, a.driver_info
+        );
         println!(
             "  shader f64: {}  max storage binding: {} B  max buffer: {} B  max workgroups/dim: {}",
-            a.shader_f64, a.max_storage_buffer_binding_size, a.max_buffer_size, a.max_compute_workgroups_per_dimension
+            a.shader_f64,
+            a.max_storage_buffer_binding_size,
+            a.max_buffer_size,
+            a.max_compute_workgroups_per_dimension
         );
         println!("  hardware: {}", a.hardware);
     }

@@ -44,10 +44,7 @@ pub fn cpu_name() -> String {
 /// Chooses the engine for a sweep; the returned reason is printed on stderr by the CLI.
 pub fn select(cfg: &SweepConfig) -> Result<(Engine, DeviceInfo)> {
     match cfg.backend {
-        BackendChoice::Cpu => Ok((
-            Engine::Cpu(cfg.precision),
-            cpu_info("--backend cpu".into()),
-        )),
+        BackendChoice::Cpu => Ok((Engine::Cpu(cfg.precision), cpu_info("--backend cpu".into()))),
         BackendChoice::Gpu => {
             let ctx = gpu::GpuContext::open(false)?.ok_or_else(|| {
                 Error::Backend(
@@ -72,7 +69,9 @@ pub fn select(cfg: &SweepConfig) -> Result<(Engine, DeviceInfo)> {
             if cfg.precision == Precision::F64 {
                 return Ok((
                     Engine::Cpu(Precision::F64),
-                    cpu_info("auto: --precision f64 runs on the CPU (the GPU kernels are f32)".into()),
+                    cpu_info(
+                        "auto: --precision f64 runs on the CPU (the GPU kernels are f32)".into(),
+                    ),
                 ));
             }
             match gpu::GpuContext::open(true) {
@@ -82,7 +81,10 @@ pub fn select(cfg: &SweepConfig) -> Result<(Engine, DeviceInfo)> {
                 }
                 Ok(None) => Ok((
                     Engine::Cpu(cfg.precision),
-                    cpu_info("auto: no hardware GPU adapter (software adapters need --backend gpu)".into()),
+                    cpu_info(
+                        "auto: no hardware GPU adapter (software adapters need --backend gpu)"
+                            .into(),
+                    ),
                 )),
                 Err(e) => Ok((
                     Engine::Cpu(cfg.precision),

@@ -13,7 +13,12 @@ use std::path::Path;
 use std::time::Instant;
 
 /// A benchmark configuration: `n` trajectories × `steps` steps of `model`, dt = 0.01, RK4.
-pub fn bench_config(model: Model, n: usize, steps: u32, precision: Precision) -> Result<SweepConfig> {
+pub fn bench_config(
+    model: Model,
+    n: usize,
+    steps: u32,
+    precision: Precision,
+) -> Result<SweepConfig> {
     let dt = 0.01;
     let t_end = steps as f64 * dt;
     let sweep_input = match model {
@@ -83,7 +88,11 @@ pub fn run_report(n: usize, steps: u32, backends: &str, report: &Path) -> Result
                         rows.push(BenchRow {
                             model: m.name(),
                             backend: "cpu".into(),
-                            device: format!("{} ({} threads)", cpu_name(), rayon::current_num_threads()),
+                            device: format!(
+                                "{} ({} threads)",
+                                cpu_name(),
+                                rayon::current_num_threads()
+                            ),
                             precision: pn,
                             trajectories: n,
                             steps,
@@ -98,7 +107,10 @@ pub fn run_report(n: usize, steps: u32, backends: &str, report: &Path) -> Result
                     eprintln!("bench: no wgpu adapter, skipping gpu");
                     continue;
                 };
-                let name = format!("{} ({}, {})", ctx.info.name, ctx.info.backend, ctx.info.device_type);
+                let name = format!(
+                    "{} ({}, {})",
+                    ctx.info.name, ctx.info.backend, ctx.info.device_type
+                );
                 let mut e = Engine::Gpu(Box::new(GpuEnsemble::new(ctx)?));
                 for m in models {
                     let cfg = bench_config(m, n, steps, Precision::F32)?;
@@ -117,7 +129,11 @@ pub fn run_report(n: usize, steps: u32, backends: &str, report: &Path) -> Result
                 }
             }
             other => {
-                return Err(crate::error::Error::invalid("--backends", other, "a comma list of cpu, gpu"))
+                return Err(crate::error::Error::invalid(
+                    "--backends",
+                    other,
+                    "a comma list of cpu, gpu",
+                ))
             }
         }
     }
@@ -146,10 +162,12 @@ pub fn run_report(n: usize, steps: u32, backends: &str, report: &Path) -> Result
         }
     }
     let mut f = AtomicFile::create(report)?;
-    f.writer().write_all(md.as_bytes()).map_err(|e| crate::error::Error::Io {
-        path: report.display().to_string(),
-        source: e,
-    })?;
+    f.writer()
+        .write_all(md.as_bytes())
+        .map_err(|e| crate::error::Error::Io {
+            path: report.display().to_string(),
+            source: e,
+        })?;
     f.commit()?;
     Ok(rows)
 }

@@ -6,7 +6,11 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(name = "duffsweep", version, about = "Ensembles of self-sustained and forced Duffing oscillators on the GPU or CPU")]
+#[command(
+    name = "duffsweep",
+    version,
+    about = "Ensembles of self-sustained and forced Duffing oscillators on the GPU or CPU"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

@@ -139,7 +139,11 @@ impl SweepConfig {
         let (dt0, te0, tm0) = model.default_times();
         let dt = scalar("--dt", &inp.dt, dt0)?;
         if !(dt > 0.0 && dt <= DT_MAX) {
-            return Err(Error::invalid("--dt", fmt(dt), format!("must satisfy 0 < dt ≤ {DT_MAX}")));
+            return Err(Error::invalid(
+                "--dt",
+                fmt(dt),
+                format!("must satisfy 0 < dt ≤ {DT_MAX}"),
+            ));
         }
         let t_end = scalar("--t-end", &inp.t_end, te0)?;
         if !(t_end > 0.0) {
@@ -182,7 +186,11 @@ impl SweepConfig {
         }
         let settle_tol = scalar("--settle-tol", &inp.settle_tol, 1e-4)?;
         if !(settle_tol > 0.0 && settle_tol < 1.0) {
-            return Err(Error::invalid("--settle-tol", fmt(settle_tol), "must be in (0, 1)"));
+            return Err(Error::invalid(
+                "--settle-tol",
+                fmt(settle_tol),
+                "must be in (0, 1)",
+            ));
         }
         let n: f64 = values.iter().map(|(_, v)| v.len() as f64).product();
         if n > MAX_TRAJECTORIES as f64 {

@@ -71,9 +71,14 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
     let sim = sim_for::<F>(cfg);
     let used = inputs.len();
     // Pad the group with copies of its last trajectory; their results are dropped.
-    let mut trajs: Vec<Traj<F>> = (0..L).map(|l| init_one::<F>(cfg, &inputs[l.min(used - 1)])).collect();
-    let ps: Vec<TrajParams<F>> = (0..L).map(|l| traj_params::<F>(&inputs[l.min(used - 1)])).collect();
-    let field = |f: fn(&TrajParams<F>) -> F| lanes_of::<F, L>(&ps.iter().map(f).collect::<Vec<_>>());
+    let mut trajs: Vec<Traj<F>> = (0..L)
+        .map(|l| init_one::<F>(cfg, &inputs[l.min(used - 1)]))
+        .collect();
+    let ps: Vec<TrajParams<F>> = (0..L)
+        .map(|l| traj_params::<F>(&inputs[l.min(used - 1)]))
+        .collect();
+    let field =
+        |f: fn(&TrajParams<F>) -> F| lanes_of::<F, L>(&ps.iter().map(f).collect::<Vec<_>>());
     let pl = TrajParams {
         phi0: field(|p| p.phi0),
         f0: field(|p| p.f0),
@@ -87,7 +92,8 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
     };
     let hot = |f: fn(&Traj<F>) -> F| -> [F; L] { std::array::from_fn(|l| f(&trajs[l])) };
     let (mut x, mut v, mut x2, mut v2) = (hot(|t| t.x), hot(|t| t.v), hot(|t| t.x2), hot(|t| t.v2));
-    let (mut cd, mut sd, mut rc, mut rs) = (hot(|t| t.cd), hot(|t| t.sd), hot(|t| t.rc), hot(|t| t.rs));
+    let (mut cd, mut sd, mut rc, mut rs) =
+        (hot(|t| t.cd), hot(|t| t.sd), hot(|t| t.rc), hot(|t| t.rs));
     let (mut u, mut w, mut peak) = (hot(|t| t.u), hot(|t| t.omega_hat), hot(|t| t.peak));
     let mut nloc: [u32; L] = std::array::from_fn(|l| trajs[l].nloc);
     let fit_from: [u32; L] = std::array::from_fn(|l| trajs[l].fit_from);
@@ -101,8 +107,23 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
     let one = F::from_f64(1.0);
     let bound = sim.diverge_bound;
     for step in 0..sim.total_steps {
-        let m0 = Mech { x: Lanes(x), v: Lanes(v), x2: Lanes(x2), v2: Lanes(v2) };
-        let (m1, cd1, sd1) = step_mech(&pl, coupled, rk4, dtl, m0, Lanes(cd), Lanes(sd), Lanes(rc), Lanes(rs));
+        let m0 = Mech {
+            x: Lanes(x),
+            v: Lanes(v),
+            x2: Lanes(x2),
+            v2: Lanes(v2),
+        };
+        let (m1, cd1, sd1) = step_mech(
+            &pl,
+            coupled,
+            rk4,
+            dtl,
+            m0,
+            Lanes(cd),
+            Lanes(sd),
+            Lanes(rc),
+            Lanes(rs),
+        );
         let (cd_old, sd_old, u_old) = (cd, sd, u);
         // Branch-free per-lane bookkeeping in short loops that vectorise: divergence, store,
         // clock, local time.
@@ -138,7 +159,11 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
         let cross = crossing.iter().fold(false, |a, &c| a | c);
         if step >= sim.measure_step {
             for l in 0..L {
-                peak[l] = if alive[l] { peak[l].max(x[l].abs()) } else { peak[l] };
+                peak[l] = if alive[l] {
+                    peak[l].max(x[l].abs())
+                } else {
+                    peak[l]
+                };
             }
         }
         if cross {
@@ -148,8 +173,18 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
                     continue;
                 }
                 let t = &mut trajs[l];
-                let l0 = Mech { x: m0.x.0[l], v: m0.v.0[l], x2: m0.x2.0[l], v2: m0.v2.0[l] };
-                let l1 = Mech { x: x[l], v: v[l], x2: x2[l], v2: v2[l] };
+                let l0 = Mech {
+                    x: m0.x.0[l],
+                    v: m0.v.0[l],
+                    x2: m0.x2.0[l],
+                    v2: m0.v2.0[l],
+                };
+                let l1 = Mech {
+                    x: x[l],
+                    v: v[l],
+                    x2: x2[l],
+                    v2: v2[l],
+                };
                 (t.cd, t.sd, t.rc, t.rs) = (cd[l], sd[l], rc[l], rs[l]);
                 (t.u, t.omega_hat, t.nloc) = (u_old[l], w[l], nloc[l] - 1);
                 sample_clock(t, &ps[l], &sim, l0, l1, cd_old[l], sd_old[l], step);
@@ -174,7 +209,11 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
 
 /// Final states of a chunk of trajectories, groups of lanes in parallel.
 pub fn run_chunk_states<F: Real>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Traj<F>> {
-    let lanes = if F::NAME == "f32" { LANES_F32 } else { LANES_F64 };
+    let lanes = if F::NAME == "f32" {
+        LANES_F32
+    } else {
+        LANES_F64
+    };
     inputs
         .par_chunks(lanes)
         .flat_map_iter(|g| {

@@ -5,8 +5,11 @@
 //! Data flows one way: CLI → [`config`] → [`sweep::grid`] → [`backend`] ([`gpu`] or [`cpu`]
 //! over [`kernels`]) → [`observables`] → [`output`].
 
+pub mod analysis;
+pub mod app;
 pub mod backend;
 pub mod bench;
+pub mod cli;
 pub mod config;
 pub mod cpu;
 pub mod error;
@@ -18,6 +21,3 @@ pub mod observables;
 pub mod output;
 pub mod shaders;
 pub mod sweep;
-pub mod analysis;
-pub mod app;
-pub mod cli;

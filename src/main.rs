@@ -21,7 +21,10 @@ fn main() -> ExitCode {
                     return ExitCode::SUCCESS;
                 }
             }
-            let usage = e.downcast_ref::<Error>().map(|x| x.is_usage()).unwrap_or(false);
+            let usage = e
+                .downcast_ref::<Error>()
+                .map(|x| x.is_usage())
+                .unwrap_or(false);
             let mut msg = format!("error: {e}");
             for c in e.chain().skip(1) {
                 msg.push_str(&format!(": {c}"));

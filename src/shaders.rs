@@ -24,7 +24,8 @@ fn upper(name: &str) -> String {
 /// The `const` declarations every kernel sees, generated from the Rust tables.
 pub fn constants_wgsl() -> String {
     let mut s = String::from("// generated from src/layout.rs by src/shaders.rs\n");
-    let u = |s: &mut String, name: &str, v: u32| s.push_str(&format!("const {name}: u32 = {v}u;\n"));
+    let u =
+        |s: &mut String, name: &str, v: u32| s.push_str(&format!("const {name}: u32 = {v}u;\n"));
     u(&mut s, "NFIT", NFIT as u32);
     u(&mut s, "RING_LEN", RING_LEN as u32);
     u(&mut s, "RING_X", RING_X as u32);
@@ -55,7 +56,12 @@ pub fn constants_wgsl() -> String {
     for (k, f) in STATE_U_FIELDS.iter().enumerate() {
         u(&mut s, &format!("SU_{}", upper(f)), k as u32);
     }
-    let list = |v: &[f64]| v.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(", ");
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     s.push_str(&format!(
         "const BASIS_COS = array<f32, {NFIT}>({});\nconst BASIS_SIN = array<f32, {NFIT}>({});\n",
         list(&crate::kernels::phase_fit::BASIS_COS),

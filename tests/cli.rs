@@ -32,8 +32,20 @@ const QUICK: [&str; 6] = ["--backend", "cpu", "--t-end", "200", "--t-measure", "
 fn sweep_writes_header_rows_in_order_and_sidecar() {
     let d = tempfile::tempdir().unwrap();
     let args = vec![
-        "sweep", "--phi0", "0.2pi:0.8pi:4", "--x0", "0,1", "-o", "out.csv", "--quiet", "--backend", "cpu",
-        "--t-end", "800", "--t-measure", "100",
+        "sweep",
+        "--phi0",
+        "0.2pi:0.8pi:4",
+        "--x0",
+        "0,1",
+        "-o",
+        "out.csv",
+        "--quiet",
+        "--backend",
+        "cpu",
+        "--t-end",
+        "800",
+        "--t-measure",
+        "100",
     ];
     let o = run(d.path(), &args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -53,7 +65,8 @@ fn sweep_writes_header_rows_in_order_and_sidecar() {
     assert_eq!(&rows[0][17], "", "amplitude2 is empty for self-sustained");
     assert!(rows.iter().all(|x| &x[20] == "ok"));
     let meta: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.path().join("out.csv.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("out.csv.json")).unwrap())
+            .unwrap();
     assert_eq!(meta["device"]["backend"], "cpu");
     assert_eq!(meta["n_trajectories"], 8);
     assert_eq!(meta["precision"], "f32");
@@ -65,7 +78,9 @@ fn sweep_writes_header_rows_in_order_and_sidecar() {
 #[test]
 fn sweep_to_stdout_and_meta_flag() {
     let d = tempfile::tempdir().unwrap();
-    let mut args = vec!["sweep", "--model", "forced", "--omega", "1.2,1.5", "--meta", "m.json"];
+    let mut args = vec![
+        "sweep", "--model", "forced", "--omega", "1.2,1.5", "--meta", "m.json",
+    ];
     args.extend(QUICK);
     let o = run(d.path(), &args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -81,11 +96,31 @@ fn sweep_to_stdout_and_meta_flag() {
 #[test]
 fn coupled_model_writes_amplitude2() {
     let d = tempfile::tempdir().unwrap();
-    let o = run(d.path(), &["sweep", "--model", "coupled", "--phi0", "0.5", "--backend", "cpu", "--t-end", "300", "--t-measure", "50", "--quiet"]);
+    let o = run(
+        d.path(),
+        &[
+            "sweep",
+            "--model",
+            "coupled",
+            "--phi0",
+            "0.5",
+            "--backend",
+            "cpu",
+            "--t-end",
+            "300",
+            "--t-measure",
+            "50",
+            "--quiet",
+        ],
+    );
     assert!(o.status.success());
     let out = String::from_utf8(o.stdout).unwrap();
     let row: Vec<&str> = out.lines().nth(1).unwrap().split(',').collect();
-    assert!(row[17].parse::<f64>().unwrap() > 0.0, "amplitude2 = {}", row[17]);
+    assert!(
+        row[17].parse::<f64>().unwrap() > 0.0,
+        "amplitude2 = {}",
+        row[17]
+    );
     assert_eq!(row[5], "1.3");
 }
 
@@ -105,12 +140,24 @@ fn bad_lines(args: &[&str], flag: &str, one_line: bool) {
     all.extend(args);
     let o = run(d.path(), &all);
     let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert_eq!(o.status.code(), Some(2), "{args:?}: exit {:?}, stderr {err}", o.status.code());
-    assert!(err.contains(flag), "{args:?}: message should name {flag}: {err}");
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{args:?}: exit {:?}, stderr {err}",
+        o.status.code()
+    );
+    assert!(
+        err.contains(flag),
+        "{args:?}: message should name {flag}: {err}"
+    );
     if one_line {
         assert_eq!(err.trim().lines().count(), 1, "{args:?}: one line: {err}");
     }
-    assert!(files(d.path()).is_empty(), "{args:?} left files: {:?}", files(d.path()));
+    assert!(
+        files(d.path()).is_empty(),
+        "{args:?} left files: {:?}",
+        files(d.path())
+    );
 }
 
 #[test]
@@ -138,7 +185,10 @@ fn bad_input_is_one_sentence_exit_2_and_no_file() {
     bad(&["--model", "forced", "--phi0", "1"], "--phi0");
     bad(&["--model", "forced", "--omega", "0"], "--omega");
     bad(&["--model", "coupled", "--omega2", "-1"], "--omega2");
-    bad(&["--phi0", "0:1:100000", "--f0", "0:1:100000"], "trajectories");
+    bad(
+        &["--phi0", "0:1:100000", "--f0", "0:1:100000"],
+        "trajectories",
+    );
     bad(&["--settle-tol", "0"], "--settle-tol");
     bad_clap(&["--method", "rk3"], "--method");
     bad_clap(&["--model", "van-der-pol"], "--model");
@@ -192,8 +242,14 @@ proptest! {
 
 #[test]
 fn pi_forms() {
-    assert_eq!(parse_range("--x", "pi").unwrap(), vec![std::f64::consts::PI]);
-    assert_eq!(parse_range("--x", "-pi").unwrap(), vec![-std::f64::consts::PI]);
+    assert_eq!(
+        parse_range("--x", "pi").unwrap(),
+        vec![std::f64::consts::PI]
+    );
+    assert_eq!(
+        parse_range("--x", "-pi").unwrap(),
+        vec![-std::f64::consts::PI]
+    );
     let v = parse_range("--x", "0.01pi:0.99pi:99").unwrap();
     assert_eq!(v.len(), 99);
     assert!((v[49] - 0.5 * std::f64::consts::PI).abs() < 1e-15);

@@ -6,9 +6,28 @@ use duffsweep::kernels::rhs::TrajParams;
 use duffsweep::layout::{METHOD_RK2, METHOD_RK4, MODEL_FORCED};
 
 fn state_at(method: u32, dt: f64, t_end: f64) -> (f64, f64) {
-    let p = TrajParams { phi0: 0.0, f0: 1.0, omega_drive: 1.4, q_inv: 0.1, beta: 0.4 / 3.0, omega2: 1.0, q2_inv: 0.0, j1: 0.0, j2: 0.0 };
+    let p = TrajParams {
+        phi0: 0.0,
+        f0: 1.0,
+        omega_drive: 1.4,
+        q_inv: 0.1,
+        beta: 0.4 / 3.0,
+        omega2: 1.0,
+        q2_inv: 0.0,
+        j1: 0.0,
+        j2: 0.0,
+    };
     let steps = (t_end / dt).round() as u32;
-    let sim = Sim { model: MODEL_FORCED, method, dt, omega_lo: 0.05, omega_hi: 20.0, diverge_bound: 1e6, measure_step: steps, total_steps: steps };
+    let sim = Sim {
+        model: MODEL_FORCED,
+        method,
+        dt,
+        omega_lo: 0.05,
+        omega_hi: 20.0,
+        diverge_bound: 1e6,
+        measure_step: steps,
+        total_steps: steps,
+    };
     let mut t = init_traj(&p, &sim, 1.0, 0.0, 0.0, 0.0);
     run_steps(&mut t, &p, &sim, 0, steps);
     (t.x, t.v)
@@ -32,7 +51,10 @@ fn ratios(method: u32) -> Vec<f64> {
 #[test]
 fn rk4_is_fourth_order() {
     for r in ratios(METHOD_RK4) {
-        assert!((13.0..19.5).contains(&r), "RK4 error ratio {r}, want about 16");
+        assert!(
+            (13.0..19.5).contains(&r),
+            "RK4 error ratio {r}, want about 16"
+        );
     }
 }
 

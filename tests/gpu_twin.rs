@@ -24,7 +24,13 @@ fn cases() -> Vec<(&'static str, SweepConfig)> {
         600.0,
         60.0,
     );
-    let forced = config(Model::Forced, &[(Input::OmegaDrive, "0.6:2.4:10"), (Input::X0, "0,3")], 0.01, 300.0, 60.0);
+    let forced = config(
+        Model::Forced,
+        &[(Input::OmegaDrive, "0.6:2.4:10"), (Input::X0, "0,3")],
+        0.01,
+        300.0,
+        60.0,
+    );
     let coupled = config(
         Model::Coupled,
         &[(Input::Phi0, "0.2pi,0.44pi,0.56pi"), (Input::X2_0, "0,0.2")],
@@ -33,12 +39,19 @@ fn cases() -> Vec<(&'static str, SweepConfig)> {
         100.0,
     );
     let mut out = Vec::new();
-    for (name, c) in [("self-sustained", ss), ("forced", forced), ("coupled", coupled)] {
+    for (name, c) in [
+        ("self-sustained", ss),
+        ("forced", forced),
+        ("coupled", coupled),
+    ] {
         for m in [Method::Rk4, Method::Rk2] {
             let mut c2 = c.clone();
             c2.method = m;
             let label = if m == Method::Rk4 { "rk4" } else { "rk2" };
-            out.push((Box::leak(format!("{name}-{label}").into_boxed_str()) as &str, c2));
+            out.push((
+                Box::leak(format!("{name}-{label}").into_boxed_str()) as &str,
+                c2,
+            ));
         }
     }
     out
@@ -65,12 +78,22 @@ fn columns(o: &[Observables]) -> Vec<(&'static str, Vec<f64>)> {
 
 #[test]
 fn gpu_matches_cpu_f32_twin_for_every_model_and_method() {
-    let Some(mut gpu) = gpu_or_skip("gpu_matches_cpu_f32_twin") else { return };
+    let Some(mut gpu) = gpu_or_skip("gpu_matches_cpu_f32_twin") else {
+        return;
+    };
     for (name, cfg) in cases() {
         let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
-        let g: Vec<Observables> = gpu.run(&cfg, &inputs).unwrap().iter().map(|t| observe(t, cfg.settle_tol)).collect();
+        let g: Vec<Observables> = gpu
+            .run(&cfg, &inputs)
+            .unwrap()
+            .iter()
+            .map(|t| observe(t, cfg.settle_tol))
+            .collect();
         let c = cpu::run_chunk::<f32>(&cfg, &inputs);
-        assert!(g.iter().all(|o| o.status != Status::Diverged), "{name}: a GPU trajectory diverged");
+        assert!(
+            g.iter().all(|o| o.status != Status::Diverged),
+            "{name}: a GPU trajectory diverged"
+        );
         for ((what, gv), (_, cv)) in columns(&g).into_iter().zip(columns(&c)) {
             let (atol, rtol) = tolerance(name, what);
             assert_close(name, what, &gv, &cv, atol, rtol);
@@ -95,8 +118,16 @@ fn f32_twin_matches_f64_reference() {
 fn gpu_readback_round_trips_the_state_layout() {
     // Zero-length runs are refused by validation, so use a run of 1 step and compare the full
     // state (every SoA field, the ring) with the twin after the same step.
-    let Some(mut gpu) = gpu_or_skip("gpu_readback_round_trips") else { return };
-    let mut cfg = config(Model::Coupled, &[(Input::Phi0, "0.3,0.7"), (Input::X2_0, "0.1")], 0.01, 30.0, 30.0);
+    let Some(mut gpu) = gpu_or_skip("gpu_readback_round_trips") else {
+        return;
+    };
+    let mut cfg = config(
+        Model::Coupled,
+        &[(Input::Phi0, "0.3,0.7"), (Input::X2_0, "0.1")],
+        0.01,
+        30.0,
+        30.0,
+    );
     cfg.t_end = 0.05; // 5 steps: the first samples land in the ring
     let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
     let g = gpu.run(&cfg, &inputs).unwrap();
@@ -104,10 +135,17 @@ fn gpu_readback_round_trips_the_state_layout() {
         let ct = cpu::run_one::<f32>(&cfg, inp);
         assert_eq!(gt.ints(), ct.ints());
         for (k, (a, b)) in gt.floats().iter().zip(ct.floats()).enumerate() {
-            assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "field {} : {a} vs {b}", duffsweep::layout::STATE_F_FIELDS[k]);
+            assert!(
+                (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
+                "field {} : {a} vs {b}",
+                duffsweep::layout::STATE_F_FIELDS[k]
+            );
         }
         for k in 0..duffsweep::layout::RING_LEN {
-            assert!((gt.ring[k] - ct.ring[k]).abs() <= 1e-5 * (1.0 + ct.ring[k].abs()), "ring {k}");
+            assert!(
+                (gt.ring[k] - ct.ring[k]).abs() <= 1e-5 * (1.0 + ct.ring[k].abs()),
+                "ring {k}"
+            );
         }
     }
 }
@@ -115,13 +153,28 @@ fn gpu_readback_round_trips_the_state_layout() {
 #[test]
 fn one_diverging_trajectory_does_not_spoil_the_others() {
     // β < 0 with a large start escapes to infinity (softening Duffing); its neighbours settle.
-    let cfg = config(Model::Forced, &[(Input::OmegaDrive, "1.2"), (Input::Beta, "-1,0.1"), (Input::X0, "3")], 0.01, 200.0, 40.0);
+    let cfg = config(
+        Model::Forced,
+        &[
+            (Input::OmegaDrive, "1.2"),
+            (Input::Beta, "-1,0.1"),
+            (Input::X0, "3"),
+        ],
+        0.01,
+        200.0,
+        40.0,
+    );
     let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
     let c = cpu::run_chunk::<f32>(&cfg, &inputs);
     assert_eq!(c[0].status, Status::Diverged);
     assert_eq!(c[1].status, Status::Ok);
     if let Some(mut gpu) = gpu_or_skip("one_diverging_trajectory") {
-        let g: Vec<Observables> = gpu.run(&cfg, &inputs).unwrap().iter().map(|t| observe(t, cfg.settle_tol)).collect();
+        let g: Vec<Observables> = gpu
+            .run(&cfg, &inputs)
+            .unwrap()
+            .iter()
+            .map(|t| observe(t, cfg.settle_tol))
+            .collect();
         assert_eq!(g[0].status, Status::Diverged);
         assert_eq!(g[1].status, Status::Ok);
         assert!((g[1].amplitude - c[1].amplitude).abs() < 1e-5 * c[1].amplitude);
@@ -137,10 +190,18 @@ fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
         for (i, inp) in inputs.iter().enumerate() {
             let s32 = cpu::run_one::<f32>(&cfg, inp);
             let s64 = cpu::run_one::<f64>(&cfg, inp);
-            assert_eq!(lanes32[i].floats(), s32.floats(), "{name} f32 trajectory {i}");
+            assert_eq!(
+                lanes32[i].floats(),
+                s32.floats(),
+                "{name} f32 trajectory {i}"
+            );
             assert_eq!(lanes32[i].ints(), s32.ints(), "{name} f32 trajectory {i}");
             assert_eq!(lanes32[i].ring, s32.ring, "{name} f32 trajectory {i}");
-            assert_eq!(lanes64[i].floats(), s64.floats(), "{name} f64 trajectory {i}");
+            assert_eq!(
+                lanes64[i].floats(),
+                s64.floats(),
+                "{name} f64 trajectory {i}"
+            );
             assert_eq!(lanes64[i].ints(), s64.ints(), "{name} f64 trajectory {i}");
         }
     }

@@ -10,7 +10,8 @@ use naga::valid::{Capabilities, ValidationFlags, Validator};
 
 fn module() -> naga::Module {
     let src = shaders::ensemble_source();
-    naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("ensemble WGSL does not parse:\n{}", e.emit_to_string(&src)))
+    naga::front::wgsl::parse_str(&src)
+        .unwrap_or_else(|e| panic!("ensemble WGSL does not parse:\n{}", e.emit_to_string(&src)))
 }
 
 #[test]
@@ -19,7 +20,8 @@ fn ensemble_kernel_validates_without_f64() {
     // wgpu requests no features: validate with naga's defaults less SHADER_FLOAT64.
     let caps = Capabilities::default() - Capabilities::FLOAT64;
     let mut v = Validator::new(ValidationFlags::all(), caps);
-    v.validate(&m).unwrap_or_else(|e| panic!("ensemble kernel fails validation: {e:?}"));
+    v.validate(&m)
+        .unwrap_or_else(|e| panic!("ensemble kernel fails validation: {e:?}"));
 }
 
 #[test]
@@ -33,7 +35,11 @@ fn sim_params_matches_rust() {
     let naga::TypeInner::Struct { members, span } = &ty.inner else {
         panic!("SimParams is not a struct")
     };
-    assert_eq!(*span as usize, std::mem::size_of::<SimParams>(), "SimParams size");
+    assert_eq!(
+        *span as usize,
+        std::mem::size_of::<SimParams>(),
+        "SimParams size"
+    );
     let rust = sim_params_offsets();
     assert_eq!(members.len(), rust.len(), "SimParams member count");
     for (mem, (name, off)) in members.iter().zip(rust) {
@@ -64,7 +70,11 @@ fn bindings_and_workgroup_size_match_gpu_module() {
     want.sort();
     assert_eq!(found, want);
     for name in [shaders::ENSEMBLE_ENTRY, shaders::ENSEMBLE_INTEGRATE_ENTRY] {
-        let ep = m.entry_points.iter().find(|e| e.name == name).expect("entry point");
+        let ep = m
+            .entry_points
+            .iter()
+            .find(|e| e.name == name)
+            .expect("entry point");
         assert_eq!(ep.stage, naga::ShaderStage::Compute);
         assert_eq!(ep.workgroup_size, [WORKGROUP_SIZE, 1, 1], "{name}");
     }
@@ -85,8 +95,15 @@ fn state_field_tables_match_the_twin() {
         panic!("Traj is not a struct")
     };
     let names: Vec<&str> = members.iter().filter_map(|m| m.name.as_deref()).collect();
-    let mut want: Vec<&str> = STATE_F_FIELDS.iter().chain(STATE_U_FIELDS.iter()).copied().collect();
-    assert_eq!(names, want, "the WGSL Traj (its ring stays in the rings buffer)");
+    let mut want: Vec<&str> = STATE_F_FIELDS
+        .iter()
+        .chain(STATE_U_FIELDS.iter())
+        .copied()
+        .collect();
+    assert_eq!(
+        names, want,
+        "the WGSL Traj (its ring stays in the rings buffer)"
+    );
 }
 
 #[test]
@@ -97,7 +114,10 @@ fn every_wgsl_file_names_its_twin() {
         if stem == "common" {
             assert!(first.contains("layout.rs"), "{name} first line: {first}");
         } else {
-            assert!(first.contains(&format!("src/kernels/{stem}.rs")), "{name} first line: {first}");
+            assert!(
+                first.contains(&format!("src/kernels/{stem}.rs")),
+                "{name} first line: {first}"
+            );
         }
     }
 }

@@ -9,16 +9,40 @@ use duffsweep::layout::{METHOD_RK4, MODEL_FORCED, MODEL_SELF_SUSTAINED, NFIT};
 use std::f64::consts::PI;
 
 fn params(omega: f64) -> TrajParams<f64> {
-    TrajParams { phi0: 0.0, f0: 0.0, omega_drive: omega, q_inv: 0.1, beta: 0.0, omega2: 1.0, q2_inv: 0.0, j1: 0.0, j2: 0.0 }
+    TrajParams {
+        phi0: 0.0,
+        f0: 0.0,
+        omega_drive: omega,
+        q_inv: 0.1,
+        beta: 0.0,
+        omega2: 1.0,
+        q2_inv: 0.0,
+        j1: 0.0,
+        j2: 0.0,
+    }
 }
 
 fn sim(model: u32) -> Sim<f64> {
-    Sim { model, method: METHOD_RK4, dt: 0.01, omega_lo: 0.05, omega_hi: 20.0, diverge_bound: 1e6, measure_step: u32::MAX, total_steps: u32::MAX }
+    Sim {
+        model,
+        method: METHOD_RK4,
+        dt: 0.01,
+        omega_lo: 0.05,
+        omega_hi: 20.0,
+        diverge_bound: 1e6,
+        measure_step: u32::MAX,
+        total_steps: u32::MAX,
+    }
 }
 
 /// Feeds `signal` at the fit's sample times for `periods` basis periods; returns the trajectory,
 /// the time of the last sample, and (time, rate) after every sample.
-fn drive(model: u32, omega0: f64, signal: &dyn Fn(f64) -> f64, t_end: f64) -> (Traj<f64>, f64, Vec<(f64, f64)>) {
+fn drive(
+    model: u32,
+    omega0: f64,
+    signal: &dyn Fn(f64) -> f64,
+    t_end: f64,
+) -> (Traj<f64>, f64, Vec<(f64, f64)>) {
     let p = params(omega0);
     let s = sim(model);
     let mut t = init_traj(&p, &s, 0.0, 0.0, 0.0, 0.0);
@@ -29,7 +53,10 @@ fn drive(model: u32, omega0: f64, signal: &dyn Fn(f64) -> f64, t_end: f64) -> (T
         let dts = TWO_PI / NFIT as f64 / t.omega_hat;
         time += dts;
         // One "step" per sample, ending at the sample (as `advance` does with s = 1).
-        let ts = t.ring_get(duffsweep::layout::RING_T * NFIT as u32 + duffsweep::kernels::phase_fit::time_slot(t.head, 0)) + dts;
+        let ts = t.ring_get(
+            duffsweep::layout::RING_T * NFIT as u32
+                + duffsweep::kernels::phase_fit::time_slot(t.head, 0),
+        ) + dts;
         fit_push(&mut t, &p, &s, signal(time), 0.0, 0.0, ts, 0.0, 0);
         hist.push((time, t.rate));
     }
@@ -49,7 +76,11 @@ fn exact_for_pure_cosines_across_the_band() {
         let (t, time, _) = drive(MODEL_FORCED, w, &sig, 3.0 * TWO_PI / w);
         assert!((t.amp - a0).abs() < 1e-12, "ω = {w}: A = {}", t.amp);
         let want = wrap_pi(w * time + th0);
-        assert!(wrap_pi(fit_phase(&t) - want).abs() < 1e-11, "ω = {w}: phase {} vs {want}", fit_phase(&t));
+        assert!(
+            wrap_pi(fit_phase(&t) - want).abs() < 1e-11,
+            "ω = {w}: phase {} vs {want}",
+            fit_phase(&t)
+        );
         assert!((t.rate - w).abs() < 1e-11 * w, "ω = {w}: rate {}", t.rate);
     }
 }
@@ -80,7 +111,11 @@ fn locks_onto_the_signal_frequency_from_a_wrong_estimate() {
 fn tracks_a_frequency_step_within_a_few_periods() {
     let (w1, w2, ts) = (1.0, 1.5, 60.0);
     let sig = move |s: f64| {
-        let ph = if s < ts { w1 * s } else { w1 * ts + w2 * (s - ts) };
+        let ph = if s < ts {
+            w1 * s
+        } else {
+            w1 * ts + w2 * (s - ts)
+        };
         ph.cos()
     };
     let (_, _, hist) = drive(MODEL_SELF_SUSTAINED, 1.0, &sig, ts + 12.0 * TWO_PI / w2);
@@ -133,6 +168,8 @@ fn print_lock_history() {
     let sig = move |s: f64| (w * s).cos();
     let (_, _, hist) = drive(MODEL_SELF_SUSTAINED, 1.0, &sig, 80.0);
     for (k, (s, r)) in hist.iter().enumerate() {
-        if k % 16 == 0 { eprintln!("{s:.3} {r:.8}"); }
+        if k % 16 == 0 {
+            eprintln!("{s:.3} {r:.8}");
+        }
     }
 }

@@ -35,16 +35,37 @@ fn fig2_every_phi0_settles_on_its_phase_lag_from_rest_and_from_x0_5() {
         let phi0 = inp[Input::Phi0 as usize];
         let err = (o.phase_lag - phi0).abs();
         worst = worst.max(err);
-        assert_eq!(o.status, Status::Ok, "φ0 = {phi0}, x0 = {}: {o:?}", inp[Input::X0 as usize]);
-        assert!(err < 1e-4, "φ0 = {phi0}, x0 = {}: lag {} (error {err:e})", inp[Input::X0 as usize], o.phase_lag);
+        assert_eq!(
+            o.status,
+            Status::Ok,
+            "φ0 = {phi0}, x0 = {}: {o:?}",
+            inp[Input::X0 as usize]
+        );
+        assert!(
+            err < 1e-4,
+            "φ0 = {phi0}, x0 = {}: lag {} (error {err:e})",
+            inp[Input::X0 as usize],
+            o.phase_lag
+        );
     }
     eprintln!("worst |phase_lag − φ0| = {worst:e}");
 }
 
 /// The forced model at Ω = `omega`, started from the self-sustained final state `ts` with the
 /// drive phase continuing the self-sustaining force's phase, observed over the last `t_measure`.
-fn forced_from(ts: &duffsweep::kernels::ensemble::Traj<f64>, omega: f64, t_end: f64, t_measure: f64) -> duffsweep::observables::Observables {
-    let fcfg = config(Model::Forced, &[(Input::OmegaDrive, &format!("{omega}"))], 0.01, t_end, t_measure);
+fn forced_from(
+    ts: &duffsweep::kernels::ensemble::Traj<f64>,
+    omega: f64,
+    t_end: f64,
+    t_measure: f64,
+) -> duffsweep::observables::Observables {
+    let fcfg = config(
+        Model::Forced,
+        &[(Input::OmegaDrive, &format!("{omega}"))],
+        0.01,
+        t_end,
+        t_measure,
+    );
     let finp = chunk_inputs(&fcfg, 0, 1)[0];
     let p = traj_params::<f64>(&finp);
     let sim = cpu::sim_for::<f64>(&fcfg);
@@ -59,23 +80,44 @@ fn forced_from(ts: &duffsweep::kernels::ensemble::Traj<f64>, omega: f64, t_end: 
 #[test]
 fn forced_run_at_the_measured_frequency_stays_on_the_self_sustained_orbit() {
     for &phi0 in &[0.3 * PI, 0.5 * PI, 5.0 * PI / 6.0] {
-        let cfg = config(Model::SelfSustained, &[(Input::Phi0, &format!("{phi0}"))], 0.01, 2000.0, 200.0);
+        let cfg = config(
+            Model::SelfSustained,
+            &[(Input::Phi0, &format!("{phi0}"))],
+            0.01,
+            2000.0,
+            200.0,
+        );
         let inp = chunk_inputs(&cfg, 0, 1)[0];
         let ts = cpu::run_one::<f64>(&cfg, &inp);
         let o = observe(&ts, cfg.settle_tol);
         assert_eq!(o.status, Status::Ok);
         let of = forced_from(&ts, o.frequency, 60.0, 40.0);
-        assert!((of.amplitude - o.amplitude).abs() < 1e-6 * o.amplitude, "φ0 = {phi0}: A {} vs {}", of.amplitude, o.amplitude);
-        assert!((of.phase_lag - phi0).abs() < 1e-5, "φ0 = {phi0}: forced lag {}", of.phase_lag);
+        assert!(
+            (of.amplitude - o.amplitude).abs() < 1e-6 * o.amplitude,
+            "φ0 = {phi0}: A {} vs {}",
+            of.amplitude,
+            o.amplitude
+        );
+        assert!(
+            (of.phase_lag - phi0).abs() < 1e-5,
+            "φ0 = {phi0}: forced lag {}",
+            of.phase_lag
+        );
         assert!((of.frequency - o.frequency).abs() < 1e-7 * o.frequency);
         // The paper's point: φ0 = 5π/6 lies on the middle branch, unstable under frequency
         // control, so given time the forced run leaves the orbit; the others stay on it.
         let long = forced_from(&ts, o.frequency, 1500.0, 200.0);
         let moved = (long.amplitude - o.amplitude).abs() / o.amplitude;
         if phi0 > 0.8 * PI {
-            assert!(moved > 0.1, "φ0 = 5π/6 should be unstable under frequency control: moved {moved}");
+            assert!(
+                moved > 0.1,
+                "φ0 = 5π/6 should be unstable under frequency control: moved {moved}"
+            );
         } else {
-            assert!(moved < 1e-6, "φ0 = {phi0}: stable forced orbit moved by {moved}");
+            assert!(
+                moved < 1e-6,
+                "φ0 = {phi0}: stable forced orbit moved by {moved}"
+            );
         }
     }
 }
@@ -109,8 +151,18 @@ fn weakly_nonlinear_limit_matches_harmonic_balance() {
         let (r1, r2) = hb::residual(s, phi0, f0, q_inv, beta_tilde);
         assert!(r1.abs() < 1e-12 && r2.abs() < 1e-12);
         assert_eq!(o.status, Status::Ok, "φ0 = {phi0}: {o:?}");
-        assert!((o.frequency - s.frequency).abs() < 1e-3 * s.frequency, "φ0 = {phi0}: Ω {} vs HB {}", o.frequency, s.frequency);
-        assert!((o.amplitude - s.amplitude).abs() < 1e-3 * s.amplitude, "φ0 = {phi0}: A {} vs HB {}", o.amplitude, s.amplitude);
+        assert!(
+            (o.frequency - s.frequency).abs() < 1e-3 * s.frequency,
+            "φ0 = {phi0}: Ω {} vs HB {}",
+            o.frequency,
+            s.frequency
+        );
+        assert!(
+            (o.amplitude - s.amplitude).abs() < 1e-3 * s.amplitude,
+            "φ0 = {phi0}: A {} vs HB {}",
+            o.amplitude,
+            s.amplitude
+        );
     }
 }
 

@@ -64,7 +64,7 @@ pub fn self_sustained(phi0: f64, f0: f64, q_inv: f64, beta_tilde: f64) -> Vec<Hb
     let s = f0 * phi0.sin();
     let cphi = f0 * phi0.cos();
     let k = s / q_inv; // Ω A
-    // (1 − k²/A²) A + β̃ A³ = f0 cos φ0  ⇔  β̃ A⁴ + A² − f0 cos φ0 A − k² = 0
+                       // (1 − k²/A²) A + β̃ A³ = f0 cos φ0  ⇔  β̃ A⁴ + A² − f0 cos φ0 A − k² = 0
     let roots = real_roots(&[-k * k, -cphi, 1.0, 0.0, beta_tilde]);
     roots
         .into_iter()

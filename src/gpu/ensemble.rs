@@ -109,7 +109,10 @@ impl GpuEnsemble {
         let pipeline = make(shaders::ENSEMBLE_ENTRY);
         let pipeline_integrate = make(shaders::ENSEMBLE_INTEGRATE_ENTRY);
         if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(gpu_err("creating the ensemble kernel (shaders/ensemble.wgsl)", e));
+            return Err(gpu_err(
+                "creating the ensemble kernel (shaders/ensemble.wgsl)",
+                e,
+            ));
         }
         Ok(GpuEnsemble {
             ctx,
@@ -129,7 +132,9 @@ impl GpuEnsemble {
             .max_storage_buffer_binding_size
             .min(self.ctx.limits.max_buffer_size);
         let per = (4 * RING_LEN) as u64;
-        ((lim / per) as usize).min(MAX_CHUNK).max(WORKGROUP_SIZE as usize)
+        ((lim / per) as usize)
+            .min(MAX_CHUNK)
+            .max(WORKGROUP_SIZE as usize)
     }
 
     /// Workgroup grid for `n` trajectories within `max_compute_workgroups_per_dimension`.
@@ -145,7 +150,10 @@ impl GpuEnsemble {
     pub fn run(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<Vec<Traj<f32>>> {
         let n = inputs.len();
         if n > self.max_chunk() {
-            return Err(gpu_err("run", format!("chunk of {n} exceeds {}", self.max_chunk())));
+            return Err(gpu_err(
+                "run",
+                format!("chunk of {n} exceeds {}", self.max_chunk()),
+            ));
         }
         let sim = sim_for::<f32>(cfg);
         let mut trajs: Vec<Traj<f32>> = inputs
@@ -159,7 +167,17 @@ impl GpuEnsemble {
         let mut params = vec![0f32; PARAM_FIELDS.len() * n];
         for (i, inp) in inputs.iter().enumerate() {
             let p = traj_params::<f32>(inp);
-            let vals = [p.phi0, p.f0, p.omega_drive, p.q_inv, p.beta, p.omega2, p.q2_inv, p.j1, p.j2];
+            let vals = [
+                p.phi0,
+                p.f0,
+                p.omega_drive,
+                p.q_inv,
+                p.beta,
+                p.omega2,
+                p.q2_inv,
+                p.j1,
+                p.j2,
+            ];
             for (k, v) in vals.iter().enumerate() {
                 params[k * n + i] = *v;
             }
@@ -183,7 +201,9 @@ impl GpuEnsemble {
         let device = &self.ctx.device;
         let queue = &self.ctx.queue;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let storage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
         let mk = |label: &str, bytes: &[u8]| {
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
@@ -205,11 +225,26 @@ impl GpuEnsemble {
             label: Some("ensemble"),
             layout: &self.bind_layout,
             entries: &[
-                wgpu::BindGroupEntry { binding: BIND_SIM, resource: b_sim.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: BIND_PARAMS, resource: b_params.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: BIND_STATE_F, resource: b_sf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: BIND_STATE_U, resource: b_su.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: BIND_RINGS, resource: b_rg.as_entire_binding() },
+                wgpu::BindGroupEntry {
+                    binding: BIND_SIM,
+                    resource: b_sim.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: BIND_PARAMS,
+                    resource: b_params.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: BIND_STATE_F,
+                    resource: b_sf.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: BIND_STATE_U,
+                    resource: b_su.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: BIND_RINGS,
+                    resource: b_rg.as_entire_binding(),
+                },
             ],
         });
         if let Some(e) = pollster::block_on(scope.pop()) {
@@ -218,7 +253,8 @@ impl GpuEnsemble {
         let (gx, gy) = self.grid(n);
         let total = sim.total_steps;
         // First dispatch: about 2^21 trajectory-steps, then adapt to the measured time.
-        let mut steps_per = ((1u64 << 20) / n as u64).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32;
+        let mut steps_per =
+            ((1u64 << 20) / n as u64).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32;
         // Until every trajectory's fit starts, dispatches run the integration-only entry point.
         let fit_from = trajs.iter().map(|t| t.fit_from).min().unwrap_or(0);
         let mut step0 = 0u32;
@@ -243,13 +279,19 @@ impl GpuEnsemble {
             };
             queue.write_buffer(&b_sim, 0, bytemuck::bytes_of(&sp));
             let t0 = Instant::now();
-            let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("steps") });
+            let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("steps"),
+            });
             {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("ensemble"),
                     timestamp_writes: None,
                 });
-                pass.set_pipeline(if integrate_only { &self.pipeline_integrate } else { &self.pipeline });
+                pass.set_pipeline(if integrate_only {
+                    &self.pipeline_integrate
+                } else {
+                    &self.pipeline
+                });
                 pass.set_bind_group(0, &bind, &[]);
                 pass.dispatch_workgroups(gx, gy, 1);
             }
@@ -303,7 +345,9 @@ impl GpuEnsemble {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
+        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("readback"),
+        });
         enc.copy_buffer_to_buffer(src, 0, &staging, 0, size);
         self.ctx.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();

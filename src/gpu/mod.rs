@@ -45,7 +45,9 @@ fn report(a: &wgpu::Adapter) -> AdapterReport {
         max_compute_invocations_per_workgroup: l.max_compute_invocations_per_workgroup,
         hardware: matches!(
             i.device_type,
-            wgpu::DeviceType::DiscreteGpu | wgpu::DeviceType::IntegratedGpu | wgpu::DeviceType::VirtualGpu
+            wgpu::DeviceType::DiscreteGpu
+                | wgpu::DeviceType::IntegratedGpu
+                | wgpu::DeviceType::VirtualGpu
         ),
     }
 }
@@ -79,13 +81,20 @@ impl GpuContext {
     pub fn open(require_hardware: bool) -> Result<Option<GpuContext>> {
         let inst = instance();
         let mut adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
-        adapters.retain(|a| a.limits().max_compute_invocations_per_workgroup >= crate::layout::WORKGROUP_SIZE);
+        adapters.retain(|a| {
+            a.limits().max_compute_invocations_per_workgroup >= crate::layout::WORKGROUP_SIZE
+        });
         if let Ok(want) = std::env::var("WGPU_ADAPTER_NAME") {
             let want = want.to_lowercase();
             adapters.retain(|a| a.get_info().name.to_lowercase().contains(&want));
         }
         // Hardware first; among equals, native APIs before OpenGL.
-        adapters.sort_by_key(|a| (!report(a).hardware, a.get_info().backend == wgpu::Backend::Gl));
+        adapters.sort_by_key(|a| {
+            (
+                !report(a).hardware,
+                a.get_info().backend == wgpu::Backend::Gl,
+            )
+        });
         if require_hardware {
             adapters.retain(|a| report(a).hardware);
         }
@@ -98,7 +107,8 @@ impl GpuContext {
         limits.max_storage_buffer_binding_size = alim.max_storage_buffer_binding_size;
         limits.max_buffer_size = alim.max_buffer_size;
         limits.max_compute_workgroups_per_dimension = alim.max_compute_workgroups_per_dimension;
-        limits.max_storage_buffers_per_shader_stage = alim.max_storage_buffers_per_shader_stage.max(4);
+        limits.max_storage_buffers_per_shader_stage =
+            alim.max_storage_buffers_per_shader_stage.max(4);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("duffsweep"),
             required_features: wgpu::Features::empty(),
@@ -123,7 +133,9 @@ impl GpuContext {
             backend: "gpu".into(),
             name: self.info.name.clone(),
             api: self.info.backend.clone(),
-            driver: format!("{} {}", self.info.driver, self.info.driver_info).trim().to_string(),
+            driver: format!("{} {}", self.info.driver, self.info.driver_info)
+                .trim()
+                .to_string(),
             device_type: self.info.device_type.clone(),
             reason: reason.to_string(),
         }

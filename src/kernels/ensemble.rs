@@ -102,7 +102,14 @@ pub struct Traj<F> {
 /// Initial state (host side for both backends): the given (x0, v0, x2_0, v2_0); Ω̂ = Ω for the forced model, else 1 (the
 /// linear natural frequency), clamped to the band; the force phase ψ(0) = 0 for the forced model,
 /// else φ(0) + φ0 with φ(0) = atan2(−v0, x0) (so 0 at x0 = v0 = 0).
-pub fn init_traj<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, x0: F, v0: F, x2_0: F, v2_0: F) -> Traj<F> {
+pub fn init_traj<F: Real>(
+    p: &TrajParams<F>,
+    sim: &Sim<F>,
+    x0: F,
+    v0: F,
+    x2_0: F,
+    v2_0: F,
+) -> Traj<F> {
     let z = c::<F>(0.0);
     let big = c::<F>(BIG);
     let mut w = c::<F>(1.0);
@@ -245,7 +252,17 @@ pub fn step_traj<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>) -> S
         return out;
     }
     let coupled = sim.model == MODEL_COUPLED;
-    let (m1, cd1, sd1) = step_mech(p, coupled, sim.method == METHOD_RK4, sim.dt, m0, cd0, sd0, t.rc, t.rs);
+    let (m1, cd1, sd1) = step_mech(
+        p,
+        coupled,
+        sim.method == METHOD_RK4,
+        sim.dt,
+        m0,
+        cd0,
+        sd0,
+        t.rc,
+        t.rs,
+    );
     if !mech_ok(&m1, sim.diverge_bound) {
         t.status = STATUS_DIVERGED;
         return out;
@@ -296,7 +313,13 @@ pub fn run_steps_integrate<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Si
 }
 
 /// `steps` consecutive steps from global step `step0` (the body of the WGSL entry `main`).
-pub fn run_steps<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step0: u32, steps: u32) {
+pub fn run_steps<F: Real>(
+    t: &mut Traj<F>,
+    p: &TrajParams<F>,
+    sim: &Sim<F>,
+    step0: u32,
+    steps: u32,
+) {
     for k in 0..steps {
         advance(t, p, sim, step0 + k);
     }

@@ -36,13 +36,49 @@
 use super::ensemble::{Sim, Traj};
 use super::real::{c, Real};
 use super::rhs::TrajParams;
-use crate::layout::{MODEL_COUPLED, MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, RING_X2};
+use crate::layout::{
+    MODEL_COUPLED, MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, RING_X2,
+};
 
 pub const TWO_PI: f64 = std::f64::consts::TAU;
 
 /// cos(2πk/NFIT) and sin(2πk/NFIT), k = 0…15 (the WGSL gets the same literals from `shaders.rs`).
-pub const BASIS_COS: [f64; NFIT] = [1.0, 0.9238795325112867, 0.7071067811865476, 0.38268343236508984, 6.123233995736766e-17, -0.3826834323650897, -0.7071067811865475, -0.9238795325112867, -1.0, -0.9238795325112868, -0.7071067811865477, -0.38268343236509034, -1.8369701987210297e-16, 0.38268343236509, 0.7071067811865474, 0.9238795325112865];
-pub const BASIS_SIN: [f64; NFIT] = [0.0, 0.3826834323650898, 0.7071067811865475, 0.9238795325112867, 1.0, 0.9238795325112867, 0.7071067811865476, 0.3826834323650899, 1.2246467991473532e-16, -0.38268343236508967, -0.7071067811865475, -0.9238795325112865, -1.0, -0.9238795325112866, -0.7071067811865477, -0.3826834323650904];
+pub const BASIS_COS: [f64; NFIT] = [
+    1.0,
+    0.9238795325112867,
+    0.7071067811865476,
+    0.38268343236508984,
+    6.123233995736766e-17,
+    -0.3826834323650897,
+    -0.7071067811865475,
+    -0.9238795325112867,
+    -1.0,
+    -0.9238795325112868,
+    -0.7071067811865477,
+    -0.38268343236509034,
+    -1.8369701987210297e-16,
+    0.38268343236509,
+    0.7071067811865474,
+    0.9238795325112865,
+];
+pub const BASIS_SIN: [f64; NFIT] = [
+    0.0,
+    0.3826834323650898,
+    0.7071067811865475,
+    0.9238795325112867,
+    1.0,
+    0.9238795325112867,
+    0.7071067811865476,
+    0.3826834323650899,
+    1.2246467991473532e-16,
+    -0.38268343236508967,
+    -0.7071067811865475,
+    -0.9238795325112865,
+    -1.0,
+    -0.9238795325112866,
+    -0.7071067811865477,
+    -0.3826834323650904,
+];
 
 /// Cubic Hermite interpolant at fraction s ∈ [0, 1] of a step of length h with end values
 /// (y0, dy0), (y1, dy1).
@@ -67,7 +103,10 @@ pub fn wrap_pi<F: Real>(a: F) -> F {
 /// Basis (cos, sin) of ring slot `k`: the basis phase there is exactly 2πk/N.
 #[inline(always)]
 pub fn basis<F: Real>(k: u32) -> (F, F) {
-    (F::from_f64(BASIS_COS[k as usize]), F::from_f64(BASIS_SIN[k as usize]))
+    (
+        F::from_f64(BASIS_COS[k as usize]),
+        F::from_f64(BASIS_SIN[k as usize]),
+    )
 }
 
 /// Kahan-compensated `sum += x` (the measurement's long sums stay exact to f32 rounding).
@@ -208,7 +247,8 @@ pub fn fit_push<F: Real>(
     if sim.model != MODEL_FORCED {
         let w = rate.clamp(sim.omega_lo, sim.omega_hi);
         t.omega_hat = w;
-        let theta_c = slot_phase * F::from_f64(k as f64) - c::<F>(std::f64::consts::PI) + half * slot_phase;
+        let theta_c =
+            slot_phase * F::from_f64(k as f64) - c::<F>(std::f64::consts::PI) + half * slot_phase;
         let psi = wrap_pi(theta_c - t.beta_prev + p.phi0 + w * (tnow - tc_now + rem));
         t.cd = psi.cos();
         t.sd = psi.sin();

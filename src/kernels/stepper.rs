@@ -98,7 +98,14 @@ pub fn rk4_step<F: Num>(
 
 /// Explicit midpoint RK2 step of length dt (the paper's second-order Runge–Kutta).
 #[inline(always)]
-pub fn rk2_step<F: Num>(p: &TrajParams<F>, coupled: bool, dt: F, m: Mech<F>, c0: F, ch: F) -> Mech<F> {
+pub fn rk2_step<F: Num>(
+    p: &TrajParams<F>,
+    coupled: bool,
+    dt: F,
+    m: Mech<F>,
+    c0: F,
+    ch: F,
+) -> Mech<F> {
     let half = dt * c::<F>(0.5);
     let k1 = deriv(p, coupled, m, c0);
     let k2 = deriv(p, coupled, axpy(m, half, k1), ch);

@@ -66,14 +66,24 @@ impl CsvSink {
                     String::new()
                 });
             }
-            let num = |v: f64| if v.is_finite() { format!("{v:.9e}") } else { String::new() };
+            let num = |v: f64| {
+                if v.is_finite() {
+                    format!("{v:.9e}")
+                } else {
+                    String::new()
+                }
+            };
             let diverged = o.status == crate::observables::Status::Diverged;
             let m = |v: f64| if diverged { String::new() } else { num(v) };
             rec.push(m(o.frequency));
             rec.push(m(o.amplitude));
             rec.push(m(o.peak));
             rec.push(m(o.phase_lag));
-            rec.push(if self.model == Model::Coupled { m(o.amplitude2) } else { String::new() });
+            rec.push(if self.model == Model::Coupled {
+                m(o.amplitude2)
+            } else {
+                String::new()
+            });
             rec.push(m(o.freq_spread));
             rec.push(m(o.amp_spread));
             rec.push(o.status.as_str().to_string());

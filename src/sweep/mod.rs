@@ -23,10 +23,8 @@ pub fn run_sweep(
     let bar = if show {
         let b = ProgressBar::with_draw_target(Some(n as u64), ProgressDrawTarget::stderr());
         b.set_style(
-            ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} trajectories  {per_sec}  ETA {eta}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template("{bar:40} {pos}/{len} trajectories  {per_sec}  ETA {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         b
     } else {

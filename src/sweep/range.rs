@@ -40,15 +40,26 @@ pub fn parse_range(flag: &str, s: &str) -> Result<Vec<f64>> {
         }
         let start = parse_number(flag, parts[0])?;
         let stop = parse_number(flag, parts[1])?;
-        let count: usize = parts[2]
-            .trim()
-            .parse()
-            .map_err(|_| Error::invalid(flag, s, "the count of start:stop:count is a whole number ≥ 1"))?;
+        let count: usize = parts[2].trim().parse().map_err(|_| {
+            Error::invalid(
+                flag,
+                s,
+                "the count of start:stop:count is a whole number ≥ 1",
+            )
+        })?;
         if count == 0 {
-            return Err(Error::invalid(flag, s, "the count of start:stop:count must be at least 1"));
+            return Err(Error::invalid(
+                flag,
+                s,
+                "the count of start:stop:count must be at least 1",
+            ));
         }
         if stop < start {
-            return Err(Error::invalid(flag, s, "in start:stop:count, stop must not be below start"));
+            return Err(Error::invalid(
+                flag,
+                s,
+                "in start:stop:count, stop must not be below start",
+            ));
         }
         if count == 1 {
             if stop != start {
@@ -58,7 +69,13 @@ pub fn parse_range(flag: &str, s: &str) -> Result<Vec<f64>> {
         }
         let h = (stop - start) / (count - 1) as f64;
         return Ok((0..count)
-            .map(|i| if i + 1 == count { stop } else { start + h * i as f64 })
+            .map(|i| {
+                if i + 1 == count {
+                    stop
+                } else {
+                    start + h * i as f64
+                }
+            })
             .collect());
     }
     t.split(',').map(|p| parse_number(flag, p)).collect()

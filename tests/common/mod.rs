@@ -11,14 +11,21 @@ use std::path::PathBuf;
 /// A GPU ensemble on the first adapter, or None (printed) when there is none; panics instead when
 /// `DUFFSWEEP_REQUIRE_GPU=1`, so a run meant to exercise the GPU cannot pass silently.
 pub fn gpu_or_skip(test: &str) -> Option<GpuEnsemble> {
-    let require = std::env::var("DUFFSWEEP_REQUIRE_GPU").map(|v| v == "1").unwrap_or(false);
+    let require = std::env::var("DUFFSWEEP_REQUIRE_GPU")
+        .map(|v| v == "1")
+        .unwrap_or(false);
     match GpuContext::open(false) {
         Ok(Some(ctx)) => {
-            eprintln!("{test}: running on adapter {} ({})", ctx.info.name, ctx.info.backend);
+            eprintln!(
+                "{test}: running on adapter {} ({})",
+                ctx.info.name, ctx.info.backend
+            );
             Some(GpuEnsemble::new(ctx).expect("ensemble kernel compiles"))
         }
         Ok(None) | Err(_) if !require => {
-            eprintln!("{test}: SKIPPED: no wgpu adapter (set DUFFSWEEP_REQUIRE_GPU=1 to make this fail)");
+            eprintln!(
+                "{test}: SKIPPED: no wgpu adapter (set DUFFSWEEP_REQUIRE_GPU=1 to make this fail)"
+            );
             None
         }
         other => panic!(
@@ -29,10 +36,19 @@ pub fn gpu_or_skip(test: &str) -> Option<GpuEnsemble> {
 }
 
 /// A validated config from (input, RANGE) pairs and optional times.
-pub fn config(model: Model, ranges: &[(Input, &str)], dt: f64, t_end: f64, t_measure: f64) -> SweepConfig {
+pub fn config(
+    model: Model,
+    ranges: &[(Input, &str)],
+    dt: f64,
+    t_end: f64,
+    t_measure: f64,
+) -> SweepConfig {
     let inp = SweepInputs {
         model: Some(model),
-        ranges: ranges.iter().map(|(i, s)| (*i, Some(s.to_string()))).collect(),
+        ranges: ranges
+            .iter()
+            .map(|(i, s)| (*i, Some(s.to_string())))
+            .collect(),
         dt: Some(format!("{dt}")),
         t_end: Some(format!("{t_end}")),
         t_measure: Some(format!("{t_measure}")),
@@ -76,5 +92,8 @@ pub fn assert_close(name: &str, what: &str, g: &[f64], c: &[f64], atol: f64, rto
             worst.0, worst.1, g[worst.0], c[worst.0], path.display()
         );
     }
-    eprintln!("{name}: {what} worst error {:e} at trajectory {}", worst.1, worst.0);
+    eprintln!(
+        "{name}: {what} worst error {:e} at trajectory {}",
+        worst.1, worst.0
+    );
 }
