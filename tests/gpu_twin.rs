@@ -66,6 +66,14 @@ fn tolerance(case: &str, what: &str) -> (f64, f64) {
     }
 }
 
+/// Compares every observable column of two runs of the same case.
+fn compare_all(name: &str, a: &[Observables], b: &[Observables]) {
+    for ((what, av), (_, bv)) in columns(a).into_iter().zip(columns(b)) {
+        let (atol, rtol) = tolerance(name, what);
+        assert_close(name, what, &av, &bv, atol, rtol);
+    }
+}
+
 fn columns(o: &[Observables]) -> Vec<(&'static str, Vec<f64>)> {
     vec![
         ("frequency", o.iter().map(|x| x.frequency).collect()),
@@ -94,10 +102,7 @@ fn gpu_matches_cpu_f32_twin_for_every_model_and_method() {
             g.iter().all(|o| o.status != Status::Diverged),
             "{name}: a GPU trajectory diverged"
         );
-        for ((what, gv), (_, cv)) in columns(&g).into_iter().zip(columns(&c)) {
-            let (atol, rtol) = tolerance(name, what);
-            assert_close(name, what, &gv, &cv, atol, rtol);
-        }
+        compare_all(name, &g, &c);
     }
 }
 
@@ -107,10 +112,7 @@ fn f32_twin_matches_f64_reference() {
         let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
         let a = cpu::run_chunk::<f32>(&cfg, &inputs);
         let b = cpu::run_chunk::<f64>(&cfg, &inputs);
-        for ((what, av), (_, bv)) in columns(&a).into_iter().zip(columns(&b)) {
-            let (atol, rtol) = tolerance(name, what);
-            assert_close(name, what, &av, &bv, atol, rtol);
-        }
+        compare_all(name, &a, &b);
     }
 }
 
