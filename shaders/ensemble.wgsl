@@ -45,8 +45,6 @@ struct Traj {
     prev_off: f32,
     beta_prev: f32,
     amp: f32,
-    amp2: f32,
-    lag: f32,
     rate: f32,
     peak: f32,
     phase_acc: f32,
@@ -132,8 +130,6 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.prev_off = state_f[SF_PREV_OFF * n + i];
     t.beta_prev = state_f[SF_BETA_PREV * n + i];
     t.amp = state_f[SF_AMP * n + i];
-    t.amp2 = state_f[SF_AMP2 * n + i];
-    t.lag = state_f[SF_LAG * n + i];
     t.rate = state_f[SF_RATE * n + i];
     t.peak = state_f[SF_PEAK * n + i];
     t.phase_acc = state_f[SF_PHASE_ACC * n + i];
@@ -186,8 +182,6 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_f[SF_PREV_OFF * n + i] = (*t).prev_off;
     state_f[SF_BETA_PREV * n + i] = (*t).beta_prev;
     state_f[SF_AMP * n + i] = (*t).amp;
-    state_f[SF_AMP2 * n + i] = (*t).amp2;
-    state_f[SF_LAG * n + i] = (*t).lag;
     state_f[SF_RATE * n + i] = (*t).rate;
     state_f[SF_PEAK * n + i] = (*t).peak;
     state_f[SF_PHASE_ACC * n + i] = (*t).phase_acc;

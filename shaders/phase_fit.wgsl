@@ -146,12 +146,6 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x
     }
 
     if step >= sim.measure_step {
-        (*t).lag = wrap_pi((*t).beta_prev - atan2((*t).sum_fs, (*t).sum_fc));
-        if sim.model == MODEL_COUPLED {
-            let ya = norm * (*t).sum_2c;
-            let yb = norm * (*t).sum_2s;
-            (*t).amp2 = sqrt(ya * ya + yb * yb);
-        }
         (*t).nmeas += 1u;
         let pa = kahan_add((*t).phase_acc, (*t).phase_c, slot_phase - db);
         (*t).phase_acc = pa.x;

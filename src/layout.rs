@@ -101,7 +101,7 @@ pub const PARAM_FIELDS: [&str; 9] = [
 
 /// Float state of a trajectory, stored SoA in this order (`Traj` in kernels/ensemble.rs and in
 /// ensemble.wgsl load and store these fields in exactly this order).
-pub const STATE_F_FIELDS: [&str; 43] = [
+pub const STATE_F_FIELDS: [&str; 41] = [
     "x",
     "v",
     "x2",
@@ -129,8 +129,6 @@ pub const STATE_F_FIELDS: [&str; 43] = [
     "prev_off",
     "beta_prev",
     "amp",
-    "amp2",
-    "lag",
     "rate",
     "peak",
     "phase_acc",

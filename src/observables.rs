@@ -4,6 +4,7 @@
 //! back from its state buffers), so the verdict cannot differ between backends by construction.
 
 use crate::kernels::ensemble::Traj;
+use crate::kernels::phase_fit::wrap_pi;
 use crate::kernels::real::Real;
 use crate::layout::{NFIT, STATUS_DIVERGED};
 
@@ -89,12 +90,17 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
     } else {
         Status::Unsettled
     };
+    // The lag of x's fundamental behind the force's, and x2's amplitude, from the final sliding
+    // sums (the window of the last sample), in the kernel's precision.
+    let lag = wrap_pi(t.beta_prev - t.sum_fs.atan2(t.sum_fc));
+    let norm = F::from_f64(2.0 / NFIT as f64);
+    let (ya, yb) = (norm * t.sum_2c, norm * t.sum_2s);
     Observables {
         frequency,
         amplitude: g(t.amp),
         peak: g(t.peak),
-        phase_lag: g(t.lag),
-        amplitude2: g(t.amp2),
+        phase_lag: g(lag),
+        amplitude2: g((ya * ya + yb * yb).sqrt()),
         freq_spread,
         amp_spread,
         status,

@@ -65,8 +65,6 @@ pub struct Traj<F> {
     pub prev_off: F,
     pub beta_prev: F,
     pub amp: F,
-    pub amp2: F,
-    pub lag: F,
     pub rate: F,
     pub peak: F,
     pub phase_acc: F,
@@ -153,8 +151,6 @@ pub fn init_traj<F: Real>(
         prev_off: z,
         beta_prev: z,
         amp: z,
-        amp2: z,
-        lag: z,
         rate: w,
         peak: z,
         phase_acc: z,
@@ -369,6 +365,6 @@ macro_rules! traj_fields {
 
 traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, sum_xc, sum_xs, sum_fc,
     sum_fs, sum_2c, sum_2s, sum_db, acc_xc, acc_xs, acc_fc, acc_fs, acc_2c, acc_2s, acc_db,
-    prev_off, beta_prev, amp, amp2, lag, rate, peak, phase_acc,
+    prev_off, beta_prev, amp, rate, peak, phase_acc,
     phase_c, time_acc, time_c, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2;
     ints: head, count, status, nmeas, steps_done, nloc, fit_from);

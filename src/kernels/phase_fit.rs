@@ -37,7 +37,7 @@ use super::ensemble::{Sim, Traj};
 use super::real::{c, Real};
 use super::rhs::TrajParams;
 use crate::layout::{
-    MODEL_COUPLED, MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, RING_X2,
+    MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, RING_X2,
 };
 
 pub const TWO_PI: f64 = std::f64::consts::TAU;
@@ -259,12 +259,6 @@ pub fn fit_push<F: Real>(
 
     // Measurement over the last t-measure, split in two halves for the settling verdict.
     if step >= sim.measure_step {
-        t.lag = wrap_pi(t.beta_prev - t.sum_fs.atan2(t.sum_fc));
-        if sim.model == MODEL_COUPLED {
-            let ya = norm * t.sum_2c;
-            let yb = norm * t.sum_2s;
-            t.amp2 = (ya * ya + yb * yb).sqrt();
-        }
         t.nmeas += 1;
         kahan_add(&mut t.phase_acc, &mut t.phase_c, slot_phase - db);
         kahan_add(&mut t.time_acc, &mut t.time_c, dts);
