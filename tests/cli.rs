@@ -254,3 +254,81 @@ fn pi_forms() {
     assert_eq!(v.len(), 99);
     assert!((v[49] - 0.5 * std::f64::consts::PI).abs() < 1e-15);
 }
+
+#[test]
+fn no_adapter_gpu_is_a_clear_error_and_auto_falls_back_to_cpu() {
+    // WGPU_BACKEND=metal leaves no adapter on Linux.
+    let d = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .args(["sweep", "--backend", "gpu", "--phi0", "1", "-o", "out.csv"])
+        .current_dir(d.path())
+        .env("XDG_RUNTIME_DIR", d.path())
+        .env("WGPU_BACKEND", "metal")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--backend gpu") && err.contains("no wgpu adapter"),
+        "{err}"
+    );
+    assert!(files(d.path()).is_empty());
+    let o = Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .args([
+            "sweep",
+            "--phi0",
+            "1",
+            "--t-end",
+            "100",
+            "--t-measure",
+            "30",
+            "-o",
+            "out.csv",
+        ])
+        .current_dir(d.path())
+        .env("XDG_RUNTIME_DIR", d.path())
+        .env("WGPU_BACKEND", "metal")
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("on cpu") && err.contains("auto"), "{err}");
+}
+
+#[test]
+fn a_closed_pipe_is_not_an_error() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let d = tempfile::tempdir().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .args([
+            "sweep",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--phi0",
+            "0.1:3:2000",
+            "--t-end",
+            "60",
+            "--t-measure",
+            "30",
+        ])
+        .current_dir(d.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.starts_with("phi0,"));
+    // stdout is dropped here: the rest of the output meets a closed pipe.
+    let o = child.wait_with_output().unwrap();
+    assert!(
+        o.status.success(),
+        "exit {:?}: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

@@ -18,7 +18,7 @@ use wgpu::util::DeviceExt;
 
 /// Wall time aimed at per dispatch.
 pub const TARGET_DISPATCH_S: f64 = 0.15;
-/// Most trajectories per chunk (bounds GPU memory at about 450 MB).
+/// Most trajectories per chunk (bounds GPU memory at 2²⁰ × `layout::BYTES_PER_TRAJ`, 640 MB).
 pub const MAX_CHUNK: usize = 1 << 20;
 /// Most steps per dispatch. lavapipe was seen to end a dispatch early, silently, after about
 /// 32,000 steps of one invocation; every run also checks `steps_done` on readback.

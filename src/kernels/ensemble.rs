@@ -1,9 +1,11 @@
 //! The per-trajectory ensemble kernel: state, initialisation and the step loop.
-//! Twin of `shaders/ensemble.wgsl` (`Traj`, `init_traj`, `advance`, `run_steps` ↔ `main`).
+//! Twin of `shaders/ensemble.wgsl` (`Traj`, `Sim`, `mech_ok`, `sample_clock`, `step_traj`,
+//! `advance`, `advance_integrate`; `run_steps` / `run_steps_integrate` ↔ the entry points `main` /
+//! `main_integrate`). `init_traj` runs on the host for both backends.
 //!
-//! One call of `advance` is one time step: the RK step with the force phasor, the divergence
-//! check, the sample clock of the phase fit (`phase_fit::fit_push` at every crossing of a slot
-//! boundary, at its exact fractional time), and the peak measurement.
+//! One call of `advance` is one time step: the RK step with the force phasor and the divergence
+//! check (`step_traj`), the peak, and the sample clock of the phase fit (`phase_fit::fit_push` at
+//! every crossing of a slot boundary, at its exact fractional time).
 
 use super::phase_fit::{fit_push, hermite, TWO_PI};
 use super::real::{c, Real};

@@ -36,9 +36,7 @@
 use super::ensemble::{Sim, Traj};
 use super::real::{c, Real};
 use super::rhs::TrajParams;
-use crate::layout::{
-    MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, RING_X2,
-};
+use crate::layout::{MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, RING_X2};
 
 pub const TWO_PI: f64 = std::f64::consts::TAU;
 

@@ -97,7 +97,7 @@ impl CsvSink {
         let CsvSink { w, file, .. } = self;
         let mut inner = w.into_inner().map_err(|e| Error::Io {
             path: "CSV output".into(),
-            source: std::io::Error::other(e.to_string()),
+            source: e.into_error(),
         })?;
         inner.flush().map_err(|e| Error::Io {
             path: "CSV output".into(),
