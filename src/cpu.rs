@@ -1,7 +1,7 @@
 //! The CPU backend: runs the kernel twins (`kernels/`) on all cores with rayon, in f32 (the
 //! mirror of the GPU) or f64 (the reference).
 //!
-//! Trajectories go in groups of `lanes::<F>()` side by side: the mechanical step
+//! Trajectories go in groups of `LANES_F32` / `LANES_F64` side by side: the mechanical step
 //! (`stepper::step_mech`, arithmetic only) runs on [`Lanes`], which the compiler vectorises, and a
 //! lane whose sample clock crosses a slot boundary runs the scalar `ensemble::sample_clock` on its
 //! own `Traj`. Every lane does exactly the arithmetic of `ensemble::advance` (the divergence test
@@ -19,11 +19,11 @@ use crate::observables::{observe, Observables};
 use crate::sweep::grid::{initial, traj_params, Inputs};
 use rayon::prelude::*;
 
-/// Lanes per group: 32 (f32) or 16 (f64), four AVX2 registers' worth, so independent lanes hide
-/// the latency of the RK stages (measured on the 2-core EPYC: f32 with 8/16/32/64 lanes ran the
-/// forced benchmark in 6.75/5.99/4.45/5.69 s).
-pub const LANES_F32: usize = 32;
-pub const LANES_F64: usize = 16;
+/// Lanes per group: 16 (f32) or 8 (f64), two AVX2 registers' worth. Measured on the 2-core EPYC
+/// (whole forced `sweep`, 65,536 × 20,000 steps): f32 with 16 lanes 3.4–3.6 s, with 32 lanes
+/// 3.8–3.9 s; f64 with 8 lanes 5.8 s, with 16 lanes 8.0 s.
+pub const LANES_F32: usize = 16;
+pub const LANES_F64: usize = 8;
 
 /// The twin's run-wide settings for a sweep.
 pub fn sim_for<F: Real>(cfg: &SweepConfig) -> Sim<F> {
