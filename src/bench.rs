@@ -7,7 +7,6 @@ use crate::error::Result;
 use crate::gpu::{GpuContext, GpuEnsemble};
 use crate::models::{Input, Model};
 use crate::output::AtomicFile;
-use crate::sweep::grid::chunk_inputs;
 use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
@@ -45,19 +44,16 @@ pub fn bench_config(
 
 /// Trajectory-steps per second of one run of `engine` over `cfg`, and the seconds it took.
 pub fn measure(engine: &mut Engine, cfg: &SweepConfig) -> Result<(f64, f64)> {
-    let n = cfg.n_trajectories();
-    let chunk = engine.chunk_len(cfg);
     let t0 = Instant::now();
-    let mut start = 0;
-    while start < n {
-        let len = chunk.min(n - start);
-        let inputs = chunk_inputs(cfg, start, len);
-        let obs = engine.run_chunk(cfg, &inputs)?;
-        std::hint::black_box(&obs);
-        start += len;
-    }
+    crate::sweep::run_sweep(cfg, engine, |_, obs| {
+        std::hint::black_box(obs);
+        Ok(())
+    })?;
     let s = t0.elapsed().as_secs_f64();
-    Ok((n as f64 * cfg.total_steps() as f64 / s, s))
+    Ok((
+        cfg.n_trajectories() as f64 * cfg.total_steps() as f64 / s,
+        s,
+    ))
 }
 
 /// One row of the report.

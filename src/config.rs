@@ -117,9 +117,6 @@ impl SweepConfig {
                         format!("the {} model does not use {}", model.name(), i.flag()),
                     ));
                 }
-                if given_tilde {
-                    return Err(Error::invalid("--beta-tilde", "", "unused by this model"));
-                }
                 values.push((i.column().to_string(), vec![0.0]));
                 continue;
             }

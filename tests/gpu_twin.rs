@@ -208,3 +208,30 @@ fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
         }
     }
 }
+
+#[test]
+fn integration_only_steps_equal_full_steps_before_the_fit_starts() {
+    // The GPU's `main_integrate` runs `advance_integrate` until every trajectory's fit_from;
+    // there it must do exactly what `advance` does.
+    use duffsweep::kernels::ensemble::{run_steps, run_steps_integrate};
+    let cfg = config(
+        Model::Forced,
+        &[(Input::OmegaDrive, "0.7,1.9"), (Input::X0, "0,2")],
+        0.01,
+        300.0,
+        60.0,
+    );
+    for inp in chunk_inputs(&cfg, 0, cfg.n_trajectories()) {
+        let sim = cpu::sim_for::<f64>(&cfg);
+        let p = duffsweep::sweep::grid::traj_params::<f64>(&inp);
+        let mut a = cpu::init_one::<f64>(&cfg, &inp);
+        let mut b = a.clone();
+        let until = a.fit_from;
+        assert!(until > 1000);
+        run_steps(&mut a, &p, &sim, 0, until);
+        run_steps_integrate(&mut b, &p, &sim, until);
+        assert_eq!(a.floats(), b.floats());
+        assert_eq!(a.ints(), b.ints());
+        assert_eq!(a.ring, b.ring);
+    }
+}

@@ -95,7 +95,7 @@ fn state_field_tables_match_the_twin() {
         panic!("Traj is not a struct")
     };
     let names: Vec<&str> = members.iter().filter_map(|m| m.name.as_deref()).collect();
-    let mut want: Vec<&str> = STATE_F_FIELDS
+    let want: Vec<&str> = STATE_F_FIELDS
         .iter()
         .chain(STATE_U_FIELDS.iter())
         .copied()
@@ -128,4 +128,14 @@ fn memory_per_trajectory_is_bounded_and_documented() {
     // and Ω̂ (the README quotes this figure).
     assert_eq!(BYTES_PER_TRAJ, 612);
     assert_eq!(RING_LEN, 6 * NFIT);
+}
+
+#[test]
+fn parameters_are_the_leading_inputs_in_order() {
+    // gpu/ensemble.rs uploads inputs[0..9] as the SoA parameter fields.
+    let cols: Vec<&str> = duffsweep::models::Input::ALL
+        .iter()
+        .map(|i| i.column())
+        .collect();
+    assert_eq!(&cols[..PARAM_FIELDS.len()], &PARAM_FIELDS[..]);
 }

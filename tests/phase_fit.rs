@@ -160,16 +160,3 @@ fn wrap_pi_lands_in_the_half_open_interval() {
     assert_eq!(wrap_pi(PI), PI);
     assert!((wrap_pi(-PI) - PI).abs() < 1e-15);
 }
-
-#[test]
-#[ignore]
-fn print_lock_history() {
-    let w = 1.6;
-    let sig = move |s: f64| (w * s).cos();
-    let (_, _, hist) = drive(MODEL_SELF_SUSTAINED, 1.0, &sig, 80.0);
-    for (k, (s, r)) in hist.iter().enumerate() {
-        if k % 16 == 0 {
-            eprintln!("{s:.3} {r:.8}");
-        }
-    }
-}

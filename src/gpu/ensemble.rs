@@ -7,12 +7,12 @@
 
 use super::GpuContext;
 use crate::config::SweepConfig;
-use crate::cpu::sim_for;
+use crate::cpu::{init_one, sim_for};
 use crate::error::{Error, Result};
-use crate::kernels::ensemble::{init_traj, Traj};
+use crate::kernels::ensemble::Traj;
 use crate::layout::*;
 use crate::shaders;
-use crate::sweep::grid::{initial, traj_params, Inputs};
+use crate::sweep::grid::Inputs;
 use std::time::Instant;
 use wgpu::util::DeviceExt;
 
@@ -156,30 +156,13 @@ impl GpuEnsemble {
             ));
         }
         let sim = sim_for::<f32>(cfg);
-        let mut trajs: Vec<Traj<f32>> = inputs
-            .iter()
-            .map(|inp| {
-                let p = traj_params::<f32>(inp);
-                let (x0, v0, x20, v20) = initial::<f32>(inp);
-                init_traj(&p, &sim, x0, v0, x20, v20)
-            })
-            .collect();
+        let mut trajs: Vec<Traj<f32>> =
+            inputs.iter().map(|inp| init_one::<f32>(cfg, inp)).collect();
+        // The first PARAM_FIELDS.len() inputs are the parameters, in the same order (tested).
         let mut params = vec![0f32; PARAM_FIELDS.len() * n];
         for (i, inp) in inputs.iter().enumerate() {
-            let p = traj_params::<f32>(inp);
-            let vals = [
-                p.phi0,
-                p.f0,
-                p.omega_drive,
-                p.q_inv,
-                p.beta,
-                p.omega2,
-                p.q2_inv,
-                p.j1,
-                p.j2,
-            ];
-            for (k, v) in vals.iter().enumerate() {
-                params[k * n + i] = *v;
+            for k in 0..PARAM_FIELDS.len() {
+                params[k * n + i] = inp[k] as f32;
             }
         }
         let nf = STATE_F_FIELDS.len();

@@ -34,7 +34,10 @@ pub trait Real: Num + Debug + PartialOrd {
     const NAME: &'static str;
     /// Below this, a fitted squared amplitude counts as zero (no defined phase).
     const TINY: Self;
-    fn from_f64(v: f64) -> Self;
+    #[inline(always)]
+    fn from_f64(v: f64) -> Self {
+        Self::cst(v)
+    }
     fn to_f64(self) -> f64;
     fn cos(self) -> Self;
     fn sin(self) -> Self;
@@ -76,10 +79,6 @@ macro_rules! impl_real {
         impl Real for $t {
             const NAME: &'static str = $name;
             const TINY: Self = $tiny;
-            #[inline(always)]
-            fn from_f64(v: f64) -> Self {
-                v as $t
-            }
             #[inline(always)]
             fn to_f64(self) -> f64 {
                 self as f64
