@@ -24,6 +24,165 @@ pub enum Command {
     Info,
     /// Measure trajectory-steps per second per model × backend × precision.
     Bench(BenchArgs),
+    /// Theory to check the numerics against: harmonic balance, multiple scales, backbone, gap,
+    /// exact periodic orbits. Each writes a CSV.
+    #[command(subcommand)]
+    Analyze(AnalyzeCommand),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum AnalyzeCommand {
+    /// Harmonic-balance curves, all branches (eqs. (algeb), (algebres); forced response).
+    Hb(CurveArgs),
+    /// Exact periodic orbits by shooting and continuation, all branches.
+    Periodic(CurveArgs),
+    /// Multiple scales (sfinss): stationary points, or trajectories with --a-init/--freq-init.
+    MultipleScales(MsArgs),
+    /// Backbone curve A = √((Ω² − 1)/β̃), or --fit FILE.csv for a1, ω1.
+    Backbone(BackboneArgs),
+    /// The internal-resonance gap, eq. (gap), or ν from a measured gap (--gap-width).
+    Gap(GapArgs),
+}
+
+/// Model parameters shared by the analysis commands (single values, not ranges).
+#[derive(Args, Debug, Default, Clone)]
+pub struct ParamArgs {
+    /// Force amplitude f0 [default: 1].
+    #[arg(long, allow_hyphen_values = true)]
+    pub f0: Option<String>,
+    /// Damping Q⁻¹ (Q1⁻¹ for coupled) [default: 0.1; coupled 0.03].
+    #[arg(long = "q-inv", allow_hyphen_values = true)]
+    pub q_inv: Option<String>,
+    /// Cubic coefficient β [default: β̃ = 0.1; coupled β = 0.005].
+    #[arg(long, allow_hyphen_values = true)]
+    pub beta: Option<String>,
+    /// β̃ = 3β/4 instead of --beta.
+    #[arg(long = "beta-tilde", allow_hyphen_values = true)]
+    pub beta_tilde: Option<String>,
+}
+
+#[derive(Args, Debug, Default, Clone)]
+pub struct CurveArgs {
+    /// Model: forced (curves against --omega), self-sustained (default), coupled (against --phi0).
+    #[arg(long, value_enum)]
+    pub model: Option<ModelArg>,
+    /// Phase shifts φ0 (RANGE, each in (0, π)) [default: 0.01pi:0.99pi:99].
+    #[arg(long, allow_hyphen_values = true)]
+    pub phi0: Option<String>,
+    /// Drive frequencies Ω of the forced model (RANGE, > 0) [default: 0.5:3.5:31].
+    #[arg(long, allow_hyphen_values = true)]
+    pub omega: Option<String>,
+    #[command(flatten)]
+    pub params: ParamArgs,
+    /// ω2 of the linear mode (coupled) [default: 1.3].
+    #[arg(long, allow_hyphen_values = true)]
+    pub omega2: Option<String>,
+    /// Q2⁻¹ of the linear mode (coupled) [default: 0.0039, i.e. ω2⁻¹Q2⁻¹ = 0.003].
+    #[arg(long = "q2-inv", allow_hyphen_values = true)]
+    pub q2_inv: Option<String>,
+    /// Coupling J1 (coupled) [default: 1e-4].
+    #[arg(long, allow_hyphen_values = true)]
+    pub j1: Option<String>,
+    /// Coupling J2 (coupled) [default: 1].
+    #[arg(long, allow_hyphen_values = true)]
+    pub j2: Option<String>,
+    /// Largest continuation step (arclength in scaled variables) [default: hb 0.01, periodic 0.05].
+    #[arg(long = "max-step", allow_hyphen_values = true)]
+    pub max_step: Option<String>,
+    /// Integration steps per period of the periodic orbits [default: 4096].
+    #[arg(long = "steps-per-period", allow_hyphen_values = true)]
+    pub steps_per_period: Option<String>,
+    /// CSV output file (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// No summary on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug, Default, Clone)]
+pub struct MsArgs {
+    /// Phase shifts φ0 (RANGE, each in (0, π)) [default: 0.01pi:0.99pi:99; trajectories 5pi/6].
+    #[arg(long, allow_hyphen_values = true)]
+    pub phi0: Option<String>,
+    #[command(flatten)]
+    pub params: ParamArgs,
+    /// Initial amplitudes A(τi) of trajectories (RANGE, > 0); with --freq-init.
+    #[arg(long = "a-init", allow_hyphen_values = true)]
+    pub a_init: Option<String>,
+    /// Initial frequencies Ω(τi) = 1 + ω(τi) of trajectories (RANGE); with --a-init.
+    #[arg(long = "freq-init", allow_hyphen_values = true)]
+    pub freq_init: Option<String>,
+    /// Initial slow time τi (> 0) [default: 1].
+    #[arg(long = "tau-i", allow_hyphen_values = true)]
+    pub tau_i: Option<String>,
+    /// Final slow time [default: 200].
+    #[arg(long = "tau-end", allow_hyphen_values = true)]
+    pub tau_end: Option<String>,
+    /// Points per trajectory, geometrically spaced in τ [default: 400].
+    #[arg(long, allow_hyphen_values = true)]
+    pub points: Option<String>,
+    /// CSV output file (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+}
+
+#[derive(Args, Debug, Default, Clone)]
+pub struct BackboneArgs {
+    /// Frequencies Ω of the curve (RANGE, ≥ 1) [default: 1:3:201].
+    #[arg(long, allow_hyphen_values = true)]
+    pub omega: Option<String>,
+    #[command(flatten)]
+    pub params: ParamArgs,
+    /// Fit A1 = a1 √((Ω/ω1)² − 1) to the (Ω, A) columns of this CSV instead.
+    #[arg(long)]
+    pub fit: Option<PathBuf>,
+    /// Frequency column of --fit [default: frequency].
+    #[arg(long = "freq-col")]
+    pub freq_col: Option<String>,
+    /// Amplitude column of --fit [default: amplitude].
+    #[arg(long = "amp-col")]
+    pub amp_col: Option<String>,
+    /// CSV output file (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+}
+
+#[derive(Args, Debug, Default, Clone)]
+pub struct GapArgs {
+    /// Frequency ω2 of the higher mode.
+    #[arg(long, allow_hyphen_values = true)]
+    pub omega2: Option<String>,
+    /// Q2⁻¹ of the higher mode (curve) [default: 0, the large-Q2 limit].
+    #[arg(long = "q2-inv", allow_hyphen_values = true)]
+    pub q2_inv: Option<String>,
+    /// sin Φ0, the phase shift at the gap without internal resonance.
+    #[arg(long = "sin-phi0-uncoupled", allow_hyphen_values = true)]
+    pub sin_phi0_uncoupled: Option<String>,
+    /// ν (curve).
+    #[arg(long, allow_hyphen_values = true)]
+    pub nu: Option<String>,
+    /// Frequencies of the curve (RANGE, > 0) [default: 0.95·ω2 : 1.05·ω2 : 2001].
+    #[arg(long, allow_hyphen_values = true)]
+    pub omega: Option<String>,
+    /// Write the gap interval(s) (gap_lo, gap_hi) instead of the curve.
+    #[arg(long)]
+    pub intervals: bool,
+    /// Measured gap width ΔΩ: estimate ν (large-Q2 limit) instead of the curve.
+    #[arg(long = "gap-width", allow_hyphen_values = true)]
+    pub gap_width: Option<String>,
+    /// Uncertainty of ω2 for the estimate [default: 0].
+    #[arg(long = "omega2-err", allow_hyphen_values = true)]
+    pub omega2_err: Option<String>,
+    /// Uncertainty of ΔΩ for the estimate [default: 0].
+    #[arg(long = "gap-width-err", allow_hyphen_values = true)]
+    pub gap_width_err: Option<String>,
+    /// Uncertainty of sin Φ0 for the estimate [default: 0].
+    #[arg(long = "sin-phi0-err", allow_hyphen_values = true)]
+    pub sin_phi0_err: Option<String>,
+    /// CSV output file (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

@@ -6,6 +6,7 @@
 //! over [`kernels`]) → [`observables`] → [`output`].
 
 pub mod analysis;
+pub mod analyze;
 pub mod app;
 pub mod backend;
 pub mod bench;

@@ -12,6 +12,7 @@ fn main() -> ExitCode {
         Command::Sweep(a) => duffsweep::app::sweep(&a.inputs()),
         Command::Info => duffsweep::app::info(),
         Command::Bench(b) => duffsweep::app::bench(&b),
+        Command::Analyze(a) => duffsweep::analyze::run(&a),
     };
     match res {
         Ok(()) => ExitCode::SUCCESS,

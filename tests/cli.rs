@@ -135,27 +135,32 @@ fn bad_clap(args: &[&str], flag: &str) {
 }
 
 fn bad_lines(args: &[&str], flag: &str, one_line: bool) {
-    let d = tempfile::tempdir().unwrap();
     let mut all = vec!["sweep", "-o", "out.csv", "--backend", "cpu"];
     all.extend(args);
-    let o = run(d.path(), &all);
+    rejected(&all, flag, one_line);
+}
+
+/// The command fails with exit code 2, names `flag` (in one line if asked), and writes nothing.
+fn rejected(all: &[&str], flag: &str, one_line: bool) {
+    let d = tempfile::tempdir().unwrap();
+    let o = run(d.path(), all);
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert_eq!(
         o.status.code(),
         Some(2),
-        "{args:?}: exit {:?}, stderr {err}",
+        "{all:?}: exit {:?}, stderr {err}",
         o.status.code()
     );
     assert!(
         err.contains(flag),
-        "{args:?}: message should name {flag}: {err}"
+        "{all:?}: message should name {flag}: {err}"
     );
     if one_line {
-        assert_eq!(err.trim().lines().count(), 1, "{args:?}: one line: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{all:?}: one line: {err}");
     }
     assert!(
         files(d.path()).is_empty(),
-        "{args:?} left files: {:?}",
+        "{all:?} left files: {:?}",
         files(d.path())
     );
 }
@@ -331,4 +336,204 @@ fn a_closed_pipe_is_not_an_error() {
         o.status.code(),
         String::from_utf8_lossy(&o.stderr)
     );
+}
+
+/// `duffsweep analyze …`: exit code 2, one line naming the flag, no file.
+fn bad_analyze(args: &[&str], flag: &str) {
+    let mut all = vec!["analyze"];
+    all.extend(args);
+    all.extend(["-o", "out.csv"]);
+    rejected(&all, flag, true);
+}
+
+#[test]
+fn analyze_bad_input_is_one_sentence_exit_2_and_no_file() {
+    bad_analyze(&["hb", "--q-inv", "0"], "--q-inv");
+    bad_analyze(&["hb", "--q-inv", "-0.1"], "--q-inv");
+    bad_analyze(&["hb", "--f0", "nan"], "--f0");
+    bad_analyze(&["hb", "--phi0", ""], "--phi0");
+    bad_analyze(&["hb", "--phi0", "1:0:3"], "--phi0");
+    bad_analyze(&["hb", "--phi0", "0:1:3"], "--phi0");
+    bad_analyze(&["hb", "--phi0", "pi"], "--phi0");
+    bad_analyze(&["hb", "--f0", "1,2"], "--f0");
+    bad_analyze(&["hb", "--omega2", "1.2"], "--omega2");
+    bad_analyze(&["hb", "--model", "forced", "--phi0", "1"], "--phi0");
+    bad_analyze(&["hb", "--model", "forced", "--omega", "0"], "--omega");
+    bad_analyze(&["hb", "--model", "coupled", "--q2-inv", "0"], "--q2-inv");
+    bad_analyze(
+        &["periodic", "--steps-per-period", "10"],
+        "--steps-per-period",
+    );
+    bad_analyze(&["periodic", "--q-inv", "inf"], "--q-inv");
+    bad_analyze(&["multiple-scales", "--a-init", "1"], "--freq-init");
+    bad_analyze(
+        &["multiple-scales", "--a-init", "-1", "--freq-init", "1"],
+        "--a-init",
+    );
+    bad_analyze(
+        &[
+            "multiple-scales",
+            "--a-init",
+            "1",
+            "--freq-init",
+            "1",
+            "--tau-end",
+            "0.5",
+        ],
+        "--tau-end",
+    );
+    bad_analyze(&["backbone", "--omega", "0.5:2:4"], "--omega");
+    bad_analyze(&["backbone", "--fit", "missing.csv"], "--fit");
+    bad_analyze(
+        &[
+            "gap",
+            "--omega2",
+            "63.7",
+            "--sin-phi0-uncoupled",
+            "1.5",
+            "--gap-width",
+            "0.8",
+        ],
+        "--sin-phi0-uncoupled",
+    );
+    bad_analyze(
+        &["gap", "--sin-phi0-uncoupled", "0.16", "--gap-width", "0.8"],
+        "--omega2",
+    );
+    bad_analyze(
+        &["gap", "--omega2", "63.7", "--sin-phi0-uncoupled", "0.16"],
+        "--nu",
+    );
+}
+
+fn analyze_csv(args: &[&str]) -> (Vec<String>, Vec<csv::StringRecord>) {
+    let d = tempfile::tempdir().unwrap();
+    let mut all = vec!["analyze"];
+    all.extend(args);
+    all.extend(["-o", "out.csv"]);
+    let o = run(d.path(), &all);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(files(d.path()), vec!["out.csv"]);
+    let mut r = csv::Reader::from_path(d.path().join("out.csv")).unwrap();
+    let h = r.headers().unwrap().iter().map(String::from).collect();
+    (h, r.records().map(|x| x.unwrap()).collect())
+}
+
+#[test]
+fn analyze_commands_write_their_documented_columns() {
+    let (h, rows) = analyze_csv(&["hb", "--phi0", "0.1pi:0.9pi:9"]);
+    assert_eq!(
+        h,
+        [
+            "phi0",
+            "branch",
+            "frequency",
+            "amplitude",
+            "amplitude2",
+            "psi2",
+            "stable",
+            "residual",
+            "fold"
+        ]
+    );
+    assert!(rows.len() > 9);
+    let (h, rows) = analyze_csv(&["hb", "--model", "forced", "--omega", "1:2:11"]);
+    assert_eq!(h[0], "omega_drive");
+    assert!(
+        rows.iter().any(|r| &r[6] == "false"),
+        "the middle branch is unstable"
+    );
+    let (h, rows) = analyze_csv(&["periodic", "--phi0", "0.5pi", "--steps-per-period", "1024"]);
+    assert_eq!(
+        h,
+        [
+            "phi0",
+            "branch",
+            "frequency",
+            "amplitude",
+            "amplitude2",
+            "psi2",
+            "peak",
+            "stable",
+            "residual",
+            "fold",
+            "floquet_max"
+        ]
+    );
+    assert_eq!(rows.len(), 1);
+    assert!(rows[0][8].parse::<f64>().unwrap() < 1e-9);
+    let (h, rows) = analyze_csv(&["multiple-scales", "--phi0", "0.8333333333333334pi"]);
+    assert_eq!(h, ["phi0", "frequency", "amplitude"]);
+    assert!((rows[0][1].parse::<f64>().unwrap() - (2.25 + 3f64.sqrt() / 20.0)).abs() < 1e-10);
+    let (h, rows) = analyze_csv(&[
+        "multiple-scales",
+        "--a-init",
+        "1,8",
+        "--freq-init",
+        "1,3",
+        "--points",
+        "50",
+    ]);
+    assert_eq!(h, ["tau", "frequency", "amplitude", "trajectory"]);
+    assert_eq!(rows.len(), 200);
+    let (h, rows) = analyze_csv(&[
+        "gap",
+        "--omega2",
+        "63.7",
+        "--gap-width",
+        "0.8",
+        "--sin-phi0-uncoupled",
+        "0.16",
+        "--omega2-err",
+        "0.2",
+        "--sin-phi0-err",
+        "0.01",
+    ]);
+    assert_eq!(h, ["nu", "nu_err"]);
+    assert!((rows[0][0].parse::<f64>().unwrap() - 10.8).abs() < 0.05);
+    let (h, _) = analyze_csv(&[
+        "gap",
+        "--omega2",
+        "63.7",
+        "--nu",
+        "10.8",
+        "--sin-phi0-uncoupled",
+        "0.16",
+    ]);
+    assert_eq!(h, ["frequency", "sin_phi0", "in_gap"]);
+    let (h, rows) = analyze_csv(&["backbone", "--omega", "1:2:11"]);
+    assert_eq!(h, ["frequency", "amplitude", "sin_phi0"]);
+    assert_eq!(rows.len(), 11);
+    // backbone --fit on a file written by the backbone command itself.
+    let d = tempfile::tempdir().unwrap();
+    let o = run(
+        d.path(),
+        &[
+            "analyze",
+            "backbone",
+            "--omega",
+            "1.1:3:20",
+            "--beta-tilde",
+            "0.2",
+            "-o",
+            "bb.csv",
+        ],
+    );
+    assert!(o.status.success());
+    let o = run(
+        d.path(),
+        &["analyze", "backbone", "--fit", "bb.csv", "-o", "fit.csv"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut r = csv::Reader::from_path(d.path().join("fit.csv")).unwrap();
+    let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(&h[..4], ["a1", "a1_err", "omega1", "omega1_err"]);
+    let row = r.records().next().unwrap().unwrap();
+    // A = √((Ω² − 1)/β̃) is a1 √((Ω/ω1)² − 1) with a1 = 1/√β̃, ω1 = 1.
+    assert!((row[0].parse::<f64>().unwrap() - 1.0 / 0.2f64.sqrt()).abs() < 1e-8);
+    assert!((row[2].parse::<f64>().unwrap() - 1.0).abs() < 1e-9);
 }

@@ -1,3 +1,19 @@
-//! Analysis: the analytic side that the ensemble numerics are checked against.
+//! Analysis: the analytic and semi-analytic side that the ensemble numerics are checked against
+//! (`duffsweep analyze`). Host-side f64 code, independent of the GPU engine; no WGSL twins.
+//!
+//! - [`hb`]: harmonic balance, all branches, folds, stability (eqs. (algeb), (algebres));
+//! - [`multiple_scales`]: the slow flow (sfinss), its stationary points and trajectories;
+//! - [`backbone`]: the backbone curve and its least-squares fit;
+//! - [`gap`]: the internal-resonance gap, eq. (gap), and ν from a measured gap;
+//! - [`periodic`]: exact periodic orbits by shooting and continuation;
+//! - [`continuation`], [`family`], [`dual`], [`ode`]: the machinery they share.
 
+pub mod backbone;
+pub mod continuation;
+pub mod dual;
+pub mod family;
+pub mod gap;
 pub mod hb;
+pub mod multiple_scales;
+pub mod ode;
+pub mod periodic;

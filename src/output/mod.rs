@@ -3,6 +3,7 @@
 
 pub mod csv_out;
 pub mod meta;
+pub mod table;
 
 use crate::error::{Error, Result};
 use std::io::Write;

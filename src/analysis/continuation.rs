@@ -1,0 +1,345 @@
+//! Pseudo-arclength continuation of a one-parameter family of solutions F(z) = 0,
+//! F: R^{n+1} → R^n, z = (p, y) with the parameter p first (φ0 or Ω). Used by every curve of
+//! `duffsweep analyze`: harmonic balance (`hb`) and exact periodic orbits (`periodic`).
+//!
+//! Keller's scheme in scaled coordinates w = z / scale: predictor along the unit tangent t
+//! (the null vector of J, oriented by the previous one), corrector by Newton on
+//! [F(w); tᵀ(w − w_i) − h] = 0. The step h adapts: it halves when Newton needs more than a few
+//! iterations, fails, or the tangent turns by more than `max_turn` radians, and grows by 1.5
+//! (up to `h_max`) after easy steps, so curves are sampled densely near folds and peaks and
+//! sparsely elsewhere. Folds (sign changes of dp/ds) are located by bisection on the arclength
+//! to |dp/ds| < 1e-10, and the points at the requested parameter values are inserted by Newton
+//! at fixed p. No WGSL twin (host-side analysis).
+
+use nalgebra::{DMatrix, DVector};
+
+/// F(z) and its Jacobian (n × (n+1)); `None` where F cannot be evaluated (e.g. a diverging orbit).
+pub type Eval<'a> = dyn Fn(&DVector<f64>) -> Option<(DVector<f64>, DMatrix<f64>)> + 'a;
+
+/// Settings of one continuation run.
+#[derive(Clone, Debug)]
+pub struct Opts {
+    /// Typical size of each component of z (arclength is measured in z / scale).
+    pub scale: DVector<f64>,
+    pub h0: f64,
+    pub h_min: f64,
+    pub h_max: f64,
+    /// Largest tangent turn per step (radians).
+    pub max_turn: f64,
+    /// Parameter bounds; the curve is cut exactly at them.
+    pub lo: f64,
+    pub hi: f64,
+    /// Newton: converged when the scaled update is below this.
+    pub tol: f64,
+    pub max_points: usize,
+}
+
+/// Where a traced curve ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum End {
+    /// At a parameter bound.
+    Boundary,
+    /// Back at its starting point (an isola or closed loop).
+    Closed,
+    /// The step fell below `h_min`, F could not be evaluated, or `max_points` was reached.
+    Stuck,
+}
+
+/// One point of a traced curve.
+#[derive(Clone, Debug)]
+pub struct Point {
+    pub z: DVector<f64>,
+    /// dp/ds in scaled coordinates (the parameter's component of the unit tangent).
+    pub dp: f64,
+    pub fold: bool,
+}
+
+/// A traced curve, in order along its arclength.
+#[derive(Clone, Debug)]
+pub struct Curve {
+    pub points: Vec<Point>,
+    pub start_end: End,
+    pub end: End,
+}
+
+struct Ctx<'a> {
+    f: &'a Eval<'a>,
+    o: &'a Opts,
+}
+
+impl Ctx<'_> {
+    fn to_z(&self, w: &DVector<f64>) -> DVector<f64> {
+        w.component_mul(&self.o.scale)
+    }
+    fn to_w(&self, z: &DVector<f64>) -> DVector<f64> {
+        z.component_div(&self.o.scale)
+    }
+    /// F and the Jacobian with respect to w.
+    fn eval_w(&self, w: &DVector<f64>) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        let (fz, mut j) = (self.f)(&self.to_z(w))?;
+        for c in 0..j.ncols() {
+            let s = self.o.scale[c];
+            j.column_mut(c).scale_mut(s);
+        }
+        if fz.iter().chain(j.iter()).all(|v| v.is_finite()) {
+            Some((fz, j))
+        } else {
+            None
+        }
+    }
+    /// Unit null vector of J oriented along `prev`.
+    fn tangent(&self, j: &DMatrix<f64>, prev: &DVector<f64>) -> Option<DVector<f64>> {
+        let n = j.nrows();
+        let mut a = DMatrix::zeros(n + 1, n + 1);
+        a.view_mut((0, 0), (n, n + 1)).copy_from(j);
+        a.row_mut(n).copy_from(&prev.transpose());
+        let mut rhs = DVector::zeros(n + 1);
+        rhs[n] = 1.0;
+        let t = a.lu().solve(&rhs)?;
+        let nrm = t.norm();
+        (nrm.is_finite() && nrm > 0.0).then(|| t / nrm)
+    }
+    /// Newton on [F(w); tᵀ(w − w0) − h] from w0 + h t. Returns (w, iterations).
+    fn correct(
+        &self,
+        w0: &DVector<f64>,
+        t: &DVector<f64>,
+        h: f64,
+    ) -> Option<(DVector<f64>, usize)> {
+        let mut w = w0 + t * h;
+        let n = w.len() - 1;
+        for it in 1..=12 {
+            let (fz, j) = self.eval_w(&w)?;
+            let mut a = DMatrix::zeros(n + 1, n + 1);
+            a.view_mut((0, 0), (n, n + 1)).copy_from(&j);
+            a.row_mut(n).copy_from(&t.transpose());
+            let mut r = DVector::zeros(n + 1);
+            r.rows_mut(0, n).copy_from(&fz);
+            r[n] = t.dot(&(&w - w0)) - h;
+            let dw = a.lu().solve(&r)?;
+            w -= &dw;
+            if !w.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            if dw.norm() <= self.o.tol * (1.0 + w.norm()) {
+                let (fz, _) = self.eval_w(&w)?;
+                if fz.norm() <= 1e3 * self.o.tol * (1.0 + w.norm()) {
+                    return Some((w, it));
+                }
+            }
+        }
+        None
+    }
+}
+
+/// Newton at fixed parameter z[0] from `guess`; returns the solution in z.
+pub fn solve_at(f: &Eval, guess: &DVector<f64>, tol: f64) -> Option<DVector<f64>> {
+    let mut z = guess.clone();
+    let n = z.len() - 1;
+    for _ in 0..40 {
+        let (fz, j) = f(&z)?;
+        let a = j.view((0, 1), (n, n)).into_owned();
+        let dy = a.lu().solve(&fz)?;
+        let scale = 1.0 + z.rows(1, n).norm();
+        for i in 0..n {
+            z[i + 1] -= dy[i];
+        }
+        if !z.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        if dy.norm() <= tol * scale {
+            let (fz, _) = f(&z)?;
+            if fz.norm() <= 1e3 * tol * scale {
+                return Some(z);
+            }
+        }
+    }
+    None
+}
+
+/// Traces the curve through the solution `z0` in one direction (`dir` = ±1 along increasing p
+/// where the curve is not vertical there).
+fn trace_one(f: &Eval, z0: &DVector<f64>, dir: f64, o: &Opts) -> (Vec<Point>, End) {
+    let ctx = Ctx { f, o };
+    let n1 = z0.len();
+    let w_start = ctx.to_w(z0);
+    let mut e0 = DVector::zeros(n1);
+    e0[0] = dir;
+    let Some((_, j0)) = ctx.eval_w(&w_start) else {
+        return (vec![], End::Stuck);
+    };
+    // Orient the first tangent along +dir in p; if the curve is vertical in p there, along any
+    // other axis the null vector has a component on.
+    let mut t = match ctx.tangent(&j0, &e0) {
+        Some(t) => t,
+        None => {
+            let mut e1 = DVector::zeros(n1);
+            e1[1] = dir;
+            match ctx.tangent(&j0, &e1) {
+                Some(t) => t,
+                None => return (vec![], End::Stuck),
+            }
+        }
+    };
+    let t_start = t.clone();
+    let mut w = w_start.clone();
+    let mut h = o.h0;
+    let mut pts = vec![Point {
+        z: z0.clone(),
+        dp: t[0],
+        fold: false,
+    }];
+    while pts.len() < o.max_points {
+        let Some((w1, it)) = ctx.correct(&w, &t, h) else {
+            h *= 0.5;
+            if h < o.h_min {
+                return (pts, End::Stuck);
+            }
+            continue;
+        };
+        let Some((_, j1)) = ctx.eval_w(&w1) else {
+            h *= 0.5;
+            if h < o.h_min {
+                return (pts, End::Stuck);
+            }
+            continue;
+        };
+        let Some(t1) = ctx.tangent(&j1, &t) else {
+            return (pts, End::Stuck);
+        };
+        let turn = t.dot(&t1).clamp(-1.0, 1.0).acos();
+        if (turn > o.max_turn || it > 5) && h > o.h_min * 2.0 {
+            h *= 0.5;
+            continue;
+        }
+        let z1 = ctx.to_z(&w1);
+        let p1 = z1[0];
+        if p1 < o.lo || p1 > o.hi {
+            // Cut exactly at the bound.
+            let b = if p1 < o.lo { o.lo } else { o.hi };
+            let z_prev = &pts.last().unwrap().z;
+            if (z_prev[0] - b).abs() <= 1e-14 * (1.0 + b.abs()) {
+                return (pts, End::Boundary); // already on the bound
+            }
+            let a = (b - z_prev[0]) / (p1 - z_prev[0]);
+            let mut guess = z_prev + (&z1 - z_prev) * a;
+            guess[0] = b;
+            if let Some(zb) = solve_at(f, &guess, o.tol) {
+                let dp = ctx
+                    .eval_w(&ctx.to_w(&zb))
+                    .and_then(|(_, jb)| ctx.tangent(&jb, &t1))
+                    .map(|tb| tb[0])
+                    .unwrap_or(t1[0]);
+                pts.push(Point {
+                    z: zb,
+                    dp,
+                    fold: false,
+                });
+            }
+            return (pts, End::Boundary);
+        }
+        // Back at the start: a closed curve.
+        if pts.len() > 3 && (&w1 - &w_start).norm() < h.max(1e-6) && t1.dot(&t_start) > 0.9 {
+            pts.push(Point {
+                z: z0.clone(),
+                dp: t_start[0],
+                fold: false,
+            });
+            return (pts, End::Closed);
+        }
+        // A fold between w and w1: locate it.
+        if t[0] * t1[0] < 0.0 {
+            if let Some(pf) = locate_fold(&ctx, &w, &t, h) {
+                pts.push(pf);
+            }
+        }
+        pts.push(Point {
+            z: z1,
+            dp: t1[0],
+            fold: false,
+        });
+        w = w1;
+        t = t1;
+        if it <= 3 {
+            h = (h * 1.5).min(o.h_max);
+        }
+    }
+    (pts, End::Stuck)
+}
+
+/// Bisection on the arclength step from (w, t) for dp/ds = 0.
+fn locate_fold(ctx: &Ctx, w: &DVector<f64>, t: &DVector<f64>, h: f64) -> Option<Point> {
+    let (mut a, mut b) = (0.0, h);
+    let mut best = None;
+    for _ in 0..60 {
+        let m = 0.5 * (a + b);
+        let (wm, _) = ctx.correct(w, t, m)?;
+        let (_, jm) = ctx.eval_w(&wm)?;
+        let tm = ctx.tangent(&jm, t)?;
+        best = Some((wm, tm[0]));
+        if tm[0].abs() < 1e-10 || (b - a) < 1e-14 {
+            break;
+        }
+        if tm[0] * t[0] > 0.0 {
+            a = m;
+        } else {
+            b = m;
+        }
+    }
+    best.map(|(wm, dp)| Point {
+        z: ctx.to_z(&wm),
+        dp,
+        fold: true,
+    })
+}
+
+/// Traces the whole curve through `z0`: both directions, joined (or one loop if closed).
+pub fn trace(f: &Eval, z0: &DVector<f64>, o: &Opts) -> Curve {
+    let (fwd, end) = trace_one(f, z0, 1.0, o);
+    if end == End::Closed {
+        return Curve {
+            points: fwd,
+            start_end: End::Closed,
+            end,
+        };
+    }
+    let (bwd, start_end) = trace_one(f, z0, -1.0, o);
+    let mut points: Vec<Point> = bwd.into_iter().skip(1).rev().collect();
+    points.extend(fwd);
+    Curve {
+        points,
+        start_end,
+        end,
+    }
+}
+
+/// Inserts, between consecutive points, the solutions at each value of `grid` that the curve
+/// crosses (Newton at fixed parameter from the linear interpolation). Marks them in the returned
+/// flags (true = a requested parameter value).
+pub fn insert_grid(f: &Eval, curve: &Curve, grid: &[f64], tol: f64) -> Vec<(Point, bool)> {
+    let mut out: Vec<(Point, bool)> = Vec::new();
+    let pts = &curve.points;
+    for (i, p) in pts.iter().enumerate() {
+        if i > 0 {
+            let q = &pts[i - 1];
+            let (pa, pb) = (q.z[0], p.z[0]);
+            let (lo, hi) = if pa <= pb { (pa, pb) } else { (pb, pa) };
+            let mut inside: Vec<f64> = grid.iter().copied().filter(|&g| g > lo && g < hi).collect();
+            if pb < pa {
+                inside.reverse();
+            }
+            for g in inside {
+                let a = (g - pa) / (pb - pa);
+                let mut guess = &q.z + (&p.z - &q.z) * a;
+                guess[0] = g;
+                if let Some(z) = solve_at(f, &guess, tol) {
+                    let dp = q.dp + (p.dp - q.dp) * a;
+                    out.push((Point { z, dp, fold: false }, true));
+                }
+            }
+        }
+        let on_grid = grid.iter().any(|&g| g == p.z[0]);
+        out.push((p.clone(), on_grid));
+    }
+    out
+}

@@ -1,0 +1,461 @@
+//! Exact periodic orbits (no harmonic truncation) by shooting with Newton and pseudo-arclength
+//! continuation. No WGSL twin; the equations of motion are the kernels' own (`kernels::rhs`),
+//! evaluated on dual numbers so the shooting Jacobian and the monodromy matrix are exact.
+//!
+//! The drive is f0 cos(Ωt); one period T = 2π/Ω is integrated in f64 by fixed-step
+//! Dormand–Prince 5 (`ode`) with `steps` steps (default 4096; the step is T/steps), carrying the
+//! quadratures a = (2/T)∫x cos Ωt, b = (2/T)∫x sin Ωt of the fundamental harmonic.
+//! - forced: unknowns (x(0), v(0)) at each Ω, equations x(T) = x(0), v(T) = v(0); stability from
+//!   the Floquet multipliers (eigenvalues of the monodromy matrix): stable iff all |μ| < 1.
+//! - self-sustained and coupled (phase control): unknowns the initial state and Ω at each φ0,
+//!   equations periodicity plus a sin φ0 − b cos φ0 = 0 (the fundamental of x (x1) lags the
+//!   force by exactly φ0, with a cos φ0 + b sin φ0 > 0): precisely the steady state the sliding
+//!   one-period phase fit converges to. Stability is inferred from the folds (`family`).
+//!
+//! Seeds come from harmonic balance at the requested parameter values; every component a seed
+//! converges onto is traced through its folds within the requested range.
+
+use super::continuation::{solve_at, Eval, Opts};
+use super::dual::Dual;
+use super::family::{branches, components, restrict, BranchPoint};
+use super::hb::{ForcedParams, PhaseParams};
+use super::ode::dopri5_period;
+use crate::kernels::real::Num;
+use crate::kernels::rhs::{accel1, accel2, TrajParams};
+use nalgebra::{Complex, DMatrix, DVector, Matrix2};
+use std::f64::consts::{PI, TAU};
+
+type D = Dual<6>;
+
+/// Which equations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OrbitModel {
+    Forced,
+    SelfSustained,
+    Coupled,
+}
+
+/// Model parameters and the integration resolution.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrbitParams {
+    pub model: OrbitModel,
+    pub f0: f64,
+    pub q_inv: f64,
+    pub beta: f64,
+    pub omega2: f64,
+    pub q2_inv: f64,
+    pub j1: f64,
+    pub j2: f64,
+    /// Integration steps per period.
+    pub steps: usize,
+}
+
+/// What is reported for one orbit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Orbit {
+    pub frequency: f64,
+    pub amplitude: f64,
+    pub phase_lag: f64,
+    pub amplitude2: Option<f64>,
+    pub psi2: Option<f64>,
+    pub peak: f64,
+    /// Largest |equation residual| (periodicity and, under phase control, the lag condition).
+    pub residual: f64,
+    /// Floquet multipliers under frequency control (for every model: the orbit as a forced one).
+    pub floquet: Vec<Complex<f64>>,
+    /// Initial state (x, v, x2, v2) at the force's phase zero.
+    pub y0: [f64; 4],
+}
+
+/// One row of `analyze periodic`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OrbitRow {
+    pub param: f64,
+    pub branch: usize,
+    pub stable: bool,
+    pub fold: bool,
+    pub on_grid: bool,
+    pub orbit: Orbit,
+}
+
+impl OrbitParams {
+    fn coupled(&self) -> bool {
+        self.model == OrbitModel::Coupled
+    }
+    /// Length of z = (parameter, unknowns…).
+    pub fn dim(&self) -> usize {
+        match self.model {
+            OrbitModel::Forced => 3,
+            OrbitModel::SelfSustained => 4,
+            OrbitModel::Coupled => 6,
+        }
+    }
+    /// (Ω, φ0 or None, initial state) from z, as duals (variable i = z[i]).
+    fn unpack<T: Copy>(&self, z: &[T], zero: T) -> (T, Option<T>, [T; 4]) {
+        match self.model {
+            OrbitModel::Forced => (z[0], None, [z[1], z[2], zero, zero]),
+            OrbitModel::SelfSustained => (z[3], Some(z[0]), [z[1], z[2], zero, zero]),
+            OrbitModel::Coupled => (z[5], Some(z[0]), [z[1], z[2], z[3], z[4]]),
+        }
+    }
+    fn params<T: Num>(&self) -> TrajParams<T> {
+        let c = T::cst;
+        TrajParams {
+            phi0: c(0.0),
+            f0: c(self.f0),
+            omega_drive: c(0.0),
+            q_inv: c(self.q_inv),
+            beta: c(self.beta),
+            omega2: c(self.omega2),
+            q2_inv: c(self.q2_inv),
+            j1: c(if self.coupled() { self.j1 } else { 0.0 }),
+            j2: c(self.j2),
+        }
+    }
+    /// One period from y0 at drive frequency Ω: the end state (x, v, x2, v2, ∫x cos, ∫x sin,
+    /// ∫x2 cos, ∫x2 sin). `observe` sees every step end.
+    fn period<T: Num>(
+        &self,
+        omega: T,
+        y0: [T; 4],
+        observe: &mut dyn FnMut(usize, &[T; 8]),
+    ) -> [T; 8] {
+        let p = self.params::<T>();
+        let coupled = self.coupled();
+        let f = move |theta: f64, y: &[T; 8]| -> [T; 8] {
+            let (ct, st) = (T::cst(theta.cos()), T::cst(theta.sin()));
+            let a1 = accel1(&p, y[0], y[1], y[2], ct);
+            let a2 = if coupled {
+                accel2(&p, y[0], y[2], y[3])
+            } else {
+                T::cst(0.0)
+            };
+            [
+                y[1],
+                a1,
+                y[3],
+                a2,
+                y[0] * ct,
+                y[0] * st,
+                y[2] * ct,
+                y[2] * st,
+            ]
+        };
+        let z = T::cst(0.0);
+        let h = T::cst(TAU / self.steps as f64) / omega;
+        dopri5_period(
+            &f,
+            [y0[0], y0[1], y0[2], y0[3], z, z, z, z],
+            h,
+            self.steps,
+            observe,
+        )
+    }
+    /// Scale of x2 residuals relative to x1's (x2 ~ ω2² J2 A1 / |D| can be far larger).
+    fn x2_scale(&self) -> f64 {
+        if self.coupled() {
+            (self.omega2 * self.j2.abs() / self.q2_inv).max(1.0)
+        } else {
+            1.0
+        }
+    }
+    /// The shooting equations F(z) and their Jacobian.
+    pub fn eval(&self, z: &DVector<f64>) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        let n = self.dim();
+        let zd: Vec<D> = (0..n).map(|i| D::var(z[i], i)).collect();
+        let (omega, phi0, y0) = self.unpack(&zd, D::cst(0.0));
+        if !(omega.v > 0.0) {
+            return None;
+        }
+        let y = self.period(omega, y0, &mut |_, _| {});
+        let s2 = D::cst(1.0 / self.x2_scale());
+        let mut f: Vec<D> = vec![y[0] - y0[0], y[1] - y0[1]];
+        if self.coupled() {
+            f.push((y[2] - y0[2]) * s2);
+            f.push((y[3] - y0[3]) * s2);
+        }
+        if let Some(phi0) = phi0 {
+            let k = omega / D::cst(PI);
+            let (a, b) = (y[4] * k, y[5] * k);
+            f.push(a * phi0.sin() - b * phi0.cos());
+        }
+        let fv = DVector::from_iterator(n - 1, f.iter().map(|d| d.v));
+        let j = DMatrix::from_fn(n - 1, n, |r, c| f[r].d[c]);
+        if fv.iter().all(|v| v.is_finite()) && fv.iter().all(|v| v.abs() < 1e6) {
+            Some((fv, j))
+        } else {
+            None
+        }
+    }
+    /// Observables of the orbit through z (in f64), with its Floquet multipliers.
+    pub fn orbit(&self, z: &DVector<f64>) -> Orbit {
+        let zs: Vec<f64> = z.iter().copied().collect();
+        let (omega, phi0, y0) = self.unpack(&zs, 0.0);
+        // Peak of |x|: step ends plus a cubic Hermite refinement where v changes sign.
+        let h = TAU / self.steps as f64 / omega;
+        let mut prev = (y0[0], y0[1]);
+        let mut peak = y0[0].abs();
+        let y = self.period(omega, y0, &mut |_, y: &[f64; 8]| {
+            let (x1, v1) = (y[0], y[1]);
+            peak = peak.max(x1.abs());
+            let (x0, v0) = prev;
+            if v0 * v1 < 0.0 {
+                peak = peak.max(hermite_extremum(x0, v0, x1, v1, h).abs());
+            }
+            prev = (x1, v1);
+        });
+        let k = omega / PI;
+        let (a, b) = (y[4] * k, y[5] * k);
+        let (a2, b2) = (y[6] * k, y[7] * k);
+        let lag = b.atan2(a);
+        let mut residual = (y[0] - y0[0]).abs().max((y[1] - y0[1]).abs());
+        if self.coupled() {
+            let s = self.x2_scale();
+            residual = residual
+                .max((y[2] - y0[2]).abs() / s)
+                .max((y[3] - y0[3]).abs() / s);
+        }
+        if let Some(p) = phi0 {
+            residual = residual.max((a * p.sin() - b * p.cos()).abs());
+        }
+        let (amplitude2, psi2) = if self.coupled() {
+            let phi2 = b2.atan2(a2);
+            (Some(a2.hypot(b2)), Some(wrap(lag - phi2)))
+        } else {
+            (None, None)
+        };
+        Orbit {
+            frequency: omega,
+            amplitude: a.hypot(b),
+            phase_lag: lag,
+            amplitude2,
+            psi2,
+            peak,
+            residual,
+            floquet: self.floquet(omega, y0),
+            y0,
+        }
+    }
+    /// Floquet multipliers of the orbit under frequency control.
+    pub fn floquet(&self, omega: f64, y0: [f64; 4]) -> Vec<Complex<f64>> {
+        let m = if self.coupled() { 4 } else { 2 };
+        let yd: [D; 4] = std::array::from_fn(|i| D::var(y0[i], i));
+        let y = self.period(D::cst(omega), yd, &mut |_, _| {});
+        let mono = DMatrix::from_fn(m, m, |r, c| y[r].d[c]);
+        if m == 2 {
+            let mm = Matrix2::new(mono[(0, 0)], mono[(0, 1)], mono[(1, 0)], mono[(1, 1)]);
+            mm.complex_eigenvalues().iter().copied().collect()
+        } else {
+            mono.complex_eigenvalues().iter().copied().collect()
+        }
+    }
+    /// z of a harmonic-balance guess: x ≈ A cos(Ωt − lag), x2 ≈ A2 cos(Ωt − lag2).
+    fn guess(&self, param: f64, omega: f64, a: f64, lag: f64, a2: f64, lag2: f64) -> DVector<f64> {
+        let (x0, v0) = (a * lag.cos(), a * omega * lag.sin());
+        let (x20, v20) = (a2 * lag2.cos(), a2 * omega * lag2.sin());
+        match self.model {
+            OrbitModel::Forced => DVector::from_vec(vec![param, x0, v0]),
+            OrbitModel::SelfSustained => DVector::from_vec(vec![param, x0, v0, omega]),
+            OrbitModel::Coupled => DVector::from_vec(vec![param, x0, v0, x20, v20, omega]),
+        }
+    }
+    /// Seeds: harmonic-balance solutions at each grid value, converged by Newton.
+    fn seeds(&self, grid: &[f64]) -> Vec<DVector<f64>> {
+        let bt = 0.75 * self.beta;
+        let f = |z: &DVector<f64>| self.eval(z);
+        let mut out = Vec::new();
+        for &g in grid {
+            let guesses: Vec<DVector<f64>> = match self.model {
+                OrbitModel::Forced => {
+                    let fp = ForcedParams {
+                        f0: self.f0,
+                        q_inv: self.q_inv,
+                        beta_tilde: bt,
+                    };
+                    fp.solve(g)
+                        .into_iter()
+                        .map(|a| self.guess(g, g, a, fp.lag(g, a), 0.0, 0.0))
+                        .collect()
+                }
+                _ => {
+                    let hp = self.phase_params();
+                    hp.solve(g)
+                        .into_iter()
+                        .map(|s| {
+                            let (a2, psi2) = if self.coupled() {
+                                hp.mode2(s.frequency, s.amplitude)
+                            } else {
+                                (0.0, 0.0)
+                            };
+                            self.guess(g, s.frequency, s.amplitude, g, a2, g - psi2)
+                        })
+                        .collect()
+                }
+            };
+            for gz in guesses {
+                if let Some(z) = solve_at(&f, &gz, 1e-12) {
+                    if self.accept(&z) && !out.iter().any(|o: &DVector<f64>| self.same(o, &z)) {
+                        out.push(z);
+                    }
+                }
+            }
+        }
+        out
+    }
+    fn phase_params(&self) -> PhaseParams {
+        PhaseParams {
+            f0: self.f0,
+            q_inv: self.q_inv,
+            beta_tilde: 0.75 * self.beta,
+            omega2: self.omega2,
+            q2_inv: self.q2_inv,
+            j1: if self.coupled() { self.j1 } else { 0.0 },
+            j2: if self.coupled() { self.j2 } else { 0.0 },
+        }
+    }
+    /// Rejects the spurious solutions of the lag condition (lag φ0 + π).
+    fn accept(&self, z: &DVector<f64>) -> bool {
+        if self.model == OrbitModel::Forced {
+            return true;
+        }
+        let o = self.orbit(z);
+        (wrap(o.phase_lag - z[0])).abs() < 1e-6 && o.frequency > 0.0
+    }
+    fn same(&self, a: &DVector<f64>, b: &DVector<f64>) -> bool {
+        if a[0] != b[0] {
+            return false;
+        }
+        let s = self.scale();
+        (0..a.len()).all(|i| (a[i] - b[i]).abs() <= 1e-6 * s[i])
+    }
+    fn scale(&self) -> DVector<f64> {
+        let s2 = self.x2_scale();
+        match self.model {
+            OrbitModel::Forced => DVector::from_vec(vec![1.0, 1.0, 1.0]),
+            OrbitModel::SelfSustained => DVector::from_vec(vec![1.0, 1.0, 1.0, 1.0]),
+            OrbitModel::Coupled => DVector::from_vec(vec![1.0, 1.0, 1.0, s2, s2, 1.0]),
+        }
+    }
+}
+
+/// Extremum of the cubic Hermite interpolant of x on a step where v changes sign.
+fn hermite_extremum(x0: f64, v0: f64, x1: f64, v1: f64, h: f64) -> f64 {
+    // v is linear-ish on a short step: root of the Hermite derivative by a few Newton steps.
+    let xs = |s: f64| {
+        let (s2, s3) = (s * s, s * s * s);
+        (2.0 * s3 - 3.0 * s2 + 1.0) * x0
+            + (s3 - 2.0 * s2 + s) * h * v0
+            + (-2.0 * s3 + 3.0 * s2) * x1
+            + (s3 - s2) * h * v1
+    };
+    let dxs = |s: f64| {
+        let s2 = s * s;
+        (6.0 * s2 - 6.0 * s) * x0
+            + (3.0 * s2 - 4.0 * s + 1.0) * h * v0
+            + (-6.0 * s2 + 6.0 * s) * x1
+            + (3.0 * s2 - 2.0 * s) * h * v1
+    };
+    let (mut a, mut b) = (0.0, 1.0);
+    for _ in 0..60 {
+        let m = 0.5 * (a + b);
+        if dxs(a) * dxs(m) <= 0.0 {
+            b = m;
+        } else {
+            a = m;
+        }
+    }
+    xs(0.5 * (a + b))
+}
+
+/// Wraps an angle into (−π, π].
+pub fn wrap(a: f64) -> f64 {
+    let mut r = a.rem_euclid(TAU);
+    if r > PI {
+        r -= TAU;
+    }
+    r
+}
+
+/// All periodic-orbit branches for the parameter values in `grid` (Ω for forced, φ0 otherwise),
+/// traced within [min grid, max grid]; `h_max` bounds the arclength step.
+pub fn curves(p: &OrbitParams, grid: &[f64], h_max: f64) -> Vec<OrbitRow> {
+    let seeds = p.seeds(grid);
+    let (lo, hi) = grid
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &g| {
+            (l.min(g), h.max(g))
+        });
+    // Arclength scale: the parameter and Ω as they are, each state component by its largest
+    // size over the seeds (x2 can be hundreds of times x1).
+    let n = p.dim();
+    let scale = DVector::from_fn(n, |i, _| {
+        let is_state = i > 0 && !(p.model != OrbitModel::Forced && i == n - 1);
+        if is_state {
+            seeds.iter().map(|z| z[i].abs()).fold(1e-3, f64::max)
+        } else {
+            1.0
+        }
+    });
+    let opts = Opts {
+        scale,
+        h0: 1e-3,
+        h_min: 1e-9,
+        h_max,
+        max_turn: 0.05,
+        lo,
+        hi,
+        tol: 1e-12,
+        max_points: 20_000,
+    };
+    let f = |z: &DVector<f64>| p.eval(z);
+    let f: &Eval = &f;
+    let same = |a: &DVector<f64>, b: &DVector<f64>| p.same(a, b);
+    let comps = if lo < hi {
+        components(f, &seeds, &opts, grid, &same)
+    } else {
+        vec![]
+    };
+    let freq_idx = p.dim() - 1;
+    let pts: Vec<BranchPoint> = if lo < hi {
+        branches(&comps, lo, &|z: &DVector<f64>| {
+            if p.model == OrbitModel::Forced {
+                z[0]
+            } else {
+                z[freq_idx]
+            }
+        })
+    } else {
+        // A single parameter value: the seeds themselves, one branch each.
+        seeds
+            .iter()
+            .enumerate()
+            .map(|(i, z)| BranchPoint {
+                z: z.clone(),
+                branch: i,
+                stable: i == 0,
+                fold: false,
+                on_grid: true,
+            })
+            .collect()
+    };
+    restrict(pts, lo, hi)
+        .into_iter()
+        .filter(|b| p.accept(&b.z))
+        .map(|b| {
+            let orbit = p.orbit(&b.z);
+            let stable = if p.model == OrbitModel::Forced {
+                orbit.floquet.iter().all(|m| m.norm() < 1.0)
+            } else {
+                b.stable
+            };
+            OrbitRow {
+                param: b.z[0],
+                branch: b.branch,
+                stable,
+                fold: b.fold,
+                on_grid: grid.contains(&b.z[0]),
+                orbit,
+            }
+        })
+        .collect()
+}

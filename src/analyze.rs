@@ -1,0 +1,556 @@
+//! `duffsweep analyze`: validates the flags (one sentence naming the flag, the value and what is
+//! allowed; exit code 2), runs the analysis in `analysis/`, writes one CSV (atomically, or to
+//! stdout). Knows nothing of wgpu or of the ensemble engine. No WGSL twin.
+
+use crate::analysis::{backbone, gap, hb, multiple_scales, periodic};
+use crate::cli::{AnalyzeCommand, BackboneArgs, CurveArgs, GapArgs, ModelArg, MsArgs, ParamArgs};
+use crate::error::{Error, Result};
+use crate::models::{Input, Model};
+use crate::output::table::{num, opt, write_table};
+use crate::sweep::range::{parse_number, parse_range};
+use std::f64::consts::PI;
+
+/// Runs one `analyze` subcommand.
+pub fn run(cmd: &AnalyzeCommand) -> anyhow::Result<()> {
+    match cmd {
+        AnalyzeCommand::Hb(a) => curves(a, false)?,
+        AnalyzeCommand::Periodic(a) => curves(a, true)?,
+        AnalyzeCommand::MultipleScales(a) => multiple_scales_cmd(a)?,
+        AnalyzeCommand::Backbone(a) => backbone_cmd(a)?,
+        AnalyzeCommand::Gap(a) => gap_cmd(a)?,
+    }
+    Ok(())
+}
+
+fn scalar(flag: &str, v: &Option<String>, default: f64) -> Result<f64> {
+    match v {
+        None => Ok(default),
+        Some(s) => {
+            if s.contains(',') || s.contains(':') {
+                return Err(Error::invalid(flag, s, "a single number is expected here"));
+            }
+            parse_number(flag, s)
+        }
+    }
+}
+
+fn required(flag: &str, v: &Option<String>) -> Result<f64> {
+    match v {
+        None => Err(Error::invalid(
+            flag,
+            "(missing)",
+            "this flag is required here",
+        )),
+        Some(_) => scalar(flag, v, 0.0),
+    }
+}
+
+/// Flags that the chosen mode does not use: an error naming the first one given.
+fn reject_given(flags: &[(&str, &Option<String>)], why: &str) -> Result<()> {
+    match flags.iter().find(|(_, v)| v.is_some()) {
+        Some((flag, v)) => Err(Error::invalid(flag, v.as_deref().unwrap_or(""), why)),
+        None => Ok(()),
+    }
+}
+
+fn positive(flag: &str, v: f64) -> Result<f64> {
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::invalid(flag, v, "must be > 0"))
+    }
+}
+
+fn default_of(model: Model, i: Input) -> f64 {
+    parse_number(i.flag(), model.default_range(i)).expect("defaults parse")
+}
+
+/// (f0, Q⁻¹, β) validated, with the model's defaults.
+fn params(p: &ParamArgs, model: Model) -> Result<(f64, f64, f64)> {
+    let f0 = scalar("--f0", &p.f0, default_of(model, Input::F0))?;
+    let q_inv = positive(
+        "--q-inv",
+        scalar("--q-inv", &p.q_inv, default_of(model, Input::QInv))?,
+    )?;
+    let beta = match (&p.beta, &p.beta_tilde) {
+        (Some(_), Some(bt)) => {
+            return Err(Error::invalid(
+                "--beta-tilde",
+                bt,
+                "give --beta or --beta-tilde, not both",
+            ))
+        }
+        (_, Some(_)) => scalar("--beta-tilde", &p.beta_tilde, 0.0)? * 4.0 / 3.0,
+        _ => scalar("--beta", &p.beta, default_of(model, Input::Beta))?,
+    };
+    if f0 == 0.0 {
+        return Err(Error::invalid("--f0", f0, "must be non-zero"));
+    }
+    Ok((f0, q_inv, beta))
+}
+
+fn phi0_range(v: &Option<String>, default: &str) -> Result<Vec<f64>> {
+    let s = v.clone().unwrap_or_else(|| default.to_string());
+    let vals = parse_range("--phi0", &s)?;
+    for &p in &vals {
+        if !(p > 0.0 && p < PI) {
+            return Err(Error::invalid("--phi0", p, "each φ0 must lie in (0, π)"));
+        }
+    }
+    Ok(vals)
+}
+
+fn sorted(mut v: Vec<f64>) -> Vec<f64> {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v.dedup();
+    v
+}
+
+/// `analyze hb` and `analyze periodic`.
+fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
+    let model: Model = a.model.unwrap_or(ModelArg::SelfSustained).into();
+    let (f0, q_inv, beta) = params(&a.params, model)?;
+    let coupled = model == Model::Coupled;
+    if !coupled {
+        reject_given(
+            &[
+                ("--omega2", &a.omega2),
+                ("--q2-inv", &a.q2_inv),
+                ("--j1", &a.j1),
+                ("--j2", &a.j2),
+            ],
+            &format!("the {} model does not use it", model.name()),
+        )?;
+    }
+    let omega2 = positive("--omega2", scalar("--omega2", &a.omega2, 1.3)?)?;
+    let q2_inv = positive("--q2-inv", scalar("--q2-inv", &a.q2_inv, 0.0039)?)?;
+    let j1 = scalar("--j1", &a.j1, 1e-4)?;
+    let j2 = scalar("--j2", &a.j2, 1.0)?;
+    let h_max = positive(
+        "--max-step",
+        scalar("--max-step", &a.max_step, if exact { 0.05 } else { 0.01 })?,
+    )?;
+    let steps = scalar("--steps-per-period", &a.steps_per_period, 4096.0)?;
+    if !(steps >= 64.0 && steps <= 1e6 && steps.fract() == 0.0) {
+        return Err(Error::invalid(
+            "--steps-per-period",
+            steps,
+            "must be a whole number in [64, 1000000]",
+        ));
+    }
+    let forced = model == Model::Forced;
+    let grid = if forced {
+        if let Some(p) = &a.phi0 {
+            return Err(Error::invalid(
+                "--phi0",
+                p,
+                "the forced model is swept with --omega",
+            ));
+        }
+        let s = a.omega.clone().unwrap_or_else(|| "0.5:3.5:31".into());
+        let v = parse_range("--omega", &s)?;
+        for &w in &v {
+            if !(w > 0.0) {
+                return Err(Error::invalid("--omega", w, "each Ω must be > 0"));
+            }
+        }
+        sorted(v)
+    } else {
+        if let Some(w) = &a.omega {
+            return Err(Error::invalid(
+                "--omega",
+                w,
+                format!("the {} model is swept with --phi0", model.name()),
+            ));
+        }
+        sorted(phi0_range(&a.phi0, "0.01pi:0.99pi:99")?)
+    };
+    let pcol = if forced { "omega_drive" } else { "phi0" };
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    let mut folds: Vec<f64> = Vec::new();
+    let header: Vec<&str>;
+    if !exact {
+        header = vec![
+            pcol,
+            "branch",
+            "frequency",
+            "amplitude",
+            "amplitude2",
+            "psi2",
+            "stable",
+            "residual",
+            "fold",
+        ];
+        let out = if forced {
+            hb::forced_curves(
+                &hb::ForcedParams {
+                    f0,
+                    q_inv,
+                    beta_tilde: 0.75 * beta,
+                },
+                &grid,
+                h_max,
+            )
+        } else {
+            let p = hb::PhaseParams {
+                f0,
+                q_inv,
+                beta_tilde: 0.75 * beta,
+                omega2,
+                q2_inv,
+                j1: if coupled { j1 } else { 0.0 },
+                j2: if coupled { j2 } else { 0.0 },
+            };
+            hb::phase_curves(&p, &grid, h_max)
+        };
+        for r in &out {
+            if r.fold {
+                folds.push(r.param);
+            }
+            rows.push(vec![
+                num(r.param),
+                r.branch.to_string(),
+                num(r.frequency),
+                num(r.amplitude),
+                opt(r.amplitude2),
+                opt(r.psi2),
+                r.stable.to_string(),
+                num(r.residual),
+                r.fold.to_string(),
+            ]);
+        }
+    } else {
+        header = vec![
+            pcol,
+            "branch",
+            "frequency",
+            "amplitude",
+            "amplitude2",
+            "psi2",
+            "peak",
+            "stable",
+            "residual",
+            "fold",
+            "floquet_max",
+        ];
+        let p = periodic::OrbitParams {
+            model: match model {
+                Model::Forced => periodic::OrbitModel::Forced,
+                Model::SelfSustained => periodic::OrbitModel::SelfSustained,
+                Model::Coupled => periodic::OrbitModel::Coupled,
+            },
+            f0,
+            q_inv,
+            beta,
+            omega2,
+            q2_inv,
+            j1,
+            j2,
+            steps: steps as usize,
+        };
+        for r in periodic::curves(&p, &grid, h_max) {
+            if r.fold {
+                folds.push(r.param);
+            }
+            let o = &r.orbit;
+            let fmax = o.floquet.iter().map(|m| m.norm()).fold(0.0, f64::max);
+            rows.push(vec![
+                num(r.param),
+                r.branch.to_string(),
+                num(o.frequency),
+                num(o.amplitude),
+                opt(o.amplitude2),
+                opt(o.psi2),
+                num(o.peak),
+                r.stable.to_string(),
+                num(o.residual),
+                r.fold.to_string(),
+                num(fmax),
+            ]);
+        }
+    }
+    if !a.quiet {
+        folds.sort_by(|x, y| x.total_cmp(y));
+        folds.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
+        let list: Vec<String> = folds.iter().map(|f| format!("{f:.6}")).collect();
+        eprintln!(
+            "duffsweep analyze: {} points; folds at {pcol} = [{}]",
+            rows.len(),
+            list.join(", ")
+        );
+    }
+    write_table(a.output.as_deref(), &header, &rows)
+}
+
+/// `analyze multiple-scales`.
+fn multiple_scales_cmd(a: &MsArgs) -> Result<()> {
+    let (f0, q_inv, beta) = params(&a.params, Model::SelfSustained)?;
+    let bt = 0.75 * beta;
+    let traj = a.a_init.is_some() || a.freq_init.is_some();
+    if !traj {
+        reject_given(
+            &[
+                ("--tau-i", &a.tau_i),
+                ("--tau-end", &a.tau_end),
+                ("--points", &a.points),
+            ],
+            "only trajectories (--a-init with --freq-init) use it",
+        )?;
+        let grid = phi0_range(&a.phi0, "0.01pi:0.99pi:99")?;
+        let rows: Vec<Vec<String>> = grid
+            .iter()
+            .map(|&phi0| {
+                let sf = multiple_scales::SlowFlow {
+                    phi0,
+                    f0,
+                    q_inv,
+                    beta_tilde: bt,
+                };
+                let (w, amp) = sf.stationary();
+                vec![num(phi0), num(w), num(amp)]
+            })
+            .collect();
+        return write_table(
+            a.output.as_deref(),
+            &["phi0", "frequency", "amplitude"],
+            &rows,
+        );
+    }
+    let (Some(ai), Some(fi)) = (&a.a_init, &a.freq_init) else {
+        let (flag, v) = if a.a_init.is_none() {
+            ("--a-init", "(missing)")
+        } else {
+            ("--freq-init", "(missing)")
+        };
+        return Err(Error::invalid(
+            flag,
+            v,
+            "trajectories need both --a-init and --freq-init",
+        ));
+    };
+    let phi0s = phi0_range(&a.phi0, &format!("{}", 5.0 * PI / 6.0))?;
+    if phi0s.len() != 1 {
+        return Err(Error::invalid(
+            "--phi0",
+            a.phi0.as_deref().unwrap_or(""),
+            "trajectories take a single φ0",
+        ));
+    }
+    let a_inits = parse_range("--a-init", ai)?;
+    for &v in &a_inits {
+        positive("--a-init", v)?;
+    }
+    let f_inits = parse_range("--freq-init", fi)?;
+    let tau_i = positive("--tau-i", scalar("--tau-i", &a.tau_i, 1.0)?)?;
+    let tau_end = scalar("--tau-end", &a.tau_end, 200.0)?;
+    if tau_end <= tau_i {
+        return Err(Error::invalid(
+            "--tau-end",
+            tau_end,
+            format!("must exceed --tau-i ({tau_i})"),
+        ));
+    }
+    let points = scalar("--points", &a.points, 400.0)?;
+    if !(points >= 2.0 && points <= 1e6 && points.fract() == 0.0) {
+        return Err(Error::invalid(
+            "--points",
+            points,
+            "must be a whole number in [2, 1000000]",
+        ));
+    }
+    let n = points as usize;
+    let taus: Vec<f64> = (0..n)
+        .map(|k| tau_i * (tau_end / tau_i).powf(k as f64 / (n - 1) as f64))
+        .collect();
+    let sf = multiple_scales::SlowFlow {
+        phi0: phi0s[0],
+        f0,
+        q_inv,
+        beta_tilde: bt,
+    };
+    let mut rows = Vec::new();
+    let mut id = 0;
+    for &a0 in &a_inits {
+        for &w0 in &f_inits {
+            for p in sf.trajectory(tau_i, a0, w0, &taus) {
+                rows.push(vec![
+                    num(p.tau),
+                    num(p.frequency),
+                    num(p.amplitude),
+                    id.to_string(),
+                ]);
+            }
+            id += 1;
+        }
+    }
+    write_table(
+        a.output.as_deref(),
+        &["tau", "frequency", "amplitude", "trajectory"],
+        &rows,
+    )
+}
+
+/// `analyze backbone`.
+fn backbone_cmd(a: &BackboneArgs) -> Result<()> {
+    if let Some(path) = &a.fit {
+        reject_given(
+            &[
+                ("--omega", &a.omega),
+                ("--f0", &a.params.f0),
+                ("--q-inv", &a.params.q_inv),
+            ],
+            "--fit reads the points from the file; leave it out",
+        )?;
+        let fc = a.freq_col.clone().unwrap_or_else(|| "frequency".into());
+        let ac = a.amp_col.clone().unwrap_or_else(|| "amplitude".into());
+        let (w, amp) = read_columns(path, &fc, &ac)?;
+        let r = backbone::fit(&w, &amp).map_err(|m| Error::invalid("--fit", path.display(), m))?;
+        let rows = vec![vec![
+            num(r.a1),
+            num(r.a1_err),
+            num(r.omega1),
+            num(r.omega1_err),
+            num(r.rms),
+            w.len().to_string(),
+        ]];
+        return write_table(
+            a.output.as_deref(),
+            &["a1", "a1_err", "omega1", "omega1_err", "rms", "n"],
+            &rows,
+        );
+    }
+    let (f0, q_inv, beta) = params(&a.params, Model::SelfSustained)?;
+    let bt = 0.75 * beta;
+    positive("--beta", bt)?;
+    let s = a.omega.clone().unwrap_or_else(|| "1:3:201".into());
+    let grid = parse_range("--omega", &s)?;
+    for &w in &grid {
+        if w < 1.0 {
+            return Err(Error::invalid(
+                "--omega",
+                w,
+                "the backbone exists for Ω ≥ 1",
+            ));
+        }
+    }
+    let rows: Vec<Vec<String>> = grid
+        .iter()
+        .map(|&w| {
+            let amp = backbone::amplitude(w, bt).unwrap_or(f64::NAN);
+            vec![num(w), num(amp), num(backbone::sin_phi0(w, amp, q_inv, f0))]
+        })
+        .collect();
+    write_table(
+        a.output.as_deref(),
+        &["frequency", "amplitude", "sin_phi0"],
+        &rows,
+    )
+}
+
+/// Reads two numeric columns of a CSV (rows with an empty or non-numeric cell are skipped).
+fn read_columns(path: &std::path::Path, fc: &str, ac: &str) -> Result<(Vec<f64>, Vec<f64>)> {
+    let mut r = csv::Reader::from_path(path)
+        .map_err(|e| Error::invalid("--fit", path.display(), format!("cannot be read ({e})")))?;
+    let h = r.headers()?.clone();
+    let find = |name: &str, flag: &str| {
+        h.iter().position(|c| c == name).ok_or_else(|| {
+            Error::invalid(flag, name, format!("no such column in {}", path.display()))
+        })
+    };
+    let (i, j) = (find(fc, "--freq-col")?, find(ac, "--amp-col")?);
+    let (mut w, mut a) = (Vec::new(), Vec::new());
+    for rec in r.records() {
+        let rec = rec?;
+        let (Some(x), Some(y)) = (rec.get(i), rec.get(j)) else {
+            continue;
+        };
+        if let (Ok(x), Ok(y)) = (x.trim().parse::<f64>(), y.trim().parse::<f64>()) {
+            if x.is_finite() && y.is_finite() {
+                w.push(x);
+                a.push(y);
+            }
+        }
+    }
+    Ok((w, a))
+}
+
+/// `analyze gap`.
+fn gap_cmd(a: &GapArgs) -> Result<()> {
+    let omega2 = positive("--omega2", required("--omega2", &a.omega2)?)?;
+    let s = required("--sin-phi0-uncoupled", &a.sin_phi0_uncoupled)?;
+    if !(s > 0.0 && s < 1.0) {
+        return Err(Error::invalid(
+            "--sin-phi0-uncoupled",
+            s,
+            "must lie in (0, 1)",
+        ));
+    }
+    if a.gap_width.is_some() {
+        reject_given(
+            &[
+                ("--nu", &a.nu),
+                ("--q2-inv", &a.q2_inv),
+                ("--omega", &a.omega),
+            ],
+            "the estimate from --gap-width does not use it",
+        )?;
+        let width = positive("--gap-width", required("--gap-width", &a.gap_width)?)?;
+        let nonneg = |flag: &str, v: &Option<String>| -> Result<f64> {
+            let x = scalar(flag, v, 0.0)?;
+            if x < 0.0 {
+                return Err(Error::invalid(flag, x, "must be ≥ 0"));
+            }
+            Ok(x)
+        };
+        let (nu, err) = gap::nu_estimate(
+            omega2,
+            width,
+            s,
+            nonneg("--omega2-err", &a.omega2_err)?,
+            nonneg("--gap-width-err", &a.gap_width_err)?,
+            nonneg("--sin-phi0-err", &a.sin_phi0_err)?,
+        );
+        return write_table(
+            a.output.as_deref(),
+            &["nu", "nu_err"],
+            &[vec![num(nu), num(err)]],
+        );
+    }
+    reject_given(
+        &[
+            ("--omega2-err", &a.omega2_err),
+            ("--gap-width-err", &a.gap_width_err),
+            ("--sin-phi0-err", &a.sin_phi0_err),
+        ],
+        "only the estimate (--gap-width) uses it",
+    )?;
+    let nu = required("--nu", &a.nu)?;
+    let q2_inv = scalar("--q2-inv", &a.q2_inv, 0.0)?;
+    if q2_inv < 0.0 {
+        return Err(Error::invalid("--q2-inv", q2_inv, "must be ≥ 0"));
+    }
+    if a.intervals {
+        let rows: Vec<Vec<String>> = gap::gap_interval(omega2, q2_inv, s, nu)
+            .into_iter()
+            .map(|(lo, hi)| vec![num(lo), num(hi)])
+            .collect();
+        return write_table(a.output.as_deref(), &["gap_lo", "gap_hi"], &rows);
+    }
+    let default = format!("{}:{}:2001", 0.95 * omega2, 1.05 * omega2);
+    let grid = parse_range("--omega", a.omega.as_deref().unwrap_or(&default))?;
+    for &w in &grid {
+        positive("--omega", w)?;
+    }
+    let rows: Vec<Vec<String>> = grid
+        .iter()
+        .map(|&w| {
+            let sp = gap::sin_phi0(w, omega2, q2_inv, s, nu);
+            vec![num(w), num(sp), (sp > 1.0).to_string()]
+        })
+        .collect();
+    write_table(
+        a.output.as_deref(),
+        &["frequency", "sin_phi0", "in_gap"],
+        &rows,
+    )
+}
