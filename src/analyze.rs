@@ -166,21 +166,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         sorted(phi0_range(&a.phi0, "0.01pi:0.99pi:99")?)
     };
     let pcol = if forced { "omega_drive" } else { "phi0" };
-    let mut rows: Vec<Vec<String>> = Vec::new();
-    let mut folds: Vec<f64> = Vec::new();
-    let header: Vec<&str>;
-    if !exact {
-        header = vec![
-            pcol,
-            "branch",
-            "frequency",
-            "amplitude",
-            "amplitude2",
-            "psi2",
-            "stable",
-            "residual",
-            "fold",
-        ];
+    let (header, rows, mut folds) = if !exact {
         let out = if forced {
             hb::forced_curves(
                 &hb::ForcedParams {
@@ -203,36 +189,10 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             };
             hb::phase_curves(&p, &grid, h_max)
         };
-        for r in &out {
-            if r.fold {
-                folds.push(r.param);
-            }
-            rows.push(vec![
-                num(r.param),
-                r.branch.to_string(),
-                num(r.frequency),
-                num(r.amplitude),
-                opt(r.amplitude2),
-                opt(r.psi2),
-                r.stable.to_string(),
-                num(r.residual),
-                r.fold.to_string(),
-            ]);
-        }
+        let folds: Vec<f64> = out.iter().filter(|r| r.fold).map(|r| r.param).collect();
+        let (h, r) = hb_table(pcol, &out);
+        (h, r, folds)
     } else {
-        header = vec![
-            pcol,
-            "branch",
-            "frequency",
-            "amplitude",
-            "amplitude2",
-            "psi2",
-            "peak",
-            "stable",
-            "residual",
-            "fold",
-            "floquet_max",
-        ];
         let p = periodic::OrbitParams {
             model: match model {
                 Model::Forced => periodic::OrbitModel::Forced,
@@ -248,27 +208,11 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             j2,
             steps: steps as usize,
         };
-        for r in periodic::curves(&p, &grid, h_max) {
-            if r.fold {
-                folds.push(r.param);
-            }
-            let o = &r.orbit;
-            let fmax = o.floquet.iter().map(|m| m.norm()).fold(0.0, f64::max);
-            rows.push(vec![
-                num(r.param),
-                r.branch.to_string(),
-                num(o.frequency),
-                num(o.amplitude),
-                opt(o.amplitude2),
-                opt(o.psi2),
-                num(o.peak),
-                r.stable.to_string(),
-                num(o.residual),
-                r.fold.to_string(),
-                num(fmax),
-            ]);
-        }
-    }
+        let out = periodic::curves(&p, &grid, h_max);
+        let folds: Vec<f64> = out.iter().filter(|r| r.fold).map(|r| r.param).collect();
+        let (h, r) = periodic_table(pcol, &out);
+        (h, r, folds)
+    };
     if !a.quiet {
         folds.sort_by(|x, y| x.total_cmp(y));
         folds.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
@@ -280,6 +224,90 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         );
     }
     write_table(a.output.as_deref(), &header, &rows)
+}
+
+/// The `analyze hb` table: header and rows.
+pub fn hb_table(pcol: &'static str, out: &[hb::HbRow]) -> (Vec<&'static str>, Vec<Vec<String>>) {
+    let header = vec![
+        pcol,
+        "branch",
+        "frequency",
+        "amplitude",
+        "amplitude2",
+        "psi2",
+        "stable",
+        "residual",
+        "fold",
+    ];
+    let rows = out
+        .iter()
+        .map(|r| {
+            vec![
+                num(r.param),
+                r.branch.to_string(),
+                num(r.frequency),
+                num(r.amplitude),
+                opt(r.amplitude2),
+                opt(r.psi2),
+                r.stable.to_string(),
+                num(r.residual),
+                r.fold.to_string(),
+            ]
+        })
+        .collect();
+    (header, rows)
+}
+
+/// The `analyze periodic` table: header and rows (the last four columns are the orbit's state
+/// at the force's phase zero, from which an ensemble can be started on it).
+pub fn periodic_table(
+    pcol: &'static str,
+    out: &[periodic::OrbitRow],
+) -> (Vec<&'static str>, Vec<Vec<String>>) {
+    let header = vec![
+        pcol,
+        "branch",
+        "frequency",
+        "amplitude",
+        "amplitude2",
+        "psi2",
+        "peak",
+        "stable",
+        "residual",
+        "fold",
+        "floquet_max",
+        "x0",
+        "v0",
+        "x2_0",
+        "v2_0",
+    ];
+    let rows = out
+        .iter()
+        .map(|r| {
+            let o = &r.orbit;
+            let fmax = o.floquet.iter().map(|m| m.norm()).fold(0.0, f64::max);
+            let coupled = o.amplitude2.is_some();
+            let x2 = |v: f64| if coupled { num(v) } else { String::new() };
+            vec![
+                num(r.param),
+                r.branch.to_string(),
+                num(o.frequency),
+                num(o.amplitude),
+                opt(o.amplitude2),
+                opt(o.psi2),
+                num(o.peak),
+                r.stable.to_string(),
+                num(o.residual),
+                r.fold.to_string(),
+                num(fmax),
+                num(o.y0[0]),
+                num(o.y0[1]),
+                x2(o.y0[2]),
+                x2(o.y0[3]),
+            ]
+        })
+        .collect();
+    (header, rows)
 }
 
 /// `analyze multiple-scales`.

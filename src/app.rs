@@ -109,3 +109,31 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     bench::run_report(args.trajectories, args.steps, &args.backends, &args.report)?;
     Ok(())
 }
+
+/// `duffsweep reproduce`: figures and checks; exit code 1 when a check fails (files are written).
+pub fn reproduce(a: &crate::cli::ReproduceArgs) -> anyhow::Result<()> {
+    let o = crate::reproduce::Opts {
+        which: a.which,
+        out: a.out.clone(),
+        backend: a.backend,
+        precision: a.precision,
+        quick: a.quick,
+        quiet: a.quiet,
+    };
+    let rep = crate::reproduce::run(&o)?;
+    let failed: Vec<String> = rep
+        .checks
+        .iter()
+        .filter(|c| c.pass == "false")
+        .map(|c| {
+            format!(
+                "{}: {} (measured {}, expected {})",
+                c.figure, c.check, c.measured, c.expected
+            )
+        })
+        .collect();
+    if !failed.is_empty() {
+        anyhow::bail!("{} check(s) failed: {}", failed.len(), failed.join("; "));
+    }
+    Ok(())
+}

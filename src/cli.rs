@@ -28,6 +28,30 @@ pub enum Command {
     /// exact periodic orbits. Each writes a CSV.
     #[command(subcommand)]
     Analyze(AnalyzeCommand),
+    /// Regenerate the paper's figures (CSV of every series, PNG, SVG) and fig-check.csv.
+    Reproduce(ReproduceArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct ReproduceArgs {
+    /// Which figure.
+    #[arg(value_enum)]
+    pub which: crate::reproduce::Which,
+    /// Output folder.
+    #[arg(long, default_value = "results")]
+    pub out: PathBuf,
+    /// Where the ensembles run: auto (hardware GPU if any, else CPU), gpu, cpu.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: BackendChoice,
+    /// Float precision of the ensembles.
+    #[arg(long, value_enum, default_value = "f32")]
+    pub precision: Precision,
+    /// Coarse grids (what CI runs); the committed results are the full resolution.
+    #[arg(long)]
+    pub quick: bool,
+    /// No progress notes on stderr.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Subcommand, Debug)]

@@ -20,5 +20,7 @@ pub mod layout;
 pub mod models;
 pub mod observables;
 pub mod output;
+pub mod plot;
+pub mod reproduce;
 pub mod shaders;
 pub mod sweep;

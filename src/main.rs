@@ -13,6 +13,7 @@ fn main() -> ExitCode {
         Command::Info => duffsweep::app::info(),
         Command::Bench(b) => duffsweep::app::bench(&b),
         Command::Analyze(a) => duffsweep::analyze::run(&a),
+        Command::Reproduce(r) => duffsweep::app::reproduce(&r),
     };
     match res {
         Ok(()) => ExitCode::SUCCESS,

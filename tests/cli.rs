@@ -461,7 +461,11 @@ fn analyze_commands_write_their_documented_columns() {
             "stable",
             "residual",
             "fold",
-            "floquet_max"
+            "floquet_max",
+            "x0",
+            "v0",
+            "x2_0",
+            "v2_0"
         ]
     );
     assert_eq!(rows.len(), 1);

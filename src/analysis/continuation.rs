@@ -8,8 +8,8 @@
 //! iterations, fails, or the tangent turns by more than `max_turn` radians, and grows by 1.5
 //! (up to `h_max`) after easy steps, so curves are sampled densely near folds and peaks and
 //! sparsely elsewhere. Folds (sign changes of dp/ds) are located by bisection on the arclength
-//! to |dp/ds| < 1e-10, and the points at the requested parameter values are inserted by Newton
-//! at fixed p. No WGSL twin (host-side analysis).
+//! to |dp/ds| < 1e-10, and the points at the requested parameter values are inserted on each
+//! step (Newton at fixed p from the chord, or regula falsi along the arclength). No WGSL twin (host-side analysis).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -52,6 +52,8 @@ pub struct Point {
     /// dp/ds in scaled coordinates (the parameter's component of the unit tangent).
     pub dp: f64,
     pub fold: bool,
+    /// At one of the requested parameter values.
+    pub on_grid: bool,
 }
 
 /// A traced curve, in order along its arclength.
@@ -108,24 +110,32 @@ impl Ctx<'_> {
     ) -> Option<(DVector<f64>, usize)> {
         let mut w = w0 + t * h;
         let n = w.len() - 1;
-        for it in 1..=12 {
+        let mut last_dw = f64::INFINITY;
+        // One evaluation per iteration; converged when the last update was negligible, or when
+        // the residual is at rounding level (near a high-Q resonance updates stall at ~1e-10
+        // while F is already ~1e-14).
+        for it in 0..=12 {
             let (fz, j) = self.eval_w(&w)?;
+            let arc = t.dot(&(&w - w0)) - h;
+            let fr = (fz.norm_squared() + arc * arc).sqrt();
+            let sc = self.o.tol * (1.0 + w.norm());
+            if it > 0 && ((last_dw <= sc && fr <= 1e3 * sc) || (it >= 2 && fr <= 10.0 * sc)) {
+                return Some((w, it));
+            }
+            if it == 12 {
+                break;
+            }
             let mut a = DMatrix::zeros(n + 1, n + 1);
             a.view_mut((0, 0), (n, n + 1)).copy_from(&j);
             a.row_mut(n).copy_from(&t.transpose());
             let mut r = DVector::zeros(n + 1);
             r.rows_mut(0, n).copy_from(&fz);
-            r[n] = t.dot(&(&w - w0)) - h;
+            r[n] = arc;
             let dw = a.lu().solve(&r)?;
             w -= &dw;
+            last_dw = dw.norm();
             if !w.iter().all(|v| v.is_finite()) {
                 return None;
-            }
-            if dw.norm() <= self.o.tol * (1.0 + w.norm()) {
-                let (fz, _) = self.eval_w(&w)?;
-                if fz.norm() <= 1e3 * self.o.tol * (1.0 + w.norm()) {
-                    return Some((w, it));
-                }
             }
         }
         None
@@ -136,22 +146,29 @@ impl Ctx<'_> {
 pub fn solve_at(f: &Eval, guess: &DVector<f64>, tol: f64) -> Option<DVector<f64>> {
     let mut z = guess.clone();
     let n = z.len() - 1;
-    for _ in 0..40 {
+    let mut last_dy = f64::INFINITY;
+    // As in `correct`: one evaluation per iteration, converged on a negligible update or a
+    // residual at rounding level.
+    for it in 0..=40 {
         let (fz, j) = f(&z)?;
+        let scale = 1.0 + z.rows(1, n).norm();
+        let fr = fz.norm();
+        if it > 0
+            && ((last_dy <= tol * scale && fr <= 1e3 * tol * scale) || fr <= 10.0 * tol * scale)
+        {
+            return Some(z);
+        }
+        if it == 40 {
+            break;
+        }
         let a = j.view((0, 1), (n, n)).into_owned();
         let dy = a.lu().solve(&fz)?;
-        let scale = 1.0 + z.rows(1, n).norm();
         for i in 0..n {
             z[i + 1] -= dy[i];
         }
+        last_dy = dy.norm();
         if !z.iter().all(|v| v.is_finite()) {
             return None;
-        }
-        if dy.norm() <= tol * scale {
-            let (fz, _) = f(&z)?;
-            if fz.norm() <= 1e3 * tol * scale {
-                return Some(z);
-            }
         }
     }
     None
@@ -159,7 +176,7 @@ pub fn solve_at(f: &Eval, guess: &DVector<f64>, tol: f64) -> Option<DVector<f64>
 
 /// Traces the curve through the solution `z0` in one direction (`dir` = ±1 along increasing p
 /// where the curve is not vertical there).
-fn trace_one(f: &Eval, z0: &DVector<f64>, dir: f64, o: &Opts) -> (Vec<Point>, End) {
+fn trace_one(f: &Eval, z0: &DVector<f64>, dir: f64, o: &Opts, grid: &[f64]) -> (Vec<Point>, End) {
     let ctx = Ctx { f, o };
     let n1 = z0.len();
     let w_start = ctx.to_w(z0);
@@ -188,6 +205,7 @@ fn trace_one(f: &Eval, z0: &DVector<f64>, dir: f64, o: &Opts) -> (Vec<Point>, En
         z: z0.clone(),
         dp: t[0],
         fold: false,
+        on_grid: false,
     }];
     while pts.len() < o.max_points {
         let Some((w1, it)) = ctx.correct(&w, &t, h) else {
@@ -234,6 +252,7 @@ fn trace_one(f: &Eval, z0: &DVector<f64>, dir: f64, o: &Opts) -> (Vec<Point>, En
                     z: zb,
                     dp,
                     fold: false,
+                    on_grid: grid.contains(&b),
                 });
             }
             return (pts, End::Boundary);
@@ -244,19 +263,35 @@ fn trace_one(f: &Eval, z0: &DVector<f64>, dir: f64, o: &Opts) -> (Vec<Point>, En
                 z: z0.clone(),
                 dp: t_start[0],
                 fold: false,
+                on_grid: false,
             });
             return (pts, End::Closed);
         }
-        // A fold between w and w1: locate it.
+        // A fold between w and w1: locate it; then the requested parameter values on each
+        // monotone piece.
+        let z_prev = pts.last().unwrap().z.clone();
+        let mut pieces = vec![];
         if t[0] * t1[0] < 0.0 {
-            if let Some(pf) = locate_fold(&ctx, &w, &t, h) {
+            if let Some((pf, hf)) = locate_fold(&ctx, &w, &t, h) {
+                pieces.push(((0.0, z_prev.clone()), (hf, pf.z.clone())));
+                pieces.push(((hf, pf.z.clone()), (h, z1.clone())));
+                let gp = grid_points(&ctx, &w, &t, &pieces[0], grid);
+                pts.extend(gp);
                 pts.push(pf);
+                let gp = grid_points(&ctx, &w, &t, &pieces[1], grid);
+                pts.extend(gp);
             }
+        } else {
+            pieces.push(((0.0, z_prev), (h, z1.clone())));
+            let gp = grid_points(&ctx, &w, &t, &pieces[0], grid);
+            pts.extend(gp);
         }
+        let on_grid = grid.contains(&z1[0]);
         pts.push(Point {
             z: z1,
             dp: t1[0],
             fold: false,
+            on_grid,
         });
         w = w1;
         t = t1;
@@ -268,7 +303,7 @@ fn trace_one(f: &Eval, z0: &DVector<f64>, dir: f64, o: &Opts) -> (Vec<Point>, En
 }
 
 /// Bisection on the arclength step from (w, t) for dp/ds = 0.
-fn locate_fold(ctx: &Ctx, w: &DVector<f64>, t: &DVector<f64>, h: f64) -> Option<Point> {
+fn locate_fold(ctx: &Ctx, w: &DVector<f64>, t: &DVector<f64>, h: f64) -> Option<(Point, f64)> {
     let (mut a, mut b) = (0.0, h);
     let mut best = None;
     for _ in 0..60 {
@@ -276,7 +311,7 @@ fn locate_fold(ctx: &Ctx, w: &DVector<f64>, t: &DVector<f64>, h: f64) -> Option<
         let (wm, _) = ctx.correct(w, t, m)?;
         let (_, jm) = ctx.eval_w(&wm)?;
         let tm = ctx.tangent(&jm, t)?;
-        best = Some((wm, tm[0]));
+        best = Some((wm, tm[0], m));
         if tm[0].abs() < 1e-10 || (b - a) < 1e-14 {
             break;
         }
@@ -286,16 +321,97 @@ fn locate_fold(ctx: &Ctx, w: &DVector<f64>, t: &DVector<f64>, h: f64) -> Option<
             b = m;
         }
     }
-    best.map(|(wm, dp)| Point {
-        z: ctx.to_z(&wm),
-        dp,
-        fold: true,
+    best.map(|(wm, dp, m)| {
+        (
+            Point {
+                z: ctx.to_z(&wm),
+                dp,
+                fold: true,
+                on_grid: false,
+            },
+            m,
+        )
     })
 }
 
+/// The solutions at the requested parameter values strictly inside one monotone piece of a
+/// step, between arclengths a and b from (w, t) with solutions za, zb, in arclength order. Fast
+/// path: Newton at fixed parameter from the chord, accepted only if it stays near the chord;
+/// otherwise regula falsi on the arclength with the pseudo-arclength corrector, which cannot
+/// jump to a neighbouring branch.
+fn grid_points(
+    ctx: &Ctx,
+    w: &DVector<f64>,
+    t: &DVector<f64>,
+    piece: &((f64, DVector<f64>), (f64, DVector<f64>)),
+    grid: &[f64],
+) -> Vec<Point> {
+    let ((a, za), (b, zb)) = piece;
+    let (pa, pb) = (za[0], zb[0]);
+    let (lo, hi) = (pa.min(pb), pa.max(pb));
+    let mut gs: Vec<f64> = grid.iter().copied().filter(|&g| g > lo && g < hi).collect();
+    gs.sort_by(|x, y| x.total_cmp(y));
+    if pb < pa {
+        gs.reverse();
+    }
+    let chord = (zb - za).norm();
+    let mut out = Vec::new();
+    for g in gs {
+        let frac = (g - pa) / (pb - pa);
+        let mut guess = za + (zb - za) * frac;
+        guess[0] = g;
+        let mut found = solve_at(ctx.f, &guess, ctx.o.tol)
+            .filter(|z| (z - &guess).norm() <= 0.25 * chord + 1e-12);
+        if found.is_none() {
+            // Regula falsi (Illinois) on s ∈ [a, b] for p(s) = g.
+            let p_at = |s: f64| -> Option<(f64, DVector<f64>)> {
+                let (ws, _) = ctx.correct(w, t, s)?;
+                let z = ctx.to_z(&ws);
+                Some((z[0] - g, z))
+            };
+            let (mut s0, mut s1) = (*a, *b);
+            let (mut f0, mut f1) = (pa - g, pb - g);
+            let mut side = 0;
+            for _ in 0..60 {
+                let sm = (s0 * f1 - s1 * f0) / (f1 - f0);
+                let Some((fm, zm)) = p_at(sm) else { break };
+                if fm.abs() <= 1e-9 * (1.0 + g.abs()) {
+                    let mut zg = zm.clone();
+                    zg[0] = g;
+                    found = solve_at(ctx.f, &zg, ctx.o.tol);
+                    break;
+                }
+                if fm * f1 > 0.0 {
+                    (s1, f1) = (sm, fm);
+                    if side == 1 {
+                        f0 *= 0.5;
+                    }
+                    side = 1;
+                } else {
+                    (s0, f0) = (sm, fm);
+                    if side == -1 {
+                        f1 *= 0.5;
+                    }
+                    side = -1;
+                }
+            }
+        }
+        if let Some(z) = found {
+            out.push(Point {
+                z,
+                dp: f64::NAN,
+                fold: false,
+                on_grid: true,
+            });
+        }
+    }
+    out
+}
+
 /// Traces the whole curve through `z0`: both directions, joined (or one loop if closed).
-pub fn trace(f: &Eval, z0: &DVector<f64>, o: &Opts) -> Curve {
-    let (fwd, end) = trace_one(f, z0, 1.0, o);
+pub fn trace(f: &Eval, z0: &DVector<f64>, o: &Opts, grid: &[f64]) -> Curve {
+    let (mut fwd, end) = trace_one(f, z0, 1.0, o, grid);
+    fwd[0].on_grid = grid.contains(&z0[0]);
     if end == End::Closed {
         return Curve {
             points: fwd,
@@ -303,7 +419,7 @@ pub fn trace(f: &Eval, z0: &DVector<f64>, o: &Opts) -> Curve {
             end,
         };
     }
-    let (bwd, start_end) = trace_one(f, z0, -1.0, o);
+    let (bwd, start_end) = trace_one(f, z0, -1.0, o, grid);
     let mut points: Vec<Point> = bwd.into_iter().skip(1).rev().collect();
     points.extend(fwd);
     Curve {
@@ -311,35 +427,4 @@ pub fn trace(f: &Eval, z0: &DVector<f64>, o: &Opts) -> Curve {
         start_end,
         end,
     }
-}
-
-/// Inserts, between consecutive points, the solutions at each value of `grid` that the curve
-/// crosses (Newton at fixed parameter from the linear interpolation). Marks them in the returned
-/// flags (true = a requested parameter value).
-pub fn insert_grid(f: &Eval, curve: &Curve, grid: &[f64], tol: f64) -> Vec<(Point, bool)> {
-    let mut out: Vec<(Point, bool)> = Vec::new();
-    let pts = &curve.points;
-    for (i, p) in pts.iter().enumerate() {
-        if i > 0 {
-            let q = &pts[i - 1];
-            let (pa, pb) = (q.z[0], p.z[0]);
-            let (lo, hi) = if pa <= pb { (pa, pb) } else { (pb, pa) };
-            let mut inside: Vec<f64> = grid.iter().copied().filter(|&g| g > lo && g < hi).collect();
-            if pb < pa {
-                inside.reverse();
-            }
-            for g in inside {
-                let a = (g - pa) / (pb - pa);
-                let mut guess = &q.z + (&p.z - &q.z) * a;
-                guess[0] = g;
-                if let Some(z) = solve_at(f, &guess, tol) {
-                    let dp = q.dp + (p.dp - q.dp) * a;
-                    out.push((Point { z, dp, fold: false }, true));
-                }
-            }
-        }
-        let on_grid = grid.iter().any(|&g| g == p.z[0]);
-        out.push((p.clone(), on_grid));
-    }
-    out
 }

@@ -9,7 +9,7 @@
 //! stable; stability alternates across every fold. This is a heuristic; the ensemble numerics
 //! decide where they disagree (see README).
 
-use super::continuation::{insert_grid, trace, Curve, End, Eval, Opts, Point};
+use super::continuation::{trace, Curve, End, Eval, Opts, Point};
 use nalgebra::DVector;
 
 /// One point of one branch.
@@ -49,9 +49,13 @@ pub fn components(
         if done[i] {
             continue;
         }
-        let curve: Curve = trace(f, &seeds[i], opts);
+        let curve: Curve = trace(f, &seeds[i], opts, grid);
         let closed = curve.end == End::Closed;
-        let pts = insert_grid(f, &curve, grid, opts.tol);
+        let pts: Vec<(Point, bool)> = curve
+            .points
+            .iter()
+            .map(|p| (p.clone(), p.on_grid))
+            .collect();
         for (k, s) in seeds.iter().enumerate() {
             if !done[k]
                 && pts

@@ -321,20 +321,23 @@ impl OrbitParams {
         let o = self.orbit(z);
         (wrap(o.phase_lag - z[0])).abs() < 1e-6 && o.frequency > 0.0
     }
+    /// Whether two solutions at the same parameter are the same orbit: Ω to 1e-7 (relative) and
+    /// the initial state to 1e-5 of its size (converged orbits near a high-Q resonance can differ
+    /// by more than the residual suggests; distinct branches differ far more, except right at a
+    /// fold).
     fn same(&self, a: &DVector<f64>, b: &DVector<f64>) -> bool {
         if a[0] != b[0] {
             return false;
         }
-        let s = self.scale();
-        (0..a.len()).all(|i| (a[i] - b[i]).abs() <= 1e-6 * s[i])
-    }
-    fn scale(&self) -> DVector<f64> {
-        let s2 = self.x2_scale();
-        match self.model {
-            OrbitModel::Forced => DVector::from_vec(vec![1.0, 1.0, 1.0]),
-            OrbitModel::SelfSustained => DVector::from_vec(vec![1.0, 1.0, 1.0, 1.0]),
-            OrbitModel::Coupled => DVector::from_vec(vec![1.0, 1.0, 1.0, s2, s2, 1.0]),
+        let n = a.len();
+        if self.model != OrbitModel::Forced && (a[n - 1] - b[n - 1]).abs() > 1e-7 * a[n - 1].abs() {
+            return false;
         }
+        let close = |i: usize, j: usize| {
+            let size = 1.0 + a[i].hypot(a[j]).max(b[i].hypot(b[j]));
+            (a[i] - b[i]).abs() <= 1e-5 * size && (a[j] - b[j]).abs() <= 1e-5 * size
+        };
+        close(1, 2) && (self.model != OrbitModel::Coupled || close(3, 4))
     }
 }
 
@@ -432,7 +435,7 @@ pub fn curves(p: &OrbitParams, grid: &[f64], h_max: f64) -> Vec<OrbitRow> {
             .map(|(i, z)| BranchPoint {
                 z: z.clone(),
                 branch: i,
-                stable: i == 0,
+                stable: i % 2 == 0,
                 fold: false,
                 on_grid: true,
             })

@@ -1,0 +1,373 @@
+//! Figures: panels of line and point series drawn natively with plotters, written as PNG and SVG.
+//! Every plotters call lives here; `reproduce` only describes what to draw. Files appear
+//! atomically (drawn to a temporary name in the destination folder, then renamed). No WGSL twin.
+
+use crate::error::{Error, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// How a series is drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Style {
+    Solid,
+    Dashed,
+    Dotted,
+    /// Markers of this pixel radius: open circles, filled circles, or crosses.
+    Open(u32),
+    Filled(u32),
+    Cross(u32),
+}
+
+/// One series: a polyline or a set of markers.
+#[derive(Clone, Debug)]
+pub struct Series {
+    pub label: Option<String>,
+    pub style: Style,
+    pub color: (u8, u8, u8),
+    pub width: u32,
+    pub points: Vec<(f64, f64)>,
+}
+
+impl Series {
+    pub fn new(
+        label: Option<&str>,
+        style: Style,
+        color: (u8, u8, u8),
+        points: Vec<(f64, f64)>,
+    ) -> Self {
+        Series {
+            label: label.map(String::from),
+            style,
+            color,
+            width: 2,
+            points,
+        }
+    }
+}
+
+/// One panel (axes).
+#[derive(Clone, Debug, Default)]
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    /// Arrows (from, to) in data coordinates.
+    pub arrows: Vec<((f64, f64), (f64, f64), (u8, u8, u8))>,
+    pub x_range: Option<(f64, f64)>,
+    pub y_range: Option<(f64, f64)>,
+    /// Text lines drawn in the panel's top-left corner.
+    pub notes: Vec<String>,
+    /// Where the legend goes; `None`: no legend.
+    pub legend: Option<Legend>,
+}
+
+/// Legend position.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Legend {
+    UpperLeft,
+    UpperRight,
+    LowerLeft,
+    LowerRight,
+    LowerMiddle,
+}
+
+/// A figure: a title, a line of parameters, and panels on a grid.
+#[derive(Clone, Debug)]
+pub struct Figure {
+    pub title: String,
+    pub params: String,
+    pub panels: Vec<Panel>,
+    pub cols: usize,
+    pub panel_size: (u32, u32),
+}
+
+impl Figure {
+    /// Pixel size of the whole figure.
+    pub fn size(&self) -> (u32, u32) {
+        let rows = self.panels.len().div_ceil(self.cols) as u32;
+        (
+            self.panel_size.0 * self.cols as u32,
+            self.panel_size.1 * rows + HEADER,
+        )
+    }
+}
+
+const HEADER: u32 = 70;
+
+fn rgb(c: (u8, u8, u8)) -> RGBColor {
+    RGBColor(c.0, c.1, c.2)
+}
+
+fn bounds(p: &Panel) -> ((f64, f64), (f64, f64)) {
+    let mut xs = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut ys = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in &p.series {
+        for &(x, y) in &s.points {
+            if x.is_finite() && y.is_finite() {
+                xs = (xs.0.min(x), xs.1.max(x));
+                ys = (ys.0.min(y), ys.1.max(y));
+            }
+        }
+    }
+    let pad = |r: (f64, f64)| {
+        if !r.0.is_finite() {
+            return (0.0, 1.0);
+        }
+        let w = (r.1 - r.0).max(1e-12 * r.0.abs().max(1.0));
+        (r.0 - 0.04 * w, r.1 + 0.04 * w)
+    };
+    (p.x_range.unwrap_or(pad(xs)), p.y_range.unwrap_or(pad(ys)))
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    p: &Panel,
+) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: &dyn std::fmt::Display| x.to_string();
+    let ((x0, x1), (y0, y1)) = bounds(p);
+    let mut ch = ChartBuilder::on(area)
+        .caption(&p.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|x| e(&x))?;
+    ch.configure_mesh()
+        .x_desc(&p.x_label)
+        .y_desc(&p.y_label)
+        .axis_desc_style(("sans-serif", 18))
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|x| e(&x))?;
+    let inside = |&(x, y): &(f64, f64)| {
+        x >= x0 && x <= x1 && y >= y0 && y <= y1 && x.is_finite() && y.is_finite()
+    };
+    let mut labelled = std::collections::HashSet::new();
+    for s in &p.series {
+        let col = rgb(s.color);
+        let st = ShapeStyle::from(col).stroke_width(s.width);
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|q| q.0.is_finite() && q.1.is_finite())
+            .collect();
+        // Lines are cut where they leave the axes (pieces inside are drawn separately).
+        let pieces = |pts: Vec<(f64, f64)>| -> Vec<Vec<(f64, f64)>> {
+            let mut out: Vec<Vec<(f64, f64)>> = vec![vec![]];
+            for q in pts {
+                if inside(&q) {
+                    out.last_mut().unwrap().push(q);
+                } else if !out.last().unwrap().is_empty() {
+                    out.push(vec![]);
+                }
+            }
+            out.retain(|v| !v.is_empty());
+            out
+        };
+        let ann = match s.style {
+            Style::Solid | Style::Dashed | Style::Dotted => {
+                let mut last = None;
+                for piece in pieces(pts) {
+                    last = Some(match s.style {
+                        Style::Solid => ch
+                            .draw_series(LineSeries::new(piece, st))
+                            .map_err(|x| e(&x))?,
+                        Style::Dashed => ch
+                            .draw_series(DashedLineSeries::new(piece, 9, 6, st))
+                            .map_err(|x| e(&x))?,
+                        _ => ch
+                            .draw_series(DashedLineSeries::new(piece, 2, 5, st))
+                            .map_err(|x| e(&x))?,
+                    });
+                }
+                match last {
+                    Some(a) => a,
+                    None => continue,
+                }
+            }
+            Style::Open(r) => ch
+                .draw_series(
+                    pts.into_iter()
+                        .filter(inside)
+                        .map(|q| Circle::new(q, r, col.stroke_width(1))),
+                )
+                .map_err(|x| e(&x))?,
+            Style::Filled(r) => ch
+                .draw_series(
+                    pts.into_iter()
+                        .filter(inside)
+                        .map(|q| Circle::new(q, r, col.filled())),
+                )
+                .map_err(|x| e(&x))?,
+            Style::Cross(r) => ch
+                .draw_series(
+                    pts.into_iter()
+                        .filter(inside)
+                        .map(|q| Cross::new(q, r, col.stroke_width(2))),
+                )
+                .map_err(|x| e(&x))?,
+        };
+        if let Some(l) = &s.label {
+            if labelled.insert(l.clone()) {
+                let style = s.style;
+                ann.label(l)
+                    .legend(move |(x, y)| -> DynElement<'static, DB, (i32, i32)> {
+                        match style {
+                            Style::Open(r) => {
+                                Circle::new((x + 10, y), r.max(3) as i32, col.stroke_width(1))
+                                    .into_dyn()
+                            }
+                            Style::Filled(r) => {
+                                Circle::new((x + 10, y), r.max(3) as i32, col.filled()).into_dyn()
+                            }
+                            Style::Cross(r) => {
+                                Cross::new((x + 10, y), r.max(3) as i32, col.stroke_width(2))
+                                    .into_dyn()
+                            }
+                            Style::Solid => {
+                                PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
+                                    .into_dyn()
+                            }
+                            Style::Dashed => {
+                                PathElement::new(vec![(x, y), (x + 7, y)], col.stroke_width(2))
+                                    .into_dyn()
+                            }
+                            Style::Dotted => {
+                                PathElement::new(vec![(x, y), (x + 2, y)], col.stroke_width(2))
+                                    .into_dyn()
+                            }
+                        }
+                    });
+            }
+        }
+    }
+    for &(a, b, c) in &p.arrows {
+        let col = rgb(c);
+        ch.draw_series(std::iter::once(PathElement::new(
+            vec![a, b],
+            col.stroke_width(2),
+        )))
+        .map_err(|x| e(&x))?;
+        // Arrow head in pixel space.
+        // backend_coord is absolute; the panel's area draws relative to its own origin.
+        let base = area.get_base_pixel();
+        let rel = |q: (i32, i32)| (q.0 - base.0, q.1 - base.1);
+        let (pa, pb) = (rel(ch.backend_coord(&a)), rel(ch.backend_coord(&b)));
+        let (dx, dy) = ((pb.0 - pa.0) as f64, (pb.1 - pa.1) as f64);
+        let n = (dx * dx + dy * dy).sqrt().max(1e-9);
+        let (ux, uy) = (dx / n, dy / n);
+        let l = 11.0;
+        let h1 = (
+            pb.0 - (l * (ux * 0.94 - uy * 0.34)) as i32,
+            pb.1 - (l * (uy * 0.94 + ux * 0.34)) as i32,
+        );
+        let h2 = (
+            pb.0 - (l * (ux * 0.94 + uy * 0.34)) as i32,
+            pb.1 - (l * (uy * 0.94 - ux * 0.34)) as i32,
+        );
+        area.draw(&Polygon::new(vec![pb, h1, h2], col.filled()))
+            .map_err(|x| e(&x))?;
+    }
+    if let (false, Some(pos)) = (labelled.is_empty(), p.legend) {
+        let pos = match pos {
+            Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+            Legend::UpperRight => SeriesLabelPosition::UpperRight,
+            Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+            Legend::LowerRight => SeriesLabelPosition::LowerRight,
+            Legend::LowerMiddle => SeriesLabelPosition::LowerMiddle,
+        };
+        ch.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .position(pos)
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+    for (i, t) in p.notes.iter().enumerate() {
+        area.draw(&Text::new(
+            t.clone(),
+            (80, 45 + 18 * i as i32),
+            ("sans-serif", 15),
+        ))
+        .map_err(|x| e(&x))?;
+    }
+    Ok(())
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    f: &Figure,
+) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: &dyn std::fmt::Display| x.to_string();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let (head, body) = root.split_vertically(HEADER);
+    head.draw(&Text::new(f.title.clone(), (15, 8), ("sans-serif", 24)))
+        .map_err(|x| e(&x))?;
+    head.draw(&Text::new(f.params.clone(), (15, 40), ("sans-serif", 17)))
+        .map_err(|x| e(&x))?;
+    let rows = f.panels.len().div_ceil(f.cols);
+    let areas = body.split_evenly((rows, f.cols));
+    for (a, p) in areas.iter().zip(&f.panels) {
+        draw_panel(a, p)?;
+    }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
+
+/// Writes the figure as `stem.png` and `stem.svg`.
+pub fn render(f: &Figure, stem: &Path) -> Result<()> {
+    let size = f.size();
+    let fail = |m: String| Error::Io {
+        path: stem.display().to_string(),
+        source: std::io::Error::other(m),
+    };
+    // PNG: drawn to a temporary name (the encoder picks the format from the extension), renamed.
+    let png = stem.with_extension("png");
+    let tmp = stem.with_extension("part.png");
+    draw(BitMapBackend::new(&tmp, size).into_drawing_area(), f).map_err(|m| {
+        let _ = std::fs::remove_file(&tmp);
+        fail(m)
+    })?;
+    std::fs::rename(&tmp, &png).map_err(|e| Error::Io {
+        path: png.display().to_string(),
+        source: e,
+    })?;
+    let mut svg = String::new();
+    draw(
+        SVGBackend::with_string(&mut svg, size).into_drawing_area(),
+        f,
+    )
+    .map_err(fail)?;
+    let svg_path = stem.with_extension("svg");
+    let mut file = crate::output::AtomicFile::create(&svg_path)?;
+    use std::io::Write;
+    file.writer()
+        .write_all(svg.as_bytes())
+        .map_err(|e| Error::Io {
+            path: svg_path.display().to_string(),
+            source: e,
+        })?;
+    file.commit()
+}
+
+/// Width and height from a PNG file's IHDR chunk.
+pub fn png_size(path: &Path) -> Option<(u32, u32)> {
+    let b = std::fs::read(path).ok()?;
+    if b.len() < 24 || &b[1..4] != b"PNG" {
+        return None;
+    }
+    let w = u32::from_be_bytes(b[16..20].try_into().ok()?);
+    let h = u32::from_be_bytes(b[20..24].try_into().ok()?);
+    Some((w, h))
+}

@@ -1,0 +1,294 @@
+//! Fig. 2 (Q⁻¹ = 0.1, β̃ = 0.1, f0 = 1): Ω and A against φ0 and the resonance curve A(Ω).
+//! Solid: harmonic balance (algeb); dotted: multiple-scales stationary points (sfinss); red:
+//! the exact phase-controlled periodic orbits; open dots: the ensemble (self-sustained model,
+//! the `sweep` defaults, x0 = 1) at φ0 = 0.01π … 0.99π.
+
+use super::{csv, list, rel, sci, Check, Ensemble, Opts};
+use crate::analysis::hb::{self, PhaseParams};
+use crate::analysis::multiple_scales::SlowFlow;
+use crate::analysis::periodic::{self, OrbitModel, OrbitParams};
+use crate::analyze::{hb_table, periodic_table};
+use crate::error::Result;
+use crate::models::{Input, Model};
+use crate::output::table::num;
+use crate::plot::{render, Figure, Legend, Panel, Series, Style};
+use std::f64::consts::PI;
+
+const BLACK: (u8, u8, u8) = (0, 0, 0);
+const BLUE: (u8, u8, u8) = (30, 90, 200);
+const RED: (u8, u8, u8) = (210, 40, 40);
+const GREEN: (u8, u8, u8) = (20, 140, 60);
+
+pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
+    let (f0, q_inv, bt) = (1.0, 0.1, 0.1);
+    let grid: Vec<f64> = if o.quick {
+        (1..=19).map(|k| k as f64 * 0.05 * PI).collect()
+    } else {
+        (1..=99).map(|k| k as f64 * 0.01 * PI).collect()
+    };
+    let hp = PhaseParams::self_sustained(f0, q_inv, bt);
+    let hbr = hb::phase_curves(&hp, &grid, 0.01);
+    let (h, rows) = hb_table("phi0", &hbr);
+    csv(&o.out, "fig2-hb.csv", &h, &rows)?;
+
+    let ms_grid: Vec<f64> = (1..=199).map(|k| k as f64 * 0.005 * PI).collect();
+    let ms: Vec<(f64, f64, f64)> = ms_grid
+        .iter()
+        .map(|&phi0| {
+            let (w, a) = SlowFlow {
+                phi0,
+                f0,
+                q_inv,
+                beta_tilde: bt,
+            }
+            .stationary();
+            (phi0, w, a)
+        })
+        .collect();
+    let rows: Vec<Vec<String>> = ms
+        .iter()
+        .map(|&(p, w, a)| vec![num(p), num(w), num(a)])
+        .collect();
+    csv(
+        &o.out,
+        "fig2-multiple-scales.csv",
+        &["phi0", "frequency", "amplitude"],
+        &rows,
+    )?;
+
+    let op = OrbitParams {
+        model: OrbitModel::SelfSustained,
+        f0,
+        q_inv,
+        beta: bt * 4.0 / 3.0,
+        omega2: 1.3,
+        q2_inv: 0.0039,
+        j1: 0.0,
+        j2: 0.0,
+        steps: if o.quick { 1024 } else { 4096 },
+    };
+    let per = periodic::curves(&op, &grid, 0.05);
+    let (h, rows) = periodic_table("phi0", &per);
+    csv(&o.out, "fig2-periodic.csv", &h, &rows)?;
+
+    let dots = ens.run(
+        Model::SelfSustained,
+        &[(Input::Phi0, list(&grid)), (Input::X0, "1".into())],
+        None,
+    )?;
+
+    // Deviations per φ0: from the exact orbit (nearest, if several) and from HB.
+    let mut rows = Vec::new();
+    let (mut worst_lag, mut worst_per, mut n_ok) = (0.0f64, 0.0f64, 0);
+    let mut on_unstable = 0;
+    let mut hb_dev: Vec<(f64, f64, f64)> = Vec::new();
+    for d in &dots {
+        let phi0 = d.get(Input::Phi0);
+        let (w, a) = (d.obs.frequency, d.obs.amplitude);
+        let lag_err = (d.obs.phase_lag - phi0).abs();
+        let best = per
+            .iter()
+            .filter(|r| r.on_grid && r.param == phi0)
+            .map(|r| (rel(w, r.orbit.frequency).max(rel(a, r.orbit.amplitude)), r))
+            .min_by(|x, y| x.0.total_cmp(&y.0));
+        let h = hbr.iter().find(|r| r.on_grid && r.param == phi0);
+        let (dp, pw, pa, pst) = match best {
+            Some((dev, r)) => (dev, r.orbit.frequency, r.orbit.amplitude, r.stable),
+            None => (f64::NAN, f64::NAN, f64::NAN, false),
+        };
+        let (hw, ha) = h
+            .map(|r| (r.frequency, r.amplitude))
+            .unwrap_or((f64::NAN, f64::NAN));
+        if d.ok() {
+            n_ok += 1;
+            worst_lag = worst_lag.max(lag_err);
+            worst_per = worst_per.max(if dp.is_finite() { dp } else { f64::INFINITY });
+            if !pst {
+                on_unstable += 1;
+            }
+        }
+        hb_dev.push((phi0, (hw - w) / w, (ha - a) / a));
+        rows.push(vec![
+            num(phi0),
+            num(d.get(Input::X0)),
+            num(w),
+            num(a),
+            num(d.obs.phase_lag),
+            d.obs.status.as_str().to_string(),
+            num(pw),
+            num(pa),
+            num(dp),
+            num(hw),
+            num(ha),
+            num((hw - w) / w),
+            num((ha - a) / a),
+        ]);
+    }
+    csv(
+        &o.out,
+        "fig2-numerics.csv",
+        &[
+            "phi0",
+            "x0",
+            "frequency",
+            "amplitude",
+            "phase_lag",
+            "status",
+            "periodic_frequency",
+            "periodic_amplitude",
+            "dev_periodic",
+            "hb_frequency",
+            "hb_amplitude",
+            "dev_hb_frequency",
+            "dev_hb_amplitude",
+        ],
+        &rows,
+    )?;
+
+    let mut checks = vec![
+        Check::new(
+            "fig2",
+            "ensemble dots with status ok",
+            format!("{n_ok}/{}", dots.len()),
+            "all",
+            n_ok == dots.len(),
+        ),
+        Check::new(
+            "fig2",
+            "max |phase_lag - phi0| over the dots (rad)",
+            sci(worst_lag),
+            "< 1e-3",
+            worst_lag < 1e-3,
+        ),
+        Check::new(
+            "fig2",
+            "max relative distance of a dot from the exact periodic curve (Omega, A)",
+            sci(worst_per),
+            "< 1e-3",
+            worst_per < 1e-3,
+        ),
+        Check::new(
+            "fig2",
+            "dots on a branch inferred unstable",
+            on_unstable.to_string(),
+            "0",
+            on_unstable == 0,
+        ),
+    ];
+    // HB: close except near the peak — where is it farthest, and how far.
+    let (pk, _, worst_a) = hb_dev
+        .iter()
+        .copied()
+        .filter(|x| x.0 > 0.1 * PI) // the superharmonic corner φ0 < 0.1π is not the peak
+        .fold((0.0, 0.0, 0.0f64), |m, x| {
+            if x.2.abs() > m.2.abs() {
+                x
+            } else {
+                m
+            }
+        });
+    checks.push(Check::new(
+        "fig2",
+        "phi0/pi where HB is farthest from the dots in A (phi0 > 0.1pi)",
+        format!("{:.2}", pk / PI),
+        "near the peak: within [0.35, 0.65]",
+        (pk / PI - 0.5).abs() <= 0.15,
+    ));
+    checks.push(Check::info(
+        "fig2",
+        "largest |A_hb/A - 1| over the dots (phi0 > 0.1pi)",
+        sci(worst_a.abs()),
+        "small (the paper: very satisfactory except near the peak)",
+    ));
+
+    // The figure.
+    let per_branches = branches_xy(&per, |r| {
+        (r.param, r.orbit.frequency, r.orbit.amplitude, r.branch)
+    });
+    let hb_branches = branches_xy(&hbr, |r| (r.param, r.frequency, r.amplitude, r.branch));
+    let panel = |title: &str, xl: &str, yl: &str, pick: &dyn Fn(f64, f64, f64) -> (f64, f64)| {
+        let mut p = Panel {
+            title: title.into(),
+            x_label: xl.into(),
+            y_label: yl.into(),
+            ..Default::default()
+        };
+        for b in &hb_branches {
+            p.series.push(Series::new(
+                Some("harmonic balance, eq. (algeb)"),
+                Style::Solid,
+                BLACK,
+                b.iter().map(|&(x, w, a)| pick(x, w, a)).collect(),
+            ));
+        }
+        p.series.push(Series::new(
+            Some("multiple scales, eqs. (sfinss)"),
+            Style::Dotted,
+            BLUE,
+            ms.iter().map(|&(x, w, a)| pick(x, w, a)).collect(),
+        ));
+        for b in &per_branches {
+            let mut s = Series::new(
+                Some("exact periodic orbits"),
+                Style::Solid,
+                RED,
+                b.iter().map(|&(x, w, a)| pick(x, w, a)).collect(),
+            );
+            s.width = 1;
+            p.series.push(s);
+        }
+        p.series.push(Series::new(
+            Some("ensemble (sweep), x0 = 1"),
+            Style::Open(4),
+            GREEN,
+            dots.iter()
+                .map(|d| pick(d.get(Input::Phi0), d.obs.frequency, d.obs.amplitude))
+                .collect(),
+        ));
+        p
+    };
+    let mut a = panel("(a) frequency", "φ0", "Ω", &|x, w, _| (x, w));
+    let mut b = panel("(b) amplitude", "φ0", "A", &|x, _, a| (x, a));
+    let mut c = panel("(c) resonance curve", "Ω", "A", &|_, w, a| (w, a));
+    a.legend = Some(Legend::LowerMiddle);
+    b.legend = Some(Legend::LowerMiddle);
+    c.legend = Some(Legend::UpperLeft);
+    a.x_range = Some((0.0, PI));
+    b.x_range = Some((0.0, PI));
+    a.y_range = Some((0.0, 2.6));
+    b.y_range = Some((0.0, 11.0));
+    c.x_range = Some((0.0, 2.6));
+    c.y_range = Some((0.0, 11.0));
+    let fig =
+        Figure {
+            title: "Fig. 2 — self-sustained Duffing oscillator under phase control".into(),
+            params: format!(
+            "Q⁻¹ = 0.1, 3β/4 = 0.1, f0 = 1; ensemble: RK4, dt = 0.01, t = 8000, {} φ0 values; {}",
+            grid.len(),
+            if o.quick { "quick resolution" } else { "full resolution" }
+        ),
+            panels: vec![a, b, c],
+            cols: 3,
+            panel_size: (620, 560),
+        };
+    render(&fig, &o.out.join("fig2"))?;
+    Ok(checks)
+}
+
+/// Splits rows into branches of (parameter, Ω, A), in row order.
+pub fn branches_xy<T>(
+    rows: &[T],
+    f: impl Fn(&T) -> (f64, f64, f64, usize),
+) -> Vec<Vec<(f64, f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64, f64)>> = Vec::new();
+    let mut last = usize::MAX;
+    for r in rows {
+        let (x, w, a, b) = f(r);
+        if b != last {
+            out.push(Vec::new());
+            last = b;
+        }
+        out.last_mut().unwrap().push((x, w, a));
+    }
+    out
+}

@@ -1,0 +1,303 @@
+//! `duffsweep reproduce fig2|fig3|fig4|fig5|all`: the paper's figures from the ensemble engine
+//! and the analysis, each as CSVs of every plotted series, a PNG and an SVG, plus
+//! `fig-check.csv` (measured value, expected value, pass) and `reproduce.json` (device, wall
+//! times). The ensembles run through the same validated configs and backends as `sweep`; the
+//! curves come from `analysis/`; drawing is in `plot`. No WGSL twin.
+
+mod fig2;
+mod fig3;
+mod fig4;
+mod fig5;
+
+use crate::backend::{self, Engine};
+use crate::config::{BackendChoice, Precision, SweepConfig, SweepInputs};
+use crate::error::{Error, Result};
+use crate::models::{Input, Model};
+use crate::observables::Observables;
+use crate::output::meta::DeviceInfo;
+use crate::output::table::write_table;
+use crate::sweep::grid::Inputs;
+use crate::sweep::run_sweep;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Which figures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Which {
+    Fig2,
+    Fig3,
+    Fig4,
+    Fig5,
+    All,
+}
+
+/// Options of one `reproduce` run.
+#[derive(Clone, Debug)]
+pub struct Opts {
+    pub which: Which,
+    pub out: PathBuf,
+    pub backend: BackendChoice,
+    pub precision: Precision,
+    /// Coarser φ0 grids and orbit resolution (what CI runs); the committed results are full.
+    pub quick: bool,
+    pub quiet: bool,
+}
+
+/// One line of `fig-check.csv`.
+#[derive(Clone, Debug)]
+pub struct Check {
+    pub figure: &'static str,
+    pub check: String,
+    pub measured: String,
+    pub expected: String,
+    /// "true", "false", or "info" (a documented difference that is reported, not asserted).
+    pub pass: &'static str,
+}
+
+impl Check {
+    pub fn new(
+        figure: &'static str,
+        check: &str,
+        measured: String,
+        expected: &str,
+        ok: bool,
+    ) -> Self {
+        Check {
+            figure,
+            check: check.to_string(),
+            measured,
+            expected: expected.to_string(),
+            pass: if ok { "true" } else { "false" },
+        }
+    }
+    pub fn info(figure: &'static str, check: &str, measured: String, expected: &str) -> Self {
+        Check {
+            figure,
+            check: check.to_string(),
+            measured,
+            expected: expected.to_string(),
+            pass: "info",
+        }
+    }
+}
+
+/// The ensemble engine, opened once and reused for every sweep of a run.
+pub struct Ensemble {
+    engine: Option<Engine>,
+    pub device: Option<DeviceInfo>,
+    backend: BackendChoice,
+    precision: Precision,
+    quiet: bool,
+}
+
+/// One finished trajectory.
+#[derive(Clone, Copy, Debug)]
+pub struct Dot {
+    pub inputs: Inputs,
+    pub obs: Observables,
+}
+
+impl Dot {
+    pub fn get(&self, i: Input) -> f64 {
+        self.inputs[i as usize]
+    }
+    pub fn ok(&self) -> bool {
+        self.obs.status == crate::observables::Status::Ok
+    }
+}
+
+/// A RANGE string for a list of values (shortest round-trip formatting).
+pub fn list(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:?}"))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+impl Ensemble {
+    pub fn new(backend: BackendChoice, precision: Precision, quiet: bool) -> Self {
+        Ensemble {
+            engine: None,
+            device: None,
+            backend,
+            precision,
+            quiet,
+        }
+    }
+    /// Runs the Cartesian product of `ranges` (other inputs at the model's defaults).
+    pub fn run(
+        &mut self,
+        model: Model,
+        ranges: &[(Input, String)],
+        t_end: Option<f64>,
+    ) -> Result<Vec<Dot>> {
+        let inp = SweepInputs {
+            model: Some(model),
+            ranges: ranges.iter().map(|(i, s)| (*i, Some(s.clone()))).collect(),
+            beta_tilde: None,
+            dt: None,
+            t_end: t_end.map(|t| format!("{t:?}")),
+            t_measure: None,
+            settle_tol: None,
+            method: None,
+            precision: Some(self.precision),
+            backend: Some(self.backend),
+            output: None,
+            meta: None,
+            quiet: true,
+        };
+        let cfg = SweepConfig::from_inputs(&inp)?;
+        if self.engine.is_none() {
+            let (e, d) = backend::select(&cfg)?;
+            if !self.quiet {
+                eprintln!(
+                    "duffsweep reproduce: ensembles on {} ({}): {}",
+                    d.backend, d.name, d.reason
+                );
+            }
+            self.engine = Some(e);
+            self.device = Some(d);
+        }
+        let engine = self.engine.as_mut().unwrap();
+        let mut out = Vec::with_capacity(cfg.n_trajectories());
+        run_sweep(&cfg, engine, |inputs, obs| {
+            out.extend(inputs.iter().zip(obs).map(|(i, o)| Dot {
+                inputs: *i,
+                obs: *o,
+            }));
+            Ok(())
+        })?;
+        Ok(out)
+    }
+}
+
+/// Writes a CSV into the output folder.
+pub fn csv(dir: &Path, name: &str, header: &[&str], rows: &[Vec<String>]) -> Result<()> {
+    write_table(Some(&dir.join(name)), header, rows)
+}
+
+/// What `reproduce` produced: the checks, for the caller to report.
+pub struct Report {
+    pub checks: Vec<Check>,
+}
+
+/// Runs the requested figures into `o.out`.
+pub fn run(o: &Opts) -> Result<Report> {
+    std::fs::create_dir_all(&o.out).map_err(|e| Error::Io {
+        path: o.out.display().to_string(),
+        source: e,
+    })?;
+    let mut ens = Ensemble::new(o.backend, o.precision, o.quiet);
+    let mut checks = Vec::new();
+    let mut times: Vec<(String, f64)> = Vec::new();
+    let figs: Vec<Which> = match o.which {
+        Which::All => vec![Which::Fig2, Which::Fig3, Which::Fig4, Which::Fig5],
+        w => vec![w],
+    };
+    for f in figs {
+        let t0 = Instant::now();
+        let (name, mut c) = match f {
+            Which::Fig2 => ("fig2", fig2::run(o, &mut ens)?),
+            Which::Fig3 => ("fig3", fig3::run(o)?),
+            Which::Fig4 => ("fig4", fig4::run(o, &mut ens)?),
+            Which::Fig5 => ("fig5", fig5::run(o)?),
+            Which::All => unreachable!(),
+        };
+        let dt = t0.elapsed().as_secs_f64();
+        if !o.quiet {
+            let failed = c.iter().filter(|x| x.pass == "false").count();
+            eprintln!(
+                "duffsweep reproduce: {name} in {dt:.1} s, {} checks, {failed} failed",
+                c.len()
+            );
+        }
+        times.push((name.to_string(), dt));
+        checks.append(&mut c);
+    }
+    // fig-check.csv: merged with the rows of figures not rerun this time.
+    let path = o.out.join("fig-check.csv");
+    let rerun: Vec<&str> = times.iter().map(|(n, _)| n.as_str()).collect();
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    if let Ok(mut r) = csv::Reader::from_path(&path) {
+        for rec in r.records().flatten() {
+            let of_rerun = rerun
+                .iter()
+                .any(|n| rec[0] == **n || rec[0].starts_with(&format!("{n}-")));
+            if rec.len() == 5 && !of_rerun {
+                rows.push(rec.iter().map(String::from).collect());
+            }
+        }
+    }
+    for c in &checks {
+        rows.push(vec![
+            c.figure.to_string(),
+            c.check.clone(),
+            c.measured.clone(),
+            c.expected.clone(),
+            c.pass.to_string(),
+        ]);
+    }
+    rows.sort_by(|a, b| a[0].cmp(&b[0]));
+    write_table(
+        Some(&path),
+        &["figure", "check", "measured", "expected", "pass"],
+        &rows,
+    )?;
+    // reproduce.json: device and wall time per figure (figures not rerun keep their entries).
+    let dev = ens.device.clone();
+    let json_path = o.out.join("reproduce.json");
+    let mut figures: Vec<serde_json::Value> = std::fs::read_to_string(&json_path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["figures"].as_array().cloned())
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|f| !rerun.iter().any(|n| f["figure"] == *n))
+        .collect();
+    let device_json = dev.as_ref().map(|d| {
+        serde_json::json!({
+            "backend": d.backend, "name": d.name, "api": d.api, "driver": d.driver, "reason": d.reason
+        })
+    });
+    for (n, t) in &times {
+        figures.push(serde_json::json!({
+            "figure": n,
+            "wall_time_s": t,
+            "quick": o.quick,
+            "precision": format!("{:?}", o.precision).to_lowercase(),
+            // fig3 and fig5 run no ensemble.
+            "ensemble_device": if n == "fig2" || n == "fig4" { device_json.clone() } else { None },
+        }));
+    }
+    figures.sort_by(|a, b| a["figure"].as_str().cmp(&b["figure"].as_str()));
+    let meta = serde_json::json!({
+        "program": "duffsweep",
+        "version": env!("CARGO_PKG_VERSION"),
+        "figures": figures,
+        "cpu_threads": rayon::current_num_threads(),
+    });
+    let mut f = crate::output::AtomicFile::create(&json_path)?;
+    use std::io::Write;
+    f.writer()
+        .write_all(
+            serde_json::to_string_pretty(&meta)
+                .unwrap_or_default()
+                .as_bytes(),
+        )
+        .map_err(|e| Error::Io {
+            path: "reproduce.json".into(),
+            source: e,
+        })?;
+    f.commit()?;
+    Ok(Report { checks })
+}
+
+/// Relative difference.
+pub fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(1e-300)
+}
+
+/// Scientific formatting for the check table.
+pub fn sci(v: f64) -> String {
+    format!("{v:.3e}")
+}
