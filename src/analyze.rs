@@ -564,17 +564,17 @@ fn gap_cmd(a: &GapArgs) -> Result<()> {
             .collect();
         return write_table(a.output.as_deref(), &["gap_lo", "gap_hi"], &rows);
     }
-    let default = format!("{}:{}:2001", 0.95 * omega2, 1.05 * omega2);
+    let default = format!("{}:{}:2000", 0.95 * omega2, 1.05 * omega2);
     let grid = parse_range("--omega", a.omega.as_deref().unwrap_or(&default))?;
     for &w in &grid {
         positive("--omega", w)?;
     }
+    // Ω = ω2 with Q2⁻¹ = 0 makes sin φ0 infinite (deep in the gap): such points are left out.
     let rows: Vec<Vec<String>> = grid
         .iter()
-        .map(|&w| {
-            let sp = gap::sin_phi0(w, omega2, q2_inv, s, nu);
-            vec![num(w), num(sp), (sp > 1.0).to_string()]
-        })
+        .map(|&w| (w, gap::sin_phi0(w, omega2, q2_inv, s, nu)))
+        .filter(|(_, sp)| sp.is_finite())
+        .map(|(w, sp)| vec![num(w), num(sp), (sp > 1.0).to_string()])
         .collect();
     write_table(
         a.output.as_deref(),

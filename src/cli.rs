@@ -186,7 +186,8 @@ pub struct GapArgs {
     /// ν (curve).
     #[arg(long, allow_hyphen_values = true)]
     pub nu: Option<String>,
-    /// Frequencies of the curve (RANGE, > 0) [default: 0.95·ω2 : 1.05·ω2 : 2001].
+    /// Frequencies of the curve (RANGE, > 0; Ω = ω2 with Q2⁻¹ = 0, where sin φ0 is infinite, is
+    /// left out) [default: 0.95·ω2 : 1.05·ω2 : 2000].
     #[arg(long, allow_hyphen_values = true)]
     pub omega: Option<String>,
     /// Write the gap interval(s) (gap_lo, gap_hi) instead of the curve.

@@ -419,8 +419,23 @@ fn analyze_csv(args: &[&str]) -> (Vec<String>, Vec<csv::StringRecord>) {
     );
     assert_eq!(files(d.path()), vec!["out.csv"]);
     let mut r = csv::Reader::from_path(d.path().join("out.csv")).unwrap();
-    let h = r.headers().unwrap().iter().map(String::from).collect();
-    (h, r.records().map(|x| x.unwrap()).collect())
+    let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    // Every point is finite: numbers are written empty only when not finite, and only the
+    // linear mode's columns may be empty (models without it).
+    for row in &rows {
+        for (c, v) in h.iter().zip(row.iter()) {
+            if v.is_empty() {
+                assert!(
+                    ["amplitude2", "psi2", "x2_0", "v2_0"].contains(&c.as_str()),
+                    "{args:?}: empty {c}"
+                );
+            } else if let Ok(x) = v.parse::<f64>() {
+                assert!(x.is_finite(), "{args:?}: {c} = {v}");
+            }
+        }
+    }
+    (h, rows)
 }
 
 #[test]

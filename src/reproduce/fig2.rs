@@ -261,7 +261,7 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
     c.y_range = Some((0.0, 11.0));
     let fig =
         Figure {
-            title: "Fig. 2 — self-sustained Duffing oscillator under phase control".into(),
+            title: "Fig. 2 — self-sustained Duffing oscillator under phase control   [duffsweep reproduce fig2]".into(),
             params: format!(
             "Q⁻¹ = 0.1, 3β/4 = 0.1, f0 = 1; ensemble: RK4, dt = 0.01, t = 8000, {} φ0 values; {}",
             grid.len(),

@@ -182,7 +182,7 @@ pub fn run(o: &Opts) -> Result<Vec<Check>> {
         vec![(we, ae)],
     ));
     let fig = Figure {
-        title: "Fig. 3 — multiple-scales trajectories under phase control".into(),
+        title: "Fig. 3 — multiple-scales trajectories under phase control   [duffsweep reproduce fig3]".into(),
         params: "Q⁻¹ = 0.1, 3β/4 = 0.1, f0 = 1; crosses: initial conditions at τ = 1; slow time to τ = 2000".into(),
         panels: vec![p],
         cols: 1,

@@ -465,17 +465,23 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         }
         p
     };
+    let mut first = panel(
+        "(a) frequency",
+        "φ0",
+        "Ω",
+        &|x, w, _| (x, w),
+        Some((0.0, PI)),
+        Some((0.6, 1.8)),
+        false,
+        Some(Legend::LowerMiddle),
+    );
+    first.notes = vec![
+        format!("three exact orbits: {}", ranges(&three)),
+        format!("two states reached: {}", ranges(&seen_two)),
+        "paper: 0.6 ≲ φ0 ≲ 2.6 and 2.7 ≲ φ0 ≲ 3".to_string(),
+    ];
     let panels = vec![
-        panel(
-            "(a) frequency",
-            "φ0",
-            "Ω",
-            &|x, w, _| (x, w),
-            Some((0.0, PI)),
-            Some((0.6, 1.8)),
-            false,
-            Some(Legend::LowerMiddle),
-        ),
+        first,
         panel(
             "(b) amplitude",
             "φ0",
@@ -528,7 +534,7 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         ),
     ];
     let fig = Figure {
-        title: format!("Fig. 4 — internal resonance, {}", rd.name),
+        title: format!("Fig. 4 — internal resonance, {}   [duffsweep reproduce fig4]", rd.name),
         params: format!(
             "β = 0.005, f0 = 1, ω2 = 1.3, Q1⁻¹ = 0.03, Q2⁻¹ = {:.7}, J1 = 1e-4, J2 = 1; ensemble RK4 dt = 0.01, t = 6000; close-ups with refined φ0 and the exact orbits (grey){}",
             rd.q2_inv,

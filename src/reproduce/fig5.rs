@@ -87,6 +87,9 @@ pub fn run(o: &Opts) -> Result<Vec<Check>> {
     let mut rows = Vec::new();
     for &w in &ws {
         let sp = gap::sin_phi0(w, omega2, 0.0, s, nu);
+        if !sp.is_finite() {
+            continue; // Ω = ω2 exactly with Q2⁻¹ = 0
+        }
         rows.push(vec![
             num(w),
             num(reading(w)),
@@ -199,7 +202,7 @@ pub fn run(o: &Opts) -> Result<Vec<Check>> {
         vec![(60.0, 1.0), (67.5, 1.0)],
     ));
     let fig = Figure {
-        title: "Fig. 5 — backbone approximation and the gap".into(),
+        title: "Fig. 5 — backbone approximation and the gap   [duffsweep reproduce fig5]".into(),
         params: "inset: Q⁻¹ = 0.1, 3β/4 = 0.1, f0 = 1; main: a1 = 0.064, ω1 = 46 kHz, ω2 = 63.7 kHz, ΔΩ = 0.8 kHz, sin Φ0 = 0.16".into(),
         panels: vec![inset, main, sp],
         cols: 3,
