@@ -291,6 +291,61 @@ fn advance_integrate(t: ptr<function, Traj>, p: TrajParams, sim: Sim) {
     }
 }
 
+// Steps without a sample on local copies of the fields involved; stops before a step that
+// would sample or diverge (see the twin's comment).
+fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps: u32) -> u32 {
+    if (*t).status != STATUS_RUNNING {
+        return 0u;
+    }
+    let coupled = sim.model == MODEL_COUPLED;
+    let rk4 = sim.method == METHOD_RK4;
+    let dt = sim.dt;
+    let du = (*t).omega_hat * dt * (f32(NFIT) / TWO_PI);
+    let rc = (*t).rc;
+    let rs = (*t).rs;
+    let fit_from = (*t).fit_from;
+    var m = Mech((*t).x, (*t).v, (*t).x2, (*t).v2);
+    var cd = (*t).cd;
+    var sd = (*t).sd;
+    var u = (*t).u;
+    var peak = (*t).peak;
+    var nloc = (*t).nloc;
+    var k = 0u;
+    while k < steps {
+        let step = step0 + k;
+        let fit = step >= fit_from;
+        if fit && u + du >= 1.0 {
+            break;
+        }
+        let r = step_mech(p, coupled, rk4, dt, m, cd, sd, rc, rs);
+        if !mech_ok(r.m, sim.diverge_bound) {
+            break;
+        }
+        m = r.m;
+        cd = r.ph.x;
+        sd = r.ph.y;
+        if step >= sim.measure_step {
+            peak = max(peak, abs(m.x));
+        }
+        if fit {
+            u = u + du;
+        }
+        nloc += 1u;
+        k += 1u;
+    }
+    (*t).x = m.x;
+    (*t).v = m.v;
+    (*t).x2 = m.x2;
+    (*t).v2 = m.v2;
+    (*t).cd = cd;
+    (*t).sd = sd;
+    (*t).u = u;
+    (*t).peak = peak;
+    (*t).nloc = nloc;
+    (*t).steps_done += k;
+    return k;
+}
+
 fn sim_of(sp: SimParams) -> Sim {
     return Sim(sp.model, sp.method, sp.dt, sp.omega_lo, sp.omega_hi, sp.diverge_bound, sp.measure_step, sp.total_steps);
 }
@@ -308,8 +363,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let sim = sim_of(sim_params);
     let p = load_params(i, n);
     var t = load_traj(i, n);
-    for (var k = 0u; k < sim_params.steps; k++) {
-        advance(&t, p, sim, sim_params.step0 + k);
+    var k = 0u;
+    while k < sim_params.steps {
+        k += free_steps(&t, p, sim, sim_params.step0 + k, sim_params.steps - k);
+        if k < sim_params.steps {
+            advance(&t, p, sim, sim_params.step0 + k);
+            k += 1u;
+        }
     }
     store_traj(i, n, &t);
 }

@@ -235,3 +235,70 @@ fn integration_only_steps_equal_full_steps_before_the_fit_starts() {
         assert_eq!(a.ring, b.ring);
     }
 }
+
+#[test]
+fn free_steps_equal_advance_step_by_step() {
+    // `run_steps` (the body of the WGSL `main`) takes the steps without a sample through
+    // `free_steps`; the result must be exactly that of `advance` on every step, for every
+    // model, across samples, the start of the fit and of the measurement, and a divergence.
+    use duffsweep::kernels::ensemble::{advance, run_steps};
+    let cases = [
+        config(
+            Model::Forced,
+            &[(Input::OmegaDrive, "0.7,1.9"), (Input::X0, "0,2")],
+            0.01,
+            200.0,
+            60.0,
+        ),
+        config(
+            Model::SelfSustained,
+            &[(Input::Phi0, "0.2pi,0.8pi"), (Input::X0, "0,5")],
+            0.01,
+            200.0,
+            60.0,
+        ),
+        config(
+            Model::Coupled,
+            &[(Input::Phi0, "0.3pi"), (Input::X2_0, "0,800")],
+            0.01,
+            200.0,
+            60.0,
+        ),
+        // f0 = 1e6 diverges within the first steps
+        config(
+            Model::Forced,
+            &[
+                (Input::OmegaDrive, "1"),
+                (Input::F0, "1e6"),
+                (Input::Beta, "10"),
+            ],
+            0.01,
+            200.0,
+            60.0,
+        ),
+    ];
+    for cfg in &cases {
+        for inp in chunk_inputs(cfg, 0, cfg.n_trajectories()) {
+            let sim = cpu::sim_for::<f64>(cfg);
+            let p = duffsweep::sweep::grid::traj_params::<f64>(&inp);
+            let mut a = cpu::init_one::<f64>(cfg, &inp);
+            let mut b = a.clone();
+            // In uneven chunks, as the GPU dispatches do.
+            let mut done = 0;
+            for chunk in [1u32, 7, 333, 4096, 20_000].iter().cycle() {
+                let n = (*chunk).min(sim.total_steps - done);
+                run_steps(&mut a, &p, &sim, done, n);
+                done += n;
+                if done == sim.total_steps {
+                    break;
+                }
+            }
+            for k in 0..sim.total_steps {
+                advance(&mut b, &p, &sim, k);
+            }
+            assert_eq!(a.floats(), b.floats(), "{:?} {inp:?}", cfg.model);
+            assert_eq!(a.ints(), b.ints(), "{:?} {inp:?}", cfg.model);
+            assert_eq!(a.ring, b.ring);
+        }
+    }
+}

@@ -1,6 +1,6 @@
 //! The per-trajectory ensemble kernel: state, initialisation and the step loop.
 //! Twin of `shaders/ensemble.wgsl` (`Traj`, `Sim`, `mech_ok`, `sample_clock`, `step_traj`,
-//! `advance`, `advance_integrate`; `run_steps` / `run_steps_integrate` ↔ the entry points `main` /
+//! `advance`, `advance_integrate`, `free_steps`; `run_steps` / `run_steps_integrate` ↔ the entry points `main` /
 //! `main_integrate`). `init_traj` runs on the host for both backends.
 //!
 //! One call of `advance` is one time step: the RK step with the force phasor and the divergence
@@ -303,6 +303,71 @@ pub fn advance_integrate<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<
     }
 }
 
+/// The steps from global step `step0` on which no sample of the fit falls, at most `steps`,
+/// returning how many were taken: exactly `advance` on such steps (mechanics, peak, the sample
+/// clock's phase, local time), but on local copies of the few fields involved. It stops before
+/// a step that would sample or diverge, which `advance` then takes. (On lavapipe, keeping the
+/// hot loop out of the `Traj` struct made the fit phase about 5× faster.)
+pub fn free_steps<F: Real>(
+    t: &mut Traj<F>,
+    p: &TrajParams<F>,
+    sim: &Sim<F>,
+    step0: u32,
+    steps: u32,
+) -> u32 {
+    if t.status != STATUS_RUNNING {
+        return 0;
+    }
+    let coupled = sim.model == MODEL_COUPLED;
+    let rk4 = sim.method == METHOD_RK4;
+    let dt = sim.dt;
+    let du = t.omega_hat * dt * (F::from_f64(NFIT as f64) / c::<F>(TWO_PI));
+    let (rc, rs) = (t.rc, t.rs);
+    let fit_from = t.fit_from;
+    let mut m = Mech {
+        x: t.x,
+        v: t.v,
+        x2: t.x2,
+        v2: t.v2,
+    };
+    let (mut cd, mut sd) = (t.cd, t.sd);
+    let (mut u, mut peak, mut nloc) = (t.u, t.peak, t.nloc);
+    let mut k = 0;
+    while k < steps {
+        let step = step0 + k;
+        let fit = step >= fit_from;
+        if fit && u + du >= c(1.0) {
+            break;
+        }
+        let (m1, cd1, sd1) = step_mech(p, coupled, rk4, dt, m, cd, sd, rc, rs);
+        if !mech_ok(&m1, sim.diverge_bound) {
+            break;
+        }
+        m = m1;
+        cd = cd1;
+        sd = sd1;
+        if step >= sim.measure_step {
+            peak = peak.max(m.x.abs());
+        }
+        if fit {
+            u = u + du;
+        }
+        nloc += 1;
+        k += 1;
+    }
+    t.x = m.x;
+    t.v = m.v;
+    t.x2 = m.x2;
+    t.v2 = m.v2;
+    t.cd = cd;
+    t.sd = sd;
+    t.u = u;
+    t.peak = peak;
+    t.nloc = nloc;
+    t.steps_done += k;
+    k
+}
+
 /// `steps` consecutive `advance_integrate` steps (the body of the WGSL entry `main_integrate`).
 pub fn run_steps_integrate<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, steps: u32) {
     for _ in 0..steps {
@@ -318,8 +383,13 @@ pub fn run_steps<F: Real>(
     step0: u32,
     steps: u32,
 ) {
-    for k in 0..steps {
-        advance(t, p, sim, step0 + k);
+    let mut k = 0;
+    while k < steps {
+        k += free_steps(t, p, sim, step0 + k, steps - k);
+        if k < steps {
+            advance(t, p, sim, step0 + k);
+            k += 1;
+        }
     }
 }
 
