@@ -114,18 +114,18 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
     if !coupled {
         reject_given(
             &[
-                ("--omega2", &a.omega2),
-                ("--q2-inv", &a.q2_inv),
-                ("--j1", &a.j1),
-                ("--j2", &a.j2),
+                ("--omega2", &a.mode.omega2),
+                ("--q2-inv", &a.mode.q2_inv),
+                ("--j1", &a.mode.j1),
+                ("--j2", &a.mode.j2),
             ],
             &format!("the {} model does not use it", model.name()),
         )?;
     }
-    let omega2 = positive("--omega2", scalar("--omega2", &a.omega2, 1.3)?)?;
-    let q2_inv = positive("--q2-inv", scalar("--q2-inv", &a.q2_inv, 0.0039)?)?;
-    let j1 = scalar("--j1", &a.j1, 1e-4)?;
-    let j2 = scalar("--j2", &a.j2, 1.0)?;
+    let omega2 = positive("--omega2", scalar("--omega2", &a.mode.omega2, 1.3)?)?;
+    let q2_inv = positive("--q2-inv", scalar("--q2-inv", &a.mode.q2_inv, 0.0039)?)?;
+    let j1 = scalar("--j1", &a.mode.j1, 1e-4)?;
+    let j2 = scalar("--j2", &a.mode.j2, 1.0)?;
     let h_max = positive(
         "--max-step",
         scalar("--max-step", &a.max_step, if exact { 0.05 } else { 0.01 })?,

@@ -68,7 +68,7 @@ pub enum AnalyzeCommand {
     Gap(GapArgs),
 }
 
-/// Model parameters shared by the analysis commands (single values, not ranges).
+/// Model parameters shared by `sweep` (where each takes a RANGE) and `analyze` (single values).
 #[derive(Args, Debug, Default, Clone)]
 pub struct ParamArgs {
     /// Force amplitude f0 [default: 1].
@@ -77,12 +77,29 @@ pub struct ParamArgs {
     /// Damping Q⁻¹ (Q1⁻¹ for coupled) [default: 0.1; coupled 0.03].
     #[arg(long = "q-inv", allow_hyphen_values = true)]
     pub q_inv: Option<String>,
-    /// Cubic coefficient β [default: β̃ = 0.1; coupled β = 0.005].
+    /// Cubic coefficient β [default: β̃ = 0.1, i.e. β = 0.1333…; coupled β = 0.005].
     #[arg(long, allow_hyphen_values = true)]
     pub beta: Option<String>,
     /// β̃ = 3β/4 instead of --beta.
     #[arg(long = "beta-tilde", allow_hyphen_values = true)]
     pub beta_tilde: Option<String>,
+}
+
+/// The linear mode of the coupled model, eq. (adim2) (a RANGE each in `sweep`).
+#[derive(Args, Debug, Default, Clone)]
+pub struct ModeArgs {
+    /// ω2 of the linear mode (coupled) [default: 1.3].
+    #[arg(long, allow_hyphen_values = true)]
+    pub omega2: Option<String>,
+    /// Q2⁻¹ of the linear mode (coupled) [default: 0.0039, i.e. ω2⁻¹Q2⁻¹ = 0.003].
+    #[arg(long = "q2-inv", allow_hyphen_values = true)]
+    pub q2_inv: Option<String>,
+    /// Coupling J1 of x2 into the Duffing mode (coupled) [default: 1e-4].
+    #[arg(long, allow_hyphen_values = true)]
+    pub j1: Option<String>,
+    /// Coupling J2 of x1 into the linear mode (coupled) [default: 1].
+    #[arg(long, allow_hyphen_values = true)]
+    pub j2: Option<String>,
 }
 
 #[derive(Args, Debug, Default, Clone)]
@@ -98,18 +115,8 @@ pub struct CurveArgs {
     pub omega: Option<String>,
     #[command(flatten)]
     pub params: ParamArgs,
-    /// ω2 of the linear mode (coupled) [default: 1.3].
-    #[arg(long, allow_hyphen_values = true)]
-    pub omega2: Option<String>,
-    /// Q2⁻¹ of the linear mode (coupled) [default: 0.0039, i.e. ω2⁻¹Q2⁻¹ = 0.003].
-    #[arg(long = "q2-inv", allow_hyphen_values = true)]
-    pub q2_inv: Option<String>,
-    /// Coupling J1 (coupled) [default: 1e-4].
-    #[arg(long, allow_hyphen_values = true)]
-    pub j1: Option<String>,
-    /// Coupling J2 (coupled) [default: 1].
-    #[arg(long, allow_hyphen_values = true)]
-    pub j2: Option<String>,
+    #[command(flatten)]
+    pub mode: ModeArgs,
     /// Largest continuation step (arclength in scaled variables) [default: hb 0.01, periodic 0.05].
     #[arg(long = "max-step", allow_hyphen_values = true)]
     pub max_step: Option<String>,
@@ -237,33 +244,13 @@ pub struct SweepArgs {
     /// Phase shift φ0 (RANGE) [default: 0.01pi:0.99pi:99].
     #[arg(long, allow_hyphen_values = true)]
     pub phi0: Option<String>,
-    /// Force amplitude f0 (RANGE) [default: 1].
-    #[arg(long, allow_hyphen_values = true)]
-    pub f0: Option<String>,
     /// Drive frequency Ω of the forced model (RANGE) [default: 0.5:3.5:31].
     #[arg(long, allow_hyphen_values = true)]
     pub omega: Option<String>,
-    /// Damping Q⁻¹ (Q1⁻¹ for coupled) (RANGE) [default: 0.1; coupled 0.03].
-    #[arg(long = "q-inv", allow_hyphen_values = true)]
-    pub q_inv: Option<String>,
-    /// Cubic coefficient β (RANGE) [default: β̃ = 0.1, i.e. β = 0.1333…; coupled 0.005].
-    #[arg(long, allow_hyphen_values = true)]
-    pub beta: Option<String>,
-    /// β̃ = 3β/4 instead of --beta (RANGE).
-    #[arg(long = "beta-tilde", allow_hyphen_values = true)]
-    pub beta_tilde: Option<String>,
-    /// Frequency ω2 of the linear mode (coupled) (RANGE) [default: 1.3].
-    #[arg(long, allow_hyphen_values = true)]
-    pub omega2: Option<String>,
-    /// Damping Q2⁻¹ of the linear mode (coupled) (RANGE) [default: 0.0039].
-    #[arg(long = "q2-inv", allow_hyphen_values = true)]
-    pub q2_inv: Option<String>,
-    /// Coupling J1 of x2 into the Duffing mode (coupled) (RANGE) [default: 1e-4].
-    #[arg(long, allow_hyphen_values = true)]
-    pub j1: Option<String>,
-    /// Coupling J2 of x1 into the linear mode (coupled) (RANGE) [default: 1].
-    #[arg(long, allow_hyphen_values = true)]
-    pub j2: Option<String>,
+    #[command(flatten)]
+    pub params: ParamArgs,
+    #[command(flatten)]
+    pub mode: ModeArgs,
     /// Initial x (x1) (RANGE) [default: 1].
     #[arg(long, allow_hyphen_values = true)]
     pub x0: Option<String>,
@@ -279,7 +266,7 @@ pub struct SweepArgs {
     /// Time step [default: 0.01].
     #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<String>,
-    /// Integration time [default: forced 1000, self-sustained 3000, coupled 6000].
+    /// Integration time [default: forced 1000, self-sustained 8000, coupled 6000].
     #[arg(long = "t-end", allow_hyphen_values = true)]
     pub t_end: Option<String>,
     /// Final interval over which observables are measured [default: 200; coupled 400].
@@ -332,20 +319,20 @@ impl SweepArgs {
             model: self.model.map(Model::from),
             ranges: vec![
                 (Input::Phi0, r(&self.phi0)),
-                (Input::F0, r(&self.f0)),
+                (Input::F0, r(&self.params.f0)),
                 (Input::OmegaDrive, r(&self.omega)),
-                (Input::QInv, r(&self.q_inv)),
-                (Input::Beta, r(&self.beta)),
-                (Input::Omega2, r(&self.omega2)),
-                (Input::Q2Inv, r(&self.q2_inv)),
-                (Input::J1, r(&self.j1)),
-                (Input::J2, r(&self.j2)),
+                (Input::QInv, r(&self.params.q_inv)),
+                (Input::Beta, r(&self.params.beta)),
+                (Input::Omega2, r(&self.mode.omega2)),
+                (Input::Q2Inv, r(&self.mode.q2_inv)),
+                (Input::J1, r(&self.mode.j1)),
+                (Input::J2, r(&self.mode.j2)),
                 (Input::X0, r(&self.x0)),
                 (Input::V0, r(&self.v0)),
                 (Input::X2_0, r(&self.x2_0)),
                 (Input::V2_0, r(&self.v2_0)),
             ],
-            beta_tilde: r(&self.beta_tilde),
+            beta_tilde: r(&self.params.beta_tilde),
             dt: r(&self.dt),
             t_end: r(&self.t_end),
             t_measure: r(&self.t_measure),
