@@ -29,31 +29,43 @@ fn deriv(p: TrajParams, coupled: bool, m: Mech, dc: f32) -> Mech {
     return Mech(m.v, a1, m.v2, a2);
 }
 
-fn axpy(m: Mech, h: f32, k: Mech) -> Mech {
-    return Mech(m.x + h * k.x, m.v + h * k.v, m.x2 + h * k.x2, m.v2 + h * k.v2);
+fn axpy(coupled: bool, m: Mech, h: f32, k: Mech) -> Mech {
+    var x2 = m.x2;
+    var v2 = m.v2;
+    if coupled {
+        x2 = m.x2 + h * k.x2;
+        v2 = m.v2 + h * k.v2;
+    }
+    return Mech(m.x + h * k.x, m.v + h * k.v, x2, v2);
 }
 
 fn rk4_step(p: TrajParams, coupled: bool, dt: f32, m: Mech, c0: f32, ch: f32, c1: f32) -> Mech {
     let half = dt * 0.5;
     let k1 = deriv(p, coupled, m, c0);
-    let k2 = deriv(p, coupled, axpy(m, half, k1), ch);
-    let k3 = deriv(p, coupled, axpy(m, half, k2), ch);
-    let k4 = deriv(p, coupled, axpy(m, dt, k3), c1);
+    let k2 = deriv(p, coupled, axpy(coupled, m, half, k1), ch);
+    let k3 = deriv(p, coupled, axpy(coupled, m, half, k2), ch);
+    let k4 = deriv(p, coupled, axpy(coupled, m, dt, k3), c1);
     let w = dt * (1.0 / 6.0);
     let two = 2.0;
+    var x2 = m.x2;
+    var v2 = m.v2;
+    if coupled {
+        x2 = m.x2 + w * (k1.x2 + two * (k2.x2 + k3.x2) + k4.x2);
+        v2 = m.v2 + w * (k1.v2 + two * (k2.v2 + k3.v2) + k4.v2);
+    }
     return Mech(
         m.x + w * (k1.x + two * (k2.x + k3.x) + k4.x),
         m.v + w * (k1.v + two * (k2.v + k3.v) + k4.v),
-        m.x2 + w * (k1.x2 + two * (k2.x2 + k3.x2) + k4.x2),
-        m.v2 + w * (k1.v2 + two * (k2.v2 + k3.v2) + k4.v2),
+        x2,
+        v2,
     );
 }
 
 fn rk2_step(p: TrajParams, coupled: bool, dt: f32, m: Mech, c0: f32, ch: f32) -> Mech {
     let half = dt * 0.5;
     let k1 = deriv(p, coupled, m, c0);
-    let k2 = deriv(p, coupled, axpy(m, half, k1), ch);
-    return axpy(m, dt, k2);
+    let k2 = deriv(p, coupled, axpy(coupled, m, half, k1), ch);
+    return axpy(coupled, m, dt, k2);
 }
 
 struct MechStep {

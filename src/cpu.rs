@@ -67,6 +67,22 @@ fn lanes_of<F: Real, const L: usize>(v: &[F]) -> Lanes<F, L> {
 
 /// Integrates up to `L` trajectories side by side over the whole run (see the module doc).
 pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Traj<F>> {
+    // The model's and method's branches in the step fold away when they are constants.
+    match (
+        cfg.model == crate::models::Model::Coupled,
+        cfg.method == crate::config::Method::Rk4,
+    ) {
+        (true, true) => run_group_as::<F, L, true, true>(cfg, inputs),
+        (true, false) => run_group_as::<F, L, true, false>(cfg, inputs),
+        (false, true) => run_group_as::<F, L, false, true>(cfg, inputs),
+        (false, false) => run_group_as::<F, L, false, false>(cfg, inputs),
+    }
+}
+
+fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+) -> Vec<Traj<F>> {
     assert!(!inputs.is_empty() && inputs.len() <= L);
     let sim = sim_for::<F>(cfg);
     let used = inputs.len();
@@ -98,8 +114,9 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
     let mut nloc: [u32; L] = std::array::from_fn(|l| trajs[l].nloc);
     let fit_from: [u32; L] = std::array::from_fn(|l| trajs[l].fit_from);
     let mut alive = [true; L];
-    let coupled = sim.model == MODEL_COUPLED;
-    let rk4 = sim.method == METHOD_RK4;
+    debug_assert_eq!(COUPLED, sim.model == MODEL_COUPLED);
+    debug_assert_eq!(RK4, sim.method == METHOD_RK4);
+    let (coupled, rk4) = (COUPLED, RK4);
     let dt = sim.dt;
     let dtl = Lanes([dt; L]);
     // du = Ω̂·dt·N/2π, evaluated in the order of `sample_clock`.

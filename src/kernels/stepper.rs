@@ -59,14 +59,20 @@ pub fn deriv<F: Num>(p: &TrajParams<F>, coupled: bool, m: Mech<F>, dc: F) -> Mec
     }
 }
 
-/// m + h·k, componentwise.
+/// m + h·k, componentwise; without the linear mode (x2 ≡ v2 ≡ 0 there) x2 and v2 are carried
+/// unchanged, which is the same value without the arithmetic.
 #[inline(always)]
-pub fn axpy<F: Num>(m: Mech<F>, h: F, k: Mech<F>) -> Mech<F> {
+pub fn axpy<F: Num>(coupled: bool, m: Mech<F>, h: F, k: Mech<F>) -> Mech<F> {
+    let (x2, v2) = if coupled {
+        (m.x2 + h * k.x2, m.v2 + h * k.v2)
+    } else {
+        (m.x2, m.v2)
+    };
     Mech {
         x: m.x + h * k.x,
         v: m.v + h * k.v,
-        x2: m.x2 + h * k.x2,
-        v2: m.v2 + h * k.v2,
+        x2,
+        v2,
     }
 }
 
@@ -83,16 +89,24 @@ pub fn rk4_step<F: Num>(
 ) -> Mech<F> {
     let half = dt * c::<F>(0.5);
     let k1 = deriv(p, coupled, m, c0);
-    let k2 = deriv(p, coupled, axpy(m, half, k1), ch);
-    let k3 = deriv(p, coupled, axpy(m, half, k2), ch);
-    let k4 = deriv(p, coupled, axpy(m, dt, k3), c1);
+    let k2 = deriv(p, coupled, axpy(coupled, m, half, k1), ch);
+    let k3 = deriv(p, coupled, axpy(coupled, m, half, k2), ch);
+    let k4 = deriv(p, coupled, axpy(coupled, m, dt, k3), c1);
     let w = dt * c::<F>(1.0 / 6.0);
     let two = c::<F>(2.0);
+    let (x2, v2) = if coupled {
+        (
+            m.x2 + w * (k1.x2 + two * (k2.x2 + k3.x2) + k4.x2),
+            m.v2 + w * (k1.v2 + two * (k2.v2 + k3.v2) + k4.v2),
+        )
+    } else {
+        (m.x2, m.v2)
+    };
     Mech {
         x: m.x + w * (k1.x + two * (k2.x + k3.x) + k4.x),
         v: m.v + w * (k1.v + two * (k2.v + k3.v) + k4.v),
-        x2: m.x2 + w * (k1.x2 + two * (k2.x2 + k3.x2) + k4.x2),
-        v2: m.v2 + w * (k1.v2 + two * (k2.v2 + k3.v2) + k4.v2),
+        x2,
+        v2,
     }
 }
 
@@ -108,8 +122,8 @@ pub fn rk2_step<F: Num>(
 ) -> Mech<F> {
     let half = dt * c::<F>(0.5);
     let k1 = deriv(p, coupled, m, c0);
-    let k2 = deriv(p, coupled, axpy(m, half, k1), ch);
-    axpy(m, dt, k2)
+    let k2 = deriv(p, coupled, axpy(coupled, m, half, k1), ch);
+    axpy(coupled, m, dt, k2)
 }
 
 /// One step of the mechanical state and of the force phasor: the scheme's step with the force
