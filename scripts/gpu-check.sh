@@ -24,6 +24,13 @@ for l in sys.stdin:
   rm -rf .gpu-bundle && mkdir -p .gpu-bundle
   cp target/release/duffsweep .gpu-bundle/
   while read -r name exe; do cp "$exe" ".gpu-bundle/test-$name"; done < /tmp/duffsweep-tests.txt
+  # Shared libraries the figures need (fontconfig, FreeType, libpng, ...) travel with the
+  # bundle: the device image may lack them, and packages must not be unpacked over its /.
+  mkdir -p .gpu-bundle/lib
+  for f in .gpu-bundle/duffsweep .gpu-bundle/test-*; do ldd "$f"; done \
+    | awk '/=> \//{print $3}' | sort -u \
+    | grep -vE '/(libc|libm|libdl|libpthread|librt|libgcc_s|ld-linux[^/]*|libvulkan)\.so' \
+    | while read -r lib; do cp -L "$lib" .gpu-bundle/lib/; done
   grep -qx '/.gpu-bundle/' .git/info/exclude 2>/dev/null || echo '/.gpu-bundle/' >> .git/info/exclude
   ls -la .gpu-bundle
   exit 0
@@ -31,14 +38,16 @@ fi
 OUT="${OUT:-$(mktemp -d)}"
 export XDG_RUNTIME_DIR="$(mktemp -d)"
 export DUFFSWEEP_REQUIRE_GPU=1
+export LD_LIBRARY_PATH="$PWD/.gpu-bundle/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 icd=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
 [ -f "$icd" ] && export VK_DRIVER_FILES="$icd"
 b=.gpu-bundle
 "$b/duffsweep" info | tee "$OUT/info.txt"
 status=0
 for t in "$b"/test-*; do
-  # The CLI tests need the binary at its build-time path; the kernels are covered by the rest.
-  case "$t" in *test-cli) continue ;; esac
+  # The CLI and reproduce tests need the binary at its build-time path; the kernels are
+  # covered by the rest.
+  case "$t" in *test-cli|*test-reproduce) continue ;; esac
   echo "== $t" | tee -a "$OUT/tests.txt"
   "$t" --test-threads 1 2>&1 | tee -a "$OUT/tests.txt" || status=1
 done

@@ -73,34 +73,42 @@ pub fn sweep(inp: &SweepInputs) -> anyhow::Result<()> {
 
 /// `duffsweep info`.
 pub fn info() -> anyhow::Result<()> {
+    use std::fmt::Write as _;
     let adapters = crate::gpu::list_adapters();
+    // Written in one go, so a closed pipe (`duffsweep info | head`) is an error the binary
+    // treats as success rather than a panic in println!.
+    let mut o = String::new();
     if adapters.is_empty() {
-        println!("no wgpu adapters found");
+        let _ = writeln!(o, "no wgpu adapters found");
     }
     for a in &adapters {
-        println!("adapter: {}", a.name);
-        println!(
+        let _ = writeln!(o, "adapter: {}", a.name);
+        let _ = writeln!(
+            o,
             "  type: {}  backend: {}  driver: {} {}",
             a.device_type, a.backend, a.driver, a.driver_info
         );
-        println!(
+        let _ = writeln!(
+            o,
             "  shader f64: {}  max storage binding: {} B  max buffer: {} B  max workgroups/dim: {}",
             a.shader_f64,
             a.max_storage_buffer_binding_size,
             a.max_buffer_size,
             a.max_compute_workgroups_per_dimension
         );
-        println!("  hardware: {}", a.hardware);
+        let _ = writeln!(o, "  hardware: {}", a.hardware);
     }
     let auto = adapters.iter().find(|a| a.hardware);
-    match auto {
-        Some(a) => println!("auto picks: gpu ({})", a.name),
-        None => println!(
+    let _ = match auto {
+        Some(a) => writeln!(o, "auto picks: gpu ({})", a.name),
+        None => writeln!(
+            o,
             "auto picks: cpu ({}, {} threads); software adapters run only with --backend gpu",
             backend::cpu_name(),
             rayon::current_num_threads()
         ),
-    }
+    };
+    std::io::Write::write_all(&mut std::io::stdout().lock(), o.as_bytes())?;
     Ok(())
 }
 
