@@ -259,45 +259,53 @@ impl OrbitParams {
             OrbitModel::Coupled => DVector::from_vec(vec![param, x0, v0, x20, v20, omega]),
         }
     }
-    /// Seeds: harmonic-balance solutions at each grid value, converged by Newton.
+    /// Seeds: harmonic-balance solutions at each grid value, converged by Newton (the grid
+    /// values in parallel; the order of the result does not depend on the threads).
     fn seeds(&self, grid: &[f64]) -> Vec<DVector<f64>> {
+        use rayon::prelude::*;
         let bt = 0.75 * self.beta;
         let f = |z: &DVector<f64>| self.eval(z);
-        let mut out = Vec::new();
-        for &g in grid {
-            let guesses: Vec<DVector<f64>> = match self.model {
-                OrbitModel::Forced => {
-                    let fp = ForcedParams {
-                        f0: self.f0,
-                        q_inv: self.q_inv,
-                        beta_tilde: bt,
-                    };
-                    fp.solve(g)
-                        .into_iter()
-                        .map(|a| self.guess(g, g, a, fp.lag(g, a), 0.0, 0.0))
-                        .collect()
-                }
-                _ => {
-                    let hp = self.phase_params();
-                    hp.solve(g)
-                        .into_iter()
-                        .map(|s| {
-                            let (a2, psi2) = if self.coupled() {
-                                hp.mode2(s.frequency, s.amplitude)
-                            } else {
-                                (0.0, 0.0)
-                            };
-                            self.guess(g, s.frequency, s.amplitude, g, a2, g - psi2)
-                        })
-                        .collect()
-                }
-            };
-            for gz in guesses {
-                if let Some(z) = solve_at(&f, &gz, 1e-12) {
-                    if self.accept(&z) && !out.iter().any(|o: &DVector<f64>| self.same(o, &z)) {
-                        out.push(z);
+        let per_value: Vec<Vec<DVector<f64>>> = grid
+            .par_iter()
+            .map(|&g| {
+                let guesses: Vec<DVector<f64>> = match self.model {
+                    OrbitModel::Forced => {
+                        let fp = ForcedParams {
+                            f0: self.f0,
+                            q_inv: self.q_inv,
+                            beta_tilde: bt,
+                        };
+                        fp.solve(g)
+                            .into_iter()
+                            .map(|a| self.guess(g, g, a, fp.lag(g, a), 0.0, 0.0))
+                            .collect()
                     }
-                }
+                    _ => {
+                        let hp = self.phase_params();
+                        hp.solve(g)
+                            .into_iter()
+                            .map(|s| {
+                                let (a2, psi2) = if self.coupled() {
+                                    hp.mode2(s.frequency, s.amplitude)
+                                } else {
+                                    (0.0, 0.0)
+                                };
+                                self.guess(g, s.frequency, s.amplitude, g, a2, g - psi2)
+                            })
+                            .collect()
+                    }
+                };
+                guesses
+                    .iter()
+                    .filter_map(|gz| solve_at(&f, gz, 1e-12))
+                    .filter(|z| self.accept(z))
+                    .collect()
+            })
+            .collect();
+        let mut out: Vec<DVector<f64>> = Vec::new();
+        for z in per_value.into_iter().flatten() {
+            if !out.iter().any(|o| self.same(o, &z)) {
+                out.push(z);
             }
         }
         out
