@@ -64,6 +64,16 @@ fn rel_spread(lo: f64, hi: f64) -> f64 {
     }
 }
 
+/// The fraction of the shorter of two intervals [lo1, hi1], [lo2, hi2] that both cover.
+fn overlap<F: Real>(lo1: F, hi1: F, lo2: F, hi2: F) -> f64 {
+    let (lo1, hi1, lo2, hi2) = (lo1.to_f64(), hi1.to_f64(), lo2.to_f64(), hi2.to_f64());
+    let shorter = (hi1 - lo1).min(hi2 - lo2);
+    if !(shorter > 0.0) {
+        return 0.0;
+    }
+    ((hi1.min(hi2) - lo1.max(lo2)) / shorter).max(0.0)
+}
+
 /// Observables of a finished trajectory; `settle_tol` is the spread tolerance of status `ok`.
 pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
     let g = |v: F| v.to_f64();
@@ -85,7 +95,14 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
         Status::Unsettled
     } else if spread <= settle_tol {
         Status::Ok
-    } else if s2 > 10.0 * settle_tol && s2 >= 0.5 * s1 {
+    } else if s2 > 10.0 * settle_tol
+        && s2 >= 0.5 * s1
+        && overlap(t.rmin1, t.rmax1, t.rmin2, t.rmax2) >= 0.5
+        && overlap(t.amin1, t.amax1, t.amin2, t.amax2) >= 0.5
+    {
+        // Not shrinking, and both halves range over the same values: non-periodic motion. A
+        // slow monotone drift (a trajectory still settling) has halves that follow each other
+        // instead of overlapping, and stays `unsettled`.
         Status::Irregular
     } else {
         Status::Unsettled

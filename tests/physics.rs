@@ -177,3 +177,42 @@ fn harmonic_balance_branch_count_for_the_fig2_set() {
         assert!(r1.abs() < 1e-10 && r2.abs() < 1e-10);
     }
 }
+
+#[test]
+fn slow_settling_is_unsettled_and_chaotic_forcing_is_irregular() {
+    let status = |cfg: &SweepConfig| -> Vec<Status> {
+        let inputs = chunk_inputs(cfg, 0, cfg.n_trajectories());
+        cpu::run_chunk::<f64>(cfg, &inputs)
+            .iter()
+            .map(|o| o.status)
+            .collect()
+    };
+    // φ0 = 0.01π drifts slowly towards its orbit (it needs t ≈ 7000): at t = 3000 the two halves
+    // of the measurement follow each other rather than overlap.
+    let slow = config(
+        Model::SelfSustained,
+        &[(Input::Phi0, "0.01pi")],
+        0.01,
+        3000.0,
+        200.0,
+    );
+    assert_eq!(status(&slow), vec![Status::Unsettled]);
+    // Strongly forced Duffing (Q⁻¹ = 0.05, β = 1): f0 = 7.5 at Ω = 1 and f0 = 10 at Ω = 0.8 stay
+    // non-periodic, their neighbours lock.
+    let forced = config(
+        Model::Forced,
+        &[
+            (Input::QInv, "0.05"),
+            (Input::Beta, "1"),
+            (Input::F0, "7.5,10"),
+            (Input::OmegaDrive, "0.8,1"),
+        ],
+        0.01,
+        2000.0,
+        400.0,
+    );
+    assert_eq!(
+        status(&forced),
+        vec![Status::Ok, Status::Irregular, Status::Irregular, Status::Ok]
+    );
+}
