@@ -41,6 +41,8 @@ use crate::layout::{MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, 
 pub const TWO_PI: f64 = std::f64::consts::TAU;
 
 /// cos(2πk/NFIT) and sin(2πk/NFIT), k = 0…15 (the WGSL gets the same literals from `shaders.rs`).
+/// The literals are the computed f64 values bit for bit (some equal 1/√2, hence the allow).
+#[allow(clippy::approx_constant)]
 pub const BASIS_COS: [f64; NFIT] = [
     1.0,
     0.9238795325112867,
@@ -59,6 +61,7 @@ pub const BASIS_COS: [f64; NFIT] = [
     0.7071067811865474,
     0.9238795325112865,
 ];
+#[allow(clippy::approx_constant)]
 pub const BASIS_SIN: [f64; NFIT] = [
     0.0,
     0.3826834323650898,
