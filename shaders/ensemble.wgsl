@@ -328,7 +328,7 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
             peak = max(peak, abs(m.x));
         }
         if fit {
-            u = u + du;
+            u += du;
         }
         nloc += 1u;
         k += 1u;

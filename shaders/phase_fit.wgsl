@@ -125,7 +125,7 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, xs: f32, fs: f32, x
     let tnow = tsl;
     let tc_now = half * (sample_time(t, m - 1u) + sample_time(t, m));
     var span = tnow - sample_time(t, n);
-    if (*t).count >= n + m + 1u {
+    if (*t).count > n + m {
         span = tc_now - half * (sample_time(t, n + m - 1u) + sample_time(t, n + m));
     }
     let slot_phase = TWO_PI / f32(NFIT);

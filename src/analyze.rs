@@ -131,7 +131,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         scalar("--max-step", &a.max_step, if exact { 0.05 } else { 0.01 })?,
     )?;
     let steps = scalar("--steps-per-period", &a.steps_per_period, 4096.0)?;
-    if !(steps >= 64.0 && steps <= 1e6 && steps.fract() == 0.0) {
+    if !((64.0..=1e6).contains(&steps) && steps.fract() == 0.0) {
         return Err(Error::invalid(
             "--steps-per-period",
             steps,
@@ -379,7 +379,7 @@ fn multiple_scales_cmd(a: &MsArgs) -> Result<()> {
         ));
     }
     let points = scalar("--points", &a.points, 400.0)?;
-    if !(points >= 2.0 && points <= 1e6 && points.fract() == 0.0) {
+    if !((2.0..=1e6).contains(&points) && points.fract() == 0.0) {
         return Err(Error::invalid(
             "--points",
             points,

@@ -241,7 +241,7 @@ fn check_input(i: Input, vals: &[f64]) -> Result<()> {
     for &v in vals {
         match i {
             Input::QInv | Input::Q2Inv if v < 0.0 => return bad(v, "must be ≥ 0"),
-            Input::OmegaDrive if !(v >= 0.2 && v <= 10.0) => {
+            Input::OmegaDrive if !(0.2..=10.0).contains(&v) => {
                 return bad(v, "must be in [0.2, 10] (the phase fit's band)")
             }
             Input::Omega2 if v <= 0.0 => return bad(v, "must be > 0"),

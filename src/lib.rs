@@ -3,7 +3,12 @@
 //! kernels' Rust twins, with a sliding one-period phase fit per trajectory.
 //!
 //! Data flows one way: CLI → [`config`] → [`sweep::grid`] → [`backend`] ([`gpu`] or [`cpu`]
-//! over [`kernels`]) → [`observables`] → [`output`].
+//! over [`kernels`]) → [`observables`] → [`output`]. Beside the engine: [`analysis`] (the theory,
+//! f64 on the host) behind `duffsweep analyze` ([`analyze`]), and [`reproduce`], which turns engine
+//! and analysis into the paper's figures through [`plot`].
+
+// `!(x > 0.0)` is how validation rejects NaN along with the out-of-range values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod analysis;
 pub mod analyze;

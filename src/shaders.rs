@@ -28,11 +28,11 @@ pub fn constants_wgsl() -> String {
         |s: &mut String, name: &str, v: u32| s.push_str(&format!("const {name}: u32 = {v}u;\n"));
     u(&mut s, "NFIT", NFIT as u32);
     u(&mut s, "RING_LEN", RING_LEN as u32);
-    u(&mut s, "RING_X", RING_X as u32);
-    u(&mut s, "RING_F", RING_F as u32);
-    u(&mut s, "RING_X2", RING_X2 as u32);
-    u(&mut s, "RING_DB", RING_DB as u32);
-    u(&mut s, "RING_T", RING_T as u32);
+    u(&mut s, "RING_X", RING_X);
+    u(&mut s, "RING_F", RING_F);
+    u(&mut s, "RING_X2", RING_X2);
+    u(&mut s, "RING_DB", RING_DB);
+    u(&mut s, "RING_T", RING_T);
     u(&mut s, "NTIME", NTIME as u32);
     u(&mut s, "WORKGROUP_SIZE", WORKGROUP_SIZE);
     u(&mut s, "MODEL_FORCED", MODEL_FORCED);

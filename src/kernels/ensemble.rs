@@ -350,7 +350,7 @@ pub fn free_steps<F: Real>(
             peak = peak.max(m.x.abs());
         }
         if fit {
-            u = u + du;
+            u += du;
         }
         nloc += 1;
         k += 1;

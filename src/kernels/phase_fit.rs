@@ -237,7 +237,7 @@ pub fn fit_push<F: Real>(
     let tnow = tsl;
     let tc_now = half * (sample_time(t, m - 1) + sample_time(t, m));
     let mut span = tnow - sample_time(t, n);
-    if t.count >= n + m + 1 {
+    if t.count > n + m {
         span = tc_now - half * (sample_time(t, n + m - 1) + sample_time(t, n + m));
     }
     let slot_phase = c::<F>(TWO_PI) / F::from_f64(NFIT as f64);

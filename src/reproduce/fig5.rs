@@ -191,7 +191,7 @@ pub fn run(o: &Opts) -> Result<Vec<Check>> {
         Style::Solid,
         (0, 0, 0),
         ws.iter()
-            .filter(|&&w| w >= 60.0 && w <= 67.5)
+            .filter(|&&w| (60.0..=67.5).contains(&w))
             .map(|&w| (w, gap::sin_phi0(w, omega2, 0.0, s, nu).min(1.6)))
             .collect(),
     ));
