@@ -411,7 +411,10 @@ fn grid_points(
 /// Traces the whole curve through `z0`: both directions, joined (or one loop if closed).
 pub fn trace(f: &Eval, z0: &DVector<f64>, o: &Opts, grid: &[f64]) -> Curve {
     let (mut fwd, end) = trace_one(f, z0, 1.0, o, grid);
-    fwd[0].on_grid = grid.contains(&z0[0]);
+    // (empty when F cannot be evaluated at the seed)
+    if let Some(p) = fwd.first_mut() {
+        p.on_grid = grid.contains(&z0[0]);
+    }
     if end == End::Closed {
         return Curve {
             points: fwd,

@@ -74,7 +74,6 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
     let dots = ens.run(
         Model::SelfSustained,
         &[(Input::Phi0, list(&grid)), (Input::X0, "1".into())],
-        None,
     )?;
 
     // Deviations per φ0: from the exact orbit (nearest, if several) and from HB.
@@ -203,9 +202,17 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
 
     // The figure.
     let per_branches = branches_xy(&per, |r| {
-        (r.param, r.orbit.frequency, r.orbit.amplitude, r.branch)
+        (
+            r.param,
+            r.orbit.frequency,
+            r.orbit.amplitude,
+            r.branch,
+            r.stable,
+        )
     });
-    let hb_branches = branches_xy(&hbr, |r| (r.param, r.frequency, r.amplitude, r.branch));
+    let hb_branches = branches_xy(&hbr, |r| {
+        (r.param, r.frequency, r.amplitude, r.branch, r.stable)
+    });
     let panel = |title: &str, xl: &str, yl: &str, pick: &dyn Fn(f64, f64, f64) -> (f64, f64)| {
         let mut p = Panel {
             title: title.into(),
@@ -213,7 +220,7 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
             y_label: yl.into(),
             ..Default::default()
         };
-        for b in &hb_branches {
+        for (_, b) in &hb_branches {
             p.series.push(Series::new(
                 Some("harmonic balance, eq. (algeb)"),
                 Style::Solid,
@@ -227,7 +234,7 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
             BLUE,
             ms.iter().map(|&(x, w, a)| pick(x, w, a)).collect(),
         ));
-        for b in &per_branches {
+        for (_, b) in &per_branches {
             let mut s = Series::new(
                 Some("exact periodic orbits"),
                 Style::Solid,
@@ -275,20 +282,20 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
     Ok(checks)
 }
 
-/// Splits rows into branches of (parameter, Ω, A), in row order.
-pub fn branches_xy<T>(
-    rows: &[T],
-    f: impl Fn(&T) -> (f64, f64, f64, usize),
-) -> Vec<Vec<(f64, f64, f64)>> {
-    let mut out: Vec<Vec<(f64, f64, f64)>> = Vec::new();
+/// One branch: its (inferred or computed) stability and its (parameter, Ω, A) points.
+pub type Branch = (bool, Vec<(f64, f64, f64)>);
+
+/// Splits rows into branches, in row order; `f` gives (parameter, Ω, A, branch id, stable).
+pub fn branches_xy<T>(rows: &[T], f: impl Fn(&T) -> (f64, f64, f64, usize, bool)) -> Vec<Branch> {
+    let mut out: Vec<Branch> = Vec::new();
     let mut last = usize::MAX;
     for r in rows {
-        let (x, w, a, b) = f(r);
+        let (x, w, a, b, st) = f(r);
         if b != last {
-            out.push(Vec::new());
+            out.push((st, Vec::new()));
             last = b;
         }
-        out.last_mut().unwrap().push((x, w, a));
+        out.last_mut().unwrap().1.push((x, w, a));
     }
     out
 }

@@ -138,7 +138,6 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
                         (Input::X2_0, format!("{:?}", y[2])),
                         (Input::V2_0, format!("{:?}", y[3])),
                     ],
-                    None,
                 )?;
                 dots.extend(d.into_iter().map(|d| (k, d)));
             }
@@ -152,7 +151,6 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
                 (Input::X0, format!("{x0:?}")),
                 (Input::X2_0, format!("{x20:?}")),
             ],
-            None,
         )?;
         dots.extend(d.into_iter().map(|d| (k, d)));
     }
@@ -396,12 +394,18 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
     }
 
     // The figure: (a)–(c) as in the paper, (d)–(f) close-ups.
-    let hb_br = branches_xy(&hbr, |r| (r.param, r.frequency, r.amplitude, r.branch));
-    let hb_stable = branch_stability(&hbr, |r| (r.branch, r.stable));
-    let per_br = branches_xy(&per, |r| {
-        (r.param, r.orbit.frequency, r.orbit.amplitude, r.branch)
+    let hb_br = branches_xy(&hbr, |r| {
+        (r.param, r.frequency, r.amplitude, r.branch, r.stable)
     });
-    let per_stable = branch_stability(&per, |r| (r.branch, r.stable));
+    let per_br = branches_xy(&per, |r| {
+        (
+            r.param,
+            r.orbit.frequency,
+            r.orbit.amplitude,
+            r.branch,
+            r.stable,
+        )
+    });
     let in_main = |p: f64| main.iter().any(|m| (m - p).abs() < 1e-12);
     let panel = |title: &str,
                  xl: &str,
@@ -420,7 +424,7 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
             y_range: yr,
             ..Default::default()
         };
-        for (b, st) in hb_br.iter().zip(&hb_stable) {
+        for (st, b) in &hb_br {
             p.series.push(Series::new(
                 Some(if *st {
                     "eqs. (algebres), stable"
@@ -433,7 +437,7 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
             ));
         }
         if refined {
-            for (b, st) in per_br.iter().zip(&per_stable) {
+            for (st, b) in &per_br {
                 let mut s = Series::new(
                     Some("exact periodic orbits"),
                     if *st { Style::Solid } else { Style::Dotted },
@@ -546,18 +550,4 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
     };
     render(&fig, &o.out.join(tag))?;
     Ok(checks)
-}
-
-/// The stability flag of each branch, in the order `branches_xy` yields the branches.
-fn branch_stability<T>(rows: &[T], f: impl Fn(&T) -> (usize, bool)) -> Vec<bool> {
-    let mut v = Vec::new();
-    let mut last = usize::MAX;
-    for r in rows {
-        let (b, st) = f(r);
-        if b != last {
-            v.push(st);
-            last = b;
-        }
-    }
-    v
 }

@@ -124,19 +124,14 @@ impl Ensemble {
             quiet,
         }
     }
-    /// Runs the Cartesian product of `ranges` (other inputs at the model's defaults).
-    pub fn run(
-        &mut self,
-        model: Model,
-        ranges: &[(Input, String)],
-        t_end: Option<f64>,
-    ) -> Result<Vec<Dot>> {
+    /// Runs the Cartesian product of `ranges` (other inputs and the times at the model's defaults).
+    pub fn run(&mut self, model: Model, ranges: &[(Input, String)]) -> Result<Vec<Dot>> {
         let inp = SweepInputs {
             model: Some(model),
             ranges: ranges.iter().map(|(i, s)| (*i, Some(s.clone()))).collect(),
             beta_tilde: None,
             dt: None,
-            t_end: t_end.map(|t| format!("{t:?}")),
+            t_end: None,
             t_measure: None,
             settle_tol: None,
             method: None,
