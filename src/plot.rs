@@ -46,6 +46,9 @@ impl Series {
     }
 }
 
+/// An arrow: from, to (data coordinates) and its RGB colour.
+pub type Arrow = ((f64, f64), (f64, f64), (u8, u8, u8));
+
 /// One panel (axes).
 #[derive(Clone, Debug, Default)]
 pub struct Panel {
@@ -53,8 +56,8 @@ pub struct Panel {
     pub x_label: String,
     pub y_label: String,
     pub series: Vec<Series>,
-    /// Arrows (from, to) in data coordinates.
-    pub arrows: Vec<((f64, f64), (f64, f64), (u8, u8, u8))>,
+    /// Arrows (from, to, colour) in data coordinates.
+    pub arrows: Vec<Arrow>,
     pub x_range: Option<(f64, f64)>,
     pub y_range: Option<(f64, f64)>,
     /// Text lines drawn in the panel's top-left corner.

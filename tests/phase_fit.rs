@@ -119,7 +119,7 @@ fn tracks_a_frequency_step_within_a_few_periods() {
         ph.cos()
     };
     let (_, _, hist) = drive(MODEL_SELF_SUSTAINED, 1.0, &sig, ts + 12.0 * TWO_PI / w2);
-    let before = hist.iter().filter(|(s, _)| *s < ts).next_back().unwrap().1;
+    let before = hist.iter().rfind(|(s, _)| *s < ts).unwrap().1;
     assert!((before - w1).abs() < 1e-9, "before the step: {before}");
     let settle = ts + 5.0 * TWO_PI / w2;
     for &(s, r) in hist.iter().filter(|(s, _)| *s > settle) {

@@ -334,6 +334,9 @@ fn locate_fold(ctx: &Ctx, w: &DVector<f64>, t: &DVector<f64>, h: f64) -> Option<
     })
 }
 
+/// One end of a monotone piece: (arclength, solution).
+type PieceEnd = (f64, DVector<f64>);
+
 /// The solutions at the requested parameter values strictly inside one monotone piece of a
 /// step, between arclengths a and b from (w, t) with solutions za, zb, in arclength order. Fast
 /// path: Newton at fixed parameter from the chord, accepted only if it stays near the chord;
@@ -343,7 +346,7 @@ fn grid_points(
     ctx: &Ctx,
     w: &DVector<f64>,
     t: &DVector<f64>,
-    piece: &((f64, DVector<f64>), (f64, DVector<f64>)),
+    piece: &(PieceEnd, PieceEnd),
     grid: &[f64],
 ) -> Vec<Point> {
     let ((a, za), (b, zb)) = piece;

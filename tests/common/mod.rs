@@ -2,6 +2,8 @@
 //! `DUFFSWEEP_REQUIRE_GPU=1`), configs from flag-like pairs, elementwise comparison with a report
 //! of the worst trajectory, and artifacts under `target/test-artifacts/` on failure.
 #![allow(dead_code)]
+// `!(x <= y)` also catches NaN, which must count as the worst element.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use duffsweep::config::{SweepConfig, SweepInputs};
 use duffsweep::gpu::{GpuContext, GpuEnsemble};
