@@ -5,20 +5,28 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use duffsweep::backend::Engine;
 use duffsweep::bench::{bench_config, measure};
 use duffsweep::config::Precision;
+use duffsweep::cpu::Simd;
 use duffsweep::models::Model;
 
 fn cpu(c: &mut Criterion) {
     let (n, steps) = (4096, 6000);
     let mut g = c.benchmark_group("cpu");
     g.sample_size(10);
-    for model in [Model::Forced, Model::SelfSustained, Model::Coupled] {
-        for (p, name) in [(Precision::F32, "f32"), (Precision::F64, "f64")] {
-            let cfg = bench_config(model, n, steps, p).expect("bench config");
-            g.throughput(Throughput::Elements((n as u64) * steps as u64));
-            g.bench_function(format!("{}-{name}", model.name()), |b| {
-                let mut e = Engine::Cpu(p);
-                b.iter(|| measure(&mut e, &cfg).expect("run"))
-            });
+    // The lanes loop at every instruction level this CPU runs (AVX2, and AVX-512 where present).
+    let levels = [Simd::Base, Simd::Avx512]
+        .into_iter()
+        .filter(|s| s.available());
+    for simd in levels {
+        for model in [Model::Forced, Model::SelfSustained, Model::Coupled] {
+            for (p, name) in [(Precision::F32, "f32"), (Precision::F64, "f64")] {
+                let cfg = bench_config(model, n, steps, p).expect("bench config");
+                g.throughput(Throughput::Elements((n as u64) * steps as u64));
+                let id = format!("{}-{name}-{}", model.name(), simd.name());
+                g.bench_function(id, |b| {
+                    let mut e = Engine::Cpu(p, simd);
+                    b.iter(|| measure(&mut e, &cfg).expect("run"))
+                });
+            }
         }
     }
     g.finish();

@@ -48,7 +48,7 @@ pub fn sweep(inp: &SweepInputs) -> anyhow::Result<()> {
     })?;
     let precision = match &engine {
         Engine::Gpu(_) => "f32".to_string(),
-        Engine::Cpu(p) => format!("{p:?}").to_lowercase(),
+        Engine::Cpu(p, _) => format!("{p:?}").to_lowercase(),
     };
     let meta = RunMeta {
         program: "duffsweep",
@@ -103,9 +103,8 @@ pub fn info() -> anyhow::Result<()> {
         Some(a) => writeln!(o, "auto picks: gpu ({})", a.name),
         None => writeln!(
             o,
-            "auto picks: cpu ({}, {} threads); software adapters run only with --backend gpu",
-            backend::cpu_name(),
-            rayon::current_num_threads()
+            "auto picks: cpu ({}); software adapters run only with --backend gpu",
+            backend::cpu_description(crate::cpu::Simd::detect())
         ),
     };
     std::io::Write::write_all(&mut std::io::stdout().lock(), o.as_bytes())?;

@@ -5,6 +5,7 @@
 //! `--precision f64` runs on the CPU and says so.
 
 use crate::config::{BackendChoice, Precision, SweepConfig};
+use crate::cpu::Simd;
 use crate::error::{Error, Result};
 use crate::gpu::{self, GpuEnsemble};
 use crate::observables::{observe, Observables};
@@ -13,7 +14,8 @@ use crate::sweep::grid::Inputs;
 
 /// What runs a sweep's chunks.
 pub enum Engine {
-    Cpu(Precision),
+    /// The kernel twins on all cores, with the lanes loop compiled for the given instructions.
+    Cpu(Precision, Simd),
     Gpu(Box<GpuEnsemble>),
 }
 
@@ -21,7 +23,11 @@ fn cpu_info(reason: String) -> DeviceInfo {
     DeviceInfo {
         backend: "cpu".into(),
         name: cpu_name(),
-        api: format!("rayon ({} threads)", rayon::current_num_threads()),
+        api: format!(
+            "rayon ({} threads), {}",
+            rayon::current_num_threads(),
+            Simd::detect().name()
+        ),
         driver: String::new(),
         device_type: "Cpu".into(),
         reason,
@@ -41,10 +47,23 @@ pub fn cpu_name() -> String {
         .unwrap_or_else(|| std::env::consts::ARCH.to_string())
 }
 
+/// The CPU as reports name it: model, threads and the vector instructions of the lanes loop.
+pub fn cpu_description(simd: Simd) -> String {
+    format!(
+        "{} ({} threads, {})",
+        cpu_name(),
+        rayon::current_num_threads(),
+        simd.name()
+    )
+}
+
 /// Chooses the engine for a sweep; the returned reason is printed on stderr by the CLI.
 pub fn select(cfg: &SweepConfig) -> Result<(Engine, DeviceInfo)> {
     match cfg.backend {
-        BackendChoice::Cpu => Ok((Engine::Cpu(cfg.precision), cpu_info("--backend cpu".into()))),
+        BackendChoice::Cpu => Ok((
+            Engine::Cpu(cfg.precision, Simd::detect()),
+            cpu_info("--backend cpu".into()),
+        )),
         BackendChoice::Gpu => {
             let ctx = gpu::GpuContext::open(false)?.ok_or_else(|| {
                 Error::Backend(
@@ -55,7 +74,7 @@ pub fn select(cfg: &SweepConfig) -> Result<(Engine, DeviceInfo)> {
             })?;
             if cfg.precision == Precision::F64 {
                 return Ok((
-                    Engine::Cpu(Precision::F64),
+                    Engine::Cpu(Precision::F64, Simd::detect()),
                     cpu_info(format!(
                         "--precision f64 runs on the CPU: the GPU kernels are f32 (adapter {} not used)",
                         ctx.info.name
@@ -68,7 +87,7 @@ pub fn select(cfg: &SweepConfig) -> Result<(Engine, DeviceInfo)> {
         BackendChoice::Auto => {
             if cfg.precision == Precision::F64 {
                 return Ok((
-                    Engine::Cpu(Precision::F64),
+                    Engine::Cpu(Precision::F64, Simd::detect()),
                     cpu_info(
                         "auto: --precision f64 runs on the CPU (the GPU kernels are f32)".into(),
                     ),
@@ -80,14 +99,14 @@ pub fn select(cfg: &SweepConfig) -> Result<(Engine, DeviceInfo)> {
                     Ok((Engine::Gpu(Box::new(GpuEnsemble::new(ctx)?)), info))
                 }
                 Ok(None) => Ok((
-                    Engine::Cpu(cfg.precision),
+                    Engine::Cpu(cfg.precision, Simd::detect()),
                     cpu_info(
                         "auto: no hardware GPU adapter (software adapters need --backend gpu)"
                             .into(),
                     ),
                 )),
                 Err(e) => Ok((
-                    Engine::Cpu(cfg.precision),
+                    Engine::Cpu(cfg.precision, Simd::detect()),
                     cpu_info(format!("auto: the GPU could not be opened ({e})")),
                 )),
             }
@@ -100,7 +119,7 @@ impl Engine {
     pub fn chunk_len(&self, cfg: &SweepConfig) -> usize {
         let n = cfg.n_trajectories();
         match self {
-            Engine::Cpu(_) => n.clamp(1, 1 << 16),
+            Engine::Cpu(..) => n.clamp(1, 1 << 16),
             Engine::Gpu(g) => g.max_chunk().min(n).max(1),
         }
     }
@@ -108,8 +127,12 @@ impl Engine {
     /// Runs one chunk of trajectories and returns their observables.
     pub fn run_chunk(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<Vec<Observables>> {
         match self {
-            Engine::Cpu(Precision::F32) => Ok(crate::cpu::run_chunk::<f32>(cfg, inputs)),
-            Engine::Cpu(Precision::F64) => Ok(crate::cpu::run_chunk::<f64>(cfg, inputs)),
+            Engine::Cpu(Precision::F32, simd) => {
+                Ok(crate::cpu::run_chunk_with::<f32>(*simd, cfg, inputs))
+            }
+            Engine::Cpu(Precision::F64, simd) => {
+                Ok(crate::cpu::run_chunk_with::<f64>(*simd, cfg, inputs))
+            }
             Engine::Gpu(g) => {
                 let trajs = g.run(cfg, inputs)?;
                 Ok(trajs.iter().map(|t| observe(t, cfg.settle_tol)).collect())

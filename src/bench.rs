@@ -1,8 +1,9 @@
 //! Throughput measurement shared by `duffsweep bench` and `benches/throughput.rs`:
 //! trajectory-steps per second per model × backend × precision, with the device name.
 
-use crate::backend::{cpu_name, Engine};
+use crate::backend::{cpu_description, Engine};
 use crate::config::{BackendChoice, Precision, SweepConfig, SweepInputs};
+use crate::cpu::Simd;
 use crate::error::Result;
 use crate::gpu::{GpuContext, GpuEnsemble};
 use crate::models::{Input, Model};
@@ -75,20 +76,29 @@ pub fn run_report(n: usize, steps: u32, backends: &str, report: &Path) -> Result
     for b in backends.split(',').map(str::trim) {
         match b {
             "cpu" => {
-                for m in models {
+                // The best vector instructions this CPU has, and the build's own where those
+                // differ, so the report shows what the run-time choice gains.
+                let mut levels = vec![Simd::detect()];
+                if levels[0] != Simd::Base {
+                    levels.push(Simd::Base);
+                }
+                for (simd, m) in levels
+                    .iter()
+                    .flat_map(|&s| models.iter().map(move |&m| (s, m)))
+                {
                     for (p, pn) in [(Precision::F32, "f32"), (Precision::F64, "f64")] {
                         let cfg = bench_config(m, n, steps, p)?;
-                        let mut e = Engine::Cpu(p);
+                        let mut e = Engine::Cpu(p, simd);
                         let (rate, s) = measure(&mut e, &cfg)?;
-                        eprintln!("cpu {} {pn}: {rate:.3e} trajectory-steps/s", m.name());
+                        eprintln!(
+                            "cpu ({}) {} {pn}: {rate:.3e} trajectory-steps/s",
+                            simd.name(),
+                            m.name()
+                        );
                         rows.push(BenchRow {
                             model: m.name(),
                             backend: "cpu".into(),
-                            device: format!(
-                                "{} ({} threads)",
-                                cpu_name(),
-                                rayon::current_num_threads()
-                            ),
+                            device: cpu_description(simd),
                             precision: pn,
                             trajectories: n,
                             steps,

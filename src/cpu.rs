@@ -7,6 +7,11 @@
 //! own `Traj`. Every lane does exactly the arithmetic of `ensemble::advance` (the divergence test
 //! is `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for
 //! bit (tested in tests/gpu_twin.rs).
+//!
+//! The build targets x86-64-v3 (AVX2, `.cargo/config.toml`); where the CPU also has AVX-512 the
+//! same lanes loop, compiled a second time with AVX-512 enabled and on twice as many lanes, is
+//! chosen at run time ([`Simd`]). Vector width changes no arithmetic (Rust does not contract
+//! a·b + c into FMA), so both paths give the same bits.
 
 use crate::config::{Method, SweepConfig};
 use crate::kernels::ensemble::{init_traj, run_steps, sample_clock, Sim, Traj};
@@ -19,11 +24,71 @@ use crate::observables::{observe, Observables};
 use crate::sweep::grid::{initial, traj_params, Inputs};
 use rayon::prelude::*;
 
-/// Lanes per group: 16 (f32) or 8 (f64), two AVX2 registers' worth. Measured on the 2-core EPYC
-/// (whole forced `sweep`, 65,536 × 20,000 steps): f32 with 16 lanes 3.4–3.6 s, with 32 lanes
-/// 3.8–3.9 s; f64 with 8 lanes 5.8 s, with 16 lanes 8.0 s.
+/// Lanes per group on the AVX2 path: 16 (f32) or 8 (f64), two AVX2 registers' worth. Measured
+/// on the 2-core EPYC (whole forced `sweep`, 65,536 × 20,000 steps): f32 with 16 lanes 3.4–3.6 s,
+/// with 32 lanes 3.8–3.9 s; f64 with 8 lanes 5.8 s, with 16 lanes 8.0 s.
 pub const LANES_F32: usize = 16;
 pub const LANES_F64: usize = 8;
+/// Lanes per group on the AVX-512 path: two AVX-512 registers' worth.
+pub const LANES_F32_AVX512: usize = 32;
+pub const LANES_F64_AVX512: usize = 16;
+
+/// The vector instruction set the lanes loop runs with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Simd {
+    /// What the build targets (AVX2 with the repository's `.cargo/config.toml`).
+    Base,
+    /// AVX-512 (F, VL, DQ, BW), when the CPU has it.
+    Avx512,
+}
+
+impl Simd {
+    /// The best level this CPU supports; `DUFFSWEEP_CPU_SIMD=base` (or `avx2`) forces the
+    /// build's own level, for comparisons.
+    pub fn detect() -> Simd {
+        static LEVEL: std::sync::OnceLock<Simd> = std::sync::OnceLock::new();
+        *LEVEL.get_or_init(|| {
+            let forced_base = std::env::var("DUFFSWEEP_CPU_SIMD")
+                .map(|v| matches!(v.to_ascii_lowercase().as_str(), "base" | "avx2"))
+                .unwrap_or(false);
+            if !forced_base && Simd::Avx512.available() {
+                Simd::Avx512
+            } else {
+                Simd::Base
+            }
+        })
+    }
+
+    /// Whether this CPU can run this level.
+    pub fn available(self) -> bool {
+        match self {
+            Simd::Base => true,
+            Simd::Avx512 => avx512_available(),
+        }
+    }
+
+    /// Its name, as the metadata and `duffsweep info` print it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Simd::Avx512 => "AVX-512",
+            Simd::Base if cfg!(target_feature = "avx2") => "AVX2",
+            Simd::Base => "baseline SIMD",
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+fn avx512_available() -> bool {
+    is_x86_feature_detected!("avx512f")
+        && is_x86_feature_detected!("avx512vl")
+        && is_x86_feature_detected!("avx512dq")
+        && is_x86_feature_detected!("avx512bw")
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn avx512_available() -> bool {
+    false
+}
 
 /// The twin's run-wide settings for a sweep.
 pub fn sim_for<F: Real>(cfg: &SweepConfig) -> Sim<F> {
@@ -65,7 +130,9 @@ fn lanes_of<F: Real, const L: usize>(v: &[F]) -> Lanes<F, L> {
     Lanes(a)
 }
 
-/// Integrates up to `L` trajectories side by side over the whole run (see the module doc).
+/// Integrates up to `L` trajectories side by side over the whole run (see the module doc), with
+/// the build's own vector instructions.
+#[inline(always)]
 pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Traj<F>> {
     // The model's and method's branches in the step fold away when they are constants.
     match (
@@ -79,6 +146,43 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
     }
 }
 
+/// [`run_group`] compiled with AVX-512 enabled; everything it calls on the hot path is
+/// `#[inline(always)]`, so the whole lanes loop is generated for AVX-512.
+///
+/// Calling it needs `unsafe` outside AVX-512 code: the CPU must have AVX-512 F, VL, DQ and BW
+/// ([`Simd::Avx512`]`.available()`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw")]
+fn run_group_avx512<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Traj<F>> {
+    run_group::<F, L>(cfg, inputs)
+}
+
+/// Integrates up to `L` trajectories side by side with the lanes loop compiled for `simd`.
+///
+/// # Panics
+/// If this CPU cannot run `simd`.
+pub fn run_group_with<F: Real, const L: usize>(
+    simd: Simd,
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+) -> Vec<Traj<F>> {
+    assert!(
+        simd.available(),
+        "{} is not available on this CPU",
+        simd.name()
+    );
+    match simd {
+        Simd::Base => run_group::<F, L>(cfg, inputs),
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the CPU has the features, checked just above. The crate's only unsafe.
+        #[allow(unsafe_code)]
+        Simd::Avx512 => unsafe { run_group_avx512::<F, L>(cfg, inputs) },
+        #[cfg(not(target_arch = "x86_64"))]
+        Simd::Avx512 => unreachable!(),
+    }
+}
+
+#[inline(always)]
 fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     cfg: &SweepConfig,
     inputs: &[Inputs],
@@ -224,28 +328,48 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     trajs
 }
 
-/// Final states of a chunk of trajectories, groups of lanes in parallel.
+/// Final states of a chunk of trajectories, groups of lanes in parallel, with the best vector
+/// instructions this CPU has ([`Simd::detect`]).
 pub fn run_chunk_states<F: Real>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Traj<F>> {
-    let lanes = if F::NAME == "f32" {
-        LANES_F32
-    } else {
-        LANES_F64
+    run_chunk_states_with::<F>(Simd::detect(), cfg, inputs)
+}
+
+/// Final states of a chunk of trajectories with the lanes loop compiled for `simd`.
+pub fn run_chunk_states_with<F: Real>(
+    simd: Simd,
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+) -> Vec<Traj<F>> {
+    let f32 = F::NAME == "f32";
+    let lanes = match (simd, f32) {
+        (Simd::Base, true) => LANES_F32,
+        (Simd::Base, false) => LANES_F64,
+        (Simd::Avx512, true) => LANES_F32_AVX512,
+        (Simd::Avx512, false) => LANES_F64_AVX512,
     };
     inputs
         .par_chunks(lanes)
-        .flat_map_iter(|g| {
-            if F::NAME == "f32" {
-                run_group::<F, LANES_F32>(cfg, g)
-            } else {
-                run_group::<F, LANES_F64>(cfg, g)
-            }
+        .flat_map_iter(|g| match (simd, f32) {
+            (Simd::Base, true) => run_group_with::<F, LANES_F32>(simd, cfg, g),
+            (Simd::Base, false) => run_group_with::<F, LANES_F64>(simd, cfg, g),
+            (Simd::Avx512, true) => run_group_with::<F, LANES_F32_AVX512>(simd, cfg, g),
+            (Simd::Avx512, false) => run_group_with::<F, LANES_F64_AVX512>(simd, cfg, g),
         })
         .collect()
 }
 
-/// Observables of a chunk of trajectories.
+/// Observables of a chunk of trajectories, with the best vector instructions this CPU has.
 pub fn run_chunk<F: Real>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Observables> {
-    run_chunk_states::<F>(cfg, inputs)
+    run_chunk_with::<F>(Simd::detect(), cfg, inputs)
+}
+
+/// Observables of a chunk of trajectories with the lanes loop compiled for `simd`.
+pub fn run_chunk_with<F: Real>(
+    simd: Simd,
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+) -> Vec<Observables> {
+    run_chunk_states_with::<F>(simd, cfg, inputs)
         .iter()
         .map(|t| observe(t, cfg.settle_tol))
         .collect()

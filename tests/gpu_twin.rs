@@ -185,26 +185,43 @@ fn one_diverging_trajectory_does_not_spoil_the_others() {
 
 #[test]
 fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
+    // Both compilations of the lanes loop: the build's own (AVX2) and AVX-512 where the CPU has it.
+    let levels: Vec<cpu::Simd> = [cpu::Simd::Base, cpu::Simd::Avx512]
+        .into_iter()
+        .filter(|s| {
+            let ok = s.available();
+            if !ok {
+                eprintln!(
+                    "cpu_lanes: {} not available on this CPU, not tested",
+                    s.name()
+                );
+            }
+            ok
+        })
+        .collect();
     for (name, cfg) in cases() {
         let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
-        let lanes32 = cpu::run_chunk_states::<f32>(&cfg, &inputs);
-        let lanes64 = cpu::run_chunk_states::<f64>(&cfg, &inputs);
-        for (i, inp) in inputs.iter().enumerate() {
-            let s32 = cpu::run_one::<f32>(&cfg, inp);
-            let s64 = cpu::run_one::<f64>(&cfg, inp);
-            assert_eq!(
-                lanes32[i].floats(),
-                s32.floats(),
-                "{name} f32 trajectory {i}"
-            );
-            assert_eq!(lanes32[i].ints(), s32.ints(), "{name} f32 trajectory {i}");
-            assert_eq!(lanes32[i].ring, s32.ring, "{name} f32 trajectory {i}");
-            assert_eq!(
-                lanes64[i].floats(),
-                s64.floats(),
-                "{name} f64 trajectory {i}"
-            );
-            assert_eq!(lanes64[i].ints(), s64.ints(), "{name} f64 trajectory {i}");
+        for &simd in &levels {
+            let name = format!("{name} ({})", simd.name());
+            let lanes32 = cpu::run_chunk_states_with::<f32>(simd, &cfg, &inputs);
+            let lanes64 = cpu::run_chunk_states_with::<f64>(simd, &cfg, &inputs);
+            for (i, inp) in inputs.iter().enumerate() {
+                let s32 = cpu::run_one::<f32>(&cfg, inp);
+                let s64 = cpu::run_one::<f64>(&cfg, inp);
+                assert_eq!(
+                    lanes32[i].floats(),
+                    s32.floats(),
+                    "{name} f32 trajectory {i}"
+                );
+                assert_eq!(lanes32[i].ints(), s32.ints(), "{name} f32 trajectory {i}");
+                assert_eq!(lanes32[i].ring, s32.ring, "{name} f32 trajectory {i}");
+                assert_eq!(
+                    lanes64[i].floats(),
+                    s64.floats(),
+                    "{name} f64 trajectory {i}"
+                );
+                assert_eq!(lanes64[i].ints(), s64.ints(), "{name} f64 trajectory {i}");
+            }
         }
     }
 }
