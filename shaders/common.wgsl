@@ -11,8 +11,8 @@ struct SimParams {
     measure_step: u32,
     total_steps: u32,
     _pad0: u32,
-    dt: f32,
-    omega_lo: f32,
-    omega_hi: f32,
-    diverge_bound: f32,
+    dt: real,
+    omega_lo: real,
+    omega_hi: real,
+    diverge_bound: real,
 }

@@ -9,56 +9,56 @@
 struct Sim {
     model: u32,
     method: u32,
-    dt: f32,
-    omega_lo: f32,
-    omega_hi: f32,
-    diverge_bound: f32,
+    dt: real,
+    omega_lo: real,
+    omega_hi: real,
+    diverge_bound: real,
     measure_step: u32,
     total_steps: u32,
 }
 
 struct Traj {
-    x: f32,
-    v: f32,
-    x2: f32,
-    v2: f32,
-    cd: f32,
-    sd: f32,
-    rc: f32,
-    rs: f32,
-    omega_hat: f32,
-    u: f32,
-    sum_xc: f32,
-    sum_xs: f32,
-    sum_fc: f32,
-    sum_fs: f32,
-    sum_2c: f32,
-    sum_2s: f32,
-    sum_db: f32,
-    acc_xc: f32,
-    acc_xs: f32,
-    acc_fc: f32,
-    acc_fs: f32,
-    acc_2c: f32,
-    acc_2s: f32,
-    acc_db: f32,
-    prev_off: f32,
-    beta_prev: f32,
-    amp: f32,
-    rate: f32,
-    peak: f32,
-    phase_acc: f32,
-    phase_c: f32,
-    time_acc: f32,
-    time_c: f32,
-    rmin1: f32,
-    rmax1: f32,
-    amin1: f32,
-    amax1: f32,
-    rmin2: f32,
-    rmax2: f32,
-    amin2: f32,
-    amax2: f32,
+    x: real,
+    v: real,
+    x2: real,
+    v2: real,
+    cd: real,
+    sd: real,
+    rc: real,
+    rs: real,
+    omega_hat: real,
+    u: real,
+    sum_xc: real,
+    sum_xs: real,
+    sum_fc: real,
+    sum_fs: real,
+    sum_2c: real,
+    sum_2s: real,
+    sum_db: real,
+    acc_xc: real,
+    acc_xs: real,
+    acc_fc: real,
+    acc_fs: real,
+    acc_2c: real,
+    acc_2s: real,
+    acc_db: real,
+    prev_off: real,
+    beta_prev: real,
+    amp: real,
+    rate: real,
+    peak: real,
+    phase_acc: real,
+    phase_c: real,
+    time_acc: real,
+    time_c: real,
+    rmin1: real,
+    rmax1: real,
+    amin1: real,
+    amax1: real,
+    rmin2: real,
+    rmax2: real,
+    amin2: real,
+    amax2: real,
     head: u32,
     count: u32,
     status: u32,
@@ -69,21 +69,21 @@ struct Traj {
 }
 
 @group(0) @binding(BIND_SIM) var<uniform> sim_params: SimParams;
-@group(0) @binding(BIND_PARAMS) var<storage, read> params: array<f32>;
-@group(0) @binding(BIND_STATE_F) var<storage, read_write> state_f: array<f32>;
+@group(0) @binding(BIND_PARAMS) var<storage, read> params: array<real>;
+@group(0) @binding(BIND_STATE_F) var<storage, read_write> state_f: array<real>;
 @group(0) @binding(BIND_STATE_U) var<storage, read_write> state_u: array<u32>;
-@group(0) @binding(BIND_RINGS) var<storage, read_write> rings: array<f32>;
+@group(0) @binding(BIND_RINGS) var<storage, read_write> rings: array<real>;
 
 // This invocation's trajectory and the SoA stride; the ring stays in storage (coalesced:
 // entry k of consecutive trajectories is contiguous), the twin keeps it in `Traj::ring`.
 var<private> traj_index: u32;
 var<private> traj_stride: u32;
 
-fn ring_get(k: u32) -> f32 {
+fn ring_get(k: u32) -> real {
     return rings[k * traj_stride + traj_index];
 }
 
-fn ring_set(k: u32, v: f32) {
+fn ring_set(k: u32, v: real) {
     rings[k * traj_stride + traj_index] = v;
 }
 
@@ -205,31 +205,32 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_u[SU_FIT_FROM * n + i] = (*t).fit_from;
 }
 
-// WGSL has no isFinite built-in: NaN fails every comparison, ±inf exceeds the largest f32.
+// WGSL has no isFinite built-in: NaN fails every comparison, ±inf exceeds the largest finite
+// value of the float type (REAL_MAX).
 // (The twin uses Rust's `is_finite`, which says the same.)
-fn is_finite(a: f32) -> bool {
-    return abs(a) <= 3.4028234e38;
+fn is_finite(a: real) -> bool {
+    return abs(a) <= REAL_MAX;
 }
 
-fn mech_ok(m1: Mech, bound: f32) -> bool {
+fn mech_ok(m1: Mech, bound: real) -> bool {
     let finite = is_finite(m1.x) && is_finite(m1.v) && is_finite(m1.x2) && is_finite(m1.v2);
     return finite && abs(m1.x) <= bound && abs(m1.x2) <= bound;
 }
 
-fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: Mech, cd0: f32, sd0: f32, step: u32) {
+fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: Mech, cd0: real, sd0: real, step: u32) {
     let dt = sim.dt;
     let w = (*t).omega_hat;
-    let du = w * dt * (f32(NFIT) / TWO_PI);
+    let du = w * dt * (real(NFIT) / TWO_PI);
     let u_old = (*t).u;
     let u_new = u_old + du;
-    var kcross = 1.0;
+    var kcross: real = 1.0;
     while kcross <= u_new {
         let s = (kcross - u_old) / du;
         let xs = hermite(s, dt, m0.x, m0.v, m1.x, m1.v);
         let x2s = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
         let ang = w * dt * s;
-        let fs = cd0 * cos(ang) - sd0 * sin(ang);
-        let ts = (f32((*t).nloc) + s) * dt;
+        let fs = cd0 * rcos(ang) - sd0 * rsin(ang);
+        let ts = (real((*t).nloc) + s) * dt;
         fit_push(t, p, sim, xs, fs, x2s, ts, (1.0 - s) * dt, step);
         kcross += 1.0;
     }
@@ -240,8 +241,8 @@ struct StepOut {
     ok: bool,
     m0: Mech,
     m1: Mech,
-    cd0: f32,
-    sd0: f32,
+    cd0: real,
+    sd0: real,
 }
 
 fn step_traj(t: ptr<function, Traj>, p: TrajParams, sim: Sim) -> StepOut {
@@ -300,7 +301,7 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
     let coupled = sim.model == MODEL_COUPLED;
     let rk4 = sim.method == METHOD_RK4;
     let dt = sim.dt;
-    let du = (*t).omega_hat * dt * (f32(NFIT) / TWO_PI);
+    let du = (*t).omega_hat * dt * (real(NFIT) / TWO_PI);
     let rc = (*t).rc;
     let rs = (*t).rs;
     let fit_from = (*t).fit_from;

@@ -2,23 +2,23 @@
 // right-hand sides of the models.
 
 struct TrajParams {
-    phi0: f32,
-    f0: f32,
-    omega_drive: f32,
-    q_inv: f32,
-    beta: f32,
-    omega2: f32,
-    q2_inv: f32,
-    j1: f32,
-    j2: f32,
+    phi0: real,
+    f0: real,
+    omega_drive: real,
+    q_inv: real,
+    beta: real,
+    omega2: real,
+    q2_inv: real,
+    j1: real,
+    j2: real,
 }
 
 // ẍ1 = f0·drive_c − Q⁻¹ v − x − β x³ + J1 x2
-fn accel1(p: TrajParams, x: f32, v: f32, x2: f32, drive_c: f32) -> f32 {
+fn accel1(p: TrajParams, x: real, v: real, x2: real, drive_c: real) -> real {
     return p.f0 * drive_c - p.q_inv * v - x - p.beta * x * x * x + p.j1 * x2;
 }
 
 // ẍ2 = ω2² (J2 x1 − x2) − ω2 Q2⁻¹ v2
-fn accel2(p: TrajParams, x1: f32, x2: f32, v2: f32) -> f32 {
+fn accel2(p: TrajParams, x1: real, x2: real, v2: real) -> real {
     return p.omega2 * p.omega2 * (p.j2 * x1 - x2) - p.omega2 * p.q2_inv * v2;
 }

@@ -3,33 +3,33 @@
 // (tableaux there).
 
 struct Mech {
-    x: f32,
-    v: f32,
-    x2: f32,
-    v2: f32,
+    x: real,
+    v: real,
+    x2: real,
+    v2: real,
 }
 
-fn rotate(cd: f32, sd: f32, rc: f32, rs: f32) -> vec2<f32> {
-    return vec2<f32>(cd * rc - sd * rs, sd * rc + cd * rs);
+fn rotate(cd: real, sd: real, rc: real, rs: real) -> vec2<real> {
+    return vec2<real>(cd * rc - sd * rs, sd * rc + cd * rs);
 }
 
-fn advance_phasor(cd: f32, sd: f32, rc: f32, rs: f32) -> vec2<f32> {
+fn advance_phasor(cd: real, sd: real, rc: real, rs: real) -> vec2<real> {
     let h = rotate(cd, sd, rc, rs);
     let o = rotate(h.x, h.y, rc, rs);
     let g = (3.0 - (o.x * o.x + o.y * o.y)) * 0.5;
-    return vec2<f32>(o.x * g, o.y * g);
+    return vec2<real>(o.x * g, o.y * g);
 }
 
-fn deriv(p: TrajParams, coupled: bool, m: Mech, dc: f32) -> Mech {
+fn deriv(p: TrajParams, coupled: bool, m: Mech, dc: real) -> Mech {
     let a1 = accel1(p, m.x, m.v, m.x2, dc);
-    var a2 = 0.0;
+    var a2: real = 0.0;
     if coupled {
         a2 = accel2(p, m.x, m.x2, m.v2);
     }
     return Mech(m.v, a1, m.v2, a2);
 }
 
-fn axpy(coupled: bool, m: Mech, h: f32, k: Mech) -> Mech {
+fn axpy(coupled: bool, m: Mech, h: real, k: Mech) -> Mech {
     var x2 = m.x2;
     var v2 = m.v2;
     if coupled {
@@ -39,14 +39,14 @@ fn axpy(coupled: bool, m: Mech, h: f32, k: Mech) -> Mech {
     return Mech(m.x + h * k.x, m.v + h * k.v, x2, v2);
 }
 
-fn rk4_step(p: TrajParams, coupled: bool, dt: f32, m: Mech, c0: f32, ch: f32, c1: f32) -> Mech {
+fn rk4_step(p: TrajParams, coupled: bool, dt: real, m: Mech, c0: real, ch: real, c1: real) -> Mech {
     let half = dt * 0.5;
     let k1 = deriv(p, coupled, m, c0);
     let k2 = deriv(p, coupled, axpy(coupled, m, half, k1), ch);
     let k3 = deriv(p, coupled, axpy(coupled, m, half, k2), ch);
     let k4 = deriv(p, coupled, axpy(coupled, m, dt, k3), c1);
     let w = dt * (1.0 / 6.0);
-    let two = 2.0;
+    let two: real = 2.0;
     var x2 = m.x2;
     var v2 = m.v2;
     if coupled {
@@ -61,7 +61,7 @@ fn rk4_step(p: TrajParams, coupled: bool, dt: f32, m: Mech, c0: f32, ch: f32, c1
     );
 }
 
-fn rk2_step(p: TrajParams, coupled: bool, dt: f32, m: Mech, c0: f32, ch: f32) -> Mech {
+fn rk2_step(p: TrajParams, coupled: bool, dt: real, m: Mech, c0: real, ch: real) -> Mech {
     let half = dt * 0.5;
     let k1 = deriv(p, coupled, m, c0);
     let k2 = deriv(p, coupled, axpy(coupled, m, half, k1), ch);
@@ -70,10 +70,10 @@ fn rk2_step(p: TrajParams, coupled: bool, dt: f32, m: Mech, c0: f32, ch: f32) ->
 
 struct MechStep {
     m: Mech,
-    ph: vec2<f32>,
+    ph: vec2<real>,
 }
 
-fn step_mech(p: TrajParams, coupled: bool, rk4: bool, dt: f32, m0: Mech, cd0: f32, sd0: f32, rc: f32, rs: f32) -> MechStep {
+fn step_mech(p: TrajParams, coupled: bool, rk4: bool, dt: real, m0: Mech, cd0: real, sd0: real, rc: real, rs: real) -> MechStep {
     let h = rotate(cd0, sd0, rc, rs);
     var m1: Mech;
     if rk4 {

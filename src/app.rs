@@ -47,7 +47,7 @@ pub fn sweep(inp: &SweepInputs) -> anyhow::Result<()> {
         sink.write_rows(inputs, obs)
     })?;
     let precision = match &engine {
-        Engine::Gpu(_) => "f32".to_string(),
+        Engine::Gpu(g) => format!("{:?}", g.precision).to_lowercase(),
         Engine::Cpu(p, _) => format!("{p:?}").to_lowercase(),
     };
     let meta = RunMeta {

@@ -1,14 +1,15 @@
 //! Backend choice: Auto / Cpu / Gpu. Picks, falls back, and reports which ran and why.
 //!
 //! `auto` takes a hardware GPU adapter when wgpu sees one, else the CPU twins; a software adapter
-//! (llvmpipe/lavapipe) is used only when asked for with `--backend gpu`. The GPU runs f32 only;
-//! `--precision f64` runs on the CPU and says so.
+//! (llvmpipe/lavapipe) is used only when asked for with `--backend gpu`. `--precision f64` runs
+//! the f64 kernel where the adapter has SHADER_F64 and its results pass a check against the CPU
+//! f64 twin ([`f64_probe`]); otherwise on the CPU, and says why.
 
 use crate::config::{BackendChoice, Precision, SweepConfig};
 use crate::cpu::Simd;
 use crate::error::{Error, Result};
 use crate::gpu::{self, GpuEnsemble};
-use crate::observables::{observe, Observables};
+use crate::observables::Observables;
 use crate::output::meta::DeviceInfo;
 use crate::sweep::grid::Inputs;
 
@@ -73,44 +74,95 @@ pub fn select(cfg: &SweepConfig) -> Result<(Engine, DeviceInfo)> {
                 )
             })?;
             if cfg.precision == Precision::F64 {
-                return Ok((
-                    Engine::Cpu(Precision::F64, Simd::detect()),
-                    cpu_info(format!(
-                        "--precision f64 runs on the CPU: the GPU kernels are f32 (adapter {} not used)",
-                        ctx.info.name
-                    )),
-                ));
+                return gpu_f64_or_cpu(ctx, "--backend gpu");
             }
             let info = ctx.device_info("--backend gpu");
             Ok((Engine::Gpu(Box::new(GpuEnsemble::new(ctx)?)), info))
         }
-        BackendChoice::Auto => {
-            if cfg.precision == Precision::F64 {
-                return Ok((
-                    Engine::Cpu(Precision::F64, Simd::detect()),
-                    cpu_info(
-                        "auto: --precision f64 runs on the CPU (the GPU kernels are f32)".into(),
-                    ),
-                ));
+        BackendChoice::Auto => match gpu::GpuContext::open(true) {
+            Ok(Some(ctx)) if cfg.precision == Precision::F64 => gpu_f64_or_cpu(ctx, "auto"),
+            Ok(Some(ctx)) => {
+                let info = ctx.device_info("auto: a hardware GPU adapter was found");
+                Ok((Engine::Gpu(Box::new(GpuEnsemble::new(ctx)?)), info))
             }
-            match gpu::GpuContext::open(true) {
-                Ok(Some(ctx)) => {
-                    let info = ctx.device_info("auto: a hardware GPU adapter was found");
-                    Ok((Engine::Gpu(Box::new(GpuEnsemble::new(ctx)?)), info))
-                }
-                Ok(None) => Ok((
-                    Engine::Cpu(cfg.precision, Simd::detect()),
-                    cpu_info(
-                        "auto: no hardware GPU adapter (software adapters need --backend gpu)"
-                            .into(),
-                    ),
-                )),
-                Err(e) => Ok((
-                    Engine::Cpu(cfg.precision, Simd::detect()),
-                    cpu_info(format!("auto: the GPU could not be opened ({e})")),
-                )),
-            }
+            Ok(None) => Ok((
+                Engine::Cpu(cfg.precision, Simd::detect()),
+                cpu_info(
+                    "auto: no hardware GPU adapter (software adapters need --backend gpu)".into(),
+                ),
+            )),
+            Err(e) => Ok((
+                Engine::Cpu(cfg.precision, Simd::detect()),
+                cpu_info(format!("auto: the GPU could not be opened ({e})")),
+            )),
+        },
+    }
+}
+
+/// Largest deviation allowed between the f64 kernel and the CPU f64 twin in [`f64_probe`],
+/// relative to 1 + |value|. Seen: lavapipe 0 to a few 1e-15.
+pub const F64_PROBE_TOL: f64 = 1e-10;
+
+/// The f64 kernel on this adapter against the CPU f64 twin: 64 coupled trajectories (every term
+/// of the equations, the phase fit and the phase control) over 4000 RK4 steps. Returns the
+/// largest deviation of any float of the final states, relative to 1 + |value|.
+pub fn f64_probe(g: &mut GpuEnsemble) -> Result<f64> {
+    let cfg = crate::bench::bench_config(crate::models::Model::Coupled, 64, 4000, Precision::F64)?;
+    let inputs = crate::sweep::grid::chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let gpu = g.run_f64(&cfg, &inputs)?;
+    let cpu = crate::cpu::run_chunk_states::<f64>(&cfg, &inputs);
+    let mut worst = 0.0f64;
+    for (a, b) in gpu.iter().zip(&cpu) {
+        for (x, y) in a.floats().iter().zip(b.floats()) {
+            let d = (x - y).abs() / (1.0 + y.abs());
+            // NaN counts as the worst deviation.
+            worst = if d.is_nan() {
+                f64::INFINITY
+            } else {
+                worst.max(d)
+            };
         }
+        if a.ints() != b.ints() {
+            worst = f64::INFINITY;
+        }
+    }
+    Ok(worst)
+}
+
+/// `--precision f64` with a GPU context: the f64 kernel where the adapter has SHADER_F64 and
+/// passes [`f64_probe`], else the CPU f64 twins, with the reason.
+fn gpu_f64_or_cpu(ctx: gpu::GpuContext, why: &str) -> Result<(Engine, DeviceInfo)> {
+    let name = ctx.info.name.clone();
+    if !ctx.f64_enabled {
+        return Ok((
+            Engine::Cpu(Precision::F64, Simd::detect()),
+            cpu_info(format!(
+                "{why}: --precision f64 runs on the CPU: adapter {name} has no SHADER_F64"
+            )),
+        ));
+    }
+    let mut g = GpuEnsemble::with_precision(ctx, Precision::F64)?;
+    match f64_probe(&mut g) {
+        Ok(dev) if dev <= F64_PROBE_TOL => {
+            let info = g.ctx.device_info(&format!(
+                "{why}: f64 kernel (SHADER_F64; checked against the CPU f64 twin: largest \
+                 deviation {dev:.1e})"
+            ));
+            Ok((Engine::Gpu(Box::new(g)), info))
+        }
+        Ok(dev) => Ok((
+            Engine::Cpu(Precision::F64, Simd::detect()),
+            cpu_info(format!(
+                "{why}: --precision f64 runs on the CPU: the f64 kernel on {name} deviates from \
+                 the CPU f64 twin by {dev:.1e} (allowed {F64_PROBE_TOL:e})"
+            )),
+        )),
+        Err(e) => Ok((
+            Engine::Cpu(Precision::F64, Simd::detect()),
+            cpu_info(format!(
+                "{why}: --precision f64 runs on the CPU: the f64 kernel failed on {name} ({e})"
+            )),
+        )),
     }
 }
 
@@ -133,10 +185,7 @@ impl Engine {
             Engine::Cpu(Precision::F64, simd) => {
                 Ok(crate::cpu::run_chunk_with::<f64>(*simd, cfg, inputs))
             }
-            Engine::Gpu(g) => {
-                let trajs = g.run(cfg, inputs)?;
-                Ok(trajs.iter().map(|t| observe(t, cfg.settle_tol)).collect())
-            }
+            Engine::Gpu(g) => g.run_observe(cfg, inputs),
         }
     }
 }

@@ -117,21 +117,37 @@ pub fn run_report(n: usize, steps: u32, backends: &str, report: &Path) -> Result
                     "{} ({}, {})",
                     ctx.info.name, ctx.info.backend, ctx.info.device_type
                 );
-                let mut e = Engine::Gpu(Box::new(GpuEnsemble::new(ctx)?));
-                for m in models {
-                    let cfg = bench_config(m, n, steps, Precision::F32)?;
-                    let (rate, s) = measure(&mut e, &cfg)?;
-                    eprintln!("gpu {} f32: {rate:.3e} trajectory-steps/s", m.name());
-                    rows.push(BenchRow {
-                        model: m.name(),
-                        backend: "gpu".into(),
-                        device: name.clone(),
-                        precision: "f32",
-                        trajectories: n,
-                        steps,
-                        seconds: s,
-                        rate,
-                    });
+                // f32, and f64 where the adapter has SHADER_F64 (a second device for it).
+                let f64_ok = ctx.f64_enabled;
+                let mut engines = vec![(Precision::F32, "f32", GpuEnsemble::new(ctx)?)];
+                if f64_ok {
+                    if let Some(c64) = GpuContext::open(false)? {
+                        engines.push((
+                            Precision::F64,
+                            "f64",
+                            GpuEnsemble::with_precision(c64, Precision::F64)?,
+                        ));
+                    }
+                } else {
+                    eprintln!("bench: {name} has no SHADER_F64, gpu f64 not measured");
+                }
+                for (p, pn, g) in engines {
+                    let mut e = Engine::Gpu(Box::new(g));
+                    for m in models {
+                        let cfg = bench_config(m, n, steps, p)?;
+                        let (rate, s) = measure(&mut e, &cfg)?;
+                        eprintln!("gpu {} {pn}: {rate:.3e} trajectory-steps/s", m.name());
+                        rows.push(BenchRow {
+                            model: m.name(),
+                            backend: "gpu".into(),
+                            device: name.clone(),
+                            precision: pn,
+                            trajectories: n,
+                            steps,
+                            seconds: s,
+                            rate,
+                        });
+                    }
                 }
             }
             other => {

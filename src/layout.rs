@@ -1,6 +1,7 @@
 //! Every struct and index table the GPU sees, declared once.
 //!
-//! `SimParams` is the uniform of `shaders/ensemble.wgsl` (its WGSL declaration lives in
+//! `SimParams` (f32) and `SimParamsF64` are the uniform of `shaders/ensemble.wgsl` in its two
+//! float types, declared once by one macro (its WGSL declaration lives in
 //! `shaders/common.wgsl` and is checked against this one by `tests/naga_layout.rs`). The
 //! structure-of-arrays tables (`PARAM_FIELDS`, `STATE_F_FIELDS`, `STATE_U_FIELDS`) and the fit
 //! constants are emitted into the WGSL source by `shaders.rs` from these Rust definitions, so they
@@ -35,56 +36,77 @@ pub const METHOD_RK2: u32 = 1;
 pub const STATUS_RUNNING: u32 = 0;
 pub const STATUS_DIVERGED: u32 = 1;
 
-/// Per-dispatch uniform of the ensemble kernel. Mirrors `struct SimParams` in common.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct SimParams {
-    /// Trajectories in this chunk (the SoA stride).
-    pub n_traj: u32,
-    /// `MODEL_*`.
-    pub model: u32,
-    /// `METHOD_*`.
-    pub method: u32,
-    /// Steps to take in this dispatch.
-    pub steps: u32,
-    /// Global index of the first step of this dispatch.
-    pub step0: u32,
-    /// Global step index from which observables are measured.
-    pub measure_step: u32,
-    /// Total steps of the run (the measurement's halves split at its midpoint).
-    pub total_steps: u32,
-    pub _pad0: u32,
-    /// Time step.
-    pub dt: f32,
-    /// Lower end of the band Ω̂ is clamped to.
-    pub omega_lo: f32,
-    /// Upper end of the band Ω̂ is clamped to.
-    pub omega_hi: f32,
-    /// |x| (or |x2|) beyond this marks a trajectory diverged.
-    pub diverge_bound: f32,
+/// Declares the per-dispatch uniform of the ensemble kernel for one float type (the WGSL
+/// declaration is `struct SimParams` in common.wgsl, whose float members are `real`).
+macro_rules! sim_params {
+    ($(#[$doc:meta])* $name:ident, $real:ty, $size:expr) => {
+        $(#[$doc])*
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+        pub struct $name {
+            /// Trajectories in this chunk (the SoA stride).
+            pub n_traj: u32,
+            /// `MODEL_*`.
+            pub model: u32,
+            /// `METHOD_*`.
+            pub method: u32,
+            /// Steps to take in this dispatch.
+            pub steps: u32,
+            /// Global index of the first step of this dispatch.
+            pub step0: u32,
+            /// Global step index from which observables are measured.
+            pub measure_step: u32,
+            /// Total steps of the run (the measurement's halves split at its midpoint).
+            pub total_steps: u32,
+            pub _pad0: u32,
+            /// Time step.
+            pub dt: $real,
+            /// Lower end of the band Ω̂ is clamped to.
+            pub omega_lo: $real,
+            /// Upper end of the band Ω̂ is clamped to.
+            pub omega_hi: $real,
+            /// |x| (or |x2|) beyond this marks a trajectory diverged.
+            pub diverge_bound: $real,
+        }
+
+        const _: () = assert!(std::mem::size_of::<$name>() == $size);
+        const _: () = assert!(std::mem::size_of::<$name>() % 16 == 0);
+
+        impl $name {
+            /// Offsets of the members, for the naga check.
+            pub fn offsets() -> Vec<(&'static str, usize)> {
+                use std::mem::offset_of;
+                vec![
+                    ("n_traj", offset_of!($name, n_traj)),
+                    ("model", offset_of!($name, model)),
+                    ("method", offset_of!($name, method)),
+                    ("steps", offset_of!($name, steps)),
+                    ("step0", offset_of!($name, step0)),
+                    ("measure_step", offset_of!($name, measure_step)),
+                    ("total_steps", offset_of!($name, total_steps)),
+                    ("_pad0", offset_of!($name, _pad0)),
+                    ("dt", offset_of!($name, dt)),
+                    ("omega_lo", offset_of!($name, omega_lo)),
+                    ("omega_hi", offset_of!($name, omega_hi)),
+                    ("diverge_bound", offset_of!($name, diverge_bound)),
+                ]
+            }
+        }
+    };
 }
 
-const _: () = assert!(std::mem::size_of::<SimParams>() == 48);
-const _: () = assert!(std::mem::size_of::<SimParams>() % 16 == 0);
-
-/// Offsets of `SimParams` members, for the naga check.
-pub fn sim_params_offsets() -> Vec<(&'static str, usize)> {
-    use std::mem::offset_of;
-    vec![
-        ("n_traj", offset_of!(SimParams, n_traj)),
-        ("model", offset_of!(SimParams, model)),
-        ("method", offset_of!(SimParams, method)),
-        ("steps", offset_of!(SimParams, steps)),
-        ("step0", offset_of!(SimParams, step0)),
-        ("measure_step", offset_of!(SimParams, measure_step)),
-        ("total_steps", offset_of!(SimParams, total_steps)),
-        ("_pad0", offset_of!(SimParams, _pad0)),
-        ("dt", offset_of!(SimParams, dt)),
-        ("omega_lo", offset_of!(SimParams, omega_lo)),
-        ("omega_hi", offset_of!(SimParams, omega_hi)),
-        ("diverge_bound", offset_of!(SimParams, diverge_bound)),
-    ]
-}
+sim_params!(
+    /// Per-dispatch uniform of the f32 ensemble kernel. Mirrors `struct SimParams` in common.wgsl.
+    SimParams,
+    f32,
+    48
+);
+sim_params!(
+    /// Per-dispatch uniform of the f64 ensemble kernel (`real` = f64 in common.wgsl).
+    SimParamsF64,
+    f64,
+    64
+);
 
 /// Per-trajectory parameters, stored SoA: field `k` of trajectory `i` at `k * n + i`.
 pub const PARAM_FIELDS: [&str; 9] = [
@@ -162,6 +184,9 @@ pub const BIND_STATE_F: u32 = 2;
 pub const BIND_STATE_U: u32 = 3;
 pub const BIND_RINGS: u32 = 4;
 
-/// Bytes of GPU storage one trajectory needs (params + float state + integer state + rings).
+/// Bytes of GPU storage one trajectory needs (params + float state + integer state + rings), f32.
 pub const BYTES_PER_TRAJ: usize =
     4 * (PARAM_FIELDS.len() + STATE_F_FIELDS.len() + STATE_U_FIELDS.len() + RING_LEN);
+/// The same for the f64 kernel (the floats double, the integers stay u32).
+pub const BYTES_PER_TRAJ_F64: usize =
+    8 * (PARAM_FIELDS.len() + STATE_F_FIELDS.len() + RING_LEN) + 4 * STATE_U_FIELDS.len();

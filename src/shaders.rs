@@ -1,6 +1,12 @@
 //! Assembles each kernel's WGSL source: constants generated from `layout.rs`, then
-//! `shaders/*.wgsl` concatenated in a fixed order.
+//! `shaders/*.wgsl` concatenated in a fixed order, in one of two float types.
+//!
+//! The WGSL is written against `alias real`, which the header makes `f32` or `f64`, and calls
+//! `rcos`, `rsin` and `ratan2`: the built-ins in f32, and in f64 the arithmetic versions of
+//! `shaders/real64.wgsl` (Vulkan's GLSL.std.450 has no 64-bit Sin, Cos or Atan2).
 
+use crate::config::Precision;
+use crate::kernels::real64;
 use crate::layout::*;
 
 /// The WGSL files of the ensemble kernel, in assembly order (name, source).
@@ -12,6 +18,9 @@ pub const ENSEMBLE_FILES: [(&str, &str); 5] = [
     ("ensemble.wgsl", include_str!("../shaders/ensemble.wgsl")),
 ];
 
+/// The f64 kernel's cos, sin and atan2 (twin: `kernels/real64.rs`), placed after the header.
+pub const REAL64_FILE: (&str, &str) = ("real64.wgsl", include_str!("../shaders/real64.wgsl"));
+
 /// Entry point of the ensemble kernel (full steps).
 pub const ENSEMBLE_ENTRY: &str = "main";
 /// Entry point for steps before every trajectory's `fit_from` (integration only).
@@ -21,9 +30,19 @@ fn upper(name: &str) -> String {
     name.to_ascii_uppercase()
 }
 
-/// The `const` declarations every kernel sees, generated from the Rust tables.
-pub fn constants_wgsl() -> String {
+/// The `const` declarations every kernel sees, generated from the Rust tables, for kernels in
+/// `precision`.
+pub fn constants_wgsl(precision: Precision) -> String {
     let mut s = String::from("// generated from src/layout.rs by src/shaders.rs\n");
+    let (real, real_max, tiny) = match precision {
+        Precision::F32 => (
+            "f32",
+            f32::MAX as f64,
+            <f32 as crate::kernels::real::Real>::TINY as f64,
+        ),
+        Precision::F64 => ("f64", f64::MAX, <f64 as crate::kernels::real::Real>::TINY),
+    };
+    s.push_str(&format!("alias real = {real};\n"));
     let u =
         |s: &mut String, name: &str, v: u32| s.push_str(&format!("const {name}: u32 = {v}u;\n"));
     u(&mut s, "NFIT", NFIT as u32);
@@ -63,22 +82,73 @@ pub fn constants_wgsl() -> String {
             .join(", ")
     };
     s.push_str(&format!(
-        "const BASIS_COS = array<f32, {NFIT}>({});\nconst BASIS_SIN = array<f32, {NFIT}>({});\n",
+        "const BASIS_COS = array<real, {NFIT}>({});\nconst BASIS_SIN = array<real, {NFIT}>({});\n",
         list(&crate::kernels::phase_fit::BASIS_COS),
         list(&crate::kernels::phase_fit::BASIS_SIN)
     ));
     s.push_str(&format!(
-        "const TWO_PI: f32 = {:?};\nconst PI: f32 = {:?};\nconst TINY: f32 = {:e};\n",
+        "const TWO_PI: real = {:?};\nconst PI: real = {:?};\nconst TINY: real = {:e};\n\
+         const REAL_MAX: real = {:e};\n",
         std::f64::consts::TAU,
         std::f64::consts::PI,
-        <f32 as crate::kernels::real::Real>::TINY
+        tiny,
+        real_max
     ));
     s
 }
 
-/// The assembled WGSL of the ensemble kernel.
-pub fn ensemble_source() -> String {
-    let mut s = constants_wgsl();
+/// The f64 kernel's math constants, from `kernels/real64.rs`.
+fn real64_constants() -> String {
+    let mut s = String::from("// generated from src/kernels/real64.rs by src/shaders.rs\n");
+    let mut c = |name: String, v: f64| s.push_str(&format!("const {name}: f64 = {v:?};\n"));
+    let tables: [(&str, &[f64]); 5] = [
+        ("SIN_COEF", &real64::SIN_COEF),
+        ("COS_COEF", &real64::COS_COEF),
+        ("ATAN_COEF", &real64::ATAN_COEF),
+        ("ATAN_HI", &real64::ATAN_HI),
+        ("ATAN_LO", &real64::ATAN_LO),
+    ];
+    for (name, t) in tables {
+        for (k, v) in t.iter().enumerate() {
+            c(format!("{name}_{k}"), *v);
+        }
+    }
+    for (name, v) in [
+        ("RED_PIO2_HI", real64::RED_PIO2_HI),
+        ("RED_PIO2_LO", real64::RED_PIO2_LO),
+        ("TWO_OVER_PI", real64::TWO_OVER_PI),
+        ("PIO2_HI", real64::PIO2_HI),
+        ("PIO2_LO", real64::PIO2_LO),
+        ("PI_HI", real64::PI_HI),
+        ("PI_LO", real64::PI_LO),
+    ] {
+        c(name.to_string(), v);
+    }
+    s
+}
+
+/// `rcos`, `rsin`, `ratan2` for the kernel's float type.
+fn real_functions(precision: Precision) -> String {
+    let (c, s, a) = match precision {
+        Precision::F32 => ("cos", "sin", "atan2"),
+        Precision::F64 => ("cos64", "sin64", "atan2_64"),
+    };
+    format!(
+        "fn rcos(a: real) -> real {{ return {c}(a); }}\n\
+         fn rsin(a: real) -> real {{ return {s}(a); }}\n\
+         fn ratan2(y: real, x: real) -> real {{ return {a}(y, x); }}\n"
+    )
+}
+
+/// The assembled WGSL of the ensemble kernel in `precision`.
+pub fn ensemble_source(precision: Precision) -> String {
+    let mut s = constants_wgsl(precision);
+    if precision == Precision::F64 {
+        s.push_str(&real64_constants());
+        s.push_str(&format!("\n// ---- {} ----\n", REAL64_FILE.0));
+        s.push_str(REAL64_FILE.1);
+    }
+    s.push_str(&real_functions(precision));
     for (name, src) in ENSEMBLE_FILES {
         s.push_str(&format!("\n// ---- {name} ----\n"));
         s.push_str(src);

@@ -76,6 +76,84 @@ fn sweep_writes_header_rows_in_order_and_sidecar() {
 }
 
 #[test]
+fn f64_on_the_gpu_runs_the_f64_kernel_or_says_why_not() {
+    // `--backend gpu --precision f64`: the f64 kernel where the adapter has SHADER_F64 (lavapipe
+    // has), with its check against the CPU reported; the CSV then equals the CPU f64 run to 1e-9.
+    let d = tempfile::tempdir().unwrap();
+    let common = [
+        "sweep",
+        "--phi0",
+        "0.2pi,0.5pi,0.8pi",
+        "--quiet",
+        "--precision",
+        "f64",
+    ];
+    let mut g = common.to_vec();
+    g.extend([
+        "--backend",
+        "gpu",
+        "--t-end",
+        "300",
+        "--t-measure",
+        "60",
+        "-o",
+        "g.csv",
+    ]);
+    let o = run(d.path(), &g);
+    if !o.status.success() {
+        let require = std::env::var("DUFFSWEEP_REQUIRE_GPU").is_ok_and(|v| v == "1");
+        assert!(!require, "{}", String::from_utf8_lossy(&o.stderr));
+        eprintln!(
+            "SKIPPED: no wgpu adapter ({})",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        return;
+    }
+    let mut c = common.to_vec();
+    c.extend([
+        "--backend",
+        "cpu",
+        "--t-end",
+        "300",
+        "--t-measure",
+        "60",
+        "-o",
+        "c.csv",
+    ]);
+    assert!(run(d.path(), &c).status.success());
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("g.csv.json")).unwrap())
+            .unwrap();
+    assert_eq!(meta["precision"], "f64");
+    let reason = meta["device"]["reason"].as_str().unwrap();
+    if meta["device"]["backend"] == "gpu" {
+        assert!(reason.contains("f64 kernel"), "{reason}");
+    } else {
+        assert!(reason.contains("runs on the CPU"), "{reason}");
+    }
+    let rows = |f: &str| -> Vec<csv::StringRecord> {
+        csv::Reader::from_path(d.path().join(f))
+            .unwrap()
+            .records()
+            .map(|x| x.unwrap())
+            .collect()
+    };
+    let (gr, cr) = (rows("g.csv"), rows("c.csv"));
+    assert_eq!(gr.len(), 3);
+    for (a, b) in gr.iter().zip(&cr) {
+        // frequency, amplitude, peak, phase_lag; then the status.
+        for k in [13, 14, 15, 16] {
+            let (x, y): (f64, f64) = (a[k].parse().unwrap(), b[k].parse().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-9 * (1.0 + y.abs()),
+                "column {k}: {x} vs {y}"
+            );
+        }
+        assert_eq!(&a[20], &b[20]);
+    }
+}
+
+#[test]
 fn sweep_to_stdout_and_meta_flag() {
     let d = tempfile::tempdir().unwrap();
     let mut args = vec![

@@ -1,6 +1,8 @@
 //! GPU against the CPU f32 twin: the same ensembles (each model, both methods) on the wgpu
-//! adapter and on the CPU agree on every observable within the tolerances below; and the f32
-//! twin against f64. Skips with a message without an adapter; fails under DUFFSWEEP_REQUIRE_GPU=1.
+//! adapter and on the CPU agree on every observable within the tolerances below; the f64 kernel
+//! against the CPU f64 twin (`F64_TOL`); and the f32 twin against f64. Skips with a message
+//! without an adapter (the f64 kernel also without SHADER_F64); fails under
+//! DUFFSWEEP_REQUIRE_GPU=1 when there is no adapter.
 //!
 //! Tolerances (non-chaotic, settled cases): frequency, amplitude and peak 2e-5 relative, phase lag
 //! 2e-5 rad absolute. GPU and CPU differ only in cos/sin/atan2/sqrt rounding. Exception: the
@@ -13,7 +15,7 @@ use common::{assert_close, config, gpu_or_skip};
 use duffsweep::config::{Method, SweepConfig};
 use duffsweep::cpu;
 use duffsweep::models::{Input, Model};
-use duffsweep::observables::{observe, Observables, Status};
+use duffsweep::observables::{Observables, Status};
 use duffsweep::sweep::grid::chunk_inputs;
 
 fn cases() -> Vec<(&'static str, SweepConfig)> {
@@ -91,12 +93,7 @@ fn gpu_matches_cpu_f32_twin_for_every_model_and_method() {
     };
     for (name, cfg) in cases() {
         let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
-        let g: Vec<Observables> = gpu
-            .run(&cfg, &inputs)
-            .unwrap()
-            .iter()
-            .map(|t| observe(t, cfg.settle_tol))
-            .collect();
+        let g = gpu.run_observe(&cfg, &inputs).unwrap();
         let c = cpu::run_chunk::<f32>(&cfg, &inputs);
         assert!(
             g.iter().all(|o| o.status != Status::Diverged),
@@ -104,6 +101,35 @@ fn gpu_matches_cpu_f32_twin_for_every_model_and_method() {
         );
         compare_all(name, &g, &c);
     }
+}
+
+/// The f64 kernel (where the adapter has SHADER_F64) against the CPU f64 twin: they differ only
+/// in cos/sin/atan2 (real64.rs against libm, within 1 ulp) and in any contraction into FMA the
+/// driver does. On lavapipe they agree to 1e-14 (coupled A2: 7e-12) after up to 1.5·10⁵ steps;
+/// the tolerance leaves room for drivers that contract differently.
+const F64_TOL: (f64, f64) = (1e-12, 1e-9);
+
+#[test]
+fn gpu_f64_matches_cpu_f64_twin_for_every_model_and_method() {
+    let Some(mut gpu) = common::gpu_f64_or_skip("gpu_f64_matches_cpu_f64_twin") else {
+        return;
+    };
+    let mut worst = 0.0f64;
+    for (name, cfg) in cases() {
+        let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+        let g = gpu.run_observe(&cfg, &inputs).unwrap();
+        let c = cpu::run_chunk::<f64>(&cfg, &inputs);
+        for (a, b) in g.iter().zip(&c) {
+            assert_eq!(a.status, b.status, "{name}: status");
+        }
+        for ((what, av), (_, bv)) in columns(&g).into_iter().zip(columns(&c)) {
+            for (x, y) in av.iter().zip(&bv) {
+                worst = worst.max((x - y).abs() / (F64_TOL.0 + F64_TOL.1 * y.abs()));
+            }
+            assert_close(name, what, &av, &bv, F64_TOL.0, F64_TOL.1);
+        }
+    }
+    eprintln!("gpu f64 against cpu f64: worst {worst:.1e} of the tolerance");
 }
 
 #[test]
@@ -171,12 +197,7 @@ fn one_diverging_trajectory_does_not_spoil_the_others() {
     assert_eq!(c[0].status, Status::Diverged);
     assert_eq!(c[1].status, Status::Ok);
     if let Some(mut gpu) = gpu_or_skip("one_diverging_trajectory") {
-        let g: Vec<Observables> = gpu
-            .run(&cfg, &inputs)
-            .unwrap()
-            .iter()
-            .map(|t| observe(t, cfg.settle_tol))
-            .collect();
+        let g = gpu.run_observe(&cfg, &inputs).unwrap();
         assert_eq!(g[0].status, Status::Diverged);
         assert_eq!(g[1].status, Status::Ok);
         assert!((g[1].amplitude - c[1].amplitude).abs() < 1e-5 * c[1].amplitude);

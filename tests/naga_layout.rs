@@ -1,23 +1,33 @@
 //! The WGSL kernels against the Rust side, CPU only: every shared struct's size and member
 //! offsets, every binding and the workgroup size, the SoA field tables, and validation of the
-//! assembled kernel with the capabilities the device is actually opened with (no f64).
+//! assembled kernel, in f32 and in f64, with the capabilities the device is opened with for each
+//! (none for f32; SHADER_F64, naga's FLOAT64, for f64).
 
+use duffsweep::config::Precision;
 use duffsweep::gpu::ensemble::ensemble_bindings;
 use duffsweep::kernels::ensemble::Traj;
 use duffsweep::layout::*;
 use duffsweep::shaders;
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 
+fn module_in(precision: Precision) -> naga::Module {
+    let src = shaders::ensemble_source(precision);
+    naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| {
+        panic!(
+            "ensemble WGSL ({precision:?}) does not parse:\n{}",
+            e.emit_to_string(&src)
+        )
+    })
+}
+
 fn module() -> naga::Module {
-    let src = shaders::ensemble_source();
-    naga::front::wgsl::parse_str(&src)
-        .unwrap_or_else(|e| panic!("ensemble WGSL does not parse:\n{}", e.emit_to_string(&src)))
+    module_in(Precision::F32)
 }
 
 #[test]
 fn ensemble_kernel_validates_without_f64() {
     let m = module();
-    // wgpu requests no features: validate with naga's defaults less SHADER_FLOAT64.
+    // The f32 kernel needs no feature: validate with naga's defaults less FLOAT64.
     let caps = Capabilities::default() - Capabilities::FLOAT64;
     let mut v = Validator::new(ValidationFlags::all(), caps);
     v.validate(&m)
@@ -25,8 +35,20 @@ fn ensemble_kernel_validates_without_f64() {
 }
 
 #[test]
-fn sim_params_matches_rust() {
-    let m = module();
+fn f64_kernel_validates_with_float64_and_not_without() {
+    let m = module_in(Precision::F64);
+    let caps = (Capabilities::default() - Capabilities::FLOAT64) | Capabilities::FLOAT64;
+    Validator::new(ValidationFlags::all(), caps)
+        .validate(&m)
+        .unwrap_or_else(|e| panic!("f64 ensemble kernel fails validation: {e:?}"));
+    // It really is f64: without the capability it must be refused.
+    let no64 = Capabilities::default() - Capabilities::FLOAT64;
+    assert!(Validator::new(ValidationFlags::all(), no64)
+        .validate(&m)
+        .is_err());
+}
+
+fn check_sim_params(m: &naga::Module, size: usize, rust: Vec<(&'static str, usize)>, what: &str) {
     let (_, ty) = m
         .types
         .iter()
@@ -35,17 +57,28 @@ fn sim_params_matches_rust() {
     let naga::TypeInner::Struct { members, span } = &ty.inner else {
         panic!("SimParams is not a struct")
     };
-    assert_eq!(
-        *span as usize,
-        std::mem::size_of::<SimParams>(),
-        "SimParams size"
-    );
-    let rust = sim_params_offsets();
-    assert_eq!(members.len(), rust.len(), "SimParams member count");
+    assert_eq!(*span as usize, size, "{what} size");
+    assert_eq!(members.len(), rust.len(), "{what} member count");
     for (mem, (name, off)) in members.iter().zip(rust) {
-        assert_eq!(mem.name.as_deref(), Some(name), "member order");
-        assert_eq!(mem.offset as usize, off, "offset of {name}");
+        assert_eq!(mem.name.as_deref(), Some(name), "{what} member order");
+        assert_eq!(mem.offset as usize, off, "{what}: offset of {name}");
     }
+}
+
+#[test]
+fn sim_params_matches_rust() {
+    check_sim_params(
+        &module(),
+        std::mem::size_of::<SimParams>(),
+        SimParams::offsets(),
+        "SimParams (f32)",
+    );
+    check_sim_params(
+        &module_in(Precision::F64),
+        std::mem::size_of::<SimParamsF64>(),
+        SimParamsF64::offsets(),
+        "SimParamsF64",
+    );
 }
 
 #[test]
@@ -108,7 +141,10 @@ fn state_field_tables_match_the_twin() {
 
 #[test]
 fn every_wgsl_file_names_its_twin() {
-    for (name, src) in shaders::ENSEMBLE_FILES {
+    for (name, src) in shaders::ENSEMBLE_FILES
+        .into_iter()
+        .chain([shaders::REAL64_FILE])
+    {
         let first = src.lines().next().unwrap_or("");
         let stem = name.trim_end_matches(".wgsl");
         if stem == "common" {
@@ -127,6 +163,7 @@ fn memory_per_trajectory_is_bounded_and_documented() {
     // 9 parameters, 41 float and 7 integer state words, 96 ring floats: 612 bytes, whatever dt
     // and Ω̂ (the README quotes this figure).
     assert_eq!(BYTES_PER_TRAJ, 612);
+    assert_eq!(BYTES_PER_TRAJ_F64, 1196);
     assert_eq!(RING_LEN, 6 * NFIT);
 }
 

@@ -6,11 +6,13 @@
 //! is scaled towards `TARGET_DISPATCH_S`, so no dispatch comes near a driver watchdog (~2 s).
 
 use super::GpuContext;
-use crate::config::SweepConfig;
+use crate::config::{Precision, SweepConfig};
 use crate::cpu::{init_one, sim_for};
 use crate::error::{Error, Result};
 use crate::kernels::ensemble::Traj;
+use crate::kernels::real::Real;
 use crate::layout::*;
+use crate::observables::{observe, Observables};
 use crate::shaders;
 use crate::sweep::grid::Inputs;
 use std::time::Instant;
@@ -18,7 +20,8 @@ use wgpu::util::DeviceExt;
 
 /// Wall time aimed at per dispatch.
 pub const TARGET_DISPATCH_S: f64 = 0.15;
-/// Most trajectories per chunk (bounds GPU memory at 2²⁰ × `layout::BYTES_PER_TRAJ`, 640 MB).
+/// Most trajectories per chunk (bounds GPU memory at 2²⁰ × `layout::BYTES_PER_TRAJ`, 640 MB in
+/// f32, or `BYTES_PER_TRAJ_F64`, 1.2 GB in f64).
 pub const MAX_CHUNK: usize = 1 << 20;
 /// Most steps per dispatch. lavapipe was seen to end a dispatch early, silently, after about
 /// 32,000 steps of one invocation; every run also checks `steps_done` on readback.
@@ -26,6 +29,8 @@ pub const MAX_STEPS_PER_DISPATCH: u32 = 4096;
 
 pub struct GpuEnsemble {
     pub ctx: GpuContext,
+    /// The float type the kernel was compiled for.
+    pub precision: Precision,
     pipeline: wgpu::ComputePipeline,
     pipeline_integrate: wgpu::ComputePipeline,
     bind_layout: wgpu::BindGroupLayout,
@@ -65,13 +70,29 @@ pub fn ensemble_bindings() -> Vec<(u32, &'static str, bool)> {
 }
 
 impl GpuEnsemble {
-    /// Compiles the kernel on this device; a shader or validation error names the kernel.
+    /// Compiles the f32 kernel on this device; a shader or validation error names the kernel.
     pub fn new(ctx: GpuContext) -> Result<GpuEnsemble> {
+        GpuEnsemble::with_precision(ctx, Precision::F32)
+    }
+
+    /// Compiles the kernel in `precision` on this device. f64 needs an adapter with
+    /// SHADER_F64 (`GpuContext::open` requests it where there is one).
+    pub fn with_precision(ctx: GpuContext, precision: Precision) -> Result<GpuEnsemble> {
+        if precision == Precision::F64 && !ctx.f64_enabled {
+            return Err(gpu_err(
+                "creating the f64 ensemble kernel",
+                format!("{} has no SHADER_F64", ctx.info.name),
+            ));
+        }
         let device = &ctx.device;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let label = match precision {
+            Precision::F32 => "ensemble.wgsl (f32)",
+            Precision::F64 => "ensemble.wgsl (f64)",
+        };
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("ensemble.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(shaders::ensemble_source().into()),
+            label: Some(label),
+            source: wgpu::ShaderSource::Wgsl(shaders::ensemble_source(precision).into()),
         });
         let mut entries = vec![wgpu::BindGroupLayoutEntry {
             binding: BIND_SIM,
@@ -110,12 +131,13 @@ impl GpuEnsemble {
         let pipeline_integrate = make(shaders::ENSEMBLE_INTEGRATE_ENTRY);
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(gpu_err(
-                "creating the ensemble kernel (shaders/ensemble.wgsl)",
+                &format!("creating the ensemble kernel ({label})"),
                 e,
             ));
         }
         Ok(GpuEnsemble {
             ctx,
+            precision,
             pipeline,
             pipeline_integrate,
             bind_layout,
@@ -131,7 +153,11 @@ impl GpuEnsemble {
             .limits
             .max_storage_buffer_binding_size
             .min(self.ctx.limits.max_buffer_size);
-        let per = (4 * RING_LEN) as u64;
+        let word = match self.precision {
+            Precision::F32 => 4,
+            Precision::F64 => 8,
+        };
+        let per = (word * RING_LEN) as u64;
         ((lim / per) as usize)
             .min(MAX_CHUNK)
             .max(WORKGROUP_SIZE as usize)
@@ -146,8 +172,56 @@ impl GpuEnsemble {
         (x as u32, y as u32)
     }
 
-    /// Integrates `inputs` over the whole run and returns their final states.
+    /// Integrates `inputs` over the whole run with the f32 kernel and returns their final states.
     pub fn run(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<Vec<Traj<f32>>> {
+        self.run_as::<f32>(cfg, inputs)
+    }
+
+    /// The same with the f64 kernel.
+    pub fn run_f64(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<Vec<Traj<f64>>> {
+        self.run_as::<f64>(cfg, inputs)
+    }
+
+    /// Integrates `inputs` in the kernel's precision and returns their observables.
+    pub fn run_observe(
+        &mut self,
+        cfg: &SweepConfig,
+        inputs: &[Inputs],
+    ) -> Result<Vec<Observables>> {
+        let tol = cfg.settle_tol;
+        Ok(match self.precision {
+            Precision::F32 => self
+                .run(cfg, inputs)?
+                .iter()
+                .map(|t| observe(t, tol))
+                .collect(),
+            Precision::F64 => self
+                .run_f64(cfg, inputs)?
+                .iter()
+                .map(|t| observe(t, tol))
+                .collect(),
+        })
+    }
+
+    fn run_as<F: Real + bytemuck::Pod>(
+        &mut self,
+        cfg: &SweepConfig,
+        inputs: &[Inputs],
+    ) -> Result<Vec<Traj<F>>> {
+        let want = match F::NAME {
+            "f32" => Precision::F32,
+            _ => Precision::F64,
+        };
+        if want != self.precision {
+            return Err(gpu_err(
+                "run",
+                format!(
+                    "the kernel is {:?}, the run asked for {}",
+                    self.precision,
+                    F::NAME
+                ),
+            ));
+        }
         let n = inputs.len();
         if n > self.max_chunk() {
             return Err(gpu_err(
@@ -155,21 +229,21 @@ impl GpuEnsemble {
                 format!("chunk of {n} exceeds {}", self.max_chunk()),
             ));
         }
-        let sim = sim_for::<f32>(cfg);
-        let mut trajs: Vec<Traj<f32>> =
-            inputs.iter().map(|inp| init_one::<f32>(cfg, inp)).collect();
+        let sim = sim_for::<F>(cfg);
+        let mut trajs: Vec<Traj<F>> = inputs.iter().map(|inp| init_one::<F>(cfg, inp)).collect();
         // The first PARAM_FIELDS.len() inputs are the parameters, in the same order (tested).
-        let mut params = vec![0f32; PARAM_FIELDS.len() * n];
+        let zero = F::from_f64(0.0);
+        let mut params = vec![zero; PARAM_FIELDS.len() * n];
         for (i, inp) in inputs.iter().enumerate() {
             for k in 0..PARAM_FIELDS.len() {
-                params[k * n + i] = inp[k] as f32;
+                params[k * n + i] = F::from_f64(inp[k]);
             }
         }
         let nf = STATE_F_FIELDS.len();
         let nu = STATE_U_FIELDS.len();
-        let mut sf = vec![0f32; nf * n];
+        let mut sf = vec![zero; nf * n];
         let mut su = vec![0u32; nu * n];
-        let mut rg = vec![0f32; RING_LEN * n];
+        let mut rg = vec![zero; RING_LEN * n];
         for (i, t) in trajs.iter().enumerate() {
             for (k, v) in t.floats().iter().enumerate() {
                 sf[k * n + i] = *v;
@@ -198,9 +272,13 @@ impl GpuEnsemble {
         let b_sf = mk("state_f", bytemuck::cast_slice(&sf));
         let b_su = mk("state_u", bytemuck::cast_slice(&su));
         let b_rg = mk("rings", bytemuck::cast_slice(&rg));
+        let sim_size = match self.precision {
+            Precision::F32 => std::mem::size_of::<SimParams>(),
+            Precision::F64 => std::mem::size_of::<SimParamsF64>(),
+        };
         let b_sim = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("sim"),
-            size: std::mem::size_of::<SimParams>() as u64,
+            size: sim_size as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -246,7 +324,7 @@ impl GpuEnsemble {
             let integrate_only = step0 < fit_from;
             let end = if integrate_only { fit_from } else { total };
             let steps = steps_per.min(end - step0);
-            let sp = SimParams {
+            let sp = SimParamsF64 {
                 n_traj: n as u32,
                 model: sim.model,
                 method: sim.method,
@@ -255,12 +333,32 @@ impl GpuEnsemble {
                 measure_step: sim.measure_step,
                 total_steps: total,
                 _pad0: 0,
-                dt: sim.dt,
-                omega_lo: sim.omega_lo,
-                omega_hi: sim.omega_hi,
-                diverge_bound: sim.diverge_bound,
+                dt: sim.dt.to_f64(),
+                omega_lo: sim.omega_lo.to_f64(),
+                omega_hi: sim.omega_hi.to_f64(),
+                diverge_bound: sim.diverge_bound.to_f64(),
             };
-            queue.write_buffer(&b_sim, 0, bytemuck::bytes_of(&sp));
+            match self.precision {
+                // The f32 values round-trip through f64 exactly.
+                Precision::F32 => {
+                    let s32 = SimParams {
+                        n_traj: sp.n_traj,
+                        model: sp.model,
+                        method: sp.method,
+                        steps: sp.steps,
+                        step0: sp.step0,
+                        measure_step: sp.measure_step,
+                        total_steps: sp.total_steps,
+                        _pad0: 0,
+                        dt: sp.dt as f32,
+                        omega_lo: sp.omega_lo as f32,
+                        omega_hi: sp.omega_hi as f32,
+                        diverge_bound: sp.diverge_bound as f32,
+                    };
+                    queue.write_buffer(&b_sim, 0, bytemuck::bytes_of(&s32))
+                }
+                Precision::F64 => queue.write_buffer(&b_sim, 0, bytemuck::bytes_of(&sp)),
+            }
             let t0 = Instant::now();
             let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("steps"),
@@ -288,10 +386,10 @@ impl GpuEnsemble {
             let scale = (TARGET_DISPATCH_S / el).clamp(0.25, 4.0);
             steps_per = ((steps as f64 * scale) as u32).clamp(1, MAX_STEPS_PER_DISPATCH);
         }
-        let sf = self.read_back::<f32>(&b_sf, nf * n)?;
+        let sf = self.read_back::<F>(&b_sf, nf * n)?;
         let su = self.read_back::<u32>(&b_su, nu * n)?;
-        let rg = self.read_back::<f32>(&b_rg, RING_LEN * n)?;
-        let mut fv = vec![0f32; nf];
+        let rg = self.read_back::<F>(&b_rg, RING_LEN * n)?;
+        let mut fv = vec![zero; nf];
         let mut uv = vec![0u32; nu];
         for (i, t) in trajs.iter_mut().enumerate() {
             for k in 0..nf {

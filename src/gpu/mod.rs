@@ -72,6 +72,8 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: AdapterReport,
     pub limits: wgpu::Limits,
+    /// SHADER_F64 was requested (the adapter has it), so the f64 kernel can be compiled.
+    pub f64_enabled: bool,
 }
 
 impl GpuContext {
@@ -109,9 +111,16 @@ impl GpuContext {
         limits.max_compute_workgroups_per_dimension = alim.max_compute_workgroups_per_dimension;
         limits.max_storage_buffers_per_shader_stage =
             alim.max_storage_buffers_per_shader_stage.max(4);
+        // f64 only where the adapter offers it; the f32 kernel needs no feature.
+        let f64_enabled = info.shader_f64;
+        let features = if f64_enabled {
+            wgpu::Features::SHADER_F64
+        } else {
+            wgpu::Features::empty()
+        };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("duffsweep"),
-            required_features: wgpu::Features::empty(),
+            required_features: features,
             required_limits: limits.clone(),
             ..Default::default()
         }))
@@ -124,6 +133,7 @@ impl GpuContext {
             queue,
             info,
             limits,
+            f64_enabled,
         }))
     }
 

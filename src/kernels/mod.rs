@@ -1,9 +1,11 @@
 //! CPU twins of the WGSL kernels in `shaders/`, one file per .wgsl file with the same stem and
 //! the same function names, generic over [`real::Real`] so they run as the f32 mirror of the GPU
-//! and as the f64 reference.
+//! and as the f64 reference. `real64` is the exception: the f64 kernel's cos, sin and atan2,
+//! f64 by nature.
 
 pub mod ensemble;
 pub mod phase_fit;
 pub mod real;
+pub mod real64;
 pub mod rhs;
 pub mod stepper;

@@ -4,7 +4,8 @@
 //! `stepper.rs`) against [`Num`], the rest against [`Real`], so the same code runs as the f32
 //! mirror of the WGSL kernels (to check the GPU), as f64 (the numerical reference), and — for the
 //! arithmetic-only parts — on SIMD lanes ([`Lanes`]: one trajectory per lane, plain arrays that
-//! the compiler vectorises). No WGSL twin: WGSL is f32 throughout.
+//! the compiler vectorises). No WGSL twin: the WGSL uses `alias real` (f32 or f64, see
+//! `shaders.rs`), and its f64 cos/sin/atan2 have their own twin, `real64.rs`.
 
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};

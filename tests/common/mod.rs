@@ -37,6 +37,23 @@ pub fn gpu_or_skip(test: &str) -> Option<GpuEnsemble> {
     }
 }
 
+/// The f64 kernel on the first adapter, or None (printed) when there is no adapter or it has no
+/// SHADER_F64; without an adapter it panics under `DUFFSWEEP_REQUIRE_GPU=1` like `gpu_or_skip`.
+pub fn gpu_f64_or_skip(test: &str) -> Option<GpuEnsemble> {
+    let g = gpu_or_skip(test)?;
+    if !g.ctx.f64_enabled {
+        eprintln!(
+            "{test}: SKIPPED: adapter {} has no SHADER_F64",
+            g.ctx.info.name
+        );
+        return None;
+    }
+    Some(
+        GpuEnsemble::with_precision(g.ctx, duffsweep::config::Precision::F64)
+            .expect("f64 ensemble kernel compiles"),
+    )
+}
+
 /// A validated config from (input, RANGE) pairs and optional times.
 pub fn config(
     model: Model,
