@@ -97,7 +97,21 @@ pub fn info() -> anyhow::Result<()> {
             a.max_compute_workgroups_per_dimension
         );
         let _ = writeln!(o, "  hardware: {}", a.hardware);
+        let _ = writeln!(
+            o,
+            "  --precision f64: {}",
+            if a.shader_f64 {
+                "the f64 kernel (SHADER_F64), after its check against the CPU"
+            } else {
+                "on the CPU (no SHADER_F64)"
+            }
+        );
     }
+    let _ = writeln!(
+        o,
+        "cpu: {}",
+        backend::cpu_description(crate::cpu::Simd::detect())
+    );
     let auto = adapters.iter().find(|a| a.hardware);
     let _ = match auto {
         Some(a) => writeln!(o, "auto picks: gpu ({})", a.name),

@@ -284,6 +284,7 @@ fn info_lists_adapters_and_the_auto_choice() {
     assert!(o.status.success());
     let s = String::from_utf8(o.stdout).unwrap();
     assert!(s.contains("auto picks:"), "{s}");
+    assert!(s.contains("cpu: ") && s.contains("threads, "), "{s}");
 }
 
 proptest! {
