@@ -196,6 +196,19 @@ fn one_diverging_trajectory_does_not_spoil_the_others() {
     let c = cpu::run_chunk::<f32>(&cfg, &inputs);
     assert_eq!(c[0].status, Status::Diverged);
     assert_eq!(c[1].status, Status::Ok);
+    // In a lanes group the diverged lane freezes where the scalar twin stops, bit for bit, at
+    // every instruction level, and its neighbour is untouched.
+    for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
+        if !simd.available() {
+            continue;
+        }
+        let lanes = cpu::run_chunk_states_with::<f32>(simd, &cfg, &inputs);
+        for (i, inp) in inputs.iter().enumerate() {
+            let one = cpu::run_one::<f32>(&cfg, inp);
+            assert_eq!(lanes[i].floats(), one.floats(), "{} lane {i}", simd.name());
+            assert_eq!(lanes[i].ints(), one.ints(), "{} lane {i}", simd.name());
+        }
+    }
     if let Some(mut gpu) = gpu_or_skip("one_diverging_trajectory") {
         let g = gpu.run_observe(&cfg, &inputs).unwrap();
         assert_eq!(g[0].status, Status::Diverged);
