@@ -47,39 +47,50 @@ const B: [f64; 7] = [
     0.0,
 ];
 
-/// Integrates y' = f(θ, y) over n steps of size h, where θ = 2π (k + c)/n is the phase of the
-/// drive at the stage time (the drive completes one period over the n steps). `observe(k, y)` is
-/// called at every step end (k = 1..=n).
-pub fn dopri5_period<T: Num, const M: usize>(
-    f: &dyn Fn(f64, &[T; M]) -> [T; M],
+/// Stages per step.
+pub const STAGES: usize = 7;
+
+/// The drive's phase at stage `s` of step `step` of `n`: θ = 2π (step + c_s)/n.
+#[inline]
+pub fn stage_theta(step: usize, s: usize, n: usize) -> f64 {
+    std::f64::consts::TAU * (step as f64 + C[s]) / n as f64
+}
+
+/// Integrates y' = f(i, θ, y) over n steps of size h, where θ = [`stage_theta`] is the phase of
+/// the drive at the stage time (the drive completes one period over the n steps) and
+/// i = step·[`STAGES`] + stage indexes the stage (for tables of functions of θ). `observe(k, y)`
+/// is called at every step end (k = 1..=n). Generic over `f` so that it inlines.
+pub fn dopri5_period<T: Num, const M: usize, F: Fn(usize, f64, &[T; M]) -> [T; M]>(
+    f: &F,
     y0: [T; M],
     h: T,
     n: usize,
     observe: &mut dyn FnMut(usize, &[T; M]),
 ) -> [T; M] {
-    let two_pi = std::f64::consts::TAU;
     let mut y = y0;
-    let mut k = [[T::cst(0.0); M]; 7];
+    let mut k = [[T::cst(0.0); M]; STAGES];
+    // h·a and h·b once per call (the same products as in the loop).
+    let ah: [[T; 6]; STAGES] =
+        std::array::from_fn(|s| std::array::from_fn(|j| h * T::cst(A[s][j])));
+    let bh: [T; STAGES] = std::array::from_fn(|s| h * T::cst(B[s]));
     for step in 0..n {
-        for s in 0..7 {
+        for s in 0..STAGES {
             let mut ys = y;
             for (j, kj) in k.iter().enumerate().take(s) {
-                let a = A[s][j];
-                if a != 0.0 {
-                    let ah = h * T::cst(a);
+                if A[s][j] != 0.0 {
+                    let a = ah[s][j];
                     for i in 0..M {
-                        ys[i] += ah * kj[i];
+                        ys[i] += a * kj[i];
                     }
                 }
             }
-            let theta = two_pi * (step as f64 + C[s]) / n as f64;
-            k[s] = f(theta, &ys);
+            k[s] = f(step * STAGES + s, stage_theta(step, s, n), &ys);
         }
         for (s, ks) in k.iter().enumerate() {
             if B[s] != 0.0 {
-                let bh = h * T::cst(B[s]);
+                let b = bh[s];
                 for i in 0..M {
-                    y[i] += bh * ks[i];
+                    y[i] += b * ks[i];
                 }
             }
         }
@@ -94,7 +105,7 @@ mod tests {
     #[test]
     fn fifth_order_on_a_harmonic_oscillator() {
         // y'' = −y over one period 2π: exact return to (1, 0); error ∝ h⁵ overall.
-        let f = |_: f64, y: &[f64; 2]| [y[1], -y[0]];
+        let f = |_: usize, _: f64, y: &[f64; 2]| [y[1], -y[0]];
         let err = |n: usize| {
             let y = dopri5_period(
                 &f,

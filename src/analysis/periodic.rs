@@ -19,7 +19,7 @@ use super::continuation::{solve_at, Eval, Opts};
 use super::dual::Dual;
 use super::family::{branches, components, restrict, BranchPoint};
 use super::hb::{ForcedParams, PhaseParams};
-use super::ode::dopri5_period;
+use super::ode::{dopri5_period, stage_theta, STAGES};
 use crate::kernels::real::Num;
 use crate::kernels::rhs::{accel1, accel2, TrajParams};
 use nalgebra::{Complex, DMatrix, DVector, Matrix2};
@@ -122,8 +122,10 @@ impl OrbitParams {
     ) -> [T; 8] {
         let p = self.params::<T>();
         let coupled = self.coupled();
-        let f = move |theta: f64, y: &[T; 8]| -> [T; 8] {
-            let (ct, st) = (T::cst(theta.cos()), T::cst(theta.sin()));
+        let trig = drive_table(self.steps);
+        let f = move |i: usize, _theta: f64, y: &[T; 8]| -> [T; 8] {
+            let (c, s) = trig[i];
+            let (ct, st) = (T::cst(c), T::cst(s));
             let a1 = accel1(&p, y[0], y[1], y[2], ct);
             let a2 = if coupled {
                 accel2(&p, y[0], y[2], y[3])
@@ -347,6 +349,30 @@ impl OrbitParams {
         };
         close(1, 2) && (self.model != OrbitModel::Coupled || close(3, 4))
     }
+}
+
+/// (cos θ, sin θ) at every stage of a period of `n` steps, computed once per `n` and shared (the
+/// shooting evaluates thousands of periods with the same stages).
+fn drive_table(n: usize) -> std::sync::Arc<Vec<(f64, f64)>> {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex, OnceLock};
+    static TABLES: OnceLock<Mutex<HashMap<usize, Arc<Vec<(f64, f64)>>>>> = OnceLock::new();
+    let mut m = TABLES
+        .get_or_init(|| Mutex::new(HashMap::new()))
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    m.entry(n)
+        .or_insert_with(|| {
+            Arc::new(
+                (0..n * STAGES)
+                    .map(|i| {
+                        let th = stage_theta(i / STAGES, i % STAGES, n);
+                        (th.cos(), th.sin())
+                    })
+                    .collect(),
+            )
+        })
+        .clone()
 }
 
 /// Extremum of the cubic Hermite interpolant of x on a step where v changes sign.
