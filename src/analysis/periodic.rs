@@ -356,7 +356,8 @@ impl OrbitParams {
 fn drive_table(n: usize) -> std::sync::Arc<Vec<(f64, f64)>> {
     use std::collections::HashMap;
     use std::sync::{Arc, Mutex, OnceLock};
-    static TABLES: OnceLock<Mutex<HashMap<usize, Arc<Vec<(f64, f64)>>>>> = OnceLock::new();
+    type Table = Arc<Vec<(f64, f64)>>;
+    static TABLES: OnceLock<Mutex<HashMap<usize, Table>>> = OnceLock::new();
     let mut m = TABLES
         .get_or_init(|| Mutex::new(HashMap::new()))
         .lock()
