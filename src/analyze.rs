@@ -208,7 +208,16 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             j2,
             steps: steps as usize,
         };
-        let out = periodic::curves(&p, &grid, h_max);
+        let (out, dropped) = periodic::curves_checked(&p, &grid, h_max);
+        if dropped > 0 && !a.quiet {
+            eprintln!(
+                "duffsweep analyze: {dropped} traced points left out: with twice the \
+                 --steps-per-period ({}) they do not close to {:e} (fast oscillations the \
+                 steps do not resolve; raise --steps-per-period to look at them)",
+                2 * p.steps,
+                periodic::RESOLVED_TOL
+            );
+        }
         let folds: Vec<f64> = out.iter().filter(|r| r.fold).map(|r| r.param).collect();
         let (h, r) = periodic_table(pcol, &out);
         (h, r, folds)

@@ -418,3 +418,42 @@ fn periodic_forced_floquet_stability_flips_at_the_hb_folds_when_weakly_nonlinear
         assert!(at[0].stable && !at[1].stable && at[2].stable);
     }
 }
+
+#[test]
+fn periodic_leaves_out_fixed_points_of_the_discrete_map_that_are_not_orbits() {
+    // Forced, f0 = 30, Ω = 0.25: with 4096 steps per period the shooting map has a fixed point
+    // with v0 ≈ −4.5e4 and |x| up to 416 (about 8 steps per fast oscillation), which the
+    // continuation over Ω = 0.2…0.6 reaches; it is no orbit of the equations (16,384 steps do not
+    // find it), and with twice the steps it does not close. A resolved orbit at the same Ω does.
+    let p = OrbitParams {
+        steps: 4096,
+        ..orbit_params(OrbitModel::Forced, 0.1, 4.0 / 3.0 * 0.1, 30.0)
+    };
+    let f = |z: &nalgebra::DVector<f64>| p.eval(z);
+    let spurious = duffsweep::analysis::continuation::solve_at(
+        &f,
+        &nalgebra::DVector::from_vec(vec![0.25, -74.53083206494, -44835.15086845]),
+        1e-12,
+    )
+    .expect("the discrete map's fixed point converges");
+    let (res, _) = p.eval(&spurious).unwrap();
+    assert!(
+        res.amax() < 1e-6,
+        "a fixed point at 4096 steps: {}",
+        res.amax()
+    );
+    let c = p.closure_refined(&spurious);
+    assert!(c > 1e-3, "does not close with 8192 steps: {c:e}");
+    let good = duffsweep::analysis::continuation::solve_at(
+        &f,
+        &nalgebra::DVector::from_vec(vec![0.25, 4.692238445948, -1.496223606019]),
+        1e-12,
+    )
+    .expect("the resolved orbit converges");
+    let c = p.closure_refined(&good);
+    assert!(c < 1e-9, "a resolved orbit closes: {c:e}");
+    assert!(periodic::RESOLVED_TOL > 1e3 * c && periodic::RESOLVED_TOL < 1e-3);
+    // And the independent RK4 agrees that it is an orbit.
+    let o = p.orbit(&good);
+    assert!(rk4_closure(&p, 0.25, o.y0) < 1e-6 * (1.0 + o.peak));
+}

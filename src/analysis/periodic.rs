@@ -199,15 +199,18 @@ impl OrbitParams {
         }
         let n = self.dim();
         let (lo, hi) = match self.model {
-            OrbitModel::Forced => {
-                rayon::join(|| rows(self.shoot::<2>(z, 0)), || rows(self.shoot::<1>(z, 2)))
-            }
-            OrbitModel::SelfSustained => {
-                rayon::join(|| rows(self.shoot::<2>(z, 0)), || rows(self.shoot::<2>(z, 2)))
-            }
-            OrbitModel::Coupled => {
-                rayon::join(|| rows(self.shoot::<3>(z, 0)), || rows(self.shoot::<3>(z, 3)))
-            }
+            OrbitModel::Forced => rayon::join(
+                || rows(self.shoot::<2>(z, 0)),
+                || rows(self.shoot::<1>(z, 2)),
+            ),
+            OrbitModel::SelfSustained => rayon::join(
+                || rows(self.shoot::<2>(z, 0)),
+                || rows(self.shoot::<2>(z, 2)),
+            ),
+            OrbitModel::Coupled => rayon::join(
+                || rows(self.shoot::<3>(z, 0)),
+                || rows(self.shoot::<3>(z, 3)),
+            ),
         };
         let (lo, hi) = (lo?, hi?);
         let split = lo[0].1.len();
@@ -223,6 +226,27 @@ impl OrbitParams {
             Some((fv, j))
         } else {
             None
+        }
+    }
+    /// How far the orbit through z fails to close when integrated with twice the steps per
+    /// period: max |y(T) − y(0)| over the state, relative to 1 + max |y(0)|. A resolved orbit
+    /// closes to the integrator's error (~1e-12 at 4096 steps); a fixed point of the discrete map
+    /// that no true orbit is near (fast large-amplitude oscillations with a few steps each) does
+    /// not close at all.
+    pub fn closure_refined(&self, z: &DVector<f64>) -> f64 {
+        let zs: Vec<f64> = z.iter().copied().collect();
+        let (omega, _, y0) = self.unpack(&zs, 0.0);
+        let fine = OrbitParams {
+            steps: 2 * self.steps,
+            ..*self
+        };
+        let y = fine.period(omega, y0, &mut |_, _| {});
+        let size = 1.0 + y0.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let gap = (0..4).fold(0.0f64, |m, i| m.max((y[i] - y0[i]).abs()));
+        if gap.is_finite() {
+            gap / size
+        } else {
+            f64::INFINITY
         }
     }
     /// Observables of the orbit through z (in f64), with its Floquet multipliers.
@@ -465,9 +489,22 @@ pub fn wrap(a: f64) -> f64 {
     r
 }
 
+/// Largest [`OrbitParams::closure_refined`] of an orbit that is reported.
+pub const RESOLVED_TOL: f64 = 1e-6;
+
 /// All periodic-orbit branches for the parameter values in `grid` (Ω for forced, φ0 otherwise),
-/// traced within [min grid, max grid]; `h_max` bounds the arclength step.
+/// traced within [min grid, max grid]; `h_max` bounds the arclength step. Points the step count
+/// does not resolve are left out (see [`curves_checked`]).
 pub fn curves(p: &OrbitParams, grid: &[f64], h_max: f64) -> Vec<OrbitRow> {
+    curves_checked(p, grid, h_max).0
+}
+
+/// [`curves`], and how many traced points were left out because they do not close to
+/// [`RESOLVED_TOL`] with twice the steps per period: the discrete map's fixed points that are
+/// not orbits of the equations (seen for the forced model at f0 = 30, Ω = 0.2–0.6: "orbits"
+/// with |x| up to 500 and about 8 steps per fast oscillation, gone at 16,384 steps per period).
+pub fn curves_checked(p: &OrbitParams, grid: &[f64], h_max: f64) -> (Vec<OrbitRow>, usize) {
+    use rayon::prelude::*;
     let seeds = p.seeds(grid);
     let (lo, hi) = grid
         .iter()
@@ -527,9 +564,19 @@ pub fn curves(p: &OrbitParams, grid: &[f64], h_max: f64) -> Vec<OrbitRow> {
             })
             .collect()
     };
-    restrict(pts, lo, hi)
+    let pts: Vec<BranchPoint> = restrict(pts, lo, hi)
         .into_iter()
         .filter(|b| p.accept(&b.z))
+        .collect();
+    let keep: Vec<bool> = pts
+        .par_iter()
+        .map(|b| p.closure_refined(&b.z) <= RESOLVED_TOL)
+        .collect();
+    let dropped = keep.iter().filter(|k| !**k).count();
+    let rows = pts
+        .into_iter()
+        .zip(keep)
+        .filter_map(|(b, k)| k.then_some(b))
         .map(|b| {
             let orbit = p.orbit(&b.z);
             let stable = if p.model == OrbitModel::Forced {
@@ -546,5 +593,6 @@ pub fn curves(p: &OrbitParams, grid: &[f64], h_max: f64) -> Vec<OrbitRow> {
                 orbit,
             }
         })
-        .collect()
+        .collect();
+    (rows, dropped)
 }
