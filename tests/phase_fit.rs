@@ -98,6 +98,31 @@ fn exact_fundamental_of_periodic_non_harmonic_signals() {
 }
 
 #[test]
+fn harmonics_below_nfit_minus_one_are_exact_and_nfit_plus_minus_one_alias() {
+    // NFIT samples per period integrate harmonics 2 … NFIT − 2 out exactly; harmonics
+    // k ≡ ±1 (mod NFIT), first NFIT − 1 and NFIT + 1, alias onto the fundamental. The error is
+    // bounded by their amplitudes and depends on where the samples fall (README, phase fit).
+    assert_eq!(NFIT, 16, "the harmonics below are chosen for 16 samples per period");
+    let w = 0.7;
+    let exact = move |s: f64| {
+        let th = w * s;
+        th.cos() + 0.2 * (7.0 * th + 0.3).cos() + 0.1 * (13.0 * th).sin() + 0.05 * (14.0 * th).cos()
+    };
+    let (t, time, _) = drive(MODEL_FORCED, w, &exact, 4.0 * TWO_PI / w);
+    assert!((t.amp - 1.0).abs() < 1e-12, "A = {}", t.amp);
+    assert!(wrap_pi(fit_phase(&t) - w * time).abs() < 1e-11);
+    let (c15, c17) = (0.01, 0.004);
+    let aliased = move |s: f64| {
+        let th = w * s;
+        th.cos() + c15 * (15.0 * th + 0.5).cos() + c17 * (17.0 * th).cos()
+    };
+    let (t, _, _) = drive(MODEL_FORCED, w, &aliased, 4.0 * TWO_PI / w);
+    let err = (t.amp - 1.0).abs();
+    assert!(err <= c15 + c17 + 1e-12, "aliasing error {err} above the bound");
+    assert!(err > 1e-4, "harmonics 15 and 17 do alias (error {err})");
+}
+
+#[test]
 fn locks_onto_the_signal_frequency_from_a_wrong_estimate() {
     // Self-sustained mode: Ω̂ follows the averaged advance rate of the fitted phase.
     let w = 1.6;
