@@ -102,7 +102,10 @@ fn harmonics_below_nfit_minus_one_are_exact_and_nfit_plus_minus_one_alias() {
     // NFIT samples per period integrate harmonics 2 … NFIT − 2 out exactly; harmonics
     // k ≡ ±1 (mod NFIT), first NFIT − 1 and NFIT + 1, alias onto the fundamental. The error is
     // bounded by their amplitudes and depends on where the samples fall (README, phase fit).
-    assert_eq!(NFIT, 16, "the harmonics below are chosen for 16 samples per period");
+    assert_eq!(
+        NFIT, 16,
+        "the harmonics below are chosen for 16 samples per period"
+    );
     let w = 0.7;
     let exact = move |s: f64| {
         let th = w * s;
@@ -118,7 +121,10 @@ fn harmonics_below_nfit_minus_one_are_exact_and_nfit_plus_minus_one_alias() {
     };
     let (t, _, _) = drive(MODEL_FORCED, w, &aliased, 4.0 * TWO_PI / w);
     let err = (t.amp - 1.0).abs();
-    assert!(err <= c15 + c17 + 1e-12, "aliasing error {err} above the bound");
+    assert!(
+        err <= c15 + c17 + 1e-12,
+        "aliasing error {err} above the bound"
+    );
     assert!(err > 1e-4, "harmonics 15 and 17 do alias (error {err})");
 }
 

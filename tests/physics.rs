@@ -216,3 +216,98 @@ fn slow_settling_is_unsettled_and_chaotic_forcing_is_irregular() {
         vec![Status::Ok, Status::Irregular, Status::Irregular, Status::Ok]
     );
 }
+
+#[test]
+fn backbone_start_solves_its_equation() {
+    use duffsweep::kernels::ensemble::backbone_start;
+    assert_eq!(backbone_start(0.1f64, 0.0, 0.0, 10.0), 1.0);
+    for &(beta, x0, v0) in &[(0.1f64, 1.0, 0.0), (0.005, 13.5, 4.0), (0.1333, 5.0, -3.0)] {
+        let w = backbone_start(beta, x0, v0, 10.0);
+        let a2 = x0 * x0 + (v0 / w) * (v0 / w);
+        assert!(
+            (w * w - 1.0 - 0.75 * beta * a2).abs() < 1e-12,
+            "β {beta}: Ω {w}"
+        );
+    }
+    // Softening: the plain amplitude, never an imaginary frequency.
+    assert!((backbone_start(-0.1f64, 1.0, 0.0, 10.0) - 0.925f64.sqrt()).abs() < 1e-15);
+    assert_eq!(backbone_start(-10.0f64, 3.0, 0.0, 10.0), 0.0);
+}
+
+#[test]
+fn started_on_a_fig4_plateau_orbit_the_closed_loop_stays_there() {
+    // Fig. 4 under the ω2·Q2⁻¹ = 0.003 reading, φ0 inside the plateau, at values where the
+    // closed loop used to leave the exact orbit: Ω̂(0) was 1 while the orbit runs at Ω ≈ ω2 =
+    // 1.3, which kicked the force phase by up to ~1.5 rad while the fit's window filled. With
+    // the backbone start the loop stays on the orbit; with the old start it leaves.
+    use duffsweep::analysis::periodic::{self, OrbitModel, OrbitParams};
+    let q2_inv = 0.003 / 1.3;
+    let op = OrbitParams {
+        model: OrbitModel::Coupled,
+        f0: 1.0,
+        q_inv: 0.03,
+        beta: 0.005,
+        omega2: 1.3,
+        q2_inv,
+        j1: 1e-4,
+        j2: 1.0,
+        steps: 4096,
+    };
+    for phi0 in [1.2, 1.5] {
+        let rows = periodic::curves(&op, &[phi0], 0.05);
+        let orb = rows
+            .iter()
+            .find(|r| (r.orbit.frequency - 1.3).abs() < 1e-2)
+            .unwrap_or_else(|| panic!("a plateau orbit at φ0 = {phi0}"))
+            .orbit
+            .clone();
+        let y = orb.y0;
+        let cfg = config(
+            Model::Coupled,
+            &[
+                (Input::Phi0, &format!("{phi0:?}")),
+                (Input::Q2Inv, &format!("{q2_inv:?}")),
+                (Input::X0, &format!("{:?}", y[0])),
+                (Input::V0, &format!("{:?}", y[1])),
+                (Input::X2_0, &format!("{:?}", y[2])),
+                (Input::V2_0, &format!("{:?}", y[3])),
+            ],
+            0.01,
+            6000.0,
+            400.0,
+        );
+        let inputs = chunk_inputs(&cfg, 0, 1);
+        let sim = cpu::sim_for::<f64>(&cfg);
+        let p = traj_params::<f64>(&inputs[0]);
+        let mut t = cpu::init_one::<f64>(&cfg, &inputs[0]);
+        assert!(
+            (t.omega_hat - orb.frequency).abs() < 0.05,
+            "Ω̂(0) = {}",
+            t.omega_hat
+        );
+        // The old start: Ω̂(0) = 1 and φ(0) = atan2(−v0, x0).
+        let mut old = t.clone();
+        let (w, psi) = (1.0f64, (-y[1]).atan2(y[0]) + phi0);
+        (old.omega_hat, old.rate) = (w, w);
+        (old.cd, old.sd) = (psi.cos(), psi.sin());
+        (old.rc, old.rs) = ((0.5 * w * cfg.dt).cos(), (0.5 * w * cfg.dt).sin());
+        run_steps(&mut t, &p, &sim, 0, sim.total_steps);
+        run_steps(&mut old, &p, &sim, 0, sim.total_steps);
+        let (o, o_old) = (observe(&t, cfg.settle_tol), observe(&old, cfg.settle_tol));
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+        assert_eq!(o.status, Status::Ok, "φ0 = {phi0}");
+        assert!(
+            rel(o.frequency, orb.frequency) < 1e-6 && rel(o.amplitude, orb.amplitude) < 1e-5,
+            "φ0 = {phi0}: Ω {} A {} against the orbit's {} {}",
+            o.frequency,
+            o.amplitude,
+            orb.frequency,
+            orb.amplitude
+        );
+        assert!(
+            rel(o_old.frequency, orb.frequency) > 1e-3,
+            "φ0 = {phi0}: the old start now stays too (Ω {}), update the README",
+            o_old.frequency
+        );
+    }
+}

@@ -99,9 +99,41 @@ pub struct Traj<F> {
     pub ring: [F; RING_LEN],
 }
 
-/// Initial state (host side for both backends): the given (x0, v0, x2_0, v2_0); Ω̂ = Ω for the forced model, else 1 (the
-/// linear natural frequency), clamped to the band; the force phase ψ(0) = 0 for the forced model,
-/// else φ(0) + φ0 with φ(0) = atan2(−v0, x0) (so 0 at x0 = v0 = 0).
+/// The self-sustained models' first frequency estimate: the backbone frequency of the initial
+/// state, Ω with Ω² = 1 + ¾β A² and A² = x0² + (v0/Ω)² (the free oscillation of the Duffing
+/// mode through (x0, v0); 1 from rest), by bisection for β > 0; for β ≤ 0, A = |(x0, v0)|.
+/// Clamped to the band by the caller.
+pub fn backbone_start<F: Real>(beta: F, x0: F, v0: F, hi: F) -> F {
+    let one = c::<F>(1.0);
+    let k = c::<F>(0.75) * beta;
+    if !(beta > c::<F>(0.0)) {
+        let a2 = x0 * x0 + v0 * v0;
+        return (one + k * a2).max(c::<F>(0.0)).sqrt();
+    }
+    // g(Ω) = Ω² − 1 − ¾β (x0² + v0²/Ω²) increases with Ω; g(1) ≤ 0.
+    let g = |w: F| w * w - one - k * (x0 * x0 + (v0 / w) * (v0 / w));
+    let (mut lo, mut top) = (one, hi.max(one));
+    if !(g(top) > c::<F>(0.0)) {
+        return top;
+    }
+    for _ in 0..60 {
+        let mid = c::<F>(0.5) * (lo + top);
+        if g(mid) > c::<F>(0.0) {
+            top = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    c::<F>(0.5) * (lo + top)
+}
+
+/// Initial state (host side for both backends): the given (x0, v0, x2_0, v2_0); Ω̂ = Ω for the
+/// forced model, else the backbone frequency of (x0, v0) ([`backbone_start`]; 1 from rest),
+/// clamped to the band; the force phase ψ(0) = 0 for the forced model, else φ(0) + φ0 with
+/// φ(0) = atan2(−v0/Ω̂, x0), the phase of a harmonic at Ω̂ through (x0, v0) (0 at x0 = v0 = 0).
+/// Started on a periodic orbit, the loop then starts close to its steady state; with Ω̂ = 1 it
+/// was kicked by up to (Ω − 1)·2π/Ω of force phase while the window filled, enough to leave the
+/// Fig. 4 plateau (README).
 pub fn init_traj<F: Real>(
     p: &TrajParams<F>,
     sim: &Sim<F>,
@@ -112,13 +144,13 @@ pub fn init_traj<F: Real>(
 ) -> Traj<F> {
     let z = c::<F>(0.0);
     let big = c::<F>(BIG);
-    let mut w = c::<F>(1.0);
-    let mut psi = (-v0).atan2(x0) + p.phi0;
-    if sim.model == MODEL_FORCED {
-        w = p.omega_drive;
-        psi = z;
-    }
-    w = w.clamp(sim.omega_lo, sim.omega_hi);
+    let (w, psi) = if sim.model == MODEL_FORCED {
+        (p.omega_drive, z)
+    } else {
+        let w = backbone_start(p.beta, x0, v0, sim.omega_hi).clamp(sim.omega_lo, sim.omega_hi);
+        (w, (-v0 / w).atan2(x0) + p.phi0)
+    };
+    let w = w.clamp(sim.omega_lo, sim.omega_hi);
     let mut fit_from = 0u32;
     if sim.model == MODEL_FORCED {
         let lead = (c::<F>(2.0 * TWO_PI) / (w * sim.dt)).to_f64().ceil() as u32 + 1;
