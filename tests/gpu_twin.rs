@@ -179,6 +179,46 @@ fn gpu_readback_round_trips_the_state_layout() {
 }
 
 #[test]
+fn gpu_f64_readback_round_trips_the_state_layout() {
+    // The f64 kernel's buffers (8-byte SoA fields, rings, the 64-byte uniform): after 700 steps
+    // (the ring filled, the phase control running) every field equals the f64 twin's to 1e-12.
+    let Some(mut gpu) = common::gpu_f64_or_skip("gpu_f64_readback_round_trips") else {
+        return;
+    };
+    let mut cfg = config(
+        Model::Coupled,
+        &[(Input::Phi0, "0.3,0.7"), (Input::X2_0, "0.1")],
+        0.01,
+        30.0,
+        30.0,
+    );
+    cfg.t_end = 7.0;
+    let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let g = gpu.run_f64(&cfg, &inputs).unwrap();
+    for (gt, inp) in g.iter().zip(&inputs) {
+        let ct = cpu::run_one::<f64>(&cfg, inp);
+        assert_eq!(gt.ints(), ct.ints());
+        assert!(
+            gt.count as usize >= duffsweep::layout::NFIT,
+            "the ring filled"
+        );
+        for (k, (a, b)) in gt.floats().iter().zip(ct.floats()).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
+                "field {} : {a} vs {b}",
+                duffsweep::layout::STATE_F_FIELDS[k]
+            );
+        }
+        for k in 0..duffsweep::layout::RING_LEN {
+            assert!(
+                (gt.ring[k] - ct.ring[k]).abs() <= 1e-12 * (1.0 + ct.ring[k].abs()),
+                "ring {k}"
+            );
+        }
+    }
+}
+
+#[test]
 fn one_diverging_trajectory_does_not_spoil_the_others() {
     // β < 0 with a large start escapes to infinity (softening Duffing); its neighbours settle.
     let cfg = config(
