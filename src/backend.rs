@@ -9,7 +9,8 @@ use crate::config::{BackendChoice, Precision, SweepConfig};
 use crate::cpu::Simd;
 use crate::error::{Error, Result};
 use crate::gpu::{self, GpuEnsemble};
-use crate::observables::Observables;
+use crate::kernels::ensemble::Traj;
+use crate::observables::{observe, Observables};
 use crate::output::meta::DeviceInfo;
 use crate::sweep::grid::Inputs;
 
@@ -166,6 +167,92 @@ fn gpu_f64_or_cpu(ctx: gpu::GpuContext, why: &str) -> Result<(Engine, DeviceInfo
     }
 }
 
+/// Final states of a chunk, kept between the values of a ramp.
+pub enum States {
+    F32(Vec<Traj<f32>>),
+    F64(Vec<Traj<f64>>),
+}
+
+/// Start states of a chunk: the initial conditions, or the previous value's final states
+/// continued under the new parameters (`ensemble::continue_traj`).
+fn starts<F: crate::kernels::real::Real>(
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    prev: Option<&[Traj<F>]>,
+) -> Vec<Traj<F>> {
+    use crate::kernels::ensemble::continue_traj;
+    use crate::sweep::grid::{initial, traj_params};
+    match prev {
+        None => inputs
+            .iter()
+            .map(|i| crate::cpu::init_one::<F>(cfg, i))
+            .collect(),
+        Some(prev) => {
+            let sim = crate::cpu::sim_for::<F>(cfg);
+            inputs
+                .iter()
+                .zip(prev)
+                .map(|(i, t)| {
+                    let (x0, v0, x20, v20) = initial::<F>(i);
+                    continue_traj(t, &traj_params::<F>(i), &sim, x0, v0, x20, v20)
+                })
+                .collect()
+        }
+    }
+}
+
+/// The float types a ramp's states come in.
+trait StateFloat: crate::kernels::real::Real + bytemuck::Pod {
+    fn wrap(v: Vec<Traj<Self>>) -> States;
+    fn unwrap(s: &States) -> Option<&[Traj<Self>]>;
+}
+impl StateFloat for f32 {
+    fn wrap(v: Vec<Traj<f32>>) -> States {
+        States::F32(v)
+    }
+    fn unwrap(s: &States) -> Option<&[Traj<f32>]> {
+        match s {
+            States::F32(v) => Some(v),
+            States::F64(_) => None,
+        }
+    }
+}
+impl StateFloat for f64 {
+    fn wrap(v: Vec<Traj<f64>>) -> States {
+        States::F64(v)
+    }
+    fn unwrap(s: &States) -> Option<&[Traj<f64>]> {
+        match s {
+            States::F64(v) => Some(v),
+            States::F32(_) => None,
+        }
+    }
+}
+
+/// One value of a ramp on the GPU (`gpu` given) or the CPU lanes loop.
+fn ramp_step<F: StateFloat>(
+    gpu: Option<&mut Box<GpuEnsemble>>,
+    simd: Simd,
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    prev: Option<&States>,
+) -> Result<(Vec<Observables>, States)> {
+    let p = match prev {
+        None => None,
+        Some(s) => Some(
+            F::unwrap(s)
+                .ok_or_else(|| Error::Backend("a ramp's states changed precision".into()))?,
+        ),
+    };
+    let start = starts(cfg, inputs, p);
+    let st = match gpu {
+        Some(g) => g.run_from::<F>(cfg, inputs, start)?,
+        None => crate::cpu::run_chunk_states_from(simd, cfg, inputs, &start),
+    };
+    let obs = st.iter().map(|t| observe(t, cfg.settle_tol)).collect();
+    Ok((obs, F::wrap(st)))
+}
+
 impl Engine {
     /// Trajectories per chunk (bounded by the GPU's limits and memory, or a CPU batch).
     pub fn chunk_len(&self, cfg: &SweepConfig) -> usize {
@@ -173,6 +260,24 @@ impl Engine {
         match self {
             Engine::Cpu(..) => n.clamp(1, 1 << 16),
             Engine::Gpu(g) => g.max_chunk().min(n).max(1),
+        }
+    }
+
+    /// Runs one chunk of a ramp: from the previous value's final states `prev` (None for the
+    /// first value), returning the observables and the final states.
+    pub fn run_chunk_from(
+        &mut self,
+        cfg: &SweepConfig,
+        inputs: &[Inputs],
+        prev: Option<&States>,
+    ) -> Result<(Vec<Observables>, States)> {
+        match self {
+            Engine::Cpu(Precision::F32, simd) => ramp_step::<f32>(None, *simd, cfg, inputs, prev),
+            Engine::Cpu(Precision::F64, simd) => ramp_step::<f64>(None, *simd, cfg, inputs, prev),
+            Engine::Gpu(g) => match g.precision {
+                Precision::F32 => ramp_step::<f32>(Some(g), Simd::Base, cfg, inputs, prev),
+                Precision::F64 => ramp_step::<f64>(Some(g), Simd::Base, cfg, inputs, prev),
+            },
         }
     }
 

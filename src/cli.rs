@@ -293,6 +293,14 @@ pub struct SweepArgs {
     /// No progress bar and no backend note on stderr.
     #[arg(long)]
     pub quiet: bool,
+    /// Ramp one parameter (phi0, omega, f0, q-inv, beta, omega2, q2-inv, j1, j2): its values are
+    /// visited in order, each run starting from the final state of the previous one (the
+    /// others' product runs in parallel as usual); hysteresis up and down a branch.
+    #[arg(long)]
+    pub ramp: Option<String>,
+    /// With --ramp: visit the ramped values from the last to the first.
+    #[arg(long = "ramp-down")]
+    pub ramp_down: bool,
 }
 
 #[derive(Args, Debug)]
@@ -343,6 +351,8 @@ impl SweepArgs {
             output: self.output.clone(),
             meta: self.meta.clone(),
             quiet: self.quiet,
+            ramp: self.ramp.clone(),
+            ramp_down: self.ramp_down,
         }
     }
 }

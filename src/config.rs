@@ -60,6 +60,24 @@ pub struct SweepInputs {
     pub output: Option<PathBuf>,
     pub meta: Option<PathBuf>,
     pub quiet: bool,
+    /// `--ramp INPUT` and `--ramp-down`.
+    pub ramp: Option<String>,
+    pub ramp_down: bool,
+}
+
+/// A ramp: the values of one parameter visited in order, each run continuing from the final
+/// state of the previous one.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Ramp {
+    /// The ramped input (a model parameter, not an initial condition).
+    #[serde(serialize_with = "ser_input")]
+    pub input: Input,
+    /// Visit its values from the last to the first.
+    pub down: bool,
+}
+
+fn ser_input<S: serde::Serializer>(i: &Input, s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(i.column())
 }
 
 /// A validated sweep.
@@ -79,6 +97,8 @@ pub struct SweepConfig {
     pub diverge_bound: f64,
     pub output: Option<PathBuf>,
     pub meta: Option<PathBuf>,
+    /// `--ramp`, if given.
+    pub ramp: Option<Ramp>,
     #[serde(skip)]
     pub quiet: bool,
 }
@@ -197,6 +217,48 @@ impl SweepConfig {
                 format!("one run holds at most {MAX_TRAJECTORIES} trajectories; split the sweep"),
             ));
         }
+        let ramp = match &inp.ramp {
+            None if inp.ramp_down => {
+                return Err(Error::invalid(
+                    "--ramp-down",
+                    "given",
+                    "needs --ramp INPUT (the parameter to ramp down)",
+                ))
+            }
+            None => None,
+            Some(name) => {
+                let want = name.trim().trim_start_matches("--").replace('-', "_");
+                let input = Input::ALL.iter().copied().find(|i| {
+                    i.column() == want
+                        || i.flag().trim_start_matches("--").replace('-', "_") == want
+                });
+                let allowed = |m: Model| {
+                    Input::ALL
+                        .iter()
+                        .filter(|i| (**i as usize) < Input::X0 as usize && m.uses(**i))
+                        .map(|i| i.flag().trim_start_matches("--"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
+                match input {
+                    Some(i) if (i as usize) < Input::X0 as usize && model.uses(i) => Some(Ramp {
+                        input: i,
+                        down: inp.ramp_down,
+                    }),
+                    _ => {
+                        return Err(Error::invalid(
+                            "--ramp",
+                            name,
+                            format!(
+                                "must name a parameter of the {} model: {}",
+                                model.name(),
+                                allowed(model)
+                            ),
+                        ))
+                    }
+                }
+            }
+        };
         Ok(SweepConfig {
             model,
             values,
@@ -211,6 +273,7 @@ impl SweepConfig {
             diverge_bound: DIVERGE_BOUND,
             output: inp.output.clone(),
             meta: inp.meta.clone(),
+            ramp,
             quiet: inp.quiet,
         })
     }

@@ -134,15 +134,26 @@ fn lanes_of<F: Real, const L: usize>(v: &[F]) -> Lanes<F, L> {
 /// the build's own vector instructions.
 #[inline(always)]
 pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Traj<F>> {
+    let starts: Vec<Traj<F>> = inputs.iter().map(|i| init_one::<F>(cfg, i)).collect();
+    run_group_from::<F, L>(cfg, inputs, &starts)
+}
+
+/// The same from given start states (`starts[i]` for `inputs[i]`; a ramp's continuation).
+#[inline(always)]
+pub fn run_group_from<F: Real, const L: usize>(
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    starts: &[Traj<F>],
+) -> Vec<Traj<F>> {
     // The model's and method's branches in the step fold away when they are constants.
     match (
         cfg.model == crate::models::Model::Coupled,
         cfg.method == crate::config::Method::Rk4,
     ) {
-        (true, true) => run_group_as::<F, L, true, true>(cfg, inputs),
-        (true, false) => run_group_as::<F, L, true, false>(cfg, inputs),
-        (false, true) => run_group_as::<F, L, false, true>(cfg, inputs),
-        (false, false) => run_group_as::<F, L, false, false>(cfg, inputs),
+        (true, true) => run_group_as::<F, L, true, true>(cfg, inputs, starts),
+        (true, false) => run_group_as::<F, L, true, false>(cfg, inputs, starts),
+        (false, true) => run_group_as::<F, L, false, true>(cfg, inputs, starts),
+        (false, false) => run_group_as::<F, L, false, false>(cfg, inputs, starts),
     }
 }
 
@@ -153,11 +164,16 @@ pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) 
 /// ([`Simd::Avx512`]`.available()`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw")]
-fn run_group_avx512<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Traj<F>> {
-    run_group::<F, L>(cfg, inputs)
+fn run_group_avx512<F: Real, const L: usize>(
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    starts: &[Traj<F>],
+) -> Vec<Traj<F>> {
+    run_group_from::<F, L>(cfg, inputs, starts)
 }
 
-/// Integrates up to `L` trajectories side by side with the lanes loop compiled for `simd`.
+/// Integrates up to `L` trajectories side by side, from `starts`, with the lanes loop compiled
+/// for `simd`.
 ///
 /// # Panics
 /// If this CPU cannot run `simd`.
@@ -165,6 +181,7 @@ pub fn run_group_with<F: Real, const L: usize>(
     simd: Simd,
     cfg: &SweepConfig,
     inputs: &[Inputs],
+    starts: &[Traj<F>],
 ) -> Vec<Traj<F>> {
     assert!(
         simd.available(),
@@ -172,11 +189,11 @@ pub fn run_group_with<F: Real, const L: usize>(
         simd.name()
     );
     match simd {
-        Simd::Base => run_group::<F, L>(cfg, inputs),
+        Simd::Base => run_group_from::<F, L>(cfg, inputs, starts),
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU has the features, checked just above. The crate's only unsafe.
         #[allow(unsafe_code)]
-        Simd::Avx512 => unsafe { run_group_avx512::<F, L>(cfg, inputs) },
+        Simd::Avx512 => unsafe { run_group_avx512::<F, L>(cfg, inputs, starts) },
         #[cfg(not(target_arch = "x86_64"))]
         Simd::Avx512 => unreachable!(),
     }
@@ -186,14 +203,13 @@ pub fn run_group_with<F: Real, const L: usize>(
 fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     cfg: &SweepConfig,
     inputs: &[Inputs],
+    starts: &[Traj<F>],
 ) -> Vec<Traj<F>> {
-    assert!(!inputs.is_empty() && inputs.len() <= L);
+    assert!(!inputs.is_empty() && inputs.len() <= L && starts.len() == inputs.len());
     let sim = sim_for::<F>(cfg);
     let used = inputs.len();
     // Pad the group with copies of its last trajectory; their results are dropped.
-    let mut trajs: Vec<Traj<F>> = (0..L)
-        .map(|l| init_one::<F>(cfg, &inputs[l.min(used - 1)]))
-        .collect();
+    let mut trajs: Vec<Traj<F>> = (0..L).map(|l| starts[l.min(used - 1)].clone()).collect();
     let ps: Vec<TrajParams<F>> = (0..L)
         .map(|l| traj_params::<F>(&inputs[l.min(used - 1)]))
         .collect();
@@ -340,6 +356,19 @@ pub fn run_chunk_states_with<F: Real>(
     cfg: &SweepConfig,
     inputs: &[Inputs],
 ) -> Vec<Traj<F>> {
+    let starts: Vec<Traj<F>> = inputs.iter().map(|i| init_one::<F>(cfg, i)).collect();
+    run_chunk_states_from::<F>(simd, cfg, inputs, &starts)
+}
+
+/// Final states of a chunk of trajectories from given start states (`starts[i]` for
+/// `inputs[i]`).
+pub fn run_chunk_states_from<F: Real>(
+    simd: Simd,
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    starts: &[Traj<F>],
+) -> Vec<Traj<F>> {
+    assert_eq!(inputs.len(), starts.len());
     let f32 = F::NAME == "f32";
     let lanes = match (simd, f32) {
         (Simd::Base, true) => LANES_F32,
@@ -349,11 +378,12 @@ pub fn run_chunk_states_with<F: Real>(
     };
     inputs
         .par_chunks(lanes)
-        .flat_map_iter(|g| match (simd, f32) {
-            (Simd::Base, true) => run_group_with::<F, LANES_F32>(simd, cfg, g),
-            (Simd::Base, false) => run_group_with::<F, LANES_F64>(simd, cfg, g),
-            (Simd::Avx512, true) => run_group_with::<F, LANES_F32_AVX512>(simd, cfg, g),
-            (Simd::Avx512, false) => run_group_with::<F, LANES_F64_AVX512>(simd, cfg, g),
+        .zip(starts.par_chunks(lanes))
+        .flat_map_iter(|(g, st)| match (simd, f32) {
+            (Simd::Base, true) => run_group_with::<F, LANES_F32>(simd, cfg, g, st),
+            (Simd::Base, false) => run_group_with::<F, LANES_F64>(simd, cfg, g, st),
+            (Simd::Avx512, true) => run_group_with::<F, LANES_F32_AVX512>(simd, cfg, g, st),
+            (Simd::Avx512, false) => run_group_with::<F, LANES_F64_AVX512>(simd, cfg, g, st),
         })
         .collect()
 }

@@ -154,6 +154,64 @@ fn f64_on_the_gpu_runs_the_f64_kernel_or_says_why_not() {
 }
 
 #[test]
+fn ramp_runs_rows_in_the_usual_order_and_records_itself() {
+    // Forced, Ω ramped down through the bistable band from two starts: rows keep the documented
+    // order (Ω slowest, x0 fastest), the sidecar names the ramp, and both starts keep to the
+    // low branch down to Ω = 1.5.
+    let d = tempfile::tempdir().unwrap();
+    let o = run(
+        d.path(),
+        &[
+            "sweep",
+            "--model",
+            "forced",
+            "--omega",
+            "1.5:2.5:5",
+            "--x0",
+            "0.5,6",
+            "--ramp",
+            "omega",
+            "--ramp-down",
+            "--t-end",
+            "300",
+            "--t-measure",
+            "60",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "-o",
+            "r.csv",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows: Vec<csv::StringRecord> = csv::Reader::from_path(d.path().join("r.csv"))
+        .unwrap()
+        .records()
+        .map(|x| x.unwrap())
+        .collect();
+    assert_eq!(rows.len(), 10);
+    let col = |k: usize| -> Vec<f64> { rows.iter().map(|r| r[k].parse().unwrap()).collect() };
+    assert_eq!(
+        col(2),
+        vec![1.5, 1.5, 1.75, 1.75, 2.0, 2.0, 2.25, 2.25, 2.5, 2.5]
+    );
+    assert_eq!(
+        col(9),
+        vec![0.5, 6.0, 0.5, 6.0, 0.5, 6.0, 0.5, 6.0, 0.5, 6.0]
+    );
+    let amp = col(14);
+    assert!(
+        amp[0] < 1.5 && amp[1] < 1.5,
+        "Ω = 1.5 on the low branch: {amp:?}"
+    );
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("r.csv.json")).unwrap())
+            .unwrap();
+    assert_eq!(meta["config"]["ramp"]["input"], "omega_drive");
+    assert_eq!(meta["config"]["ramp"]["down"], true);
+}
+
+#[test]
 fn sweep_to_stdout_and_meta_flag() {
     let d = tempfile::tempdir().unwrap();
     let mut args = vec![
@@ -273,6 +331,11 @@ fn bad_input_is_one_sentence_exit_2_and_no_file() {
         "trajectories",
     );
     bad(&["--settle-tol", "0"], "--settle-tol");
+    bad(&["--ramp", "x0"], "--ramp");
+    bad(&["--ramp", "omega"], "--ramp");
+    bad(&["--ramp", "nonsense"], "--ramp");
+    bad(&["--model", "forced", "--ramp", "phi0"], "--ramp");
+    bad(&["--ramp-down"], "--ramp-down");
     bad_clap(&["--method", "rk3"], "--method");
     bad_clap(&["--model", "van-der-pol"], "--model");
 }

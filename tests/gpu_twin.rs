@@ -393,3 +393,64 @@ fn free_steps_equal_advance_step_by_step() {
         }
     }
 }
+
+#[test]
+fn a_ramp_on_the_gpu_matches_the_cpu_twin() {
+    // `--ramp`: each value starts from the previous one's final state, uploaded again; both
+    // backends must carry the same state across (here through the forced hysteresis jump, and
+    // along the coupled model's low branch, below the plateau where A2 is hypersensitive).
+    let Some(gpu) = gpu_or_skip("a_ramp_on_the_gpu") else {
+        return;
+    };
+    let mk = |model: Model, ranges: Vec<(Input, &str)>, ramp: &str, t_end: &str| {
+        let inp = duffsweep::config::SweepInputs {
+            model: Some(model),
+            ranges: ranges
+                .into_iter()
+                .map(|(i, s)| (i, Some(s.to_string())))
+                .collect(),
+            t_end: Some(t_end.into()),
+            t_measure: Some("60".into()),
+            quiet: true,
+            ramp: Some(ramp.into()),
+            ..Default::default()
+        };
+        SweepConfig::from_inputs(&inp).unwrap()
+    };
+    let cases = [
+        (
+            "forced ramp",
+            mk(
+                Model::Forced,
+                vec![(Input::OmegaDrive, "1.7:2.1:5"), (Input::X0, "1,2")],
+                "omega",
+                "300",
+            ),
+        ),
+        (
+            "coupled ramp",
+            mk(
+                Model::Coupled,
+                vec![(Input::Phi0, "0.2,0.3,0.4"), (Input::Q2Inv, "0.0023077")],
+                "phi0",
+                "1500",
+            ),
+        ),
+    ];
+    let mut g = duffsweep::backend::Engine::Gpu(Box::new(gpu));
+    for (name, cfg) in cases {
+        let mut c = duffsweep::backend::Engine::Cpu(cfg.precision, cpu::Simd::detect());
+        let run = |e: &mut duffsweep::backend::Engine| {
+            let mut out = Vec::new();
+            duffsweep::sweep::run_sweep(&cfg, e, |_, o| {
+                out.extend_from_slice(o);
+                Ok(())
+            })
+            .unwrap();
+            out
+        };
+        let (go, co) = (run(&mut g), run(&mut c));
+        assert_eq!(go.len(), cfg.n_trajectories());
+        compare_all(name, &go, &co);
+    }
+}

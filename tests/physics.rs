@@ -3,7 +3,10 @@
 //!   from x0 = 5 settles (status ok) with phase_lag = φ0 within 1e-4 rad;
 //! - self-consistency: the forced model at Ω = the measured frequency, started from the
 //!   self-sustained final state, stays on the same orbit (same amplitude, lag φ0);
-//! - the weakly nonlinear limit matches harmonic balance, eq. (algeb), within 1e-3.
+//! - the weakly nonlinear limit matches harmonic balance, eq. (algeb), within 1e-3;
+//! - the self-sustained start (backbone Ω̂(0)) keeps a run started on a Fig. 4 plateau orbit
+//!   there;
+//! - `--ramp` traces the forced hysteresis loop on the exact orbits.
 
 mod common;
 
@@ -310,4 +313,89 @@ fn started_on_a_fig4_plateau_orbit_the_closed_loop_stays_there() {
             o_old.frequency
         );
     }
+}
+
+fn ramp_config(omega: &str, down: bool) -> SweepConfig {
+    let inp = SweepInputs {
+        model: Some(Model::Forced),
+        ranges: vec![(Input::OmegaDrive, Some(omega.into()))],
+        t_end: Some("300".into()),
+        t_measure: Some("60".into()),
+        precision: Some(duffsweep::config::Precision::F64),
+        quiet: true,
+        ramp: Some("omega".into()),
+        ramp_down: down,
+        ..Default::default()
+    };
+    SweepConfig::from_inputs(&inp).unwrap()
+}
+
+fn run_all(cfg: &SweepConfig) -> Vec<duffsweep::observables::Observables> {
+    let mut e = duffsweep::backend::Engine::Cpu(cfg.precision, cpu::Simd::detect());
+    let mut out = Vec::new();
+    duffsweep::sweep::run_sweep(cfg, &mut e, |_, o| {
+        out.extend_from_slice(o);
+        Ok(())
+    })
+    .unwrap();
+    out
+}
+
+#[test]
+fn ramps_trace_the_forced_hysteresis_loop_on_the_exact_orbits() {
+    // Forced Duffing (f0 = 1, Q⁻¹ = 0.1, β̃ = 0.1): bistable for Ω ∈ [1.365, 1.931] (the exact
+    // orbits' folds). Ramping Ω up from 1 stays on the resonant branch through the band and
+    // falls off past its upper fold; ramping down from 2.5 stays on the low branch and jumps up
+    // past the lower fold. Inside the band both ramps sit on the exact orbits (largest and
+    // smallest amplitude) to 1e-5; a plain sweep from x0 = 1 reaches only one of them.
+    use duffsweep::analysis::periodic::{self, OrbitModel, OrbitParams};
+    let grid = "1:2.5:16";
+    let up = run_all(&ramp_config(grid, false));
+    let down = run_all(&ramp_config(grid, true));
+    let omegas: Vec<f64> = (0..16).map(|k| 1.0 + 0.1 * k as f64).collect();
+    let op = OrbitParams {
+        model: OrbitModel::Forced,
+        f0: 1.0,
+        q_inv: 0.1,
+        beta: 0.4 / 3.0,
+        omega2: 1.3,
+        q2_inv: 0.0,
+        j1: 0.0,
+        j2: 0.0,
+        steps: 2048,
+    };
+    for (k, &w) in omegas.iter().enumerate() {
+        if !(1.45..=1.85).contains(&w) {
+            continue;
+        }
+        let orbits = periodic::curves(&op, &[w], 0.05);
+        let amps: Vec<f64> = orbits.iter().map(|r| r.orbit.amplitude).collect();
+        assert_eq!(amps.len(), 3, "Ω = {w}: three orbits");
+        let (hi, lo) = (
+            amps.iter().cloned().fold(0.0, f64::max),
+            amps.iter().cloned().fold(f64::INFINITY, f64::min),
+        );
+        let rel = |a: f64, b: f64| (a - b).abs() / b;
+        assert!(
+            rel(up[k].amplitude, hi) < 1e-5,
+            "Ω = {w}: up {} vs {hi}",
+            up[k].amplitude
+        );
+        assert!(
+            rel(down[k].amplitude, lo) < 1e-5,
+            "Ω = {w}: down {} vs {lo}",
+            down[k].amplitude
+        );
+    }
+    // The jumps: up falls off between 1.9 and 2.0, down jumps up between 1.4 and 1.3.
+    assert!(up[9].amplitude > 4.0 && up[10].amplitude < 0.5);
+    assert!(down[4].amplitude < 1.5 && down[3].amplitude > 3.0);
+    // The first value of each ramp is a plain run from the initial conditions.
+    let plain = run_all(&{
+        let mut c = ramp_config(grid, false);
+        c.ramp = None;
+        c
+    });
+    assert_eq!(up[0], plain[0]);
+    assert_eq!(down[15], plain[15]);
 }

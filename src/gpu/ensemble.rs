@@ -174,12 +174,23 @@ impl GpuEnsemble {
 
     /// Integrates `inputs` over the whole run with the f32 kernel and returns their final states.
     pub fn run(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<Vec<Traj<f32>>> {
-        self.run_as::<f32>(cfg, inputs)
+        self.run_as::<f32>(cfg, inputs, None)
     }
 
     /// The same with the f64 kernel.
     pub fn run_f64(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<Vec<Traj<f64>>> {
-        self.run_as::<f64>(cfg, inputs)
+        self.run_as::<f64>(cfg, inputs, None)
+    }
+
+    /// Integrates `inputs` from the given start states (`starts[i]` for `inputs[i]`, a ramp's
+    /// continuation) in the kernel's precision; `F` must be that precision.
+    pub fn run_from<F: Real + bytemuck::Pod>(
+        &mut self,
+        cfg: &SweepConfig,
+        inputs: &[Inputs],
+        starts: Vec<Traj<F>>,
+    ) -> Result<Vec<Traj<F>>> {
+        self.run_as::<F>(cfg, inputs, Some(starts))
     }
 
     /// Integrates `inputs` in the kernel's precision and returns their observables.
@@ -207,6 +218,7 @@ impl GpuEnsemble {
         &mut self,
         cfg: &SweepConfig,
         inputs: &[Inputs],
+        starts: Option<Vec<Traj<F>>>,
     ) -> Result<Vec<Traj<F>>> {
         let want = match F::NAME {
             "f32" => Precision::F32,
@@ -230,7 +242,16 @@ impl GpuEnsemble {
             ));
         }
         let sim = sim_for::<F>(cfg);
-        let mut trajs: Vec<Traj<F>> = inputs.iter().map(|inp| init_one::<F>(cfg, inp)).collect();
+        let mut trajs: Vec<Traj<F>> = match starts {
+            Some(s) if s.len() == n => s,
+            Some(s) => {
+                return Err(gpu_err(
+                    "run",
+                    format!("{} start states for {n} trajectories", s.len()),
+                ))
+            }
+            None => inputs.iter().map(|inp| init_one::<F>(cfg, inp)).collect(),
+        };
         // The first PARAM_FIELDS.len() inputs are the parameters, in the same order (tested).
         let zero = F::from_f64(0.0);
         let mut params = vec![zero; PARAM_FIELDS.len() * n];

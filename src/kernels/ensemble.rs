@@ -99,6 +99,39 @@ pub struct Traj<F> {
     pub ring: [F; RING_LEN],
 }
 
+/// The start of the next value of a ramp (`sweep --ramp`, host side for both backends): the final
+/// state `prev` of the previous value, continued under the new parameters `p`. Self-sustained
+/// models keep their whole state, phase fit included (it is part of the closed loop), and only
+/// the measurement restarts; the forced model keeps x, v and the drive's phase and restarts its
+/// fit (which only measures) at the new Ω. A diverged `prev` restarts from the given initial
+/// conditions.
+pub fn continue_traj<F: Real>(
+    prev: &Traj<F>,
+    p: &TrajParams<F>,
+    sim: &Sim<F>,
+    x0: F,
+    v0: F,
+    x2_0: F,
+    v2_0: F,
+) -> Traj<F> {
+    if prev.status == STATUS_DIVERGED {
+        return init_traj(p, sim, x0, v0, x2_0, v2_0);
+    }
+    if sim.model == MODEL_FORCED {
+        let mut t = init_traj(p, sim, prev.x, prev.v, prev.x2, prev.v2);
+        (t.cd, t.sd) = (prev.cd, prev.sd);
+        return t;
+    }
+    let z = c::<F>(0.0);
+    let big = c::<F>(BIG);
+    let mut t = prev.clone();
+    (t.peak, t.phase_acc, t.phase_c, t.time_acc, t.time_c) = (z, z, z, z, z);
+    (t.rmin1, t.rmax1, t.amin1, t.amax1) = (big, -big, big, -big);
+    (t.rmin2, t.rmax2, t.amin2, t.amax2) = (big, -big, big, -big);
+    (t.nmeas, t.steps_done, t.fit_from) = (0, 0, 0);
+    t
+}
+
 /// The self-sustained models' first frequency estimate: the backbone frequency of the initial
 /// state, Ω with Ω² = 1 + ¾β A² and A² = x0² + (v0/Ω)² (the free oscillation of the Duffing
 /// mode through (x0, v0); 1 from rest), by bisection for β > 0; for β ≤ 0, A = |(x0, v0)|.

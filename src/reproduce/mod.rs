@@ -140,6 +140,7 @@ impl Ensemble {
             output: None,
             meta: None,
             quiet: true,
+            ..Default::default()
         };
         let cfg = SweepConfig::from_inputs(&inp)?;
         if self.engine.is_none() {

@@ -1,9 +1,10 @@
-//! Sweeps: ranges, the ensemble layout, and the chunked run that streams rows to a sink.
+//! Sweeps: ranges, the ensemble layout, and the chunked run that streams rows to a sink; with
+//! `--ramp`, the ramped parameter's values run one after another from each other's final states.
 
 pub mod grid;
 pub mod range;
 
-use crate::backend::Engine;
+use crate::backend::{Engine, States};
 use crate::config::SweepConfig;
 use crate::error::Result;
 use crate::observables::Observables;
@@ -30,6 +31,9 @@ pub fn run_sweep(
     } else {
         ProgressBar::hidden()
     };
+    if cfg.ramp.is_some() {
+        return run_ramp(cfg, engine, sink, bar);
+    }
     let mut start = 0;
     while start < n {
         let len = chunk.min(n - start);
@@ -40,5 +44,67 @@ pub fn run_sweep(
         bar.set_position(start as u64);
     }
     bar.finish_and_clear();
+    Ok(())
+}
+
+/// `--ramp`: the product of the other inputs ("lanes") runs in parallel as usual, chunk by
+/// chunk; within a chunk the ramped values run one after another, each from the previous
+/// value's final states (`ensemble::continue_traj`). The observables are kept and written in
+/// the usual row order at the end.
+fn run_ramp(
+    cfg: &SweepConfig,
+    engine: &mut Engine,
+    mut sink: impl FnMut(&[Inputs], &[Observables]) -> Result<()>,
+    bar: ProgressBar,
+) -> Result<()> {
+    let Some(ramp) = cfg.ramp else {
+        return Ok(());
+    };
+    let r = ramp.input as usize;
+    let vals = cfg.values[r].1.clone();
+    let nr = vals.len();
+    let order: Vec<usize> = if ramp.down {
+        (0..nr).rev().collect()
+    } else {
+        (0..nr).collect()
+    };
+    // Row index = outer · (nr · inner) + j · inner + inner index, j the ramp value's index.
+    let inner: usize = cfg.values[r + 1..].iter().map(|(_, v)| v.len()).product();
+    let n = cfg.n_trajectories();
+    let lanes = n / nr;
+    let chunk = engine.chunk_len(cfg).min(lanes).max(1);
+    let mut all: Vec<Option<Observables>> = vec![None; n];
+    let mut start = 0;
+    let mut done = 0u64;
+    while start < lanes {
+        let len = chunk.min(lanes - start);
+        let mut prev: Option<States> = None;
+        for &j in &order {
+            let mut one = cfg.clone();
+            one.values[r].1 = vec![vals[j]];
+            let inputs = chunk_inputs(&one, start, len);
+            let (obs, st) = engine.run_chunk_from(&one, &inputs, prev.as_ref())?;
+            for (k, o) in obs.into_iter().enumerate() {
+                let lane = start + k;
+                all[(lane / inner) * nr * inner + j * inner + lane % inner] = Some(o);
+            }
+            prev = Some(st);
+            done += len as u64;
+            bar.set_position(done);
+        }
+        start += len;
+    }
+    bar.finish_and_clear();
+    let mut s = 0;
+    while s < n {
+        let len = chunk.min(n - s);
+        let inputs = chunk_inputs(cfg, s, len);
+        let obs: Vec<Observables> = all[s..s + len]
+            .iter_mut()
+            .map(|o| o.take().expect("every ramp row was run"))
+            .collect();
+        sink(&inputs, &obs)?;
+        s += len;
+    }
     Ok(())
 }
