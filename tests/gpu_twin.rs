@@ -160,21 +160,24 @@ fn gpu_readback_round_trips_the_state_layout() {
     let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
     let g = gpu.run(&cfg, &inputs).unwrap();
     for (gt, inp) in g.iter().zip(&inputs) {
-        let ct = cpu::run_one::<f32>(&cfg, inp);
-        assert_eq!(gt.ints(), ct.ints());
-        for (k, (a, b)) in gt.floats().iter().zip(ct.floats()).enumerate() {
-            assert!(
-                (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
-                "field {} : {a} vs {b}",
-                duffsweep::layout::STATE_F_FIELDS[k]
-            );
-        }
-        for k in 0..duffsweep::layout::RING_LEN {
-            assert!(
-                (gt.ring[k] - ct.ring[k]).abs() <= 1e-5 * (1.0 + ct.ring[k].abs()),
-                "ring {k}"
-            );
-        }
+        assert_same_state(gt, &cpu::run_one::<f32>(&cfg, inp), 1e-5);
+    }
+}
+
+/// Every integer field equal, every float field and ring entry within `tol`·(1 + |twin's|).
+fn assert_same_state<F: duffsweep::kernels::real::Real>(
+    gpu: &duffsweep::kernels::ensemble::Traj<F>,
+    twin: &duffsweep::kernels::ensemble::Traj<F>,
+    tol: f64,
+) {
+    assert_eq!(gpu.ints(), twin.ints());
+    let close = |a: F, b: F| (a.to_f64() - b.to_f64()).abs() <= tol * (1.0 + b.to_f64().abs());
+    for (k, (a, b)) in gpu.floats().iter().zip(twin.floats()).enumerate() {
+        let name = duffsweep::layout::STATE_F_FIELDS[k];
+        assert!(close(*a, b), "field {name}: {a:?} vs {b:?}");
+    }
+    for k in 0..duffsweep::layout::RING_LEN {
+        assert!(close(gpu.ring[k], twin.ring[k]), "ring {k}");
     }
 }
 
@@ -196,25 +199,11 @@ fn gpu_f64_readback_round_trips_the_state_layout() {
     let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
     let g = gpu.run_f64(&cfg, &inputs).unwrap();
     for (gt, inp) in g.iter().zip(&inputs) {
-        let ct = cpu::run_one::<f64>(&cfg, inp);
-        assert_eq!(gt.ints(), ct.ints());
         assert!(
             gt.count as usize >= duffsweep::layout::NFIT,
             "the ring filled"
         );
-        for (k, (a, b)) in gt.floats().iter().zip(ct.floats()).enumerate() {
-            assert!(
-                (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
-                "field {} : {a} vs {b}",
-                duffsweep::layout::STATE_F_FIELDS[k]
-            );
-        }
-        for k in 0..duffsweep::layout::RING_LEN {
-            assert!(
-                (gt.ring[k] - ct.ring[k]).abs() <= 1e-12 * (1.0 + ct.ring[k].abs()),
-                "ring {k}"
-            );
-        }
+        assert_same_state(gt, &cpu::run_one::<f64>(&cfg, inp), 1e-12);
     }
 }
 
