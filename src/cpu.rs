@@ -130,17 +130,11 @@ fn lanes_of<F: Real, const L: usize>(v: &[F]) -> Lanes<F, L> {
     Lanes(a)
 }
 
-/// Integrates up to `L` trajectories side by side over the whole run (see the module doc), with
-/// the build's own vector instructions.
+/// Integrates up to `L` trajectories side by side over the whole run (see the module doc), from
+/// the start states `starts[i]` of `inputs[i]` (the initial conditions, or a ramp's
+/// continuation), with the build's own vector instructions.
 #[inline(always)]
-pub fn run_group<F: Real, const L: usize>(cfg: &SweepConfig, inputs: &[Inputs]) -> Vec<Traj<F>> {
-    let starts: Vec<Traj<F>> = inputs.iter().map(|i| init_one::<F>(cfg, i)).collect();
-    run_group_from::<F, L>(cfg, inputs, &starts)
-}
-
-/// The same from given start states (`starts[i]` for `inputs[i]`; a ramp's continuation).
-#[inline(always)]
-pub fn run_group_from<F: Real, const L: usize>(
+pub fn run_group<F: Real, const L: usize>(
     cfg: &SweepConfig,
     inputs: &[Inputs],
     starts: &[Traj<F>],
@@ -169,7 +163,7 @@ fn run_group_avx512<F: Real, const L: usize>(
     inputs: &[Inputs],
     starts: &[Traj<F>],
 ) -> Vec<Traj<F>> {
-    run_group_from::<F, L>(cfg, inputs, starts)
+    run_group::<F, L>(cfg, inputs, starts)
 }
 
 /// Integrates up to `L` trajectories side by side, from `starts`, with the lanes loop compiled
@@ -189,7 +183,7 @@ pub fn run_group_with<F: Real, const L: usize>(
         simd.name()
     );
     match simd {
-        Simd::Base => run_group_from::<F, L>(cfg, inputs, starts),
+        Simd::Base => run_group::<F, L>(cfg, inputs, starts),
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU has the features, checked just above. The crate's only unsafe.
         #[allow(unsafe_code)]

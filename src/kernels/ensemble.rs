@@ -183,7 +183,7 @@ pub fn init_traj<F: Real>(
         let w = backbone_start(p.beta, x0, v0, sim.omega_hi).clamp(sim.omega_lo, sim.omega_hi);
         (w, (-v0 / w).atan2(x0) + p.phi0)
     };
-    let w = w.clamp(sim.omega_lo, sim.omega_hi);
+    let w = w.clamp(sim.omega_lo, sim.omega_hi); // the forced model's Ω (the other is clamped)
     let mut fit_from = 0u32;
     if sim.model == MODEL_FORCED {
         let lead = (c::<F>(2.0 * TWO_PI) / (w * sim.dt)).to_f64().ceil() as u32 + 1;
