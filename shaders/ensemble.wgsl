@@ -1,7 +1,7 @@
 // ensemble.wgsl, Rust twin: src/kernels/ensemble.rs
 // the per-trajectory ensemble kernel (one invocation per trajectory; state kept
 // in SoA storage buffers between dispatches).
-// (`Traj`, `Sim`, `mech_ok`, `sample_clock`, `step_traj`, `advance`, `advance_integrate`;
+// (`Traj`, `Sim`, `mech_ok`, `sample_clock`, `slot_piece`, `step_traj`, `advance`, `advance_integrate`;
 // the entry points `main` and `main_integrate` loop over `advance` / `advance_integrate`, as
 // `run_steps` and `run_steps_integrate` do there). Trajectories are initialised on
 // the host by the twin's `init_traj` and uploaded.
@@ -28,6 +28,12 @@ struct Traj {
     rs: real,
     omega_hat: real,
     u: real,
+    gc: real,
+    gs: real,
+    kxc: real,
+    kxs: real,
+    k2c: real,
+    k2s: real,
     sum_xc: real,
     sum_xs: real,
     sum_fc: real,
@@ -87,6 +93,19 @@ fn ring_set(k: u32, v: real) {
     rings[k * traj_stride + traj_index] = v;
 }
 
+fn slot_acc(t: ptr<function, Traj>) -> SlotAcc {
+    return SlotAcc((*t).gc, (*t).gs, (*t).kxc, (*t).kxs, (*t).k2c, (*t).k2s);
+}
+
+fn set_slot_acc(t: ptr<function, Traj>, a: SlotAcc) {
+    (*t).gc = a.gc;
+    (*t).gs = a.gs;
+    (*t).kxc = a.kxc;
+    (*t).kxs = a.kxs;
+    (*t).k2c = a.k2c;
+    (*t).k2s = a.k2s;
+}
+
 fn load_params(i: u32, n: u32) -> TrajParams {
     return TrajParams(
         params[P_PHI0 * n + i],
@@ -113,6 +132,12 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.rs = state_f[SF_RS * n + i];
     t.omega_hat = state_f[SF_OMEGA_HAT * n + i];
     t.u = state_f[SF_U * n + i];
+    t.gc = state_f[SF_GC * n + i];
+    t.gs = state_f[SF_GS * n + i];
+    t.kxc = state_f[SF_KXC * n + i];
+    t.kxs = state_f[SF_KXS * n + i];
+    t.k2c = state_f[SF_K2C * n + i];
+    t.k2s = state_f[SF_K2S * n + i];
     t.sum_xc = state_f[SF_SUM_XC * n + i];
     t.sum_xs = state_f[SF_SUM_XS * n + i];
     t.sum_fc = state_f[SF_SUM_FC * n + i];
@@ -165,6 +190,12 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_f[SF_RS * n + i] = (*t).rs;
     state_f[SF_OMEGA_HAT * n + i] = (*t).omega_hat;
     state_f[SF_U * n + i] = (*t).u;
+    state_f[SF_GC * n + i] = (*t).gc;
+    state_f[SF_GS * n + i] = (*t).gs;
+    state_f[SF_KXC * n + i] = (*t).kxc;
+    state_f[SF_KXS * n + i] = (*t).kxs;
+    state_f[SF_K2C * n + i] = (*t).k2c;
+    state_f[SF_K2S * n + i] = (*t).k2s;
     state_f[SF_SUM_XC * n + i] = (*t).sum_xc;
     state_f[SF_SUM_XS * n + i] = (*t).sum_xs;
     state_f[SF_SUM_FC * n + i] = (*t).sum_fc;
@@ -223,18 +254,83 @@ fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: M
     let du = w * dt * (real(NFIT) / TWO_PI);
     let u_old = (*t).u;
     let u_new = u_old + du;
-    var kcross: real = 1.0;
+    let coupled = sim.model == MODEL_COUPLED;
+    let one: real = 1.0;
+    if sim.model == MODEL_FORCED && step == (*t).fit_from {
+        (*t).gc = cd0;
+        (*t).gs = sd0;
+    }
+    if !(u_new >= one) {
+        let a = slot_step(slot_acc(t), coupled, w, dt, cd0, sd0, (*t).cd, (*t).sd, (*t).rc, (*t).rs, m0, m1);
+        set_slot_acc(t, a);
+        (*t).u = u_new;
+        return;
+    }
+    let z: real = 0.0;
+    let gc = (*t).gc;
+    let gs = -(*t).gs;
+    var ba = rotate(cd0, sd0, gc, gs);
+    var jx = rotate((*t).kxc, (*t).kxs, gc, gs);
+    var j2 = rotate((*t).k2c, (*t).k2s, gc, gs);
+    var sa = z;
+    var ua = u_old;
+    var xa = m0.x;
+    var x2a = m0.x2;
+    var kcross = one;
     while kcross <= u_new {
         let s = (kcross - u_old) / du;
-        let xs = hermite(s, dt, m0.x, m0.v, m1.x, m1.v);
-        let x2s = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        let pc = slot_piece(coupled, dt, m0, m1, jx, j2, ba, sa, s, ua, one, xa, x2a);
         let ang = w * dt * s;
         let fs = cd0 * rcos(ang) - sd0 * rsin(ang);
         let ts = (real((*t).nloc) + s) * dt;
-        fit_push(t, p, sim, xs, fs, x2s, ts, (1.0 - s) * dt, step);
-        kcross += 1.0;
+        fit_push(t, p, sim, pc.jx.x, pc.jx.y, fs, pc.j2.x, pc.j2.y, ts, (one - s) * dt, step);
+        jx = vec2<real>(z, z);
+        j2 = vec2<real>(z, z);
+        ba = vec2<real>(one, z);
+        xa = pc.xb;
+        x2a = pc.x2b;
+        sa = s;
+        ua = z;
+        kcross += one;
     }
-    (*t).u = u_new - (kcross - 1.0);
+    let u_end = u_new - (kcross - one);
+    let pc = slot_piece(coupled, dt, m0, m1, jx, j2, ba, sa, one, ua, u_end, xa, x2a);
+    let g = rotate((*t).cd, (*t).sd, pc.b.x, -pc.b.y);
+    let kx = rotate(pc.jx.x, pc.jx.y, g.x, g.y);
+    let k2 = rotate(pc.j2.x, pc.j2.y, g.x, g.y);
+    set_slot_acc(t, SlotAcc(g.x, g.y, kx.x, kx.y, k2.x, k2.y));
+    (*t).u = u_end;
+}
+
+struct Piece {
+    jx: vec2<real>,
+    j2: vec2<real>,
+    b: vec2<real>,
+    xb: real,
+    x2b: real,
+}
+
+fn slot_piece(coupled: bool, dt: real, m0: Mech, m1: Mech, jx: vec2<real>, j2: vec2<real>, ba: vec2<real>, sa: real, sb: real, ua: real, ub: real, xa: real, x2a: real) -> Piece {
+    let half: real = 0.5;
+    let slot_phase = TWO_PI / real(NFIT);
+    let sm = half * (sa + sb);
+    let hang = half * slot_phase * (ub - ua);
+    let ec = rcos(hang);
+    let es = rsin(hang);
+    let bm = rotate(ba.x, ba.y, ec, es);
+    let bb = rotate(bm.x, bm.y, ec, es);
+    let q = hang / 3.0;
+    let xb = hermite(sb, dt, m0.x, m0.v, m1.x, m1.v);
+    let xm = hermite(sm, dt, m0.x, m0.v, m1.x, m1.v);
+    let jxn = simpson_add(jx.x, jx.y, q, xa, xm, xb, ba, bm, bb);
+    var j2n = j2;
+    var x2b: real = 0.0;
+    if coupled {
+        x2b = hermite(sb, dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        let x2m = hermite(sm, dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        j2n = simpson_add(j2.x, j2.y, q, x2a, x2m, x2b, ba, bm, bb);
+    }
+    return Piece(jxn, j2n, bb, xb, x2b);
 }
 
 struct StepOut {
@@ -299,6 +395,7 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
         return 0u;
     }
     let coupled = sim.model == MODEL_COUPLED;
+    let forced = sim.model == MODEL_FORCED;
     let rk4 = sim.method == METHOD_RK4;
     let dt = sim.dt;
     let du = (*t).omega_hat * dt * (real(NFIT) / TWO_PI);
@@ -311,25 +408,28 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
     var u = (*t).u;
     var peak = (*t).peak;
     var nloc = (*t).nloc;
+    let w = (*t).omega_hat;
+    var acc = slot_acc(t);
     var k = 0u;
     while k < steps {
         let step = step0 + k;
         let fit = step >= fit_from;
-        if fit && u + du >= 1.0 {
+        if fit && (u + du >= 1.0 || (forced && step == fit_from)) {
             break;
         }
         let r = step_mech(p, coupled, rk4, dt, m, cd, sd, rc, rs);
         if !mech_ok(r.m, sim.diverge_bound) {
             break;
         }
+        if fit {
+            acc = slot_step(acc, coupled, w, dt, cd, sd, r.ph.x, r.ph.y, rc, rs, m, r.m);
+            u += du;
+        }
         m = r.m;
         cd = r.ph.x;
         sd = r.ph.y;
         if step >= sim.measure_step {
             peak = max(peak, abs(m.x));
-        }
-        if fit {
-            u += du;
         }
         nloc += 1u;
         k += 1u;
@@ -341,6 +441,7 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
     (*t).cd = cd;
     (*t).sd = sd;
     (*t).u = u;
+    set_slot_acc(t, acc);
     (*t).peak = peak;
     (*t).nloc = nloc;
     (*t).steps_done += k;

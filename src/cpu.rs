@@ -15,11 +15,13 @@
 
 use crate::config::{Method, SweepConfig};
 use crate::kernels::ensemble::{init_traj, run_steps, sample_clock, Sim, Traj};
-use crate::kernels::phase_fit::TWO_PI;
+use crate::kernels::phase_fit::{slot_step, SlotAcc, TWO_PI};
 use crate::kernels::real::{Lanes, Real};
 use crate::kernels::rhs::TrajParams;
 use crate::kernels::stepper::{step_mech, Mech};
-use crate::layout::{METHOD_RK2, METHOD_RK4, MODEL_COUPLED, NFIT, STATUS_DIVERGED, STATUS_RUNNING};
+use crate::layout::{
+    METHOD_RK2, METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, STATUS_DIVERGED, STATUS_RUNNING,
+};
 use crate::observables::{observe, Observables};
 use crate::sweep::grid::{initial, traj_params, Inputs};
 use rayon::prelude::*;
@@ -225,6 +227,15 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     let (mut cd, mut sd, mut rc, mut rs) =
         (hot(|t| t.cd), hot(|t| t.sd), hot(|t| t.rc), hot(|t| t.rs));
     let (mut u, mut w, mut peak) = (hot(|t| t.u), hot(|t| t.omega_hat), hot(|t| t.peak));
+    let mut acc = SlotAcc {
+        gc: Lanes(hot(|t| t.gc)),
+        gs: Lanes(hot(|t| t.gs)),
+        kxc: Lanes(hot(|t| t.kxc)),
+        kxs: Lanes(hot(|t| t.kxs)),
+        k2c: Lanes(hot(|t| t.k2c)),
+        k2s: Lanes(hot(|t| t.k2s)),
+    };
+    let forced = sim.model == MODEL_FORCED;
     let mut nloc: [u32; L] = std::array::from_fn(|l| trajs[l].nloc);
     let fit_from: [u32; L] = std::array::from_fn(|l| trajs[l].fit_from);
     let mut alive = [true; L];
@@ -280,14 +291,47 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             }
         }
         let mut crossing = [false; L];
+        let mut free_fit = [false; L];
         for l in 0..L {
             let fitting = ok[l] & (step >= fit_from[l]);
             let un = u[l] + w[l] * dt * per_2pi;
-            crossing[l] = fitting & (un >= one);
+            // A boundary, or the forced model's first fitted step: the scalar sample clock.
+            let special = (un >= one) | (forced & (step == fit_from[l]));
+            crossing[l] = fitting & special;
+            free_fit[l] = fitting & !special;
             u[l] = if fitting { un } else { u[l] };
             nloc[l] += ok[l] as u32;
         }
         let cross = crossing.iter().fold(false, |a, &c| a | c);
+        if free_fit.iter().fold(false, |a, &c| a | c) {
+            // The fit's work on the lanes whose step crosses no slot boundary (`slot_step`),
+            // blended in lane by lane.
+            let a = slot_step(
+                acc,
+                coupled,
+                Lanes(w),
+                dtl,
+                Lanes(cd_old),
+                Lanes(sd_old),
+                Lanes(cd),
+                Lanes(sd),
+                Lanes(rc),
+                Lanes(rs),
+                m0,
+                m1,
+            );
+            let blend = |new: Lanes<F, L>, old: &mut Lanes<F, L>| {
+                for l in 0..L {
+                    old.0[l] = if free_fit[l] { new.0[l] } else { old.0[l] };
+                }
+            };
+            blend(a.kxc, &mut acc.kxc);
+            blend(a.kxs, &mut acc.kxs);
+            if coupled {
+                blend(a.k2c, &mut acc.k2c);
+                blend(a.k2s, &mut acc.k2s);
+            }
+        }
         if step >= sim.measure_step {
             for l in 0..L {
                 peak[l] = if alive[l] {
@@ -318,9 +362,11 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
                 };
                 (t.cd, t.sd, t.rc, t.rs) = (cd[l], sd[l], rc[l], rs[l]);
                 (t.u, t.omega_hat, t.nloc) = (u_old[l], w[l], nloc[l] - 1);
+                set_lane(&mut *t, &acc, l);
                 sample_clock(t, &ps[l], &sim, l0, l1, cd_old[l], sd_old[l], step);
                 (cd[l], sd[l], rc[l], rs[l]) = (t.cd, t.sd, t.rc, t.rs);
                 (u[l], w[l], nloc[l]) = (t.u, t.omega_hat, t.nloc + 1);
+                get_lane(&mut acc, t, l);
             }
         }
     }
@@ -328,6 +374,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         (t.x, t.v, t.x2, t.v2) = (x[l], v[l], x2[l], v2[l]);
         (t.cd, t.sd, t.rc, t.rs) = (cd[l], sd[l], rc[l], rs[l]);
         (t.u, t.omega_hat, t.peak, t.nloc) = (u[l], w[l], peak[l], nloc[l]);
+        set_lane(t, &acc, l);
         if !alive[l] {
             t.status = STATUS_DIVERGED;
         }
@@ -336,6 +383,20 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     }
     trajs.truncate(used);
     trajs
+}
+
+/// Lane `l` of the lanes loop's slot accumulators into `t`.
+#[inline(always)]
+fn set_lane<F: Real, const L: usize>(t: &mut Traj<F>, a: &SlotAcc<Lanes<F, L>>, l: usize) {
+    (t.gc, t.gs) = (a.gc.0[l], a.gs.0[l]);
+    (t.kxc, t.kxs, t.k2c, t.k2s) = (a.kxc.0[l], a.kxs.0[l], a.k2c.0[l], a.k2s.0[l]);
+}
+
+/// `t`'s slot accumulators into lane `l`.
+#[inline(always)]
+fn get_lane<F: Real, const L: usize>(a: &mut SlotAcc<Lanes<F, L>>, t: &Traj<F>, l: usize) {
+    (a.gc.0[l], a.gs.0[l]) = (t.gc, t.gs);
+    (a.kxc.0[l], a.kxs.0[l], a.k2c.0[l], a.k2s.0[l]) = (t.kxc, t.kxs, t.k2c, t.k2s);
 }
 
 /// Final states of a chunk of trajectories, groups of lanes in parallel, with the best vector

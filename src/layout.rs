@@ -9,16 +9,20 @@
 
 use bytemuck::{Pod, Zeroable};
 
-/// Samples per period of the sliding phase fit (one ring slot per 2π/NFIT of basis phase).
+/// Slots per period of the sliding phase fit (one ring slot per 2π/NFIT of basis phase).
 pub const NFIT: usize = 16;
-/// Ring storage per trajectory: x, force, x2 and Δβ rings of `NFIT` samples each (ids 0–3, at
-/// offset `id * NFIT`), then the sample times, `2 * NFIT` long, at offset `RING_T * NFIT`.
-pub const RING_LEN: usize = 6 * NFIT;
-pub const RING_X: u32 = 0;
-pub const RING_F: u32 = 1;
-pub const RING_X2: u32 = 2;
-pub const RING_DB: u32 = 3;
-pub const RING_T: u32 = 4;
+/// Ring storage per trajectory, `NFIT` entries per ring (ring `id` at offset `id * NFIT`): the
+/// slot integrals ∫ x cos θ dθ and ∫ x sin θ dθ (ids 0, 1), the force at the slot boundaries
+/// (2), the slot integrals of x2 (3, 4), Δβ (5); then the sample times, `2 * NFIT` long, at
+/// offset `RING_T * NFIT`.
+pub const RING_LEN: usize = 8 * NFIT;
+pub const RING_XC: u32 = 0;
+pub const RING_XS: u32 = 1;
+pub const RING_F: u32 = 2;
+pub const RING_X2C: u32 = 3;
+pub const RING_X2S: u32 = 4;
+pub const RING_DB: u32 = 5;
+pub const RING_T: u32 = 6;
 /// Length of the sample-time ring (two periods of samples).
 pub const NTIME: usize = 2 * NFIT;
 
@@ -123,7 +127,7 @@ pub const PARAM_FIELDS: [&str; 9] = [
 
 /// Float state of a trajectory, stored SoA in this order (`Traj` in kernels/ensemble.rs and in
 /// ensemble.wgsl load and store these fields in exactly this order).
-pub const STATE_F_FIELDS: [&str; 41] = [
+pub const STATE_F_FIELDS: [&str; 47] = [
     "x",
     "v",
     "x2",
@@ -134,6 +138,12 @@ pub const STATE_F_FIELDS: [&str; 41] = [
     "rs",
     "omega_hat",
     "u",
+    "gc",
+    "gs",
+    "kxc",
+    "kxs",
+    "k2c",
+    "k2s",
     "sum_xc",
     "sum_xs",
     "sum_fc",

@@ -110,7 +110,7 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
     // The lag of x's fundamental behind the force's, and x2's amplitude, from the final sliding
     // sums (the window of the last sample), in the kernel's precision.
     let lag = wrap_pi(t.beta_prev - t.sum_fs.atan2(t.sum_fc));
-    let norm = F::from_f64(2.0 / NFIT as f64);
+    let norm = F::from_f64(std::f64::consts::FRAC_1_PI);
     let (ya, yb) = (norm * t.sum_2c, norm * t.sum_2s);
     Observables {
         frequency,

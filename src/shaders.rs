@@ -47,9 +47,11 @@ pub fn constants_wgsl(precision: Precision) -> String {
         |s: &mut String, name: &str, v: u32| s.push_str(&format!("const {name}: u32 = {v}u;\n"));
     u(&mut s, "NFIT", NFIT as u32);
     u(&mut s, "RING_LEN", RING_LEN as u32);
-    u(&mut s, "RING_X", RING_X);
+    u(&mut s, "RING_XC", RING_XC);
+    u(&mut s, "RING_XS", RING_XS);
     u(&mut s, "RING_F", RING_F);
-    u(&mut s, "RING_X2", RING_X2);
+    u(&mut s, "RING_X2C", RING_X2C);
+    u(&mut s, "RING_X2S", RING_X2S);
     u(&mut s, "RING_DB", RING_DB);
     u(&mut s, "RING_T", RING_T);
     u(&mut s, "NTIME", NTIME as u32);
@@ -87,10 +89,11 @@ pub fn constants_wgsl(precision: Precision) -> String {
         list(&crate::kernels::phase_fit::BASIS_SIN)
     ));
     s.push_str(&format!(
-        "const TWO_PI: real = {:?};\nconst PI: real = {:?};\nconst TINY: real = {:e};\n\
-         const REAL_MAX: real = {:e};\n",
+        "const TWO_PI: real = {:?};\nconst PI: real = {:?};\nconst FRAC_1_PI: real = {:?};\n\
+         const TINY: real = {:e};\nconst REAL_MAX: real = {:e};\n",
         std::f64::consts::TAU,
         std::f64::consts::PI,
+        std::f64::consts::FRAC_1_PI,
         tiny,
         real_max
     ));

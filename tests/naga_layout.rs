@@ -160,11 +160,11 @@ fn every_wgsl_file_names_its_twin() {
 
 #[test]
 fn memory_per_trajectory_is_bounded_and_documented() {
-    // 9 parameters, 41 float and 7 integer state words, 96 ring floats: 612 bytes, whatever dt
+    // 9 parameters, 47 float and 7 integer state words, 128 ring floats: 764 bytes, whatever dt
     // and Ω̂ (the README quotes this figure).
-    assert_eq!(BYTES_PER_TRAJ, 612);
-    assert_eq!(BYTES_PER_TRAJ_F64, 1196);
-    assert_eq!(RING_LEN, 6 * NFIT);
+    assert_eq!(BYTES_PER_TRAJ, 764);
+    assert_eq!(BYTES_PER_TRAJ_F64, 1500);
+    assert_eq!(RING_LEN, 8 * NFIT);
 }
 
 #[test]

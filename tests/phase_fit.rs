@@ -1,10 +1,13 @@
 //! Unit tests of the sliding phase fit (`kernels/phase_fit.rs`), driven by synthetic signals
-//! sampled on the fit's own sample clock, in f64: exactness for pure cosines over the band and
-//! for periodic non-harmonic signals, tracking of a frequency step, and x ≡ 0.
+//! stepped through the fit's own clock (`ensemble::sample_clock`, the slot integrals included),
+//! in f64: exactness for pure cosines over the band and for periodic non-harmonic signals with
+//! harmonics up to and beyond NFIT, the quadrature's order, tracking of a frequency step, and
+//! x ≡ 0.
 
-use duffsweep::kernels::ensemble::{init_traj, Sim, Traj};
-use duffsweep::kernels::phase_fit::{fit_push, hermite, wrap_pi, TWO_PI};
+use duffsweep::kernels::ensemble::{init_traj, sample_clock, Sim, Traj};
+use duffsweep::kernels::phase_fit::{hermite, wrap_pi, TWO_PI};
 use duffsweep::kernels::rhs::TrajParams;
+use duffsweep::kernels::stepper::{advance_phasor, Mech};
 use duffsweep::layout::{METHOD_RK4, MODEL_FORCED, MODEL_SELF_SUSTAINED, NFIT};
 use std::f64::consts::PI;
 
@@ -22,11 +25,11 @@ fn params(omega: f64) -> TrajParams<f64> {
     }
 }
 
-fn sim(model: u32) -> Sim<f64> {
+fn sim(model: u32, dt: f64) -> Sim<f64> {
     Sim {
         model,
         method: METHOD_RK4,
-        dt: 0.01,
+        dt,
         omega_lo: 0.05,
         omega_hi: 20.0,
         diverge_bound: 1e6,
@@ -35,32 +38,62 @@ fn sim(model: u32) -> Sim<f64> {
     }
 }
 
-/// Feeds `signal` at the fit's sample times for `periods` basis periods; returns the trajectory,
-/// the time of the last sample, and (time, rate) after every sample.
+/// The fit's time step in these tests (the quadrature error is O(dt⁴)).
+const DT: f64 = 1e-3;
+
+/// Steps `signal` (x; v by central difference) through the fit's clock with step `dt` until
+/// `t_end`; returns the trajectory, the time of the last slot boundary, and (time, rate) at
+/// every boundary.
+fn drive_dt(
+    model: u32,
+    omega0: f64,
+    signal: &dyn Fn(f64) -> f64,
+    t_end: f64,
+    dt: f64,
+) -> (Traj<f64>, f64, Vec<(f64, f64)>) {
+    let p = params(omega0);
+    let s = sim(model, dt);
+    let mut t = init_traj(&p, &s, 0.0, 0.0, 0.0, 0.0);
+    t.omega_hat = omega0;
+    (t.rc, t.rs) = ((0.5 * omega0 * dt).cos(), (0.5 * omega0 * dt).sin());
+    let h = 1e-5;
+    let mech = |time: f64| Mech {
+        x: signal(time),
+        v: (signal(time + h) - signal(time - h)) / (2.0 * h),
+        x2: 0.0,
+        v2: 0.0,
+    };
+    let mut hist = Vec::new();
+    let mut last = 0.0;
+    let mut step = 0u32;
+    let mut m0 = mech(0.0);
+    while (step as f64) * dt < t_end {
+        let time = step as f64 * dt;
+        let m1 = mech(time + dt);
+        let (head, u_old, du) = (t.head, t.u, t.omega_hat * dt * NFIT as f64 / TWO_PI);
+        // The force phasor advances as in `step_traj` (the slot integrals run against it).
+        let (cd0, sd0) = (t.cd, t.sd);
+        (t.cd, t.sd) = advance_phasor(cd0, sd0, t.rc, t.rs);
+        sample_clock(&mut t, &p, &s, m0, m1, cd0, sd0, step);
+        t.nloc += 1;
+        if t.head != head {
+            // One boundary per step at these step sizes, at fraction (1 − u_old)/du.
+            last = time + (1.0 - u_old) / du * dt;
+            hist.push((last, t.rate));
+        }
+        m0 = m1;
+        step += 1;
+    }
+    (t, last, hist)
+}
+
 fn drive(
     model: u32,
     omega0: f64,
     signal: &dyn Fn(f64) -> f64,
     t_end: f64,
 ) -> (Traj<f64>, f64, Vec<(f64, f64)>) {
-    let p = params(omega0);
-    let s = sim(model);
-    let mut t = init_traj(&p, &s, 0.0, 0.0, 0.0, 0.0);
-    t.omega_hat = omega0;
-    let mut time = 0.0;
-    let mut hist = Vec::new();
-    while time < t_end {
-        let dts = TWO_PI / NFIT as f64 / t.omega_hat;
-        time += dts;
-        // One "step" per sample, ending at the sample (as `advance` does with s = 1).
-        let ts = t.ring_get(
-            duffsweep::layout::RING_T * NFIT as u32
-                + duffsweep::kernels::phase_fit::time_slot(t.head, 0),
-        ) + dts;
-        fit_push(&mut t, &p, &s, signal(time), 0.0, 0.0, ts, 0.0, 0);
-        hist.push((time, t.rate));
-    }
-    (t, time, hist)
+    drive_dt(model, omega0, signal, t_end, DT)
 }
 
 /// Phase of x's fundamental at the last sample, from the fit: θ − β.
@@ -74,7 +107,8 @@ fn exact_for_pure_cosines_across_the_band() {
         let (a0, th0) = (1.7, 0.3);
         let sig = move |s: f64| a0 * (w * s + th0).cos();
         let (t, time, _) = drive(MODEL_FORCED, w, &sig, 3.0 * TWO_PI / w);
-        assert!((t.amp - a0).abs() < 1e-12, "ω = {w}: A = {}", t.amp);
+        // Quadrature error O((ω dt)⁴): 2e-12 at ω = 5, dt = 1e-3.
+        assert!((t.amp - a0).abs() < 1e-11, "ω = {w}: A = {}", t.amp);
         let want = wrap_pi(w * time + th0);
         assert!(
             wrap_pi(fit_phase(&t) - want).abs() < 1e-11,
@@ -98,34 +132,50 @@ fn exact_fundamental_of_periodic_non_harmonic_signals() {
 }
 
 #[test]
-fn harmonics_below_nfit_minus_one_are_exact_and_nfit_plus_minus_one_alias() {
-    // NFIT samples per period integrate harmonics 2 … NFIT − 2 out exactly; harmonics
-    // k ≡ ±1 (mod NFIT), first NFIT − 1 and NFIT + 1, alias onto the fundamental. The error is
-    // bounded by their amplitudes and depends on where the samples fall (README, phase fit).
-    assert_eq!(
-        NFIT, 16,
-        "the harmonics below are chosen for 16 samples per period"
-    );
+fn every_harmonic_integrates_out_including_nfit_plus_minus_one() {
+    // One sample per slot would alias harmonics NFIT ± 1, 2·NFIT ± 1 onto the fundamental
+    // (an error up to their amplitudes, 0.024 here); the slot integrals do not.
     let w = 0.7;
-    let exact = move |s: f64| {
+    let sig = move |s: f64| {
         let th = w * s;
-        th.cos() + 0.2 * (7.0 * th + 0.3).cos() + 0.1 * (13.0 * th).sin() + 0.05 * (14.0 * th).cos()
+        th.cos()
+            + 0.2 * (7.0 * th + 0.3).cos()
+            + 0.1 * (13.0 * th).sin()
+            + 0.01 * (15.0 * th + 0.5).cos()
+            + 0.008 * (17.0 * th).cos()
+            + 0.004 * (31.0 * th + 1.1).sin()
+            + 0.002 * (33.0 * th).cos()
     };
-    let (t, time, _) = drive(MODEL_FORCED, w, &exact, 4.0 * TWO_PI / w);
-    assert!((t.amp - 1.0).abs() < 1e-12, "A = {}", t.amp);
+    let (t, time, _) = drive(MODEL_FORCED, w, &sig, 4.0 * TWO_PI / w);
+    assert!((t.amp - 1.0).abs() < 1e-11, "A = {}", t.amp);
     assert!(wrap_pi(fit_phase(&t) - w * time).abs() < 1e-11);
-    let (c15, c17) = (0.01, 0.004);
-    let aliased = move |s: f64| {
+}
+
+#[test]
+fn quadrature_error_is_fourth_order_in_dt() {
+    // A strongly anharmonic periodic signal (harmonics up to 9 with slowly falling amplitudes):
+    // the fitted amplitude's error falls ~16× when dt halves.
+    let w = 1.1;
+    let sig = move |s: f64| {
         let th = w * s;
-        th.cos() + c15 * (15.0 * th + 0.5).cos() + c17 * (17.0 * th).cos()
+        (1..=9)
+            .step_by(2)
+            .map(|k| (k as f64 * th + 0.1 * k as f64).cos() / (k * k) as f64)
+            .sum::<f64>()
     };
-    let (t, _, _) = drive(MODEL_FORCED, w, &aliased, 4.0 * TWO_PI / w);
-    let err = (t.amp - 1.0).abs();
+    let want = 1.0;
+    let err = |dt: f64| {
+        let (t, _, _) = drive_dt(MODEL_FORCED, w, &sig, 3.0 * TWO_PI / w, dt);
+        (t.amp - want).abs()
+    };
+    // Measured: 4.8e-10, 2.7e-11, 1.5e-12 at dt = 0.02, 0.01, 0.005 (ratios 18, 18).
+    let (e1, e2) = (err(0.02), err(0.01));
+    let ratio = e1 / e2;
+    assert!(e1 > 1e-11, "error at dt = 0.02 should be resolvable: {e1}");
     assert!(
-        err <= c15 + c17 + 1e-12,
-        "aliasing error {err} above the bound"
+        (12.0..24.0).contains(&ratio),
+        "errors {e1:e}, {e2:e}: ratio {ratio}, want ~16"
     );
-    assert!(err > 1e-4, "harmonics 15 and 17 do alias (error {err})");
 }
 
 #[test]

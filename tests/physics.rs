@@ -399,3 +399,49 @@ fn ramps_trace_the_forced_hysteresis_loop_on_the_exact_orbits() {
     assert_eq!(up[0], plain[0]);
     assert_eq!(down[15], plain[15]);
 }
+
+#[test]
+fn strongly_anharmonic_forced_orbits_match_the_exact_fundamental() {
+    // f0 = 10 at low Ω: x is far from sinusoidal (harmonics 3 … 13 of amplitude 0.1–0.6, and
+    // c15 + c17 ≈ 0.027). The phase fit's slot integrals give the fundamental's amplitude of the
+    // exact periodic orbit (shooting, `analyze periodic`) to the quadrature error; one sample
+    // per slot gave 4.04 against 4.066 at Ω = 0.2.
+    use duffsweep::analysis::periodic::{self, OrbitModel, OrbitParams};
+    let op = OrbitParams {
+        model: OrbitModel::Forced,
+        f0: 10.0,
+        q_inv: 0.1,
+        beta: 0.4 / 3.0,
+        omega2: 1.3,
+        q2_inv: 0.0,
+        j1: 0.0,
+        j2: 0.0,
+        steps: 4096,
+    };
+    for w in [0.2, 0.3] {
+        let orbits = periodic::curves(&op, &[w], 0.05);
+        assert_eq!(orbits.len(), 1, "Ω = {w}: one orbit");
+        let orb = &orbits[0].orbit;
+        let mut cfg = config(
+            Model::Forced,
+            &[
+                (Input::F0, "10"),
+                (Input::OmegaDrive, &format!("{w:?}")),
+                (Input::X0, "0"),
+            ],
+            0.01,
+            800.0,
+            160.0,
+        );
+        cfg.precision = duffsweep::config::Precision::F64;
+        let o = &run_all(&cfg)[0];
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+        assert_eq!(o.status, Status::Ok, "Ω = {w}");
+        assert!(
+            rel(o.amplitude, orb.amplitude) < 1e-7,
+            "Ω = {w}: A {} against the orbit's {}",
+            o.amplitude,
+            orb.amplitude
+        );
+    }
+}

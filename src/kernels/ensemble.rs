@@ -1,16 +1,17 @@
 //! The per-trajectory ensemble kernel: state, initialisation and the step loop.
-//! Twin of `shaders/ensemble.wgsl` (`Traj`, `Sim`, `mech_ok`, `sample_clock`, `step_traj`,
+//! Twin of `shaders/ensemble.wgsl` (`Traj`, `Sim`, `mech_ok`, `sample_clock`, `slot_piece`, `step_traj`,
 //! `advance`, `advance_integrate`, `free_steps`; `run_steps` / `run_steps_integrate` ↔ the entry points `main` /
 //! `main_integrate`). `init_traj` runs on the host for both backends.
 //!
 //! One call of `advance` is one time step: the RK step with the force phasor and the divergence
-//! check (`step_traj`), the peak, and the sample clock of the phase fit (`phase_fit::fit_push` at
-//! every crossing of a slot boundary, at its exact fractional time).
+//! check (`step_traj`), the peak, and the clock of the phase fit (`sample_clock`: the slot
+//! integrals over the step, and `phase_fit::fit_push` at every crossing of a slot boundary, at
+//! its exact fractional time).
 
-use super::phase_fit::{fit_push, hermite, TWO_PI};
+use super::phase_fit::{fit_push, hermite, simpson_add, slot_step, SlotAcc, TWO_PI};
 use super::real::{c, Real};
 use super::rhs::TrajParams;
-use super::stepper::{step_mech, Mech};
+use super::stepper::{rotate, step_mech, Mech};
 use crate::layout::{
     METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, RING_LEN, STATUS_DIVERGED, STATUS_RUNNING,
 };
@@ -48,6 +49,13 @@ pub struct Traj<F> {
     pub omega_hat: F,
     /// Fraction of the current slot of the basis clock.
     pub u: F,
+    /// The open slot's phasor offset and running integrals (`phase_fit::SlotAcc`).
+    pub gc: F,
+    pub gs: F,
+    pub kxc: F,
+    pub kxs: F,
+    pub k2c: F,
+    pub k2s: F,
     pub sum_xc: F,
     pub sum_xs: F,
     pub sum_fc: F,
@@ -201,6 +209,13 @@ pub fn init_traj<F: Real>(
         rs: half.sin(),
         omega_hat: w,
         u: z,
+        // g = e^{iψ(0)} (θ' = 0); the forced model's fit starts later and sets it there.
+        gc: psi.cos(),
+        gs: psi.sin(),
+        kxc: z,
+        kxs: z,
+        k2c: z,
+        k2s: z,
         sum_xc: z,
         sum_xs: z,
         sum_fc: z,
@@ -250,8 +265,12 @@ pub fn mech_ok<F: Real>(m1: &Mech<F>, bound: F) -> bool {
     finite && m1.x.abs() <= bound && m1.x2.abs() <= bound
 }
 
-/// The phase fit's sample clock over one step from `m0` to `m1` (force phasor `cd0, sd0` at the
-/// step's start): a sample at every crossing of a slot boundary, at its exact fractional time.
+/// The phase fit's clock over one step from `m0` to `m1` (force phasor `cd0, sd0` at the step's
+/// start; `t.cd, t.sd` already hold its value at the end): the slot integrals over the step. A
+/// step without a slot boundary is `phase_fit::slot_step`; one with boundaries is split at each,
+/// at its exact fractional time, integrated against the basis phasor (`slot_piece`), and the
+/// slot closes there (`fit_push`, which also samples the force). The forced model's first
+/// fitted step (`fit_from`) sets the slot's g from the drive's phasor.
 #[inline(always)]
 pub fn sample_clock<F: Real>(
     t: &mut Traj<F>,
@@ -268,18 +287,137 @@ pub fn sample_clock<F: Real>(
     let du = w * dt * (F::from_f64(NFIT as f64) / c::<F>(TWO_PI));
     let u_old = t.u;
     let u_new = u_old + du;
-    let mut kcross = c::<F>(1.0);
+    let coupled = sim.model == MODEL_COUPLED;
+    let one = c::<F>(1.0);
+    if sim.model == MODEL_FORCED && step == t.fit_from {
+        // The fit starts here, at θ' = 0 (u = 0).
+        (t.gc, t.gs) = (cd0, sd0);
+    }
+    if !(u_new >= one) {
+        let a = slot_step(
+            t.slot_acc(),
+            coupled,
+            w,
+            dt,
+            cd0,
+            sd0,
+            t.cd,
+            t.sd,
+            t.rc,
+            t.rs,
+            m0,
+            m1,
+        );
+        t.set_slot_acc(a);
+        t.u = u_new;
+        return;
+    }
+    let z = c::<F>(0.0);
+    // Back to the basis phasor: e^{iθ'} = e^{iψ}·conj(g), J = K·conj(g).
+    let (gc, gs) = (t.gc, -t.gs);
+    let mut ba = rotate(cd0, sd0, gc, gs);
+    let mut jx = rotate(t.kxc, t.kxs, gc, gs);
+    let mut j2 = rotate(t.k2c, t.k2s, gc, gs);
+    let (mut sa, mut ua) = (z, u_old);
+    let (mut xa, mut x2a) = (m0.x, m0.x2);
+    let mut kcross = one;
     while kcross <= u_new {
         let s = (kcross - u_old) / du;
-        let xs = hermite(s, dt, m0.x, m0.v, m1.x, m1.v);
-        let x2s = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        let pc = slot_piece(coupled, dt, m0, m1, jx, j2, ba, sa, s, ua, one, xa, x2a);
         let ang = w * dt * s;
         let fs = cd0 * ang.cos() - sd0 * ang.sin();
         let ts = (F::from_f64(t.nloc as f64) + s) * dt;
-        fit_push(t, p, sim, xs, fs, x2s, ts, (c::<F>(1.0) - s) * dt, step);
-        kcross += c(1.0);
+        fit_push(
+            t,
+            p,
+            sim,
+            pc.jx.0,
+            pc.jx.1,
+            fs,
+            pc.j2.0,
+            pc.j2.1,
+            ts,
+            (one - s) * dt,
+            step,
+        );
+        (jx, j2, ba) = ((z, z), (z, z), (one, z));
+        (xa, x2a, sa, ua) = (pc.xb, pc.x2b, s, z);
+        kcross += one;
     }
-    t.u = u_new - (kcross - c(1.0));
+    let u_end = u_new - (kcross - one);
+    let pc = slot_piece(coupled, dt, m0, m1, jx, j2, ba, sa, one, ua, u_end, xa, x2a);
+    // The new slot's g from the force phasor at the step's end (after any reset of its phase).
+    let (gc, gs) = rotate(t.cd, t.sd, pc.b.0, -pc.b.1);
+    let (kxc, kxs) = rotate(pc.jx.0, pc.jx.1, gc, gs);
+    let (k2c, k2s) = rotate(pc.j2.0, pc.j2.1, gc, gs);
+    t.set_slot_acc(SlotAcc {
+        gc,
+        gs,
+        kxc,
+        kxs,
+        k2c,
+        k2s,
+    });
+    t.u = u_end;
+}
+
+/// One piece of a step split at slot boundaries, as `slot_piece` returns it.
+#[derive(Clone, Copy, Debug)]
+pub struct Piece<F> {
+    /// The slot integrals of x and x2 after the piece.
+    pub jx: (F, F),
+    pub j2: (F, F),
+    /// The basis phasor at the piece's end.
+    pub b: (F, F),
+    /// x and x2 at the piece's end (x2 = 0 unless coupled).
+    pub xb: F,
+    pub x2b: F,
+}
+
+/// The piece [sa, sb] (fractions of the step from `m0` to `m1`) that takes the basis clock from
+/// slot fraction `ua` to `ub`: Simpson's rule on the Hermite interpolant (x = `xa`, `x2a` at its
+/// start), the phasor rotated from `ba` by two halves of the piece's basis angle.
+#[inline(always)]
+pub fn slot_piece<F: Real>(
+    coupled: bool,
+    dt: F,
+    m0: Mech<F>,
+    m1: Mech<F>,
+    jx: (F, F),
+    j2: (F, F),
+    ba: (F, F),
+    sa: F,
+    sb: F,
+    ua: F,
+    ub: F,
+    xa: F,
+    x2a: F,
+) -> Piece<F> {
+    let half = c::<F>(0.5);
+    let slot_phase = c::<F>(TWO_PI) / F::from_f64(NFIT as f64);
+    let sm = half * (sa + sb);
+    let hang = half * slot_phase * (ub - ua);
+    let (ec, es) = (hang.cos(), hang.sin());
+    let bm = rotate(ba.0, ba.1, ec, es);
+    let bb = rotate(bm.0, bm.1, ec, es);
+    let q = hang / c::<F>(3.0);
+    let xb = hermite(sb, dt, m0.x, m0.v, m1.x, m1.v);
+    let xm = hermite(sm, dt, m0.x, m0.v, m1.x, m1.v);
+    let jx = simpson_add(jx.0, jx.1, q, xa, xm, xb, ba, bm, bb);
+    let mut j2 = j2;
+    let mut x2b = c::<F>(0.0);
+    if coupled {
+        x2b = hermite(sb, dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        let x2m = hermite(sm, dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        j2 = simpson_add(j2.0, j2.1, q, x2a, x2m, x2b, ba, bm, bb);
+    }
+    Piece {
+        jx,
+        j2,
+        b: bb,
+        xb,
+        x2b,
+    }
 }
 
 /// What the mechanical part of a step hands to the rest of it.
@@ -368,10 +506,11 @@ pub fn advance_integrate<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<
     }
 }
 
-/// The steps from global step `step0` on which no sample of the fit falls, at most `steps`,
-/// returning how many were taken: exactly `advance` on such steps (mechanics, peak, the sample
-/// clock's phase, local time), but on local copies of the few fields involved. It stops before
-/// a step that would sample or diverge, which `advance` then takes. (On lavapipe, keeping the
+/// The steps from global step `step0` on which no slot boundary of the fit falls, at most
+/// `steps`, returning how many were taken: exactly `advance` on such steps (mechanics, peak, the
+/// slot integrals and the clock's phase, local time), but on local copies of the few fields
+/// involved. It stops before a step that would cross a boundary, start the forced model's fit,
+/// or diverge, which `advance` then takes. (On lavapipe, keeping the
 /// hot loop out of the `Traj` struct made the fit phase about 5× faster.)
 pub fn free_steps<F: Real>(
     t: &mut Traj<F>,
@@ -384,6 +523,7 @@ pub fn free_steps<F: Real>(
         return 0;
     }
     let coupled = sim.model == MODEL_COUPLED;
+    let forced = sim.model == MODEL_FORCED;
     let rk4 = sim.method == METHOD_RK4;
     let dt = sim.dt;
     let du = t.omega_hat * dt * (F::from_f64(NFIT as f64) / c::<F>(TWO_PI));
@@ -397,25 +537,28 @@ pub fn free_steps<F: Real>(
     };
     let (mut cd, mut sd) = (t.cd, t.sd);
     let (mut u, mut peak, mut nloc) = (t.u, t.peak, t.nloc);
+    let w = t.omega_hat;
+    let mut acc = t.slot_acc();
     let mut k = 0;
     while k < steps {
         let step = step0 + k;
         let fit = step >= fit_from;
-        if fit && u + du >= c(1.0) {
+        if fit && (u + du >= c(1.0) || (forced && step == fit_from)) {
             break;
         }
         let (m1, cd1, sd1) = step_mech(p, coupled, rk4, dt, m, cd, sd, rc, rs);
         if !mech_ok(&m1, sim.diverge_bound) {
             break;
         }
+        if fit {
+            acc = slot_step(acc, coupled, w, dt, cd, sd, cd1, sd1, rc, rs, m, m1);
+            u += du;
+        }
         m = m1;
         cd = cd1;
         sd = sd1;
         if step >= sim.measure_step {
             peak = peak.max(m.x.abs());
-        }
-        if fit {
-            u += du;
         }
         nloc += 1;
         k += 1;
@@ -427,6 +570,7 @@ pub fn free_steps<F: Real>(
     t.cd = cd;
     t.sd = sd;
     t.u = u;
+    t.set_slot_acc(acc);
     t.peak = peak;
     t.nloc = nloc;
     t.steps_done += k;
@@ -469,6 +613,24 @@ impl<F: Real> Traj<F> {
     pub fn ring_set(&mut self, k: u32, v: F) {
         self.ring[k as usize] = v;
     }
+    /// The open slot's phasor and integrals.
+    #[inline(always)]
+    pub fn slot_acc(&self) -> SlotAcc<F> {
+        SlotAcc {
+            gc: self.gc,
+            gs: self.gs,
+            kxc: self.kxc,
+            kxs: self.kxs,
+            k2c: self.k2c,
+            k2s: self.k2s,
+        }
+    }
+    /// Sets the open slot's phasor and integrals.
+    #[inline(always)]
+    pub fn set_slot_acc(&mut self, a: SlotAcc<F>) {
+        (self.gc, self.gs, self.kxc, self.kxs, self.k2c, self.k2s) =
+            (a.gc, a.gs, a.kxc, a.kxs, a.k2c, a.k2s);
+    }
 }
 
 macro_rules! traj_fields {
@@ -500,7 +662,7 @@ macro_rules! traj_fields {
     };
 }
 
-traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, sum_xc, sum_xs, sum_fc,
+traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, gc, gs, kxc, kxs, k2c, k2s, sum_xc, sum_xs, sum_fc,
     sum_fs, sum_2c, sum_2s, sum_db, acc_xc, acc_xs, acc_fc, acc_fs, acc_2c, acc_2s, acc_db,
     prev_off, beta_prev, amp, rate, peak, phase_acc,
     phase_c, time_acc, time_c, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2;

@@ -1,42 +1,53 @@
 //! The sliding one-period trigonometric phase fit, per trajectory. Twin of `shaders/phase_fit.wgsl`.
 //!
 //! A *basis clock* θ(t) advances at the current estimate Ω̂ (θ = 2π (head + u) / NFIT, with `u`
-//! the fraction of a slot elapsed). Each time θ crosses a multiple of 2π/NFIT, x (and the force
-//! cosine, and x2) is sampled there by cubic Hermite interpolation inside the step, at its exact
-//! fractional time, and written to ring slot k = head mod NFIT, whose basis phase is exactly
-//! 2πk/NFIT. The last NFIT samples therefore span exactly one period of the estimate, however Ω̂
-//! moves, and the fit x(s) ≈ a cos θ(s) + b sin θ(s) over that window is the discrete Fourier sum
+//! the fraction of a slot elapsed). The basis period is cut into NFIT slots of 2π/NFIT. Over
+//! every step the kernel integrates x e^{iθ} dθ by Simpson's rule on the step's cubic Hermite
+//! interpolant (`slot_step`: against the force phasor, which advances at the same rate, so no
+//! extra rotation; a step in which θ crosses a slot boundary is split there, at its exact
+//! fractional time, and integrated against the basis phasor itself). When slot k closes,
+//! its integrals ∫ x cos θ dθ, ∫ x sin θ dθ go to ring slot k, and the force cosine (and the
+//! time) sampled at the boundary, whose basis phase is exactly 2πk/NFIT, go beside them. The
+//! last NFIT slots therefore span exactly one period of the estimate, however Ω̂ moves, and the
+//! fit x(s) ≈ a cos θ(s) + b sin θ(s) over that window is the Fourier integral
 //!
 //! ```text
-//!   a = (2/N) Σ x_k cos(2πk/N),   b = (2/N) Σ x_k sin(2πk/N),   A = √(a² + b²),
+//!   a = (1/π) ∫ x cos θ dθ,   b = (1/π) ∫ x sin θ dθ   (one period of θ),   A = √(a² + b²),
 //!   φ = θ − β,  β = atan2(b, a)   (x ≈ A cos φ),
 //! ```
 //!
-//! exact for a pure cosine at Ω̂ and for any periodic signal of period 2π/Ω̂ with harmonics below
-//! NFIT − 1 (only the O(dt⁴) interpolation error remains). The sums slide in O(1) per sample; a
-//! fresh accumulation of the same sums over each period replaces them when slot 0 comes round,
-//! so f32 rounding cannot accumulate, and no step ever loops over the ring.
+//! exact for a pure cosine at Ω̂ and for any periodic signal of period 2π/Ω̂, every harmonic
+//! included, up to the O(dt⁴) error of the quadrature. (One sample per slot instead would let
+//! harmonics NFIT ± 1, 2·NFIT ± 1, … alias onto the fundamental.) The force is sampled at the
+//! boundaries: it is a harmonic of θ wherever the phase is defined, which NFIT samples integrate
+//! exactly. The sums slide in O(1) per slot; a fresh accumulation of the same sums over each
+//! period replaces them when slot 0 comes round, so f32 rounding cannot accumulate, and no step
+//! ever loops over the ring.
 //!
-//! Ω̂ is the fitted phase's advance over the last period of samples, 2π − ΣΔβ (Δβ = wrap(β_k −
+//! Ω̂ is the fitted phase's advance over the last period of slots, 2π − ΣΔβ (Δβ = wrap(β_k −
 //! β_{k−1})), divided by the time between the centroids of the last window and of the window one
 //! period earlier: a fit's phase is unbiased at its window's centroid even while Ω̂ is off, so
-//! the estimate locks in about 1.5 periods instead of ringing (until 1.5 periods of sample times
-//! exist, the windows' ends are used). Ω̂ is clamped to [omega_lo, omega_hi]. While the ring is
+//! the estimate locks in about 1.5 periods instead of ringing (until 1.5 periods of boundary
+//! times exist, the windows' ends are used). Ω̂ is clamped to [omega_lo, omega_hi]. While the ring is
 //! filling, or when the fitted amplitude is zero (x = v = 0: atan2(0, 0)), Δβ = 0 and the phase
-//! free-runs at Ω̂. Phase control: at each sample the force's phase is set to φ at the window
-//! centroid, carried forward at the new Ω̂, plus φ0.
+//! free-runs at Ω̂. Phase control: at each slot boundary the force's phase is set to φ at the
+//! window centroid, carried forward at the new Ω̂, plus φ0.
 //!
-//! f32 safety: phases are a slot index plus a fraction and are wrapped; never Ω̂·t. Sample times
-//! are `(nloc + s)·dt` in a local frame whose origin moves to the current step every 2·NFIT
-//! samples; entries of the time ring written before the move are read back minus `prev_off`
-//! (the move's length), so no loop re-bases them.
+//! f32 safety: phases are a slot index plus a fraction and are wrapped; never Ω̂·t. Boundary
+//! times are `(nloc + s)·dt` in a local frame whose origin moves to the current step every 2·NFIT
+//! slots; entries of the time ring written before the move are read back minus `prev_off`
+//! (the move's length), so no loop re-bases them. The force phasor the free steps integrate
+//! against is re-normalised every step, and g is set afresh at every boundary.
 //!
-//! Memory per trajectory: `layout::RING_LEN` = 6·NFIT floats, independent of dt and Ω̂.
+//! Memory per trajectory: `layout::RING_LEN` = 8·NFIT floats, independent of dt and Ω̂.
 
 use super::ensemble::{Sim, Traj};
-use super::real::{c, Real};
+use super::real::{c, Num, Real};
 use super::rhs::TrajParams;
-use crate::layout::{MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X, RING_X2};
+use super::stepper::{rotate, Mech};
+use crate::layout::{
+    MODEL_FORCED, NFIT, NTIME, RING_DB, RING_F, RING_T, RING_X2C, RING_X2S, RING_XC, RING_XS,
+};
 
 pub const TWO_PI: f64 = std::f64::consts::TAU;
 
@@ -94,6 +105,89 @@ pub fn hermite<F: Real>(s: F, h: F, y0: F, dy0: F, y1: F, dy1: F) -> F {
     h00 * y0 + h10 * h * dy0 + h01 * y1 + h11 * h * dy1
 }
 
+/// The cubic Hermite interpolant at the middle of the step (`hermite` at s = ½).
+#[inline(always)]
+pub fn hermite_mid<F: Num>(h: F, y0: F, dy0: F, y1: F, dy1: F) -> F {
+    c::<F>(0.5) * (y0 + y1) + c::<F>(0.125) * h * (dy0 - dy1)
+}
+
+/// Simpson's rule for one piece of a slot: adds q·(ya·ba + 4·ym·bm + yb·bb) to the integral
+/// `(jc, js)` of y e^{iθ} dθ, where y is `ya`, `ym`, `yb` and the phasor e^{iθ} is `ba`, `bm`,
+/// `bb` at the piece's start, middle and end, and q = (θ_end − θ_start)/6.
+#[inline(always)]
+pub fn simpson_add<F: Num>(
+    jc: F,
+    js: F,
+    q: F,
+    ya: F,
+    ym: F,
+    yb: F,
+    ba: (F, F),
+    bm: (F, F),
+    bb: (F, F),
+) -> (F, F) {
+    let four = c::<F>(4.0);
+    (
+        jc + q * (ya * ba.0 + four * ym * bm.0 + yb * bb.0),
+        js + q * (ya * ba.1 + four * ym * bm.1 + yb * bb.1),
+    )
+}
+
+/// The open slot's running integrals (fields of `Traj`, and of the CPU's lanes). Within a slot
+/// the force's phase ψ and the basis phase θ' (measured from the slot's start) advance at the
+/// same rate, so the integrals are kept against the force phasor, which every step computes
+/// anyway: K = ∫ x e^{iψ} dθ = g·∫ x e^{iθ'} dθ with the slot's constant g = e^{i(ψ − θ')}.
+#[derive(Clone, Copy, Debug)]
+pub struct SlotAcc<F> {
+    /// g = e^{i(ψ − θ')}, set where the slot (or the fit) starts.
+    pub gc: F,
+    pub gs: F,
+    /// ∫ x e^{iψ} dθ and ∫ x2 e^{iψ} dθ since the slot's start.
+    pub kxc: F,
+    pub kxs: F,
+    pub k2c: F,
+    pub k2s: F,
+}
+
+/// The fit's work on a step from `m0` to `m1` that crosses no slot boundary, at basis rate `w`:
+/// Simpson's rule over the step on its Hermite interpolant, with the force phasor at the step's
+/// start `(cd0, sd0)`, middle (rotated by the half-step rotation `(rc, rs)`, as `step_mech`
+/// does) and end `(cd1, sd1)`. x2 only if `coupled`.
+#[inline(always)]
+pub fn slot_step<F: Num>(
+    a: SlotAcc<F>,
+    coupled: bool,
+    w: F,
+    dt: F,
+    cd0: F,
+    sd0: F,
+    cd1: F,
+    sd1: F,
+    rc: F,
+    rs: F,
+    m0: Mech<F>,
+    m1: Mech<F>,
+) -> SlotAcc<F> {
+    let (ba, bb) = ((cd0, sd0), (cd1, sd1));
+    let bm = rotate(cd0, sd0, rc, rs);
+    let q = w * dt / c::<F>(6.0);
+    let xm = hermite_mid(dt, m0.x, m0.v, m1.x, m1.v);
+    let (kxc, kxs) = simpson_add(a.kxc, a.kxs, q, m0.x, xm, m1.x, ba, bm, bb);
+    let (mut k2c, mut k2s) = (a.k2c, a.k2s);
+    if coupled {
+        let x2m = hermite_mid(dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        (k2c, k2s) = simpson_add(a.k2c, a.k2s, q, m0.x2, x2m, m1.x2, ba, bm, bb);
+    }
+    SlotAcc {
+        gc: a.gc,
+        gs: a.gs,
+        kxc,
+        kxs,
+        k2c,
+        k2s,
+    }
+}
+
 /// Wraps an angle to (−π, π].
 #[inline(always)]
 pub fn wrap_pi<F: Real>(a: F) -> F {
@@ -137,17 +231,22 @@ pub fn sample_time<F: Real>(t: &Traj<F>, j: u32) -> F {
     v
 }
 
-/// Pushes one sample into the ring and updates the fit, the controller and the measurement.
+/// Closes a slot: pushes its integrals and boundary samples into the ring and updates the fit,
+/// the controller and the measurement.
 ///
-/// `xs`, `fs`, `x2s`: x, the force cosine and x2 at the sample; `ts`: the sample's local time;
-/// `rem`: time from the sample to the end of the current step; `step`: the step's index.
+/// `(jxc, jxs)`, `(j2c, j2s)`: the slot's integrals of x e^{iθ'} dθ and x2 e^{iθ'} dθ, with θ'
+/// the basis phase measured from the slot's start; `fs`: the force cosine at the boundary;
+/// `ts`: the boundary's local time; `rem`: time from it to the end of the current step; `step`:
+/// the step's index.
 pub fn fit_push<F: Real>(
     t: &mut Traj<F>,
     p: &TrajParams<F>,
     sim: &Sim<F>,
-    xs: F,
+    jxc: F,
+    jxs: F,
     fs: F,
-    x2s: F,
+    j2c: F,
+    j2s: F,
     ts: F,
     rem: F,
     step: u32,
@@ -157,7 +256,7 @@ pub fn fit_push<F: Real>(
     t.head = (t.head + 1) % nt;
     let h = t.head;
     let k = h % n;
-    // Every 2·NFIT samples the local origin moves to the start of the current step.
+    // Every 2·NFIT boundaries the local origin moves to the start of the current step.
     let mut tsl = ts;
     if h == 0 {
         let off = F::from_f64(t.nloc as f64) * sim.dt;
@@ -168,31 +267,39 @@ pub fn fit_push<F: Real>(
     let dts = tsl - sample_time(t, 1);
     t.ring_set(RING_T * NFIT as u32 + h, tsl);
 
+    // The slot that closes at boundary k starts at basis phase 2π(k − 1)/N.
+    let (sc, ss) = basis::<F>((k + n - 1) % n);
+    let (xc, xs) = rotate(jxc, jxs, sc, ss);
+    let (yc, ys) = rotate(j2c, j2s, sc, ss);
     let (bc, bs) = basis::<F>(k);
-    let dx = xs - t.ring_get(RING_X * NFIT as u32 + k);
+    let dxc = xc - t.ring_get(RING_XC * NFIT as u32 + k);
+    let dxs = xs - t.ring_get(RING_XS * NFIT as u32 + k);
     let df = fs - t.ring_get(RING_F * NFIT as u32 + k);
-    let dy = x2s - t.ring_get(RING_X2 * NFIT as u32 + k);
-    t.sum_xc += dx * bc;
-    t.sum_xs += dx * bs;
+    let dyc = yc - t.ring_get(RING_X2C * NFIT as u32 + k);
+    let dys = ys - t.ring_get(RING_X2S * NFIT as u32 + k);
+    t.sum_xc += dxc;
+    t.sum_xs += dxs;
     t.sum_fc += df * bc;
     t.sum_fs += df * bs;
-    t.sum_2c += dy * bc;
-    t.sum_2s += dy * bs;
-    t.acc_xc += xs * bc;
-    t.acc_xs += xs * bs;
+    t.sum_2c += dyc;
+    t.sum_2s += dys;
+    t.acc_xc += xc;
+    t.acc_xs += xs;
     t.acc_fc += fs * bc;
     t.acc_fs += fs * bs;
-    t.acc_2c += x2s * bc;
-    t.acc_2s += x2s * bs;
-    t.ring_set(RING_X * NFIT as u32 + k, xs);
+    t.acc_2c += yc;
+    t.acc_2s += ys;
+    t.ring_set(RING_XC * NFIT as u32 + k, xc);
+    t.ring_set(RING_XS * NFIT as u32 + k, xs);
     t.ring_set(RING_F * NFIT as u32 + k, fs);
-    t.ring_set(RING_X2 * NFIT as u32 + k, x2s);
+    t.ring_set(RING_X2C * NFIT as u32 + k, yc);
+    t.ring_set(RING_X2S * NFIT as u32 + k, ys);
     let was_full = t.count >= n;
     t.count = (t.count + 1).min(nt);
     let full = t.count >= n;
 
     // The fit of x over the window; Δβ = 0 while filling or when there is no defined phase.
-    let norm = c::<F>(2.0) / F::from_f64(NFIT as f64);
+    let norm = F::from_f64(std::f64::consts::FRAC_1_PI);
     let a = norm * t.sum_xc;
     let b = norm * t.sum_xs;
     let amp2 = a * a + b * b;
@@ -235,10 +342,11 @@ pub fn fit_push<F: Real>(
     let m = n / 2;
     let half = c::<F>(0.5);
     let tnow = tsl;
-    let tc_now = half * (sample_time(t, m - 1) + sample_time(t, m));
+    // The window's centroid is the boundary m = N/2 slots back.
+    let tc_now = sample_time(t, m);
     let mut span = tnow - sample_time(t, n);
     if t.count > n + m {
-        span = tc_now - half * (sample_time(t, n + m - 1) + sample_time(t, n + m));
+        span = tc_now - sample_time(t, n + m);
     }
     let slot_phase = c::<F>(TWO_PI) / F::from_f64(NFIT as f64);
     let rate = (c::<F>(TWO_PI) - t.sum_db) / span;
@@ -248,8 +356,7 @@ pub fn fit_push<F: Real>(
     if sim.model != MODEL_FORCED {
         let w = rate.clamp(sim.omega_lo, sim.omega_hi);
         t.omega_hat = w;
-        let theta_c =
-            slot_phase * F::from_f64(k as f64) - c::<F>(std::f64::consts::PI) + half * slot_phase;
+        let theta_c = slot_phase * F::from_f64(k as f64) - c::<F>(std::f64::consts::PI);
         let psi = wrap_pi(theta_c - t.beta_prev + p.phi0 + w * (tnow - tc_now + rem));
         t.cd = psi.cos();
         t.sd = psi.sin();
