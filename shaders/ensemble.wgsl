@@ -256,12 +256,21 @@ fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: M
     let u_new = u_old + du;
     let coupled = sim.model == MODEL_COUPLED;
     let one: real = 1.0;
+    let h = w * dt;
     if sim.model == MODEL_FORCED && step == (*t).fit_from {
         (*t).gc = cd0;
         (*t).gs = sd0;
+        let e = run_end(m0.x, m0.v, cd0, sd0, w, h);
+        (*t).kxc = e.x;
+        (*t).kxs = e.y;
+        if coupled {
+            let e2 = run_end(m0.x2, m0.v2, cd0, sd0, w, h);
+            (*t).k2c = e2.x;
+            (*t).k2s = e2.y;
+        }
     }
     if !(u_new >= one) {
-        let a = slot_step(slot_acc(t), coupled, w, dt, cd0, sd0, (*t).cd, (*t).sd, (*t).rc, (*t).rs, m0, m1);
+        let a = slot_step(slot_acc(t), coupled, (*t).cd, (*t).sd, m1);
         set_slot_acc(t, a);
         (*t).u = u_new;
         return;
@@ -269,9 +278,14 @@ fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: M
     let z: real = 0.0;
     let gc = (*t).gc;
     let gs = -(*t).gs;
+    let ex = run_end(m0.x, m0.v, cd0, sd0, w, h);
+    var jx = rotate(h * ((*t).kxc - ex.x), h * ((*t).kxs - ex.y), gc, gs);
+    var j2 = vec2<real>(z, z);
+    if coupled {
+        let e2 = run_end(m0.x2, m0.v2, cd0, sd0, w, h);
+        j2 = rotate(h * ((*t).k2c - e2.x), h * ((*t).k2s - e2.y), gc, gs);
+    }
     var ba = rotate(cd0, sd0, gc, gs);
-    var jx = rotate((*t).kxc, (*t).kxs, gc, gs);
-    var j2 = rotate((*t).k2c, (*t).k2s, gc, gs);
     var sa = z;
     var ua = u_old;
     var xa = m0.x;
@@ -296,9 +310,17 @@ fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: M
     let u_end = u_new - (kcross - one);
     let pc = slot_piece(coupled, dt, m0, m1, jx, j2, ba, sa, one, ua, u_end, xa, x2a);
     let g = rotate((*t).cd, (*t).sd, pc.b.x, -pc.b.y);
+    let w1 = (*t).omega_hat;
+    let h1 = w1 * dt;
+    let ex1 = run_end(m1.x, m1.v, (*t).cd, (*t).sd, w1, h1);
     let kx = rotate(pc.jx.x, pc.jx.y, g.x, g.y);
-    let k2 = rotate(pc.j2.x, pc.j2.y, g.x, g.y);
-    set_slot_acc(t, SlotAcc(g.x, g.y, kx.x, kx.y, k2.x, k2.y));
+    var k2 = vec2<real>(z, z);
+    if coupled {
+        let e2 = run_end(m1.x2, m1.v2, (*t).cd, (*t).sd, w1, h1);
+        let y = rotate(pc.j2.x, pc.j2.y, g.x, g.y);
+        k2 = vec2<real>(y.x / h1 + e2.x, y.y / h1 + e2.y);
+    }
+    set_slot_acc(t, SlotAcc(g.x, g.y, kx.x / h1 + ex1.x, kx.y / h1 + ex1.y, k2.x, k2.y));
     (*t).u = u_end;
 }
 
@@ -408,7 +430,6 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
     var u = (*t).u;
     var peak = (*t).peak;
     var nloc = (*t).nloc;
-    let w = (*t).omega_hat;
     var acc = slot_acc(t);
     var k = 0u;
     while k < steps {
@@ -422,7 +443,7 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
             break;
         }
         if fit {
-            acc = slot_step(acc, coupled, w, dt, cd, sd, r.ph.x, r.ph.y, rc, rs, m, r.m);
+            acc = slot_step(acc, coupled, r.ph.x, r.ph.y, r.m);
             u += du;
         }
         m = r.m;

@@ -13,10 +13,6 @@ fn hermite(s: real, h: real, y0: real, dy0: real, y1: real, dy1: real) -> real {
     return h00 * y0 + h10 * h * dy0 + h01 * y1 + h11 * h * dy1;
 }
 
-fn hermite_mid(h: real, y0: real, dy0: real, y1: real, dy1: real) -> real {
-    return 0.5 * (y0 + y1) + 0.125 * h * (dy0 - dy1);
-}
-
 fn simpson_add(jc: real, js: real, q: real, ya: real, ym: real, yb: real, ba: vec2<real>, bm: vec2<real>, bb: vec2<real>) -> vec2<real> {
     let four: real = 4.0;
     return vec2<real>(
@@ -34,19 +30,24 @@ struct SlotAcc {
     k2s: real,
 }
 
-fn slot_step(a: SlotAcc, coupled: bool, w: real, dt: real, cd0: real, sd0: real, cd1: real, sd1: real, rc: real, rs: real, m0: Mech, m1: Mech) -> SlotAcc {
-    let ba = vec2<real>(cd0, sd0);
-    let bb = vec2<real>(cd1, sd1);
-    let bm = rotate(cd0, sd0, rc, rs);
-    let q = w * dt / 6.0;
-    let xm = hermite_mid(dt, m0.x, m0.v, m1.x, m1.v);
-    let kx = simpson_add(a.kxc, a.kxs, q, m0.x, xm, m1.x, ba, bm, bb);
-    var k2 = vec2<real>(a.k2c, a.k2s);
+fn slot_step(a: SlotAcc, coupled: bool, cd1: real, sd1: real, m1: Mech) -> SlotAcc {
+    var k2c = a.k2c;
+    var k2s = a.k2s;
     if coupled {
-        let x2m = hermite_mid(dt, m0.x2, m0.v2, m1.x2, m1.v2);
-        k2 = simpson_add(a.k2c, a.k2s, q, m0.x2, x2m, m1.x2, ba, bm, bb);
+        k2c += m1.x2 * cd1;
+        k2s += m1.x2 * sd1;
     }
-    return SlotAcc(a.gc, a.gs, kx.x, kx.y, k2.x, k2.y);
+    return SlotAcc(a.gc, a.gs, a.kxc + m1.x * cd1, a.kxs + m1.x * sd1, k2c, k2s);
+}
+
+fn run_end(y: real, dy: real, cd: real, sd: real, w: real, h: real) -> vec2<real> {
+    let half: real = 0.5;
+    let k = h / 12.0;
+    let yw = dy / w;
+    return vec2<real>(
+        half * y * cd + k * (yw * cd - y * sd),
+        half * y * sd + k * (yw * sd + y * cd),
+    );
 }
 
 fn wrap_pi(a: real) -> real {

@@ -306,20 +306,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         if free_fit.iter().fold(false, |a, &c| a | c) {
             // The fit's work on the lanes whose step crosses no slot boundary (`slot_step`),
             // blended in lane by lane.
-            let a = slot_step(
-                acc,
-                coupled,
-                Lanes(w),
-                dtl,
-                Lanes(cd_old),
-                Lanes(sd_old),
-                Lanes(cd),
-                Lanes(sd),
-                Lanes(rc),
-                Lanes(rs),
-                m0,
-                m1,
-            );
+            let a = slot_step(acc, coupled, Lanes(cd), Lanes(sd), m1);
             let blend = |new: Lanes<F, L>, old: &mut Lanes<F, L>| {
                 for l in 0..L {
                     old.0[l] = if free_fit[l] { new.0[l] } else { old.0[l] };

@@ -8,7 +8,7 @@
 //! integrals over the step, and `phase_fit::fit_push` at every crossing of a slot boundary, at
 //! its exact fractional time).
 
-use super::phase_fit::{fit_push, hermite, simpson_add, slot_step, SlotAcc, TWO_PI};
+use super::phase_fit::{fit_push, hermite, run_end, simpson_add, slot_step, SlotAcc, TWO_PI};
 use super::real::{c, Real};
 use super::rhs::TrajParams;
 use super::stepper::{rotate, step_mech, Mech};
@@ -289,35 +289,33 @@ pub fn sample_clock<F: Real>(
     let u_new = u_old + du;
     let coupled = sim.model == MODEL_COUPLED;
     let one = c::<F>(1.0);
+    let h = w * dt;
     if sim.model == MODEL_FORCED && step == t.fit_from {
-        // The fit starts here, at θ' = 0 (u = 0).
+        // The fit starts here, at θ' = 0 (u = 0): g from the drive's phasor, and the run's start.
         (t.gc, t.gs) = (cd0, sd0);
+        (t.kxc, t.kxs) = run_end(m0.x, m0.v, cd0, sd0, w, h);
+        if coupled {
+            (t.k2c, t.k2s) = run_end(m0.x2, m0.v2, cd0, sd0, w, h);
+        }
     }
     if !(u_new >= one) {
-        let a = slot_step(
-            t.slot_acc(),
-            coupled,
-            w,
-            dt,
-            cd0,
-            sd0,
-            t.cd,
-            t.sd,
-            t.rc,
-            t.rs,
-            m0,
-            m1,
-        );
+        let a = slot_step(t.slot_acc(), coupled, t.cd, t.sd, m1);
         t.set_slot_acc(a);
         t.u = u_new;
         return;
     }
     let z = c::<F>(0.0);
-    // Back to the basis phasor: e^{iθ'} = e^{iψ}·conj(g), J = K·conj(g).
+    // The run of whole steps ends at this step's start: its integral h·(K − E), then back to
+    // the basis phasor: e^{iθ'} = e^{iψ}·conj(g), J = (…)·conj(g).
     let (gc, gs) = (t.gc, -t.gs);
+    let ex = run_end(m0.x, m0.v, cd0, sd0, w, h);
+    let mut jx = rotate(h * (t.kxc - ex.0), h * (t.kxs - ex.1), gc, gs);
+    let mut j2 = (z, z);
+    if coupled {
+        let e2 = run_end(m0.x2, m0.v2, cd0, sd0, w, h);
+        j2 = rotate(h * (t.k2c - e2.0), h * (t.k2s - e2.1), gc, gs);
+    }
     let mut ba = rotate(cd0, sd0, gc, gs);
-    let mut jx = rotate(t.kxc, t.kxs, gc, gs);
-    let mut j2 = rotate(t.k2c, t.k2s, gc, gs);
     let (mut sa, mut ua) = (z, u_old);
     let (mut xa, mut x2a) = (m0.x, m0.x2);
     let mut kcross = one;
@@ -346,15 +344,24 @@ pub fn sample_clock<F: Real>(
     }
     let u_end = u_new - (kcross - one);
     let pc = slot_piece(coupled, dt, m0, m1, jx, j2, ba, sa, one, ua, u_end, xa, x2a);
-    // The new slot's g from the force phasor at the step's end (after any reset of its phase).
+    // The new slot's g from the force phasor at the step's end (after any reset of its phase),
+    // and the next run's start there, at the new rate.
     let (gc, gs) = rotate(t.cd, t.sd, pc.b.0, -pc.b.1);
-    let (kxc, kxs) = rotate(pc.jx.0, pc.jx.1, gc, gs);
-    let (k2c, k2s) = rotate(pc.j2.0, pc.j2.1, gc, gs);
+    let w1 = t.omega_hat;
+    let h1 = w1 * dt;
+    let ex = run_end(m1.x, m1.v, t.cd, t.sd, w1, h1);
+    let (jc, js) = rotate(pc.jx.0, pc.jx.1, gc, gs);
+    let (mut k2c, mut k2s) = (z, z);
+    if coupled {
+        let e2 = run_end(m1.x2, m1.v2, t.cd, t.sd, w1, h1);
+        let (yc, ys) = rotate(pc.j2.0, pc.j2.1, gc, gs);
+        (k2c, k2s) = (yc / h1 + e2.0, ys / h1 + e2.1);
+    }
     t.set_slot_acc(SlotAcc {
         gc,
         gs,
-        kxc,
-        kxs,
+        kxc: jc / h1 + ex.0,
+        kxs: js / h1 + ex.1,
         k2c,
         k2s,
     });
@@ -537,7 +544,6 @@ pub fn free_steps<F: Real>(
     };
     let (mut cd, mut sd) = (t.cd, t.sd);
     let (mut u, mut peak, mut nloc) = (t.u, t.peak, t.nloc);
-    let w = t.omega_hat;
     let mut acc = t.slot_acc();
     let mut k = 0;
     while k < steps {
@@ -551,7 +557,7 @@ pub fn free_steps<F: Real>(
             break;
         }
         if fit {
-            acc = slot_step(acc, coupled, w, dt, cd, sd, cd1, sd1, rc, rs, m, m1);
+            acc = slot_step(acc, coupled, cd1, sd1, m1);
             u += du;
         }
         m = m1;

@@ -2,10 +2,11 @@
 //!
 //! A *basis clock* θ(t) advances at the current estimate Ω̂ (θ = 2π (head + u) / NFIT, with `u`
 //! the fraction of a slot elapsed). The basis period is cut into NFIT slots of 2π/NFIT. Over
-//! every step the kernel integrates x e^{iθ} dθ by Simpson's rule on the step's cubic Hermite
-//! interpolant (`slot_step`: against the force phasor, which advances at the same rate, so no
-//! extra rotation; a step in which θ crosses a slot boundary is split there, at its exact
-//! fractional time, and integrated against the basis phasor itself). When slot k closes,
+//! the kernel integrates x e^{iθ} dθ over every step: the whole steps between two boundaries by
+//! the end-corrected trapezoidal rule against the force phasor, which advances at the same rate
+//! (`SlotAcc`: one complex multiply-add per step, no rotation or cos); a step in which θ crosses
+//! a slot boundary is split there, at its exact fractional time, and its pieces are integrated
+//! by Simpson's rule on the step's cubic Hermite interpolant against the basis phasor itself. When slot k closes,
 //! its integrals ∫ x cos θ dθ, ∫ x sin θ dθ go to ring slot k, and the force cosine (and the
 //! time) sampled at the boundary, whose basis phase is exactly 2πk/NFIT, go beside them. The
 //! last NFIT slots therefore span exactly one period of the estimate, however Ω̂ moves, and the
@@ -105,12 +106,6 @@ pub fn hermite<F: Real>(s: F, h: F, y0: F, dy0: F, y1: F, dy1: F) -> F {
     h00 * y0 + h10 * h * dy0 + h01 * y1 + h11 * h * dy1
 }
 
-/// The cubic Hermite interpolant at the middle of the step (`hermite` at s = ½).
-#[inline(always)]
-pub fn hermite_mid<F: Num>(h: F, y0: F, dy0: F, y1: F, dy1: F) -> F {
-    c::<F>(0.5) * (y0 + y1) + c::<F>(0.125) * h * (dy0 - dy1)
-}
-
 /// Simpson's rule for one piece of a slot: adds q·(ya·ba + 4·ym·bm + yb·bb) to the integral
 /// `(jc, js)` of y e^{iθ} dθ, where y is `ya`, `ym`, `yb` and the phasor e^{iθ} is `ba`, `bm`,
 /// `bb` at the piece's start, middle and end, and q = (θ_end − θ_start)/6.
@@ -136,56 +131,59 @@ pub fn simpson_add<F: Num>(
 /// The open slot's running integrals (fields of `Traj`, and of the CPU's lanes). Within a slot
 /// the force's phase ψ and the basis phase θ' (measured from the slot's start) advance at the
 /// same rate, so the integrals are kept against the force phasor, which every step computes
-/// anyway: K = ∫ x e^{iψ} dθ = g·∫ x e^{iθ'} dθ with the slot's constant g = e^{i(ψ − θ')}.
+/// anyway: ∫ x e^{iψ} dθ = g·∫ x e^{iθ'} dθ with the slot's constant g = e^{i(ψ − θ')}. Over
+/// the whole steps between two slot boundaries θ advances by the same h = Ω̂·dt per step, and the
+/// integral of f = x e^{iψ} is the end-corrected trapezoidal rule (Euler–Maclaurin, O(h⁴)):
+///
+/// ```text
+///   ∫ f dθ = h·(f_a/2 + f_1 + … + f_{n−1} + f_b/2) + (h²/12)(f'_a − f'_b) = h·(K − E_b),
+///   K = E_a + f_1 + … + f_n,   E = f/2 + (h/12)·f',   f' = df/dθ = (v/Ω̂ + i x) e^{iψ},
+/// ```
+///
+/// so a step only adds f at its end to K (`slot_step`); the ends are added and taken off where
+/// a run of whole steps starts and stops (`run_end`).
 #[derive(Clone, Copy, Debug)]
 pub struct SlotAcc<F> {
     /// g = e^{i(ψ − θ')}, set where the slot (or the fit) starts.
     pub gc: F,
     pub gs: F,
-    /// ∫ x e^{iψ} dθ and ∫ x2 e^{iψ} dθ since the slot's start.
+    /// K for x and for x2 (the part of the slot before the run, divided by h, included).
     pub kxc: F,
     pub kxs: F,
     pub k2c: F,
     pub k2s: F,
 }
 
-/// The fit's work on a step from `m0` to `m1` that crosses no slot boundary, at basis rate `w`:
-/// Simpson's rule over the step on its Hermite interpolant, with the force phasor at the step's
-/// start `(cd0, sd0)`, middle (rotated by the half-step rotation `(rc, rs)`, as `step_mech`
-/// does) and end `(cd1, sd1)`. x2 only if `coupled`.
+/// The fit's work on a whole step that crosses no slot boundary: f = x e^{iψ} at the step's end
+/// (state `m1`, force phasor `(cd1, sd1)`) added to K. x2 only if `coupled`.
 #[inline(always)]
-pub fn slot_step<F: Num>(
-    a: SlotAcc<F>,
-    coupled: bool,
-    w: F,
-    dt: F,
-    cd0: F,
-    sd0: F,
-    cd1: F,
-    sd1: F,
-    rc: F,
-    rs: F,
-    m0: Mech<F>,
-    m1: Mech<F>,
-) -> SlotAcc<F> {
-    let (ba, bb) = ((cd0, sd0), (cd1, sd1));
-    let bm = rotate(cd0, sd0, rc, rs);
-    let q = w * dt / c::<F>(6.0);
-    let xm = hermite_mid(dt, m0.x, m0.v, m1.x, m1.v);
-    let (kxc, kxs) = simpson_add(a.kxc, a.kxs, q, m0.x, xm, m1.x, ba, bm, bb);
+pub fn slot_step<F: Num>(a: SlotAcc<F>, coupled: bool, cd1: F, sd1: F, m1: Mech<F>) -> SlotAcc<F> {
     let (mut k2c, mut k2s) = (a.k2c, a.k2s);
     if coupled {
-        let x2m = hermite_mid(dt, m0.x2, m0.v2, m1.x2, m1.v2);
-        (k2c, k2s) = simpson_add(a.k2c, a.k2s, q, m0.x2, x2m, m1.x2, ba, bm, bb);
+        k2c += m1.x2 * cd1;
+        k2s += m1.x2 * sd1;
     }
     SlotAcc {
         gc: a.gc,
         gs: a.gs,
-        kxc,
-        kxs,
+        kxc: a.kxc + m1.x * cd1,
+        kxs: a.kxs + m1.x * sd1,
         k2c,
         k2s,
     }
+}
+
+/// E = f/2 + (h/12)·f' for f = y e^{iψ} at a run's end (y, its rate dy, the force phasor
+/// `(cd, sd)`, basis rate `w`, h = w·dt): added to K where a run starts, taken off where it ends.
+#[inline(always)]
+pub fn run_end<F: Real>(y: F, dy: F, cd: F, sd: F, w: F, h: F) -> (F, F) {
+    let half = c::<F>(0.5);
+    let k = h / c::<F>(12.0);
+    let yw = dy / w;
+    (
+        half * y * cd + k * (yw * cd - y * sd),
+        half * y * sd + k * (yw * sd + y * cd),
+    )
 }
 
 /// Wraps an angle to (−π, π].
