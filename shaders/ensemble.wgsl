@@ -270,8 +270,11 @@ fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: M
         }
     }
     if !(u_new >= one) {
-        let a = slot_step(slot_acc(t), coupled, (*t).cd, (*t).sd, m1);
-        set_slot_acc(t, a);
+        let k = slot_step(vec4<real>((*t).kxc, (*t).kxs, (*t).k2c, (*t).k2s), coupled, (*t).cd, (*t).sd, m1);
+        (*t).kxc = k.x;
+        (*t).kxs = k.y;
+        (*t).k2c = k.z;
+        (*t).k2s = k.w;
         (*t).u = u_new;
         return;
     }
@@ -430,7 +433,7 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
     var u = (*t).u;
     var peak = (*t).peak;
     var nloc = (*t).nloc;
-    var acc = slot_acc(t);
+    var kx = vec4<real>((*t).kxc, (*t).kxs, (*t).k2c, (*t).k2s);
     var k = 0u;
     while k < steps {
         let step = step0 + k;
@@ -443,7 +446,7 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
             break;
         }
         if fit {
-            acc = slot_step(acc, coupled, r.ph.x, r.ph.y, r.m);
+            kx = slot_step(kx, coupled, r.ph.x, r.ph.y, r.m);
             u += du;
         }
         m = r.m;
@@ -462,7 +465,10 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
     (*t).cd = cd;
     (*t).sd = sd;
     (*t).u = u;
-    set_slot_acc(t, acc);
+    (*t).kxc = kx.x;
+    (*t).kxs = kx.y;
+    (*t).k2c = kx.z;
+    (*t).k2s = kx.w;
     (*t).peak = peak;
     (*t).nloc = nloc;
     (*t).steps_done += k;

@@ -30,14 +30,16 @@ struct SlotAcc {
     k2s: real,
 }
 
-fn slot_step(a: SlotAcc, coupled: bool, cd1: real, sd1: real, m1: Mech) -> SlotAcc {
-    var k2c = a.k2c;
-    var k2s = a.k2s;
+// The twin's `SlotAcc` K fields as (kxc, kxs, k2c, k2s): a vector local keeps them in registers
+// on lavapipe, where a struct local in the step loop was measured slower.
+fn slot_step(k: vec4<real>, coupled: bool, cd1: real, sd1: real, m1: Mech) -> vec4<real> {
+    var k2c = k.z;
+    var k2s = k.w;
     if coupled {
         k2c += m1.x2 * cd1;
         k2s += m1.x2 * sd1;
     }
-    return SlotAcc(a.gc, a.gs, a.kxc + m1.x * cd1, a.kxs + m1.x * sd1, k2c, k2s);
+    return vec4<real>(k.x + m1.x * cd1, k.y + m1.x * sd1, k2c, k2s);
 }
 
 fn run_end(y: real, dy: real, cd: real, sd: real, w: real, h: real) -> vec2<real> {
