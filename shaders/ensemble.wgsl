@@ -93,10 +93,6 @@ fn ring_set(k: u32, v: real) {
     rings[k * traj_stride + traj_index] = v;
 }
 
-fn slot_acc(t: ptr<function, Traj>) -> SlotAcc {
-    return SlotAcc((*t).gc, (*t).gs, (*t).kxc, (*t).kxs, (*t).k2c, (*t).k2s);
-}
-
 fn set_slot_acc(t: ptr<function, Traj>, a: SlotAcc) {
     (*t).gc = a.gc;
     (*t).gs = a.gs;
