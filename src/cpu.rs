@@ -2,9 +2,10 @@
 //! mirror of the GPU) or f64 (the reference).
 //!
 //! Trajectories go in groups of `LANES_F32` / `LANES_F64` side by side: the mechanical step
-//! (`stepper::step_mech`, arithmetic only) runs on [`Lanes`], which the compiler vectorises, and a
-//! lane whose sample clock crosses a slot boundary runs the scalar `ensemble::sample_clock` on its
-//! own `Traj`. Every lane does exactly the arithmetic of `ensemble::advance` (the divergence test
+//! (`stepper::step_mech`, arithmetic only) and the phase fit's per-step sums
+//! (`phase_fit::slot_step`) run on [`Lanes`], which the compiler vectorises, and a lane whose
+//! step crosses a slot boundary (or starts the forced model's fit) runs the scalar
+//! `ensemble::sample_clock` on its own `Traj`. Every lane does exactly the arithmetic of `ensemble::advance` (the divergence test
 //! is `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for
 //! bit (tested in tests/gpu_twin.rs).
 //!
