@@ -3,7 +3,11 @@
 //! through a staging buffer.
 //!
 //! Dispatch length adapts: each dispatch's wall time is measured and the next one's step count
-//! is scaled towards `TARGET_DISPATCH_S`, so no dispatch comes near a driver watchdog (~2 s).
+//! is scaled towards `TARGET_DISPATCH_S` on a hardware GPU, so no dispatch comes near a driver
+//! watchdog (~2 s), or towards `TARGET_DISPATCH_SOFTWARE_S` on a software adapter (lavapipe,
+//! llvmpipe), which runs on the CPU's threads with no watchdog but costs 0.2 to 0.5 µs per
+//! trajectory per dispatch (loading and storing the state), so short dispatches there would
+//! spend most of their time on that.
 
 use super::GpuContext;
 use crate::config::{Precision, SweepConfig};
@@ -18,8 +22,13 @@ use crate::sweep::grid::Inputs;
 use std::time::Instant;
 use wgpu::util::DeviceExt;
 
-/// Wall time aimed at per dispatch.
+/// Wall time aimed at per dispatch on a hardware GPU.
 pub const TARGET_DISPATCH_S: f64 = 0.15;
+/// Wall time aimed at per dispatch on a software adapter (no watchdog there; see the module
+/// doc). Measured on lavapipe, forced f32 with the fit on: 262,144 trajectories × 6000 steps
+/// 89 s at 0.15 s per dispatch, 20 s at 1 s; 65,536 trajectories × 20,000 steps 7.3–8.2 s and
+/// 6.2–6.9 s.
+pub const TARGET_DISPATCH_SOFTWARE_S: f64 = 1.0;
 /// Most trajectories per chunk (bounds GPU memory at 2²⁰ × `layout::BYTES_PER_TRAJ`, 640 MB in
 /// f32, or `BYTES_PER_TRAJ_F64`, 1.2 GB in f64).
 pub const MAX_CHUNK: usize = 1 << 20;
@@ -339,6 +348,11 @@ impl GpuEnsemble {
             ((1u64 << 20) / n as u64).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32;
         // Until every trajectory's fit starts, dispatches run the integration-only entry point.
         let fit_from = trajs.iter().map(|t| t.fit_from).min().unwrap_or(0);
+        let target_s = if self.ctx.info.hardware {
+            TARGET_DISPATCH_S
+        } else {
+            TARGET_DISPATCH_SOFTWARE_S
+        };
         let mut step0 = 0u32;
         self.last_dispatches = 0;
         while step0 < total {
@@ -404,7 +418,7 @@ impl GpuEnsemble {
             let el = t0.elapsed().as_secs_f64().max(1e-4);
             self.last_dispatches += 1;
             step0 += steps;
-            let scale = (TARGET_DISPATCH_S / el).clamp(0.25, 4.0);
+            let scale = (target_s / el).clamp(0.25, 4.0);
             steps_per = ((steps as f64 * scale) as u32).clamp(1, MAX_STEPS_PER_DISPATCH);
         }
         let sf = self.read_back::<F>(&b_sf, nf * n)?;
