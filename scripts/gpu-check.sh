@@ -45,9 +45,9 @@ b=.gpu-bundle
 "$b/duffsweep" info | tee "$OUT/info.txt"
 status=0
 for t in "$b"/test-*; do
-  # The CLI and reproduce tests need the binary at its build-time path; the kernels are
-  # covered by the rest.
-  case "$t" in *test-cli|*test-reproduce) continue ;; esac
+  # The CLI, basins and reproduce tests need the binary at its build-time path; the kernels
+  # are covered by the rest.
+  case "$t" in *test-cli|*test-basins|*test-reproduce) continue ;; esac
   echo "== $t" | tee -a "$OUT/tests.txt"
   "$t" --test-threads 1 2>&1 | tee -a "$OUT/tests.txt" || status=1
 done

@@ -18,6 +18,7 @@ pub fn run(cmd: &AnalyzeCommand) -> anyhow::Result<()> {
         AnalyzeCommand::MultipleScales(a) => multiple_scales_cmd(a)?,
         AnalyzeCommand::Backbone(a) => backbone_cmd(a)?,
         AnalyzeCommand::Gap(a) => gap_cmd(a)?,
+        AnalyzeCommand::Attractors(a) => crate::basins::run(a)?,
     }
     Ok(())
 }

@@ -66,6 +66,32 @@ pub enum AnalyzeCommand {
     Backbone(BackboneArgs),
     /// The internal-resonance gap, eq. (gap), or ν from a measured gap (--gap-width).
     Gap(GapArgs),
+    /// Attractors and basins of a `sweep` CSV: per parameter set, its settled trajectories
+    /// clustered by (frequency, amplitude, amplitude2, phase lag), with the share of initial
+    /// conditions reaching each.
+    Attractors(AttractorArgs),
+}
+
+#[derive(Args, Debug, Default, Clone)]
+pub struct AttractorArgs {
+    /// The CSV written by `duffsweep sweep`.
+    pub input: PathBuf,
+    /// Relative tolerance: settled rows closer than tol × scale in every coordinate are one
+    /// attractor (scale: the parameter set's largest |value|; π for the phase lag) [default: 1e-3].
+    #[arg(long, allow_hyphen_values = true)]
+    pub tol: Option<String>,
+    /// Also write the input rows with an `attractor` column (0 where not settled) to this CSV.
+    #[arg(long)]
+    pub labels: Option<PathBuf>,
+    /// Draw the basins as a map over two input columns (e.g. x0,v0) to STEM.png and STEM.svg.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// The two input columns of the map [default: the two initial-condition columns that vary].
+    #[arg(long)]
+    pub map: Option<String>,
+    /// CSV output file (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
 }
 
 /// Model parameters shared by `sweep` (where each takes a RANGE) and `analyze` (single values).

@@ -4,8 +4,9 @@
 //!
 //! Data flows one way: CLI → [`config`] → [`sweep::grid`] → [`backend`] ([`gpu`] or [`cpu`]
 //! over [`kernels`]) → [`observables`] → [`output`]. Beside the engine: [`analysis`] (the theory,
-//! f64 on the host) behind `duffsweep analyze` ([`analyze`]), and [`reproduce`], which turns engine
-//! and analysis into the paper's figures through [`plot`].
+//! f64 on the host) behind `duffsweep analyze` ([`analyze`]; attractors and basins of a sweep's
+//! CSV in [`basins`]), and [`reproduce`], which turns engine and analysis into the paper's
+//! figures through [`plot`].
 
 // `!(x > 0.0)` is how validation rejects NaN along with the out-of-range values.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -14,6 +15,7 @@ pub mod analysis;
 pub mod analyze;
 pub mod app;
 pub mod backend;
+pub mod basins;
 pub mod bench;
 pub mod cli;
 pub mod config;

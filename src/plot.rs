@@ -17,6 +17,8 @@ pub enum Style {
     Open(u32),
     Filled(u32),
     Cross(u32),
+    /// Filled rectangles of this width and height in data units, centred on the points (maps).
+    Cell(f64, f64),
 }
 
 /// One series: a polyline or a set of markers.
@@ -216,6 +218,13 @@ where
                         .map(|q| Cross::new(q, r, col.stroke_width(2))),
                 )
                 .map_err(|x| e(&x))?,
+            Style::Cell(w, h) => ch
+                .draw_series(pts.into_iter().filter(inside).map(|q| {
+                    let a = ((q.0 - 0.5 * w).max(x0), (q.1 - 0.5 * h).max(y0));
+                    let b = ((q.0 + 0.5 * w).min(x1), (q.1 + 0.5 * h).min(y1));
+                    Rectangle::new([a, b], col.filled())
+                }))
+                .map_err(|x| e(&x))?,
         };
         if let Some(l) = &s.label {
             if labelled.insert(l.clone()) {
@@ -232,6 +241,10 @@ where
                             }
                             Style::Cross(r) => {
                                 Cross::new((x + 10, y), r.max(3) as i32, col.stroke_width(2))
+                                    .into_dyn()
+                            }
+                            Style::Cell(..) => {
+                                Rectangle::new([(x + 4, y - 5), (x + 16, y + 5)], col.filled())
                                     .into_dyn()
                             }
                             Style::Solid => {

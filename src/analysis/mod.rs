@@ -6,8 +6,10 @@
 //! - [`backbone`]: the backbone curve and its least-squares fit;
 //! - [`gap`]: the internal-resonance gap, eq. (gap), and ν from a measured gap;
 //! - [`periodic`]: exact periodic orbits by shooting and continuation;
+//! - [`attractors`]: a sweep's settled states clustered into attractors, with their basins;
 //! - [`continuation`], [`family`], [`dual`], [`ode`]: the machinery they share.
 
+pub mod attractors;
 pub mod backbone;
 pub mod continuation;
 pub mod dual;

@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests: GPU availability (skip, or fail under
 //! `DUFFSWEEP_REQUIRE_GPU=1`), configs from flag-like pairs, elementwise comparison with a report
-//! of the worst trajectory, and artifacts under `target/test-artifacts/` on failure.
+//! of the worst trajectory, artifacts under `target/test-artifacts/` on failure, and the real
+//! binary run in a folder.
 #![allow(dead_code)]
 // `!(x <= y)` also catches NaN, which must count as the worst element.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -8,7 +9,8 @@
 use duffsweep::config::{SweepConfig, SweepInputs};
 use duffsweep::gpu::{GpuContext, GpuEnsemble};
 use duffsweep::models::{Input, Model};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 /// A GPU ensemble on the first adapter, or None (printed) when there is none; panics instead when
 /// `DUFFSWEEP_REQUIRE_GPU=1`, so a run meant to exercise the GPU cannot pass silently.
@@ -115,4 +117,14 @@ pub fn assert_close(name: &str, what: &str, g: &[f64], c: &[f64], atol: f64, rto
         "{name}: {what} worst error {:e} at trajectory {}",
         worst.1, worst.0
     );
+}
+
+/// Runs the real `duffsweep` binary with `args` in `dir` (lavapipe's runtime folder there too).
+pub fn run_bin(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .args(args)
+        .current_dir(dir)
+        .env("XDG_RUNTIME_DIR", dir)
+        .output()
+        .expect("binary runs")
 }

@@ -1,0 +1,444 @@
+//! `duffsweep analyze attractors`: reads a `sweep` CSV, groups its rows by parameter set,
+//! clusters each group's settled rows into attractors (`analysis::attractors`), and writes one
+//! summary row per attractor (and per non-periodic kind present), optionally the input rows
+//! with their attractor id, and a basin map over two input columns (PNG + SVG). Bad input: one
+//! sentence, exit code 2, no output. No WGSL twin.
+
+use crate::analysis::attractors::{classify, Classification, Kind, Outcome, COORDS};
+use crate::cli::AttractorArgs;
+use crate::error::{Error, Result};
+use crate::models::Input;
+use crate::output::table::{num, write_table};
+use crate::output::AtomicFile;
+use crate::plot::{render, Figure, Legend, Panel, Series, Style};
+use crate::sweep::range::parse_number;
+use std::collections::HashMap;
+use std::path::Path;
+
+/// The sweep's parameter columns (a group is one combination of them) and its initial conditions.
+const N_PARAMS: usize = 9;
+/// Observable columns read, in `Outcome::point` order.
+const POINT_COLUMNS: [&str; COORDS] = ["frequency", "amplitude", "amplitude2", "phase_lag"];
+/// Most parameter sets one map draws (one panel each).
+const MAX_PANELS: usize = 16;
+
+/// The summary's own columns, between the parameter columns and the initial conditions.
+const SUMMARY_OWN: [&str; 9] = [
+    "attractor",
+    "kind",
+    "count",
+    "fraction",
+    "frequency",
+    "amplitude",
+    "amplitude2",
+    "phase_lag",
+    "spread",
+];
+
+/// The summary's header: the nine parameter columns, `SUMMARY_OWN`, the four initial conditions.
+pub fn summary_header() -> Vec<&'static str> {
+    let cols = Input::ALL.map(|i| i.column());
+    cols[..N_PARAMS]
+        .iter()
+        .chain(&SUMMARY_OWN)
+        .chain(&cols[N_PARAMS..])
+        .copied()
+        .collect()
+}
+
+struct Table {
+    /// Column index of each input (`Input::ALL` order), of each point column, and of `status`.
+    inputs: [usize; 13],
+    point: [usize; COORDS],
+    status: usize,
+    /// Each group's parameter cells (as written), in order of first appearance.
+    groups: Vec<Vec<String>>,
+    outcomes: Vec<Outcome>,
+    /// Each row's initial conditions x0, v0, x2_0, v2_0 (as written).
+    ics: Vec<[String; 4]>,
+    /// Each row's values of the two map columns, when a map is drawn.
+    map_xy: Vec<(f64, f64)>,
+}
+
+fn bad(path: &Path, why: impl ToString) -> Error {
+    Error::invalid("analyze attractors INPUT", path.display(), why)
+}
+
+fn cell_num(s: &str) -> f64 {
+    let t = s.trim();
+    if t.is_empty() {
+        f64::NAN
+    } else {
+        t.parse().unwrap_or(f64::NAN)
+    }
+}
+
+fn read(path: &Path, map: Option<(usize, usize)>) -> Result<Table> {
+    let mut r =
+        csv::Reader::from_path(path).map_err(|e| bad(path, format!("cannot be read ({e})")))?;
+    let h = r
+        .headers()
+        .map_err(|e| bad(path, format!("has no CSV header ({e})")))?
+        .clone();
+    let col = |name: &str| {
+        h.iter().position(|c| c == name).ok_or_else(|| {
+            bad(
+                path,
+                format!("has no '{name}' column; expected a CSV written by duffsweep sweep"),
+            )
+        })
+    };
+    let mut inputs = [0usize; 13];
+    for (k, i) in Input::ALL.iter().enumerate() {
+        inputs[k] = col(i.column())?;
+    }
+    let mut point = [0usize; COORDS];
+    for (k, c) in POINT_COLUMNS.iter().enumerate() {
+        point[k] = col(c)?;
+    }
+    let status = col("status")?;
+    let mut t = Table {
+        inputs,
+        point,
+        status,
+        groups: Vec::new(),
+        outcomes: Vec::new(),
+        ics: Vec::new(),
+        map_xy: Vec::new(),
+    };
+    let mut index: HashMap<Vec<String>, usize> = HashMap::new();
+    for (row, rec) in r.records().enumerate() {
+        let rec =
+            rec.map_err(|e| bad(path, format!("is not valid CSV at row {} ({e})", row + 1)))?;
+        let get = |i: usize| rec.get(i).unwrap_or("");
+        let key: Vec<String> = (0..N_PARAMS)
+            .map(|k| get(t.inputs[k]).to_string())
+            .collect();
+        let n = index.len();
+        let group = *index.entry(key.clone()).or_insert(n);
+        if group == t.groups.len() {
+            t.groups.push(key);
+        }
+        let st = get(t.status);
+        let kind = Kind::parse(st).ok_or_else(|| {
+            bad(
+                path,
+                format!(
+                    "has status '{st}' at row {}; allowed: ok, unsettled, irregular, diverged",
+                    row + 1
+                ),
+            )
+        })?;
+        let mut p = [0.0; COORDS];
+        for k in 0..COORDS {
+            p[k] = cell_num(get(t.point[k]));
+        }
+        if kind == Kind::Periodic && !(p[0].is_finite() && p[1].is_finite() && p[3].is_finite()) {
+            return Err(bad(
+                path,
+                format!(
+                    "has a settled row ({}) without frequency, amplitude and phase_lag",
+                    row + 1
+                ),
+            ));
+        }
+        t.outcomes.push(Outcome {
+            group,
+            kind,
+            point: p,
+        });
+        t.ics
+            .push([9, 10, 11, 12].map(|k| get(t.inputs[k]).to_string()));
+        if let Some((a, b)) = map {
+            t.map_xy
+                .push((cell_num(get(t.inputs[a])), cell_num(get(t.inputs[b]))));
+        }
+    }
+    if t.outcomes.is_empty() {
+        return Err(bad(path, "has no rows"));
+    }
+    Ok(t)
+}
+
+/// The two map columns: the given ones (input columns), or the two initial conditions that
+/// vary in the file.
+fn map_columns(a: &AttractorArgs) -> Result<Option<(usize, usize)>> {
+    if a.plot.is_none() {
+        if let Some(m) = &a.map {
+            return Err(Error::invalid(
+                "--map",
+                m,
+                "draws with --plot; give --plot STEM",
+            ));
+        }
+        return Ok(None);
+    }
+    let Some(m) = &a.map else {
+        return Ok(Some((usize::MAX, usize::MAX)));
+    };
+    let parts: Vec<&str> = m.split(',').map(str::trim).collect();
+    let idx = |s: &str| Input::ALL.iter().position(|i| i.column() == s);
+    match parts.as_slice() {
+        [x, y] if x != y => match (idx(x), idx(y)) {
+            (Some(i), Some(j)) => Ok(Some((i, j))),
+            _ => Err(Error::invalid(
+                "--map",
+                m,
+                "give two input columns (phi0, f0, omega_drive, q_inv, beta, omega2, q2_inv, j1, j2, x0, v0, x2_0, v2_0)",
+            )),
+        },
+        _ => Err(Error::invalid(
+            "--map",
+            m,
+            "give two different input columns, e.g. x0,v0",
+        )),
+    }
+}
+
+/// Runs `analyze attractors`.
+pub fn run(a: &AttractorArgs) -> Result<()> {
+    let tol = match &a.tol {
+        None => 1e-3,
+        Some(s) => parse_number("--tol", s)?,
+    };
+    if !(tol > 0.0 && tol <= 0.1) {
+        return Err(Error::invalid("--tol", tol, "must satisfy 0 < tol ≤ 0.1"));
+    }
+    let mut map = map_columns(a)?;
+    if map == Some((usize::MAX, usize::MAX)) {
+        // Default map: find the varying initial conditions with a first read.
+        let t = read(&a.input, None)?;
+        let varying: Vec<usize> = (9..13)
+            .filter(|&k| {
+                let first = &t.ics[0][k - 9];
+                t.ics.iter().any(|ic| &ic[k - 9] != first)
+            })
+            .collect();
+        if varying.len() != 2 {
+            let names: Vec<&str> = varying.iter().map(|&k| Input::ALL[k].column()).collect();
+            return Err(Error::invalid(
+                "--plot",
+                a.plot.as_ref().unwrap().display(),
+                format!(
+                    "the map needs two varying columns and the file's varying initial conditions are [{}]; give --map X,Y",
+                    names.join(", ")
+                ),
+            ));
+        }
+        map = Some((varying[0], varying[1]));
+    }
+    let t = read(&a.input, map)?;
+    let c = classify(&t.outcomes, t.groups.len(), tol);
+    if let (Some(stem), Some((i, j))) = (&a.plot, map) {
+        if t.groups.len() > MAX_PANELS {
+            return Err(Error::invalid(
+                "--plot",
+                stem.display(),
+                format!(
+                    "a map draws at most {MAX_PANELS} parameter sets and {} has {}",
+                    a.input.display(),
+                    t.groups.len()
+                ),
+            ));
+        }
+        draw_map(&t, &c, (i, j), tol, &a.input, stem)?;
+    }
+    if let Some(p) = &a.labels {
+        write_labels(&a.input, &c, p)?;
+    }
+    let rows: Vec<Vec<String>> = c
+        .basins
+        .iter()
+        .map(|b| {
+            let mut r = t.groups[b.group].clone();
+            r.push(if b.kind == Kind::Periodic {
+                b.id.to_string()
+            } else {
+                String::new()
+            });
+            r.push(b.kind.name().to_string());
+            r.push(b.count.to_string());
+            r.push(num(b.fraction));
+            r.extend(b.mean.iter().map(|&v| num(v)));
+            r.push(num(b.spread));
+            // The initial conditions of its first member: a start that reaches it.
+            r.extend(t.ics[b.first].iter().cloned());
+            r
+        })
+        .collect();
+    write_table(a.output.as_deref(), &summary_header(), &rows)
+}
+
+/// The input file again, each row with its attractor id appended (0 where not settled).
+fn write_labels(input: &Path, c: &Classification, out: &Path) -> Result<()> {
+    let mut r = csv::Reader::from_path(input)?;
+    let mut h = r.headers()?.clone();
+    h.push_field("attractor");
+    let mut f = AtomicFile::create(out)?;
+    {
+        let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f.writer()));
+        w.write_record(&h)?;
+        for (rec, &l) in r.records().zip(&c.labels) {
+            let mut rec = rec?;
+            rec.push_field(&l.to_string());
+            w.write_record(&rec)?;
+        }
+        w.flush().map_err(|e| Error::Io {
+            path: out.display().to_string(),
+            source: e,
+        })?;
+    }
+    f.commit()
+}
+
+/// Colours of attractors 1, 2, …, then of the non-periodic kinds.
+const PALETTE: [(u8, u8, u8); 8] = [
+    (30, 90, 200),
+    (230, 130, 20),
+    (20, 150, 70),
+    (200, 40, 40),
+    (140, 80, 190),
+    (20, 170, 190),
+    (190, 170, 20),
+    (230, 110, 170),
+];
+
+fn kind_colour(k: Kind) -> (u8, u8, u8) {
+    match k {
+        Kind::Periodic => (0, 0, 0),
+        Kind::Unsettled => (200, 200, 200),
+        Kind::Irregular => (110, 110, 110),
+        Kind::Diverged => (20, 20, 20),
+    }
+}
+
+/// The grid spacing of a map axis: the smallest positive gap between its distinct values (1
+/// when there is a single value).
+fn spacing(mut v: Vec<f64>) -> f64 {
+    v.retain(|x| x.is_finite());
+    v.sort_by(|a, b| a.total_cmp(b));
+    v.dedup();
+    let d = v
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
+    if d.is_finite() && d > 0.0 {
+        d
+    } else {
+        1.0
+    }
+}
+
+fn draw_map(
+    t: &Table,
+    c: &Classification,
+    (i, j): (usize, usize),
+    tol: f64,
+    input: &Path,
+    stem: &Path,
+) -> Result<()> {
+    let (xi, yi) = (Input::ALL[i], Input::ALL[j]);
+    // Parameter columns that differ between groups title the panels.
+    let differs: Vec<usize> = (0..N_PARAMS)
+        .filter(|&k| t.groups.iter().any(|g| g[k] != t.groups[0][k]))
+        .collect();
+    let mut panels = Vec::new();
+    for (g, key) in t.groups.iter().enumerate() {
+        let rows: Vec<usize> = (0..t.outcomes.len())
+            .filter(|&r| t.outcomes[r].group == g)
+            .collect();
+        let dx = spacing(rows.iter().map(|&r| t.map_xy[r].0).collect());
+        let dy = spacing(rows.iter().map(|&r| t.map_xy[r].1).collect());
+        let mut series = Vec::new();
+        for b in c.basins.iter().filter(|b| b.group == g) {
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|&&r| {
+                    let o = &t.outcomes[r];
+                    o.kind == b.kind && (b.kind != Kind::Periodic || c.labels[r] == b.id)
+                })
+                .map(|&r| t.map_xy[r])
+                .collect();
+            let (label, colour) = if b.kind == Kind::Periodic {
+                let mut l = format!("{}: Ω = {:.4}, A = {:.4}", b.id, b.mean[0], b.mean[1]);
+                if b.mean[2].is_finite() {
+                    l.push_str(&format!(", A2 = {:.4}", b.mean[2]));
+                }
+                l.push_str(&format!(" ({:.1} %)", 100.0 * b.fraction));
+                (l, PALETTE[(b.id - 1) % PALETTE.len()])
+            } else {
+                (
+                    format!("{} ({:.1} %)", b.kind.name(), 100.0 * b.fraction),
+                    kind_colour(b.kind),
+                )
+            };
+            series.push(Series::new(Some(&label), Style::Cell(dx, dy), colour, pts));
+        }
+        let (mut xs, mut ys) = (
+            (f64::INFINITY, f64::NEG_INFINITY),
+            (f64::INFINITY, f64::NEG_INFINITY),
+        );
+        for &r in &rows {
+            let (x, y) = t.map_xy[r];
+            if x.is_finite() && y.is_finite() {
+                xs = (xs.0.min(x), xs.1.max(x));
+                ys = (ys.0.min(y), ys.1.max(y));
+            }
+        }
+        let title = if differs.is_empty() {
+            "basins".to_string()
+        } else {
+            differs
+                .iter()
+                .map(|&k| format!("{} = {}", Input::ALL[k].column(), short(&key[k])))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        panels.push(Panel {
+            title,
+            x_label: xi.column().to_string(),
+            y_label: yi.column().to_string(),
+            series,
+            x_range: xs
+                .0
+                .is_finite()
+                .then_some((xs.0 - 0.5 * dx, xs.1 + 0.5 * dx)),
+            y_range: ys
+                .0
+                .is_finite()
+                .then_some((ys.0 - 0.5 * dy, ys.1 + 0.5 * dy)),
+            legend: Some(Legend::UpperRight),
+            ..Default::default()
+        });
+    }
+    let same: Vec<String> = (0..N_PARAMS)
+        .filter(|k| !differs.contains(k) && !t.groups[0][*k].is_empty())
+        .map(|k| format!("{} = {}", Input::ALL[k].column(), short(&t.groups[0][k])))
+        .collect();
+    let cols = panels.len().clamp(1, 2);
+    let fig = Figure {
+        title: format!(
+            "Basins of attraction: {} (tol {tol:e})",
+            input
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        ),
+        params: same.join(", "),
+        panels,
+        cols,
+        panel_size: (720, 620),
+    };
+    render(&fig, stem)
+}
+
+/// A parameter cell shortened for a title (6 decimals, trailing zeros dropped).
+fn short(s: &str) -> String {
+    match s.trim().parse::<f64>() {
+        Ok(v) => {
+            let f = format!("{v:.6}");
+            f.trim_end_matches('0').trim_end_matches('.').to_string()
+        }
+        Err(_) => s.to_string(),
+    }
+}
