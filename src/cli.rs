@@ -19,7 +19,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Integrate the Cartesian product of the given ranges and write one CSV row per trajectory.
-    Sweep(SweepArgs),
+    Sweep(Box<SweepArgs>),
     /// List the GPU adapters wgpu sees and say which backend `auto` would pick.
     Info,
     /// Measure trajectory-steps per second per model × backend × precision.
@@ -27,7 +27,7 @@ pub enum Command {
     /// Theory to check the numerics against: harmonic balance, multiple scales, backbone, gap,
     /// exact periodic orbits. Each writes a CSV.
     #[command(subcommand)]
-    Analyze(AnalyzeCommand),
+    Analyze(Box<AnalyzeCommand>),
     /// Regenerate the paper's figures (CSV of every series, PNG, SVG) and fig-check.csv.
     Reproduce(ReproduceArgs),
 }
@@ -327,6 +327,10 @@ pub struct SweepArgs {
     /// With --ramp: visit the ramped values from the last to the first.
     #[arg(long = "ramp-down")]
     pub ramp_down: bool,
+    /// A TOML file of flags (keys: the long flag names, e.g. `model = "coupled"`, `phi0 =
+    /// "0.2pi:0.8pi:61"`, `x0 = [0, 5]`, `quiet = true`); flags given here override it.
+    #[arg(long)]
+    pub config: Option<std::path::PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -379,6 +383,7 @@ impl SweepArgs {
             quiet: self.quiet,
             ramp: self.ramp.clone(),
             ramp_down: self.ramp_down,
+            config_file: self.config.clone(),
         }
     }
 }

@@ -1,6 +1,6 @@
-//! Validated run descriptions. Raw strings from the CLI become a [`SweepConfig`] in one step
-//! ([`SweepConfig::from_inputs`]); everything downstream works on the validated form only.
-//! Defaults live in `models.rs`.
+//! Validated run descriptions. Raw strings from the CLI, and from a TOML file (`--config`) for
+//! what the CLI leaves out, become a [`SweepConfig`] in one step ([`SweepConfig::from_inputs`]);
+//! everything downstream works on the validated form only. Defaults live in `models.rs`.
 
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
@@ -63,6 +63,189 @@ pub struct SweepInputs {
     /// `--ramp INPUT` and `--ramp-down`.
     pub ramp: Option<String>,
     pub ramp_down: bool,
+    /// `--config FILE`: a TOML file whose keys are `sweep`'s long flags; it supplies what the
+    /// command line leaves out.
+    pub config_file: Option<PathBuf>,
+}
+
+/// The keys a config file may hold: `sweep`'s long flags (without `--`; `_` may stand for `-`).
+pub const CONFIG_KEYS: [&str; 27] = [
+    "model",
+    "phi0",
+    "omega",
+    "f0",
+    "q-inv",
+    "beta",
+    "beta-tilde",
+    "omega2",
+    "q2-inv",
+    "j1",
+    "j2",
+    "x0",
+    "v0",
+    "x2-0",
+    "v2-0",
+    "dt",
+    "t-end",
+    "t-measure",
+    "settle-tol",
+    "method",
+    "precision",
+    "backend",
+    "output",
+    "meta",
+    "quiet",
+    "ramp",
+    "ramp-down",
+];
+
+/// A TOML value as the command line would have written it: a string as is, a number in its
+/// shortest round-trip form, an array as a comma list.
+fn toml_text(key: &str, v: &toml::Value, bad: &dyn Fn(&str, String) -> Error) -> Result<String> {
+    match v {
+        toml::Value::String(s) => Ok(s.clone()),
+        toml::Value::Integer(i) => Ok(i.to_string()),
+        toml::Value::Float(f) => Ok(format!("{f}")),
+        toml::Value::Array(a) if !a.is_empty() => a
+            .iter()
+            .map(|x| match x {
+                toml::Value::Array(_) | toml::Value::Table(_) => Err(bad(
+                    key,
+                    "an array may hold numbers and strings only".into(),
+                )),
+                _ => toml_text(key, x, bad),
+            })
+            .collect::<Result<Vec<_>>>()
+            .map(|v| v.join(",")),
+        other => Err(bad(
+            key,
+            format!(
+                "must be a number, a string (a RANGE) or an array of them, not {}",
+                other.type_str()
+            ),
+        )),
+    }
+}
+
+impl SweepInputs {
+    /// These inputs with the gaps filled from `config_file`, if one is given: every key must be
+    /// one of [`CONFIG_KEYS`], and a value the command line also gives is the command line's.
+    pub fn with_config_file(&self) -> Result<SweepInputs> {
+        let Some(path) = &self.config_file else {
+            return Ok(self.clone());
+        };
+        let shown = path.display().to_string();
+        let bad = |key: &str, why: String| {
+            Error::invalid("--config", &shown, format!("key '{key}': {why}"))
+        };
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::invalid("--config", &shown, format!("cannot be read ({e})")))?;
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            let msg = e.message().trim().trim_end_matches('.').to_string();
+            let at = e
+                .span()
+                .map(|sp| format!(" (line {})", text[..sp.start].lines().count().max(1)))
+                .unwrap_or_default();
+            Error::invalid("--config", &shown, format!("is not valid TOML: {msg}{at}"))
+        })?;
+        let mut out = self.clone();
+        let mut seen: Vec<&str> = Vec::new();
+        for (raw, v) in &table {
+            let key = raw.replace('_', "-");
+            let Some(&k) = CONFIG_KEYS.iter().find(|k| **k == key) else {
+                return Err(bad(
+                    raw,
+                    format!("unknown; allowed: {}", CONFIG_KEYS.join(", ")),
+                ));
+            };
+            if seen.contains(&k) {
+                return Err(bad(raw, "given twice (with '-' and with '_')".into()));
+            }
+            seen.push(k);
+            let flag = |b: bool| -> Result<bool> {
+                match v {
+                    toml::Value::Boolean(x) => Ok(b || *x),
+                    _ => Err(bad(raw, "must be true or false".into())),
+                }
+            };
+            let text = |cur: &Option<String>| -> Result<Option<String>> {
+                match cur {
+                    Some(c) => Ok(Some(c.clone())),
+                    None => toml_text(raw, v, &bad).map(Some),
+                }
+            };
+            let choice = |allowed: &[&str]| -> Result<String> {
+                match v {
+                    toml::Value::String(s) if allowed.contains(&s.as_str()) => Ok(s.clone()),
+                    _ => Err(bad(raw, format!("must be one of {}", allowed.join(", ")))),
+                }
+            };
+            match k {
+                "model" => {
+                    let m = choice(&["forced", "self-sustained", "coupled"])?;
+                    if out.model.is_none() {
+                        out.model = [Model::Forced, Model::SelfSustained, Model::Coupled]
+                            .into_iter()
+                            .find(|x| x.name() == m);
+                    }
+                }
+                "method" => {
+                    let m = choice(&["rk4", "rk2"])?;
+                    out.method =
+                        out.method
+                            .or(Some(if m == "rk4" { Method::Rk4 } else { Method::Rk2 }));
+                }
+                "precision" => {
+                    let m = choice(&["f32", "f64"])?;
+                    out.precision = out.precision.or(Some(if m == "f32" {
+                        Precision::F32
+                    } else {
+                        Precision::F64
+                    }));
+                }
+                "backend" => {
+                    let m = choice(&["auto", "gpu", "cpu"])?;
+                    out.backend = out.backend.or(Some(match m.as_str() {
+                        "gpu" => BackendChoice::Gpu,
+                        "cpu" => BackendChoice::Cpu,
+                        _ => BackendChoice::Auto,
+                    }));
+                }
+                "output" | "meta" => {
+                    let toml::Value::String(p) = v else {
+                        return Err(bad(raw, "must be a path (a string)".into()));
+                    };
+                    let slot = if k == "output" {
+                        &mut out.output
+                    } else {
+                        &mut out.meta
+                    };
+                    if slot.is_none() {
+                        *slot = Some(PathBuf::from(p));
+                    }
+                }
+                "quiet" => out.quiet = flag(out.quiet)?,
+                "ramp-down" => out.ramp_down = flag(out.ramp_down)?,
+                "ramp" => out.ramp = text(&out.ramp)?,
+                "beta-tilde" => out.beta_tilde = text(&out.beta_tilde)?,
+                "dt" => out.dt = text(&out.dt)?,
+                "t-end" => out.t_end = text(&out.t_end)?,
+                "t-measure" => out.t_measure = text(&out.t_measure)?,
+                "settle-tol" => out.settle_tol = text(&out.settle_tol)?,
+                _ => {
+                    let input = Input::ALL
+                        .into_iter()
+                        .find(|i| i.flag().trim_start_matches("--") == k)
+                        .expect("every other key is an input's flag");
+                    match out.ranges.iter_mut().find(|(i, _)| *i == input) {
+                        Some((_, cur)) => *cur = text(cur)?,
+                        None => out.ranges.push((input, text(&None)?)),
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
 }
 
 /// A ramp: the values of one parameter visited in order, each run continuing from the final
@@ -99,6 +282,8 @@ pub struct SweepConfig {
     pub meta: Option<PathBuf>,
     /// `--ramp`, if given.
     pub ramp: Option<Ramp>,
+    /// `--config`, if given (its values are already in the fields above).
+    pub config_file: Option<PathBuf>,
     #[serde(skip)]
     pub quiet: bool,
 }
@@ -113,6 +298,8 @@ fn scalar(flag: &str, s: &Option<String>, default: f64) -> Result<f64> {
 impl SweepConfig {
     /// Validates raw inputs; every problem is reported as one `Error::Invalid` naming the flag.
     pub fn from_inputs(inp: &SweepInputs) -> Result<SweepConfig> {
+        let merged = inp.with_config_file()?;
+        let inp = &merged;
         let model = inp.model.unwrap_or(Model::SelfSustained);
         let mut values: Vec<(String, Vec<f64>)> = Vec::new();
         for &i in Input::ALL.iter() {
@@ -274,6 +461,7 @@ impl SweepConfig {
             output: inp.output.clone(),
             meta: inp.meta.clone(),
             ramp,
+            config_file: inp.config_file.clone(),
             quiet: inp.quiet,
         })
     }

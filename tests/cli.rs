@@ -692,3 +692,95 @@ fn analyze_commands_write_their_documented_columns() {
     assert!((row[0].parse::<f64>().unwrap() - 1.0 / 0.2f64.sqrt()).abs() < 1e-8);
     assert!((row[2].parse::<f64>().unwrap() - 1.0).abs() < 1e-9);
 }
+
+#[test]
+fn config_file_gives_the_flags_and_the_command_line_overrides_it() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    std::fs::write(
+        p.join("run.toml"),
+        "# a study\nmodel = \"self-sustained\"\nphi0 = \"0.2pi:0.8pi:4\"\nx0 = [0, 5]\n\
+         beta_tilde = 0.1\nt-end = 300\nt-measure = 60\nbackend = \"cpu\"\nquiet = true\n\
+         output = \"a.csv\"\n",
+    )
+    .unwrap();
+    let o = run(p, &["sweep", "--config", "run.toml"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.stderr.is_empty(),
+        "quiet = true: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let flags = [
+        "sweep",
+        "--phi0",
+        "0.2pi:0.8pi:4",
+        "--x0",
+        "0,5",
+        "--beta-tilde",
+        "0.1",
+        "--t-end",
+        "300",
+        "--t-measure",
+        "60",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "-o",
+        "b.csv",
+    ];
+    assert!(run(p, &flags).status.success());
+    let a = std::fs::read(p.join("a.csv")).unwrap();
+    assert_eq!(a, std::fs::read(p.join("b.csv")).unwrap());
+    assert_eq!(a.iter().filter(|&&c| c == b'\n').count(), 9);
+    let meta = std::fs::read_to_string(p.join("a.csv.json")).unwrap();
+    assert!(meta.contains("\"config_file\": \"run.toml\""), "{meta}");
+    // The command line wins: another output, another x0, another t-end.
+    let o = run(
+        p,
+        &[
+            "sweep", "--config", "run.toml", "-o", "c.csv", "--x0", "1", "--t-end", "200",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let c = std::fs::read_to_string(p.join("c.csv")).unwrap();
+    assert_eq!(c.lines().count(), 5);
+    assert!(
+        c.lines().skip(1).all(|l| l.split(',').nth(9) == Some("1")),
+        "{c}"
+    );
+    let meta = std::fs::read_to_string(p.join("c.csv.json")).unwrap();
+    assert!(meta.contains("\"t_end\": 200.0"), "{meta}");
+}
+
+#[test]
+fn bad_config_files_are_one_sentence_exit_2_and_no_file() {
+    let cases: [(&str, &str); 9] = [
+        ("foo = 1\n", "key 'foo': unknown"),
+        ("phi0 = true\n", "key 'phi0': must be a number"),
+        ("model = \"x\"\n", "key 'model': must be one of"),
+        ("x0 = [[1]]\n", "key 'x0': an array"),
+        ("q_inv = 0.1\nq-inv = 0.2\n", "given twice"),
+        ("x = [\n", "is not valid TOML"),
+        ("quiet = 1\n", "key 'quiet': must be true or false"),
+        ("dt = 0\n", "for --dt"),
+        ("omega = 1\n", "does not use --omega"),
+    ];
+    for (text, needle) in cases {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("bad.toml"), text).unwrap();
+        let o = run(
+            d.path(),
+            &["sweep", "--config", "bad.toml", "-o", "out.csv"],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {err}");
+        assert!(err.contains(needle), "{text}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert_eq!(files(d.path()), vec!["bad.toml".to_string()], "{text}");
+    }
+    let d = tempfile::tempdir().unwrap();
+    let o = run(d.path(), &["sweep", "--config", "missing.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot be read"));
+}
