@@ -331,6 +331,11 @@ pub struct SweepArgs {
     /// "0.2pi:0.8pi:61"`, `x0 = [0, 5]`, `quiet = true`); flags given here override it.
     #[arg(long)]
     pub config: Option<std::path::PathBuf>,
+    /// A CSV of explicit rows of some inputs (its columns named as the sweep's: phi0 … v2_0;
+    /// other columns ignored), e.g. `analyze periodic` orbits or `analyze attractors` starts: the
+    /// sweep is its rows times the product of the other inputs' ranges.
+    #[arg(long)]
+    pub points: Option<std::path::PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -384,6 +389,7 @@ impl SweepArgs {
             ramp: self.ramp.clone(),
             ramp_down: self.ramp_down,
             config_file: self.config.clone(),
+            points: self.points.clone(),
         }
     }
 }

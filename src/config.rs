@@ -66,10 +66,12 @@ pub struct SweepInputs {
     /// `--config FILE`: a TOML file whose keys are `sweep`'s long flags; it supplies what the
     /// command line leaves out.
     pub config_file: Option<PathBuf>,
+    /// `--points FILE.csv`: explicit rows of some inputs (see [`Points`]).
+    pub points: Option<PathBuf>,
 }
 
 /// The keys a config file may hold: `sweep`'s long flags (without `--`; `_` may stand for `-`).
-pub const CONFIG_KEYS: [&str; 27] = [
+pub const CONFIG_KEYS: [&str; 28] = [
     "model",
     "phi0",
     "omega",
@@ -97,6 +99,7 @@ pub const CONFIG_KEYS: [&str; 27] = [
     "quiet",
     "ramp",
     "ramp-down",
+    "points",
 ];
 
 /// A TOML value as the command line would have written it: a string as is, a number in its
@@ -211,14 +214,14 @@ impl SweepInputs {
                         _ => BackendChoice::Auto,
                     }));
                 }
-                "output" | "meta" => {
+                "output" | "meta" | "points" => {
                     let toml::Value::String(p) = v else {
                         return Err(bad(raw, "must be a path (a string)".into()));
                     };
-                    let slot = if k == "output" {
-                        &mut out.output
-                    } else {
-                        &mut out.meta
+                    let slot = match k {
+                        "output" => &mut out.output,
+                        "meta" => &mut out.meta,
+                        _ => &mut out.points,
                     };
                     if slot.is_none() {
                         *slot = Some(PathBuf::from(p));
@@ -263,6 +266,131 @@ fn ser_input<S: serde::Serializer>(i: &Input, s: S) -> std::result::Result<S::Ok
     s.serialize_str(i.column())
 }
 
+/// Explicit rows of some inputs (`--points FILE.csv`): the sweep is these rows, in file order,
+/// times the product of the other inputs' ranges. Each used column is one of the sweep's input
+/// columns (`phi0` … `v2_0`) with a value in some row; other columns are ignored, so the CSVs of
+/// `sweep`, `analyze periodic` and `analyze attractors` can be read as they are.
+#[derive(Clone, Debug, Serialize)]
+pub struct Points {
+    pub file: PathBuf,
+    /// The inputs the file gives (column names).
+    #[serde(serialize_with = "ser_inputs")]
+    pub columns: Vec<Input>,
+    /// One value per used column, per row.
+    #[serde(skip)]
+    pub rows: Vec<Vec<f64>>,
+    /// Number of rows (recorded in the sidecar; the rows themselves are in the output CSV).
+    pub n_rows: usize,
+}
+
+fn ser_inputs<S: serde::Serializer>(v: &[Input], s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.collect_seq(v.iter().map(|i| i.column()))
+}
+
+impl Points {
+    /// Reads and checks the file for `model`; `given` says which inputs the command line (or the
+    /// config file) also gives, which the file may not.
+    fn read(path: &std::path::Path, model: Model, given: &[Input]) -> Result<Points> {
+        let shown = path.display().to_string();
+        let bad = |why: String| Error::invalid("--points", &shown, why);
+        let mut r =
+            csv::Reader::from_path(path).map_err(|e| bad(format!("cannot be read ({e})")))?;
+        let h = r
+            .headers()
+            .map_err(|e| bad(format!("has no CSV header ({e})")))?
+            .clone();
+        let cols: Vec<(Input, usize)> = Input::ALL
+            .iter()
+            .filter_map(|&i| h.iter().position(|c| c == i.column()).map(|k| (i, k)))
+            .collect();
+        let mut cells: Vec<Vec<Option<f64>>> = Vec::new();
+        for (n, rec) in r.records().enumerate() {
+            let rec = rec.map_err(|e| bad(format!("is not valid CSV at row {} ({e})", n + 1)))?;
+            let mut row = Vec::with_capacity(cols.len());
+            for &(i, k) in &cols {
+                let t = rec.get(k).unwrap_or("").trim();
+                row.push(if t.is_empty() {
+                    None
+                } else {
+                    let v: f64 = t.parse().map_err(|_| {
+                        bad(format!(
+                            "row {}, column {}: '{t}' is not a number",
+                            n + 1,
+                            i.column()
+                        ))
+                    })?;
+                    if !v.is_finite() {
+                        return Err(bad(format!(
+                            "row {}, column {}: '{t}' is not finite",
+                            n + 1,
+                            i.column()
+                        )));
+                    }
+                    Some(v)
+                });
+            }
+            cells.push(row);
+        }
+        if cells.is_empty() {
+            return Err(bad("has no rows".into()));
+        }
+        // Used columns: those with a value in some row; then every row needs one.
+        let used: Vec<usize> = (0..cols.len())
+            .filter(|&c| cells.iter().any(|r| r[c].is_some()))
+            .collect();
+        if used.is_empty() {
+            return Err(bad(format!(
+                "has none of the input columns ({}) with values",
+                Input::ALL.map(|i| i.column()).join(", ")
+            )));
+        }
+        for &c in &used {
+            let i = cols[c].0;
+            if given.contains(&i) {
+                return Err(bad(format!(
+                    "gives column {} and so does {}; give it in one place",
+                    i.column(),
+                    i.flag()
+                )));
+            }
+            if !model.uses(i) {
+                return Err(bad(format!(
+                    "gives column {}, which the {} model does not use",
+                    i.column(),
+                    model.name()
+                )));
+            }
+            if let Some(n) = cells.iter().position(|r| r[c].is_none()) {
+                return Err(bad(format!(
+                    "row {} has no value in column {}",
+                    n + 1,
+                    i.column()
+                )));
+            }
+        }
+        let columns: Vec<Input> = used.iter().map(|&c| cols[c].0).collect();
+        let rows: Vec<Vec<f64>> = cells
+            .iter()
+            .map(|r| used.iter().map(|&c| r[c].unwrap()).collect())
+            .collect();
+        for (k, &i) in columns.iter().enumerate() {
+            let vals: Vec<f64> = rows.iter().map(|r| r[k]).collect();
+            check_input(i, &vals).map_err(|e| match e {
+                Error::Invalid { value, allowed, .. } => {
+                    bad(format!("column {}: {value} {allowed}", i.column()))
+                }
+                other => other,
+            })?;
+        }
+        Ok(Points {
+            file: path.to_path_buf(),
+            columns,
+            n_rows: rows.len(),
+            rows,
+        })
+    }
+}
+
 /// A validated sweep.
 #[derive(Clone, Debug, Serialize)]
 pub struct SweepConfig {
@@ -284,6 +412,9 @@ pub struct SweepConfig {
     pub ramp: Option<Ramp>,
     /// `--config`, if given (its values are already in the fields above).
     pub config_file: Option<PathBuf>,
+    /// `--points`, if given: its rows are the slowest factor of the product, and `values` holds
+    /// a single placeholder (the first row's value) for each of its columns.
+    pub points: Option<Points>,
     #[serde(skip)]
     pub quiet: bool,
 }
@@ -340,6 +471,23 @@ impl SweepConfig {
             check_input(i, &vals)?;
             values.push((i.column().to_string(), vals));
         }
+        let points = match &inp.points {
+            None => None,
+            Some(path) => {
+                let given: Vec<Input> = Input::ALL
+                    .into_iter()
+                    .filter(|&i| {
+                        inp.ranges.iter().any(|(k, v)| *k == i && v.is_some())
+                            || (i == Input::Beta && inp.beta_tilde.is_some())
+                    })
+                    .collect();
+                let p = Points::read(path, model, &given)?;
+                for (c, &i) in p.columns.iter().enumerate() {
+                    values[i as usize].1 = vec![p.rows[0][c]];
+                }
+                Some(p)
+            }
+        };
         let (dt0, te0, tm0) = model.default_times();
         let dt = scalar("--dt", &inp.dt, dt0)?;
         if !(dt > 0.0 && dt <= DT_MAX) {
@@ -362,10 +510,15 @@ impl SweepConfig {
             ));
         }
         let omega_min = if model == Model::Forced {
+            let from_points = points.iter().flat_map(|p| {
+                let c = p.columns.iter().position(|&i| i == Input::OmegaDrive);
+                p.rows.iter().filter_map(move |r| c.map(|c| r[c]))
+            });
             values[Input::OmegaDrive as usize]
                 .1
                 .iter()
                 .cloned()
+                .chain(from_points)
                 .fold(f64::INFINITY, f64::min)
         } else {
             1.0
@@ -396,12 +549,23 @@ impl SweepConfig {
                 "must be in (0, 1)",
             ));
         }
-        let n: f64 = values.iter().map(|(_, v)| v.len() as f64).product();
+        let n: f64 = values.iter().map(|(_, v)| v.len() as f64).product::<f64>()
+            * points.as_ref().map_or(1.0, |p| p.rows.len() as f64);
         if n > MAX_TRAJECTORIES as f64 {
             return Err(Error::invalid(
                 "the parameter ranges",
                 format!("{n:.0} trajectories"),
                 format!("one run holds at most {MAX_TRAJECTORIES} trajectories; split the sweep"),
+            ));
+        }
+        if let (Some(name), Some(p)) = (&inp.ramp, &points) {
+            return Err(Error::invalid(
+                "--ramp",
+                name,
+                format!(
+                    "cannot be combined with --points ({}); ramp a sweep of ranges",
+                    p.file.display()
+                ),
             ));
         }
         let ramp = match &inp.ramp {
@@ -462,13 +626,15 @@ impl SweepConfig {
             meta: inp.meta.clone(),
             ramp,
             config_file: inp.config_file.clone(),
+            points,
             quiet: inp.quiet,
         })
     }
 
     /// Number of trajectories (the size of the Cartesian product).
     pub fn n_trajectories(&self) -> usize {
-        self.values.iter().map(|(_, v)| v.len()).product()
+        self.values.iter().map(|(_, v)| v.len()).product::<usize>()
+            * self.points.as_ref().map_or(1, |p| p.rows.len())
     }
 
     /// Total number of steps (t-end / dt, rounded).

@@ -1,7 +1,8 @@
 //! `analyze attractors` on real sweeps, through the binary: the attractors found in a grid of
 //! initial conditions are exactly the stable exact periodic orbits (`analyze periodic`), in the
 //! bistable forced Duffing oscillator and in the coupled model's plateau/island window; the
-//! labels file and the basin map; bad input (one sentence, exit code 2, no output file).
+//! labels file and the basin map; each attractor's recorded start, rerun with `sweep --points`,
+//! reaches it; bad input (one sentence, exit code 2, no output file).
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -167,6 +168,33 @@ fn bistable_forced_duffing_has_two_basins_on_the_stable_orbits() {
         } else {
             assert_eq!(id, 0);
         }
+    }
+    // Each attractor's recorded start, run again through --points, reaches that attractor.
+    ok(
+        p,
+        &[
+            "sweep",
+            "--model",
+            "forced",
+            "--points",
+            "s.csv",
+            "--t-end",
+            "600",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "-o",
+            "again.csv",
+        ],
+    );
+    let (ha, again) = table(&std::fs::read_to_string(p.join("again.csv")).unwrap());
+    assert_eq!(again.len(), amps.len());
+    for (r, a) in again.iter().zip(&amps) {
+        assert_eq!(r[ha["status"]], "ok");
+        assert!(
+            (f(r, &ha, "amplitude") - a).abs() < 1e-5 * a,
+            "{r:?} vs {a}"
+        );
     }
     for ext in ["png", "svg"] {
         assert!(

@@ -784,3 +784,110 @@ fn bad_config_files_are_one_sentence_exit_2_and_no_file() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("cannot be read"));
 }
+
+#[test]
+fn points_rows_times_the_ranges_and_exact_orbit_starts_stay_on_their_orbits() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let o = run(
+        p,
+        &[
+            "analyze", "periodic", "--model", "forced", "--omega", "1.7", "--quiet", "-o",
+            "orb.csv",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Keep the orbits at exactly Ω = 1.7 (continuation adds points around it).
+    let text = std::fs::read_to_string(p.join("orb.csv")).unwrap();
+    let mut lines = text.lines();
+    let mut keep = vec![lines.next().unwrap().to_string()];
+    keep.extend(
+        lines
+            .filter(|l| l.starts_with("1.700000000000e0,"))
+            .map(String::from),
+    );
+    assert_eq!(keep.len(), 4, "three orbits at Ω = 1.7: {text}");
+    std::fs::write(p.join("orb17.csv"), keep.join("\n") + "\n").unwrap();
+    let o = run(
+        p,
+        &[
+            "sweep",
+            "--model",
+            "forced",
+            "--points",
+            "orb17.csv",
+            "--f0",
+            "1,1.0000001",
+            "--t-end",
+            "200",
+            "--t-measure",
+            "60",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "-o",
+            "p.csv",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut r = csv::Reader::from_path(p.join("p.csv")).unwrap();
+    let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    // Rows: the file's rows slowest, then --f0.
+    assert_eq!(rows.len(), 6);
+    let mut orbits = csv::Reader::from_path(p.join("orb17.csv")).unwrap();
+    let oh: Vec<String> = orbits.headers().unwrap().iter().map(String::from).collect();
+    let ocol = |n: &str| oh.iter().position(|c| c == n).unwrap();
+    for (k, orbit) in orbits.records().map(|x| x.unwrap()).enumerate() {
+        let x0: f64 = orbit[ocol("x0")].parse().unwrap();
+        let amp: f64 = orbit[ocol("amplitude")].parse().unwrap();
+        for (j, f0) in ["1", "1.0000001"].iter().enumerate() {
+            let row = &rows[2 * k + j];
+            assert_eq!(&row[col("f0")], *f0);
+            assert_eq!(&row[col("omega_drive")], "1.7");
+            assert_eq!(row[col("x0")].parse::<f64>().unwrap(), x0);
+            // Started on a stable orbit, the run stays on it (f32; the unstable one may leave).
+            if &orbit[ocol("stable")] == "true" {
+                assert_eq!(&row[col("status")], "ok");
+                let a: f64 = row[col("amplitude")].parse().unwrap();
+                assert!(
+                    (a - amp).abs() < 2e-5 * amp,
+                    "row {k}: A {a} vs exact {amp}"
+                );
+            }
+        }
+    }
+    let meta = std::fs::read_to_string(p.join("p.csv.json")).unwrap();
+    assert!(meta.contains("\"n_rows\": 3"), "{meta}");
+}
+
+#[test]
+fn bad_points_files_are_one_sentence_exit_2_and_no_file() {
+    let cases: [(&str, &[&str], &str); 8] = [
+        ("x0,v0\n1,0\n", &["--x0", "2"], "so does --x0"),
+        ("omega_drive,x0\n1,0\n", &[], "does not use"),
+        ("x0,v0\n1,0\n2,\n", &[], "row 2 has no value in column v0"),
+        ("x0\nabc\n", &[], "is not a number"),
+        ("a,b\n1,2\n", &[], "has none of the input columns"),
+        ("x0\n", &[], "has no rows"),
+        (
+            "x0\n1\n",
+            &["--ramp", "phi0"],
+            "cannot be combined with --points",
+        ),
+        ("q_inv\n-1\n", &[], "column q_inv"),
+    ];
+    for (text, extra, needle) in cases {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("pts.csv"), text).unwrap();
+        let mut args = vec!["sweep", "--points", "pts.csv", "-o", "out.csv"];
+        args.extend_from_slice(extra);
+        let o = run(d.path(), &args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {err}");
+        assert!(err.contains(needle), "{text}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert_eq!(files(d.path()), vec!["pts.csv".to_string()], "{text}");
+    }
+}

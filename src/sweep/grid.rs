@@ -1,5 +1,6 @@
 //! The ensemble layout: the Cartesian product of the swept inputs, one trajectory per
-//! combination, in row-major order of the CSV columns (`phi0` varies slowest, `v2_0` fastest).
+//! combination, in row-major order of the CSV columns (`phi0` varies slowest, `v2_0` fastest);
+//! with `--points`, the file's rows (in file order) vary slower still.
 
 use crate::config::SweepConfig;
 use crate::kernels::real::Real;
@@ -17,6 +18,12 @@ pub fn inputs_at(cfg: &SweepConfig, index: usize) -> Inputs {
         let vals = &cfg.values[k].1;
         out[k] = vals[rem % vals.len()];
         rem /= vals.len();
+    }
+    if let Some(p) = &cfg.points {
+        // What is left of the index is the row (its columns have single placeholders above).
+        for (c, &i) in p.columns.iter().enumerate() {
+            out[i as usize] = p.rows[rem][c];
+        }
     }
     out
 }
