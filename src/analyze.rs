@@ -167,6 +167,13 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         sorted(phi0_range(&a.phi0, "0.01pi:0.99pi:99")?)
     };
     let pcol = if forced { "omega_drive" } else { "phi0" };
+    if let (false, Some(path)) = (exact, &a.seeds) {
+        return Err(Error::invalid(
+            "--seeds",
+            path.display(),
+            "seeds the exact orbits: use it with analyze periodic",
+        ));
+    }
     let (header, rows, mut folds) = if !exact {
         let out = if forced {
             hb::forced_curves(
@@ -209,7 +216,22 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             j2,
             steps: steps as usize,
         };
-        let (out, dropped) = periodic::curves_checked(&p, &grid, h_max);
+        let extra = match &a.seeds {
+            None => Vec::new(),
+            Some(path) => {
+                let (extra, skipped) = read_seeds(path, &p, &grid)?;
+                if !a.quiet {
+                    eprintln!(
+                        "duffsweep analyze: {} extra seeds from {} ({skipped} rows skipped: not \
+                         settled, another parameter set, or outside the {pcol} range)",
+                        extra.len(),
+                        path.display()
+                    );
+                }
+                extra
+            }
+        };
+        let (out, dropped) = periodic::curves_seeded(&p, &grid, h_max, &extra);
         if dropped > 0 && !a.quiet {
             eprintln!(
                 "duffsweep analyze: {dropped} traced points left out: with twice the \
@@ -483,6 +505,94 @@ fn backbone_cmd(a: &BackboneArgs) -> Result<()> {
         &["frequency", "amplitude", "sin_phi0"],
         &rows,
     )
+}
+
+/// Most extra seeds one run takes (each costs a shooting, forced ones 200 periods more).
+const MAX_SEEDS: usize = 1000;
+
+/// Extra seeds for `periodic` from a CSV of settled states, and how many rows were skipped
+/// (not settled, another parameter set, or a parameter outside the grid's span).
+fn read_seeds(
+    path: &std::path::Path,
+    p: &periodic::OrbitParams,
+    grid: &[f64],
+) -> Result<(Vec<periodic::ExtraSeed>, usize)> {
+    let shown = path.display().to_string();
+    let bad = |why: String| Error::invalid("--seeds", &shown, why);
+    let mut r = csv::Reader::from_path(path).map_err(|e| bad(format!("cannot be read ({e})")))?;
+    let h = r
+        .headers()
+        .map_err(|e| bad(format!("has no CSV header ({e})")))?
+        .clone();
+    let col = |n: &str| h.iter().position(|c| c == n);
+    let need = |n: &str| col(n).ok_or_else(|| bad(format!("has no '{n}' column")));
+    let forced = p.model == periodic::OrbitModel::Forced;
+    let (pc, c1, c2) = if forced {
+        (need("omega_drive")?, need("x0")?, need("v0")?)
+    } else {
+        (need("phi0")?, need("frequency")?, need("amplitude")?)
+    };
+    let x2 = (col("x2_0"), col("v2_0"));
+    let status = col("status");
+    let kind = col("kind");
+    // Rows of other parameter sets are not seeds for this one.
+    let fixed: Vec<(usize, f64)> = [
+        ("f0", p.f0),
+        ("q_inv", p.q_inv),
+        ("beta", p.beta),
+        ("omega2", p.omega2),
+        ("q2_inv", p.q2_inv),
+        ("j1", p.j1),
+        ("j2", p.j2),
+    ]
+    .into_iter()
+    .filter(|(n, _)| {
+        p.model == periodic::OrbitModel::Coupled || !["omega2", "q2_inv", "j1", "j2"].contains(n)
+    })
+    .filter_map(|(n, v)| col(n).map(|c| (c, v)))
+    .collect();
+    let (lo, hi) = (grid[0], grid[grid.len() - 1]);
+    let (mut out, mut skipped) = (Vec::new(), 0usize);
+    for (n, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| bad(format!("is not valid CSV at row {} ({e})", n + 1)))?;
+        let num = |c: usize| rec.get(c).unwrap_or("").trim().parse::<f64>().ok();
+        let settled = status.is_none_or(|c| rec.get(c) == Some("ok"))
+            && kind.is_none_or(|c| rec.get(c) == Some("periodic"));
+        let same_set = fixed
+            .iter()
+            .all(|&(c, v)| num(c).is_none_or(|x| (x - v).abs() <= 1e-12 * v.abs().max(1e-300)));
+        let (Some(par), Some(a), Some(b)) = (num(pc), num(c1), num(c2)) else {
+            skipped += 1;
+            continue;
+        };
+        if !settled || !same_set || par < lo || par > hi {
+            skipped += 1;
+            continue;
+        }
+        out.push(if forced {
+            let y2 = (
+                x2.0.and_then(num).unwrap_or(0.0),
+                x2.1.and_then(num).unwrap_or(0.0),
+            );
+            periodic::ExtraSeed::Start {
+                omega: par,
+                y0: [a, b, y2.0, y2.1],
+            }
+        } else {
+            periodic::ExtraSeed::Measured {
+                phi0: par,
+                frequency: a,
+                amplitude: b,
+            }
+        });
+    }
+    if out.len() > MAX_SEEDS {
+        return Err(bad(format!(
+            "gives {} seeds, more than {MAX_SEEDS}; pass `analyze attractors` output (one row per attractor)",
+            out.len()
+        )));
+    }
+    Ok((out, skipped))
 }
 
 /// Reads two numeric columns of a CSV (rows with an empty or non-numeric cell are skipped).

@@ -149,6 +149,12 @@ pub struct CurveArgs {
     /// Integration steps per period of the periodic orbits [default: 4096].
     #[arg(long = "steps-per-period", allow_hyphen_values = true)]
     pub steps_per_period: Option<String>,
+    /// periodic: more starts for the shooting, from a CSV of settled states (`analyze
+    /// attractors` output, or a `sweep` CSV): forced, its rows' omega_drive, x0, v0 (integrated
+    /// onto the orbit first); phase control, phi0, frequency, amplitude. Finds orbits harmonic
+    /// balance has no root near.
+    #[arg(long)]
+    pub seeds: Option<PathBuf>,
     /// CSV output file (default: stdout).
     #[arg(short, long)]
     pub output: Option<PathBuf>,

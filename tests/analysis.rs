@@ -457,3 +457,64 @@ fn periodic_leaves_out_fixed_points_of_the_discrete_map_that_are_not_orbits() {
     let o = p.orbit(&good);
     assert!(rk4_closure(&p, 0.25, o.y0) < 1e-6 * (1.0 + o.peak));
 }
+
+#[test]
+fn periodic_extra_seeds_find_the_orbits_harmonic_balance_misses() {
+    // Forced, f0 = 10 (strongly anharmonic), Ω = 0.4: inside a superharmonic fold pair
+    // (0.3960, 0.4032) there are three orbits, but harmonic balance has one root, so at this
+    // single value the shooting finds one. A start that a sweep sent to the other stable orbit
+    // (x0 = v0 = −10) finds it.
+    let p = orbit_params(OrbitModel::Forced, 0.1, 0.1 / 0.75, 10.0);
+    let (plain, _) = periodic::curves_checked(&p, &[0.4], 0.05);
+    assert_eq!(plain.len(), 1);
+    assert!((plain[0].orbit.amplitude - 3.955889).abs() < 1e-5);
+    let seed = periodic::ExtraSeed::Start {
+        omega: 0.4,
+        y0: [-10.0, -10.0, 0.0, 0.0],
+    };
+    let (rows, _) = periodic::curves_seeded(&p, &[0.4], 0.05, &[seed]);
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    let new = rows
+        .iter()
+        .find(|r| (r.orbit.amplitude - 3.955889).abs() > 1e-3)
+        .unwrap();
+    assert!(
+        (new.orbit.amplitude - 3.393391).abs() < 1e-5,
+        "{:?}",
+        new.orbit
+    );
+    assert!(new.stable && new.orbit.residual < 1e-10);
+    assert!(rk4_closure(&p, 0.4, new.orbit.y0) < 1e-9);
+    // A seed at a known orbit adds nothing; one of another model's kind is ignored.
+    let again = periodic::ExtraSeed::Start {
+        omega: 0.4,
+        y0: plain[0].orbit.y0,
+    };
+    let other = periodic::ExtraSeed::Measured {
+        phi0: 0.4,
+        frequency: 1.0,
+        amplitude: 1.0,
+    };
+    assert_eq!(
+        periodic::curves_seeded(&p, &[0.4], 0.05, &[seed, again, other])
+            .0
+            .len(),
+        2
+    );
+    // Phase control: the coupled island state as a sweep measured it (φ0 = 0.7, f32) converges
+    // to the exact island orbit.
+    let c = OrbitParams {
+        steps: 4096,
+        ..orbit_params(OrbitModel::Coupled, 0.03, 0.005, 1.0)
+    };
+    let z = c
+        .converge_seed(&periodic::ExtraSeed::Measured {
+            phi0: 0.7,
+            frequency: 1.371864,
+            amplitude: 15.5761,
+        })
+        .expect("the island seed converges");
+    let o = c.orbit(&z);
+    assert!((o.frequency - 1.3718642094).abs() < 1e-8, "{o:?}");
+    assert!((o.amplitude2.unwrap() - 137.00415).abs() < 1e-3, "{o:?}");
+}

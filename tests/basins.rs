@@ -249,6 +249,77 @@ fn coupled_plateau_and_island_basins_are_the_stable_orbits() {
 }
 
 #[test]
+fn attractors_seed_the_exact_orbits_harmonic_balance_misses() {
+    // Forced, f0 = 10, Ω = 0.4: two stable orbits, one of them on a superharmonic branch with no
+    // harmonic-balance root near it; `analyze periodic` at this single value finds it only
+    // from the sweep's attractors.
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    ok(
+        p,
+        &[
+            "sweep",
+            "--model",
+            "forced",
+            "--f0",
+            "10",
+            "--omega",
+            "0.4",
+            "--x0=-10:10:12",
+            "--v0=-10:10:12",
+            "--t-end",
+            "1500",
+            "--t-measure",
+            "300",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "-o",
+            "s.csv",
+        ],
+    );
+    ok(p, &["analyze", "attractors", "s.csv", "-o", "att.csv"]);
+    let base = [
+        "analyze", "periodic", "--model", "forced", "--f0", "10", "--omega", "0.4", "--quiet",
+    ];
+    let plain = exact_orbits(p, &base, "omega_drive", 0.4);
+    assert_eq!(plain.len(), 1, "{plain:?}");
+    let mut seeded_args = base.to_vec();
+    seeded_args.extend_from_slice(&["--seeds", "att.csv"]);
+    let seeded = exact_orbits(p, &seeded_args, "omega_drive", 0.4);
+    assert_eq!(seeded.len(), 2, "{seeded:?}");
+    let att = std::fs::read_to_string(p.join("att.csv")).unwrap();
+    let amps = assert_attractors_are_the_stable_orbits(&att, &seeded, 1e-5);
+    assert_eq!(amps.len(), 2);
+    // --seeds belongs to periodic, and needs the model's columns.
+    std::fs::write(p.join("other.csv"), "a,b\n1,2\n").unwrap();
+    for (args, needle) in [
+        (
+            vec![
+                "analyze", "hb", "--model", "forced", "--omega", "0.4", "--seeds", "att.csv",
+            ],
+            "--seeds",
+        ),
+        (
+            vec![
+                "analyze",
+                "periodic",
+                "--seeds",
+                "other.csv",
+                "--phi0",
+                "0.5",
+            ],
+            "no 'phi0' column",
+        ),
+    ] {
+        let o = run(p, &args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
+#[test]
 fn bad_input_gets_one_sentence_exit_2_and_no_output() {
     let d = tempfile::tempdir().unwrap();
     let p = d.path();

@@ -76,6 +76,26 @@ pub struct OrbitRow {
     pub orbit: Orbit,
 }
 
+/// A start for the shooting from outside harmonic balance — typically a state that a sweep
+/// settled on (`analyze periodic --seeds`), so orbits with no harmonic-balance counterpart (a
+/// superharmonic branch, say) are found too.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ExtraSeed {
+    /// Forced: an initial state (x, v, x2, v2) at the force's phase zero that reaches the orbit
+    /// at drive frequency `omega`; it is integrated for [`SEED_PERIODS`] periods first.
+    Start { omega: f64, y0: [f64; 4] },
+    /// Phase control: the measured frequency and amplitude at phase shift `phi0`, turned into
+    /// x ≈ A cos(Ωt − φ0) (and x2 from its linear response) as harmonic balance's roots are.
+    Measured {
+        phi0: f64,
+        frequency: f64,
+        amplitude: f64,
+    },
+}
+
+/// Periods a forced [`ExtraSeed::Start`] is integrated before the shooting.
+pub const SEED_PERIODS: usize = 200;
+
 impl OrbitParams {
     fn coupled(&self) -> bool {
         self.model == OrbitModel::Coupled
@@ -338,10 +358,12 @@ impl OrbitParams {
     }
     /// Seeds: harmonic-balance solutions at each grid value, converged by Newton (the grid
     /// values in parallel; the order of the result does not depend on the threads).
-    fn seeds(&self, grid: &[f64]) -> Vec<DVector<f64>> {
+    fn seeds(&self, grid: &[f64], extra: &[ExtraSeed]) -> Vec<DVector<f64>> {
         use rayon::prelude::*;
         let bt = 0.75 * self.beta;
         let f = |z: &DVector<f64>| self.eval(z);
+        let from_extra: Vec<Option<DVector<f64>>> =
+            extra.par_iter().map(|e| self.converge_seed(e)).collect();
         let per_value: Vec<Vec<DVector<f64>>> = grid
             .par_iter()
             .map(|&g| {
@@ -380,12 +402,54 @@ impl OrbitParams {
             })
             .collect();
         let mut out: Vec<DVector<f64>> = Vec::new();
-        for z in per_value.into_iter().flatten() {
+        for z in per_value
+            .into_iter()
+            .flatten()
+            .chain(from_extra.into_iter().flatten())
+        {
             if !out.iter().any(|o| self.same(o, &z)) {
                 out.push(z);
             }
         }
         out
+    }
+    /// The orbit an extra seed converges to: z = (parameter, unknowns…), or None when the
+    /// seed does not fit this model, its start runs away, or the shooting does not converge.
+    pub fn converge_seed(&self, e: &ExtraSeed) -> Option<DVector<f64>> {
+        let gz = self.extra_guess(e)?;
+        solve_at(&|z: &DVector<f64>| self.eval(z), &gz, 1e-12).filter(|z| self.accept(z))
+    }
+    /// The shooting's starting point for an extra seed.
+    fn extra_guess(&self, e: &ExtraSeed) -> Option<DVector<f64>> {
+        match (*e, self.model) {
+            (ExtraSeed::Start { omega, y0 }, OrbitModel::Forced) => {
+                let mut y = y0;
+                for _ in 0..SEED_PERIODS {
+                    let e = self.period(omega, y, &mut |_, _| {});
+                    y = [e[0], e[1], e[2], e[3]];
+                    if !y.iter().all(|v| v.is_finite()) {
+                        return None;
+                    }
+                }
+                Some(DVector::from_vec(vec![omega, y[0], y[1]]))
+            }
+            (
+                ExtraSeed::Measured {
+                    phi0,
+                    frequency,
+                    amplitude,
+                },
+                OrbitModel::SelfSustained | OrbitModel::Coupled,
+            ) => {
+                let (a2, psi2) = if self.coupled() {
+                    self.phase_params().mode2(frequency, amplitude)
+                } else {
+                    (0.0, 0.0)
+                };
+                Some(self.guess(phi0, frequency, amplitude, phi0, a2, phi0 - psi2))
+            }
+            _ => None,
+        }
     }
     fn phase_params(&self) -> PhaseParams {
         PhaseParams {
@@ -504,8 +568,20 @@ pub fn curves(p: &OrbitParams, grid: &[f64], h_max: f64) -> Vec<OrbitRow> {
 /// not orbits of the equations (seen for the forced model at f0 = 30, Ω = 0.2–0.6: "orbits"
 /// with |x| up to 500 and about 8 steps per fast oscillation, gone at 16,384 steps per period).
 pub fn curves_checked(p: &OrbitParams, grid: &[f64], h_max: f64) -> (Vec<OrbitRow>, usize) {
+    curves_seeded(p, grid, h_max, &[])
+}
+
+/// [`curves_checked`] with extra seeds besides harmonic balance's (those whose parameter lies
+/// outside the grid's span are left out by the caller; a seed that does not converge is
+/// dropped, one that converges to a known orbit adds nothing).
+pub fn curves_seeded(
+    p: &OrbitParams,
+    grid: &[f64],
+    h_max: f64,
+    extra: &[ExtraSeed],
+) -> (Vec<OrbitRow>, usize) {
     use rayon::prelude::*;
-    let seeds = p.seeds(grid);
+    let seeds = p.seeds(grid, extra);
     let (lo, hi) = grid
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &g| {
