@@ -54,8 +54,10 @@ struct Table {
     /// Each group's parameter cells (as written), in order of first appearance.
     groups: Vec<Vec<String>>,
     outcomes: Vec<Outcome>,
-    /// Each row's initial conditions x0, v0, x2_0, v2_0 (as written).
-    ics: Vec<[String; 4]>,
+    /// Each row's initial conditions x0, v0, x2_0, v2_0 (NaN where empty; the sweep writes
+    /// them in the shortest form that reads back exactly, so printing them again with `{}`
+    /// gives the same text).
+    ics: Vec<[f64; 4]>,
     /// Each row's values of the two map columns, when a map is drawn.
     map_xy: Vec<(f64, f64)>,
 }
@@ -147,8 +149,7 @@ fn read(path: &Path, map: Option<(usize, usize)>) -> Result<Table> {
             kind,
             point: p,
         });
-        t.ics
-            .push([9, 10, 11, 12].map(|k| get(t.inputs[k]).to_string()));
+        t.ics.push([9, 10, 11, 12].map(|k| cell_num(get(t.inputs[k]))));
         if let Some((a, b)) = map {
             t.map_xy
                 .push((cell_num(get(t.inputs[a])), cell_num(get(t.inputs[b]))));
@@ -210,8 +211,8 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
         let t = read(&a.input, None)?;
         let varying: Vec<usize> = (9..13)
             .filter(|&k| {
-                let first = &t.ics[0][k - 9];
-                t.ics.iter().any(|ic| &ic[k - 9] != first)
+                let first = t.ics[0][k - 9];
+                t.ics.iter().any(|ic| ic[k - 9].total_cmp(&first).is_ne())
             })
             .collect();
         if varying.len() != 2 {
@@ -262,7 +263,13 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
             r.extend(b.mean.iter().map(|&v| num(v)));
             r.push(num(b.spread));
             // The initial conditions of its first member: a start that reaches it.
-            r.extend(t.ics[b.first].iter().cloned());
+            r.extend(t.ics[b.first].iter().map(|&v| {
+                if v.is_nan() {
+                    String::new()
+                } else {
+                    format!("{v}")
+                }
+            }));
             r
         })
         .collect();
