@@ -149,7 +149,8 @@ fn read(path: &Path, map: Option<(usize, usize)>) -> Result<Table> {
             kind,
             point: p,
         });
-        t.ics.push([9, 10, 11, 12].map(|k| cell_num(get(t.inputs[k]))));
+        t.ics
+            .push([9, 10, 11, 12].map(|k| cell_num(get(t.inputs[k]))));
         if let Some((a, b)) = map {
             t.map_xy
                 .push((cell_num(get(t.inputs[a])), cell_num(get(t.inputs[b]))));
