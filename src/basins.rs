@@ -1,8 +1,9 @@
 //! `duffsweep analyze attractors`: reads a `sweep` CSV, groups its rows by parameter set,
 //! clusters each group's settled rows into attractors (`analysis::attractors`), and writes one
 //! summary row per attractor (and per non-periodic kind present), optionally the input rows
-//! with their attractor id, and a basin map over two input columns (PNG + SVG). Bad input: one
-//! sentence, exit code 2, no output. No WGSL twin.
+//! with their attractor id, and a basin map over two input columns or a bifurcation diagram
+//! over one parameter (PNG + SVG). Bad input: one sentence, exit code 2, no output. No WGSL
+//! twin.
 
 use crate::analysis::attractors::{classify, Classification, Kind, Outcome, COORDS};
 use crate::cli::AttractorArgs;
@@ -206,7 +207,41 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
     if !(tol > 0.0 && tol <= 0.1) {
         return Err(Error::invalid("--tol", tol, "must satisfy 0 < tol ≤ 0.1"));
     }
-    let mut map = map_columns(a)?;
+    let diagram = match (&a.diagram, &a.plot, &a.map) {
+        (None, _, _) => None,
+        (Some(d), None, _) => {
+            return Err(Error::invalid(
+                "--diagram",
+                d,
+                "draws with --plot; give --plot STEM",
+            ))
+        }
+        (Some(d), _, Some(_)) => {
+            return Err(Error::invalid(
+                "--diagram",
+                d,
+                "draws a diagram, --map a map: give one of them",
+            ))
+        }
+        (Some(d), Some(_), None) => {
+            let k = Input::ALL[..N_PARAMS]
+                .iter()
+                .position(|i| i.column() == d.trim())
+                .ok_or_else(|| {
+                    Error::invalid(
+                        "--diagram",
+                        d,
+                        "give a parameter column (phi0, f0, omega_drive, q_inv, beta, omega2, q2_inv, j1, j2)",
+                    )
+                })?;
+            Some(k)
+        }
+    };
+    let mut map = if diagram.is_some() {
+        None
+    } else {
+        map_columns(a)?
+    };
     if map == Some((usize::MAX, usize::MAX)) {
         // Default map: find the varying initial conditions with a first read.
         let t = read(&a.input, None)?;
@@ -244,6 +279,9 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
             ));
         }
         draw_map(&t, &c, (i, j), tol, &a.input, stem)?;
+    }
+    if let (Some(stem), Some(k)) = (&a.plot, diagram) {
+        draw_diagram(&t, &c, k, tol, &a.input, stem)?;
     }
     if let Some(p) = &a.labels {
         write_labels(&a.input, &c, p)?;
@@ -436,6 +474,118 @@ fn draw_map(
         panels,
         cols,
         panel_size: (720, 620),
+    };
+    render(&fig, stem)
+}
+
+/// The bifurcation diagram: every attractor of every parameter set, its Ω, A (and A2) against
+/// parameter column `k`; black where it is the only one, one colour per rank (1 = the smallest
+/// amplitude) where several coexist.
+fn draw_diagram(
+    t: &Table,
+    c: &Classification,
+    k: usize,
+    tol: f64,
+    input: &Path,
+    stem: &Path,
+) -> Result<()> {
+    let name = Input::ALL[k].column();
+    let bad = |why: String| Error::invalid("--diagram", name, why);
+    if let Some(other) =
+        (0..N_PARAMS).find(|&j| j != k && t.groups.iter().any(|g| g[j] != t.groups[0][j]))
+    {
+        return Err(bad(format!(
+            "the parameter sets of {} also differ in {}; a diagram needs a sweep of one parameter",
+            input.display(),
+            Input::ALL[other].column()
+        )));
+    }
+    let xs: Vec<f64> = t.groups.iter().map(|g| cell_num(&g[k])).collect();
+    if xs.iter().any(|x| !x.is_finite()) {
+        return Err(bad(format!("is empty in {}", input.display())));
+    }
+    let coupled = c.basins.iter().any(|b| b.mean[2].is_finite());
+    let ranks = c.basins.iter().map(|b| b.id).max().unwrap_or(0);
+    let mut panels = Vec::new();
+    let coords: &[(usize, &str)] = if coupled {
+        &[(0, "Ω"), (1, "A1"), (2, "A2")]
+    } else {
+        &[(0, "Ω"), (1, "A")]
+    };
+    // Attractors per parameter set: where there is one, black; where several coexist, one
+    // colour per rank, so the multistable windows stand out.
+    let mut per_group = vec![0usize; t.groups.len()];
+    for b in c.basins.iter().filter(|b| b.kind == Kind::Periodic) {
+        per_group[b.group] += 1;
+    }
+    for &(q, label) in coords {
+        let pick = |single: bool, id: usize| -> Vec<(f64, f64)> {
+            c.basins
+                .iter()
+                .filter(|b| {
+                    b.kind == Kind::Periodic
+                        && (per_group[b.group] == 1) == single
+                        && (single || b.id == id)
+                })
+                .map(|b| (xs[b.group], b.mean[q]))
+                .collect()
+        };
+        let mut series = vec![Series::new(
+            Some("the only attractor"),
+            Style::Filled(3),
+            (0, 0, 0),
+            pick(true, 0),
+        )];
+        for id in 1..=ranks {
+            let pts = pick(false, id);
+            if pts.is_empty() {
+                continue;
+            }
+            let l = if id == 1 {
+                "coexisting: 1 (smallest A)".to_string()
+            } else {
+                format!("coexisting: {id}")
+            };
+            series.push(Series::new(
+                Some(&l),
+                Style::Filled(3),
+                PALETTE[(id - 1) % PALETTE.len()],
+                pts,
+            ));
+        }
+        panels.push(Panel {
+            title: format!("{label} of the attractors"),
+            x_label: name.to_string(),
+            y_label: label.to_string(),
+            series,
+            legend: Some(Legend::UpperLeft),
+            ..Default::default()
+        });
+    }
+    let unsettled: usize = c
+        .basins
+        .iter()
+        .filter(|b| b.kind != Kind::Periodic)
+        .map(|b| b.count)
+        .sum();
+    let fixed: Vec<String> = (0..N_PARAMS)
+        .filter(|&j| j != k && !t.groups[0][j].is_empty())
+        .map(|j| format!("{} = {}", Input::ALL[j].column(), short(&t.groups[0][j])))
+        .collect();
+    let fig = Figure {
+        title: format!(
+            "Attractors against {name}: {} (tol {tol:e}; {} of {} trajectories not settled)",
+            input
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            unsettled,
+            t.outcomes.len()
+        ),
+        params: fixed.join(", "),
+        cols: panels.len(),
+        panels,
+        panel_size: (560, 480),
     };
     render(&fig, stem)
 }

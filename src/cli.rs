@@ -89,6 +89,10 @@ pub struct AttractorArgs {
     /// The two input columns of the map [default: the two initial-condition columns that vary].
     #[arg(long)]
     pub map: Option<String>,
+    /// With --plot: draw a bifurcation diagram instead — every attractor's Ω, A (and A2) against
+    /// this parameter column (the one the file's parameter sets differ in).
+    #[arg(long)]
+    pub diagram: Option<String>,
     /// CSV output file (default: stdout).
     #[arg(short, long)]
     pub output: Option<PathBuf>,

@@ -20,6 +20,18 @@ fn ok(dir: &Path, args: &[&str]) -> String {
     String::from_utf8(o.stdout).unwrap()
 }
 
+/// Bad input: exit code 2, one line on stderr containing `needle`, none of `outputs` written.
+fn bad(dir: &Path, args: &[&str], needle: &str, outputs: &[&str]) {
+    let o = run(dir, args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(needle), "{args:?}: {err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    for f in outputs {
+        assert!(!dir.join(f).exists(), "{args:?} left {f}");
+    }
+}
+
 /// A CSV as a header index and rows of cells.
 fn table(text: &str) -> (HashMap<String, usize>, Vec<Vec<String>>) {
     let mut r = csv::Reader::from_reader(text.as_bytes());
@@ -312,10 +324,115 @@ fn attractors_seed_the_exact_orbits_harmonic_balance_misses() {
             "no 'phi0' column",
         ),
     ] {
-        let o = run(p, &args);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(needle), "{args:?}: {err}");
+        bad(p, &args, needle, &[]);
+    }
+}
+
+#[test]
+fn bifurcation_diagram_shows_the_bistable_band_between_the_folds() {
+    // Forced, Fig. 2 set: two attractors exactly where the response has three branches (HB folds
+    // 1.3642 and 1.9245), one elsewhere.
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    ok(
+        p,
+        &[
+            "sweep",
+            "--model",
+            "forced",
+            "--omega",
+            "1:2.2:25",
+            "--x0=-6:6:6",
+            "--v0=-10:10:6",
+            "--t-end",
+            "600",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "-o",
+            "b.csv",
+        ],
+    );
+    ok(
+        p,
+        &[
+            "analyze",
+            "attractors",
+            "b.csv",
+            "--plot",
+            "bif",
+            "--diagram",
+            "omega_drive",
+            "-o",
+            "a.csv",
+        ],
+    );
+    let (h, rows) = table(&std::fs::read_to_string(p.join("a.csv")).unwrap());
+    let mut count: std::collections::BTreeMap<String, usize> = Default::default();
+    for r in rows.iter().filter(|r| r[h["kind"]] == "periodic") {
+        *count.entry(r[h["omega_drive"]].clone()).or_default() += 1;
+    }
+    assert_eq!(count.len(), 25);
+    for (w, n) in &count {
+        let w: f64 = w.parse().unwrap();
+        if w > 1.3642 + 0.06 && w < 1.9245 - 0.06 {
+            assert_eq!(*n, 2, "Ω = {w} inside the band");
+        } else if !(1.3642..=1.9245).contains(&w) {
+            assert_eq!(*n, 1, "Ω = {w} outside the band");
+        }
+    }
+    assert_eq!(
+        duffsweep::plot::png_size(&p.join("bif.png")),
+        Some((1120, 550))
+    );
+    // A diagram needs --plot, no --map, a parameter column, and one parameter varying.
+    ok(
+        p,
+        &[
+            "sweep",
+            "--model",
+            "forced",
+            "--omega",
+            "1.5,1.6",
+            "--f0",
+            "1,1.1",
+            "--t-end",
+            "200",
+            "--t-measure",
+            "60",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "-o",
+            "two.csv",
+        ],
+    );
+    for (args, needle) in [
+        (vec!["b.csv", "--diagram", "omega_drive"], "--plot"),
+        (
+            vec![
+                "b.csv",
+                "--plot",
+                "m",
+                "--diagram",
+                "omega_drive",
+                "--map",
+                "x0,v0",
+            ],
+            "one of them",
+        ),
+        (
+            vec!["b.csv", "--plot", "m", "--diagram", "x0"],
+            "parameter column",
+        ),
+        (
+            vec!["two.csv", "--plot", "m", "--diagram", "omega_drive"],
+            "also differ in f0",
+        ),
+    ] {
+        let mut all = vec!["analyze", "attractors"];
+        all.extend_from_slice(&args);
+        bad(p, &all, needle, &["m.png", "m.svg"]);
     }
 }
 
@@ -359,13 +476,6 @@ fn bad_input_gets_one_sentence_exit_2_and_no_output() {
         let mut all = vec!["analyze", "attractors"];
         all.extend_from_slice(args);
         all.extend_from_slice(&["-o", "out.csv"]);
-        let o = run(p, &all);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{all:?}: {err}");
-        assert!(err.contains(needle), "{all:?}: {err}");
-        assert_eq!(err.trim().lines().count(), 1, "{err}");
-        for f in ["out.csv", "m.png", "m.svg"] {
-            assert!(!p.join(f).exists(), "{all:?} left {f}");
-        }
+        bad(p, &all, needle, &["out.csv", "m.png", "m.svg"]);
     }
 }
