@@ -16,7 +16,8 @@ use crate::sweep::range::parse_number;
 use std::collections::HashMap;
 use std::path::Path;
 
-/// The sweep's parameter columns (a group is one combination of them) and its initial conditions.
+/// Number of parameter columns (`phi0` … `j2`; a group is one combination of them); the other
+/// four inputs are the initial conditions.
 const N_PARAMS: usize = 9;
 /// Observable columns read, in `Outcome::point` order.
 const POINT_COLUMNS: [&str; COORDS] = ["frequency", "amplitude", "amplitude2", "phase_lag"];
