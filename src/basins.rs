@@ -313,6 +313,26 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
             r
         })
         .collect();
+    if !a.quiet {
+        let mut per_group = vec![0usize; t.groups.len()];
+        for b in c.basins.iter().filter(|b| b.kind == Kind::Periodic) {
+            per_group[b.group] += 1;
+        }
+        let unsettled: usize = c
+            .basins
+            .iter()
+            .filter(|b| b.kind != Kind::Periodic)
+            .map(|b| b.count)
+            .sum();
+        eprintln!(
+            "duffsweep analyze: {} trajectories, {} parameter sets, {} attractors ({} sets with \
+             several), {unsettled} trajectories not settled",
+            t.outcomes.len(),
+            t.groups.len(),
+            per_group.iter().sum::<usize>(),
+            per_group.iter().filter(|&&n| n > 1).count()
+        );
+    }
     write_table(a.output.as_deref(), &summary_header(), &rows)
 }
 

@@ -96,6 +96,9 @@ pub struct AttractorArgs {
     /// CSV output file (default: stdout).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// No summary on stderr.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Model parameters shared by `sweep` (where each takes a RANGE) and `analyze` (single values).

@@ -154,6 +154,17 @@ fn bistable_forced_duffing_has_two_basins_on_the_stable_orbits() {
         ],
     );
     assert!(summary.is_empty());
+    let note = run(p, &["analyze", "attractors", "b.csv", "-o", "s2.csv"]);
+    let note = String::from_utf8_lossy(&note.stderr);
+    assert!(
+        note.contains("256 trajectories, 1 parameter sets, 2 attractors (1 sets with several)"),
+        "{note}"
+    );
+    let quiet = run(
+        p,
+        &["analyze", "attractors", "b.csv", "-o", "s3.csv", "--quiet"],
+    );
+    assert!(quiet.stderr.is_empty());
     let summary = std::fs::read_to_string(p.join("s.csv")).unwrap();
     let orbits = exact_orbits(
         p,
