@@ -19,6 +19,7 @@ pub fn run(cmd: &AnalyzeCommand) -> anyhow::Result<()> {
         AnalyzeCommand::Backbone(a) => backbone_cmd(a)?,
         AnalyzeCommand::Gap(a) => gap_cmd(a)?,
         AnalyzeCommand::Attractors(a) => crate::basins::run(a)?,
+        AnalyzeCommand::Decay(a) => decay_cmd(a)?,
     }
     Ok(())
 }
@@ -505,6 +506,94 @@ fn backbone_cmd(a: &BackboneArgs) -> Result<()> {
         &["frequency", "amplitude", "sin_phi0"],
         &rows,
     )
+}
+
+/// `analyze decay`.
+fn decay_cmd(a: &crate::cli::DecayArgs) -> Result<()> {
+    use crate::analysis::decay;
+    use crate::output::csv_out::input_cells;
+    use rayon::prelude::*;
+    let s = &a.sweep;
+    let flag = |f: &str, given: bool| -> Result<()> {
+        if given {
+            Err(Error::invalid(
+                f,
+                "given",
+                "analyze decay runs f64 on the CPU and writes no sidecar; leave it out",
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    flag("--backend", s.backend.is_some())?;
+    flag("--precision", s.precision.is_some())?;
+    flag("--meta", s.meta.is_some())?;
+    if let Some(r) = &s.ramp {
+        return Err(Error::invalid(
+            "--ramp",
+            r,
+            "analyze decay kicks each trajectory on its own; leave it out",
+        ));
+    }
+    let eps = scalar("--eps", &a.eps, 1e-6)?;
+    if !(eps > 0.0 && eps <= 1e-2) {
+        return Err(Error::invalid("--eps", eps, "must satisfy 0 < eps ≤ 0.01"));
+    }
+    let t_decay = positive("--t-decay", scalar("--t-decay", &a.t_decay, 3000.0)?)?;
+    let cfg = crate::config::SweepConfig::from_inputs(&s.inputs())?;
+    if (cfg.t_end + t_decay) / cfg.dt > (u32::MAX / 2) as f64 {
+        return Err(Error::invalid(
+            "--t-decay",
+            t_decay,
+            "(t-end + t-decay)/dt must be below 2147483647 steps",
+        ));
+    }
+    let n = cfg.n_trajectories();
+    let out: Vec<(crate::sweep::grid::Inputs, decay::Decay)> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let inp = crate::sweep::grid::inputs_at(&cfg, i);
+            (inp, decay::decay_of(&cfg, &inp, eps, t_decay))
+        })
+        .collect();
+    let mut header: Vec<&str> = Input::ALL.iter().map(|i| i.column()).collect();
+    header.extend([
+        "frequency",
+        "amplitude",
+        "decay_rate",
+        "blocks",
+        "d_first",
+        "d_last",
+    ]);
+    let rows: Vec<Vec<String>> = out
+        .iter()
+        .map(|(inp, d)| {
+            let mut r: Vec<String> = input_cells(cfg.model, inp).collect();
+            r.extend([
+                num(d.frequency),
+                num(d.amplitude),
+                num(d.rate),
+                d.blocks.to_string(),
+                num(d.d_first),
+                num(d.d_last),
+            ]);
+            r
+        })
+        .collect();
+    if !s.quiet {
+        let rates: Vec<f64> = out
+            .iter()
+            .map(|o| o.1.rate)
+            .filter(|r| r.is_finite())
+            .collect();
+        let unstable = rates.iter().filter(|&&r| r > 0.0).count();
+        eprintln!(
+            "duffsweep analyze: {n} trajectories, {} with a measured rate, {unstable} of them \
+             growing",
+            rates.len()
+        );
+    }
+    write_table(s.output.as_deref(), &header, &rows)
 }
 
 /// Most extra seeds one run takes (each costs a shooting, forced ones 200 periods more).

@@ -70,6 +70,21 @@ pub enum AnalyzeCommand {
     /// clustered by (frequency, amplitude, amplitude2, phase lag), with the share of initial
     /// conditions reaching each.
     Attractors(AttractorArgs),
+    /// Closed-loop decay rates: each trajectory of a sweep (same flags) run to t-end in f64 on
+    /// the CPU, kicked, and the return of its fitted A and Ω timed: λ < 0 stable, > 0 unstable.
+    Decay(Box<DecayArgs>),
+}
+
+#[derive(Args, Debug, Default)]
+pub struct DecayArgs {
+    #[command(flatten)]
+    pub sweep: SweepArgs,
+    /// Size of the kick to x, relative to the amplitude [default: 1e-6].
+    #[arg(long, allow_hyphen_values = true)]
+    pub eps: Option<String>,
+    /// Time the kicked and the unkicked runs are followed after t-end [default: 3000].
+    #[arg(long = "t-decay", allow_hyphen_values = true)]
+    pub t_decay: Option<String>,
 }
 
 #[derive(Args, Debug, Default, Clone)]

@@ -3,12 +3,17 @@
 //! integrator, the weakly nonlinear limit.
 
 use duffsweep::analysis::backbone;
+use duffsweep::analysis::decay::decay_of;
 use duffsweep::analysis::gap;
 use duffsweep::analysis::hb::{self, ForcedParams, PhaseParams};
 use duffsweep::analysis::multiple_scales::SlowFlow;
 use duffsweep::analysis::periodic::{self, OrbitModel, OrbitParams};
+use duffsweep::models::{Input, Model};
+use duffsweep::sweep::grid::inputs_at;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
+
+mod common;
 
 fn fig2() -> PhaseParams {
     PhaseParams::self_sustained(1.0, 0.1, 0.1)
@@ -517,4 +522,114 @@ fn periodic_extra_seeds_find_the_orbits_harmonic_balance_misses() {
     let o = c.orbit(&z);
     assert!((o.frequency - 1.3718642094).abs() < 1e-8, "{o:?}");
     assert!((o.amplitude2.unwrap() - 137.00415).abs() < 1e-3, "{o:?}");
+}
+
+#[test]
+fn closed_loop_decay_rates_match_floquet_and_the_weakly_nonlinear_limit() {
+    // Forced (the fit only measures): λ is the orbit's Floquet exponent ln|μ|/T, here −Q⁻¹/2
+    // (a complex pair, Liouville), on both stable orbits at f0 = 10, Ω = 0.4.
+    let p = orbit_params(OrbitModel::Forced, 0.1, 0.1 / 0.75, 10.0);
+    let seed = periodic::ExtraSeed::Start {
+        omega: 0.4,
+        y0: [-10.0, -10.0, 0.0, 0.0],
+    };
+    let (rows, _) = periodic::curves_seeded(&p, &[0.4], 0.05, &[seed]);
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        let mu = r.orbit.floquet.iter().map(|m| m.norm()).fold(0.0, f64::max);
+        let floquet = mu.ln() / (2.0 * PI / 0.4);
+        let y = r.orbit.y0;
+        let cfg = common::config(
+            Model::Forced,
+            &[
+                (Input::F0, "10"),
+                (Input::OmegaDrive, "0.4"),
+                (Input::X0, &format!("{}", y[0])),
+                (Input::V0, &format!("{}", y[1])),
+            ],
+            0.01,
+            600.0,
+            300.0,
+        );
+        let d = decay_of(&cfg, &inputs_at(&cfg, 0), 1e-6, 3000.0);
+        assert!(
+            (d.rate - floquet).abs() < 0.02 * floquet.abs(),
+            "λ {} vs Floquet {floquet} ({d:?})",
+            d.rate
+        );
+    }
+    // Self-sustained, weakly nonlinear (Q⁻¹ = 0.01, β̃ = 1e-4, f0 = 0.01): the amplitude relaxes
+    // at Q⁻¹/2, dA/dt = −(Q⁻¹/2)A + (f0/2) sin φ0.
+    let cfg = {
+        let inp = duffsweep::config::SweepInputs {
+            ranges: vec![
+                (Input::Phi0, Some("0.3pi,0.5pi,0.7pi".into())),
+                (Input::QInv, Some("0.01".into())),
+                (Input::F0, Some("0.01".into())),
+            ],
+            beta_tilde: Some("1e-4".into()),
+            t_end: Some("3000".into()),
+            quiet: true,
+            ..Default::default()
+        };
+        duffsweep::config::SweepConfig::from_inputs(&inp).unwrap()
+    };
+    for i in 0..3 {
+        let d = decay_of(&cfg, &inputs_at(&cfg, i), 1e-6, 4000.0);
+        assert!((d.rate + 0.005).abs() < 5e-5, "{d:?}");
+    }
+    // Fig. 2 set: every state stable (the paper's claim), the slowest at φ0 = 0.01π (λ ≈ −8e-4,
+    // the slow settling the README describes).
+    let cfg = {
+        let inp = duffsweep::config::SweepInputs {
+            ranges: vec![(Input::Phi0, Some("0.01pi,0.5pi,0.99pi".into()))],
+            quiet: true,
+            ..Default::default()
+        };
+        duffsweep::config::SweepConfig::from_inputs(&inp).unwrap()
+    };
+    let rates: Vec<f64> = (0..3)
+        .map(|i| decay_of(&cfg, &inputs_at(&cfg, i), 1e-6, 6000.0).rate)
+        .collect();
+    assert!(rates.iter().all(|&r| r < 0.0), "{rates:?}");
+    assert!((-1e-3..-7e-4).contains(&rates[0]), "{rates:?}");
+}
+
+#[test]
+fn next_to_a_fold_the_inferred_stable_island_is_unstable_under_the_closed_loop() {
+    // Fig. 4 as printed, φ0 = 0.626 (the island's fold is at 0.614): harmonic balance's fold
+    // alternation calls the island orbit stable; started on it and kicked while still there,
+    // the closed loop moves away (λ > 0). Away from folds the same test gives λ < 0 (plateau and
+    // island at φ0 = 1.2 under the ω2Q2⁻¹ reading, see the README).
+    let p = OrbitParams {
+        steps: 4096,
+        ..orbit_params(OrbitModel::Coupled, 0.03, 0.005, 1.0)
+    };
+    let (rows, _) = periodic::curves_checked(&p, &[0.626], 0.05);
+    let island = rows
+        .iter()
+        .filter(|r| r.stable)
+        .max_by(|a, b| a.orbit.frequency.total_cmp(&b.orbit.frequency))
+        .unwrap();
+    assert!(
+        (island.orbit.frequency - 1.32699).abs() < 1e-4,
+        "{:?}",
+        island.orbit
+    );
+    let y = island.orbit.y0;
+    let cfg = common::config(
+        Model::Coupled,
+        &[
+            (Input::Phi0, "0.626"),
+            (Input::X0, &format!("{}", y[0])),
+            (Input::V0, &format!("{}", y[1])),
+            (Input::X2_0, &format!("{}", y[2])),
+            (Input::V2_0, &format!("{}", y[3])),
+        ],
+        0.01,
+        300.0,
+        50.0,
+    );
+    let d = decay_of(&cfg, &inputs_at(&cfg, 0), 1e-6, 3000.0);
+    assert!(d.rate > 3e-4, "{d:?}");
 }

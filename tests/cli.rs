@@ -891,3 +891,60 @@ fn bad_points_files_are_one_sentence_exit_2_and_no_file() {
         assert_eq!(files(d.path()), vec!["pts.csv".to_string()], "{text}");
     }
 }
+
+#[test]
+fn analyze_decay_writes_its_columns_and_rejects_what_it_does_not_use() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let o = run(
+        p,
+        &[
+            "analyze",
+            "decay",
+            "--phi0",
+            "0.5pi",
+            "--t-end",
+            "1000",
+            "--t-decay",
+            "1000",
+            "-o",
+            "d.csv",
+            "--quiet",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(p.join("d.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        &head[13..],
+        [
+            "frequency",
+            "amplitude",
+            "decay_rate",
+            "blocks",
+            "d_first",
+            "d_last"
+        ]
+    );
+    let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert!(row[15].parse::<f64>().unwrap() < 0.0, "{text}");
+    for (args, flag) in [
+        (vec!["--backend", "gpu"], "--backend"),
+        (vec!["--precision", "f32"], "--precision"),
+        (vec!["--eps", "0"], "--eps"),
+        (vec!["--t-decay", "-1"], "--t-decay"),
+        (vec!["--ramp", "phi0"], "--ramp"),
+    ] {
+        let mut all = vec!["analyze", "decay", "-o", "bad.csv"];
+        all.extend_from_slice(&args);
+        let o = run(p, &all);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{all:?}: {err}");
+        assert!(
+            err.contains(flag) && err.trim().lines().count() == 1,
+            "{err}"
+        );
+        assert!(!p.join("bad.csv").exists());
+    }
+}

@@ -7,11 +7,13 @@
 //! - [`gap`]: the internal-resonance gap, eq. (gap), and ν from a measured gap;
 //! - [`periodic`]: exact periodic orbits by shooting and continuation;
 //! - [`attractors`]: a sweep's settled states clustered into attractors, with their basins;
+//! - [`decay`]: closed-loop decay rates of settled states after a small kick (the CPU twin, f64);
 //! - [`continuation`], [`family`], [`dual`], [`ode`]: the machinery they share.
 
 pub mod attractors;
 pub mod backbone;
 pub mod continuation;
+pub mod decay;
 pub mod dual;
 pub mod family;
 pub mod gap;

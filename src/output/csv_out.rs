@@ -29,6 +29,18 @@ pub fn header() -> Vec<&'static str> {
         .collect()
 }
 
+/// The 13 input cells of a row: each value in the shortest form that reads back exactly, empty
+/// where the model lacks the input.
+pub fn input_cells(model: Model, inp: &Inputs) -> impl Iterator<Item = String> + '_ {
+    Input::ALL.iter().enumerate().map(move |(k, i)| {
+        if model.uses(*i) {
+            format!("{}", inp[k])
+        } else {
+            String::new()
+        }
+    })
+}
+
 /// Streams rows to a file (atomically) or to stdout.
 pub struct CsvSink {
     model: Model,
@@ -59,13 +71,7 @@ impl CsvSink {
         let mut rec: Vec<String> = Vec::with_capacity(21);
         for (inp, o) in inputs.iter().zip(obs) {
             rec.clear();
-            for (k, i) in Input::ALL.iter().enumerate() {
-                rec.push(if self.model.uses(*i) {
-                    format!("{}", inp[k])
-                } else {
-                    String::new()
-                });
-            }
+            rec.extend(input_cells(self.model, inp));
             let num = |v: f64| {
                 if v.is_finite() {
                     format!("{v:.9e}")
