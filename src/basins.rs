@@ -314,16 +314,8 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
         })
         .collect();
     if !a.quiet {
-        let mut per_group = vec![0usize; t.groups.len()];
-        for b in c.basins.iter().filter(|b| b.kind == Kind::Periodic) {
-            per_group[b.group] += 1;
-        }
-        let unsettled: usize = c
-            .basins
-            .iter()
-            .filter(|b| b.kind != Kind::Periodic)
-            .map(|b| b.count)
-            .sum();
+        let per_group = c.attractors_per_group(t.groups.len());
+        let unsettled = c.not_settled();
         eprintln!(
             "duffsweep analyze: {} trajectories, {} parameter sets, {} attractors ({} sets with \
              several), {unsettled} trajectories not settled",
@@ -535,10 +527,7 @@ fn draw_diagram(
     };
     // Attractors per parameter set: where there is one, black; where several coexist, one
     // colour per rank, so the multistable windows stand out.
-    let mut per_group = vec![0usize; t.groups.len()];
-    for b in c.basins.iter().filter(|b| b.kind == Kind::Periodic) {
-        per_group[b.group] += 1;
-    }
+    let per_group = c.attractors_per_group(t.groups.len());
     for &(q, label) in coords {
         let pick = |single: bool, id: usize| -> Vec<(f64, f64)> {
             c.basins
@@ -583,12 +572,7 @@ fn draw_diagram(
             ..Default::default()
         });
     }
-    let unsettled: usize = c
-        .basins
-        .iter()
-        .filter(|b| b.kind != Kind::Periodic)
-        .map(|b| b.count)
-        .sum();
+    let unsettled = c.not_settled();
     let fixed: Vec<String> = (0..N_PARAMS)
         .filter(|&j| j != k && !t.groups[0][j].is_empty())
         .map(|j| format!("{} = {}", Input::ALL[j].column(), short(&t.groups[0][j])))

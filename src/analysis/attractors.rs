@@ -86,6 +86,25 @@ pub struct Classification {
     pub labels: Vec<usize>,
 }
 
+impl Classification {
+    /// Number of periodic attractors of each of `groups` parameter sets.
+    pub fn attractors_per_group(&self, groups: usize) -> Vec<usize> {
+        let mut n = vec![0usize; groups];
+        for b in self.basins.iter().filter(|b| b.kind == Kind::Periodic) {
+            n[b.group] += 1;
+        }
+        n
+    }
+    /// Trajectories that did not settle on a periodic state (all groups).
+    pub fn not_settled(&self) -> usize {
+        self.basins
+            .iter()
+            .filter(|b| b.kind != Kind::Periodic)
+            .map(|b| b.count)
+            .sum()
+    }
+}
+
 fn find(parent: &mut [usize], mut i: usize) -> usize {
     while parent[i] != i {
         parent[i] = parent[parent[i]];
