@@ -60,8 +60,18 @@ struct Table {
     /// them in the shortest form that reads back exactly, so printing them again with `{}`
     /// gives the same text).
     ics: Vec<[f64; 4]>,
-    /// Each row's values of the two map columns, when a map is drawn.
-    map_xy: Vec<(f64, f64)>,
+}
+
+impl Table {
+    /// Row `r`'s value of input `k` (`Input::ALL` order): its initial condition, or its
+    /// parameter set's value (NaN where empty).
+    fn value(&self, r: usize, k: usize) -> f64 {
+        if k >= N_PARAMS {
+            self.ics[r][k - N_PARAMS]
+        } else {
+            cell_num(&self.groups[self.outcomes[r].group][k])
+        }
+    }
 }
 
 fn bad(path: &Path, why: impl ToString) -> Error {
@@ -77,7 +87,7 @@ fn cell_num(s: &str) -> f64 {
     }
 }
 
-fn read(path: &Path, map: Option<(usize, usize)>) -> Result<Table> {
+fn read(path: &Path) -> Result<Table> {
     let mut r =
         csv::Reader::from_path(path).map_err(|e| bad(path, format!("cannot be read ({e})")))?;
     let h = r
@@ -108,7 +118,6 @@ fn read(path: &Path, map: Option<(usize, usize)>) -> Result<Table> {
         groups: Vec::new(),
         outcomes: Vec::new(),
         ics: Vec::new(),
-        map_xy: Vec::new(),
     };
     let mut index: HashMap<Vec<String>, usize> = HashMap::new();
     for (row, rec) in r.records().enumerate() {
@@ -153,10 +162,6 @@ fn read(path: &Path, map: Option<(usize, usize)>) -> Result<Table> {
         });
         t.ics
             .push([9, 10, 11, 12].map(|k| cell_num(get(t.inputs[k]))));
-        if let Some((a, b)) = map {
-            t.map_xy
-                .push((cell_num(get(t.inputs[a])), cell_num(get(t.inputs[b]))));
-        }
     }
     if t.outcomes.is_empty() {
         return Err(bad(path, "has no rows"));
@@ -243,9 +248,9 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
     } else {
         map_columns(a)?
     };
+    let t = read(&a.input)?;
     if map == Some((usize::MAX, usize::MAX)) {
-        // Default map: find the varying initial conditions with a first read.
-        let t = read(&a.input, None)?;
+        // Default map: the varying initial conditions.
         let varying: Vec<usize> = (9..13)
             .filter(|&k| {
                 let first = t.ics[0][k - 9];
@@ -265,7 +270,6 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
         }
         map = Some((varying[0], varying[1]));
     }
-    let t = read(&a.input, map)?;
     let c = classify(&t.outcomes, t.groups.len(), tol);
     if let (Some(stem), Some((i, j))) = (&a.plot, map) {
         if t.groups.len() > MAX_PANELS {
@@ -401,13 +405,16 @@ fn draw_map(
     let differs: Vec<usize> = (0..N_PARAMS)
         .filter(|&k| t.groups.iter().any(|g| g[k] != t.groups[0][k]))
         .collect();
+    let xy: Vec<(f64, f64)> = (0..t.outcomes.len())
+        .map(|r| (t.value(r, i), t.value(r, j)))
+        .collect();
     let mut panels = Vec::new();
     for (g, key) in t.groups.iter().enumerate() {
         let rows: Vec<usize> = (0..t.outcomes.len())
             .filter(|&r| t.outcomes[r].group == g)
             .collect();
-        let dx = spacing(rows.iter().map(|&r| t.map_xy[r].0).collect());
-        let dy = spacing(rows.iter().map(|&r| t.map_xy[r].1).collect());
+        let dx = spacing(rows.iter().map(|&r| xy[r].0).collect());
+        let dy = spacing(rows.iter().map(|&r| xy[r].1).collect());
         let mut series = Vec::new();
         for b in c.basins.iter().filter(|b| b.group == g) {
             let pts: Vec<(f64, f64)> = rows
@@ -416,7 +423,7 @@ fn draw_map(
                     let o = &t.outcomes[r];
                     o.kind == b.kind && (b.kind != Kind::Periodic || c.labels[r] == b.id)
                 })
-                .map(|&r| t.map_xy[r])
+                .map(|&r| xy[r])
                 .collect();
             let (label, colour) = if b.kind == Kind::Periodic {
                 let mut l = format!("{}: Ω = {:.4}, A = {:.4}", b.id, b.mean[0], b.mean[1]);
@@ -438,7 +445,7 @@ fn draw_map(
             (f64::INFINITY, f64::NEG_INFINITY),
         );
         for &r in &rows {
-            let (x, y) = t.map_xy[r];
+            let (x, y) = xy[r];
             if x.is_finite() && y.is_finite() {
                 xs = (xs.0.min(x), xs.1.max(x));
                 ys = (ys.0.min(y), ys.1.max(y));
@@ -470,20 +477,10 @@ fn draw_map(
             ..Default::default()
         });
     }
-    let same: Vec<String> = (0..N_PARAMS)
-        .filter(|k| !differs.contains(k) && !t.groups[0][*k].is_empty())
-        .map(|k| format!("{} = {}", Input::ALL[k].column(), short(&t.groups[0][k])))
-        .collect();
     let cols = panels.len().clamp(1, 2);
     let fig = Figure {
-        title: format!(
-            "Basins of attraction: {} (tol {tol:e})",
-            input
-                .file_name()
-                .map(|f| f.to_string_lossy().into_owned())
-                .unwrap_or_default()
-        ),
-        params: same.join(", "),
+        title: format!("Basins of attraction: {} (tol {tol:e})", file_label(input)),
+        params: params_line(t, &differs),
         panels,
         cols,
         panel_size: (720, 620),
@@ -573,26 +570,37 @@ fn draw_diagram(
         });
     }
     let unsettled = c.not_settled();
-    let fixed: Vec<String> = (0..N_PARAMS)
-        .filter(|&j| j != k && !t.groups[0][j].is_empty())
-        .map(|j| format!("{} = {}", Input::ALL[j].column(), short(&t.groups[0][j])))
-        .collect();
     let fig = Figure {
         title: format!(
             "Attractors against {name}: {} (tol {tol:e}; {} of {} trajectories not settled)",
-            input
-                .file_name()
-                .map(|f| f.to_string_lossy().into_owned())
-                .unwrap_or_default(),
+            file_label(input),
             unsettled,
             t.outcomes.len()
         ),
-        params: fixed.join(", "),
+        params: params_line(t, &[k]),
         cols: panels.len(),
         panels,
         panel_size: (560, 480),
     };
     render(&fig, stem)
+}
+
+/// The file's name for a figure title.
+fn file_label(input: &Path) -> String {
+    input
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// The figure's parameter line: the parameters every set shares (all but `skip`), as
+/// `name = value`.
+fn params_line(t: &Table, skip: &[usize]) -> String {
+    (0..N_PARAMS)
+        .filter(|k| !skip.contains(k) && !t.groups[0][*k].is_empty())
+        .map(|k| format!("{} = {}", Input::ALL[k].column(), short(&t.groups[0][k])))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// A parameter cell shortened for a title (6 decimals, trailing zeros dropped).
