@@ -130,6 +130,24 @@ fn toml_text(key: &str, v: &toml::Value, bad: &dyn Fn(&str, String) -> Error) ->
     }
 }
 
+/// A choice (`method`, `precision`, `backend`) from a TOML string, by the same names the
+/// command line takes.
+fn value_enum<T: clap::ValueEnum>(
+    key: &str,
+    v: &toml::Value,
+    bad: &dyn Fn(&str, String) -> Error,
+) -> Result<T> {
+    let names: Vec<String> = T::value_variants()
+        .iter()
+        .filter_map(|x| x.to_possible_value().map(|p| p.get_name().to_string()))
+        .collect();
+    match v {
+        toml::Value::String(s) => T::from_str(s, false).ok(),
+        _ => None,
+    }
+    .ok_or_else(|| bad(key, format!("must be one of {}", names.join(", "))))
+}
+
 impl SweepInputs {
     /// These inputs with the gaps filled from `config_file`, if one is given: every key must be
     /// one of [`CONFIG_KEYS`], and a value the command line also gives is the command line's.
@@ -192,28 +210,9 @@ impl SweepInputs {
                             .find(|x| x.name() == m);
                     }
                 }
-                "method" => {
-                    let m = choice(&["rk4", "rk2"])?;
-                    out.method =
-                        out.method
-                            .or(Some(if m == "rk4" { Method::Rk4 } else { Method::Rk2 }));
-                }
-                "precision" => {
-                    let m = choice(&["f32", "f64"])?;
-                    out.precision = out.precision.or(Some(if m == "f32" {
-                        Precision::F32
-                    } else {
-                        Precision::F64
-                    }));
-                }
-                "backend" => {
-                    let m = choice(&["auto", "gpu", "cpu"])?;
-                    out.backend = out.backend.or(Some(match m.as_str() {
-                        "gpu" => BackendChoice::Gpu,
-                        "cpu" => BackendChoice::Cpu,
-                        _ => BackendChoice::Auto,
-                    }));
-                }
+                "method" => out.method = out.method.or(Some(value_enum(raw, v, &bad)?)),
+                "precision" => out.precision = out.precision.or(Some(value_enum(raw, v, &bad)?)),
+                "backend" => out.backend = out.backend.or(Some(value_enum(raw, v, &bad)?)),
                 "output" | "meta" | "points" => {
                     let toml::Value::String(p) = v else {
                         return Err(bad(raw, "must be a path (a string)".into()));
