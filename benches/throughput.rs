@@ -1,11 +1,11 @@
 //! Criterion benchmark of trajectory-steps per second; the bodies are the library's
-//! (`duffsweep::bench`), which `duffsweep bench` also runs for results/bench.md.
+//! (`duffsweep::engine::bench`), which `duffsweep bench` also runs for results/bench.md.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use duffsweep::backend::Engine;
-use duffsweep::bench::{bench_config, measure};
 use duffsweep::config::Precision;
-use duffsweep::cpu::Simd;
+use duffsweep::engine::backend::Engine;
+use duffsweep::engine::bench::{bench_config, measure};
+use duffsweep::engine::cpu::Simd;
 use duffsweep::models::Model;
 
 fn cpu(c: &mut Criterion) {

@@ -2,19 +2,13 @@
 //! (2 for bad input, 1 for failures while running).
 
 use clap::Parser;
-use duffsweep::cli::{Cli, Command};
+use duffsweep::app::cli::Cli;
 use duffsweep::error::Error;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let res = match cli.command {
-        Command::Sweep(a) => duffsweep::app::sweep(&a.inputs()),
-        Command::Info => duffsweep::app::info(),
-        Command::Bench(b) => duffsweep::app::bench(&b),
-        Command::Analyze(a) => duffsweep::analyze::run(&a),
-        Command::Reproduce(r) => duffsweep::app::reproduce(&r),
-    };
+    let res = duffsweep::app::run(&cli.command);
     match res {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

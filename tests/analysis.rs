@@ -3,13 +3,13 @@
 //! integrator, the weakly nonlinear limit.
 
 use duffsweep::analysis::backbone;
-use duffsweep::analysis::decay::decay_of;
 use duffsweep::analysis::gap;
 use duffsweep::analysis::hb::{self, ForcedParams, PhaseParams};
 use duffsweep::analysis::multiple_scales::SlowFlow;
 use duffsweep::analysis::periodic::{self, OrbitModel, OrbitParams};
+use duffsweep::engine::decay::decay_of;
+use duffsweep::engine::grid::inputs_at;
 use duffsweep::models::{Input, Model};
-use duffsweep::sweep::grid::inputs_at;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 
@@ -539,18 +539,16 @@ fn closed_loop_decay_rates_match_floquet_and_the_weakly_nonlinear_limit() {
         let mu = r.orbit.floquet.iter().map(|m| m.norm()).fold(0.0, f64::max);
         let floquet = mu.ln() / (2.0 * PI / 0.4);
         let y = r.orbit.y0;
-        let cfg = common::config(
-            Model::Forced,
-            &[
-                (Input::F0, "10"),
-                (Input::OmegaDrive, "0.4"),
-                (Input::X0, &format!("{}", y[0])),
-                (Input::V0, &format!("{}", y[1])),
-            ],
-            0.01,
-            600.0,
-            300.0,
-        );
+        let cfg = duffsweep::config::SweepBuilder::new(Model::Forced)
+            .value(Input::F0, 10.0)
+            .value(Input::OmegaDrive, 0.4)
+            .value(Input::X0, y[0])
+            .value(Input::V0, y[1])
+            .dt(0.01)
+            .t_end(600.0)
+            .t_measure(300.0)
+            .build()
+            .unwrap();
         let d = decay_of(&cfg, &inputs_at(&cfg, 0), 1e-6, 3000.0);
         assert!(
             (d.rate - floquet).abs() < 0.02 * floquet.abs(),
@@ -561,18 +559,14 @@ fn closed_loop_decay_rates_match_floquet_and_the_weakly_nonlinear_limit() {
     // Self-sustained, weakly nonlinear (Q⁻¹ = 0.01, β̃ = 1e-4, f0 = 0.01): the amplitude relaxes
     // at Q⁻¹/2, dA/dt = −(Q⁻¹/2)A + (f0/2) sin φ0.
     let cfg = {
-        let inp = duffsweep::config::SweepInputs {
-            ranges: vec![
-                (Input::Phi0, Some("0.3pi,0.5pi,0.7pi".into())),
-                (Input::QInv, Some("0.01".into())),
-                (Input::F0, Some("0.01".into())),
-            ],
-            beta_tilde: Some("1e-4".into()),
-            t_end: Some("3000".into()),
-            quiet: true,
-            ..Default::default()
-        };
-        duffsweep::config::SweepConfig::from_inputs(&inp).unwrap()
+        duffsweep::config::SweepBuilder::new(Model::SelfSustained)
+            .values(Input::Phi0, [0.3 * PI, 0.5 * PI, 0.7 * PI])
+            .value(Input::QInv, 0.01)
+            .value(Input::F0, 0.01)
+            .beta_tilde([1e-4])
+            .t_end(3000.0)
+            .build()
+            .unwrap()
     };
     for i in 0..3 {
         let d = decay_of(&cfg, &inputs_at(&cfg, i), 1e-6, 4000.0);
@@ -581,12 +575,10 @@ fn closed_loop_decay_rates_match_floquet_and_the_weakly_nonlinear_limit() {
     // Fig. 2 set: every state stable (the paper's claim), the slowest at φ0 = 0.01π (λ ≈ −8e-4,
     // the slow settling the README describes).
     let cfg = {
-        let inp = duffsweep::config::SweepInputs {
-            ranges: vec![(Input::Phi0, Some("0.01pi,0.5pi,0.99pi".into()))],
-            quiet: true,
-            ..Default::default()
-        };
-        duffsweep::config::SweepConfig::from_inputs(&inp).unwrap()
+        duffsweep::config::SweepBuilder::new(Model::SelfSustained)
+            .values(Input::Phi0, [0.01 * PI, 0.5 * PI, 0.99 * PI])
+            .build()
+            .unwrap()
     };
     let rates: Vec<f64> = (0..3)
         .map(|i| decay_of(&cfg, &inputs_at(&cfg, i), 1e-6, 6000.0).rate)
@@ -617,19 +609,17 @@ fn next_to_a_fold_the_inferred_stable_island_is_unstable_under_the_closed_loop()
         island.orbit
     );
     let y = island.orbit.y0;
-    let cfg = common::config(
-        Model::Coupled,
-        &[
-            (Input::Phi0, "0.626"),
-            (Input::X0, &format!("{}", y[0])),
-            (Input::V0, &format!("{}", y[1])),
-            (Input::X2_0, &format!("{}", y[2])),
-            (Input::V2_0, &format!("{}", y[3])),
-        ],
-        0.01,
-        300.0,
-        50.0,
-    );
+    let cfg = duffsweep::config::SweepBuilder::new(Model::Coupled)
+        .value(Input::Phi0, 0.626)
+        .value(Input::X0, y[0])
+        .value(Input::V0, y[1])
+        .value(Input::X2_0, y[2])
+        .value(Input::V2_0, y[3])
+        .dt(0.01)
+        .t_end(300.0)
+        .t_measure(50.0)
+        .build()
+        .unwrap();
     let d = decay_of(&cfg, &inputs_at(&cfg, 0), 1e-6, 3000.0);
     assert!(d.rate > 3e-4, "{d:?}");
 }

@@ -228,7 +228,7 @@ fn bistable_forced_duffing_has_two_basins_on_the_stable_orbits() {
         );
     }
     assert_eq!(
-        duffsweep::plot::png_size(&p.join("map.png")),
+        duffsweep::output::plot::png_size(&p.join("map.png")),
         Some((720, 690))
     );
 }
@@ -393,7 +393,7 @@ fn bifurcation_diagram_shows_the_bistable_band_between_the_folds() {
         }
     }
     assert_eq!(
-        duffsweep::plot::png_size(&p.join("bif.png")),
+        duffsweep::output::plot::png_size(&p.join("bif.png")),
         Some((1120, 550))
     );
     // A diagram needs --plot, no --map, a parameter column, and one parameter varying.

@@ -2,8 +2,8 @@
 //! sidecar, stdout output, and every bad-input case (one sentence naming the flag, exit code 2,
 //! no output file, no temporary left behind). Plus property tests of RANGE parsing.
 
-use duffsweep::output::csv_out::header;
-use duffsweep::sweep::range::parse_range;
+use duffsweep::app::rows::header;
+use duffsweep::config::range::parse_range;
 use proptest::prelude::*;
 use std::path::Path;
 use std::process::Command;

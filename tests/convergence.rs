@@ -1,7 +1,8 @@
 //! Convergence order of the integrators (forced model, f64): halving dt cuts the RK4 error about
 //! 16× and the RK2 (midpoint) error about 4×, measured against a run with dt/64 at T = 20.
 
-use duffsweep::kernels::ensemble::{init_traj, run_steps, Sim};
+use duffsweep::engine::setup::init_traj;
+use duffsweep::kernels::ensemble::{run_steps, Sim};
 use duffsweep::kernels::rhs::TrajParams;
 use duffsweep::layout::{METHOD_RK2, METHOD_RK4, MODEL_FORCED};
 

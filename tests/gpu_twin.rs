@@ -13,10 +13,11 @@ mod common;
 
 use common::{assert_close, config, gpu_or_skip};
 use duffsweep::config::{Method, SweepConfig};
-use duffsweep::cpu;
+use duffsweep::engine::cpu;
+use duffsweep::engine::grid::chunk_inputs;
+use duffsweep::engine::observables::{Observables, Status};
+use duffsweep::engine::setup;
 use duffsweep::models::{Input, Model};
-use duffsweep::observables::{Observables, Status};
-use duffsweep::sweep::grid::chunk_inputs;
 
 fn cases() -> Vec<(&'static str, SweepConfig)> {
     let ss = config(
@@ -302,9 +303,9 @@ fn integration_only_steps_equal_full_steps_before_the_fit_starts() {
         60.0,
     );
     for inp in chunk_inputs(&cfg, 0, cfg.n_trajectories()) {
-        let sim = cpu::sim_for::<f64>(&cfg);
-        let p = duffsweep::sweep::grid::traj_params::<f64>(&inp);
-        let mut a = cpu::init_one::<f64>(&cfg, &inp);
+        let sim = setup::sim_for::<f64>(&cfg);
+        let p = duffsweep::engine::grid::traj_params::<f64>(&inp);
+        let mut a = setup::init_one::<f64>(&cfg, &inp);
         let mut b = a.clone();
         let until = a.fit_from;
         assert!(until > 1000);
@@ -359,9 +360,9 @@ fn free_steps_equal_advance_step_by_step() {
     ];
     for cfg in &cases {
         for inp in chunk_inputs(cfg, 0, cfg.n_trajectories()) {
-            let sim = cpu::sim_for::<f64>(cfg);
-            let p = duffsweep::sweep::grid::traj_params::<f64>(&inp);
-            let mut a = cpu::init_one::<f64>(cfg, &inp);
+            let sim = setup::sim_for::<f64>(cfg);
+            let p = duffsweep::engine::grid::traj_params::<f64>(&inp);
+            let mut a = setup::init_one::<f64>(cfg, &inp);
             let mut b = a.clone();
             // In uneven chunks, as the GPU dispatches do.
             let mut done = 0;
@@ -391,47 +392,37 @@ fn a_ramp_on_the_gpu_matches_the_cpu_twin() {
     let Some(gpu) = gpu_or_skip("a_ramp_on_the_gpu") else {
         return;
     };
-    let mk = |model: Model, ranges: Vec<(Input, &str)>, ramp: &str, t_end: &str| {
-        let inp = duffsweep::config::SweepInputs {
-            model: Some(model),
-            ranges: ranges
-                .into_iter()
-                .map(|(i, s)| (i, Some(s.to_string())))
-                .collect(),
-            t_end: Some(t_end.into()),
-            t_measure: Some("60".into()),
-            quiet: true,
-            ramp: Some(ramp.into()),
-            ..Default::default()
-        };
-        SweepConfig::from_inputs(&inp).unwrap()
-    };
+    use duffsweep::config::SweepBuilder;
     let cases = [
         (
             "forced ramp",
-            mk(
-                Model::Forced,
-                vec![(Input::OmegaDrive, "1.7:2.1:5"), (Input::X0, "1,2")],
-                "omega",
-                "300",
-            ),
+            SweepBuilder::new(Model::Forced)
+                .linspace(Input::OmegaDrive, 1.7, 2.1, 5)
+                .values(Input::X0, [1.0, 2.0])
+                .ramp(Input::OmegaDrive, false)
+                .t_end(300.0)
+                .t_measure(60.0)
+                .build()
+                .unwrap(),
         ),
         (
             "coupled ramp",
-            mk(
-                Model::Coupled,
-                vec![(Input::Phi0, "0.2,0.3,0.4"), (Input::Q2Inv, "0.0023077")],
-                "phi0",
-                "1500",
-            ),
+            SweepBuilder::new(Model::Coupled)
+                .values(Input::Phi0, [0.2, 0.3, 0.4])
+                .value(Input::Q2Inv, 0.0023077)
+                .ramp(Input::Phi0, false)
+                .t_end(1500.0)
+                .t_measure(60.0)
+                .build()
+                .unwrap(),
         ),
     ];
-    let mut g = duffsweep::backend::Engine::Gpu(Box::new(gpu));
+    let mut g = duffsweep::engine::backend::Engine::Gpu(Box::new(gpu));
     for (name, cfg) in cases {
-        let mut c = duffsweep::backend::Engine::Cpu(cfg.precision, cpu::Simd::detect());
-        let run = |e: &mut duffsweep::backend::Engine| {
+        let mut c = duffsweep::engine::backend::Engine::Cpu(cfg.precision, cpu::Simd::detect());
+        let run = |e: &mut duffsweep::engine::backend::Engine| {
             let mut out = Vec::new();
-            duffsweep::sweep::run_sweep(&cfg, e, |_, o| {
+            duffsweep::engine::sweep::run_sweep(&cfg, e, |_, o| {
                 out.extend_from_slice(o);
                 Ok(())
             })

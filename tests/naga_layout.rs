@@ -4,7 +4,7 @@
 //! (none for f32; SHADER_F64, naga's FLOAT64, for f64).
 
 use duffsweep::config::Precision;
-use duffsweep::gpu::ensemble::ensemble_bindings;
+use duffsweep::engine::gpu::ensemble::ensemble_bindings;
 use duffsweep::kernels::ensemble::Traj;
 use duffsweep::layout::*;
 use duffsweep::shaders;

@@ -4,7 +4,8 @@
 //! harmonics up to and beyond NFIT, the quadrature's order, tracking of a frequency step, and
 //! x ≡ 0.
 
-use duffsweep::kernels::ensemble::{init_traj, sample_clock, Sim, Traj};
+use duffsweep::engine::setup::init_traj;
+use duffsweep::kernels::ensemble::{sample_clock, Sim, Traj};
 use duffsweep::kernels::phase_fit::{hermite, wrap_pi, TWO_PI};
 use duffsweep::kernels::rhs::TrajParams;
 use duffsweep::kernels::stepper::{advance_phasor, Mech};

@@ -12,24 +12,23 @@ mod common;
 
 use common::config;
 use duffsweep::analysis::hb;
-use duffsweep::config::{SweepConfig, SweepInputs};
-use duffsweep::cpu;
-use duffsweep::kernels::ensemble::{init_traj, run_steps};
+use duffsweep::config::{SweepBuilder, SweepConfig};
+use duffsweep::engine::cpu;
+use duffsweep::engine::grid::{chunk_inputs, traj_params};
+use duffsweep::engine::observables::{observe, Status};
+use duffsweep::engine::setup::{self, init_traj};
+use duffsweep::kernels::ensemble::run_steps;
 use duffsweep::layout::MODEL_FORCED;
 use duffsweep::models::{Input, Model};
-use duffsweep::observables::{observe, Status};
-use duffsweep::sweep::grid::{chunk_inputs, traj_params};
 use std::f64::consts::PI;
 
 #[test]
 fn fig2_every_phi0_settles_on_its_phase_lag_from_rest_and_from_x0_5() {
-    let inp = SweepInputs {
-        ranges: vec![(Input::X0, Some("0,5".into()))],
-        precision: Some(duffsweep::config::Precision::F64),
-        quiet: true,
-        ..Default::default()
-    };
-    let cfg = SweepConfig::from_inputs(&inp).unwrap();
+    let cfg = SweepBuilder::new(Model::SelfSustained)
+        .values(Input::X0, [0.0, 5.0])
+        .precision(duffsweep::config::Precision::F64)
+        .build()
+        .unwrap();
     assert_eq!(cfg.n_trajectories(), 198);
     let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
     let obs = cpu::run_chunk::<f64>(&cfg, &inputs);
@@ -61,7 +60,7 @@ fn forced_from(
     omega: f64,
     t_end: f64,
     t_measure: f64,
-) -> duffsweep::observables::Observables {
+) -> duffsweep::engine::observables::Observables {
     let fcfg = config(
         Model::Forced,
         &[(Input::OmegaDrive, &format!("{omega}"))],
@@ -71,7 +70,7 @@ fn forced_from(
     );
     let finp = chunk_inputs(&fcfg, 0, 1)[0];
     let p = traj_params::<f64>(&finp);
-    let sim = cpu::sim_for::<f64>(&fcfg);
+    let sim = setup::sim_for::<f64>(&fcfg);
     assert_eq!(sim.model, MODEL_FORCED);
     let mut tf = init_traj(&p, &sim, ts.x, ts.v, 0.0, 0.0);
     tf.cd = ts.cd;
@@ -129,20 +128,16 @@ fn forced_run_at_the_measured_frequency_stays_on_the_self_sustained_orbit() {
 fn weakly_nonlinear_limit_matches_harmonic_balance() {
     let (q_inv, beta_tilde, f0) = (0.01, 1e-4, 0.01);
     let cfg = {
-        let inp = SweepInputs {
-            ranges: vec![
-                (Input::Phi0, Some("0.1pi:0.9pi:9".into())),
-                (Input::QInv, Some(format!("{q_inv}"))),
-                (Input::F0, Some(format!("{f0}"))),
-            ],
-            beta_tilde: Some(format!("{beta_tilde}")),
-            t_end: Some("4000".into()),
-            t_measure: Some("200".into()),
-            precision: Some(duffsweep::config::Precision::F64),
-            quiet: true,
-            ..Default::default()
-        };
-        SweepConfig::from_inputs(&inp).unwrap()
+        SweepBuilder::new(Model::SelfSustained)
+            .linspace(Input::Phi0, 0.1 * PI, 0.9 * PI, 9)
+            .value(Input::QInv, q_inv)
+            .value(Input::F0, f0)
+            .beta_tilde([beta_tilde])
+            .t_end(4000.0)
+            .t_measure(200.0)
+            .precision(duffsweep::config::Precision::F64)
+            .build()
+            .unwrap()
     };
     let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
     let obs = cpu::run_chunk::<f64>(&cfg, &inputs);
@@ -222,7 +217,7 @@ fn slow_settling_is_unsettled_and_chaotic_forcing_is_irregular() {
 
 #[test]
 fn backbone_start_solves_its_equation() {
-    use duffsweep::kernels::ensemble::backbone_start;
+    use duffsweep::engine::setup::backbone_start;
     assert_eq!(backbone_start(0.1f64, 0.0, 0.0, 10.0), 1.0);
     for &(beta, x0, v0) in &[(0.1f64, 1.0, 0.0), (0.005, 13.5, 4.0), (0.1333, 5.0, -3.0)] {
         let w = backbone_start(beta, x0, v0, 10.0);
@@ -280,9 +275,9 @@ fn started_on_a_fig4_plateau_orbit_the_closed_loop_stays_there() {
             400.0,
         );
         let inputs = chunk_inputs(&cfg, 0, 1);
-        let sim = cpu::sim_for::<f64>(&cfg);
+        let sim = setup::sim_for::<f64>(&cfg);
         let p = traj_params::<f64>(&inputs[0]);
-        let mut t = cpu::init_one::<f64>(&cfg, &inputs[0]);
+        let mut t = setup::init_one::<f64>(&cfg, &inputs[0]);
         assert!(
             (t.omega_hat - orb.frequency).abs() < 0.05,
             "Ω̂(0) = {}",
@@ -315,25 +310,21 @@ fn started_on_a_fig4_plateau_orbit_the_closed_loop_stays_there() {
     }
 }
 
-fn ramp_config(omega: &str, down: bool) -> SweepConfig {
-    let inp = SweepInputs {
-        model: Some(Model::Forced),
-        ranges: vec![(Input::OmegaDrive, Some(omega.into()))],
-        t_end: Some("300".into()),
-        t_measure: Some("60".into()),
-        precision: Some(duffsweep::config::Precision::F64),
-        quiet: true,
-        ramp: Some("omega".into()),
-        ramp_down: down,
-        ..Default::default()
-    };
-    SweepConfig::from_inputs(&inp).unwrap()
+fn ramp_config(omega: &[f64], down: bool) -> SweepConfig {
+    SweepBuilder::new(Model::Forced)
+        .values(Input::OmegaDrive, omega)
+        .t_end(300.0)
+        .t_measure(60.0)
+        .precision(duffsweep::config::Precision::F64)
+        .ramp(Input::OmegaDrive, down)
+        .build()
+        .unwrap()
 }
 
-fn run_all(cfg: &SweepConfig) -> Vec<duffsweep::observables::Observables> {
-    let mut e = duffsweep::backend::Engine::Cpu(cfg.precision, cpu::Simd::detect());
+fn run_all(cfg: &SweepConfig) -> Vec<duffsweep::engine::observables::Observables> {
+    let mut e = duffsweep::engine::backend::Engine::Cpu(cfg.precision, cpu::Simd::detect());
     let mut out = Vec::new();
-    duffsweep::sweep::run_sweep(cfg, &mut e, |_, o| {
+    duffsweep::engine::sweep::run_sweep(cfg, &mut e, |_, o| {
         out.extend_from_slice(o);
         Ok(())
     })
@@ -349,7 +340,7 @@ fn ramps_trace_the_forced_hysteresis_loop_on_the_exact_orbits() {
     // past the lower fold. Inside the band both ramps sit on the exact orbits (largest and
     // smallest amplitude) to 1e-5; a plain sweep from x0 = 1 reaches only one of them.
     use duffsweep::analysis::periodic::{self, OrbitModel, OrbitParams};
-    let grid = "1:2.5:16";
+    let grid = &duffsweep::config::range::linspace(1.0, 2.5, 16);
     let up = run_all(&ramp_config(grid, false));
     let down = run_all(&ramp_config(grid, true));
     let omegas: Vec<f64> = (0..16).map(|k| 1.0 + 0.1 * k as f64).collect();

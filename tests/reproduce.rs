@@ -1,7 +1,7 @@
 //! `duffsweep reproduce all --quick`: every figure's files exist with the documented columns and
 //! sizes, and every check in fig-check.csv passes (the same checks as the committed full run).
 
-use duffsweep::plot::png_size;
+use duffsweep::output::plot::png_size;
 use std::path::Path;
 use std::process::Command;
 

@@ -13,7 +13,6 @@
 pub mod attractors;
 pub mod backbone;
 pub mod continuation;
-pub mod decay;
 pub mod dual;
 pub mod family;
 pub mod gap;

@@ -3,6 +3,7 @@
 
 pub mod csv_out;
 pub mod meta;
+pub mod plot;
 pub mod table;
 
 use crate::error::{Error, Result};

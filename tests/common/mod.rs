@@ -6,8 +6,9 @@
 // `!(x <= y)` also catches NaN, which must count as the worst element.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use duffsweep::config::{SweepConfig, SweepInputs};
-use duffsweep::gpu::{GpuContext, GpuEnsemble};
+use duffsweep::config::range::parse_range;
+use duffsweep::config::{SweepBuilder, SweepConfig};
+use duffsweep::engine::gpu::{GpuContext, GpuEnsemble};
 use duffsweep::models::{Input, Model};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -56,7 +57,7 @@ pub fn gpu_f64_or_skip(test: &str) -> Option<GpuEnsemble> {
     )
 }
 
-/// A validated config from (input, RANGE) pairs and optional times.
+/// A validated config from (input, RANGE as a user would type it) pairs and the times.
 pub fn config(
     model: Model,
     ranges: &[(Input, &str)],
@@ -64,19 +65,16 @@ pub fn config(
     t_end: f64,
     t_measure: f64,
 ) -> SweepConfig {
-    let inp = SweepInputs {
-        model: Some(model),
-        ranges: ranges
-            .iter()
-            .map(|(i, s)| (*i, Some(s.to_string())))
-            .collect(),
-        dt: Some(format!("{dt}")),
-        t_end: Some(format!("{t_end}")),
-        t_measure: Some(format!("{t_measure}")),
-        quiet: true,
-        ..Default::default()
-    };
-    SweepConfig::from_inputs(&inp).expect("valid test config")
+    ranges
+        .iter()
+        .fold(SweepBuilder::new(model), |b, (i, s)| {
+            b.values(*i, parse_range(i.flag(), s).expect("valid test RANGE"))
+        })
+        .dt(dt)
+        .t_end(t_end)
+        .t_measure(t_measure)
+        .build()
+        .expect("valid test config")
 }
 
 /// Folder for artifacts of failed comparisons.

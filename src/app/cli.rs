@@ -1,6 +1,6 @@
 //! Command-line interface: clap derive types only, and their conversion into validated configs.
 
-use crate::config::{BackendChoice, Method, Precision, SweepInputs};
+use crate::config::{BackendChoice, Choice, Given, Method, Precision, SweepInputs};
 use crate::models::{Input, Model};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -32,11 +32,37 @@ pub enum Command {
     Reproduce(ReproduceArgs),
 }
 
+/// Which figures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Which {
+    Fig2,
+    Fig3,
+    Fig4,
+    Fig5,
+    All,
+}
+
+/// The config's choices (`--method`, `--precision`, `--backend`) on the command line, by the
+/// names [`crate::config::Choice`] gives them (the same names a `--config` file takes).
+macro_rules! choice_value_enum {
+    ($($t:ty),*) => {$(
+        impl ValueEnum for $t {
+            fn value_variants<'a>() -> &'a [Self] {
+                <$t as Choice>::ALL
+            }
+            fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+                Some(clap::builder::PossibleValue::new(self.name()))
+            }
+        }
+    )*};
+}
+choice_value_enum!(Method, Precision, BackendChoice);
+
 #[derive(Args, Debug)]
 pub struct ReproduceArgs {
     /// Which figure.
     #[arg(value_enum)]
-    pub which: crate::reproduce::Which,
+    pub which: Which,
     /// Output folder.
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
@@ -385,7 +411,7 @@ pub struct BenchArgs {
 impl SweepArgs {
     /// The raw inputs for `SweepConfig::from_inputs`.
     pub fn inputs(&self) -> SweepInputs {
-        let r = |s: &Option<String>| s.clone();
+        let r = |s: &Option<String>| s.clone().map(Given::Text);
         SweepInputs {
             model: self.model.map(Model::from),
             ranges: vec![

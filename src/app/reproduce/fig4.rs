@@ -8,14 +8,14 @@
 //! whether that state's branch is inferred stable.
 
 use super::fig2::branches_xy;
-use super::{csv, list, rel, Check, Dot, Ensemble, Opts};
+use super::{csv, rel, Check, Dot, Ensemble, Opts};
 use crate::analysis::hb::{self, PhaseParams};
 use crate::analysis::periodic::{self, OrbitModel, OrbitParams, OrbitRow};
-use crate::analyze::{hb_table, periodic_table};
+use crate::app::analyze::{hb_table, periodic_table};
 use crate::error::Result;
 use crate::models::{Input, Model};
+use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
 use crate::output::table::num;
-use crate::plot::{render, Figure, Legend, Panel, Series, Style};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 
@@ -122,7 +122,7 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
     let (h, rows) = periodic_table("phi0", &per);
     csv(&o.out, &format!("{tag}-periodic.csv"), &h, &rows)?;
 
-    let q2 = format!("{:?}", rd.q2_inv);
+    let q2 = vec![rd.q2_inv];
     let mut dots: Vec<(usize, Dot)> = Vec::new();
     for (k, &(_, x0, x20)) in ICS.iter().enumerate() {
         if x0.is_nan() {
@@ -131,12 +131,12 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
                 let d = ens.run(
                     Model::Coupled,
                     &[
-                        (Input::Phi0, format!("{:?}", r.param)),
+                        (Input::Phi0, vec![r.param]),
                         (Input::Q2Inv, q2.clone()),
-                        (Input::X0, format!("{:?}", y[0])),
-                        (Input::V0, format!("{:?}", y[1])),
-                        (Input::X2_0, format!("{:?}", y[2])),
-                        (Input::V2_0, format!("{:?}", y[3])),
+                        (Input::X0, vec![y[0]]),
+                        (Input::V0, vec![y[1]]),
+                        (Input::X2_0, vec![y[2]]),
+                        (Input::V2_0, vec![y[3]]),
                     ],
                 )?;
                 dots.extend(d.into_iter().map(|d| (k, d)));
@@ -146,10 +146,10 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         let d = ens.run(
             Model::Coupled,
             &[
-                (Input::Phi0, list(&all)),
+                (Input::Phi0, all.clone()),
                 (Input::Q2Inv, q2.clone()),
-                (Input::X0, format!("{x0:?}")),
-                (Input::X2_0, format!("{x20:?}")),
+                (Input::X0, vec![x0]),
+                (Input::X2_0, vec![x20]),
             ],
         )?;
         dots.extend(d.into_iter().map(|d| (k, d)));

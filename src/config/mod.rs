@@ -4,30 +4,79 @@
 
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
-use crate::sweep::range::{parse_number, parse_range};
+pub mod range;
+
+pub mod builder;
+
+pub use builder::SweepBuilder;
+pub use range::Given;
 use serde::Serialize;
 use std::path::PathBuf;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     Rk4,
     Rk2,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
     F32,
     F64,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendChoice {
     Auto,
     Gpu,
     Cpu,
+}
+
+/// A closed choice of the configuration, named as the command line and a `--config` file
+/// write it.
+pub trait Choice: Sized + Copy + 'static {
+    /// Every variant, in the order help texts list them.
+    const ALL: &'static [Self];
+    /// The name the command line takes.
+    fn name(self) -> &'static str;
+    /// The variant of `name`, if any.
+    fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.iter().copied().find(|v| v.name() == name)
+    }
+}
+
+impl Choice for Method {
+    const ALL: &'static [Self] = &[Method::Rk4, Method::Rk2];
+    fn name(self) -> &'static str {
+        match self {
+            Method::Rk4 => "rk4",
+            Method::Rk2 => "rk2",
+        }
+    }
+}
+
+impl Choice for Precision {
+    const ALL: &'static [Self] = &[Precision::F32, Precision::F64];
+    fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+}
+
+impl Choice for BackendChoice {
+    const ALL: &'static [Self] = &[BackendChoice::Auto, BackendChoice::Gpu, BackendChoice::Cpu];
+    fn name(self) -> &'static str {
+        match self {
+            BackendChoice::Auto => "auto",
+            BackendChoice::Gpu => "gpu",
+            BackendChoice::Cpu => "cpu",
+        }
+    }
 }
 
 /// Band Ω̂ is clamped to (documented in the README).
@@ -47,13 +96,13 @@ pub const MAX_TRAJECTORIES: usize = 1 << 31;
 #[derive(Clone, Debug, Default)]
 pub struct SweepInputs {
     pub model: Option<Model>,
-    /// One RANGE string per `Input`, in `Input::ALL` order.
-    pub ranges: Vec<(Input, Option<String>)>,
-    pub beta_tilde: Option<String>,
-    pub dt: Option<String>,
-    pub t_end: Option<String>,
-    pub t_measure: Option<String>,
-    pub settle_tol: Option<String>,
+    /// One RANGE (the flag's text, or numbers from [`SweepBuilder`]) per `Input`.
+    pub ranges: Vec<(Input, Option<Given>)>,
+    pub beta_tilde: Option<Given>,
+    pub dt: Option<Given>,
+    pub t_end: Option<Given>,
+    pub t_measure: Option<Given>,
+    pub settle_tol: Option<Given>,
     pub method: Option<Method>,
     pub precision: Option<Precision>,
     pub backend: Option<BackendChoice>,
@@ -132,17 +181,14 @@ fn toml_text(key: &str, v: &toml::Value, bad: &dyn Fn(&str, String) -> Error) ->
 
 /// A choice (`method`, `precision`, `backend`) from a TOML string, by the same names the
 /// command line takes.
-fn value_enum<T: clap::ValueEnum>(
+fn value_enum<T: Choice>(
     key: &str,
     v: &toml::Value,
     bad: &dyn Fn(&str, String) -> Error,
 ) -> Result<T> {
-    let names: Vec<String> = T::value_variants()
-        .iter()
-        .filter_map(|x| x.to_possible_value().map(|p| p.get_name().to_string()))
-        .collect();
+    let names: Vec<&str> = T::ALL.iter().map(|x| x.name()).collect();
     match v {
-        toml::Value::String(s) => T::from_str(s, false).ok(),
+        toml::Value::String(s) => T::from_name(s),
         _ => None,
     }
     .ok_or_else(|| bad(key, format!("must be one of {}", names.join(", "))))
@@ -189,10 +235,10 @@ impl SweepInputs {
                     _ => Err(bad(raw, "must be true or false".into())),
                 }
             };
-            let text = |cur: &Option<String>| -> Result<Option<String>> {
+            let text = |cur: &Option<Given>| -> Result<Option<Given>> {
                 match cur {
                     Some(c) => Ok(Some(c.clone())),
-                    None => toml_text(raw, v, &bad).map(Some),
+                    None => toml_text(raw, v, &bad).map(|t| Some(Given::Text(t))),
                 }
             };
             let choice = |allowed: &[&str]| -> Result<String> {
@@ -228,7 +274,11 @@ impl SweepInputs {
                 }
                 "quiet" => out.quiet = flag(out.quiet)?,
                 "ramp-down" => out.ramp_down = flag(out.ramp_down)?,
-                "ramp" => out.ramp = text(&out.ramp)?,
+                "ramp" => {
+                    if out.ramp.is_none() {
+                        out.ramp = Some(toml_text(raw, v, &bad)?);
+                    }
+                }
                 "beta-tilde" => out.beta_tilde = text(&out.beta_tilde)?,
                 "dt" => out.dt = text(&out.dt)?,
                 "t-end" => out.t_end = text(&out.t_end)?,
@@ -418,10 +468,10 @@ pub struct SweepConfig {
     pub quiet: bool,
 }
 
-fn scalar(flag: &str, s: &Option<String>, default: f64) -> Result<f64> {
+fn scalar(flag: &str, s: &Option<Given>, default: f64) -> Result<f64> {
     match s {
         None => Ok(default),
-        Some(v) => parse_number(flag, v),
+        Some(v) => v.number(flag),
     }
 }
 
@@ -441,7 +491,10 @@ impl SweepConfig {
             if i == Input::Beta && given.is_some() && inp.beta_tilde.is_some() {
                 return Err(Error::invalid(
                     "--beta-tilde",
-                    inp.beta_tilde.as_deref().unwrap_or(""),
+                    inp.beta_tilde
+                        .as_ref()
+                        .map(Given::shown)
+                        .unwrap_or_default(),
                     "give --beta or --beta-tilde, not both",
                 ));
             }
@@ -450,7 +503,7 @@ impl SweepConfig {
                 if let Some(v) = &given {
                     return Err(Error::invalid(
                         i.flag(),
-                        v,
+                        v.shown(),
                         format!("the {} model does not use {}", model.name(), i.flag()),
                     ));
                 }
@@ -459,13 +512,13 @@ impl SweepConfig {
             }
             let vals = if given_tilde {
                 let s = inp.beta_tilde.as_ref().unwrap();
-                parse_range("--beta-tilde", s)?
+                s.values("--beta-tilde")?
                     .into_iter()
                     .map(|bt| bt * 4.0 / 3.0)
                     .collect()
             } else {
-                let s = given.unwrap_or_else(|| model.default_range(i).to_string());
-                parse_range(i.flag(), &s)?
+                let s = given.unwrap_or_else(|| Given::Text(model.default_range(i).to_string()));
+                s.values(i.flag())?
             };
             check_input(i, &vals)?;
             values.push((i.column().to_string(), vals));

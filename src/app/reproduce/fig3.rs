@@ -5,10 +5,10 @@
 use super::{csv, sci, Check, Opts};
 use crate::analysis::hb::{self, PhaseParams};
 use crate::analysis::multiple_scales::SlowFlow;
-use crate::analyze::hb_table;
+use crate::app::analyze::hb_table;
 use crate::error::Result;
+use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
 use crate::output::table::num;
-use crate::plot::{render, Figure, Legend, Panel, Series, Style};
 use std::f64::consts::PI;
 
 const COLORS: [(u8, u8, u8); 8] = [

@@ -11,14 +11,14 @@
 
 use super::GpuContext;
 use crate::config::{Precision, SweepConfig};
-use crate::cpu::{init_one, sim_for};
+use crate::engine::grid::Inputs;
+use crate::engine::observables::{observe, Observables};
+use crate::engine::setup::{init_one, sim_for};
 use crate::error::{Error, Result};
 use crate::kernels::ensemble::Traj;
 use crate::kernels::real::Real;
 use crate::layout::*;
-use crate::observables::{observe, Observables};
 use crate::shaders;
-use crate::sweep::grid::Inputs;
 use std::time::Instant;
 use wgpu::util::DeviceExt;
 

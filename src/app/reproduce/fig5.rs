@@ -7,10 +7,10 @@
 
 use super::{csv, sci, Check, Opts};
 use crate::analysis::{backbone, gap, hb};
-use crate::analyze::hb_table;
+use crate::app::analyze::hb_table;
 use crate::error::Result;
+use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
 use crate::output::table::num;
-use crate::plot::{render, Figure, Legend, Panel, Series, Style};
 use std::f64::consts::PI;
 
 pub fn run(o: &Opts) -> Result<Vec<Check>> {

@@ -3,11 +3,13 @@
 //! stdout). Knows nothing of wgpu or of the ensemble engine. No WGSL twin.
 
 use crate::analysis::{backbone, gap, hb, multiple_scales, periodic};
-use crate::cli::{AnalyzeCommand, BackboneArgs, CurveArgs, GapArgs, ModelArg, MsArgs, ParamArgs};
+use crate::app::cli::{
+    AnalyzeCommand, BackboneArgs, CurveArgs, GapArgs, ModelArg, MsArgs, ParamArgs,
+};
+use crate::config::range::{parse_number, parse_range};
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::table::{num, opt, write_table};
-use crate::sweep::range::{parse_number, parse_range};
 use std::f64::consts::PI;
 
 /// Runs one `analyze` subcommand.
@@ -18,7 +20,7 @@ pub fn run(cmd: &AnalyzeCommand) -> anyhow::Result<()> {
         AnalyzeCommand::MultipleScales(a) => multiple_scales_cmd(a)?,
         AnalyzeCommand::Backbone(a) => backbone_cmd(a)?,
         AnalyzeCommand::Gap(a) => gap_cmd(a)?,
-        AnalyzeCommand::Attractors(a) => crate::basins::run(a)?,
+        AnalyzeCommand::Attractors(a) => crate::app::attractors::run(a)?,
         AnalyzeCommand::Decay(a) => decay_cmd(a)?,
     }
     Ok(())
@@ -509,9 +511,9 @@ fn backbone_cmd(a: &BackboneArgs) -> Result<()> {
 }
 
 /// `analyze decay`.
-fn decay_cmd(a: &crate::cli::DecayArgs) -> Result<()> {
-    use crate::analysis::decay;
-    use crate::output::csv_out::input_cells;
+fn decay_cmd(a: &crate::app::cli::DecayArgs) -> Result<()> {
+    use crate::app::rows::input_cells;
+    use crate::engine::decay;
     use rayon::prelude::*;
     let s = &a.sweep;
     let flag = |f: &str, given: bool| -> Result<()> {
@@ -549,10 +551,10 @@ fn decay_cmd(a: &crate::cli::DecayArgs) -> Result<()> {
         ));
     }
     let n = cfg.n_trajectories();
-    let out: Vec<(crate::sweep::grid::Inputs, decay::Decay)> = (0..n)
+    let out: Vec<(crate::engine::grid::Inputs, decay::Decay)> = (0..n)
         .into_par_iter()
         .map(|i| {
-            let inp = crate::sweep::grid::inputs_at(&cfg, i);
+            let inp = crate::engine::grid::inputs_at(&cfg, i);
             (inp, decay::decay_of(&cfg, &inp, eps, t_decay))
         })
         .collect();

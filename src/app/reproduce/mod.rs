@@ -9,27 +9,19 @@ mod fig3;
 mod fig4;
 mod fig5;
 
-use crate::backend::{self, Engine};
-use crate::config::{BackendChoice, Precision, SweepConfig, SweepInputs};
+use crate::config::{BackendChoice, Precision, SweepBuilder};
+use crate::engine::backend::{self, Engine};
+use crate::engine::device::DeviceInfo;
+use crate::engine::grid::Inputs;
+use crate::engine::observables::Observables;
+use crate::engine::sweep::run_sweep;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
-use crate::observables::Observables;
-use crate::output::meta::DeviceInfo;
 use crate::output::table::write_table;
-use crate::sweep::grid::Inputs;
-use crate::sweep::run_sweep;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Which figures.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Which {
-    Fig2,
-    Fig3,
-    Fig4,
-    Fig5,
-    All,
-}
+pub use crate::app::cli::Which;
 
 /// Options of one `reproduce` run.
 #[derive(Clone, Debug)]
@@ -102,7 +94,7 @@ impl Dot {
         self.inputs[i as usize]
     }
     pub fn ok(&self) -> bool {
-        self.obs.status == crate::observables::Status::Ok
+        self.obs.status == crate::engine::observables::Status::Ok
     }
 }
 
@@ -125,24 +117,15 @@ impl Ensemble {
         }
     }
     /// Runs the Cartesian product of `ranges` (other inputs and the times at the model's defaults).
-    pub fn run(&mut self, model: Model, ranges: &[(Input, String)]) -> Result<Vec<Dot>> {
-        let inp = SweepInputs {
-            model: Some(model),
-            ranges: ranges.iter().map(|(i, s)| (*i, Some(s.clone()))).collect(),
-            beta_tilde: None,
-            dt: None,
-            t_end: None,
-            t_measure: None,
-            settle_tol: None,
-            method: None,
-            precision: Some(self.precision),
-            backend: Some(self.backend),
-            output: None,
-            meta: None,
-            quiet: true,
-            ..Default::default()
-        };
-        let cfg = SweepConfig::from_inputs(&inp)?;
+    pub fn run(&mut self, model: Model, ranges: &[(Input, Vec<f64>)]) -> Result<Vec<Dot>> {
+        let cfg = ranges
+            .iter()
+            .fold(SweepBuilder::new(model), |b, (i, v)| {
+                b.values(*i, v.clone())
+            })
+            .precision(self.precision)
+            .backend(self.backend)
+            .build()?;
         if self.engine.is_none() {
             let (e, d) = backend::select(&cfg)?;
             if !self.quiet {
@@ -296,4 +279,32 @@ pub fn rel(a: f64, b: f64) -> f64 {
 /// Scientific formatting for the check table.
 pub fn sci(v: f64) -> String {
     format!("{v:.3e}")
+}
+
+/// `duffsweep reproduce`: figures and checks; exit code 1 when a check fails (files are written).
+pub fn cmd(a: &crate::app::cli::ReproduceArgs) -> anyhow::Result<()> {
+    let o = Opts {
+        which: a.which,
+        out: a.out.clone(),
+        backend: a.backend,
+        precision: a.precision,
+        quick: a.quick,
+        quiet: a.quiet,
+    };
+    let rep = run(&o)?;
+    let failed: Vec<String> = rep
+        .checks
+        .iter()
+        .filter(|c| c.pass == "false")
+        .map(|c| {
+            format!(
+                "{}: {} (measured {}, expected {})",
+                c.figure, c.check, c.measured, c.expected
+            )
+        })
+        .collect();
+    if !failed.is_empty() {
+        anyhow::bail!("{} check(s) failed: {}", failed.len(), failed.join("; "));
+    }
+    Ok(())
 }

@@ -14,17 +14,18 @@
 //! chosen at run time ([`Simd`]). Vector width changes no arithmetic (Rust does not contract
 //! a·b + c into FMA), so both paths give the same bits.
 
-use crate::config::{Method, SweepConfig};
-use crate::kernels::ensemble::{init_traj, run_steps, sample_clock, Sim, Traj};
+use super::setup::{init_one, sim_for};
+use crate::config::SweepConfig;
+use crate::engine::grid::{traj_params, Inputs};
+use crate::engine::observables::{observe, Observables};
+use crate::kernels::ensemble::{run_steps, sample_clock, Traj};
 use crate::kernels::phase_fit::{slot_step, SlotAcc, TWO_PI};
 use crate::kernels::real::{Lanes, Real};
 use crate::kernels::rhs::TrajParams;
 use crate::kernels::stepper::{step_mech, Mech};
 use crate::layout::{
-    METHOD_RK2, METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, STATUS_DIVERGED, STATUS_RUNNING,
+    METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, STATUS_DIVERGED, STATUS_RUNNING,
 };
-use crate::observables::{observe, Observables};
-use crate::sweep::grid::{initial, traj_params, Inputs};
 use rayon::prelude::*;
 
 /// Lanes per group on the AVX2 path: 16 (f32) or 8 (f64), two AVX2 registers' worth. Measured
@@ -91,31 +92,6 @@ fn avx512_available() -> bool {
 #[cfg(not(target_arch = "x86_64"))]
 fn avx512_available() -> bool {
     false
-}
-
-/// The twin's run-wide settings for a sweep.
-pub fn sim_for<F: Real>(cfg: &SweepConfig) -> Sim<F> {
-    Sim {
-        model: cfg.model.id(),
-        method: match cfg.method {
-            Method::Rk4 => METHOD_RK4,
-            Method::Rk2 => METHOD_RK2,
-        },
-        dt: F::from_f64(cfg.dt),
-        omega_lo: F::from_f64(cfg.omega_band.0),
-        omega_hi: F::from_f64(cfg.omega_band.1),
-        diverge_bound: F::from_f64(cfg.diverge_bound),
-        measure_step: cfg.measure_step(),
-        total_steps: cfg.total_steps(),
-    }
-}
-
-/// The initial state of one trajectory.
-pub fn init_one<F: Real>(cfg: &SweepConfig, inp: &Inputs) -> Traj<F> {
-    let sim = sim_for::<F>(cfg);
-    let p = traj_params::<F>(inp);
-    let (x0, v0, x20, v20) = initial::<F>(inp);
-    init_traj(&p, &sim, x0, v0, x20, v20)
 }
 
 /// Integrates one trajectory over the whole run with the scalar twin (`ensemble::run_steps`).

@@ -5,58 +5,22 @@
 //! the f64 kernel where the adapter has SHADER_F64 and its results pass a check against the CPU
 //! f64 twin ([`f64_probe`]); otherwise on the CPU, and says why.
 
+use super::device::{cpu_info, DeviceInfo};
+use crate::config::builder::bench_sweep;
 use crate::config::{BackendChoice, Precision, SweepConfig};
-use crate::cpu::Simd;
+use crate::engine::cpu::Simd;
+use crate::engine::gpu::{self, GpuEnsemble};
+use crate::engine::grid::Inputs;
+use crate::engine::observables::{observe, Observables};
 use crate::error::{Error, Result};
-use crate::gpu::{self, GpuEnsemble};
 use crate::kernels::ensemble::Traj;
-use crate::observables::{observe, Observables};
-use crate::output::meta::DeviceInfo;
-use crate::sweep::grid::Inputs;
+use crate::models::Model;
 
 /// What runs a sweep's chunks.
 pub enum Engine {
     /// The kernel twins on all cores, with the lanes loop compiled for the given instructions.
     Cpu(Precision, Simd),
     Gpu(Box<GpuEnsemble>),
-}
-
-fn cpu_info(reason: String) -> DeviceInfo {
-    DeviceInfo {
-        backend: "cpu".into(),
-        name: cpu_name(),
-        api: format!(
-            "rayon ({} threads), {}",
-            rayon::current_num_threads(),
-            Simd::detect().name()
-        ),
-        driver: String::new(),
-        device_type: "Cpu".into(),
-        reason,
-    }
-}
-
-/// The CPU's model name, from /proc/cpuinfo where there is one.
-pub fn cpu_name() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|v| v.trim().to_string())
-        })
-        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
-}
-
-/// The CPU as reports name it: model, threads and the vector instructions of the lanes loop.
-pub fn cpu_description(simd: Simd) -> String {
-    format!(
-        "{} ({} threads, {})",
-        cpu_name(),
-        rayon::current_num_threads(),
-        simd.name()
-    )
 }
 
 /// Chooses the engine for a sweep; the returned reason is printed on stderr by the CLI.
@@ -108,10 +72,10 @@ pub const F64_PROBE_TOL: f64 = 1e-10;
 /// of the equations, the phase fit and the phase control) over 4000 RK4 steps. Returns the
 /// largest deviation of any float of the final states, relative to 1 + |value|.
 pub fn f64_probe(g: &mut GpuEnsemble) -> Result<f64> {
-    let cfg = crate::bench::bench_config(crate::models::Model::Coupled, 64, 4000, Precision::F64)?;
-    let inputs = crate::sweep::grid::chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let cfg = bench_sweep(Model::Coupled, 64, 4000, Precision::F64).build()?;
+    let inputs = crate::engine::grid::chunk_inputs(&cfg, 0, cfg.n_trajectories());
     let gpu = g.run_f64(&cfg, &inputs)?;
-    let cpu = crate::cpu::run_chunk_states::<f64>(&cfg, &inputs);
+    let cpu = crate::engine::cpu::run_chunk_states::<f64>(&cfg, &inputs);
     let mut worst = 0.0f64;
     for (a, b) in gpu.iter().zip(&cpu) {
         for (x, y) in a.floats().iter().zip(b.floats()) {
@@ -173,34 +137,6 @@ pub enum States {
     F64(Vec<Traj<f64>>),
 }
 
-/// Start states of a chunk: the initial conditions, or the previous value's final states
-/// continued under the new parameters (`ensemble::continue_traj`).
-fn starts<F: crate::kernels::real::Real>(
-    cfg: &SweepConfig,
-    inputs: &[Inputs],
-    prev: Option<&[Traj<F>]>,
-) -> Vec<Traj<F>> {
-    use crate::kernels::ensemble::continue_traj;
-    use crate::sweep::grid::{initial, traj_params};
-    match prev {
-        None => inputs
-            .iter()
-            .map(|i| crate::cpu::init_one::<F>(cfg, i))
-            .collect(),
-        Some(prev) => {
-            let sim = crate::cpu::sim_for::<F>(cfg);
-            inputs
-                .iter()
-                .zip(prev)
-                .map(|(i, t)| {
-                    let (x0, v0, x20, v20) = initial::<F>(i);
-                    continue_traj(t, &traj_params::<F>(i), &sim, x0, v0, x20, v20)
-                })
-                .collect()
-        }
-    }
-}
-
 /// The float types a ramp's states come in.
 trait StateFloat: crate::kernels::real::Real + bytemuck::Pod {
     fn wrap(v: Vec<Traj<Self>>) -> States;
@@ -244,10 +180,10 @@ fn ramp_step<F: StateFloat>(
                 .ok_or_else(|| Error::Backend("a ramp's states changed precision".into()))?,
         ),
     };
-    let start = starts(cfg, inputs, p);
+    let start = super::setup::starts(cfg, inputs, p);
     let st = match gpu {
         Some(g) => g.run_from::<F>(cfg, inputs, start)?,
-        None => crate::cpu::run_chunk_states_from(simd, cfg, inputs, &start),
+        None => crate::engine::cpu::run_chunk_states_from(simd, cfg, inputs, &start),
     };
     let obs = st.iter().map(|t| observe(t, cfg.settle_tol)).collect();
     Ok((obs, F::wrap(st)))
@@ -284,12 +220,12 @@ impl Engine {
     /// Runs one chunk of trajectories and returns their observables.
     pub fn run_chunk(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<Vec<Observables>> {
         match self {
-            Engine::Cpu(Precision::F32, simd) => {
-                Ok(crate::cpu::run_chunk_with::<f32>(*simd, cfg, inputs))
-            }
-            Engine::Cpu(Precision::F64, simd) => {
-                Ok(crate::cpu::run_chunk_with::<f64>(*simd, cfg, inputs))
-            }
+            Engine::Cpu(Precision::F32, simd) => Ok(crate::engine::cpu::run_chunk_with::<f32>(
+                *simd, cfg, inputs,
+            )),
+            Engine::Cpu(Precision::F64, simd) => Ok(crate::engine::cpu::run_chunk_with::<f64>(
+                *simd, cfg, inputs,
+            )),
             Engine::Gpu(g) => g.run_observe(cfg, inputs),
         }
     }

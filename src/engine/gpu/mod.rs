@@ -8,8 +8,8 @@ pub mod ensemble;
 
 pub use ensemble::GpuEnsemble;
 
+use crate::engine::device::DeviceInfo;
 use crate::error::{Error, Result};
-use crate::output::meta::DeviceInfo;
 use serde::Serialize;
 
 /// What `duffsweep info` reports of one adapter.

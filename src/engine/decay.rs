@@ -14,11 +14,11 @@
 //! against `periodic`). No WGSL twin (host-side, f64).
 
 use crate::config::SweepConfig;
-use crate::cpu::{init_one, sim_for};
+use crate::engine::grid::{traj_params, Inputs};
+use crate::engine::setup::{init_one, sim_for};
 use crate::kernels::ensemble::{run_steps, Sim};
 use crate::kernels::rhs::TrajParams;
 use crate::layout::STATUS_RUNNING;
-use crate::sweep::grid::{traj_params, Inputs};
 
 /// What one trajectory's decay measurement found.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,5 +1,6 @@
 //! RANGE values of numeric flags: a value, a comma list, or `start:stop:count` (inclusive, evenly
 //! spaced); every number may carry a `pi` suffix that multiplies it by π (`0.01pi`, `pi`, `-2pi`).
+//! The one place where flag text becomes numbers ([`Given`]), for `sweep` and `analyze` alike.
 
 use crate::error::{Error, Result};
 
@@ -67,16 +68,69 @@ pub fn parse_range(flag: &str, s: &str) -> Result<Vec<f64>> {
             }
             return Ok(vec![start]);
         }
-        let h = (stop - start) / (count - 1) as f64;
-        return Ok((0..count)
-            .map(|i| {
-                if i + 1 == count {
-                    stop
-                } else {
-                    start + h * i as f64
-                }
-            })
-            .collect());
+        return Ok(linspace(start, stop, count));
     }
     t.split(',').map(|p| parse_number(flag, p)).collect()
+}
+
+/// `count` evenly spaced values from `start` to `stop` inclusive (the values of
+/// `start:stop:count`; `stop` exactly as the last one). `count` 1 gives `[start]`.
+pub fn linspace(start: f64, stop: f64, count: usize) -> Vec<f64> {
+    if count <= 1 {
+        return vec![start; count];
+    }
+    let h = (stop - start) / (count - 1) as f64;
+    (0..count)
+        .map(|i| {
+            if i + 1 == count {
+                stop
+            } else {
+                start + h * i as f64
+            }
+        })
+        .collect()
+}
+
+/// A value as it reached the configuration: the text of a flag or of a `--config` file (parsed
+/// here, as RANGE), or numbers from a library caller ([`super::SweepBuilder`]), which never go
+/// through a string.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Given {
+    Text(String),
+    Values(Vec<f64>),
+}
+
+impl Given {
+    /// The values of a RANGE flag: the text parsed, or the numbers checked (at least one, all
+    /// finite).
+    pub fn values(&self, flag: &str) -> Result<Vec<f64>> {
+        match self {
+            Given::Text(t) => parse_range(flag, t),
+            Given::Values(v) if v.is_empty() || v.iter().any(|x| !x.is_finite()) => {
+                Err(Error::invalid(flag, self.shown(), RANGE_HELP))
+            }
+            Given::Values(v) => Ok(v.clone()),
+        }
+    }
+
+    /// The value of a one-number flag.
+    pub fn number(&self, flag: &str) -> Result<f64> {
+        match self {
+            Given::Text(t) => parse_number(flag, t),
+            Given::Values(v) if v.len() == 1 && v[0].is_finite() => Ok(v[0]),
+            Given::Values(_) => Err(Error::invalid(flag, self.shown(), RANGE_HELP)),
+        }
+    }
+
+    /// As an error message quotes it: the text, or the numbers as a comma list.
+    pub fn shown(&self) -> String {
+        match self {
+            Given::Text(t) => t.clone(),
+            Given::Values(v) => v
+                .iter()
+                .map(|x| format!("{x}"))
+                .collect::<Vec<_>>()
+                .join(","),
+        }
+    }
 }

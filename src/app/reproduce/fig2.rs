@@ -3,15 +3,15 @@
 //! the exact phase-controlled periodic orbits; open dots: the ensemble (self-sustained model,
 //! the `sweep` defaults, x0 = 1) at φ0 = 0.01π … 0.99π.
 
-use super::{csv, list, rel, sci, Check, Ensemble, Opts};
+use super::{csv, rel, sci, Check, Ensemble, Opts};
 use crate::analysis::hb::{self, PhaseParams};
 use crate::analysis::multiple_scales::SlowFlow;
 use crate::analysis::periodic::{self, OrbitModel, OrbitParams};
-use crate::analyze::{hb_table, periodic_table};
+use crate::app::analyze::{hb_table, periodic_table};
 use crate::error::Result;
 use crate::models::{Input, Model};
+use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
 use crate::output::table::num;
-use crate::plot::{render, Figure, Legend, Panel, Series, Style};
 use std::f64::consts::PI;
 
 const BLACK: (u8, u8, u8) = (0, 0, 0);
@@ -73,7 +73,7 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
 
     let dots = ens.run(
         Model::SelfSustained,
-        &[(Input::Phi0, list(&grid)), (Input::X0, "1".into())],
+        &[(Input::Phi0, grid.clone()), (Input::X0, vec![1.0])],
     )?;
 
     // Deviations per φ0: from the exact orbit (nearest, if several) and from HB.

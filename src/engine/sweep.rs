@@ -1,14 +1,11 @@
 //! Sweeps: ranges, the ensemble layout, and the chunked run that streams rows to a sink; with
 //! `--ramp`, the ramped parameter's values run one after another from each other's final states.
 
-pub mod grid;
-pub mod range;
-
-use crate::backend::{Engine, States};
+use super::grid::{chunk_inputs, Inputs};
 use crate::config::SweepConfig;
+use crate::engine::backend::{Engine, States};
+use crate::engine::observables::Observables;
 use crate::error::Result;
-use crate::observables::Observables;
-use grid::{chunk_inputs, Inputs};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 

@@ -1,52 +1,32 @@
-//! Throughput measurement shared by `duffsweep bench` and `benches/throughput.rs`:
-//! trajectory-steps per second per model × backend × precision, with the device name.
+//! Throughput measurement shared by `duffsweep bench` (`app::bench` writes the report) and
+//! `benches/throughput.rs`: trajectory-steps per second per model × backend × precision, with
+//! the device name.
 
-use crate::backend::{cpu_description, Engine};
-use crate::config::{BackendChoice, Precision, SweepConfig, SweepInputs};
-use crate::cpu::Simd;
+use super::backend::Engine;
+use super::device::cpu_description;
+use crate::config::builder::bench_sweep;
+use crate::config::{Precision, SweepConfig};
+use crate::engine::cpu::Simd;
+use crate::engine::gpu::{GpuContext, GpuEnsemble};
 use crate::error::Result;
-use crate::gpu::{GpuContext, GpuEnsemble};
-use crate::models::{Input, Model};
-use crate::output::AtomicFile;
-use std::io::Write;
-use std::path::Path;
+use crate::models::Model;
 use std::time::Instant;
 
-/// A benchmark configuration: `n` trajectories × `steps` steps of `model`, dt = 0.01, RK4.
+/// The benchmark configuration ([`bench_sweep`]): `n` trajectories × `steps` steps of `model`,
+/// dt = 0.01, RK4.
 pub fn bench_config(
     model: Model,
     n: usize,
     steps: u32,
     precision: Precision,
 ) -> Result<SweepConfig> {
-    let dt = 0.01;
-    let t_end = steps as f64 * dt;
-    let sweep_input = match model {
-        Model::Forced => Input::OmegaDrive,
-        _ => Input::Phi0,
-    };
-    let range = match model {
-        Model::Forced => format!("0.5:3.5:{n}"),
-        _ => format!("0.01pi:0.99pi:{n}"),
-    };
-    let inp = SweepInputs {
-        model: Some(model),
-        ranges: vec![(sweep_input, Some(range))],
-        dt: Some(format!("{dt}")),
-        t_end: Some(format!("{t_end}")),
-        t_measure: Some(format!("{}", (t_end / 4.0).max(60.0).min(t_end))),
-        precision: Some(precision),
-        backend: Some(BackendChoice::Cpu),
-        quiet: true,
-        ..Default::default()
-    };
-    SweepConfig::from_inputs(&inp)
+    bench_sweep(model, n, steps, precision).build()
 }
 
 /// Trajectory-steps per second of one run of `engine` over `cfg`, and the seconds it took.
 pub fn measure(engine: &mut Engine, cfg: &SweepConfig) -> Result<(f64, f64)> {
     let t0 = Instant::now();
-    crate::sweep::run_sweep(cfg, engine, |_, obs| {
+    crate::engine::sweep::run_sweep(cfg, engine, |_, obs| {
         std::hint::black_box(obs);
         Ok(())
     })?;
@@ -69,8 +49,8 @@ pub struct BenchRow {
     pub rate: f64,
 }
 
-/// Runs every model × backend × precision and writes a Markdown table to `report`.
-pub fn run_report(n: usize, steps: u32, backends: &str, report: &Path) -> Result<Vec<BenchRow>> {
+/// Measures every model × backend × precision (`backends`: a comma list of cpu, gpu).
+pub fn measure_all(n: usize, steps: u32, backends: &str) -> Result<Vec<BenchRow>> {
     let mut rows = Vec::new();
     let models = [Model::Forced, Model::SelfSustained, Model::Coupled];
     for b in backends.split(',').map(str::trim) {
@@ -159,37 +139,5 @@ pub fn run_report(n: usize, steps: u32, backends: &str, report: &Path) -> Result
             }
         }
     }
-    let mut md = String::new();
-    md.push_str("# Throughput (`duffsweep bench`)\n\n");
-    md.push_str(&format!(
-        "Command: `duffsweep bench --trajectories {n} --steps {steps} --backends {backends}`; RK4, dt = 0.01, \
-         t-measure = max(t-end/4, 60); forced: Ω = 0.5…3.5, self-sustained and coupled: φ0 = 0.01π…0.99π, \
-         from x0 = 1. Whole runs timed (initialisation, integration with the phase fit, readback, \
-         observables; not the CSV).\n\n"
-    ));
-    md.push_str("| model | backend | device | precision | trajectories | steps | seconds | trajectory-steps/s |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|\n");
-    for r in &rows {
-        md.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.3e} |\n",
-            r.model, r.backend, r.device, r.precision, r.trajectories, r.steps, r.seconds, r.rate
-        ));
-    }
-    if let Some(d) = report.parent() {
-        if !d.as_os_str().is_empty() {
-            std::fs::create_dir_all(d).map_err(|e| crate::error::Error::Io {
-                path: d.display().to_string(),
-                source: e,
-            })?;
-        }
-    }
-    let mut f = AtomicFile::create(report)?;
-    f.writer()
-        .write_all(md.as_bytes())
-        .map_err(|e| crate::error::Error::Io {
-            path: report.display().to_string(),
-            source: e,
-        })?;
-    f.commit()?;
     Ok(rows)
 }

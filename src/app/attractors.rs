@@ -6,13 +6,13 @@
 //! twin.
 
 use crate::analysis::attractors::{classify, Classification, Kind, Outcome, COORDS};
-use crate::cli::AttractorArgs;
+use crate::app::cli::AttractorArgs;
+use crate::config::range::parse_number;
 use crate::error::{Error, Result};
 use crate::models::Input;
+use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
 use crate::output::table::{num, write_table};
 use crate::output::AtomicFile;
-use crate::plot::{render, Figure, Legend, Panel, Series, Style};
-use crate::sweep::range::parse_number;
 use std::collections::HashMap;
 use std::path::Path;
 

@@ -1,0 +1,52 @@
+//! `duffsweep bench`: measures every model × backend × precision (`engine::bench`) and writes
+//! the Markdown table of results/bench.md.
+
+use crate::app::cli::BenchArgs;
+use crate::engine::bench::measure_all;
+use crate::error::Result;
+use crate::output::AtomicFile;
+use std::io::Write;
+
+/// `duffsweep bench`.
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let (n, steps, backends, report) = (
+        args.trajectories,
+        args.steps,
+        args.backends.as_str(),
+        args.report.as_path(),
+    );
+    let rows = measure_all(n, steps, backends)?;
+    let mut md = String::new();
+    md.push_str("# Throughput (`duffsweep bench`)\n\n");
+    md.push_str(&format!(
+        "Command: `duffsweep bench --trajectories {n} --steps {steps} --backends {backends}`; RK4, dt = 0.01, \
+         t-measure = max(t-end/4, 60); forced: Ω = 0.5…3.5, self-sustained and coupled: φ0 = 0.01π…0.99π, \
+         from x0 = 1. Whole runs timed (initialisation, integration with the phase fit, readback, \
+         observables; not the CSV).\n\n"
+    ));
+    md.push_str("| model | backend | device | precision | trajectories | steps | seconds | trajectory-steps/s |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|\n");
+    for r in &rows {
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.3e} |\n",
+            r.model, r.backend, r.device, r.precision, r.trajectories, r.steps, r.seconds, r.rate
+        ));
+    }
+    if let Some(d) = report.parent() {
+        if !d.as_os_str().is_empty() {
+            std::fs::create_dir_all(d).map_err(|e| crate::error::Error::Io {
+                path: d.display().to_string(),
+                source: e,
+            })?;
+        }
+    }
+    let mut f = AtomicFile::create(report)?;
+    f.writer()
+        .write_all(md.as_bytes())
+        .map_err(|e| crate::error::Error::Io {
+            path: report.display().to_string(),
+            source: e,
+        })?;
+    f.commit()?;
+    Ok(())
+}

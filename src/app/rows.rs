@@ -1,0 +1,96 @@
+//! The rows of a sweep's CSV: the 13 input columns (empty where the model lacks the input), then
+//! the observables. The engine hands back `(Inputs, Observables)`; this is how the app writes them
+//! (and how `analyze` writes rows that look like a sweep's).
+
+use crate::engine::grid::Inputs;
+use crate::engine::observables::{Observables, Status};
+use crate::error::Result;
+use crate::models::{Input, Model};
+use crate::output::csv_out::CsvSink;
+use std::path::Path;
+
+/// Observable columns, after the 13 input columns.
+pub const OBSERVABLE_COLUMNS: [&str; 8] = [
+    "frequency",
+    "amplitude",
+    "peak",
+    "phase_lag",
+    "amplitude2",
+    "freq_spread",
+    "amp_spread",
+    "status",
+];
+
+/// The full header, in order.
+pub fn header() -> Vec<&'static str> {
+    Input::ALL
+        .iter()
+        .map(|i| i.column())
+        .chain(OBSERVABLE_COLUMNS)
+        .collect()
+}
+
+/// The 13 input cells of a row: each value in the shortest form that reads back exactly, empty
+/// where the model lacks the input.
+pub fn input_cells(model: Model, inp: &Inputs) -> impl Iterator<Item = String> + '_ {
+    Input::ALL.iter().enumerate().map(move |(k, i)| {
+        if model.uses(*i) {
+            format!("{}", inp[k])
+        } else {
+            String::new()
+        }
+    })
+}
+
+/// A sweep's CSV: the header, then one row per trajectory, streamed.
+pub struct SweepSink {
+    model: Model,
+    csv: CsvSink,
+}
+
+impl SweepSink {
+    /// Opens `path` (atomically) or stdout and writes the header.
+    pub fn new(model: Model, path: Option<&Path>) -> Result<SweepSink> {
+        Ok(SweepSink {
+            model,
+            csv: CsvSink::new(&header(), path)?,
+        })
+    }
+
+    /// Writes one row per trajectory.
+    pub fn write_rows(&mut self, inputs: &[Inputs], obs: &[Observables]) -> Result<()> {
+        let mut rec: Vec<String> = Vec::with_capacity(21);
+        for (inp, o) in inputs.iter().zip(obs) {
+            rec.clear();
+            rec.extend(input_cells(self.model, inp));
+            let num = |v: f64| {
+                if v.is_finite() {
+                    format!("{v:.9e}")
+                } else {
+                    String::new()
+                }
+            };
+            let diverged = o.status == Status::Diverged;
+            let m = |v: f64| if diverged { String::new() } else { num(v) };
+            rec.push(m(o.frequency));
+            rec.push(m(o.amplitude));
+            rec.push(m(o.peak));
+            rec.push(m(o.phase_lag));
+            rec.push(if self.model == Model::Coupled {
+                m(o.amplitude2)
+            } else {
+                String::new()
+            });
+            rec.push(m(o.freq_spread));
+            rec.push(m(o.amp_spread));
+            rec.push(o.status.as_str().to_string());
+            self.csv.write_record(&rec)?;
+        }
+        Ok(())
+    }
+
+    /// Flushes and, for a file, moves it into place.
+    pub fn finish(self) -> Result<()> {
+        self.csv.finish()
+    }
+}

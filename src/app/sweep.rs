@@ -1,0 +1,90 @@
+//! `duffsweep sweep`: validated config → backend → chunked run → CSV rows and the JSON sidecar,
+//! which appear together when the run succeeds.
+
+use super::rows::SweepSink;
+use crate::config::{SweepConfig, SweepInputs};
+use crate::engine::backend::{self, Engine};
+use crate::engine::device::DeviceInfo;
+use crate::engine::sweep::run_sweep;
+use crate::output::meta::write_json;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The JSON sidecar of a sweep (`FILE.csv.json`): the configuration, the device and how long it
+/// took, so every number names the device that produced it.
+#[derive(Serialize)]
+pub struct RunMeta<'a> {
+    pub program: &'static str,
+    pub version: &'static str,
+    pub config: &'a SweepConfig,
+    pub n_trajectories: usize,
+    pub total_steps: u32,
+    pub measure_from_step: u32,
+    pub precision: String,
+    pub method: String,
+    pub device: &'a DeviceInfo,
+    pub wall_time_s: f64,
+    pub row_order: &'static str,
+    pub status_counts: std::collections::BTreeMap<String, usize>,
+}
+
+/// Default sidecar path: `FILE.csv.json` next to the CSV.
+pub fn default_meta_path(cfg: &SweepConfig) -> Option<PathBuf> {
+    cfg.meta.clone().or_else(|| {
+        cfg.output.as_ref().map(|p| {
+            let mut s = p.as_os_str().to_owned();
+            s.push(".json");
+            PathBuf::from(s)
+        })
+    })
+}
+
+/// `duffsweep sweep`.
+pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
+    let cfg = SweepConfig::from_inputs(inp)?;
+    let t0 = Instant::now();
+    let (mut engine, dev) = backend::select(&cfg)?;
+    if !cfg.quiet {
+        eprintln!(
+            "duffsweep: {} trajectories × {} steps on {} ({}): {}",
+            cfg.n_trajectories(),
+            cfg.total_steps(),
+            dev.backend,
+            dev.name,
+            dev.reason
+        );
+    }
+    let mut sink = SweepSink::new(cfg.model, cfg.output.as_deref())?;
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    run_sweep(&cfg, &mut engine, |inputs, obs| {
+        for o in obs {
+            *counts.entry(o.status.as_str().to_string()).or_default() += 1;
+        }
+        sink.write_rows(inputs, obs)
+    })?;
+    let precision = match &engine {
+        Engine::Gpu(g) => format!("{:?}", g.precision).to_lowercase(),
+        Engine::Cpu(p, _) => format!("{p:?}").to_lowercase(),
+    };
+    let meta = RunMeta {
+        program: "duffsweep",
+        version: env!("CARGO_PKG_VERSION"),
+        config: &cfg,
+        n_trajectories: cfg.n_trajectories(),
+        total_steps: cfg.total_steps(),
+        measure_from_step: cfg.measure_step(),
+        precision,
+        method: format!("{:?}", cfg.method).to_lowercase(),
+        device: &dev,
+        wall_time_s: t0.elapsed().as_secs_f64(),
+        row_order: "Cartesian product in CSV column order: phi0 varies slowest, v2_0 fastest",
+        status_counts: counts,
+    };
+    sink.finish()?;
+    if let Some(mp) = default_meta_path(&cfg) {
+        write_json(&mp, &meta)?;
+    }
+    Ok(())
+}
