@@ -165,6 +165,32 @@ fn gpu_readback_round_trips_the_state_layout() {
     }
 }
 
+#[test]
+fn gpu_buffers_reused_across_chunks_of_different_sizes() {
+    // One ensemble keeps its buffers between chunks: a small chunk, a larger one (the buffers
+    // grow), then a small one again (it uses the front of the larger buffers). Each must equal
+    // the twin, so no stale state of an earlier chunk leaks into a later one.
+    let Some(mut gpu) = gpu_or_skip("gpu_buffers_reused_across_chunks") else {
+        return;
+    };
+    for (phi0, n) in [("0.3:0.9:8", 8), ("0.1:2.9:300", 300), ("1.1:1.7:8", 8)] {
+        let mut cfg = config(
+            Model::Coupled,
+            &[(Input::Phi0, phi0), (Input::X2_0, "0.1")],
+            0.01,
+            30.0,
+            30.0,
+        );
+        cfg.t_end = 0.05;
+        let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+        assert_eq!(inputs.len(), n);
+        let g = gpu.run(&cfg, &inputs).unwrap();
+        for (gt, inp) in g.iter().zip(&inputs) {
+            assert_same_state(gt, &cpu::run_one::<f32>(&cfg, inp), 1e-5);
+        }
+    }
+}
+
 /// Every integer field equal, every float field and ring entry within `tol`·(1 + |twin's|).
 fn assert_same_state<F: duffsweep::kernels::real::Real>(
     gpu: &duffsweep::kernels::ensemble::Traj<F>,

@@ -20,7 +20,7 @@ use crate::engine::grid::{traj_params, Inputs};
 use crate::engine::observables::{observe, Observables};
 use crate::kernels::ensemble::{run_steps, sample_clock, Traj};
 use crate::kernels::phase_fit::{slot_step, SlotAcc, TWO_PI};
-use crate::kernels::real::{Lanes, Real};
+use crate::kernels::real::{Lanes, Real, Width};
 use crate::kernels::rhs::TrajParams;
 use crate::kernels::stepper::{step_mech, Mech};
 use crate::layout::{
@@ -388,21 +388,20 @@ pub fn run_chunk_states_from<F: Real>(
     starts: &[Traj<F>],
 ) -> Vec<Traj<F>> {
     assert_eq!(inputs.len(), starts.len());
-    let f32 = F::NAME == "f32";
-    let lanes = match (simd, f32) {
-        (Simd::Base, true) => LANES_F32,
-        (Simd::Base, false) => LANES_F64,
-        (Simd::Avx512, true) => LANES_F32_AVX512,
-        (Simd::Avx512, false) => LANES_F64_AVX512,
+    let lanes = match (simd, F::WIDTH) {
+        (Simd::Base, Width::F32) => LANES_F32,
+        (Simd::Base, Width::F64) => LANES_F64,
+        (Simd::Avx512, Width::F32) => LANES_F32_AVX512,
+        (Simd::Avx512, Width::F64) => LANES_F64_AVX512,
     };
     inputs
         .par_chunks(lanes)
         .zip(starts.par_chunks(lanes))
-        .flat_map_iter(|(g, st)| match (simd, f32) {
-            (Simd::Base, true) => run_group_with::<F, LANES_F32>(simd, cfg, g, st),
-            (Simd::Base, false) => run_group_with::<F, LANES_F64>(simd, cfg, g, st),
-            (Simd::Avx512, true) => run_group_with::<F, LANES_F32_AVX512>(simd, cfg, g, st),
-            (Simd::Avx512, false) => run_group_with::<F, LANES_F64_AVX512>(simd, cfg, g, st),
+        .flat_map_iter(|(g, st)| match (simd, F::WIDTH) {
+            (Simd::Base, Width::F32) => run_group_with::<F, LANES_F32>(simd, cfg, g, st),
+            (Simd::Base, Width::F64) => run_group_with::<F, LANES_F64>(simd, cfg, g, st),
+            (Simd::Avx512, Width::F32) => run_group_with::<F, LANES_F32_AVX512>(simd, cfg, g, st),
+            (Simd::Avx512, Width::F64) => run_group_with::<F, LANES_F64_AVX512>(simd, cfg, g, st),
         })
         .collect()
 }

@@ -1,7 +1,9 @@
-//! The per-trajectory ensemble kernel: state, initialisation and the step loop.
-//! Twin of `shaders/ensemble.wgsl` (`Traj`, `Sim`, `mech_ok`, `sample_clock`, `slot_piece`, `step_traj`,
-//! `advance`, `advance_integrate`, `free_steps`; `run_steps` / `run_steps_integrate` ↔ the entry points `main` /
-//! `main_integrate`). `init_traj` runs on the host for both backends.
+//! The per-trajectory ensemble kernel: the state and the step loop. Twin of
+//! `shaders/ensemble.wgsl`, in its order (`ring_get`, `ring_set`, `slot_acc`, `set_slot_acc`,
+//! `mech_ok`, `sample_clock`, `slot_piece`, `step_traj`, `advance`, `advance_integrate`,
+//! `free_steps`; `run_steps` / `run_steps_integrate` ↔ the entry points `main` /
+//! `main_integrate`; checked by tests/twins.rs). The initial state is host set-up for both
+//! backends (`engine::setup`).
 //!
 //! One call of `advance` is one time step: the RK step with the force phasor and the divergence
 //! check (`step_traj`), the peak, and the clock of the phase fit (`sample_clock`: the slot
@@ -105,6 +107,37 @@ pub struct Traj<F> {
     /// to fill the sample-time ring for the centroid rate).
     pub fit_from: u32,
     pub ring: [F; RING_LEN],
+}
+
+impl<F: Real> Traj<F> {
+    /// Ring entry `k` (the WGSL twin reads its ring straight from the `rings` storage buffer).
+    #[inline(always)]
+    pub fn ring_get(&self, k: u32) -> F {
+        self.ring[k as usize]
+    }
+    /// Sets ring entry `k`.
+    #[inline(always)]
+    pub fn ring_set(&mut self, k: u32, v: F) {
+        self.ring[k as usize] = v;
+    }
+    /// The open slot's phasor and integrals.
+    #[inline(always)]
+    pub fn slot_acc(&self) -> SlotAcc<F> {
+        SlotAcc {
+            gc: self.gc,
+            gs: self.gs,
+            kxc: self.kxc,
+            kxs: self.kxs,
+            k2c: self.k2c,
+            k2s: self.k2s,
+        }
+    }
+    /// Sets the open slot's phasor and integrals.
+    #[inline(always)]
+    pub fn set_slot_acc(&mut self, a: SlotAcc<F>) {
+        (self.gc, self.gs, self.kxc, self.kxs, self.k2c, self.k2s) =
+            (a.gc, a.gs, a.kxc, a.kxs, a.k2c, a.k2s);
+    }
 }
 
 /// True when the new mechanical state is finite and within the divergence bound.
@@ -432,13 +465,6 @@ pub fn free_steps<F: Real>(
     k
 }
 
-/// `steps` consecutive `advance_integrate` steps (the body of the WGSL entry `main_integrate`).
-pub fn run_steps_integrate<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, steps: u32) {
-    for _ in 0..steps {
-        advance_integrate(t, p, sim);
-    }
-}
-
 /// `steps` consecutive steps from global step `step0` (the body of the WGSL entry `main`).
 pub fn run_steps<F: Real>(
     t: &mut Traj<F>,
@@ -457,34 +483,10 @@ pub fn run_steps<F: Real>(
     }
 }
 
-impl<F: Real> Traj<F> {
-    /// Ring entry `k` (the WGSL twin reads its ring straight from the `rings` storage buffer).
-    #[inline(always)]
-    pub fn ring_get(&self, k: u32) -> F {
-        self.ring[k as usize]
-    }
-    /// Sets ring entry `k`.
-    #[inline(always)]
-    pub fn ring_set(&mut self, k: u32, v: F) {
-        self.ring[k as usize] = v;
-    }
-    /// The open slot's phasor and integrals.
-    #[inline(always)]
-    pub fn slot_acc(&self) -> SlotAcc<F> {
-        SlotAcc {
-            gc: self.gc,
-            gs: self.gs,
-            kxc: self.kxc,
-            kxs: self.kxs,
-            k2c: self.k2c,
-            k2s: self.k2s,
-        }
-    }
-    /// Sets the open slot's phasor and integrals.
-    #[inline(always)]
-    pub fn set_slot_acc(&mut self, a: SlotAcc<F>) {
-        (self.gc, self.gs, self.kxc, self.kxs, self.k2c, self.k2s) =
-            (a.gc, a.gs, a.kxc, a.kxs, a.k2c, a.k2s);
+/// `steps` consecutive `advance_integrate` steps (the body of the WGSL entry `main_integrate`).
+pub fn run_steps_integrate<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, steps: u32) {
+    for _ in 0..steps {
+        advance_integrate(t, p, sim);
     }
 }
 

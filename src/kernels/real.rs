@@ -29,10 +29,20 @@ pub trait Num:
     fn cst(v: f64) -> Self;
 }
 
+/// Which float a [`Real`] is, for the paths that differ by precision (lane counts, which
+/// kernel a GPU ensemble compiled).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Width {
+    F32,
+    F64,
+}
+
 /// A real scalar: f32 or f64. Methods are named after the WGSL built-ins they mirror.
 pub trait Real: Num + Debug + PartialOrd {
-    /// Name used in metadata (`"f32"` or `"f64"`).
+    /// Name used in metadata and messages (`"f32"` or `"f64"`).
     const NAME: &'static str;
+    /// The type as a value, to choose precision-dependent paths by.
+    const WIDTH: Width;
     /// Below this, a fitted squared amplitude counts as zero (no defined phase).
     const TINY: Self;
     #[inline(always)]
@@ -70,7 +80,7 @@ pub trait Real: Num + Debug + PartialOrd {
 }
 
 macro_rules! impl_real {
-    ($t:ty, $name:expr, $tiny:expr) => {
+    ($t:ty, $name:expr, $width:expr, $tiny:expr) => {
         impl Num for $t {
             #[inline(always)]
             fn cst(v: f64) -> Self {
@@ -79,6 +89,7 @@ macro_rules! impl_real {
         }
         impl Real for $t {
             const NAME: &'static str = $name;
+            const WIDTH: Width = $width;
             const TINY: Self = $tiny;
             #[inline(always)]
             fn to_f64(self) -> f64 {
@@ -116,8 +127,8 @@ macro_rules! impl_real {
     };
 }
 
-impl_real!(f32, "f32", 1.0e-24);
-impl_real!(f64, "f64", 1.0e-60);
+impl_real!(f32, "f32", Width::F32, 1.0e-24);
+impl_real!(f64, "f64", Width::F64, 1.0e-60);
 
 /// Shorthand for a constant in the kernel's float type.
 #[inline(always)]

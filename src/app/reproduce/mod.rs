@@ -35,6 +35,27 @@ pub struct Opts {
     pub quiet: bool,
 }
 
+/// The outcome of a check, as `fig-check.csv`'s `pass` column writes it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Holds: `true`.
+    Pass,
+    /// Does not hold: `false` (`reproduce` exits 1).
+    Fail,
+    /// A documented difference, reported and not asserted: `info`.
+    Info,
+}
+
+impl Verdict {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Verdict::Pass => "true",
+            Verdict::Fail => "false",
+            Verdict::Info => "info",
+        }
+    }
+}
+
 /// One line of `fig-check.csv`.
 #[derive(Clone, Debug)]
 pub struct Check {
@@ -42,8 +63,7 @@ pub struct Check {
     pub check: String,
     pub measured: String,
     pub expected: String,
-    /// "true", "false", or "info" (a documented difference that is reported, not asserted).
-    pub pass: &'static str,
+    pub pass: Verdict,
 }
 
 impl Check {
@@ -59,7 +79,7 @@ impl Check {
             check: check.to_string(),
             measured,
             expected: expected.to_string(),
-            pass: if ok { "true" } else { "false" },
+            pass: if ok { Verdict::Pass } else { Verdict::Fail },
         }
     }
     pub fn info(figure: &'static str, check: &str, measured: String, expected: &str) -> Self {
@@ -68,7 +88,7 @@ impl Check {
             check: check.to_string(),
             measured,
             expected: expected.to_string(),
-            pass: "info",
+            pass: Verdict::Info,
         }
     }
 }
@@ -184,7 +204,7 @@ pub fn run(o: &Opts) -> Result<Report> {
         };
         let dt = t0.elapsed().as_secs_f64();
         if !o.quiet {
-            let failed = c.iter().filter(|x| x.pass == "false").count();
+            let failed = c.iter().filter(|x| x.pass == Verdict::Fail).count();
             eprintln!(
                 "duffsweep reproduce: {name} in {dt:.1} s, {} checks, {failed} failed",
                 c.len()
@@ -213,7 +233,7 @@ pub fn run(o: &Opts) -> Result<Report> {
             c.check.clone(),
             c.measured.clone(),
             c.expected.clone(),
-            c.pass.to_string(),
+            c.pass.as_str().to_string(),
         ]);
     }
     rows.sort_by(|a, b| a[0].cmp(&b[0]));
@@ -295,7 +315,7 @@ pub fn cmd(a: &crate::app::cli::ReproduceArgs) -> anyhow::Result<()> {
     let failed: Vec<String> = rep
         .checks
         .iter()
-        .filter(|c| c.pass == "false")
+        .filter(|c| c.pass == Verdict::Fail)
         .map(|c| {
             format!(
                 "{}: {} (measured {}, expected {})",

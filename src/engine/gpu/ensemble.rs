@@ -1,6 +1,7 @@
-//! The ensemble kernel on the GPU: pipeline (created once, inside an error scope), SoA buffers
-//! per chunk, many short dispatches with the state kept on the GPU between them, and readback
-//! through a staging buffer.
+//! The ensemble kernel on the GPU: pipeline (created once, inside an error scope), SoA buffers,
+//! bind group and staging buffer created once per run and reused by every chunk, many short
+//! dispatches with the state kept on the GPU between them, and readback through the staging
+//! buffer. A chunk runs in named steps: pack, upload, dispatch, read back, unpack.
 //!
 //! Dispatch length adapts: each dispatch's wall time is measured and the next one's step count
 //! is scaled towards `TARGET_DISPATCH_S` on a hardware GPU, so no dispatch comes near a driver
@@ -15,12 +16,11 @@ use crate::engine::grid::Inputs;
 use crate::engine::observables::{observe, Observables};
 use crate::engine::setup::{init_one, sim_for};
 use crate::error::{Error, Result};
-use crate::kernels::ensemble::Traj;
-use crate::kernels::real::Real;
+use crate::kernels::ensemble::{Sim, Traj};
+use crate::kernels::real::{Real, Width};
 use crate::layout::*;
 use crate::shaders;
 use std::time::Instant;
-use wgpu::util::DeviceExt;
 
 /// Wall time aimed at per dispatch on a hardware GPU.
 pub const TARGET_DISPATCH_S: f64 = 0.15;
@@ -45,6 +45,9 @@ pub struct GpuEnsemble {
     bind_layout: wgpu::BindGroupLayout,
     /// Dispatches issued by the last `run` (for tests and benchmarks).
     pub last_dispatches: usize,
+    /// The run's buffers and bind group, made for the first chunk and reused (grown when a
+    /// larger chunk comes).
+    bufs: Option<Buffers>,
 }
 
 fn gpu_err(context: &str, e: impl std::fmt::Display) -> Error {
@@ -151,6 +154,7 @@ impl GpuEnsemble {
             pipeline_integrate,
             bind_layout,
             last_dispatches: 0,
+            bufs: None,
         })
     }
 
@@ -223,33 +227,17 @@ impl GpuEnsemble {
         })
     }
 
+    /// One chunk, in named steps: check, pack the start states, upload them into the run's
+    /// buffers (created once, grown for a larger chunk), dispatch until the last step, read back
+    /// through the staging buffer and unpack.
     fn run_as<F: Real + bytemuck::Pod>(
         &mut self,
         cfg: &SweepConfig,
         inputs: &[Inputs],
         starts: Option<Vec<Traj<F>>>,
     ) -> Result<Vec<Traj<F>>> {
-        let want = match F::NAME {
-            "f32" => Precision::F32,
-            _ => Precision::F64,
-        };
-        if want != self.precision {
-            return Err(gpu_err(
-                "run",
-                format!(
-                    "the kernel is {:?}, the run asked for {}",
-                    self.precision,
-                    F::NAME
-                ),
-            ));
-        }
+        self.check_chunk::<F>(inputs.len())?;
         let n = inputs.len();
-        if n > self.max_chunk() {
-            return Err(gpu_err(
-                "run",
-                format!("chunk of {n} exceeds {}", self.max_chunk()),
-            ));
-        }
         let sim = sim_for::<F>(cfg);
         let mut trajs: Vec<Traj<F>> = match starts {
             Some(s) if s.len() == n => s,
@@ -261,100 +249,100 @@ impl GpuEnsemble {
             }
             None => inputs.iter().map(|inp| init_one::<F>(cfg, inp)).collect(),
         };
-        // The first PARAM_FIELDS.len() inputs are the parameters, in the same order (tested).
-        let zero = F::from_f64(0.0);
-        let mut params = vec![zero; PARAM_FIELDS.len() * n];
-        for (i, inp) in inputs.iter().enumerate() {
-            for k in 0..PARAM_FIELDS.len() {
-                params[k * n + i] = F::from_f64(inp[k]);
-            }
+        let packed = pack(inputs, &trajs);
+        self.upload(&packed)?;
+        // Until every trajectory's fit starts, dispatches run the integration-only entry point.
+        let fit_from = trajs.iter().map(|t| t.fit_from).min().unwrap_or(0);
+        self.dispatch(&sim, n, fit_from)?;
+        let back = self.read_back::<F>(n)?;
+        unpack(&mut trajs, &back);
+        let total = sim.total_steps;
+        if let Some(t) = trajs.iter().find(|t| t.steps_done != total) {
+            return Err(gpu_err(
+                "the ensemble kernel",
+                format!(
+                    "a trajectory took {} of {} steps: the device cut a dispatch short",
+                    t.steps_done, total
+                ),
+            ));
         }
-        let nf = STATE_F_FIELDS.len();
-        let nu = STATE_U_FIELDS.len();
-        let mut sf = vec![zero; nf * n];
-        let mut su = vec![0u32; nu * n];
-        let mut rg = vec![zero; RING_LEN * n];
-        for (i, t) in trajs.iter().enumerate() {
-            for (k, v) in t.floats().iter().enumerate() {
-                sf[k * n + i] = *v;
-            }
-            for (k, v) in t.ints().iter().enumerate() {
-                su[k * n + i] = *v;
-            }
-            for k in 0..RING_LEN {
-                rg[k * n + i] = t.ring[k];
-            }
-        }
-        let device = &self.ctx.device;
-        let queue = &self.ctx.queue;
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let storage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_SRC
-            | wgpu::BufferUsages::COPY_DST;
-        let mk = |label: &str, bytes: &[u8]| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents: bytes,
-                usage: storage,
-            })
+        Ok(trajs)
+    }
+
+    /// A chunk must be in the kernel's precision and within [`GpuEnsemble::max_chunk`].
+    fn check_chunk<F: Real>(&self, n: usize) -> Result<()> {
+        let want = match F::WIDTH {
+            Width::F32 => Precision::F32,
+            Width::F64 => Precision::F64,
         };
-        let b_params = mk("params", bytemuck::cast_slice(&params));
-        let b_sf = mk("state_f", bytemuck::cast_slice(&sf));
-        let b_su = mk("state_u", bytemuck::cast_slice(&su));
-        let b_rg = mk("rings", bytemuck::cast_slice(&rg));
-        let sim_size = match self.precision {
-            Precision::F32 => std::mem::size_of::<SimParams>(),
-            Precision::F64 => std::mem::size_of::<SimParamsF64>(),
-        };
-        let b_sim = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("sim"),
-            size: sim_size as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("ensemble"),
-            layout: &self.bind_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: BIND_SIM,
-                    resource: b_sim.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: BIND_PARAMS,
-                    resource: b_params.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: BIND_STATE_F,
-                    resource: b_sf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: BIND_STATE_U,
-                    resource: b_su.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: BIND_RINGS,
-                    resource: b_rg.as_entire_binding(),
-                },
-            ],
-        });
-        if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(gpu_err("creating the ensemble buffers", e));
+        if want != self.precision {
+            return Err(gpu_err(
+                "run",
+                format!(
+                    "the kernel is {:?}, the run asked for {}",
+                    self.precision,
+                    F::NAME
+                ),
+            ));
         }
+        if n > self.max_chunk() {
+            return Err(gpu_err(
+                "run",
+                format!("chunk of {n} exceeds {}", self.max_chunk()),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The run's buffers for a chunk of `n`: those of the previous chunk when they are large
+    /// enough, else new ones of capacity `n` (the kernel's strides are `n_traj`, so a chunk may
+    /// use the front of larger buffers).
+    fn buffers_for<F: Real>(&mut self, n: usize) -> Result<&Buffers> {
+        if self.bufs.as_ref().is_none_or(|b| b.cap < n) {
+            self.bufs = None;
+            let b = Buffers::new(
+                &self.ctx.device,
+                &self.bind_layout,
+                self.precision,
+                n,
+                std::mem::size_of::<F>(),
+            )?;
+            self.bufs = Some(b);
+        }
+        Ok(self.bufs.as_ref().expect("buffers were just made"))
+    }
+
+    /// Writes a packed chunk into the front of the run's buffers.
+    fn upload<F: Real + bytemuck::Pod>(&mut self, p: &Packed<F>) -> Result<()> {
+        let n = p.n;
+        let queue = self.ctx.queue.clone();
+        let b = self.buffers_for::<F>(n)?;
+        queue.write_buffer(&b.params, 0, bytemuck::cast_slice(&p.params));
+        queue.write_buffer(&b.state_f, 0, bytemuck::cast_slice(&p.state_f));
+        queue.write_buffer(&b.state_u, 0, bytemuck::cast_slice(&p.state_u));
+        queue.write_buffer(&b.rings, 0, bytemuck::cast_slice(&p.rings));
+        Ok(())
+    }
+
+    /// Runs the `n` uploaded trajectories through all `sim.total_steps` steps in many short
+    /// dispatches, each aimed at the target wall time (module doc); before `fit_from` the
+    /// integration-only entry point.
+    fn dispatch<F: Real>(&mut self, sim: &Sim<F>, n: usize, fit_from: u32) -> Result<()> {
         let (gx, gy) = self.grid(n);
         let total = sim.total_steps;
         // First dispatch: about 2^21 trajectory-steps, then adapt to the measured time.
         let mut steps_per =
             ((1u64 << 20) / n as u64).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32;
-        // Until every trajectory's fit starts, dispatches run the integration-only entry point.
-        let fit_from = trajs.iter().map(|t| t.fit_from).min().unwrap_or(0);
         let target_s = if self.ctx.info.hardware {
             TARGET_DISPATCH_S
         } else {
             TARGET_DISPATCH_SOFTWARE_S
         };
+        let device = &self.ctx.device;
+        let queue = &self.ctx.queue;
+        let b = self.bufs.as_ref().expect("upload made the buffers");
         let mut step0 = 0u32;
-        self.last_dispatches = 0;
+        let mut dispatches = 0;
         while step0 < total {
             let integrate_only = step0 < fit_from;
             let end = if integrate_only { fit_from } else { total };
@@ -390,9 +378,9 @@ impl GpuEnsemble {
                         omega_hi: sp.omega_hi as f32,
                         diverge_bound: sp.diverge_bound as f32,
                     };
-                    queue.write_buffer(&b_sim, 0, bytemuck::bytes_of(&s32))
+                    queue.write_buffer(&b.sim, 0, bytemuck::bytes_of(&s32))
                 }
-                Precision::F64 => queue.write_buffer(&b_sim, 0, bytemuck::bytes_of(&sp)),
+                Precision::F64 => queue.write_buffer(&b.sim, 0, bytemuck::bytes_of(&sp)),
             }
             let t0 = Instant::now();
             let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -408,7 +396,7 @@ impl GpuEnsemble {
                 } else {
                     &self.pipeline
                 });
-                pass.set_bind_group(0, &bind, &[]);
+                pass.set_bind_group(0, &b.bind, &[]);
                 pass.dispatch_workgroups(gx, gy, 1);
             }
             queue.submit([enc.finish()]);
@@ -416,60 +404,38 @@ impl GpuEnsemble {
                 .poll(wgpu::PollType::wait_indefinitely())
                 .map_err(|e| gpu_err("waiting for a dispatch", e))?;
             let el = t0.elapsed().as_secs_f64().max(1e-4);
-            self.last_dispatches += 1;
+            dispatches += 1;
             step0 += steps;
             let scale = (target_s / el).clamp(0.25, 4.0);
             steps_per = ((steps as f64 * scale) as u32).clamp(1, MAX_STEPS_PER_DISPATCH);
         }
-        let sf = self.read_back::<F>(&b_sf, nf * n)?;
-        let su = self.read_back::<u32>(&b_su, nu * n)?;
-        let rg = self.read_back::<F>(&b_rg, RING_LEN * n)?;
-        let mut fv = vec![zero; nf];
-        let mut uv = vec![0u32; nu];
-        for (i, t) in trajs.iter_mut().enumerate() {
-            for k in 0..nf {
-                fv[k] = sf[k * n + i];
-            }
-            for k in 0..nu {
-                uv[k] = su[k * n + i];
-            }
-            t.set_floats(&fv);
-            t.set_ints(&uv);
-            for k in 0..RING_LEN {
-                t.ring[k] = rg[k * n + i];
-            }
-        }
-        if let Some(t) = trajs.iter().find(|t| t.steps_done != total) {
-            return Err(gpu_err(
-                "the ensemble kernel",
-                format!(
-                    "a trajectory took {} of {} steps: the device cut a dispatch short",
-                    t.steps_done, total
-                ),
-            ));
-        }
-        Ok(trajs)
+        self.last_dispatches = dispatches;
+        Ok(())
     }
 
-    /// Copies a storage buffer to a staging buffer, maps it and returns its contents.
-    fn read_back<T: bytemuck::Pod>(&self, src: &wgpu::Buffer, len: usize) -> Result<Vec<T>> {
+    /// Copies the front `n` trajectories' state, integer state and rings into the staging
+    /// buffer in one submission, maps it once and copies them out.
+    fn read_back<F: Real + bytemuck::Pod>(&self, n: usize) -> Result<Packed<F>> {
         let device = &self.ctx.device;
-        let size = (len * std::mem::size_of::<T>()) as u64;
-        let staging = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("staging"),
-            size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let b = self.bufs.as_ref().expect("upload made the buffers");
+        let w = std::mem::size_of::<F>() as u64;
+        let (nf, nu) = (STATE_F_FIELDS.len() as u64, STATE_U_FIELDS.len() as u64);
+        let n64 = n as u64;
+        let sizes = [nf * n64 * w, nu * n64 * 4, RING_LEN as u64 * n64 * w];
+        let offs = b.staging_offsets;
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("readback"),
         });
-        enc.copy_buffer_to_buffer(src, 0, &staging, 0, size);
+        enc.copy_buffer_to_buffer(&b.state_f, 0, &b.staging, offs[0], sizes[0]);
+        enc.copy_buffer_to_buffer(&b.state_u, 0, &b.staging, offs[1], sizes[1]);
+        enc.copy_buffer_to_buffer(&b.rings, 0, &b.staging, offs[2], sizes[2]);
         self.ctx.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
-        staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
+        b.staging
+            .slice(..)
+            .map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
         device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| gpu_err("waiting for readback", e))?;
@@ -477,13 +443,184 @@ impl GpuEnsemble {
             .map_err(|e| gpu_err("readback", e))?
             .map_err(|e| gpu_err("mapping the staging buffer", e))?;
         let out = {
-            let view = staging
+            let view = b
+                .staging
                 .slice(..)
                 .get_mapped_range()
                 .map_err(|e| gpu_err("mapped range", e))?;
-            bytemuck::cast_slice::<u8, T>(&view).to_vec()
+            let part = |k: usize| &view[offs[k] as usize..(offs[k] + sizes[k]) as usize];
+            Packed {
+                n,
+                params: Vec::new(),
+                state_f: bytemuck::pod_collect_to_vec::<u8, F>(part(0)),
+                state_u: bytemuck::pod_collect_to_vec::<u8, u32>(part(1)),
+                rings: bytemuck::pod_collect_to_vec::<u8, F>(part(2)),
+            }
         };
-        staging.unmap();
+        b.staging.unmap();
         Ok(out)
+    }
+}
+
+/// A chunk in the kernel's structure-of-arrays layout: field `k` of trajectory `i` at
+/// `k · n + i`.
+struct Packed<F> {
+    n: usize,
+    params: Vec<F>,
+    state_f: Vec<F>,
+    state_u: Vec<u32>,
+    rings: Vec<F>,
+}
+
+/// Packs the parameters and start states of a chunk. The first `PARAM_FIELDS.len()` inputs are
+/// the parameters, in the same order (tested).
+fn pack<F: Real>(inputs: &[Inputs], trajs: &[Traj<F>]) -> Packed<F> {
+    let n = inputs.len();
+    let zero = F::from_f64(0.0);
+    let mut params = vec![zero; PARAM_FIELDS.len() * n];
+    for (i, inp) in inputs.iter().enumerate() {
+        for k in 0..PARAM_FIELDS.len() {
+            params[k * n + i] = F::from_f64(inp[k]);
+        }
+    }
+    let nf = STATE_F_FIELDS.len();
+    let nu = STATE_U_FIELDS.len();
+    let mut state_f = vec![zero; nf * n];
+    let mut state_u = vec![0u32; nu * n];
+    let mut rings = vec![zero; RING_LEN * n];
+    for (i, t) in trajs.iter().enumerate() {
+        for (k, v) in t.floats().iter().enumerate() {
+            state_f[k * n + i] = *v;
+        }
+        for (k, v) in t.ints().iter().enumerate() {
+            state_u[k * n + i] = *v;
+        }
+        for k in 0..RING_LEN {
+            rings[k * n + i] = t.ring[k];
+        }
+    }
+    Packed {
+        n,
+        params,
+        state_f,
+        state_u,
+        rings,
+    }
+}
+
+/// Writes read-back states into the chunk's trajectories.
+fn unpack<F: Real>(trajs: &mut [Traj<F>], p: &Packed<F>) {
+    let n = p.n;
+    let nf = STATE_F_FIELDS.len();
+    let nu = STATE_U_FIELDS.len();
+    let mut fv = vec![F::from_f64(0.0); nf];
+    let mut uv = vec![0u32; nu];
+    for (i, t) in trajs.iter_mut().enumerate() {
+        for k in 0..nf {
+            fv[k] = p.state_f[k * n + i];
+        }
+        for k in 0..nu {
+            uv[k] = p.state_u[k * n + i];
+        }
+        t.set_floats(&fv);
+        t.set_ints(&uv);
+        for k in 0..RING_LEN {
+            t.ring[k] = p.rings[k * n + i];
+        }
+    }
+}
+
+/// The buffers of a run, made once and reused by every chunk that fits their capacity.
+struct Buffers {
+    /// Trajectories they hold.
+    cap: usize,
+    sim: wgpu::Buffer,
+    params: wgpu::Buffer,
+    state_f: wgpu::Buffer,
+    state_u: wgpu::Buffer,
+    rings: wgpu::Buffer,
+    /// Readback of state_f, state_u and rings, at these byte offsets.
+    staging: wgpu::Buffer,
+    staging_offsets: [u64; 3],
+    bind: wgpu::BindGroup,
+}
+
+impl Buffers {
+    /// Buffers for `cap` trajectories of `word`-byte floats, inside an error scope.
+    fn new(
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        precision: Precision,
+        cap: usize,
+        word: usize,
+    ) -> Result<Buffers> {
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let storage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let (cap64, w) = (cap as u64, word as u64);
+        let mk = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let f_bytes = STATE_F_FIELDS.len() as u64 * cap64 * w;
+        let u_bytes = STATE_U_FIELDS.len() as u64 * cap64 * 4;
+        let r_bytes = RING_LEN as u64 * cap64 * w;
+        let params = mk("params", PARAM_FIELDS.len() as u64 * cap64 * w, storage);
+        let state_f = mk("state_f", f_bytes, storage);
+        let state_u = mk("state_u", u_bytes, storage);
+        let rings = mk("rings", r_bytes, storage);
+        let sim_size = match precision {
+            Precision::F32 => std::mem::size_of::<SimParams>(),
+            Precision::F64 => std::mem::size_of::<SimParamsF64>(),
+        };
+        let sim = mk(
+            "sim",
+            sim_size as u64,
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        );
+        // Offsets aligned for copies and mapping (8 bytes).
+        let align = |x: u64| x.div_ceil(8) * 8;
+        let staging_offsets = [0, align(f_bytes), align(f_bytes) + align(u_bytes)];
+        let staging = mk(
+            "staging",
+            staging_offsets[2] + align(r_bytes),
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        );
+        fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+            wgpu::BindGroupEntry {
+                binding,
+                resource: b.as_entire_binding(),
+            }
+        }
+        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("ensemble"),
+            layout,
+            entries: &[
+                entry(BIND_SIM, &sim),
+                entry(BIND_PARAMS, &params),
+                entry(BIND_STATE_F, &state_f),
+                entry(BIND_STATE_U, &state_u),
+                entry(BIND_RINGS, &rings),
+            ],
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(gpu_err("creating the ensemble buffers", e));
+        }
+        Ok(Buffers {
+            cap,
+            sim,
+            params,
+            state_f,
+            state_u,
+            rings,
+            staging,
+            staging_offsets,
+            bind,
+        })
     }
 }
