@@ -6,7 +6,8 @@ use crate::analysis::{backbone, gap, hb, multiple_scales, periodic};
 use crate::app::cli::{
     AnalyzeCommand, BackboneArgs, CurveArgs, GapArgs, ModelArg, MsArgs, ParamArgs,
 };
-use crate::config::range::{parse_number, parse_range};
+use crate::config::flags::{self, default_of, positive};
+use crate::config::range::parse_range;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::table::{num, opt, write_table};
@@ -26,47 +27,20 @@ pub fn run(cmd: &AnalyzeCommand) -> anyhow::Result<()> {
     Ok(())
 }
 
+// The flag checks are config::flags's, shared with `sweep`; these adapt them to clap's
+// `Option<String>`.
 fn scalar(flag: &str, v: &Option<String>, default: f64) -> Result<f64> {
-    match v {
-        None => Ok(default),
-        Some(s) => {
-            if s.contains(',') || s.contains(':') {
-                return Err(Error::invalid(flag, s, "a single number is expected here"));
-            }
-            parse_number(flag, s)
-        }
-    }
+    flags::number(flag, v.as_deref(), default)
 }
 
 fn required(flag: &str, v: &Option<String>) -> Result<f64> {
-    match v {
-        None => Err(Error::invalid(
-            flag,
-            "(missing)",
-            "this flag is required here",
-        )),
-        Some(_) => scalar(flag, v, 0.0),
-    }
+    flags::required(flag, v.as_deref())
 }
 
 /// Flags that the chosen mode does not use: an error naming the first one given.
-fn reject_given(flags: &[(&str, &Option<String>)], why: &str) -> Result<()> {
-    match flags.iter().find(|(_, v)| v.is_some()) {
-        Some((flag, v)) => Err(Error::invalid(flag, v.as_deref().unwrap_or(""), why)),
-        None => Ok(()),
-    }
-}
-
-fn positive(flag: &str, v: f64) -> Result<f64> {
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err(Error::invalid(flag, v, "must be > 0"))
-    }
-}
-
-fn default_of(model: Model, i: Input) -> f64 {
-    parse_number(i.flag(), model.default_range(i)).expect("defaults parse")
+fn reject_given(given: &[(&str, &Option<String>)], why: &str) -> Result<()> {
+    let texts: Vec<(&str, Option<&str>)> = given.iter().map(|(f, v)| (*f, v.as_deref())).collect();
+    flags::reject_given(&texts, why)
 }
 
 /// (f0, Q⁻¹, β) validated, with the model's defaults.
@@ -76,14 +50,13 @@ fn params(p: &ParamArgs, model: Model) -> Result<(f64, f64, f64)> {
         "--q-inv",
         scalar("--q-inv", &p.q_inv, default_of(model, Input::QInv))?,
     )?;
+    flags::not_both(
+        "--beta",
+        p.beta.is_some(),
+        "--beta-tilde",
+        p.beta_tilde.as_deref(),
+    )?;
     let beta = match (&p.beta, &p.beta_tilde) {
-        (Some(_), Some(bt)) => {
-            return Err(Error::invalid(
-                "--beta-tilde",
-                bt,
-                "give --beta or --beta-tilde, not both",
-            ))
-        }
         (_, Some(_)) => scalar("--beta-tilde", &p.beta_tilde, 0.0)? * 4.0 / 3.0,
         _ => scalar("--beta", &p.beta, default_of(model, Input::Beta))?,
     };

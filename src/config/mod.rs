@@ -7,6 +7,7 @@ use crate::models::{Input, Model};
 pub mod range;
 
 pub mod builder;
+pub mod flags;
 
 pub use builder::SweepBuilder;
 pub use range::Given;
@@ -424,7 +425,7 @@ impl Points {
             .collect();
         for (k, &i) in columns.iter().enumerate() {
             let vals: Vec<f64> = rows.iter().map(|r| r[k]).collect();
-            check_input(i, &vals).map_err(|e| match e {
+            flags::check_input(i, &vals).map_err(|e| match e {
                 Error::Invalid { value, allowed, .. } => {
                     bad(format!("column {}: {value} {allowed}", i.column()))
                 }
@@ -469,10 +470,7 @@ pub struct SweepConfig {
 }
 
 fn scalar(flag: &str, s: &Option<Given>, default: f64) -> Result<f64> {
-    match s {
-        None => Ok(default),
-        Some(v) => v.number(flag),
-    }
+    flags::given_number(flag, s.as_ref(), default)
 }
 
 impl SweepConfig {
@@ -488,15 +486,9 @@ impl SweepConfig {
                 .iter()
                 .find(|(k, _)| *k == i)
                 .and_then(|(_, v)| v.clone());
-            if i == Input::Beta && given.is_some() && inp.beta_tilde.is_some() {
-                return Err(Error::invalid(
-                    "--beta-tilde",
-                    inp.beta_tilde
-                        .as_ref()
-                        .map(Given::shown)
-                        .unwrap_or_default(),
-                    "give --beta or --beta-tilde, not both",
-                ));
+            if i == Input::Beta {
+                let bt = inp.beta_tilde.as_ref().map(Given::shown);
+                flags::not_both("--beta", given.is_some(), "--beta-tilde", bt.as_deref())?;
             }
             let given_tilde = i == Input::Beta && inp.beta_tilde.is_some();
             if !model.uses(i) {
@@ -520,7 +512,7 @@ impl SweepConfig {
                 let s = given.unwrap_or_else(|| Given::Text(model.default_range(i).to_string()));
                 s.values(i.flag())?
             };
-            check_input(i, &vals)?;
+            flags::check_input(i, &vals)?;
             values.push((i.column().to_string(), vals));
         }
         let points = match &inp.points {
@@ -703,19 +695,4 @@ impl SweepConfig {
 
 fn fmt(v: f64) -> String {
     format!("{v}")
-}
-
-fn check_input(i: Input, vals: &[f64]) -> Result<()> {
-    let bad = |v: f64, allowed: &str| Err(Error::invalid(i.flag(), fmt(v), allowed));
-    for &v in vals {
-        match i {
-            Input::QInv | Input::Q2Inv if v < 0.0 => return bad(v, "must be ≥ 0"),
-            Input::OmegaDrive if !(0.2..=10.0).contains(&v) => {
-                return bad(v, "must be in [0.2, 10] (the phase fit's band)")
-            }
-            Input::Omega2 if v <= 0.0 => return bad(v, "must be > 0"),
-            _ => {}
-        }
-    }
-    Ok(())
 }

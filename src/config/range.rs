@@ -28,6 +28,15 @@ pub fn parse_number(flag: &str, s: &str) -> Result<f64> {
     Ok(v)
 }
 
+/// Parses the value of a one-number flag: a number (with an optional `pi` suffix), not a list
+/// or a range.
+pub fn parse_single(flag: &str, s: &str) -> Result<f64> {
+    if s.contains(',') || s.contains(':') {
+        return Err(Error::invalid(flag, s, "a single number is expected here"));
+    }
+    parse_number(flag, s)
+}
+
 /// Parses a RANGE into its values, in order.
 pub fn parse_range(flag: &str, s: &str) -> Result<Vec<f64>> {
     let t = s.trim();
@@ -116,7 +125,7 @@ impl Given {
     /// The value of a one-number flag.
     pub fn number(&self, flag: &str) -> Result<f64> {
         match self {
-            Given::Text(t) => parse_number(flag, t),
+            Given::Text(t) => parse_single(flag, t),
             Given::Values(v) if v.len() == 1 && v[0].is_finite() => Ok(v[0]),
             Given::Values(_) => Err(Error::invalid(flag, self.shown(), RANGE_HELP)),
         }

@@ -3,7 +3,7 @@
 //! the exact phase-controlled periodic orbits; open dots: the ensemble (self-sustained model,
 //! the `sweep` defaults, x0 = 1) at φ0 = 0.01π … 0.99π.
 
-use super::{csv, rel, sci, Check, Ensemble, Opts};
+use super::{csv, rel, sci, Check, Dot, Ensemble, Opts};
 use crate::analysis::hb::{self, PhaseParams};
 use crate::analysis::multiple_scales::SlowFlow;
 use crate::analysis::periodic::{self, OrbitModel, OrbitParams};
@@ -19,15 +19,42 @@ const BLUE: (u8, u8, u8) = (30, 90, 200);
 const RED: (u8, u8, u8) = (210, 40, 40);
 const GREEN: (u8, u8, u8) = (20, 140, 60);
 
+/// Fig. 2's parameters: f0, Q⁻¹, β̃.
+const F0: f64 = 1.0;
+const Q_INV: f64 = 0.1;
+const BETA_TILDE: f64 = 0.1;
+
+/// Fig. 2 in named steps: the theory's curves, the ensemble, their comparison, the checks, the
+/// figure.
 pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
-    let (f0, q_inv, bt) = (1.0, 0.1, 0.1);
     let grid: Vec<f64> = if o.quick {
         (1..=19).map(|k| k as f64 * 0.05 * PI).collect()
     } else {
         (1..=99).map(|k| k as f64 * 0.01 * PI).collect()
     };
+    let c = curves(o, &grid)?;
+    let dots = ens.run(
+        Model::SelfSustained,
+        &[(Input::Phi0, grid.clone()), (Input::X0, vec![1.0])],
+    )?;
+    let m = compare(o, &c, &dots)?;
+    let checks = checks(&m, dots.len());
+    draw(o, &grid, &c, &dots)?;
+    Ok(checks)
+}
+
+/// The theory's curves over the φ0 grid: harmonic balance, multiple scales (a finer grid) and the
+/// exact periodic orbits, each written as a CSV.
+struct Curves {
+    hbr: Vec<hb::HbRow>,
+    ms: Vec<(f64, f64, f64)>,
+    per: Vec<periodic::OrbitRow>,
+}
+
+fn curves(o: &Opts, grid: &[f64]) -> Result<Curves> {
+    let (f0, q_inv, bt) = (F0, Q_INV, BETA_TILDE);
     let hp = PhaseParams::self_sustained(f0, q_inv, bt);
-    let hbr = hb::phase_curves(&hp, &grid, 0.01);
+    let hbr = hb::phase_curves(&hp, grid, 0.01);
     let (h, rows) = hb_table("phi0", &hbr);
     csv(&o.out, "fig2-hb.csv", &h, &rows)?;
 
@@ -67,21 +94,31 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
         j2: 0.0,
         steps: if o.quick { 1024 } else { 4096 },
     };
-    let per = periodic::curves(&op, &grid, 0.05);
+    let per = periodic::curves(&op, grid, 0.05);
     let (h, rows) = periodic_table("phi0", &per);
     csv(&o.out, "fig2-periodic.csv", &h, &rows)?;
 
-    let dots = ens.run(
-        Model::SelfSustained,
-        &[(Input::Phi0, grid.clone()), (Input::X0, vec![1.0])],
-    )?;
+    Ok(Curves { hbr, ms, per })
+}
 
+/// What the dots show against the curves (the rows of fig2-numerics.csv, written here).
+struct Comparison {
+    worst_lag: f64,
+    worst_per: f64,
+    n_ok: usize,
+    on_unstable: usize,
+    /// (φ0, relative HB deviation in Ω, in A) per dot.
+    hb_dev: Vec<(f64, f64, f64)>,
+}
+
+fn compare(o: &Opts, c: &Curves, dots: &[Dot]) -> Result<Comparison> {
+    let (hbr, per) = (&c.hbr, &c.per);
     // Deviations per φ0: from the exact orbit (nearest, if several) and from HB.
     let mut rows = Vec::new();
     let (mut worst_lag, mut worst_per, mut n_ok) = (0.0f64, 0.0f64, 0);
     let mut on_unstable = 0;
     let mut hb_dev: Vec<(f64, f64, f64)> = Vec::new();
-    for d in &dots {
+    for d in dots {
         let phi0 = d.get(Input::Phi0);
         let (w, a) = (d.obs.frequency, d.obs.amplitude);
         let lag_err = (d.obs.phase_lag - phi0).abs();
@@ -144,13 +181,32 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
         &rows,
     )?;
 
+    Ok(Comparison {
+        worst_lag,
+        worst_per,
+        n_ok,
+        on_unstable,
+        hb_dev,
+    })
+}
+
+/// Fig. 2's checks: every dot settled, on its phase lag and on the exact curve, none on an
+/// unstable branch; where HB is farthest from the dots.
+fn checks(m: &Comparison, n_dots: usize) -> Vec<Check> {
+    let Comparison {
+        worst_lag,
+        worst_per,
+        n_ok,
+        on_unstable,
+        ref hb_dev,
+    } = *m;
     let mut checks = vec![
         Check::new(
             "fig2",
             "ensemble dots with status ok",
-            format!("{n_ok}/{}", dots.len()),
+            format!("{n_ok}/{n_dots}"),
             "all",
-            n_ok == dots.len(),
+            n_ok == n_dots,
         ),
         Check::new(
             "fig2",
@@ -200,8 +256,14 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
         "small (the paper: very satisfactory except near the peak)",
     ));
 
+    checks
+}
+
+/// The three panels: Ω(φ0), A(φ0), A(Ω).
+fn draw(o: &Opts, grid: &[f64], c: &Curves, dots: &[Dot]) -> Result<()> {
+    let (hbr, ms, per) = (&c.hbr, &c.ms, &c.per);
     // The figure.
-    let per_branches = branches_xy(&per, |r| {
+    let per_branches = branches_xy(per, |r| {
         (
             r.param,
             r.orbit.frequency,
@@ -210,7 +272,7 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
             r.stable,
         )
     });
-    let hb_branches = branches_xy(&hbr, |r| {
+    let hb_branches = branches_xy(hbr, |r| {
         (r.param, r.frequency, r.amplitude, r.branch, r.stable)
     });
     let panel = |title: &str, xl: &str, yl: &str, pick: &dyn Fn(f64, f64, f64) -> (f64, f64)| {
@@ -279,7 +341,7 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
             panel_size: (620, 560),
         };
     render(&fig, &o.out.join("fig2"))?;
-    Ok(checks)
+    Ok(())
 }
 
 /// One branch: its (inferred or computed) stability and its (parameter, Ω, A) points.

@@ -93,8 +93,24 @@ fn nearest<'a>(per: &'a [OrbitRow], d: &Dot) -> Option<(f64, &'a OrbitRow)> {
 }
 
 fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
-    let tag: &'static str = rd.tag;
     let (main, all) = grid(o);
+    let c = curves(o, rd, &all)?;
+    let dots = run_ensembles(ens, rd, &c.per, &all)?;
+    let cl = classify(o, rd.tag, &c.per, &dots)?;
+    let (checks, w) = checks(rd.tag, &all, &c, &dots, &cl);
+    draw(o, rd, &main, &all, &c, &dots, &w)?;
+    Ok(checks)
+}
+
+/// Harmonic balance and the exact periodic orbits of one reading over the φ0 grid, each
+/// written as a CSV.
+struct Curves {
+    hbr: Vec<hb::HbRow>,
+    per: Vec<OrbitRow>,
+}
+
+fn curves(o: &Opts, rd: &Reading, all: &[f64]) -> Result<Curves> {
+    let tag: &'static str = rd.tag;
     let hp = PhaseParams {
         f0: 1.0,
         q_inv: 0.03,
@@ -104,7 +120,7 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         j1: 1e-4,
         j2: 1.0,
     };
-    let hbr = hb::phase_curves(&hp, &all, 0.01);
+    let hbr = hb::phase_curves(&hp, all, 0.01);
     let (h, rows) = hb_table("phi0", &hbr);
     csv(&o.out, &format!("{tag}-hb.csv"), &h, &rows)?;
     let op = OrbitParams {
@@ -118,10 +134,21 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         j2: 1.0,
         steps: if o.quick { 1024 } else { 4096 },
     };
-    let per = periodic::curves(&op, &all, 0.05);
+    let per = periodic::curves(&op, all, 0.05);
     let (h, rows) = periodic_table("phi0", &per);
     csv(&o.out, &format!("{tag}-periodic.csv"), &h, &rows)?;
 
+    Ok(Curves { hbr, per })
+}
+
+/// The ensembles: each initial condition of `ICS` over the φ0 grid, and (the NaN row) one run
+/// started on every exact orbit. Each dot carries its initial condition's index.
+fn run_ensembles(
+    ens: &mut Ensemble,
+    rd: &Reading,
+    per: &[OrbitRow],
+    all: &[f64],
+) -> Result<Vec<(usize, Dot)>> {
     let q2 = vec![rd.q2_inv];
     let mut dots: Vec<(usize, Dot)> = Vec::new();
     for (k, &(_, x0, x20)) in ICS.iter().enumerate() {
@@ -146,7 +173,7 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         let d = ens.run(
             Model::Coupled,
             &[
-                (Input::Phi0, all.clone()),
+                (Input::Phi0, all.to_vec()),
                 (Input::Q2Inv, q2.clone()),
                 (Input::X0, vec![x0]),
                 (Input::X2_0, vec![x20]),
@@ -154,6 +181,20 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         )?;
         dots.extend(d.into_iter().map(|d| (k, d)));
     }
+    Ok(dots)
+}
+
+/// Which exact orbit each settled dot reached (the rows of `TAG-numerics.csv`, written here).
+struct Classified {
+    n_ok: usize,
+    on_unstable: Vec<f64>,
+    far: Vec<f64>,
+    /// φ0 (bits) → the distinct branches reached there, with the initial condition that first
+    /// reached each.
+    reached: BTreeMap<u64, Vec<(usize, usize)>>,
+}
+
+fn classify(o: &Opts, tag: &str, per: &[OrbitRow], dots: &[(usize, Dot)]) -> Result<Classified> {
     // Which state each settled dot reached.
     let mut rows = Vec::new();
     let mut on_unstable: Vec<f64> = Vec::new();
@@ -161,8 +202,8 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
     let mut n_ok = 0;
     // φ0 → set of distinct reached branches (by branch id of the matched orbit).
     let mut reached: BTreeMap<u64, Vec<(usize, usize)>> = BTreeMap::new();
-    for (k, d) in &dots {
-        let m = nearest(&per, d);
+    for (k, d) in dots {
+        let m = nearest(per, d);
         let (dev, branch, stable, pw) = match m {
             Some((dev, r)) => (dev, r.branch as i64, r.stable, r.orbit.frequency),
             None => (f64::NAN, -1, false, f64::NAN),
@@ -223,6 +264,36 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         &rows,
     )?;
 
+    Ok(Classified {
+        n_ok,
+        on_unstable,
+        far,
+        reached,
+    })
+}
+
+/// The windows the figure's legend names: where the exact orbits have three solutions, and where
+/// the ensemble reached two distinct states.
+struct Windows {
+    three: Vec<f64>,
+    seen_two: Vec<f64>,
+}
+
+/// One reading's checks against the exact orbits, HB's folds and the paper's plateau.
+fn checks(
+    tag: &'static str,
+    all: &[f64],
+    c: &Curves,
+    dots: &[(usize, Dot)],
+    cl: &Classified,
+) -> (Vec<Check>, Windows) {
+    let (hbr, per) = (&c.hbr, &c.per);
+    let Classified {
+        n_ok,
+        ref on_unstable,
+        ref far,
+        ref reached,
+    } = *cl;
     // Windows where the exact orbits have three solutions (from the folds), and where the
     // numerics reached two distinct states.
     let mut folds: Vec<f64> = per.iter().filter(|r| r.fold).map(|r| r.param).collect();
@@ -254,24 +325,6 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
             .collect::<Vec<_>>()
             .join(" ")
     };
-    let ranges = |v: &[f64]| -> String {
-        // Contiguous runs on the grid `all`.
-        let mut out = Vec::new();
-        let mut i = 0;
-        while i < all.len() {
-            if v.contains(&all[i]) {
-                let s = all[i];
-                let mut e = s;
-                while i + 1 < all.len() && v.contains(&all[i + 1]) {
-                    i += 1;
-                    e = all[i];
-                }
-                out.push(format!("[{s:.3}, {e:.3}]"));
-            }
-            i += 1;
-        }
-        out.join(" ")
-    };
     let three: Vec<f64> = all.iter().copied().filter(|&p| count_at(p) >= 3).collect();
     // Started on an inferred-stable orbit (in `per` order) and ended elsewhere.
     let started: Vec<&Dot> = dots
@@ -302,7 +355,7 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
             if on_unstable.is_empty() {
                 "none".into()
             } else {
-                fmt_list(&on_unstable)
+                fmt_list(on_unstable)
             },
             "none",
             on_unstable.is_empty(),
@@ -310,7 +363,7 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         Check::new(
             tag,
             "settled dots farther than 1e-3 from every exact orbit (phi0 values)",
-            if far.is_empty() { "none".into() } else { fmt_list(&far) },
+            if far.is_empty() { "none".into() } else { fmt_list(far) },
             "none",
             far.is_empty(),
         ),
@@ -323,7 +376,7 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         Check::info(
             tag,
             "phi0 windows with three exact orbits (on the grid)",
-            ranges(&three),
+            ranges(all, &three),
             "paper: 0.6 <~ phi0 <~ 2.6 and 2.7 <~ phi0 <~ 3",
         ),
         Check::new(
@@ -339,19 +392,19 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         Check::info(
             tag,
             "phi0 with two inferred-stable orbits where the numerics reached both",
-            format!("{}/{}: {}", both.len(), bistable.len(), ranges(&both)),
+            format!("{}/{}: {}", both.len(), bistable.len(), ranges(all, &both)),
             "all, if the inferred stability held (the numerics win where it does not)",
         ),
         Check::info(
             tag,
             "inferred-stable orbits that the closed loop leaves when started on them (phi0)",
-            if left.is_empty() { "none".into() } else { ranges(&left) },
+            if left.is_empty() { "none".into() } else { ranges(all, &left) },
             "none, if the inferred stability held",
         ),
         Check::info(
             tag,
             "phi0 windows where the numerics reached two distinct states",
-            ranges(&seen_two),
+            ranges(all, &seen_two),
             "inside the windows with three exact orbits",
         ),
     ];
@@ -371,7 +424,7 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
     checks.push(Check::info(
         tag,
         "phi0 where a settled state has |Omega - omega2| < 1e-2 (the plateau)",
-        ranges(&plateau),
+        ranges(all, &plateau),
         "paper: 0.6 <~ phi0 <~ 2.6",
     ));
     // Which initial conditions reached which state, in the windows (the figure's legend says it).
@@ -393,11 +446,46 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         ));
     }
 
+    (checks, Windows { three, seen_two })
+}
+
+/// Contiguous runs of `v` on the grid `all`, as "[a, b] [c, d]".
+fn ranges(all: &[f64], v: &[f64]) -> String {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < all.len() {
+        if v.contains(&all[i]) {
+            let s = all[i];
+            let mut e = s;
+            while i + 1 < all.len() && v.contains(&all[i + 1]) {
+                i += 1;
+                e = all[i];
+            }
+            out.push(format!("[{s:.3}, {e:.3}]"));
+        }
+        i += 1;
+    }
+    out.join(" ")
+}
+
+/// The six panels: (a)–(c) as in the paper, (d)–(f) close-ups.
+fn draw(
+    o: &Opts,
+    rd: &Reading,
+    main: &[f64],
+    all: &[f64],
+    c: &Curves,
+    dots: &[(usize, Dot)],
+    w: &Windows,
+) -> Result<()> {
+    let tag: &'static str = rd.tag;
+    let (hbr, per) = (&c.hbr, &c.per);
+    let Windows { three, seen_two } = w;
     // The figure: (a)–(c) as in the paper, (d)–(f) close-ups.
-    let hb_br = branches_xy(&hbr, |r| {
+    let hb_br = branches_xy(hbr, |r| {
         (r.param, r.frequency, r.amplitude, r.branch, r.stable)
     });
-    let per_br = branches_xy(&per, |r| {
+    let per_br = branches_xy(per, |r| {
         (
             r.param,
             r.orbit.frequency,
@@ -480,8 +568,8 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         Some(Legend::LowerMiddle),
     );
     first.notes = vec![
-        format!("three exact orbits: {}", ranges(&three)),
-        format!("two states reached: {}", ranges(&seen_two)),
+        format!("three exact orbits: {}", ranges(all, three)),
+        format!("two states reached: {}", ranges(all, seen_two)),
         "paper: 0.6 ≲ φ0 ≲ 2.6 and 2.7 ≲ φ0 ≲ 3".to_string(),
     ];
     let panels = vec![
@@ -549,5 +637,5 @@ fn one(o: &Opts, ens: &mut Ensemble, rd: &Reading) -> Result<Vec<Check>> {
         panel_size: (640, 560),
     };
     render(&fig, &o.out.join(tag))?;
-    Ok(checks)
+    Ok(())
 }

@@ -249,8 +249,8 @@ impl GpuEnsemble {
             }
             None => inputs.iter().map(|inp| init_one::<F>(cfg, inp)).collect(),
         };
-        let packed = pack(inputs, &trajs);
-        self.upload(&packed)?;
+        // The packed copy is dropped once wgpu holds the upload.
+        self.upload(&pack(inputs, &trajs))?;
         // Until every trajectory's fit starts, dispatches run the integration-only entry point.
         let fit_from = trajs.iter().map(|t| t.fit_from).min().unwrap_or(0);
         self.dispatch(&sim, n, fit_from)?;
@@ -413,29 +413,35 @@ impl GpuEnsemble {
         Ok(())
     }
 
-    /// Copies the front `n` trajectories' state, integer state and rings into the staging
-    /// buffer in one submission, maps it once and copies them out.
+    /// Reads back the front `n` trajectories' state, integer state and rings, one after another
+    /// through the one staging buffer (sized for the largest of them).
     fn read_back<F: Real + bytemuck::Pod>(&self, n: usize) -> Result<Packed<F>> {
-        let device = &self.ctx.device;
         let b = self.bufs.as_ref().expect("upload made the buffers");
-        let w = std::mem::size_of::<F>() as u64;
-        let (nf, nu) = (STATE_F_FIELDS.len() as u64, STATE_U_FIELDS.len() as u64);
-        let n64 = n as u64;
-        let sizes = [nf * n64 * w, nu * n64 * 4, RING_LEN as u64 * n64 * w];
-        let offs = b.staging_offsets;
+        Ok(Packed {
+            n,
+            params: Vec::new(),
+            state_f: self.read_one::<F>(&b.state_f, STATE_F_FIELDS.len() * n)?,
+            state_u: self.read_one::<u32>(&b.state_u, STATE_U_FIELDS.len() * n)?,
+            rings: self.read_one::<F>(&b.rings, RING_LEN * n)?,
+        })
+    }
+
+    /// Copies the first `len` values of a storage buffer into the staging buffer, maps it and
+    /// returns them: map, poll, copy out, drop the view, unmap.
+    fn read_one<T: bytemuck::Pod>(&self, src: &wgpu::Buffer, len: usize) -> Result<Vec<T>> {
+        let device = &self.ctx.device;
+        let staging = &self.bufs.as_ref().expect("upload made the buffers").staging;
+        let size = (len * std::mem::size_of::<T>()) as u64;
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("readback"),
         });
-        enc.copy_buffer_to_buffer(&b.state_f, 0, &b.staging, offs[0], sizes[0]);
-        enc.copy_buffer_to_buffer(&b.state_u, 0, &b.staging, offs[1], sizes[1]);
-        enc.copy_buffer_to_buffer(&b.rings, 0, &b.staging, offs[2], sizes[2]);
+        enc.copy_buffer_to_buffer(src, 0, staging, 0, size);
         self.ctx.queue.submit([enc.finish()]);
+        let slice = staging.slice(..size);
         let (tx, rx) = std::sync::mpsc::channel();
-        b.staging
-            .slice(..)
-            .map_async(wgpu::MapMode::Read, move |r| {
-                let _ = tx.send(r);
-            });
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
         device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| gpu_err("waiting for readback", e))?;
@@ -443,21 +449,15 @@ impl GpuEnsemble {
             .map_err(|e| gpu_err("readback", e))?
             .map_err(|e| gpu_err("mapping the staging buffer", e))?;
         let out = {
-            let view = b
-                .staging
-                .slice(..)
+            let view = slice
                 .get_mapped_range()
                 .map_err(|e| gpu_err("mapped range", e))?;
-            let part = |k: usize| &view[offs[k] as usize..(offs[k] + sizes[k]) as usize];
-            Packed {
-                n,
-                params: Vec::new(),
-                state_f: bytemuck::pod_collect_to_vec::<u8, F>(part(0)),
-                state_u: bytemuck::pod_collect_to_vec::<u8, u32>(part(1)),
-                rings: bytemuck::pod_collect_to_vec::<u8, F>(part(2)),
+            match bytemuck::try_cast_slice::<u8, T>(&view) {
+                Ok(v) => v.to_vec(),
+                Err(_) => bytemuck::pod_collect_to_vec::<u8, T>(&view),
             }
         };
-        b.staging.unmap();
+        staging.unmap();
         Ok(out)
     }
 }
@@ -539,9 +539,8 @@ struct Buffers {
     state_f: wgpu::Buffer,
     state_u: wgpu::Buffer,
     rings: wgpu::Buffer,
-    /// Readback of state_f, state_u and rings, at these byte offsets.
+    /// Readback of state_f, state_u and rings, one at a time.
     staging: wgpu::Buffer,
-    staging_offsets: [u64; 3],
     bind: wgpu::BindGroup,
 }
 
@@ -583,12 +582,10 @@ impl Buffers {
             sim_size as u64,
             wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         );
-        // Offsets aligned for copies and mapping (8 bytes).
-        let align = |x: u64| x.div_ceil(8) * 8;
-        let staging_offsets = [0, align(f_bytes), align(f_bytes) + align(u_bytes)];
+        // Readback goes one buffer at a time: the staging buffer holds the largest.
         let staging = mk(
             "staging",
-            staging_offsets[2] + align(r_bytes),
+            f_bytes.max(u_bytes).max(r_bytes),
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
         fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
@@ -619,7 +616,6 @@ impl Buffers {
             state_u,
             rings,
             staging,
-            staging_offsets,
             bind,
         })
     }
