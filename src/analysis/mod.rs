@@ -1,5 +1,6 @@
 //! Analysis: the analytic and semi-analytic side that the ensemble numerics are checked against
-//! (`duffsweep analyze`). Host-side f64 code, independent of the GPU engine; no WGSL twins.
+//! (`duffsweep analyze`). Host-side f64 code, independent of the engine (it never runs it: the closed-loop
+//! decay experiment, which does, is `engine::decay`); no WGSL twins.
 //!
 //! - [`hb`]: harmonic balance, all branches, folds, stability (eqs. (algeb), (algebres));
 //! - [`multiple_scales`]: the slow flow (sfinss), its stationary points and trajectories;
@@ -7,7 +8,6 @@
 //! - [`gap`]: the internal-resonance gap, eq. (gap), and ν from a measured gap;
 //! - [`periodic`]: exact periodic orbits by shooting and continuation;
 //! - [`attractors`]: a sweep's settled states clustered into attractors, with their basins;
-//! - [`decay`]: closed-loop decay rates of settled states after a small kick (the CPU twin, f64);
 //! - [`continuation`], [`family`], [`dual`], [`ode`]: the machinery they share.
 
 pub mod attractors;

@@ -1,4 +1,5 @@
-//! Command-line interface: clap derive types only, and their conversion into validated configs.
+//! Command-line interface: the clap derive types (the only ones in the crate), the config's
+//! choices as clap values, and the conversion of `sweep`'s flags into raw config inputs.
 
 use crate::config::{BackendChoice, Choice, Given, Method, Precision, SweepInputs};
 use crate::models::{Input, Model};

@@ -1,5 +1,6 @@
-//! Output: CSV rows (one per trajectory) and the JSON metadata sidecar, written atomically
-//! (temporary file in the destination folder, renamed on success), so a failed run leaves nothing.
+//! Output, the ground floor: atomic files (temporary file in the destination folder, renamed on
+//! success, so a failed run leaves nothing), CSV tables, JSON files and PNG/SVG figures. It knows
+//! no engine type: the app lays out the rows (`app::rows`) and the sidecar (`app::sweep`).
 
 pub mod csv_out;
 pub mod meta;

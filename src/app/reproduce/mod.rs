@@ -2,7 +2,7 @@
 //! and the analysis, each as CSVs of every plotted series, a PNG and an SVG, plus
 //! `fig-check.csv` (measured value, expected value, pass) and `reproduce.json` (device, wall
 //! times). The ensembles run through the same validated configs and backends as `sweep`; the
-//! curves come from `analysis/`; drawing is in `plot`. No WGSL twin.
+//! curves come from `analysis/`; drawing is in `output::plot`. No WGSL twin.
 
 mod fig2;
 mod fig3;
