@@ -42,3 +42,13 @@ impl Error {
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// Writes one line to stderr like `eprintln!`, but a failing stderr (closed, full) is ignored
+/// instead of a panic: a note never decides a run's outcome.
+#[macro_export]
+macro_rules! note {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}

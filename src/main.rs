@@ -7,6 +7,7 @@ use duffsweep::error::Error;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    duffsweep::output::exit_on_interrupt();
     let cli = Cli::parse();
     let res = duffsweep::app::run(&cli.command);
     match res {
@@ -30,7 +31,7 @@ fn main() -> ExitCode {
             for c in e.chain().skip(1) {
                 msg.push_str(&format!(": {c}"));
             }
-            eprintln!("{msg}");
+            duffsweep::note!("{msg}");
             if usage {
                 ExitCode::from(2)
             } else {

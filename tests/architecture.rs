@@ -60,6 +60,8 @@ fn named(text: &str) -> BTreeSet<String> {
                 .chars()
                 .take_while(|c| c.is_alphanumeric() || *c == '_')
                 .collect();
+            // `crate::note!` is error.rs's macro, exported at the crate root.
+            let m = if m == "note" { "error".to_string() } else { m };
             if !m.is_empty() {
                 out.insert(m);
             }

@@ -197,7 +197,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             Some(path) => {
                 let (extra, skipped) = read_seeds(path, &p, &grid)?;
                 if !a.quiet {
-                    eprintln!(
+                    crate::note!(
                         "duffsweep analyze: {} extra seeds from {} ({skipped} rows skipped: not \
                          settled, another parameter set, or outside the {pcol} range)",
                         extra.len(),
@@ -209,7 +209,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         };
         let (out, dropped) = periodic::curves_seeded(&p, &grid, h_max, &extra);
         if dropped > 0 && !a.quiet {
-            eprintln!(
+            crate::note!(
                 "duffsweep analyze: {dropped} traced points left out: with twice the \
                  --steps-per-period ({}) they do not close to {:e} (fast oscillations the \
                  steps do not resolve; raise --steps-per-period to look at them)",
@@ -225,7 +225,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         folds.sort_by(|x, y| x.total_cmp(y));
         folds.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
         let list: Vec<String> = folds.iter().map(|f| format!("{f:.6}")).collect();
-        eprintln!(
+        crate::note!(
             "duffsweep analyze: {} points; folds at {pcol} = [{}]",
             rows.len(),
             list.join(", ")
@@ -562,7 +562,7 @@ fn decay_cmd(a: &crate::app::cli::DecayArgs) -> Result<()> {
             .filter(|r| r.is_finite())
             .collect();
         let unstable = rates.iter().filter(|&&r| r > 0.0).count();
-        eprintln!(
+        crate::note!(
             "duffsweep analyze: {n} trajectories, {} with a measured rate, {unstable} of them \
              growing",
             rates.len()

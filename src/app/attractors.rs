@@ -320,7 +320,7 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
     if !a.quiet {
         let per_group = c.attractors_per_group(t.groups.len());
         let unsettled = c.not_settled();
-        eprintln!(
+        crate::note!(
             "duffsweep analyze: {} trajectories, {} parameter sets, {} attractors ({} sets with \
              several), {unsettled} trajectories not settled",
             t.outcomes.len(),

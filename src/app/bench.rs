@@ -32,14 +32,6 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             r.model, r.backend, r.device, r.precision, r.trajectories, r.steps, r.seconds, r.rate
         ));
     }
-    if let Some(d) = report.parent() {
-        if !d.as_os_str().is_empty() {
-            std::fs::create_dir_all(d).map_err(|e| crate::error::Error::Io {
-                path: d.display().to_string(),
-                source: e,
-            })?;
-        }
-    }
     let mut f = AtomicFile::create(report)?;
     f.writer()
         .write_all(md.as_bytes())

@@ -11,15 +11,84 @@ pub mod reproduce;
 pub mod rows;
 pub mod sweep;
 
-use cli::Command;
+use crate::output::{all_or_nothing, paths::check_outputs};
+use cli::{AnalyzeCommand, Command};
+use std::path::{Path, PathBuf};
 
-/// Runs one parsed command line.
+/// Runs one parsed command line: its output paths are checked before any work starts (bad ones
+/// are bad input), and its files appear together when it succeeds, or none of them.
 pub fn run(cmd: &Command) -> anyhow::Result<()> {
+    let (outputs, inputs) = paths_of(cmd);
+    let o: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (*f, p.as_path())).collect();
+    let i: Vec<(&str, &Path)> = inputs.iter().map(|(f, p)| (*f, p.as_path())).collect();
+    check_outputs(&o, &i)?;
     match cmd {
-        Command::Sweep(a) => sweep::run(&a.inputs()),
+        Command::Sweep(a) => all_or_nothing(|| sweep::run(&a.inputs())),
         Command::Info => info::run(),
-        Command::Bench(b) => Ok(bench::run(b)?),
-        Command::Analyze(a) => analyze::run(a),
+        Command::Bench(b) => all_or_nothing(|| Ok(bench::run(b)?)),
+        Command::Analyze(a) => all_or_nothing(|| analyze::run(a)),
+        // Its files are written even when a check fails (exit 1 then).
         Command::Reproduce(r) => reproduce::cmd(r),
     }
+}
+
+/// The files a command line names: (flag, path) of its outputs and of its inputs. `sweep`'s
+/// outputs from a `--config` file are checked once the file is read (`sweep::run`).
+fn paths_of(cmd: &Command) -> (Vec<(&'static str, PathBuf)>, Vec<(&'static str, PathBuf)>) {
+    let mut out: Vec<(&'static str, PathBuf)> = Vec::new();
+    let mut inp: Vec<(&'static str, PathBuf)> = Vec::new();
+    let mut o = |flag: &'static str, p: &Option<PathBuf>| {
+        if let Some(p) = p {
+            out.push((flag, p.clone()));
+        }
+    };
+    let sweep_inputs = |s: &cli::SweepArgs, inp: &mut Vec<(&'static str, PathBuf)>| {
+        if let Some(p) = &s.points {
+            inp.push(("--points", p.clone()));
+        }
+        if let Some(p) = &s.config {
+            inp.push(("--config", p.clone()));
+        }
+    };
+    match cmd {
+        Command::Sweep(a) => {
+            o("--output", &a.output);
+            o("--meta", &a.meta);
+            sweep_inputs(a, &mut inp);
+        }
+        Command::Info => {}
+        Command::Bench(b) => o("--report", &Some(b.report.clone())),
+        Command::Reproduce(_) => {}
+        Command::Analyze(a) => match a.as_ref() {
+            AnalyzeCommand::Hb(c) | AnalyzeCommand::Periodic(c) => {
+                o("--output", &c.output);
+                if let Some(p) = &c.seeds {
+                    inp.push(("--seeds", p.clone()));
+                }
+            }
+            AnalyzeCommand::MultipleScales(m) => o("--output", &m.output),
+            AnalyzeCommand::Backbone(b) => {
+                o("--output", &b.output);
+                if let Some(p) = &b.fit {
+                    inp.push(("--fit", p.clone()));
+                }
+            }
+            AnalyzeCommand::Gap(g) => o("--output", &g.output),
+            AnalyzeCommand::Attractors(t) => {
+                o("--output", &t.output);
+                o("--labels", &t.labels);
+                if let Some(stem) = &t.plot {
+                    o("--plot", &Some(stem.with_extension("png")));
+                    o("--plot", &Some(stem.with_extension("svg")));
+                }
+                inp.push(("INPUT", t.input.clone()));
+            }
+            AnalyzeCommand::Decay(d) => {
+                o("--output", &d.sweep.output);
+                o("--meta", &d.sweep.meta);
+                sweep_inputs(&d.sweep, &mut inp);
+            }
+        },
+    }
+    (out, inp)
 }

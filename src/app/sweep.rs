@@ -7,9 +7,10 @@ use crate::engine::backend::{self, Engine};
 use crate::engine::device::DeviceInfo;
 use crate::engine::sweep::run_sweep;
 use crate::output::meta::write_json;
+use crate::output::paths::check_outputs;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The JSON sidecar of a sweep (`FILE.csv.json`): the configuration, the device and how long it
@@ -44,10 +45,27 @@ pub fn default_meta_path(cfg: &SweepConfig) -> Option<PathBuf> {
 /// `duffsweep sweep`.
 pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
     let cfg = SweepConfig::from_inputs(inp)?;
+    // The outputs as the merged configuration has them (a --config file may name them).
+    let meta_path = default_meta_path(&cfg);
+    let mut outs: Vec<(&str, &Path)> = Vec::new();
+    if let Some(p) = &cfg.output {
+        outs.push(("--output", p));
+    }
+    if let Some(p) = &meta_path {
+        outs.push(("--meta", p));
+    }
+    let mut ins: Vec<(&str, &Path)> = Vec::new();
+    if let Some(p) = &cfg.points {
+        ins.push(("--points", &p.file));
+    }
+    if let Some(p) = &cfg.config_file {
+        ins.push(("--config", p));
+    }
+    check_outputs(&outs, &ins)?;
     let t0 = Instant::now();
     let (mut engine, dev) = backend::select(&cfg)?;
     if !cfg.quiet {
-        eprintln!(
+        crate::note!(
             "duffsweep: {} trajectories × {} steps on {} ({}): {}",
             cfg.n_trajectories(),
             cfg.total_steps(),
@@ -83,7 +101,7 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
         status_counts: counts,
     };
     sink.finish()?;
-    if let Some(mp) = default_meta_path(&cfg) {
+    if let Some(mp) = meta_path {
         write_json(&mp, &meta)?;
     }
     Ok(())

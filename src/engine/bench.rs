@@ -70,7 +70,7 @@ pub fn measure_all(n: usize, steps: u32, backends: &str) -> Result<Vec<BenchRow>
                         let cfg = bench_config(m, n, steps, p)?;
                         let mut e = Engine::Cpu(p, simd);
                         let (rate, s) = measure(&mut e, &cfg)?;
-                        eprintln!(
+                        crate::note!(
                             "cpu ({}) {} {pn}: {rate:.3e} trajectory-steps/s",
                             simd.name(),
                             m.name()
@@ -90,7 +90,7 @@ pub fn measure_all(n: usize, steps: u32, backends: &str) -> Result<Vec<BenchRow>
             }
             "gpu" => {
                 let Some(ctx) = GpuContext::open(false)? else {
-                    eprintln!("bench: no wgpu adapter, skipping gpu");
+                    crate::note!("bench: no wgpu adapter, skipping gpu");
                     continue;
                 };
                 let name = format!(
@@ -109,14 +109,14 @@ pub fn measure_all(n: usize, steps: u32, backends: &str) -> Result<Vec<BenchRow>
                         ));
                     }
                 } else {
-                    eprintln!("bench: {name} has no SHADER_F64, gpu f64 not measured");
+                    crate::note!("bench: {name} has no SHADER_F64, gpu f64 not measured");
                 }
                 for (p, pn, g) in engines {
                     let mut e = Engine::Gpu(Box::new(g));
                     for m in models {
                         let cfg = bench_config(m, n, steps, p)?;
                         let (rate, s) = measure(&mut e, &cfg)?;
-                        eprintln!("gpu {} {pn}: {rate:.3e} trajectory-steps/s", m.name());
+                        crate::note!("gpu {} {pn}: {rate:.3e} trajectory-steps/s", m.name());
                         rows.push(BenchRow {
                             model: m.name(),
                             backend: "gpu".into(),

@@ -348,17 +348,27 @@ pub fn render(f: &Figure, stem: &Path) -> Result<()> {
         path: stem.display().to_string(),
         source: std::io::Error::other(m),
     };
-    // PNG: drawn to a temporary name (the encoder picks the format from the extension), renamed.
+    // PNG: drawn into memory, encoded as plotters would, written atomically.
     let png = stem.with_extension("png");
-    let tmp = stem.with_extension("part.png");
-    draw(BitMapBackend::new(&tmp, size).into_drawing_area(), f).map_err(|m| {
-        let _ = std::fs::remove_file(&tmp);
-        fail(m)
-    })?;
-    std::fs::rename(&tmp, &png).map_err(|e| Error::Io {
-        path: png.display().to_string(),
-        source: e,
-    })?;
+    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    draw(
+        BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area(),
+        f,
+    )
+    .map_err(fail)?;
+    let mut file = crate::output::AtomicFile::create(&png)?;
+    {
+        use image::ImageEncoder;
+        let mut w = std::io::BufWriter::new(file.writer());
+        image::codecs::png::PngEncoder::new(&mut w)
+            .write_image(&rgb, size.0, size.1, image::ColorType::Rgb8)
+            .map_err(|e| fail(e.to_string()))?;
+        std::io::Write::flush(&mut w).map_err(|e| Error::Io {
+            path: png.display().to_string(),
+            source: e,
+        })?;
+    }
+    file.commit()?;
     let mut svg = String::new();
     draw(
         SVGBackend::with_string(&mut svg, size).into_drawing_area(),

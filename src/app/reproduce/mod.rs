@@ -149,9 +149,11 @@ impl Ensemble {
         if self.engine.is_none() {
             let (e, d) = backend::select(&cfg)?;
             if !self.quiet {
-                eprintln!(
+                crate::note!(
                     "duffsweep reproduce: ensembles on {} ({}): {}",
-                    d.backend, d.name, d.reason
+                    d.backend,
+                    d.name,
+                    d.reason
                 );
             }
             self.engine = Some(e);
@@ -205,7 +207,7 @@ pub fn run(o: &Opts) -> Result<Report> {
         let dt = t0.elapsed().as_secs_f64();
         if !o.quiet {
             let failed = c.iter().filter(|x| x.pass == Verdict::Fail).count();
-            eprintln!(
+            crate::note!(
                 "duffsweep reproduce: {name} in {dt:.1} s, {} checks, {failed} failed",
                 c.len()
             );
@@ -311,7 +313,9 @@ pub fn cmd(a: &crate::app::cli::ReproduceArgs) -> anyhow::Result<()> {
         quick: a.quick,
         quiet: a.quiet,
     };
-    let rep = run(&o)?;
+    crate::output::paths::check_out_folder("--out", &o.out)?;
+    // Every file of the run appears at its end, or none (a failed check still writes them).
+    let rep = crate::output::all_or_nothing(|| run(&o))?;
     let failed: Vec<String> = rep
         .checks
         .iter()
