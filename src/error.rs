@@ -11,6 +11,9 @@ pub enum Error {
         value: String,
         allowed: String,
     },
+    /// A flag (one without a value, or given where it is not taken) is not allowed here.
+    #[error("{flag} {why}")]
+    FlagOnly { flag: String, why: String },
     /// The requested backend cannot run (e.g. `--backend gpu` without an adapter).
     #[error("{0}")]
     Backend(String),
@@ -29,15 +32,33 @@ pub enum Error {
 
 impl Error {
     pub fn invalid(flag: &str, value: impl ToString, allowed: impl ToString) -> Self {
+        let mut value = value.to_string();
+        // A number in a long plain form (1e-300 printed digit by digit) is quoted as the user
+        // would type it.
+        if value.len() > 12 {
+            if let Ok(x) = value.parse::<f64>() {
+                value = format!("{x:e}");
+            }
+        }
         Error::Invalid {
             flag: flag.to_string(),
-            value: value.to_string(),
+            value,
             allowed: allowed.to_string(),
+        }
+    }
+    /// A flag that is not allowed here, with no value to quote.
+    pub fn flag_only(flag: &str, why: impl ToString) -> Self {
+        Error::FlagOnly {
+            flag: flag.to_string(),
+            why: why.to_string(),
         }
     }
     /// True for errors caused by the user's input (exit code 2).
     pub fn is_usage(&self) -> bool {
-        matches!(self, Error::Invalid { .. } | Error::Backend(_))
+        matches!(
+            self,
+            Error::Invalid { .. } | Error::FlagOnly { .. } | Error::Backend(_)
+        )
     }
 }
 

@@ -52,12 +52,11 @@ fn sh_blocks(text: &str) -> Vec<String> {
                 }
                 cur = None;
             }
-            Some(b) => {
-                if !b.starts_with('\u{0}') {
-                    b.push_str(line);
-                    b.push('\n');
-                }
+            Some(b) if !b.starts_with('\u{0}') => {
+                b.push_str(line);
+                b.push('\n');
             }
+            Some(_) => {}
         }
     }
     assert!(cur.is_none(), "an unclosed ``` block");

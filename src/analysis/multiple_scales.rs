@@ -119,18 +119,26 @@ pub fn gauss_kronrod(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
         }
         (k * h, (k - g).abs() * h)
     }
-    fn rec(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64, depth: u32) -> f64 {
+    // Bounded work: a non-finite estimate is not refined (no bisection makes it finite), and at
+    // most `budget` rules are evaluated in all (the finest pieces then keep their estimate).
+    fn rec(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64, depth: u32, budget: &mut u32) -> f64 {
         let (k, e) = rule(f, a, b);
-        if e <= tol * (1.0 + k.abs()) || depth == 0 {
+        *budget = budget.saturating_sub(1);
+        if !(e.is_finite() && k.is_finite())
+            || e <= tol * (1.0 + k.abs())
+            || depth == 0
+            || *budget == 0
+        {
             return k;
         }
         let m = 0.5 * (a + b);
-        rec(f, a, m, tol * 0.5, depth - 1) + rec(f, m, b, tol * 0.5, depth - 1)
+        rec(f, a, m, tol * 0.5, depth - 1, budget) + rec(f, m, b, tol * 0.5, depth - 1, budget)
     }
     if a == b {
         return 0.0;
     }
-    rec(f, a, b, tol, 40)
+    let mut budget = 100_000;
+    rec(f, a, b, tol, 40, &mut budget)
 }
 
 #[cfg(test)]

@@ -103,10 +103,17 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
     let q2_inv = positive("--q2-inv", scalar("--q2-inv", &a.mode.q2_inv, 0.0039)?)?;
     let j1 = scalar("--j1", &a.mode.j1, 1e-4)?;
     let j2 = scalar("--j2", &a.mode.j2, 1.0)?;
-    let h_max = positive(
-        "--max-step",
-        scalar("--max-step", &a.max_step, if exact { 0.05 } else { 0.01 })?,
-    )?;
+    let h_max = scalar("--max-step", &a.max_step, if exact { 0.05 } else { 0.01 })?;
+    // Smaller steps could not cover a branch within the continuation's point budget (hb 200,000
+    // points, periodic 20,000), and would run for hours.
+    let h_floor = if exact { 1e-3 } else { 1e-4 };
+    if !(h_floor..=1.0).contains(&h_max) {
+        return Err(Error::invalid(
+            "--max-step",
+            h_max,
+            format!("must be in [{h_floor:e}, 1] (arclength per continuation step)"),
+        ));
+    }
     let steps = scalar("--steps-per-period", &a.steps_per_period, 4096.0)?;
     if !((64.0..=1e6).contains(&steps) && steps.fract() == 0.0) {
         return Err(Error::invalid(
@@ -374,7 +381,13 @@ fn multiple_scales_cmd(a: &MsArgs) -> Result<()> {
     }
     let a_inits = parse_range("--a-init", ai)?;
     for &v in &a_inits {
-        positive("--a-init", v)?;
+        if !(v > 0.0 && v <= 1e6) {
+            return Err(Error::invalid(
+                "--a-init",
+                v,
+                "must be in (0, 1e6] (the engine's divergence bound)",
+            ));
+        }
     }
     let f_inits = parse_range("--freq-init", fi)?;
     let tau_i = positive("--tau-i", scalar("--tau-i", &a.tau_i, 1.0)?)?;
@@ -457,7 +470,18 @@ fn backbone_cmd(a: &BackboneArgs) -> Result<()> {
     }
     let (f0, q_inv, beta) = params(&a.params, Model::SelfSustained)?;
     let bt = 0.75 * beta;
-    positive("--beta", bt)?;
+    if !(beta > 0.0) {
+        let (flag, typed) = match (&a.params.beta, &a.params.beta_tilde) {
+            (_, Some(t)) => ("--beta-tilde", t.clone()),
+            (Some(t), None) => ("--beta", t.clone()),
+            (None, None) => ("--beta", format!("{beta}")),
+        };
+        return Err(Error::invalid(
+            flag,
+            typed,
+            "must be > 0 (the backbone of a hardening spring)",
+        ));
+    }
     let s = a.omega.clone().unwrap_or_else(|| "1:3:201".into());
     let grid = parse_range("--omega", &s)?;
     for &w in &grid {
@@ -491,10 +515,9 @@ fn decay_cmd(a: &crate::app::cli::DecayArgs) -> Result<()> {
     let s = &a.sweep;
     let flag = |f: &str, given: bool| -> Result<()> {
         if given {
-            Err(Error::invalid(
+            Err(Error::flag_only(
                 f,
-                "given",
-                "analyze decay runs f64 on the CPU and writes no sidecar; leave it out",
+                "is not taken by analyze decay (it runs f64 on the CPU and writes no sidecar); leave it out",
             ))
         } else {
             Ok(())
@@ -588,6 +611,7 @@ fn read_seeds(
         .headers()
         .map_err(|e| bad(format!("has no CSV header ({e})")))?
         .clone();
+    crate::config::flags::check_header("--seeds", &shown, h.iter())?;
     let col = |n: &str| h.iter().position(|c| c == n);
     let need = |n: &str| col(n).ok_or_else(|| bad(format!("has no '{n}' column")));
     let forced = p.model == periodic::OrbitModel::Forced;
@@ -619,7 +643,25 @@ fn read_seeds(
     let (mut out, mut skipped) = (Vec::new(), 0usize);
     for (n, rec) in r.records().enumerate() {
         let rec = rec.map_err(|e| bad(format!("is not valid CSV at row {} ({e})", n + 1)))?;
-        let num = |c: usize| rec.get(c).unwrap_or("").trim().parse::<f64>().ok();
+        let num = |c: usize| {
+            rec.get(c)
+                .unwrap_or("")
+                .trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+        };
+        // A used cell is a finite number or empty (a row without the value is skipped).
+        for c in [pc, c1, c2] {
+            let t = rec.get(c).unwrap_or("").trim();
+            if !t.is_empty() && num(c).is_none() {
+                return Err(bad(format!(
+                    "row {}, column {}: '{t}' is not a finite number",
+                    n + 1,
+                    &h[c]
+                )));
+            }
+        }
         let settled = status.is_none_or(|c| rec.get(c) == Some("ok"))
             && kind.is_none_or(|c| rec.get(c) == Some("periodic"));
         let same_set = fixed
@@ -663,7 +705,13 @@ fn read_seeds(
 fn read_columns(path: &std::path::Path, fc: &str, ac: &str) -> Result<(Vec<f64>, Vec<f64>)> {
     let mut r = csv::Reader::from_path(path)
         .map_err(|e| Error::invalid("--fit", path.display(), format!("cannot be read ({e})")))?;
-    let h = r.headers()?.clone();
+    let shown = path.display().to_string();
+    let bad = |why: String| Error::invalid("--fit", &shown, why);
+    let h = r
+        .headers()
+        .map_err(|e| bad(format!("has no CSV header ({e})")))?
+        .clone();
+    crate::config::flags::check_header("--fit", &shown, h.iter())?;
     let find = |name: &str, flag: &str| {
         h.iter().position(|c| c == name).ok_or_else(|| {
             Error::invalid(flag, name, format!("no such column in {}", path.display()))
@@ -671,8 +719,8 @@ fn read_columns(path: &std::path::Path, fc: &str, ac: &str) -> Result<(Vec<f64>,
     };
     let (i, j) = (find(fc, "--freq-col")?, find(ac, "--amp-col")?);
     let (mut w, mut a) = (Vec::new(), Vec::new());
-    for rec in r.records() {
-        let rec = rec?;
+    for (n, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| bad(format!("is not valid CSV at row {} ({e})", n + 1)))?;
         let (Some(x), Some(y)) = (rec.get(i), rec.get(j)) else {
             continue;
         };
@@ -760,6 +808,14 @@ fn gap_cmd(a: &GapArgs) -> Result<()> {
         .filter(|(_, sp)| sp.is_finite())
         .map(|(w, sp)| vec![num(w), num(sp), (sp > 1.0).to_string()])
         .collect();
+    if rows.len() < grid.len() {
+        crate::note!(
+            "duffsweep analyze gap: {} of {} frequencies left out: sin φ0 is not finite there \
+             (Ω = ω2 with Q2⁻¹ = 0, or values beyond a double's range)",
+            grid.len() - rows.len(),
+            grid.len()
+        );
+    }
     write_table(
         a.output.as_deref(),
         &["frequency", "sin_phi0", "in_gap"],

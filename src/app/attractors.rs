@@ -94,6 +94,11 @@ fn read(path: &Path) -> Result<Table> {
         .headers()
         .map_err(|e| bad(path, format!("has no CSV header ({e})")))?
         .clone();
+    crate::config::flags::check_header(
+        "analyze attractors INPUT",
+        &path.display().to_string(),
+        h.iter(),
+    )?;
     let col = |name: &str| {
         h.iter().position(|c| c == name).ok_or_else(|| {
             bad(
@@ -124,6 +129,20 @@ fn read(path: &Path) -> Result<Table> {
         let rec =
             rec.map_err(|e| bad(path, format!("is not valid CSV at row {} ({e})", row + 1)))?;
         let get = |i: usize| rec.get(i).unwrap_or("");
+        // Input cells are numbers or empty (an input the model lacks).
+        for (k, inp) in Input::ALL.iter().enumerate() {
+            let c = get(t.inputs[k]).trim();
+            if !c.is_empty() && !c.parse::<f64>().is_ok_and(f64::is_finite) {
+                return Err(bad(
+                    path,
+                    format!(
+                        "row {}, column {}: '{c}' is not a finite number",
+                        row + 1,
+                        inp.column()
+                    ),
+                ));
+            }
+        }
         let key: Vec<String> = (0..N_PARAMS)
             .map(|k| get(t.inputs[k]).to_string())
             .collect();

@@ -15,6 +15,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         args.backends.as_str(),
         args.report.as_path(),
     );
+    check_args(n, steps, backends)?;
     let rows = measure_all(n, steps, backends)?;
     let mut md = String::new();
     md.push_str("# Throughput (`duffsweep bench`)\n\n");
@@ -40,5 +41,43 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             source: e,
         })?;
     f.commit()?;
+    Ok(())
+}
+
+/// Fewest steps the bench takes: it measures over max(t-end/4, 60) (at most t-end), which must
+/// cover four periods of its slowest drive (Ω = 0.5), 16π ≈ 50.27 time units of dt = 0.01.
+pub const MIN_STEPS: u32 = 5027;
+
+/// `bench`'s own flags, named as the user typed them, before anything runs.
+pub fn check_args(n: usize, steps: u32, backends: &str) -> Result<()> {
+    use crate::config::MAX_TRAJECTORIES;
+    use crate::error::Error;
+    if n == 0 || n > MAX_TRAJECTORIES {
+        return Err(Error::invalid(
+            "--trajectories",
+            n,
+            format!("must be in [1, {MAX_TRAJECTORIES}]"),
+        ));
+    }
+    if !(MIN_STEPS..=u32::MAX / 2).contains(&steps) {
+        return Err(Error::invalid(
+            "--steps",
+            steps,
+            format!(
+                "must be in [{MIN_STEPS}, {}]: the bench measures over max(t-end/4, 60) time units, \
+                 which must cover four periods at Ω = 0.5",
+                u32::MAX / 2
+            ),
+        ));
+    }
+    for b in backends.split(',').map(str::trim) {
+        if b != "cpu" && b != "gpu" {
+            return Err(Error::invalid(
+                "--backends",
+                backends,
+                "a comma list of cpu, gpu",
+            ));
+        }
+    }
     Ok(())
 }

@@ -18,6 +18,10 @@ use std::path::{Path, PathBuf};
 /// Runs one parsed command line: its output paths are checked before any work starts (bad ones
 /// are bad input), and its files appear together when it succeeds, or none of them.
 pub fn run(cmd: &Command) -> anyhow::Result<()> {
+    // A command's own flags first, so a bad value is blamed before a default path is.
+    if let Command::Bench(b) = cmd {
+        bench::check_args(b.trajectories, b.steps, &b.backends)?;
+    }
     let (outputs, inputs) = paths_of(cmd);
     let o: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (*f, p.as_path())).collect();
     let i: Vec<(&str, &Path)> = inputs.iter().map(|(f, p)| (*f, p.as_path())).collect();
@@ -32,9 +36,12 @@ pub fn run(cmd: &Command) -> anyhow::Result<()> {
     }
 }
 
+/// A path and the flag that gave it.
+type FlagPath = (&'static str, PathBuf);
+
 /// The files a command line names: (flag, path) of its outputs and of its inputs. `sweep`'s
 /// outputs from a `--config` file are checked once the file is read (`sweep::run`).
-fn paths_of(cmd: &Command) -> (Vec<(&'static str, PathBuf)>, Vec<(&'static str, PathBuf)>) {
+fn paths_of(cmd: &Command) -> (Vec<FlagPath>, Vec<FlagPath>) {
     let mut out: Vec<(&'static str, PathBuf)> = Vec::new();
     let mut inp: Vec<(&'static str, PathBuf)> = Vec::new();
     let mut o = |flag: &'static str, p: &Option<PathBuf>| {

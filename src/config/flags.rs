@@ -74,7 +74,9 @@ pub fn default_of(model: Model, i: Input) -> f64 {
     super::range::parse_number(i.flag(), model.default_range(i)).expect("defaults parse")
 }
 
-/// The domain of each swept input: Q⁻¹, Q2⁻¹ ≥ 0, Ω in the phase fit's band [0.2, 10], ω2 > 0.
+/// The domain of each swept input: Q⁻¹, Q2⁻¹ ≥ 0, Ω in the phase fit's band [0.2, 10], ω2 > 0,
+/// |φ0| ≤ 2π (a self-sustained oscillation needs 0 < φ0 < π; outside, the drive removes energy
+/// and the state decays or settles slowly, which the status column reports).
 pub fn check_input(i: Input, vals: &[f64]) -> Result<()> {
     let bad = |v: f64, allowed: &str| Err(Error::invalid(i.flag(), format!("{v}"), allowed));
     for &v in vals {
@@ -84,7 +86,51 @@ pub fn check_input(i: Input, vals: &[f64]) -> Result<()> {
                 return bad(v, "must be in [0.2, 10] (the phase fit's band)")
             }
             Input::Omega2 if v <= 0.0 => return bad(v, "must be > 0"),
+            Input::Phi0 if !(v.abs() <= 2.0 * std::f64::consts::PI) => {
+                return bad(
+                    v,
+                    "must satisfy |φ0| ≤ 2π: φ0 is in radians (90 is 90 rad); write π/2 as 0.5pi",
+                )
+            }
             _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// The header of an input CSV (`--points`, `--seeds`, `--fit`, `analyze attractors INPUT`): no
+/// column twice, and no column named like an input's flag instead of its column (`omega` for
+/// `omega_drive`). The message says which, for `flag` and the file `shown`.
+pub fn check_header<'a>(
+    flag: &str,
+    shown: &str,
+    header: impl IntoIterator<Item = &'a str>,
+) -> Result<()> {
+    let names: Vec<&str> = header.into_iter().collect();
+    for (k, n) in names.iter().enumerate() {
+        if names[..k].contains(n) {
+            return Err(Error::invalid(
+                flag,
+                shown,
+                format!("has the column '{n}' twice; give each column once"),
+            ));
+        }
+    }
+    for n in &names {
+        let alias = n.trim().trim_start_matches("--").replace('-', "_");
+        if let Some(i) = Input::ALL.iter().find(|i| {
+            i.column() != *n && i.flag().trim_start_matches("--").replace('-', "_") == alias
+        }) {
+            if !names.contains(&i.column()) {
+                return Err(Error::invalid(
+                    flag,
+                    shown,
+                    format!(
+                        "has a column '{n}', which is not an input column; did you mean {}?",
+                        i.column()
+                    ),
+                ));
+            }
         }
     }
     Ok(())

@@ -349,6 +349,7 @@ impl Points {
             .headers()
             .map_err(|e| bad(format!("has no CSV header ({e})")))?
             .clone();
+        flags::check_header("--points", &shown, h.iter())?;
         let cols: Vec<(Input, usize)> = Input::ALL
             .iter()
             .filter_map(|&i| h.iter().position(|c| c == i.column()).map(|k| (i, k)))
@@ -479,6 +480,30 @@ impl SweepConfig {
         let merged = inp.with_config_file()?;
         let inp = &merged;
         let model = inp.model.unwrap_or(Model::SelfSustained);
+        // The product's size from the counts alone, before any range is made.
+        let counted: f64 = Input::ALL
+            .iter()
+            .filter(|&&i| model.uses(i))
+            .map(|&i| {
+                let given = inp
+                    .ranges
+                    .iter()
+                    .find(|(k, _)| *k == i)
+                    .and_then(|(_, v)| v.as_ref());
+                match (i, given, &inp.beta_tilde) {
+                    (Input::Beta, None, Some(bt)) => bt.count(),
+                    (_, Some(g), _) => g.count(),
+                    _ => range::range_count(model.default_range(i)),
+                }
+            })
+            .product();
+        if counted > MAX_TRAJECTORIES as f64 {
+            return Err(Error::invalid(
+                "the parameter ranges",
+                format!("{counted:.0} trajectories"),
+                format!("one run holds at most {MAX_TRAJECTORIES} trajectories; split the sweep"),
+            ));
+        }
         let mut values: Vec<(String, Vec<f64>)> = Vec::new();
         for &i in Input::ALL.iter() {
             let given = inp
@@ -579,10 +604,21 @@ impl SweepConfig {
         }
         let steps = (t_end / dt).round();
         if steps > u32::MAX as f64 / 2.0 {
+            // Blame the flag the user gave (dt when both or only dt were given).
+            let (flag, v) = if inp.dt.is_some() {
+                ("--dt", dt)
+            } else {
+                ("--t-end", t_end)
+            };
             return Err(Error::invalid(
-                "--t-end",
-                fmt(t_end),
-                format!("t-end/dt must be below {} steps", u32::MAX / 2),
+                flag,
+                fmt(v),
+                format!(
+                    "t-end/dt = {steps:.3e} steps; at most {} (t-end {}, dt {})",
+                    u32::MAX / 2,
+                    fmt(t_end),
+                    fmt(dt)
+                ),
             ));
         }
         let settle_tol = scalar("--settle-tol", &inp.settle_tol, 1e-4)?;
@@ -614,9 +650,8 @@ impl SweepConfig {
         }
         let ramp = match &inp.ramp {
             None if inp.ramp_down => {
-                return Err(Error::invalid(
+                return Err(Error::flag_only(
                     "--ramp-down",
-                    "given",
                     "needs --ramp INPUT (the parameter to ramp down)",
                 ))
             }

@@ -71,6 +71,20 @@ pub fn parse_range(flag: &str, s: &str) -> Result<Vec<f64>> {
                 "in start:stop:count, stop must not be below start",
             ));
         }
+        if count > MAX_COUNT {
+            return Err(Error::invalid(
+                flag,
+                s,
+                format!("the count of start:stop:count may be at most {MAX_COUNT} (one run's trajectories)"),
+            ));
+        }
+        if !(stop - start).is_finite() {
+            return Err(Error::invalid(
+                flag,
+                s,
+                "stop − start overflows a double; give a narrower range",
+            ));
+        }
         if count == 1 {
             if stop != start {
                 return Err(Error::invalid(flag, s, "a count of 1 needs start = stop"));
@@ -79,7 +93,52 @@ pub fn parse_range(flag: &str, s: &str) -> Result<Vec<f64>> {
         }
         return Ok(linspace(start, stop, count));
     }
-    t.split(',').map(|p| parse_number(flag, p)).collect()
+    t.split(',')
+        .enumerate()
+        .map(|(k, p)| {
+            if p.trim().is_empty() {
+                return Err(Error::invalid(
+                    flag,
+                    s,
+                    format!("item {} of the comma list is empty", k + 1),
+                ));
+            }
+            parse_number(flag, p).map_err(|_| {
+                Error::invalid(
+                    flag,
+                    s,
+                    format!(
+                        "item {} of the comma list ('{}') is not a number; {RANGE_HELP}",
+                        k + 1,
+                        p.trim()
+                    ),
+                )
+            })
+        })
+        .collect()
+}
+
+/// Most values of one RANGE (and of one run's product): [`super::MAX_TRAJECTORIES`].
+pub const MAX_COUNT: usize = super::MAX_TRAJECTORIES;
+
+/// How many values a RANGE has, without making them (so a product too large for one run is
+/// refused before anything is allocated). Malformed text counts 1; parsing it reports why.
+pub fn range_count(s: &str) -> f64 {
+    let t = s.trim();
+    if t.contains(':') {
+        let parts: Vec<&str> = t.split(':').collect();
+        if parts.len() == 3 {
+            // As a float, so an absurd count (2^64) is a large number, not an overflow.
+            if let Ok(c) = parts[2].trim().parse::<f64>() {
+                if c.is_finite() && c >= 1.0 {
+                    return c.floor();
+                }
+            }
+        }
+        1.0
+    } else {
+        t.split(',').count() as f64
+    }
 }
 
 /// `count` evenly spaced values from `start` to `stop` inclusive (the values of
@@ -119,6 +178,14 @@ impl Given {
                 Err(Error::invalid(flag, self.shown(), RANGE_HELP))
             }
             Given::Values(v) => Ok(v.clone()),
+        }
+    }
+
+    /// How many values it has, without making them ([`range_count`]).
+    pub fn count(&self) -> f64 {
+        match self {
+            Given::Text(t) => range_count(t),
+            Given::Values(v) => v.len() as f64,
         }
     }
 
