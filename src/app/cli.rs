@@ -99,6 +99,14 @@ pub enum AnalyzeCommand {
     Attractors(AttractorArgs),
     /// Closed-loop decay rates: each trajectory of a sweep (same flags) run to t-end in f64 on
     /// the CPU, kicked, and the return of its fitted A and Ω timed: λ < 0 stable, > 0 unstable.
+    // sweep's flags that decay refuses are hidden from its help.
+    #[command(
+        mut_arg("backend", |a| a.hide(true)),
+        mut_arg("precision", |a| a.hide(true)),
+        mut_arg("meta", |a| a.hide(true)),
+        mut_arg("ramp", |a| a.hide(true)),
+        mut_arg("ramp_down", |a| a.hide(true))
+    )]
     Decay(Box<DecayArgs>),
 }
 

@@ -90,7 +90,8 @@ impl SweepSink {
     }
 
     /// Flushes and, for a file, moves it into place.
-    pub fn finish(self) -> Result<()> {
+    /// Returns the CSV's size in bytes and its FNV-1a hash, for the sidecar.
+    pub fn finish(self) -> Result<(u64, crate::output::csv_out::Fnv1a)> {
         self.csv.finish()
     }
 }

@@ -29,6 +29,65 @@ pub struct RunMeta<'a> {
     pub wall_time_s: f64,
     pub row_order: &'static str,
     pub status_counts: std::collections::BTreeMap<String, usize>,
+    /// This run's id (time and process), unique per run.
+    pub run_id: String,
+    /// The CSV this sidecar describes: its size and FNV-1a hash, so a CSV and a sidecar of two
+    /// different runs (two runs racing to the same `-o`) are told apart (`analyze` checks it).
+    pub csv: CsvPrint,
+}
+
+/// What identifies a CSV's content.
+#[derive(Serialize)]
+pub struct CsvPrint {
+    pub bytes: u64,
+    pub fnv1a64: String,
+}
+
+/// A run id: nanoseconds since 1970 and the process id, in hex.
+pub fn run_id() -> String {
+    let ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    format!("{ns:x}-{:x}", std::process::id())
+}
+
+/// Checks a sweep CSV against its sidecar `CSV.json`, where there is one that records the CSV's
+/// print: a mismatch is bad input (the two come from different runs).
+pub fn check_sidecar(flag: &str, csv: &Path) -> crate::error::Result<()> {
+    let mut side = csv.as_os_str().to_owned();
+    side.push(".json");
+    let side = PathBuf::from(side);
+    let Ok(text) = std::fs::read_to_string(&side) else {
+        return Ok(());
+    };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return Ok(());
+    };
+    let (Some(bytes), Some(hash)) = (
+        v["csv"]["bytes"].as_u64(),
+        v["csv"]["fnv1a64"].as_str().map(str::to_string),
+    ) else {
+        return Ok(());
+    };
+    let (n, h) =
+        crate::output::csv_out::Fnv1a::of_file(csv).map_err(|e| crate::error::Error::Io {
+            path: csv.display().to_string(),
+            source: e,
+        })?;
+    if n != bytes || format!("{:016x}", h.0) != hash {
+        return Err(crate::error::Error::invalid(
+            flag,
+            csv.display(),
+            format!(
+                "does not match its sidecar {} (run {}): the two were written by different runs; \
+                 rerun the sweep, or remove the stale sidecar",
+                side.display(),
+                v["run_id"].as_str().unwrap_or("?")
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Default sidecar path: `FILE.csv.json` next to the CSV.
@@ -86,7 +145,7 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
         Engine::Gpu(g) => format!("{:?}", g.precision).to_lowercase(),
         Engine::Cpu(p, _) => format!("{p:?}").to_lowercase(),
     };
-    let meta = RunMeta {
+    let mut meta = RunMeta {
         program: "duffsweep",
         version: env!("CARGO_PKG_VERSION"),
         config: &cfg,
@@ -99,8 +158,17 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
         wall_time_s: t0.elapsed().as_secs_f64(),
         row_order: "Cartesian product in CSV column order: phi0 varies slowest, v2_0 fastest",
         status_counts: counts,
+        run_id: run_id(),
+        csv: CsvPrint {
+            bytes: 0,
+            fnv1a64: String::new(),
+        },
     };
-    sink.finish()?;
+    let (bytes, hash) = sink.finish()?;
+    meta.csv = CsvPrint {
+        bytes,
+        fnv1a64: format!("{:016x}", hash.0),
+    };
     if let Some(mp) = meta_path {
         write_json(&mp, &meta)?;
     }

@@ -206,6 +206,13 @@ impl SweepInputs {
         let bad = |key: &str, why: String| {
             Error::invalid("--config", &shown, format!("key '{key}': {why}"))
         };
+        if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+            return Err(Error::invalid(
+                "--config",
+                &shown,
+                "is not a regular file; give a TOML file",
+            ));
+        }
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::invalid("--config", &shown, format!("cannot be read ({e})")))?;
         let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
@@ -343,6 +350,9 @@ impl Points {
     fn read(path: &std::path::Path, model: Model, given: &[Input]) -> Result<Points> {
         let shown = path.display().to_string();
         let bad = |why: String| Error::invalid("--points", &shown, why);
+        if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+            return Err(bad("is not a regular file; give a CSV file".into()));
+        }
         let mut r =
             csv::Reader::from_path(path).map_err(|e| bad(format!("cannot be read ({e})")))?;
         let h = r
@@ -497,6 +507,23 @@ impl SweepConfig {
                 }
             })
             .product();
+        // One range too long on its own is that flag's fault.
+        for (i, g) in inp
+            .ranges
+            .iter()
+            .filter_map(|(i, g)| g.as_ref().map(|g| (*i, g)))
+        {
+            if g.count() > MAX_TRAJECTORIES as f64 {
+                return Err(Error::invalid(
+                    i.flag(),
+                    g.shown(),
+                    format!(
+                        "{:.0} values; one run holds at most {MAX_TRAJECTORIES} trajectories",
+                        g.count()
+                    ),
+                ));
+            }
+        }
         if counted > MAX_TRAJECTORIES as f64 {
             return Err(Error::invalid(
                 "the parameter ranges",

@@ -5,7 +5,7 @@
 
 use crate::kernels::ensemble::Traj;
 use crate::kernels::phase_fit::wrap_pi;
-use crate::kernels::real::Real;
+use crate::kernels::real::{Real, Width};
 use crate::layout::{NFIT, STATUS_DIVERGED};
 
 /// Settling verdict of one trajectory.
@@ -74,7 +74,25 @@ fn overlap<F: Real>(lo1: F, hi1: F, lo2: F, hi2: F) -> f64 {
     ((hi1.min(hi2) - lo1.max(lo2)) / shorter).max(0.0)
 }
 
-/// Observables of a finished trajectory; `settle_tol` is the spread tolerance of status `ok`.
+/// The floor of the one-period frequency's relative spread of a settled trajectory in f32: the
+/// frequency test of status `ok` is against the larger of `--settle-tol` and this. Measured
+/// (`sweep --model forced --omega 1.5:3:31 --x0 0.5,6 --t-end 2000`, CPU f32, every row settled
+/// in f64 to 1e-10): 0.9e-4 median, 1.3e-4 at most for the forced model, whose fitted
+/// frequency carries no transient (it is the drive's); self-sustained and coupled Fig. 2 and
+/// Fig. 4 sets: 5e-5 at most. The amplitude spread, which a transient does show, is tested
+/// against `--settle-tol` alone (its f32 floor is about 1e-5). In f64 the floors are below 1e-9.
+pub const F32_FREQ_SPREAD_FLOOR: f64 = 3e-4;
+
+/// The frequency-spread tolerance of status `ok` in precision `F`.
+pub fn freq_tol<F: Real>(settle_tol: f64) -> f64 {
+    match F::WIDTH {
+        Width::F32 => settle_tol.max(F32_FREQ_SPREAD_FLOOR),
+        Width::F64 => settle_tol,
+    }
+}
+
+/// Observables of a finished trajectory; `settle_tol` is the spread tolerance of status `ok`
+/// (for the frequency, at least the precision's floor, [`freq_tol`]).
 pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
     let g = |v: F| v.to_f64();
     let (rmin, rmax) = (g(t.rmin1).min(g(t.rmin2)), g(t.rmax1).max(g(t.rmax2)));
@@ -88,12 +106,11 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
     } else {
         f64::NAN
     };
-    let spread = freq_spread.max(amp_spread);
     let status = if t.status == STATUS_DIVERGED {
         Status::Diverged
     } else if (t.nmeas as usize) < 2 * NFIT || !frequency.is_finite() {
         Status::Unsettled
-    } else if spread <= settle_tol {
+    } else if freq_spread <= freq_tol::<F>(settle_tol) && amp_spread <= settle_tol {
         Status::Ok
     } else if s2 > 10.0 * settle_tol
         && s2 >= 0.5 * s1

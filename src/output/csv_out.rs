@@ -6,10 +6,63 @@ use crate::error::{Error, Result};
 use std::io::Write;
 use std::path::Path;
 
+/// FNV-1a, 64 bits, of a byte stream: the fingerprint by which a sidecar names its CSV.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Fnv1a(pub u64);
+
+impl Default for Fnv1a {
+    fn default() -> Self {
+        Fnv1a(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv1a {
+    pub fn update(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    /// The hash of a whole file.
+    pub fn of_file(path: &Path) -> std::io::Result<(u64, Fnv1a)> {
+        use std::io::Read;
+        let mut f = std::io::BufReader::new(std::fs::File::open(path)?);
+        let (mut h, mut n, mut buf) = (Fnv1a::default(), 0u64, vec![0u8; 1 << 16]);
+        loop {
+            let k = f.read(&mut buf)?;
+            if k == 0 {
+                return Ok((n, h));
+            }
+            h.update(&buf[..k]);
+            n += k as u64;
+        }
+    }
+}
+
+/// Counts and hashes what passes through to the inner writer.
+struct Hashing<W> {
+    inner: W,
+    bytes: std::rc::Rc<std::cell::Cell<(u64, Fnv1a)>>,
+}
+
+impl<W: Write> Write for Hashing<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let k = self.inner.write(buf)?;
+        let (mut n, mut h) = self.bytes.get();
+        h.update(&buf[..k]);
+        n += k as u64;
+        self.bytes.set((n, h));
+        Ok(k)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
 /// Streams rows to a file (atomically) or to stdout.
 pub struct CsvSink {
     w: csv::Writer<Box<dyn Write>>,
     file: Option<AtomicFile>,
+    written: std::rc::Rc<std::cell::Cell<(u64, Fnv1a)>>,
 }
 
 impl CsvSink {
@@ -25,9 +78,14 @@ impl CsvSink {
                 (Box::new(std::io::BufWriter::new(clone)), Some(f))
             }
         };
-        let mut w = csv::WriterBuilder::new().from_writer(boxed);
+        let written = std::rc::Rc::new(std::cell::Cell::new((0, Fnv1a::default())));
+        let hashing: Box<dyn Write> = Box::new(Hashing {
+            inner: boxed,
+            bytes: written.clone(),
+        });
+        let mut w = csv::WriterBuilder::new().from_writer(hashing);
         w.write_record(header)?;
-        Ok(CsvSink { w, file })
+        Ok(CsvSink { w, file, written })
     }
 
     /// Writes one record (as many cells as the header).
@@ -40,9 +98,9 @@ impl CsvSink {
         Ok(())
     }
 
-    /// Flushes and, for a file, moves it into place.
-    pub fn finish(self) -> Result<()> {
-        let CsvSink { w, file, .. } = self;
+    /// Flushes and, for a file, moves it into place; returns the bytes written and their hash.
+    pub fn finish(self) -> Result<(u64, Fnv1a)> {
+        let CsvSink { w, file, written } = self;
         let mut inner = w.into_inner().map_err(|e| Error::Io {
             path: "CSV output".into(),
             source: e.into_error(),
@@ -55,6 +113,6 @@ impl CsvSink {
         if let Some(f) = file {
             f.commit()?;
         }
-        Ok(())
+        Ok(written.get())
     }
 }

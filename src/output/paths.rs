@@ -1,6 +1,7 @@
 //! Output paths checked before any work starts: the folder exists and takes files, the path is
 //! not a folder, a device or another non-regular file, and it is not the same file as an input
-//! or as another output of the run. A bad path is bad input (exit 2) naming its flag.
+//! or as another output of the run; inputs are regular files. A bad path is bad input (exit 2)
+//! naming its flag.
 
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -30,6 +31,22 @@ fn identity(p: &Path) -> Option<Identity> {
 /// Checks every output `(flag, path)` of a run against the file system, the inputs
 /// `(flag, path)` and each other.
 pub fn check_outputs(outputs: &[(&str, &Path)], inputs: &[(&str, &Path)]) -> Result<()> {
+    // An input that is a device or a pipe (/dev/zero, /dev/full) would be read forever.
+    for &(flag, path) in inputs {
+        if let Ok(m) = std::fs::metadata(path) {
+            if !m.is_file() {
+                return Err(Error::invalid(
+                    flag,
+                    path.display(),
+                    if m.is_dir() {
+                        "is a folder; give a file"
+                    } else {
+                        "is not a regular file (a device, pipe or socket); give a file"
+                    },
+                ));
+            }
+        }
+    }
     for (k, &(flag, path)) in outputs.iter().enumerate() {
         let shown = path.display().to_string();
         let bad = |why: String| Err(Error::invalid(flag, &shown, why));
