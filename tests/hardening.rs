@@ -403,6 +403,11 @@ fn cases() -> Vec<(Vec<&'static str>, Vec<Setup>, &'static str)> {
             &[],
             "--backend",
         ),
+        c(
+            &["analyze", "hb", "--phi0", "0.1:3:2000000000", "-o", "o.csv"],
+            &[],
+            "--phi0",
+        ),
     ]
 }
 

@@ -7,7 +7,7 @@ use crate::app::cli::{
     AnalyzeCommand, BackboneArgs, CurveArgs, GapArgs, ModelArg, MsArgs, ParamArgs,
 };
 use crate::config::flags::{self, default_of, positive};
-use crate::config::range::parse_range;
+use crate::config::range::range_count;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::table::{num, opt, write_table};
@@ -25,6 +25,25 @@ pub fn run(cmd: &AnalyzeCommand) -> anyhow::Result<()> {
         AnalyzeCommand::Decay(a) => decay_cmd(a)?,
     }
     Ok(())
+}
+
+/// Most values of one RANGE of `analyze` (each costs a solve or a trajectory), counted before
+/// any is made.
+const MAX_GRID: f64 = 1e6;
+
+/// A RANGE of `analyze`: at most [`MAX_GRID`] values.
+fn grid_range(flag: &str, s: &str) -> Result<Vec<f64>> {
+    if range_count(s) > MAX_GRID {
+        return Err(Error::invalid(
+            flag,
+            s,
+            format!(
+                "{:.0} values; analyze takes at most {MAX_GRID:e} per RANGE",
+                range_count(s)
+            ),
+        ));
+    }
+    crate::config::range::parse_range(flag, s)
 }
 
 // The flag checks are config::flags's, shared with `sweep`; these adapt them to clap's
@@ -91,7 +110,7 @@ fn params(p: &ParamArgs, model: Model) -> Result<(f64, f64, f64)> {
 
 fn phi0_range(v: &Option<String>, default: &str) -> Result<Vec<f64>> {
     let s = v.clone().unwrap_or_else(|| default.to_string());
-    let vals = parse_range("--phi0", &s)?;
+    let vals = grid_range("--phi0", &s)?;
     for &p in &vals {
         if !(p > 0.0 && p < PI) {
             return Err(Error::invalid("--phi0", p, "each φ0 must lie in (0, π)"));
@@ -172,7 +191,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             ));
         }
         let s = a.omega.clone().unwrap_or_else(|| "0.5:3.5:31".into());
-        let v = parse_range("--omega", &s)?;
+        let v = grid_range("--omega", &s)?;
         for &w in &v {
             if !(w > 0.0) {
                 return Err(Error::invalid("--omega", w, "each Ω must be > 0"));
@@ -419,7 +438,7 @@ fn multiple_scales_cmd(a: &MsArgs) -> Result<()> {
             "trajectories take a single φ0",
         ));
     }
-    let a_inits = parse_range("--a-init", ai)?;
+    let a_inits = grid_range("--a-init", ai)?;
     for &v in &a_inits {
         if !(v > 0.0 && v <= 1e6) {
             return Err(Error::invalid(
@@ -429,7 +448,7 @@ fn multiple_scales_cmd(a: &MsArgs) -> Result<()> {
             ));
         }
     }
-    let f_inits = parse_range("--freq-init", fi)?;
+    let f_inits = grid_range("--freq-init", fi)?;
     let tau_i = positive("--tau-i", scalar("--tau-i", &a.tau_i, 1.0)?)?;
     let tau_end = scalar("--tau-end", &a.tau_end, 200.0)?;
     if tau_end <= tau_i {
@@ -523,7 +542,7 @@ fn backbone_cmd(a: &BackboneArgs) -> Result<()> {
         ));
     }
     let s = a.omega.clone().unwrap_or_else(|| "1:3:201".into());
-    let grid = parse_range("--omega", &s)?;
+    let grid = grid_range("--omega", &s)?;
     for &w in &grid {
         if w < 1.0 {
             return Err(Error::invalid(
@@ -646,6 +665,7 @@ fn read_seeds(
 ) -> Result<(Vec<periodic::ExtraSeed>, usize)> {
     let shown = path.display().to_string();
     let bad = |why: String| Error::invalid("--seeds", &shown, why);
+    crate::output::meta::check_sidecar("--seeds", path)?;
     let mut r = csv::Reader::from_path(path).map_err(|e| bad(format!("cannot be read ({e})")))?;
     let h = r
         .headers()
@@ -837,7 +857,7 @@ fn gap_cmd(a: &GapArgs) -> Result<()> {
         return write_table(a.output.as_deref(), &["gap_lo", "gap_hi"], &rows);
     }
     let default = format!("{}:{}:2000", 0.95 * omega2, 1.05 * omega2);
-    let grid = parse_range("--omega", a.omega.as_deref().unwrap_or(&default))?;
+    let grid = grid_range("--omega", a.omega.as_deref().unwrap_or(&default))?;
     for &w in &grid {
         positive("--omega", w)?;
     }

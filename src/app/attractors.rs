@@ -267,7 +267,7 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
     } else {
         map_columns(a)?
     };
-    crate::app::sweep::check_sidecar("analyze attractors INPUT", &a.input)?;
+    crate::output::meta::check_sidecar("analyze attractors INPUT", &a.input)?;
     let t = read(&a.input)?;
     if map == Some((usize::MAX, usize::MAX)) {
         // Default map: the varying initial conditions.

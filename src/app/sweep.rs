@@ -52,44 +52,6 @@ pub fn run_id() -> String {
     format!("{ns:x}-{:x}", std::process::id())
 }
 
-/// Checks a sweep CSV against its sidecar `CSV.json`, where there is one that records the CSV's
-/// print: a mismatch is bad input (the two come from different runs).
-pub fn check_sidecar(flag: &str, csv: &Path) -> crate::error::Result<()> {
-    let mut side = csv.as_os_str().to_owned();
-    side.push(".json");
-    let side = PathBuf::from(side);
-    let Ok(text) = std::fs::read_to_string(&side) else {
-        return Ok(());
-    };
-    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
-        return Ok(());
-    };
-    let (Some(bytes), Some(hash)) = (
-        v["csv"]["bytes"].as_u64(),
-        v["csv"]["fnv1a64"].as_str().map(str::to_string),
-    ) else {
-        return Ok(());
-    };
-    let (n, h) =
-        crate::output::csv_out::Fnv1a::of_file(csv).map_err(|e| crate::error::Error::Io {
-            path: csv.display().to_string(),
-            source: e,
-        })?;
-    if n != bytes || format!("{:016x}", h.0) != hash {
-        return Err(crate::error::Error::invalid(
-            flag,
-            csv.display(),
-            format!(
-                "does not match its sidecar {} (run {}): the two were written by different runs; \
-                 rerun the sweep, or remove the stale sidecar",
-                side.display(),
-                v["run_id"].as_str().unwrap_or("?")
-            ),
-        ));
-    }
-    Ok(())
-}
-
 /// Default sidecar path: `FILE.csv.json` next to the CSV.
 pub fn default_meta_path(cfg: &SweepConfig) -> Option<PathBuf> {
     cfg.meta.clone().or_else(|| {

@@ -5,7 +5,7 @@ use super::AtomicFile;
 use crate::error::{Error, Result};
 use serde::Serialize;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Writes `value` as pretty-printed JSON (and a final newline), atomically.
 pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
@@ -22,4 +22,41 @@ pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
             source: e,
         })?;
     f.commit()
+}
+
+/// Checks a sweep CSV against its sidecar `CSV.json`, where there is one that records the CSV's
+/// print: a mismatch is bad input (the two come from different runs).
+pub fn check_sidecar(flag: &str, csv: &Path) -> Result<()> {
+    let mut side = csv.as_os_str().to_owned();
+    side.push(".json");
+    let side = PathBuf::from(side);
+    let Ok(text) = std::fs::read_to_string(&side) else {
+        return Ok(());
+    };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return Ok(());
+    };
+    let (Some(bytes), Some(hash)) = (
+        v["csv"]["bytes"].as_u64(),
+        v["csv"]["fnv1a64"].as_str().map(str::to_string),
+    ) else {
+        return Ok(());
+    };
+    let (n, h) = super::csv_out::Fnv1a::of_file(csv).map_err(|e| Error::Io {
+        path: csv.display().to_string(),
+        source: e,
+    })?;
+    if n != bytes || format!("{:016x}", h.0) != hash {
+        return Err(Error::invalid(
+            flag,
+            csv.display(),
+            format!(
+                "does not match its sidecar {} (run {}): the two were written by different runs; \
+                 rerun the sweep, or remove the stale sidecar",
+                side.display(),
+                v["run_id"].as_str().unwrap_or("?")
+            ),
+        ));
+    }
+    Ok(())
 }
