@@ -31,6 +31,18 @@ pub enum Command {
     Analyze(Box<AnalyzeCommand>),
     /// Regenerate the paper's figures (CSV of every series, PNG, SVG) and fig-check.csv.
     Reproduce(ReproduceArgs),
+    /// Join the shards of one sweep (`sweep --shard I/N`) into the CSV the whole sweep writes.
+    Merge(MergeArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// The shard CSVs, or folders holding them (with their .json sidecars).
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// CSV output file (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
 }
 
 /// Which figures.
@@ -399,6 +411,40 @@ pub struct SweepArgs {
     /// sweep is its rows times the product of the other inputs' ranges.
     #[arg(long)]
     pub points: Option<std::path::PathBuf>,
+    /// Run only block I (from 0) of N contiguous blocks of the rows (a `row` column gives each
+    /// row's number in the whole sweep); `duffsweep merge` joins the N files.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Take the shard from the environment: Slurm job arrays (SLURM_ARRAY_TASK_ID minus
+    /// SLURM_ARRAY_TASK_MIN, of SLURM_ARRAY_TASK_COUNT), or HQ_TASK_ID / JOB_COMPLETION_INDEX
+    /// (HyperQueue, Kubernetes Indexed Jobs) with --shard-count.
+    #[arg(long)]
+    pub shard_from_env: bool,
+    /// The number of shards, with --shard-from-env outside Slurm.
+    #[arg(long)]
+    pub shard_count: Option<usize>,
+}
+
+/// `--shard-from-env`: "I/N" from the job scheduler's variables, or a text naming what is
+/// missing (which `--shard`'s check then quotes).
+fn shard_from_env(count: Option<usize>) -> String {
+    let var = |k: &str| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.trim().parse::<usize>().ok())
+    };
+    if let (Some(id), Some(n)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
+        let min = var("SLURM_ARRAY_TASK_MIN").unwrap_or(0);
+        return format!("{}/{n}", id.saturating_sub(min));
+    }
+    let id = var("HQ_TASK_ID").or_else(|| var("JOB_COMPLETION_INDEX"));
+    match (id, count) {
+        (Some(i), Some(n)) => format!("{i}/{n}"),
+        (Some(i), None) => format!("{i}/? (give --shard-count)"),
+        (None, _) => {
+            "? (no SLURM_ARRAY_TASK_ID/COUNT, HQ_TASK_ID or JOB_COMPLETION_INDEX set)".into()
+        }
+    }
 }
 
 #[derive(Args, Debug)]
@@ -453,6 +499,11 @@ impl SweepArgs {
             ramp_down: self.ramp_down,
             config_file: self.config.clone(),
             points: self.points.clone(),
+            shard: if self.shard_from_env {
+                Some(shard_from_env(self.shard_count))
+            } else {
+                self.shard.clone()
+            },
         }
     }
 }

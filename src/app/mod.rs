@@ -7,6 +7,7 @@ pub mod attractors;
 pub mod bench;
 pub mod cli;
 pub mod info;
+pub mod merge;
 pub mod reproduce;
 pub mod rows;
 pub mod sweep;
@@ -31,6 +32,7 @@ pub fn run(cmd: &Command) -> anyhow::Result<()> {
         Command::Info => info::run(),
         Command::Bench(b) => all_or_nothing(|| Ok(bench::run(b)?)),
         Command::Analyze(a) => all_or_nothing(|| analyze::run(a)),
+        Command::Merge(m) => all_or_nothing(|| Ok(merge::run(m)?)),
         // Its files are written even when a check fails (exit 1 then).
         Command::Reproduce(r) => reproduce::cmd(r),
     }
@@ -66,6 +68,12 @@ fn paths_of(cmd: &Command) -> (Vec<FlagPath>, Vec<FlagPath>) {
         Command::Info => {}
         Command::Bench(b) => o("--report", &Some(b.report.clone())),
         Command::Reproduce(_) => {}
+        Command::Merge(m) => {
+            o("--output", &m.output);
+            for p in m.inputs.iter().filter(|p| !p.is_dir()) {
+                inp.push(("merge", p.clone()));
+            }
+        }
         Command::Analyze(a) => match a.as_ref() {
             AnalyzeCommand::Hb(c) | AnalyzeCommand::Periodic(c) => {
                 o("--output", &c.output);

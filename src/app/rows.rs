@@ -46,22 +46,34 @@ pub fn input_cells(model: Model, inp: &Inputs) -> impl Iterator<Item = String> +
 pub struct SweepSink {
     model: Model,
     csv: CsvSink,
+    /// With `--shard`: the next row's number in the whole sweep (a first column `row`).
+    row: Option<usize>,
 }
 
 impl SweepSink {
-    /// Opens `path` (atomically) or stdout and writes the header.
-    pub fn new(model: Model, path: Option<&Path>) -> Result<SweepSink> {
+    /// Opens `path` (atomically) or stdout and writes the header; `first_row` (a shard's) adds
+    /// a first column `row`, the row's number in the whole sweep.
+    pub fn new(model: Model, path: Option<&Path>, first_row: Option<usize>) -> Result<SweepSink> {
+        let mut h = header();
+        if first_row.is_some() {
+            h.insert(0, "row");
+        }
         Ok(SweepSink {
             model,
-            csv: CsvSink::new(&header(), path)?,
+            csv: CsvSink::new(&h, path)?,
+            row: first_row,
         })
     }
 
     /// Writes one row per trajectory.
     pub fn write_rows(&mut self, inputs: &[Inputs], obs: &[Observables]) -> Result<()> {
-        let mut rec: Vec<String> = Vec::with_capacity(21);
+        let mut rec: Vec<String> = Vec::with_capacity(22);
         for (inp, o) in inputs.iter().zip(obs) {
             rec.clear();
+            if let Some(r) = &mut self.row {
+                rec.push(r.to_string());
+                *r += 1;
+            }
             rec.extend(input_cells(self.model, inp));
             let num = |v: f64| {
                 if v.is_finite() {

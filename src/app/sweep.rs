@@ -31,9 +31,25 @@ pub struct RunMeta<'a> {
     pub status_counts: std::collections::BTreeMap<String, usize>,
     /// This run's id (time and process), unique per run.
     pub run_id: String,
+    /// With `--shard`: its block, the whole sweep's size, the hash of what its rows are (the
+    /// same for every shard of one sweep) and the command that ran it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shard: Option<ShardMeta>,
     /// The CSV this sidecar describes: its size and FNV-1a hash, so a CSV and a sidecar of two
     /// different runs (two runs racing to the same `-o`) are told apart (`analyze` checks it).
     pub csv: CsvPrint,
+}
+
+/// A shard's place in its sweep.
+#[derive(Serialize)]
+pub struct ShardMeta {
+    pub index: usize,
+    pub count: usize,
+    pub first_row: usize,
+    pub rows: usize,
+    pub total_rows: usize,
+    pub rows_hash: String,
+    pub command: Vec<String>,
 }
 
 /// What identifies a CSV's content.
@@ -95,7 +111,8 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
             dev.reason
         );
     }
-    let mut sink = SweepSink::new(cfg.model, cfg.output.as_deref())?;
+    let first_row = cfg.shard.map(|_| cfg.row_range().start);
+    let mut sink = SweepSink::new(cfg.model, cfg.output.as_deref(), first_row)?;
     let mut counts: BTreeMap<String, usize> = BTreeMap::new();
     run_sweep(&cfg, &mut engine, |inputs, obs| {
         for o in obs {
@@ -111,7 +128,7 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
         program: "duffsweep",
         version: env!("CARGO_PKG_VERSION"),
         config: &cfg,
-        n_trajectories: cfg.n_trajectories(),
+        n_trajectories: cfg.row_range().len(),
         total_steps: cfg.total_steps(),
         measure_from_step: cfg.measure_step(),
         precision,
@@ -121,6 +138,15 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
         row_order: "Cartesian product in CSV column order: phi0 varies slowest, v2_0 fastest",
         status_counts: counts,
         run_id: run_id(),
+        shard: cfg.shard.map(|s| ShardMeta {
+            index: s.index,
+            count: s.count,
+            first_row: cfg.row_range().start,
+            rows: cfg.row_range().len(),
+            total_rows: cfg.n_trajectories(),
+            rows_hash: cfg.rows_hash(),
+            command: std::env::args().collect(),
+        }),
         csv: CsvPrint {
             bytes: 0,
             fnv1a64: String::new(),

@@ -118,6 +118,8 @@ pub struct SweepInputs {
     pub config_file: Option<PathBuf>,
     /// `--points FILE.csv`: explicit rows of some inputs (see [`Points`]).
     pub points: Option<PathBuf>,
+    /// `--shard I/N`.
+    pub shard: Option<String>,
 }
 
 /// The keys a config file may hold: `sweep`'s long flags (without `--`; `_` may stand for `-`).
@@ -476,8 +478,40 @@ pub struct SweepConfig {
     /// `--points`, if given: its rows are the slowest factor of the product, and `values` holds
     /// a single placeholder (the first row's value) for each of its columns.
     pub points: Option<Points>,
+    /// `--shard I/N`, if given: this run is block I (from 0) of N of the rows.
+    pub shard: Option<Shard>,
     #[serde(skip)]
     pub quiet: bool,
+}
+
+/// One of N contiguous blocks of a sweep's rows (numbered as in the whole run), for running a
+/// sweep as N jobs (a Slurm job array) and merging them (`duffsweep merge`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// Parses `I/N` (0 ≤ I < N).
+    pub fn parse(flag: &str, s: &str) -> Result<Shard> {
+        let bad = || Error::invalid(flag, s, "must be I/N with whole numbers 0 ≤ I < N");
+        let (i, n) = s.trim().split_once('/').ok_or_else(bad)?;
+        let (i, n): (usize, usize) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if n == 0 || i >= n {
+            return Err(bad());
+        }
+        Ok(Shard { index: i, count: n })
+    }
+
+    /// The rows of this block of `n`: [I·n/N, (I+1)·n/N).
+    pub fn rows(&self, n: usize) -> std::ops::Range<usize> {
+        let at = |k: usize| ((k as u128 * n as u128) / self.count as u128) as usize;
+        at(self.index)..at(self.index + 1)
+    }
 }
 
 fn scalar(flag: &str, s: &Option<Given>, default: f64) -> Result<f64> {
@@ -716,6 +750,23 @@ impl SweepConfig {
                 }
             }
         };
+        let shard = match &inp.shard {
+            None => None,
+            Some(t) => {
+                let sh = Shard::parse("--shard", t)?;
+                if let Some(r) = &ramp {
+                    return Err(Error::invalid(
+                        "--shard",
+                        t,
+                        format!(
+                            "cannot be combined with --ramp {} (a ramp's values run in sequence); shard a sweep of ranges",
+                            r.input.column()
+                        ),
+                    ));
+                }
+                Some(sh)
+            }
+        };
         Ok(SweepConfig {
             model,
             values,
@@ -733,8 +784,32 @@ impl SweepConfig {
             ramp,
             config_file: inp.config_file.clone(),
             points,
+            shard,
             quiet: inp.quiet,
         })
+    }
+
+    /// The rows this run integrates: all of them, or its shard's block.
+    pub fn row_range(&self) -> std::ops::Range<usize> {
+        let n = self.n_trajectories();
+        match self.shard {
+            Some(s) => s.rows(n),
+            None => 0..n,
+        }
+    }
+
+    /// A hash of what the rows are (everything but the output paths, the shard and `quiet`):
+    /// the shards of one sweep share it, and `merge` checks it.
+    pub fn rows_hash(&self) -> String {
+        let mut c = self.clone();
+        (c.output, c.meta, c.shard, c.config_file) = (None, None, None, None);
+        let text = serde_json::to_string(&c).unwrap_or_default();
+        // FNV-1a, 64 bits.
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in text.bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        format!("{h:016x}")
     }
 
     /// Number of trajectories (the size of the Cartesian product).

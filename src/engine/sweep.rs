@@ -15,7 +15,8 @@ pub fn run_sweep(
     engine: &mut Engine,
     mut sink: impl FnMut(&[Inputs], &[Observables]) -> Result<()>,
 ) -> Result<()> {
-    let n = cfg.n_trajectories();
+    let rows = cfg.row_range();
+    let n = rows.len();
     let chunk = engine.chunk_len(cfg);
     let show = !cfg.quiet && std::io::stderr().is_terminal();
     let bar = if show {
@@ -31,14 +32,15 @@ pub fn run_sweep(
     if cfg.ramp.is_some() {
         return run_ramp(cfg, engine, sink, bar);
     }
-    let mut start = 0;
-    while start < n {
-        let len = chunk.min(n - start);
+    // Rows are numbered as in the whole sweep; a shard runs its block of them.
+    let mut start = rows.start;
+    while start < rows.end {
+        let len = chunk.min(rows.end - start);
         let inputs = chunk_inputs(cfg, start, len);
         let obs = engine.run_chunk(cfg, &inputs)?;
         sink(&inputs, &obs)?;
         start += len;
-        bar.set_position(start as u64);
+        bar.set_position((start - rows.start) as u64);
     }
     bar.finish_and_clear();
     Ok(())

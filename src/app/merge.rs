@@ -1,0 +1,299 @@
+//! `duffsweep merge`: the shards of one sweep (`sweep --shard I/N`, e.g. the tasks of a Slurm
+//! job array) joined into the CSV the whole sweep would have written, byte for byte. Every shard
+//! must be there exactly once, with the same rows hash (the same sweep) and its CSV as its
+//! sidecar describes it; otherwise the missing shards and the command that reruns them are
+//! named (bad input, exit 2, no output).
+
+use crate::app::cli::MergeArgs;
+use crate::error::{Error, Result};
+use crate::output::csv_out::CsvSink;
+use std::path::{Path, PathBuf};
+
+/// One shard: its CSV and what its sidecar says of it.
+struct Part {
+    csv: PathBuf,
+    index: usize,
+    count: usize,
+    first_row: usize,
+    rows: usize,
+    total_rows: usize,
+    rows_hash: String,
+    command: Vec<String>,
+}
+
+fn bad(what: impl ToString, why: impl ToString) -> Error {
+    Error::invalid("merge", what, why)
+}
+
+/// The CSVs given: files as they are, a folder's `*.csv` files that have a shard sidecar.
+fn shard_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in inputs {
+        if p.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| bad(p.display(), format!("cannot be read ({e})")))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.extension().is_some_and(|x| x == "csv") && is_shard(f))
+                .collect();
+            v.sort();
+            out.extend(v);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    if out.is_empty() {
+        return Err(bad(
+            inputs
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" "),
+            "holds no shard CSV (files written by sweep --shard, with their .json sidecars)",
+        ));
+    }
+    Ok(out)
+}
+
+/// A CSV whose sidecar records a shard (a folder may hold other sweeps too).
+fn is_shard(csv: &Path) -> bool {
+    std::fs::read_to_string(sidecar(csv))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v["shard"]["index"].is_u64())
+}
+
+fn sidecar(csv: &Path) -> PathBuf {
+    let mut s = csv.as_os_str().to_owned();
+    s.push(".json");
+    PathBuf::from(s)
+}
+
+fn read_part(csv: &Path) -> Result<Part> {
+    let side = sidecar(csv);
+    let text = std::fs::read_to_string(&side).map_err(|e| {
+        bad(
+            csv.display(),
+            format!("has no readable sidecar {} ({e})", side.display()),
+        )
+    })?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| bad(side.display(), format!("is not JSON ({e})")))?;
+    crate::output::meta::check_sidecar("merge", csv)?;
+    let s = &v["shard"];
+    let num = |k: &str| {
+        s[k].as_u64().map(|x| x as usize).ok_or_else(|| {
+            bad(
+                side.display(),
+                "records no shard (write the parts with sweep --shard I/N)",
+            )
+        })
+    };
+    Ok(Part {
+        csv: csv.to_path_buf(),
+        index: num("index")?,
+        count: num("count")?,
+        first_row: num("first_row")?,
+        rows: num("rows")?,
+        total_rows: num("total_rows")?,
+        rows_hash: s["rows_hash"].as_str().unwrap_or("").to_string(),
+        command: s["command"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .filter_map(|x| x.as_str().map(str::to_string))
+                    .collect()
+            })
+            .unwrap_or_default(),
+    })
+}
+
+/// A shell word, quoted where it needs it.
+fn shell_word(w: &str) -> String {
+    if !w.is_empty()
+        && w.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./:=,+".contains(c))
+    {
+        w.to_string()
+    } else {
+        format!("'{}'", w.replace('\'', "'\\''"))
+    }
+}
+
+/// An output path of shard `index` made a path of shard `$i`: the index's last occurrence in
+/// the file name replaced (`part-0.csv` → `part-$i.csv`), else `.$i` before the extension.
+fn per_shard_path(path: &str, index: usize) -> String {
+    let (dir, name) = match path.rfind('/') {
+        Some(k) => (&path[..=k], &path[k + 1..]),
+        None => ("", path),
+    };
+    let idx = index.to_string();
+    let name = match name.rfind(&idx) {
+        Some(k) => format!("{}$i{}", &name[..k], &name[k + idx.len()..]),
+        None => match name.rfind('.') {
+            Some(k) => format!("{}.$i{}", &name[..k], &name[k..]),
+            None => format!("{name}.$i"),
+        },
+    };
+    format!(
+        "\"{}{}\"",
+        dir.replace('"', "\\\""),
+        name.replace('"', "\\\"")
+    )
+}
+
+/// The command that reruns the `missing` shards: the recorded command (of shard `index`) with
+/// its shard and its output paths made per shard.
+fn rerun(command: &[String], index: usize, missing: &[usize], count: usize) -> String {
+    let mut words: Vec<String> = Vec::new();
+    let mut skip = false;
+    let mut path_next = false;
+    for w in command.iter().skip(1) {
+        if skip {
+            skip = false;
+            continue;
+        }
+        if path_next {
+            path_next = false;
+            words.push(per_shard_path(w, index));
+            continue;
+        }
+        if w == "-o" || w == "--output" || w == "--meta" {
+            path_next = true;
+            words.push(w.clone());
+            continue;
+        }
+        if w == "--shard" || w == "--shard-count" {
+            skip = true;
+            continue;
+        }
+        if w.starts_with("--shard=") || w.starts_with("--shard-count=") || w == "--shard-from-env" {
+            continue;
+        }
+        words.push(shell_word(w));
+    }
+    let list: Vec<String> = missing.iter().map(|i| i.to_string()).collect();
+    format!(
+        "for i in {}; do duffsweep {} --shard $i/{count}; done",
+        list.join(" "),
+        words.join(" ")
+    )
+}
+
+/// `duffsweep merge`.
+pub fn run(a: &MergeArgs) -> Result<()> {
+    let files = shard_files(&a.inputs)?;
+    let mut parts: Vec<Part> = files.iter().map(|f| read_part(f)).collect::<Result<_>>()?;
+    parts.sort_by_key(|p| p.index);
+    let first = &parts[0];
+    let (count, hash, total) = (first.count, first.rows_hash.clone(), first.total_rows);
+    for p in &parts {
+        if p.count != count || p.rows_hash != hash || p.total_rows != total {
+            return Err(bad(
+                p.csv.display(),
+                format!(
+                    "is a shard of another sweep than {} (shards {} and {}, rows hash {} and {})",
+                    first.csv.display(),
+                    p.count,
+                    count,
+                    p.rows_hash,
+                    hash
+                ),
+            ));
+        }
+    }
+    for w in parts.windows(2) {
+        if w[0].index == w[1].index {
+            return Err(bad(
+                w[1].csv.display(),
+                format!(
+                    "is shard {} again (also {})",
+                    w[1].index,
+                    w[0].csv.display()
+                ),
+            ));
+        }
+    }
+    let missing: Vec<usize> = (0..count)
+        .filter(|i| !parts.iter().any(|p| p.index == *i))
+        .collect();
+    if !missing.is_empty() {
+        return Err(bad(
+            a.inputs
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" "),
+            format!(
+                "lacks shard(s) {} of {count}; rerun them with: {}",
+                missing
+                    .iter()
+                    .map(|i| i.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                rerun(&first.command, first.index, &missing, count)
+            ),
+        ));
+    }
+    let mut sink: Option<CsvSink> = None;
+    let mut next_row = 0usize;
+    for p in &parts {
+        if p.first_row != next_row {
+            return Err(bad(
+                p.csv.display(),
+                format!("starts at row {}, expected {next_row}", p.first_row),
+            ));
+        }
+        let mut r = csv::Reader::from_path(&p.csv)
+            .map_err(|e| bad(p.csv.display(), format!("cannot be read ({e})")))?;
+        let h = r
+            .headers()
+            .map_err(|e| bad(p.csv.display(), format!("has no CSV header ({e})")))?
+            .clone();
+        if h.get(0) != Some("row") {
+            return Err(bad(p.csv.display(), "has no first column 'row'"));
+        }
+        let out = match &mut sink {
+            Some(s) => s,
+            None => sink.insert(CsvSink::new(
+                &h.iter().skip(1).collect::<Vec<_>>(),
+                a.output.as_deref(),
+            )?),
+        };
+        let mut n = 0usize;
+        for (k, rec) in r.records().enumerate() {
+            let rec = rec.map_err(|e| {
+                bad(
+                    p.csv.display(),
+                    format!("is not valid CSV at row {} ({e})", k + 1),
+                )
+            })?;
+            let row: Option<usize> = rec.get(0).and_then(|x| x.parse().ok());
+            if row != Some(next_row) {
+                return Err(bad(
+                    p.csv.display(),
+                    format!(
+                        "has row {:?} where row {next_row} belongs",
+                        rec.get(0).unwrap_or("")
+                    ),
+                ));
+            }
+            out.write_record(rec.iter().skip(1))?;
+            next_row += 1;
+            n += 1;
+        }
+        if n != p.rows {
+            return Err(bad(
+                p.csv.display(),
+                format!("holds {n} rows, its sidecar says {}", p.rows),
+            ));
+        }
+    }
+    if next_row != total {
+        return Err(bad(
+            "the shards",
+            format!("hold {next_row} rows of the sweep's {total}"),
+        ));
+    }
+    sink.expect("at least one shard").finish()?;
+    Ok(())
+}

@@ -1,0 +1,185 @@
+//! `sweep --shard I/N` and `duffsweep merge` through the binary: N shards merged equal the
+//! whole sweep byte for byte (CPU, and with --shard-from-env under Slurm's variables); a missing
+//! shard is named with a command that reruns it (and running that command completes the set);
+//! a duplicate shard, a shard of another sweep and a shard CSV that does not match its sidecar
+//! are refused (exit 2, no output).
+
+use std::path::Path;
+use std::process::Command;
+
+fn duffsweep(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .args(args)
+        .current_dir(dir)
+        .envs(env.iter().copied())
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+const SWEEP: &[&str] = &[
+    "sweep",
+    "--quiet",
+    "--backend",
+    "cpu",
+    "--model",
+    "forced",
+    "--omega",
+    "1:2:11",
+    "--x0",
+    "0,3,6",
+    "--t-end",
+    "300",
+];
+
+fn with<'a>(extra: &[&'a str]) -> Vec<&'a str> {
+    SWEEP.iter().copied().chain(extra.iter().copied()).collect()
+}
+
+#[test]
+fn shards_merge_into_the_whole_sweep_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    assert_eq!(duffsweep(d, &with(&["-o", "whole.csv"]), &[]).0, 0);
+    // 33 rows in 4 shards (8, 8, 8, 9 rows), and 5 shards from Slurm's variables (an array 1-5).
+    for i in 0..4 {
+        let s = format!("{i}/4");
+        let o = format!("part-{i}.csv");
+        let (c, e) = duffsweep(d, &with(&["--shard", &s, "-o", &o]), &[]);
+        assert_eq!(c, 0, "{e}");
+    }
+    let (c, e) = duffsweep(
+        d,
+        &[
+            "merge",
+            "part-0.csv",
+            "part-1.csv",
+            "part-2.csv",
+            "part-3.csv",
+            "-o",
+            "merged.csv",
+        ],
+        &[],
+    );
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(
+        std::fs::read(d.join("merged.csv")).unwrap(),
+        std::fs::read(d.join("whole.csv")).unwrap()
+    );
+    std::fs::create_dir(d.join("slurm")).unwrap();
+    for id in 1..=5 {
+        let o = format!("slurm/task-{id}.csv");
+        let ids = id.to_string();
+        let env = [
+            ("SLURM_ARRAY_TASK_ID", ids.as_str()),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+            ("SLURM_ARRAY_TASK_COUNT", "5"),
+        ];
+        let (c, e) = duffsweep(d, &with(&["--shard-from-env", "-o", &o]), &env);
+        assert_eq!(c, 0, "{e}");
+    }
+    let (c, e) = duffsweep(d, &["merge", "slurm", "-o", "merged5.csv"], &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(
+        std::fs::read(d.join("merged5.csv")).unwrap(),
+        std::fs::read(d.join("whole.csv")).unwrap()
+    );
+    // A shard's rows keep their numbers in the whole sweep.
+    let p2 = std::fs::read_to_string(d.join("part-2.csv")).unwrap();
+    assert!(p2.starts_with("row,phi0,"));
+    assert!(p2.lines().nth(1).unwrap().starts_with("16,"), "{p2}");
+}
+
+#[test]
+fn a_missing_shard_is_named_with_the_command_that_reruns_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for i in [0, 2] {
+        let s = format!("{i}/3");
+        let o = format!("part-{i}.csv");
+        assert_eq!(duffsweep(d, &with(&["--shard", &s, "-o", &o]), &[]).0, 0);
+    }
+    let (c, e) = duffsweep(d, &["merge", ".", "-o", "merged.csv"], &[]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("lacks shard(s) 1 of 3"), "{e}");
+    assert!(!d.join("merged.csv").exists());
+    let cmd = e
+        .split("rerun them with: ")
+        .nth(1)
+        .unwrap()
+        .trim()
+        .to_string();
+    let bin = Path::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .parent()
+        .unwrap()
+        .display()
+        .to_string();
+    let path = format!("{bin}:{}", std::env::var("PATH").unwrap_or_default());
+    let st = Command::new("bash")
+        .args(["-c", &cmd])
+        .current_dir(d)
+        .env("PATH", path)
+        .status()
+        .unwrap();
+    assert!(st.success(), "{cmd}");
+    let (c, e) = duffsweep(d, &["merge", ".", "-o", "merged.csv"], &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(duffsweep(d, &with(&["-o", "whole.csv"]), &[]).0, 0);
+    assert_eq!(
+        std::fs::read(d.join("merged.csv")).unwrap(),
+        std::fs::read(d.join("whole.csv")).unwrap()
+    );
+}
+
+#[test]
+fn wrong_sets_of_shards_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (s, o) in [("0/2", "a0.csv"), ("1/2", "a1.csv")] {
+        assert_eq!(duffsweep(d, &with(&["--shard", s, "-o", o]), &[]).0, 0);
+    }
+    // The same sweep with another t-end: another rows hash.
+    let other: Vec<&str> = with(&["--shard", "1/2", "-o", "b1.csv"])
+        .into_iter()
+        .map(|w| if w == "300" { "400" } else { w })
+        .collect();
+    assert_eq!(duffsweep(d, &other, &[]).0, 0);
+    std::fs::copy(d.join("a1.csv"), d.join("c1.csv")).unwrap();
+    std::fs::copy(d.join("a1.csv.json"), d.join("c1.csv.json")).unwrap();
+    for (files, want) in [
+        (vec!["a0.csv", "b1.csv"], "another sweep"),
+        (vec!["a0.csv", "a1.csv", "c1.csv"], "again"),
+    ] {
+        let mut args = vec!["merge"];
+        args.extend(files.iter().copied());
+        args.extend(["-o", "m.csv"]);
+        let (c, e) = duffsweep(d, &args, &[]);
+        assert_eq!(c, 2, "{files:?}: {e}");
+        assert!(e.contains(want), "{files:?}: {e}");
+        assert!(!d.join("m.csv").exists());
+    }
+    // A shard CSV edited after the run no longer matches its sidecar.
+    let mut t = std::fs::read_to_string(d.join("a1.csv")).unwrap();
+    t.push_str("99,,1,2,0.1,0.1,,,,,0,0,,,1,1,1,1,,0,0,ok\n");
+    std::fs::write(d.join("a1.csv"), t).unwrap();
+    let (c, e) = duffsweep(d, &["merge", "a0.csv", "a1.csv", "-o", "m.csv"], &[]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("sidecar"), "{e}");
+    for bad in ["4/4", "1/0", "x/2", "1/2/3", "1"] {
+        let (c, e) = duffsweep(d, &with(&["--shard", bad, "-o", "z.csv"]), &[]);
+        assert_eq!(c, 2, "--shard {bad}: {e}");
+        assert!(e.contains("--shard"), "{e}");
+    }
+    let (c, e) = duffsweep(
+        d,
+        &with(&["--shard", "0/2", "--ramp", "omega", "-o", "z.csv"]),
+        &[],
+    );
+    assert_eq!(c, 2, "{e}");
+    let (c, e) = duffsweep(d, &with(&["--shard-from-env", "-o", "z.csv"]), &[]);
+    assert_eq!(c, 2, "{e}");
+    assert!(!d.join("z.csv").exists());
+}
