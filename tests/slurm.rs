@@ -1,0 +1,203 @@
+//! A sweep as a real Slurm job array: the test starts a single-node Slurm cluster on this
+//! machine (munged as user munge, slurmctld and slurmd as root, a generated slurm.conf on ports
+//! of its own), submits `scripts/slurm/sweep-array.sh` with 4 shards, waits for its merge job,
+//! checks that the merged CSV equals the whole sweep run here byte for byte, and stops the
+//! daemons it started. It skips, saying why, where Slurm or munge is not installed or the test
+//! does not run as root (`.ci/run` installs `slurm-wlm` and `munge`, so CI runs it).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn have(cmd: &str) -> bool {
+    ["/usr/sbin", "/usr/bin", "/sbin", "/bin"]
+        .iter()
+        .any(|d| Path::new(d).join(cmd).exists())
+}
+
+fn is_root() -> bool {
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+}
+
+/// The daemons this test started, stopped when it ends (also when it fails).
+struct Cluster {
+    dir: PathBuf,
+    munged: Option<Child>,
+    conf: PathBuf,
+}
+
+impl Drop for Cluster {
+    fn drop(&mut self) {
+        for pid in ["slurmd.pid", "slurmctld.pid"] {
+            if let Ok(p) = std::fs::read_to_string(self.dir.join(pid)) {
+                let _ = Command::new("kill").arg(p.trim()).status();
+            }
+        }
+        if let Some(mut m) = self.munged.take() {
+            // runuser keeps munged as its child: stop munged itself by its pid file.
+            if let Ok(p) = std::fs::read_to_string("/run/munge/munged.pid") {
+                let _ = Command::new("kill").arg(p.trim()).status();
+            }
+            let _ = m.kill();
+            let _ = m.wait();
+        }
+    }
+}
+
+fn hostname() -> String {
+    let o = Command::new("hostname").arg("-s").output().unwrap();
+    String::from_utf8_lossy(&o.stdout).trim().to_string()
+}
+
+fn start(dir: &Path) -> Cluster {
+    for d in ["state", "spool", "log"] {
+        std::fs::create_dir_all(dir.join(d)).unwrap();
+    }
+    // munged, unless one runs already (its socket answers).
+    let running = Command::new("sh")
+        .args(["-c", "munge -n | unmunge"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    let munged = if running {
+        None
+    } else {
+        std::fs::create_dir_all("/run/munge").unwrap();
+        let _ = Command::new("chown")
+            .args(["munge:munge", "/run/munge"])
+            .status();
+        let child = Command::new("runuser")
+            .args(["-u", "munge", "--", "/usr/sbin/munged", "--foreground"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("munged starts");
+        std::thread::sleep(Duration::from_millis(500));
+        Some(child)
+    };
+    let host = hostname();
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let d = dir.display();
+    let conf = format!(
+        "ClusterName=duffsweep-test\nSlurmctldHost={host}\nSlurmctldPort=16817\nSlurmdPort=16818\n\
+         SlurmUser=root\nSlurmdUser=root\nAuthType=auth/munge\nStateSaveLocation={d}/state\n\
+         SlurmdSpoolDir={d}/spool\nSlurmctldPidFile={d}/slurmctld.pid\nSlurmdPidFile={d}/slurmd.pid\n\
+         SlurmctldLogFile={d}/log/slurmctld.log\nSlurmdLogFile={d}/log/slurmd.log\n\
+         ProctrackType=proctrack/linuxproc\nTaskPlugin=task/none\nSelectType=select/cons_tres\n\
+         SelectTypeParameters=CR_Core\nReturnToService=2\nMpiDefault=none\n\
+         JobAcctGatherType=jobacct_gather/none\n\
+         NodeName={host} CPUs={cpus} State=UNKNOWN\n\
+         PartitionName=test Nodes={host} Default=YES MaxTime=INFINITE State=UP\n"
+    );
+    let conf_path = dir.join("slurm.conf");
+    std::fs::write(&conf_path, conf).unwrap();
+    let cluster = Cluster {
+        dir: dir.to_path_buf(),
+        munged,
+        conf: conf_path.clone(),
+    };
+    for daemon in ["/usr/sbin/slurmctld", "/usr/sbin/slurmd"] {
+        let st = Command::new(daemon)
+            .arg("-f")
+            .arg(&conf_path)
+            .env("SLURM_CONF", &conf_path)
+            .status()
+            .unwrap();
+        assert!(st.success(), "{daemon} did not start");
+    }
+    // Wait for the node to be idle.
+    let t0 = Instant::now();
+    loop {
+        let o = Command::new("sinfo")
+            .args(["-h", "-o", "%t"])
+            .env("SLURM_CONF", &conf_path)
+            .output()
+            .unwrap();
+        if String::from_utf8_lossy(&o.stdout).trim() == "idle" {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the Slurm node did not come up: {}",
+            std::fs::read_to_string(dir.join("log/slurmctld.log")).unwrap_or_default()
+        );
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    cluster
+}
+
+#[test]
+fn a_sweep_as_a_slurm_job_array_merges_into_the_whole_sweep() {
+    let missing: Vec<&str> = [
+        "slurmctld",
+        "slurmd",
+        "sbatch",
+        "sinfo",
+        "munged",
+        "munge",
+        "runuser",
+    ]
+    .into_iter()
+    .filter(|c| !have(c))
+    .collect();
+    if !missing.is_empty() {
+        eprintln!("skipped: Slurm is not installed (missing {missing:?}; apt-get install slurm-wlm munge)");
+        return;
+    }
+    if !is_root() {
+        eprintln!("skipped: starting slurmctld and slurmd needs root");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let cluster = start(&d.join("cluster"));
+    let bin = PathBuf::from(env!("CARGO_BIN_EXE_duffsweep"));
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm/sweep-array.sh");
+    let flags = [
+        "--backend",
+        "cpu",
+        "--model",
+        "forced",
+        "--omega",
+        "1:2:13",
+        "--x0",
+        "0,3,6",
+        "--t-end",
+        "300",
+    ];
+    let st = Command::new("bash")
+        .arg(&script)
+        .args(["4", "atlas", "--"])
+        .args(flags)
+        .current_dir(d)
+        .env("SLURM_CONF", &cluster.conf)
+        .env("DUFFSWEEP", &bin)
+        .env("SBATCH_WAIT", "1")
+        .status()
+        .unwrap();
+    assert!(
+        st.success(),
+        "the job array or its merge failed: {:?}",
+        std::fs::read_dir(d.join("atlas"))
+            .map(|r| r.flatten().map(|e| e.file_name()).collect::<Vec<_>>())
+    );
+    let st = Command::new(&bin)
+        .args(["sweep", "--quiet"])
+        .args(flags)
+        .args(["-o", "whole.csv"])
+        .current_dir(d)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let merged =
+        std::fs::read(d.join("atlas/sweep.csv")).expect("the merge job wrote atlas/sweep.csv");
+    assert_eq!(merged, std::fs::read(d.join("whole.csv")).unwrap());
+    for k in 0..4 {
+        assert!(d.join(format!("atlas/part-{k}.csv")).exists());
+    }
+    drop(cluster);
+}
