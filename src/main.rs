@@ -28,8 +28,12 @@ fn main() -> ExitCode {
                 .map(|x| x.is_usage())
                 .unwrap_or(false);
             let mut msg = format!("error: {e}");
+            // A cause already in the message (an I/O error's source) is not repeated.
             for c in e.chain().skip(1) {
-                msg.push_str(&format!(": {c}"));
+                let c = c.to_string();
+                if !msg.contains(&c) {
+                    msg.push_str(&format!(": {c}"));
+                }
             }
             duffsweep::note!("{msg}");
             if usage {
