@@ -55,9 +55,10 @@ b=.gpu-bundle
 "$b/duffsweep" info | tee "$OUT/info.txt"
 status=0
 for t in "$b"/test-*; do
-  # The CLI, basins and reproduce tests need the binary at its build-time path; the kernels
+  # The CLI, basins, reproduce, docs, hardening, shards and slurm tests need the binary at its
+  # build-time path, architecture and twins the source tree there (all CPU-only); the kernels
   # are covered by the rest.
-  case "$t" in *test-cli|*test-basins|*test-reproduce) continue ;; esac
+  case "$t" in *test-cli|*test-basins|*test-reproduce|*test-docs|*test-hardening|*test-shards|*test-slurm|*test-architecture|*test-twins) continue ;; esac
   echo "== $t" | tee -a "$OUT/tests.txt"
   "$t" --test-threads 1 2>&1 | tee -a "$OUT/tests.txt" || status=1
 done
