@@ -408,7 +408,56 @@ fn cases() -> Vec<(Vec<&'static str>, Vec<Setup>, &'static str)> {
             &[],
             "--phi0",
         ),
+        c(&["sweep", "-o", "/dev/stdout"], &[], "--output"),
+        c(&["sweep", "-o", "/proc/self/fd/1"], &[], "--output"),
+        c(
+            &["sweep", "--shard-count", "3", "-o", "x.csv"],
+            &[],
+            "--shard-from-env",
+        ),
+        c(
+            &["sweep", "--phi0", "0.5", "--shard", "0/2", "-o", "x.csv"],
+            &[],
+            "--shard",
+        ),
     ]
+}
+
+#[cfg(unix)]
+#[test]
+fn an_output_through_a_symbolic_link_keeps_the_link() {
+    if other_binary() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::os::unix::fs::symlink("real.csv", d.join("link.csv")).unwrap();
+    for phi0 in ["0.5", "0.6"] {
+        let (code, err) = run_in(
+            d,
+            &[
+                "sweep",
+                "--quiet",
+                "--backend",
+                "cpu",
+                "--phi0",
+                phi0,
+                "--t-end",
+                "300",
+                "-o",
+                "link.csv",
+            ],
+            Duration::from_secs(60),
+        );
+        assert_eq!(code, 0, "{err}");
+        let m = std::fs::symlink_metadata(d.join("link.csv")).unwrap();
+        assert!(
+            m.file_type().is_symlink(),
+            "the link was replaced by a file"
+        );
+        let text = std::fs::read_to_string(d.join("real.csv")).unwrap();
+        assert!(text.lines().nth(1).unwrap().starts_with(phi0), "{text}");
+    }
 }
 
 #[test]
@@ -435,6 +484,8 @@ fn every_bad_input_is_one_sentence_exit_2_and_no_file() {
                     && !l.trim().is_empty()
                     && !l.starts_with("Usage:")
                     && !l.starts_with("For more information")
+                    // clap lists the missing arguments indented under its one sentence.
+                    && !l.starts_with("  ")
             })
             .count();
         let ok = code == 2 && err.contains(want) && lines == 1 && after == before;

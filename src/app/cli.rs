@@ -413,7 +413,7 @@ pub struct SweepArgs {
     pub points: Option<std::path::PathBuf>,
     /// Run only block I (from 0) of N contiguous blocks of the rows (a `row` column gives each
     /// row's number in the whole sweep); `duffsweep merge` joins the N files.
-    #[arg(long, value_name = "I/N")]
+    #[arg(long, value_name = "I/N", conflicts_with = "shard_from_env")]
     pub shard: Option<String>,
     /// Take the shard from the environment: Slurm job arrays (SLURM_ARRAY_TASK_ID minus
     /// SLURM_ARRAY_TASK_MIN, of SLURM_ARRAY_TASK_COUNT), or HQ_TASK_ID / JOB_COMPLETION_INDEX
@@ -421,7 +421,7 @@ pub struct SweepArgs {
     #[arg(long)]
     pub shard_from_env: bool,
     /// The number of shards, with --shard-from-env outside Slurm.
-    #[arg(long)]
+    #[arg(long, requires = "shard_from_env")]
     pub shard_count: Option<usize>,
 }
 
@@ -435,15 +435,16 @@ fn shard_from_env(count: Option<usize>) -> String {
     };
     if let (Some(id), Some(n)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
         let min = var("SLURM_ARRAY_TASK_MIN").unwrap_or(0);
-        return format!("{}/{n}", id.saturating_sub(min));
+        return format!(
+            "{}/{n} (SLURM_ARRAY_TASK_ID {id} − SLURM_ARRAY_TASK_MIN {min} of SLURM_ARRAY_TASK_COUNT {n})",
+            id.saturating_sub(min)
+        );
     }
     let id = var("HQ_TASK_ID").or_else(|| var("JOB_COMPLETION_INDEX"));
     match (id, count) {
-        (Some(i), Some(n)) => format!("{i}/{n}"),
-        (Some(i), None) => format!("{i}/? (give --shard-count)"),
-        (None, _) => {
-            "? (no SLURM_ARRAY_TASK_ID/COUNT, HQ_TASK_ID or JOB_COMPLETION_INDEX set)".into()
-        }
+        (Some(i), Some(n)) => format!("{i}/{n} (HQ_TASK_ID or JOB_COMPLETION_INDEX of --shard-count)"),
+        (Some(i), None) => format!("{i}/? (HQ_TASK_ID or JOB_COMPLETION_INDEX is set: give --shard-count)"),
+        (None, _) => "? (none of SLURM_ARRAY_TASK_ID with SLURM_ARRAY_TASK_COUNT, HQ_TASK_ID, JOB_COMPLETION_INDEX is set)".into(),
     }
 }
 

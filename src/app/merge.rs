@@ -187,6 +187,17 @@ pub fn run(a: &MergeArgs) -> Result<()> {
     let first = &parts[0];
     let (count, hash, total) = (first.count, first.rows_hash.clone(), first.total_rows);
     for p in &parts {
+        if p.count != count && p.rows_hash == hash {
+            return Err(bad(
+                p.csv.display(),
+                format!(
+                    "is shard {} of {}, but {} is of {count}: the sweep was split in two ways; merge one split",
+                    p.index,
+                    p.count,
+                    first.csv.display()
+                ),
+            ));
+        }
         if p.count != count || p.rows_hash != hash || p.total_rows != total {
             return Err(bad(
                 p.csv.display(),

@@ -496,7 +496,9 @@ impl Shard {
     /// Parses `I/N` (0 ≤ I < N).
     pub fn parse(flag: &str, s: &str) -> Result<Shard> {
         let bad = || Error::invalid(flag, s, "must be I/N with whole numbers 0 ≤ I < N");
-        let (i, n) = s.trim().split_once('/').ok_or_else(bad)?;
+        // From the environment: "I/N (where they came from)".
+        let t = s.split(" (").next().unwrap_or(s);
+        let (i, n) = t.trim().split_once('/').ok_or_else(bad)?;
         let (i, n): (usize, usize) = (
             i.trim().parse().map_err(|_| bad())?,
             n.trim().parse().map_err(|_| bad())?,
@@ -750,10 +752,17 @@ impl SweepConfig {
                 }
             }
         };
+        let rows_total = values.iter().map(|(_, v)| v.len()).product::<usize>()
+            * points.as_ref().map_or(1, |p| p.rows.len());
         let shard = match &inp.shard {
             None => None,
             Some(t) => {
-                let sh = Shard::parse("--shard", t)?;
+                let flag = if t.contains(" (") {
+                    "--shard-from-env"
+                } else {
+                    "--shard"
+                };
+                let sh = Shard::parse(flag, t)?;
                 if let Some(r) = &ramp {
                     return Err(Error::invalid(
                         "--shard",
@@ -762,6 +771,13 @@ impl SweepConfig {
                             "cannot be combined with --ramp {} (a ramp's values run in sequence); shard a sweep of ranges",
                             r.input.column()
                         ),
+                    ));
+                }
+                if sh.count > rows_total {
+                    return Err(Error::invalid(
+                        flag,
+                        t,
+                        format!("N must not exceed the sweep's {rows_total} rows (a shard would be empty)"),
                     ));
                 }
                 Some(sh)

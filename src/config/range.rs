@@ -108,7 +108,7 @@ pub fn parse_range(flag: &str, s: &str) -> Result<Vec<f64>> {
                     flag,
                     s,
                     format!(
-                        "item {} of the comma list ('{}') is not a number; {RANGE_HELP}",
+                        "item {} of the comma list ('{}') is not a finite number; {RANGE_HELP}",
                         k + 1,
                         p.trim()
                     ),

@@ -46,6 +46,23 @@ fn folder_of(path: &Path) -> PathBuf {
 
 impl AtomicFile {
     pub fn create(path: &Path) -> Result<AtomicFile> {
+        // Through a symbolic link to the file it names: the link stays a link.
+        let resolved;
+        let path = match std::fs::symlink_metadata(path) {
+            Ok(m) if m.file_type().is_symlink() => {
+                resolved = match std::fs::canonicalize(path) {
+                    Ok(r) => r,
+                    // A link to a file not made yet: its target, relative to the link's folder.
+                    Err(_) => match std::fs::read_link(path) {
+                        Ok(t) if t.is_absolute() => t,
+                        Ok(t) => folder_of(path).join(t),
+                        Err(_) => path.to_path_buf(),
+                    },
+                };
+                resolved.as_path()
+            }
+            _ => path,
+        };
         let dir = folder_of(path);
         let io = |e| Error::Io {
             path: path.display().to_string(),
@@ -132,13 +149,17 @@ impl AtomicFile {
     /// Gives the file its name, then flushes the folder.
     fn persist(self) -> Result<()> {
         let path = self.path;
-        let io = |e| Error::Io {
-            path: path.display().to_string(),
-            source: e,
-        };
         match self.inner {
             #[cfg(target_os = "linux")]
-            Inner::Unnamed(f) => link_unnamed(&f, &path).map_err(io)?,
+            Inner::Unnamed(mut f) => {
+                if let Err(e) = link_unnamed(&f, &path) {
+                    // No /proc to link through: copy the data into a named file, then rename.
+                    copy_into_place(&mut f, &path).map_err(|c| Error::Io {
+                        path: path.display().to_string(),
+                        source: std::io::Error::other(format!("{e}; copying instead: {c}")),
+                    })?;
+                }
+            }
             Inner::Named(t) => {
                 t.persist(&path).map_err(|e| Error::Io {
                     path: path.display().to_string(),
@@ -206,6 +227,29 @@ fn link_unnamed(f: &std::fs::File, path: &Path) -> std::io::Result<()> {
         }
         Err(e) => Err(e),
     }
+}
+
+/// Copies an unnamed file's data into a named temporary file beside `path`, flushed to the
+/// disk, and renames it into place (for when `link_unnamed` cannot be used).
+#[cfg(target_os = "linux")]
+fn copy_into_place(f: &mut std::fs::File, path: &Path) -> std::io::Result<()> {
+    use std::io::Seek;
+    f.seek(std::io::SeekFrom::Start(0))?;
+    let mut tmp = tempfile::Builder::new()
+        .prefix(&format!(".duffsweep-{}-", std::process::id()))
+        .suffix(".part")
+        .tempfile_in(folder_of(path))?;
+    std::io::copy(f, tmp.as_file_mut())?;
+    tmp.as_file_mut().sync_all()?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = tmp
+            .as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644));
+    }
+    tmp.persist(path).map_err(|e| e.error)?;
+    Ok(())
 }
 
 /// Removes `.duffsweep-PID-*.part` (and `.link`) files in `dir` whose process is gone.

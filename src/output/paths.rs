@@ -53,6 +53,20 @@ pub fn check_outputs(outputs: &[(&str, &Path)], inputs: &[(&str, &Path)]) -> Res
         if path.as_os_str().is_empty() {
             return bad("an output path must not be empty".into());
         }
+        let real = std::fs::canonicalize(path).ok();
+        if let Some(r) = &real {
+            if r.starts_with("/dev")
+                || r.starts_with("/proc")
+                || path.starts_with("/dev")
+                || path.starts_with("/proc")
+            {
+                return bad(
+                    "is a device or process file; leave -o out to write the CSV to stdout".into(),
+                );
+            }
+        } else if path.starts_with("/dev") || path.starts_with("/proc") {
+            return bad("is in /dev or /proc, not a folder for files".into());
+        }
         if let Ok(m) = std::fs::metadata(path) {
             if m.is_dir() {
                 return bad("is a folder; give a file name".into());
