@@ -520,269 +520,303 @@ fn scalar(flag: &str, s: &Option<Given>, default: f64) -> Result<f64> {
     flags::given_number(flag, s.as_ref(), default)
 }
 
+/// One run's size: at most [`MAX_TRAJECTORIES`] trajectories.
+fn too_many(n: f64) -> Result<()> {
+    if n > MAX_TRAJECTORIES as f64 {
+        return Err(Error::invalid(
+            "the parameter ranges",
+            format!("{n:.0} trajectories"),
+            format!("one run holds at most {MAX_TRAJECTORIES} trajectories; split the sweep"),
+        ));
+    }
+    Ok(())
+}
+
+/// The RANGE given for an input, if any.
+fn given_of(inp: &SweepInputs, i: Input) -> Option<&Given> {
+    inp.ranges
+        .iter()
+        .find(|(k, _)| *k == i)
+        .and_then(|(_, v)| v.as_ref())
+}
+
+/// The product's size from the counts alone, before any range is made.
+fn check_counts(inp: &SweepInputs, model: Model) -> Result<()> {
+    let counted: f64 = Input::ALL
+        .iter()
+        .filter(|&&i| model.uses(i))
+        .map(|&i| match (i, given_of(inp, i), &inp.beta_tilde) {
+            (Input::Beta, None, Some(bt)) => bt.count(),
+            (_, Some(g), _) => g.count(),
+            _ => range::range_count(model.default_range(i)),
+        })
+        .product();
+    // One range too long on its own is that flag's fault.
+    for (i, g) in inp
+        .ranges
+        .iter()
+        .filter_map(|(i, g)| g.as_ref().map(|g| (*i, g)))
+    {
+        if g.count() > MAX_TRAJECTORIES as f64 {
+            return Err(Error::invalid(
+                i.flag(),
+                g.shown(),
+                format!(
+                    "{:.0} values; one run holds at most {MAX_TRAJECTORIES} trajectories",
+                    g.count()
+                ),
+            ));
+        }
+    }
+    too_many(counted)
+}
+
+/// Every input's values, in `Input::ALL` order (a single 0 for inputs the model lacks), checked.
+fn input_values(inp: &SweepInputs, model: Model) -> Result<Vec<(String, Vec<f64>)>> {
+    let mut values: Vec<(String, Vec<f64>)> = Vec::new();
+    for &i in Input::ALL.iter() {
+        let given = given_of(inp, i).cloned();
+        if i == Input::Beta {
+            let bt = inp.beta_tilde.as_ref().map(Given::shown);
+            flags::not_both("--beta", given.is_some(), "--beta-tilde", bt.as_deref())?;
+        }
+        let given_tilde = i == Input::Beta && inp.beta_tilde.is_some();
+        if !model.uses(i) {
+            if let Some(v) = &given {
+                return Err(Error::invalid(
+                    i.flag(),
+                    v.shown(),
+                    format!("the {} model does not use {}", model.name(), i.flag()),
+                ));
+            }
+            values.push((i.column().to_string(), vec![0.0]));
+            continue;
+        }
+        let vals = if given_tilde {
+            let s = inp.beta_tilde.as_ref().unwrap();
+            s.values("--beta-tilde")?
+                .into_iter()
+                .map(|bt| bt * 4.0 / 3.0)
+                .collect()
+        } else {
+            let s = given.unwrap_or_else(|| Given::Text(model.default_range(i).to_string()));
+            s.values(i.flag())?
+        };
+        flags::check_input(i, &vals)?;
+        values.push((i.column().to_string(), vals));
+    }
+    Ok(values)
+}
+
+/// `--points`: the file's rows, with its columns' placeholders set in `values`.
+fn read_points(
+    inp: &SweepInputs,
+    model: Model,
+    values: &mut [(String, Vec<f64>)],
+) -> Result<Option<Points>> {
+    Ok(match &inp.points {
+        None => None,
+        Some(path) => {
+            let given: Vec<Input> = Input::ALL
+                .into_iter()
+                .filter(|&i| {
+                    inp.ranges.iter().any(|(k, v)| *k == i && v.is_some())
+                        || (i == Input::Beta && inp.beta_tilde.is_some())
+                })
+                .collect();
+            let p = Points::read(path, model, &given)?;
+            for (c, &i) in p.columns.iter().enumerate() {
+                values[i as usize].1 = vec![p.rows[0][c]];
+            }
+            Some(p)
+        }
+    })
+}
+
+/// The times and the settling tolerance, (dt, t-end, t-measure, settle-tol), checked.
+fn times(
+    inp: &SweepInputs,
+    model: Model,
+    values: &[(String, Vec<f64>)],
+    points: Option<&Points>,
+) -> Result<(f64, f64, f64, f64)> {
+    let (dt0, te0, tm0) = model.default_times();
+    let dt = scalar("--dt", &inp.dt, dt0)?;
+    if !(dt > 0.0 && dt <= DT_MAX) {
+        return Err(Error::invalid(
+            "--dt",
+            fmt(dt),
+            format!("must satisfy 0 < dt ≤ {DT_MAX}"),
+        ));
+    }
+    let t_end = scalar("--t-end", &inp.t_end, te0)?;
+    if !(t_end > 0.0) {
+        return Err(Error::invalid("--t-end", fmt(t_end), "must be > 0"));
+    }
+    let t_measure = scalar("--t-measure", &inp.t_measure, tm0.min(t_end))?;
+    if !(t_measure > 0.0) || t_measure > t_end {
+        return Err(Error::invalid(
+            "--t-measure",
+            fmt(t_measure),
+            format!("must satisfy 0 < t-measure ≤ t-end ({})", fmt(t_end)),
+        ));
+    }
+    let omega_min = if model == Model::Forced {
+        let from_points = points.iter().flat_map(|p| {
+            let c = p.columns.iter().position(|&i| i == Input::OmegaDrive);
+            p.rows.iter().filter_map(move |r| c.map(|c| r[c]))
+        });
+        values[Input::OmegaDrive as usize]
+            .1
+            .iter()
+            .cloned()
+            .chain(from_points)
+            .fold(f64::INFINITY, f64::min)
+    } else {
+        1.0
+    };
+    let min_measure = MIN_MEASURE_PERIODS * std::f64::consts::TAU / omega_min;
+    if t_measure < min_measure {
+        return Err(Error::invalid(
+            "--t-measure",
+            fmt(t_measure),
+            format!(
+                "must cover at least {MIN_MEASURE_PERIODS} periods, i.e. be ≥ {min_measure:.4}"
+            ),
+        ));
+    }
+    let steps = (t_end / dt).round();
+    if steps > u32::MAX as f64 / 2.0 {
+        // Blame the flag the user gave (dt when both or only dt were given).
+        let (flag, v) = if inp.dt.is_some() {
+            ("--dt", dt)
+        } else {
+            ("--t-end", t_end)
+        };
+        return Err(Error::invalid(
+            flag,
+            fmt(v),
+            format!(
+                "t-end/dt = {steps:.3e} steps; at most {} (t-end {}, dt {})",
+                u32::MAX / 2,
+                fmt(t_end),
+                fmt(dt)
+            ),
+        ));
+    }
+    let settle_tol = scalar("--settle-tol", &inp.settle_tol, 1e-4)?;
+    if !(settle_tol > 0.0 && settle_tol < 1.0) {
+        return Err(Error::invalid(
+            "--settle-tol",
+            fmt(settle_tol),
+            "must be in (0, 1)",
+        ));
+    }
+    Ok((dt, t_end, t_measure, settle_tol))
+}
+
+/// `--ramp` and `--ramp-down`.
+fn ramp_of(inp: &SweepInputs, model: Model, points: Option<&Points>) -> Result<Option<Ramp>> {
+    if let (Some(name), Some(p)) = (&inp.ramp, points) {
+        return Err(Error::invalid(
+            "--ramp",
+            name,
+            format!(
+                "cannot be combined with --points ({}); ramp a sweep of ranges",
+                p.file.display()
+            ),
+        ));
+    }
+    Ok(match &inp.ramp {
+        None if inp.ramp_down => {
+            return Err(Error::flag_only(
+                "--ramp-down",
+                "needs --ramp INPUT (the parameter to ramp down)",
+            ))
+        }
+        None => None,
+        Some(name) => {
+            let want = name.trim().trim_start_matches("--").replace('-', "_");
+            let input = Input::ALL.iter().copied().find(|i| {
+                i.column() == want || i.flag().trim_start_matches("--").replace('-', "_") == want
+            });
+            let allowed = |m: Model| {
+                Input::ALL
+                    .iter()
+                    .filter(|i| (**i as usize) < Input::X0 as usize && m.uses(**i))
+                    .map(|i| i.flag().trim_start_matches("--"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            match input {
+                Some(i) if (i as usize) < Input::X0 as usize && model.uses(i) => Some(Ramp {
+                    input: i,
+                    down: inp.ramp_down,
+                }),
+                _ => {
+                    return Err(Error::invalid(
+                        "--ramp",
+                        name,
+                        format!(
+                            "must name a parameter of the {} model: {}",
+                            model.name(),
+                            allowed(model)
+                        ),
+                    ))
+                }
+            }
+        }
+    })
+}
+
+/// `--shard` (or `--shard-from-env`) of a sweep of `rows` rows.
+fn shard_of(inp: &SweepInputs, ramp: Option<&Ramp>, rows: usize) -> Result<Option<Shard>> {
+    Ok(match &inp.shard {
+        None => None,
+        Some(t) => {
+            let flag = if t.contains(" (") {
+                "--shard-from-env"
+            } else {
+                "--shard"
+            };
+            let sh = Shard::parse(flag, t)?;
+            if let Some(r) = ramp {
+                return Err(Error::invalid(
+                    "--shard",
+                    t,
+                    format!(
+                        "cannot be combined with --ramp {} (a ramp's values run in sequence); shard a sweep of ranges",
+                        r.input.column()
+                    ),
+                ));
+            }
+            if sh.count > rows {
+                return Err(Error::invalid(
+                    flag,
+                    t,
+                    format!("N must not exceed the sweep's {rows} rows (a shard would be empty)"),
+                ));
+            }
+            Some(sh)
+        }
+    })
+}
+
 impl SweepConfig {
     /// Validates raw inputs; every problem is reported as one `Error::Invalid` naming the flag.
     pub fn from_inputs(inp: &SweepInputs) -> Result<SweepConfig> {
         let merged = inp.with_config_file()?;
         let inp = &merged;
         let model = inp.model.unwrap_or(Model::SelfSustained);
-        // The product's size from the counts alone, before any range is made.
-        let counted: f64 = Input::ALL
-            .iter()
-            .filter(|&&i| model.uses(i))
-            .map(|&i| {
-                let given = inp
-                    .ranges
-                    .iter()
-                    .find(|(k, _)| *k == i)
-                    .and_then(|(_, v)| v.as_ref());
-                match (i, given, &inp.beta_tilde) {
-                    (Input::Beta, None, Some(bt)) => bt.count(),
-                    (_, Some(g), _) => g.count(),
-                    _ => range::range_count(model.default_range(i)),
-                }
-            })
-            .product();
-        // One range too long on its own is that flag's fault.
-        for (i, g) in inp
-            .ranges
-            .iter()
-            .filter_map(|(i, g)| g.as_ref().map(|g| (*i, g)))
-        {
-            if g.count() > MAX_TRAJECTORIES as f64 {
-                return Err(Error::invalid(
-                    i.flag(),
-                    g.shown(),
-                    format!(
-                        "{:.0} values; one run holds at most {MAX_TRAJECTORIES} trajectories",
-                        g.count()
-                    ),
-                ));
-            }
-        }
-        if counted > MAX_TRAJECTORIES as f64 {
-            return Err(Error::invalid(
-                "the parameter ranges",
-                format!("{counted:.0} trajectories"),
-                format!("one run holds at most {MAX_TRAJECTORIES} trajectories; split the sweep"),
-            ));
-        }
-        let mut values: Vec<(String, Vec<f64>)> = Vec::new();
-        for &i in Input::ALL.iter() {
-            let given = inp
-                .ranges
-                .iter()
-                .find(|(k, _)| *k == i)
-                .and_then(|(_, v)| v.clone());
-            if i == Input::Beta {
-                let bt = inp.beta_tilde.as_ref().map(Given::shown);
-                flags::not_both("--beta", given.is_some(), "--beta-tilde", bt.as_deref())?;
-            }
-            let given_tilde = i == Input::Beta && inp.beta_tilde.is_some();
-            if !model.uses(i) {
-                if let Some(v) = &given {
-                    return Err(Error::invalid(
-                        i.flag(),
-                        v.shown(),
-                        format!("the {} model does not use {}", model.name(), i.flag()),
-                    ));
-                }
-                values.push((i.column().to_string(), vec![0.0]));
-                continue;
-            }
-            let vals = if given_tilde {
-                let s = inp.beta_tilde.as_ref().unwrap();
-                s.values("--beta-tilde")?
-                    .into_iter()
-                    .map(|bt| bt * 4.0 / 3.0)
-                    .collect()
-            } else {
-                let s = given.unwrap_or_else(|| Given::Text(model.default_range(i).to_string()));
-                s.values(i.flag())?
-            };
-            flags::check_input(i, &vals)?;
-            values.push((i.column().to_string(), vals));
-        }
-        let points = match &inp.points {
-            None => None,
-            Some(path) => {
-                let given: Vec<Input> = Input::ALL
-                    .into_iter()
-                    .filter(|&i| {
-                        inp.ranges.iter().any(|(k, v)| *k == i && v.is_some())
-                            || (i == Input::Beta && inp.beta_tilde.is_some())
-                    })
-                    .collect();
-                let p = Points::read(path, model, &given)?;
-                for (c, &i) in p.columns.iter().enumerate() {
-                    values[i as usize].1 = vec![p.rows[0][c]];
-                }
-                Some(p)
-            }
-        };
-        let (dt0, te0, tm0) = model.default_times();
-        let dt = scalar("--dt", &inp.dt, dt0)?;
-        if !(dt > 0.0 && dt <= DT_MAX) {
-            return Err(Error::invalid(
-                "--dt",
-                fmt(dt),
-                format!("must satisfy 0 < dt ≤ {DT_MAX}"),
-            ));
-        }
-        let t_end = scalar("--t-end", &inp.t_end, te0)?;
-        if !(t_end > 0.0) {
-            return Err(Error::invalid("--t-end", fmt(t_end), "must be > 0"));
-        }
-        let t_measure = scalar("--t-measure", &inp.t_measure, tm0.min(t_end))?;
-        if !(t_measure > 0.0) || t_measure > t_end {
-            return Err(Error::invalid(
-                "--t-measure",
-                fmt(t_measure),
-                format!("must satisfy 0 < t-measure ≤ t-end ({})", fmt(t_end)),
-            ));
-        }
-        let omega_min = if model == Model::Forced {
-            let from_points = points.iter().flat_map(|p| {
-                let c = p.columns.iter().position(|&i| i == Input::OmegaDrive);
-                p.rows.iter().filter_map(move |r| c.map(|c| r[c]))
-            });
-            values[Input::OmegaDrive as usize]
-                .1
-                .iter()
-                .cloned()
-                .chain(from_points)
-                .fold(f64::INFINITY, f64::min)
-        } else {
-            1.0
-        };
-        let min_measure = MIN_MEASURE_PERIODS * std::f64::consts::TAU / omega_min;
-        if t_measure < min_measure {
-            return Err(Error::invalid(
-                "--t-measure",
-                fmt(t_measure),
-                format!(
-                    "must cover at least {MIN_MEASURE_PERIODS} periods, i.e. be ≥ {min_measure:.4}"
-                ),
-            ));
-        }
-        let steps = (t_end / dt).round();
-        if steps > u32::MAX as f64 / 2.0 {
-            // Blame the flag the user gave (dt when both or only dt were given).
-            let (flag, v) = if inp.dt.is_some() {
-                ("--dt", dt)
-            } else {
-                ("--t-end", t_end)
-            };
-            return Err(Error::invalid(
-                flag,
-                fmt(v),
-                format!(
-                    "t-end/dt = {steps:.3e} steps; at most {} (t-end {}, dt {})",
-                    u32::MAX / 2,
-                    fmt(t_end),
-                    fmt(dt)
-                ),
-            ));
-        }
-        let settle_tol = scalar("--settle-tol", &inp.settle_tol, 1e-4)?;
-        if !(settle_tol > 0.0 && settle_tol < 1.0) {
-            return Err(Error::invalid(
-                "--settle-tol",
-                fmt(settle_tol),
-                "must be in (0, 1)",
-            ));
-        }
+        check_counts(inp, model)?;
+        let mut values = input_values(inp, model)?;
+        let points = read_points(inp, model, &mut values)?;
+        let (dt, t_end, t_measure, settle_tol) = times(inp, model, &values, points.as_ref())?;
         let n: f64 = values.iter().map(|(_, v)| v.len() as f64).product::<f64>()
             * points.as_ref().map_or(1.0, |p| p.rows.len() as f64);
-        if n > MAX_TRAJECTORIES as f64 {
-            return Err(Error::invalid(
-                "the parameter ranges",
-                format!("{n:.0} trajectories"),
-                format!("one run holds at most {MAX_TRAJECTORIES} trajectories; split the sweep"),
-            ));
-        }
-        if let (Some(name), Some(p)) = (&inp.ramp, &points) {
-            return Err(Error::invalid(
-                "--ramp",
-                name,
-                format!(
-                    "cannot be combined with --points ({}); ramp a sweep of ranges",
-                    p.file.display()
-                ),
-            ));
-        }
-        let ramp = match &inp.ramp {
-            None if inp.ramp_down => {
-                return Err(Error::flag_only(
-                    "--ramp-down",
-                    "needs --ramp INPUT (the parameter to ramp down)",
-                ))
-            }
-            None => None,
-            Some(name) => {
-                let want = name.trim().trim_start_matches("--").replace('-', "_");
-                let input = Input::ALL.iter().copied().find(|i| {
-                    i.column() == want
-                        || i.flag().trim_start_matches("--").replace('-', "_") == want
-                });
-                let allowed = |m: Model| {
-                    Input::ALL
-                        .iter()
-                        .filter(|i| (**i as usize) < Input::X0 as usize && m.uses(**i))
-                        .map(|i| i.flag().trim_start_matches("--"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                };
-                match input {
-                    Some(i) if (i as usize) < Input::X0 as usize && model.uses(i) => Some(Ramp {
-                        input: i,
-                        down: inp.ramp_down,
-                    }),
-                    _ => {
-                        return Err(Error::invalid(
-                            "--ramp",
-                            name,
-                            format!(
-                                "must name a parameter of the {} model: {}",
-                                model.name(),
-                                allowed(model)
-                            ),
-                        ))
-                    }
-                }
-            }
-        };
-        let rows_total = values.iter().map(|(_, v)| v.len()).product::<usize>()
-            * points.as_ref().map_or(1, |p| p.rows.len());
-        let shard = match &inp.shard {
-            None => None,
-            Some(t) => {
-                let flag = if t.contains(" (") {
-                    "--shard-from-env"
-                } else {
-                    "--shard"
-                };
-                let sh = Shard::parse(flag, t)?;
-                if let Some(r) = &ramp {
-                    return Err(Error::invalid(
-                        "--shard",
-                        t,
-                        format!(
-                            "cannot be combined with --ramp {} (a ramp's values run in sequence); shard a sweep of ranges",
-                            r.input.column()
-                        ),
-                    ));
-                }
-                if sh.count > rows_total {
-                    return Err(Error::invalid(
-                        flag,
-                        t,
-                        format!("N must not exceed the sweep's {rows_total} rows (a shard would be empty)"),
-                    ));
-                }
-                Some(sh)
-            }
-        };
+        too_many(n)?;
+        let ramp = ramp_of(inp, model, points.as_ref())?;
+        let shard = shard_of(inp, ramp.as_ref(), n as usize)?;
         Ok(SweepConfig {
             model,
             values,
