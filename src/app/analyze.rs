@@ -62,6 +62,22 @@ fn reject_given(given: &[(&str, &Option<String>)], why: &str) -> Result<()> {
     flags::reject_given(&texts, why)
 }
 
+/// The theory's domain, where its continuations and shootings finish in bounded work (a branch
+/// of 200,000 points at most): |v| ≤ hi, else bad input quoting what was typed.
+fn within(flag: &str, typed: &Option<String>, v: f64, hi: f64) -> Result<()> {
+    if v.abs() > hi {
+        return Err(Error::invalid(
+            flag,
+            typed.clone().unwrap_or_else(|| format!("{v}")),
+            format!(
+                "the analysis covers |{}| ≤ {hi:e}",
+                flag.trim_start_matches("--")
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// (f0, Q⁻¹, β) validated, with the model's defaults.
 fn params(p: &ParamArgs, model: Model) -> Result<(f64, f64, f64)> {
     let f0 = scalar("--f0", &p.f0, default_of(model, Input::F0))?;
@@ -82,22 +98,6 @@ fn params(p: &ParamArgs, model: Model) -> Result<(f64, f64, f64)> {
     if f0 == 0.0 {
         return Err(Error::invalid("--f0", f0, "must be non-zero"));
     }
-    // The theory's domain: where its continuations and shootings finish in bounded work (a
-    // branch of 200,000 points at most); far outside, they would run for hours.
-    let within = |flag: &str, typed: &Option<String>, v: f64, hi: f64| -> Result<()> {
-        if v.abs() > hi {
-            Err(Error::invalid(
-                flag,
-                typed.clone().unwrap_or_else(|| format!("{v}")),
-                format!(
-                    "the analysis covers |{}| ≤ {hi:e}",
-                    flag.trim_start_matches("--")
-                ),
-            ))
-        } else {
-            Ok(())
-        }
-    };
     within("--f0", &p.f0, f0, 1e3)?;
     within("--q-inv", &p.q_inv, q_inv, 10.0)?;
     if p.beta_tilde.is_some() {
@@ -145,23 +145,10 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
     let q2_inv = positive("--q2-inv", scalar("--q2-inv", &a.mode.q2_inv, 0.0039)?)?;
     let j1 = scalar("--j1", &a.mode.j1, 1e-4)?;
     let j2 = scalar("--j2", &a.mode.j2, 1.0)?;
-    for (flag, v, hi) in [
-        ("--omega2", omega2, 100.0),
-        ("--q2-inv", q2_inv, 10.0),
-        ("--j1", j1, 1e3),
-        ("--j2", j2, 1e3),
-    ] {
-        if v.abs() > hi {
-            return Err(Error::invalid(
-                flag,
-                v,
-                format!(
-                    "the analysis covers |{}| ≤ {hi:e}",
-                    flag.trim_start_matches("--")
-                ),
-            ));
-        }
-    }
+    within("--omega2", &a.mode.omega2, omega2, 100.0)?;
+    within("--q2-inv", &a.mode.q2_inv, q2_inv, 10.0)?;
+    within("--j1", &a.mode.j1, j1, 1e3)?;
+    within("--j2", &a.mode.j2, j2, 1e3)?;
     let h_max = scalar("--max-step", &a.max_step, if exact { 0.05 } else { 0.01 })?;
     // Smaller steps could not cover a branch within the continuation's point budget (hb 200,000
     // points, periodic 20,000), and would run for hours.

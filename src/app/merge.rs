@@ -7,6 +7,7 @@
 use crate::app::cli::MergeArgs;
 use crate::error::{Error, Result};
 use crate::output::csv_out::CsvSink;
+use crate::output::meta::sidecar_path as sidecar;
 use std::path::{Path, PathBuf};
 
 /// One shard: its CSV and what its sidecar says of it.
@@ -60,12 +61,6 @@ fn is_shard(csv: &Path) -> bool {
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .is_some_and(|v| v["shard"]["index"].is_u64())
-}
-
-fn sidecar(csv: &Path) -> PathBuf {
-    let mut s = csv.as_os_str().to_owned();
-    s.push(".json");
-    PathBuf::from(s)
 }
 
 fn read_part(csv: &Path) -> Result<Part> {

@@ -6,7 +6,7 @@ use crate::config::{SweepConfig, SweepInputs};
 use crate::engine::backend::{self, Engine};
 use crate::engine::device::DeviceInfo;
 use crate::engine::sweep::run_sweep;
-use crate::output::meta::write_json;
+use crate::output::meta::{sidecar_path, write_json};
 use crate::output::paths::check_outputs;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -59,6 +59,16 @@ pub struct CsvPrint {
     pub fnv1a64: String,
 }
 
+/// A hash of what a sweep's rows are (its configuration without the output paths, the shard
+/// and `quiet`): the shards of one sweep share it, and `merge` checks it.
+pub fn rows_hash(cfg: &SweepConfig) -> String {
+    let mut c = cfg.clone();
+    (c.output, c.meta, c.shard, c.config_file) = (None, None, None, None);
+    let mut h = crate::output::csv_out::Fnv1a::default();
+    h.update(serde_json::to_string(&c).unwrap_or_default().as_bytes());
+    format!("{:016x}", h.0)
+}
+
 /// A run id: nanoseconds since 1970 and the process id, in hex.
 pub fn run_id() -> String {
     let ns = std::time::SystemTime::now()
@@ -70,13 +80,9 @@ pub fn run_id() -> String {
 
 /// Default sidecar path: `FILE.csv.json` next to the CSV.
 pub fn default_meta_path(cfg: &SweepConfig) -> Option<PathBuf> {
-    cfg.meta.clone().or_else(|| {
-        cfg.output.as_ref().map(|p| {
-            let mut s = p.as_os_str().to_owned();
-            s.push(".json");
-            PathBuf::from(s)
-        })
-    })
+    cfg.meta
+        .clone()
+        .or_else(|| cfg.output.as_deref().map(sidecar_path))
 }
 
 /// `duffsweep sweep`.
@@ -144,7 +150,7 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
             first_row: cfg.row_range().start,
             rows: cfg.row_range().len(),
             total_rows: cfg.n_trajectories(),
-            rows_hash: cfg.rows_hash(),
+            rows_hash: rows_hash(&cfg),
             command: std::env::args().collect(),
         }),
         csv: CsvPrint {

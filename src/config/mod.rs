@@ -848,20 +848,6 @@ impl SweepConfig {
         }
     }
 
-    /// A hash of what the rows are (everything but the output paths, the shard and `quiet`):
-    /// the shards of one sweep share it, and `merge` checks it.
-    pub fn rows_hash(&self) -> String {
-        let mut c = self.clone();
-        (c.output, c.meta, c.shard, c.config_file) = (None, None, None, None);
-        let text = serde_json::to_string(&c).unwrap_or_default();
-        // FNV-1a, 64 bits.
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in text.bytes() {
-            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        format!("{h:016x}")
-    }
-
     /// Number of trajectories (the size of the Cartesian product).
     pub fn n_trajectories(&self) -> usize {
         self.values.iter().map(|(_, v)| v.len()).product::<usize>()

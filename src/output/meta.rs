@@ -7,6 +7,13 @@ use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// The sidecar of a CSV: `FILE.csv.json` beside it.
+pub fn sidecar_path(csv: &Path) -> PathBuf {
+    let mut s = csv.as_os_str().to_owned();
+    s.push(".json");
+    PathBuf::from(s)
+}
+
 /// Writes `value` as pretty-printed JSON (and a final newline), atomically.
 pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
     let mut f = AtomicFile::create(path)?;
@@ -27,9 +34,7 @@ pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
 /// Checks a sweep CSV against its sidecar `CSV.json`, where there is one that records the CSV's
 /// print: a mismatch is bad input (the two come from different runs).
 pub fn check_sidecar(flag: &str, csv: &Path) -> Result<()> {
-    let mut side = csv.as_os_str().to_owned();
-    side.push(".json");
-    let side = PathBuf::from(side);
+    let side = sidecar_path(csv);
     let Ok(text) = std::fs::read_to_string(&side) else {
         return Ok(());
     };
