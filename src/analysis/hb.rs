@@ -28,8 +28,8 @@
 //! K = 1 − Ω² + β̃(a² + b²); its Jacobian's eigenvalues (nalgebra) at the fixed point decide.
 
 use super::continuation::{Eval, Opts};
-use super::dual::Dual;
 use super::family::{branches, components, restrict, BranchPoint};
+use crate::kernels::dual::Dual;
 use nalgebra::{Complex, DMatrix, DVector, Matrix2};
 
 /// One harmonic-balance solution (legacy shape used by the engine's tests).

@@ -8,12 +8,12 @@
 //! - [`gap`]: the internal-resonance gap, eq. (gap), and ν from a measured gap;
 //! - [`periodic`]: exact periodic orbits by shooting and continuation;
 //! - [`attractors`]: a sweep's settled states clustered into attractors, with their basins;
-//! - [`continuation`], [`family`], [`dual`], [`ode`]: the machinery they share.
+//! - [`continuation`], [`family`], [`ode`]: the machinery they share (dual numbers are
+//!   `kernels::dual`, a float type of the twins).
 
 pub mod attractors;
 pub mod backbone;
 pub mod continuation;
-pub mod dual;
 pub mod family;
 pub mod gap;
 pub mod hb;

@@ -1,10 +1,17 @@
 //! Forward-mode automatic differentiation: `Dual<N>` carries a value and its N partial
-//! derivatives. It implements the kernels' [`Num`] trait, so the equations of motion in
-//! `kernels::rhs` (the twins of the WGSL) are differentiated exactly, with no second copy of the
-//! physics: shooting Newton and Floquet multipliers in `analysis::periodic`, Jacobians of the
-//! harmonic-balance equations in `analysis::hb`. No WGSL twin.
+//! derivatives. It implements the kernels' [`Num`] and [`Real`] traits, so the twins of the WGSL
+//! are differentiated exactly, with no second copy of the physics: the equations of motion
+//! (`kernels::rhs`) for shooting Newton and Floquet multipliers in `analysis::periodic` and the
+//! Jacobians of harmonic balance in `analysis::hb`, and the whole f64 ensemble kernel — RK step,
+//! phase fit, controller — for the closed loop's Floquet multipliers (`engine::loop_floquet`).
+//! No WGSL twin.
+//!
+//! As a `Real`, comparisons and `floor` act on the value (their derivative is zero, or the
+//! branch is the value's), which is the derivative of the kernel's map wherever it is smooth:
+//! away from the instants where a slot boundary falls exactly on a step end.
 
-use crate::kernels::real::Num;
+use crate::kernels::real::{Num, Real, Width};
+use std::cmp::Ordering;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 /// A value and its gradient with respect to N independent variables.
@@ -146,6 +153,60 @@ impl<const N: usize> Num for Dual<N> {
     }
 }
 
+impl<const N: usize> PartialOrd for Dual<N> {
+    /// By value (so `min`, `max` and `clamp` pick the value's branch, with its derivatives).
+    #[inline(always)]
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        self.v.partial_cmp(&o.v)
+    }
+}
+
+impl<const N: usize> Real for Dual<N> {
+    const NAME: &'static str = "f64";
+    const WIDTH: Width = Width::F64;
+    const TINY: Self = Dual {
+        v: 1.0e-60,
+        d: [0.0; N],
+    };
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self.v
+    }
+    #[inline(always)]
+    fn cos(self) -> Self {
+        Dual::cos(self)
+    }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        Dual::sin(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Dual::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        if self.v < 0.0 {
+            -self
+        } else {
+            self
+        }
+    }
+    #[inline(always)]
+    fn atan2(self, x: Self) -> Self {
+        Dual::atan2(self, x)
+    }
+    /// Piecewise constant: the derivative is zero.
+    #[inline(always)]
+    fn floor(self) -> Self {
+        Dual::cst(self.v.floor())
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        self.v.is_finite() && self.d.iter().all(|d| d.is_finite())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -163,5 +224,20 @@ mod tests {
         assert!((f.v - g(0.7, -1.3)).abs() < 1e-15);
         assert!((f.d[0] - dx).abs() < 1e-8, "{} {}", f.d[0], dx);
         assert!((f.d[1] - dy).abs() < 1e-8, "{} {}", f.d[1], dy);
+    }
+
+    #[test]
+    fn real_methods_follow_the_value() {
+        let x = Dual::<1>::var(-2.5, 0);
+        let y = Dual::<1>::var(0.25, 0);
+        assert_eq!(Real::abs(x).d[0], -1.0);
+        assert_eq!(Real::floor(x).v, -3.0);
+        assert_eq!(Real::floor(x).d[0], 0.0);
+        // clamp picks the bound's branch (a constant) or the value's.
+        let lo = Dual::<1>::cst(0.5);
+        let hi = Dual::<1>::cst(1.0);
+        assert_eq!(y.clamp(lo, hi), lo);
+        assert_eq!(Dual::<1>::var(0.75, 0).clamp(lo, hi).d[0], 1.0);
+        assert!(x < y && y.max(x) == y);
     }
 }
