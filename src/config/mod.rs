@@ -340,6 +340,14 @@ pub struct Points {
     pub rows: Vec<Vec<f64>>,
     /// Number of rows (recorded in the sidecar; the rows themselves are in the output CSV).
     pub n_rows: usize,
+    /// For a file of `analyze periodic` (its header has `frequency` and `floquet_max`, and its
+    /// x0, v0, x2_0, v2_0 are the orbit's state at the force's phase zero): each row's orbit
+    /// frequency. The self-sustained models then start on the orbit (`engine::setup`: Ω̂(0) = Ω,
+    /// force phase 0) instead of at the backbone frequency of (x0, v0).
+    #[serde(skip)]
+    pub orbit_omega: Option<Vec<f64>>,
+    /// Whether the rows start on their orbits (recorded in the sidecar).
+    pub on_orbits: bool,
 }
 
 fn ser_inputs<S: serde::Serializer>(v: &[Input], s: S) -> std::result::Result<S::Ok, S::Error> {
@@ -366,9 +374,26 @@ impl Points {
             .iter()
             .filter_map(|&i| h.iter().position(|c| c == i.column()).map(|k| (i, k)))
             .collect();
+        let orbit_col = h
+            .iter()
+            .position(|c| c == "frequency")
+            .filter(|_| h.iter().any(|c| c == "floquet_max"));
+        let mut orbit_omega = Vec::new();
         let mut cells: Vec<Vec<Option<f64>>> = Vec::new();
         for (n, rec) in r.records().enumerate() {
             let rec = rec.map_err(|e| bad(format!("is not valid CSV at row {} ({e})", n + 1)))?;
+            if let Some(k) = orbit_col {
+                let t = rec.get(k).unwrap_or("").trim();
+                match t.parse::<f64>() {
+                    Ok(w) if w.is_finite() && w > 0.0 => orbit_omega.push(w),
+                    _ => {
+                        return Err(bad(format!(
+                            "row {}, column frequency: '{t}' is not an orbit frequency (> 0)",
+                            n + 1
+                        )))
+                    }
+                }
+            }
             let mut row = Vec::with_capacity(cols.len());
             for &(i, k) in &cols {
                 let t = rec.get(k).unwrap_or("").trim();
@@ -445,11 +470,15 @@ impl Points {
                 other => other,
             })?;
         }
+        let on_orbit =
+            orbit_col.is_some() && [Input::X0, Input::V0].iter().all(|i| columns.contains(i));
         Ok(Points {
             file: path.to_path_buf(),
             columns,
             n_rows: rows.len(),
             rows,
+            orbit_omega: on_orbit.then_some(orbit_omega),
+            on_orbits: on_orbit,
         })
     }
 }

@@ -7,12 +7,18 @@ use crate::kernels::real::Real;
 use crate::kernels::rhs::TrajParams;
 use crate::models::Input;
 
-/// One trajectory's inputs, in `Input::ALL` order.
-pub type Inputs = [f64; 13];
+/// One trajectory's inputs, in `Input::ALL` order, then [`ORBIT_OMEGA`].
+pub type Inputs = [f64; 14];
+
+/// Slot of [`Inputs`] after the 13 inputs: the frequency Ω of the periodic orbit the row starts
+/// on, for `--points` rows from `analyze periodic` (`config::Points::orbit_omega`); NaN for
+/// every other start. Not an input column: the CSV shows the 13 inputs only.
+pub const ORBIT_OMEGA: usize = 13;
 
 /// Inputs of trajectory `index` of the sweep.
 pub fn inputs_at(cfg: &SweepConfig, index: usize) -> Inputs {
-    let mut out = [0.0; 13];
+    let mut out = [0.0; 14];
+    out[ORBIT_OMEGA] = f64::NAN;
     let mut rem = index;
     for k in (0..13).rev() {
         let vals = &cfg.values[k].1;
@@ -24,8 +30,17 @@ pub fn inputs_at(cfg: &SweepConfig, index: usize) -> Inputs {
         for (c, &i) in p.columns.iter().enumerate() {
             out[i as usize] = p.rows[rem][c];
         }
+        if let Some(w) = &p.orbit_omega {
+            out[ORBIT_OMEGA] = w[rem];
+        }
     }
     out
+}
+
+/// The frequency of the orbit a trajectory starts on (see [`ORBIT_OMEGA`]), if any.
+pub fn orbit_omega<F: Real>(inp: &Inputs) -> Option<F> {
+    let w = inp[ORBIT_OMEGA];
+    w.is_finite().then(|| F::from_f64(w))
 }
 
 /// Inputs of trajectories `start..start + len`.

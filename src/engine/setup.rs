@@ -4,14 +4,14 @@
 //! states into its buffers; the CPU backend runs them on the kernel twins. Not a twin: no WGSL
 //! counterpart (the kernels receive states already initialised).
 
-use super::grid::{initial, traj_params, Inputs};
+use super::grid::{initial, orbit_omega, traj_params, Inputs};
 use crate::config::{Method, SweepConfig};
 use crate::kernels::ensemble::{Sim, Traj, BIG};
-use crate::kernels::phase_fit::TWO_PI;
+use crate::kernels::phase_fit::{run_end, TWO_PI};
 use crate::kernels::real::{c, Real};
 use crate::kernels::rhs::TrajParams;
 use crate::layout::{
-    METHOD_RK2, METHOD_RK4, MODEL_FORCED, RING_LEN, STATUS_DIVERGED, STATUS_RUNNING,
+    METHOD_RK2, METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, RING_LEN, STATUS_DIVERGED, STATUS_RUNNING,
 };
 
 /// The twin's run-wide settings for a sweep.
@@ -36,7 +36,36 @@ pub fn init_one<F: Real>(cfg: &SweepConfig, inp: &Inputs) -> Traj<F> {
     let sim = sim_for::<F>(cfg);
     let p = traj_params::<F>(inp);
     let (x0, v0, x20, v20) = initial::<F>(inp);
-    init_traj(&p, &sim, x0, v0, x20, v20)
+    match orbit_omega::<F>(inp) {
+        Some(w) if sim.model != MODEL_FORCED => init_on_orbit(&p, &sim, [x0, v0, x20, v20], w),
+        _ => init_traj(&p, &sim, x0, v0, x20, v20),
+    }
+}
+
+/// A self-sustained start on a periodic orbit of frequency `omega` whose state at the force's
+/// phase zero is `y0` (a row of `analyze periodic`): Ω̂(0) = Ω and the force phase ψ(0) = 0.
+/// While the fit's window fills (its first NFIT slots, one period of the basis clock at Ω̂ = Ω),
+/// the kernel leaves the force's phase to run at Ω̂: the loop is open, the force is the orbit's
+/// own f0 cos Ωt, and the window fills with the orbit's last period. When the loop closes, its
+/// fit returns the orbit's phase and Ω, so a stable orbit is not left and an unstable one is
+/// left only by its own instability (tests/physics.rs). Ω outside the band is clamped there.
+pub fn init_on_orbit<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, y0: [F; 4], omega: F) -> Traj<F> {
+    let mut t = init_traj(p, sim, y0[0], y0[1], y0[2], y0[3]);
+    let w = omega.clamp(sim.omega_lo, sim.omega_hi);
+    let half = w * sim.dt * c::<F>(0.5);
+    let one = c::<F>(1.0);
+    let z = c::<F>(0.0);
+    (t.cd, t.sd, t.gc, t.gs) = (one, z, one, z);
+    (t.rc, t.rs) = (half.cos(), half.sin());
+    (t.omega_hat, t.rate) = (w, w);
+    // The first slot's run of whole steps starts here: its end term, as where the forced
+    // model's fit starts (without it the first slot, and so the first window, is off by O(dt)).
+    let h = w * sim.dt;
+    (t.kxc, t.kxs) = run_end(y0[0], y0[1], one, z, w, h);
+    if sim.model == MODEL_COUPLED {
+        (t.k2c, t.k2s) = run_end(y0[2], y0[3], one, z, w, h);
+    }
+    t
 }
 
 /// The start of the next value of a ramp (`sweep --ramp`, host side for both backends): the final
