@@ -610,6 +610,9 @@ fn analyze_commands_write_their_documented_columns() {
             "psi2",
             "peak",
             "stable",
+            "loop_multiplier_max",
+            "loop_decay_rate",
+            "stable_folds",
             "residual",
             "fold",
             "floquet_max",
@@ -620,7 +623,14 @@ fn analyze_commands_write_their_documented_columns() {
         ]
     );
     assert_eq!(rows.len(), 1);
-    assert!(rows[0][8].parse::<f64>().unwrap() < 1e-9);
+    let col = |name: &str| h.iter().position(|c| c.as_str() == name).unwrap();
+    assert!(rows[0][col("residual")].parse::<f64>().unwrap() < 1e-9);
+    let mu: f64 = rows[0][col("loop_multiplier_max")].parse().unwrap();
+    assert!(
+        mu > 0.5 && mu < 1.0,
+        "Fig. 2 at φ0 = π/2 is stable under the loop: |μ| = {mu}"
+    );
+    assert_eq!(&rows[0][col("stable")], "true");
     let (h, rows) = analyze_csv(&["multiple-scales", "--phi0", "0.8333333333333334pi"]);
     assert_eq!(h, ["phi0", "frequency", "amplitude"]);
     assert!((rows[0][1].parse::<f64>().unwrap() - (2.25 + 3f64.sqrt() / 20.0)).abs() < 1e-10);

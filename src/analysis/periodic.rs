@@ -16,10 +16,10 @@
 //! converges onto is traced through its folds within the requested range.
 
 use super::continuation::{solve_at, Eval, Opts};
-use super::dual::Dual;
 use super::family::{branches, components, restrict, BranchPoint};
 use super::hb::{ForcedParams, PhaseParams};
 use super::ode::{dopri5_period, stage_theta, STAGES};
+use crate::kernels::dual::Dual;
 use crate::kernels::real::Num;
 use crate::kernels::rhs::{accel1, accel2, TrajParams};
 use nalgebra::{Complex, DMatrix, DVector, Matrix2};
@@ -70,7 +70,14 @@ pub struct Orbit {
 pub struct OrbitRow {
     pub param: f64,
     pub branch: usize,
+    /// Stable: from the closed loop's multipliers where `loop_stability` has them (the app
+    /// fills it from `engine::loop_floquet`), else as `stable_folds` says.
     pub stable: bool,
+    /// The fold heuristic under phase control (the small-φ0 end of a branch stable, stability
+    /// changing at each fold); forced: all Floquet multipliers inside the unit circle.
+    pub stable_folds: bool,
+    /// The closed loop's largest non-neutral multiplier modulus and its ln|μ|/T.
+    pub loop_stability: Option<(f64, f64)>,
     pub fold: bool,
     pub on_grid: bool,
     pub orbit: Orbit,
@@ -664,6 +671,8 @@ pub fn curves_seeded(
                 param: b.z[0],
                 branch: b.branch,
                 stable,
+                stable_folds: stable,
+                loop_stability: None,
                 fold: b.fold,
                 on_grid: grid.contains(&b.z[0]),
                 orbit,

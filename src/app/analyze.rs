@@ -196,6 +196,13 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         sorted(phi0_range(&a.phi0, "0.01pi:0.99pi:99")?)
     };
     let pcol = if forced { "omega_drive" } else { "phi0" };
+    if let (false, Some(dt)) = (exact, &a.dt) {
+        return Err(Error::invalid(
+            "--dt",
+            dt,
+            "is the step of the closed loop whose multipliers analyze periodic computes; hb has none",
+        ));
+    }
     if let (false, Some(path)) = (exact, &a.seeds) {
         return Err(Error::invalid(
             "--seeds",
@@ -260,7 +267,18 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
                 extra
             }
         };
-        let (out, dropped) = periodic::curves_seeded(&p, &grid, h_max, &extra);
+        let (mut out, dropped) = periodic::curves_seeded(&p, &grid, h_max, &extra);
+        let dt = positive("--dt", scalar("--dt", &a.dt, model.default_times().0)?)?;
+        if !(1e-4..=0.1).contains(&dt) {
+            return Err(Error::invalid("--dt", dt, "must be in [1e-4, 0.1]"));
+        }
+        let kept = loop_stability(&p, dt, &mut out);
+        if kept > 0 && !a.quiet {
+            crate::note!(
+                "duffsweep analyze: {kept} orbits without closed-loop multipliers (the loop \
+                 diverges, or Ω is outside the band): their stable column is the fold heuristic's"
+            );
+        }
         if dropped > 0 && !a.quiet {
             crate::note!(
                 "duffsweep analyze: {dropped} traced points left out: with twice the \
@@ -319,6 +337,74 @@ pub fn hb_table(pcol: &'static str, out: &[hb::HbRow]) -> (Vec<&'static str>, Ve
     (header, rows)
 }
 
+/// Fills each orbit's `loop_stability` from the closed loop's Floquet multipliers
+/// (`engine::loop_floquet`, the f64 kernel at step ≈ `dt`) and sets `stable` from them
+/// (|μ|max < 1); an orbit whose loop cannot be analysed (it diverges, or Ω̂ would leave the
+/// band) keeps the fold heuristic's verdict. Returns how many kept it.
+pub fn loop_stability(
+    op: &periodic::OrbitParams,
+    dt: f64,
+    rows: &mut [periodic::OrbitRow],
+) -> usize {
+    use crate::config::SweepBuilder;
+    use crate::engine::grid::{inputs_at, ORBIT_OMEGA};
+    use crate::engine::loop_floquet::loop_floquet;
+    use rayon::prelude::*;
+    let model = match op.model {
+        periodic::OrbitModel::Forced => Model::Forced,
+        periodic::OrbitModel::SelfSustained => Model::SelfSustained,
+        periodic::OrbitModel::Coupled => Model::Coupled,
+    };
+    let mut b = SweepBuilder::new(model)
+        .value(Input::F0, op.f0)
+        .value(Input::QInv, op.q_inv)
+        .value(Input::Beta, op.beta)
+        .dt(dt);
+    if model == Model::Coupled {
+        b = b
+            .value(Input::Omega2, op.omega2)
+            .value(Input::Q2Inv, op.q2_inv)
+            .value(Input::J1, op.j1)
+            .value(Input::J2, op.j2);
+    }
+    let Ok(cfg) = b.build() else {
+        return rows.len();
+    };
+    let found: Vec<Option<(f64, f64)>> = rows
+        .par_iter()
+        .map(|r| {
+            let mut inp = inputs_at(&cfg, 0);
+            let pcol = if model == Model::Forced {
+                Input::OmegaDrive
+            } else {
+                Input::Phi0
+            };
+            inp[pcol as usize] = r.param;
+            for (k, i) in [Input::X0, Input::V0, Input::X2_0, Input::V2_0]
+                .iter()
+                .enumerate()
+            {
+                inp[*i as usize] = r.orbit.y0[k];
+            }
+            inp[ORBIT_OMEGA] = r.orbit.frequency;
+            let (lo, hi) = cfg.omega_band;
+            if !(lo..=hi).contains(&r.orbit.frequency) {
+                return None;
+            }
+            loop_floquet(&cfg, &inp).map(|l| (l.multiplier_max, l.decay_rate))
+        })
+        .collect();
+    let mut kept = 0;
+    for (r, f) in rows.iter_mut().zip(found) {
+        r.loop_stability = f;
+        match f {
+            Some((m, _)) => r.stable = m < 1.0,
+            None => kept += 1,
+        }
+    }
+    kept
+}
+
 /// The `analyze periodic` table: header and rows (the last four columns are the orbit's state
 /// at the force's phase zero, from which an ensemble can be started on it).
 pub fn periodic_table(
@@ -334,6 +420,9 @@ pub fn periodic_table(
         "psi2",
         "peak",
         "stable",
+        "loop_multiplier_max",
+        "loop_decay_rate",
+        "stable_folds",
         "residual",
         "fold",
         "floquet_max",
@@ -358,6 +447,9 @@ pub fn periodic_table(
                 opt(o.psi2),
                 num(o.peak),
                 r.stable.to_string(),
+                opt(r.loop_stability.map(|l| l.0)),
+                opt(r.loop_stability.map(|l| l.1)),
+                r.stable_folds.to_string(),
                 num(o.residual),
                 r.fold.to_string(),
                 num(fmax),

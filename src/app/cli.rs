@@ -218,6 +218,10 @@ pub struct CurveArgs {
     /// Integration steps per period of the periodic orbits [default: 4096].
     #[arg(long = "steps-per-period", allow_hyphen_values = true)]
     pub steps_per_period: Option<String>,
+    /// periodic: the time step of the sweep whose closed loop's Floquet multipliers fill the
+    /// stable, loop_multiplier_max and loop_decay_rate columns [default: the model's, 0.01].
+    #[arg(long, allow_hyphen_values = true)]
+    pub dt: Option<String>,
     /// periodic: more starts for the shooting, from a CSV of settled states (`analyze
     /// attractors` output, or a `sweep` CSV): forced, its rows' omega_drive, x0, v0 (integrated
     /// onto the orbit first); phase control, phi0, frequency, amplitude. Finds orbits harmonic
