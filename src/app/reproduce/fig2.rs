@@ -7,7 +7,7 @@ use super::{csv, rel, sci, Check, Dot, Ensemble, Opts};
 use crate::analysis::hb::{self, PhaseParams};
 use crate::analysis::multiple_scales::SlowFlow;
 use crate::analysis::periodic::{self, OrbitModel, OrbitParams};
-use crate::app::analyze::{hb_table, periodic_table};
+use crate::app::analyze::{hb_table, loop_stability, periodic_table};
 use crate::error::Result;
 use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
@@ -94,7 +94,8 @@ fn curves(o: &Opts, grid: &[f64]) -> Result<Curves> {
         j2: 0.0,
         steps: if o.quick { 1024 } else { 4096 },
     };
-    let per = periodic::curves(&op, grid, 0.05);
+    let mut per = periodic::curves(&op, grid, 0.05);
+    loop_stability(&op, Model::SelfSustained.default_times().0, &mut per);
     let (h, rows) = periodic_table("phi0", &per);
     csv(&o.out, "fig2-periodic.csv", &h, &rows)?;
 
@@ -224,7 +225,7 @@ fn checks(m: &Comparison, n_dots: usize) -> Vec<Check> {
         ),
         Check::new(
             "fig2",
-            "dots on a branch inferred unstable",
+            "dots on an orbit unstable under the loop",
             on_unstable.to_string(),
             "0",
             on_unstable == 0,

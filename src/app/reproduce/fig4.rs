@@ -1,17 +1,17 @@
 //! Fig. 4: the self-sustained Duffing mode coupled to a linear mode (β = 0.005, f0 = 1, ω2 = 1.3,
 //! Q1⁻¹ = 0.03, J1 = 1e-4, J2 = 1), for the printed ω2⁻¹Q2⁻¹ = 0.003 and for the reading
 //! ω2Q2⁻¹ = 0.003 that reproduces the text (README). Lines: eqs. (algebres), stable solid,
-//! unstable dotted (inferred from the folds); open dots: the ensemble from three kinds of initial
+//! unstable dotted (from the closed loop's multipliers); open dots: the ensemble from three kinds of initial
 //! condition — x1 small, x1 large, and x2 excited near its plateau amplitude — on the paper's
 //! φ0 grid plus refined grids in the three-solution windows. Each dot is matched to the nearest
 //! exact periodic orbit (`analyze periodic`) at its φ0, which says which state it reached and
-//! whether that state's branch is inferred stable.
+//! whether that state's orbit is stable under the loop.
 
 use super::fig2::branches_xy;
 use super::{csv, rel, Check, Dot, Ensemble, Opts};
 use crate::analysis::hb::{self, PhaseParams};
 use crate::analysis::periodic::{self, OrbitModel, OrbitParams, OrbitRow};
-use crate::app::analyze::{hb_table, periodic_table};
+use crate::app::analyze::{hb_table, loop_stability, periodic_table};
 use crate::error::Result;
 use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
@@ -134,7 +134,8 @@ fn curves(o: &Opts, rd: &Reading, all: &[f64]) -> Result<Curves> {
         j2: 1.0,
         steps: if o.quick { 1024 } else { 4096 },
     };
-    let per = periodic::curves(&op, all, 0.05);
+    let mut per = periodic::curves(&op, all, 0.05);
+    loop_stability(&op, Model::Coupled.default_times().0, &mut per);
     let (h, rows) = periodic_table("phi0", &per);
     csv(&o.out, &format!("{tag}-periodic.csv"), &h, &rows)?;
 
@@ -155,7 +156,7 @@ fn run_ensembles(
         if x0.is_nan() {
             for r in per.iter().filter(|r| r.on_grid) {
                 let y = r.orbit.y0;
-                let d = ens.run(
+                let d = ens.run_on_orbit(
                     Model::Coupled,
                     &[
                         (Input::Phi0, vec![r.param]),
@@ -165,6 +166,7 @@ fn run_ensembles(
                         (Input::X2_0, vec![y[2]]),
                         (Input::V2_0, vec![y[3]]),
                     ],
+                    r.orbit.frequency,
                 )?;
                 dots.extend(d.into_iter().map(|d| (k, d)));
             }
@@ -188,6 +190,8 @@ fn run_ensembles(
 struct Classified {
     n_ok: usize,
     on_unstable: Vec<f64>,
+    /// Settled dots on an orbit whose instability a run of t-end cannot resolve.
+    on_weak: Vec<f64>,
     far: Vec<f64>,
     /// φ0 (bits) → the distinct branches reached there, with the initial condition that first
     /// reached each.
@@ -198,21 +202,34 @@ fn classify(o: &Opts, tag: &str, per: &[OrbitRow], dots: &[(usize, Dot)]) -> Res
     // Which state each settled dot reached.
     let mut rows = Vec::new();
     let mut on_unstable: Vec<f64> = Vec::new();
+    let mut on_weak: Vec<f64> = Vec::new();
     let mut far: Vec<f64> = Vec::new();
     let mut n_ok = 0;
+    // An unstable orbit with λ·t-end below ln(1e-3 / 1e-7) cannot be told from a stable one by a
+    // run of t-end that starts within f32 rounding of it: a dot still on it is no contradiction.
+    let t_end = Model::Coupled.default_times().1;
+    let resolved = |r: &OrbitRow| r.loop_stability.is_none_or(|l| l.1 * t_end > (1e4f64).ln());
     // φ0 → set of distinct reached branches (by branch id of the matched orbit).
     let mut reached: BTreeMap<u64, Vec<(usize, usize)>> = BTreeMap::new();
     for (k, d) in dots {
         let m = nearest(per, d);
-        let (dev, branch, stable, pw) = match m {
-            Some((dev, r)) => (dev, r.branch as i64, r.stable, r.orbit.frequency),
-            None => (f64::NAN, -1, false, f64::NAN),
+        let (dev, branch, stable, pw, weak) = match m {
+            Some((dev, r)) => (
+                dev,
+                r.branch as i64,
+                r.stable,
+                r.orbit.frequency,
+                !resolved(r),
+            ),
+            None => (f64::NAN, -1, false, f64::NAN, false),
         };
         let phi0 = d.get(Input::Phi0);
         if d.ok() {
             n_ok += 1;
             if dev < 1e-3 {
-                if !stable {
+                if !stable && weak {
+                    on_weak.push(phi0);
+                } else if !stable {
                     on_unstable.push(phi0);
                 }
                 let e = reached.entry(phi0.to_bits()).or_default();
@@ -267,6 +284,7 @@ fn classify(o: &Opts, tag: &str, per: &[OrbitRow], dots: &[(usize, Dot)]) -> Res
     Ok(Classified {
         n_ok,
         on_unstable,
+        on_weak,
         far,
         reached,
     })
@@ -291,6 +309,7 @@ fn checks(
     let Classified {
         n_ok,
         ref on_unstable,
+        ref on_weak,
         ref far,
         ref reached,
     } = *cl;
@@ -326,7 +345,7 @@ fn checks(
             .join(" ")
     };
     let three: Vec<f64> = all.iter().copied().filter(|&p| count_at(p) >= 3).collect();
-    // Started on an inferred-stable orbit (in `per` order) and ended elsewhere.
+    // Started on a loop-stable orbit (in `per` order) and ended elsewhere.
     let started: Vec<&Dot> = dots
         .iter()
         .filter(|(k, _)| *k == 3)
@@ -351,7 +370,7 @@ fn checks(
         ),
         Check::new(
             tag,
-            "settled dots on a branch inferred unstable (phi0 values)",
+            "settled dots on an orbit unstable under the loop, λ·t-end > ln 1e4 (phi0 values)",
             if on_unstable.is_empty() {
                 "none".into()
             } else {
@@ -359,6 +378,16 @@ fn checks(
             },
             "none",
             on_unstable.is_empty(),
+        ),
+        Check::info(
+            tag,
+            "settled dots on a weakly unstable orbit, λ·t-end ≤ ln 1e4 (phi0 values)",
+            if on_weak.is_empty() {
+                "none".into()
+            } else {
+                fmt_list(on_weak)
+            },
+            "any: a run of t-end started within f32 rounding of it need not leave it",
         ),
         Check::new(
             tag,
@@ -391,15 +420,16 @@ fn checks(
         ),
         Check::info(
             tag,
-            "phi0 with two inferred-stable orbits where the numerics reached both",
+            "phi0 with two loop-stable orbits where the numerics reached both",
             format!("{}/{}: {}", both.len(), bistable.len(), ranges(all, &both)),
-            "all, if the inferred stability held (the numerics win where it does not)",
+            "all, if both basins hold some of the five initial conditions",
         ),
-        Check::info(
+        Check::new(
             tag,
-            "inferred-stable orbits that the closed loop leaves when started on them (phi0)",
+            "loop-stable orbits that the closed loop leaves when started on them (phi0)",
             if left.is_empty() { "none".into() } else { ranges(all, &left) },
-            "none, if the inferred stability held",
+            "none (started on the orbit: Ω̂(0) = Ω, force phase 0)",
+            left.is_empty(),
         ),
         Check::info(
             tag,

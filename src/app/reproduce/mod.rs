@@ -9,7 +9,7 @@ mod fig3;
 mod fig4;
 mod fig5;
 
-use crate::config::{BackendChoice, Precision, SweepBuilder};
+use crate::config::{BackendChoice, Precision, SweepBuilder, SweepConfig};
 use crate::engine::backend::{self, Engine};
 use crate::engine::device::DeviceInfo;
 use crate::engine::grid::Inputs;
@@ -138,14 +138,39 @@ impl Ensemble {
     }
     /// Runs the Cartesian product of `ranges` (other inputs and the times at the model's defaults).
     pub fn run(&mut self, model: Model, ranges: &[(Input, Vec<f64>)]) -> Result<Vec<Dot>> {
-        let cfg = ranges
+        let cfg = self.config(model, ranges)?;
+        self.run_cfg(cfg)
+    }
+    /// One trajectory started on a periodic orbit of frequency `omega` whose state at the
+    /// force's phase zero `ranges` gives (as `sweep --points` of an `analyze periodic` file).
+    pub fn run_on_orbit(
+        &mut self,
+        model: Model,
+        ranges: &[(Input, Vec<f64>)],
+        omega: f64,
+    ) -> Result<Vec<Dot>> {
+        let mut cfg = self.config(model, ranges)?;
+        cfg.points = Some(crate::config::Points {
+            file: "(analyze periodic orbit)".into(),
+            columns: Vec::new(),
+            rows: vec![Vec::new()],
+            n_rows: 1,
+            orbit_omega: Some(vec![omega]),
+            on_orbits: true,
+        });
+        self.run_cfg(cfg)
+    }
+    fn config(&self, model: Model, ranges: &[(Input, Vec<f64>)]) -> Result<SweepConfig> {
+        ranges
             .iter()
             .fold(SweepBuilder::new(model), |b, (i, v)| {
                 b.values(*i, v.clone())
             })
             .precision(self.precision)
             .backend(self.backend)
-            .build()?;
+            .build()
+    }
+    fn run_cfg(&mut self, cfg: SweepConfig) -> Result<Vec<Dot>> {
         if self.engine.is_none() {
             let (e, d) = backend::select(&cfg)?;
             if !self.quiet {
