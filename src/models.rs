@@ -147,7 +147,7 @@ impl Model {
     pub fn default_times(self) -> (f64, f64, f64) {
         match self {
             Model::Forced => (0.01, 1000.0, 200.0),
-            Model::SelfSustained => (0.01, 8000.0, 200.0),
+            Model::SelfSustained => (0.01, 10000.0, 200.0),
             Model::Coupled => (0.01, 6000.0, 400.0),
         }
     }

@@ -436,3 +436,62 @@ fn strongly_anharmonic_forced_orbits_match_the_exact_fundamental() {
         );
     }
 }
+
+/// `ok` means converged: φ0 = 0.01π of the Fig. 2 set (relaxation time ~1,200, six times the
+/// measuring window) has spreads within the tolerance at t = 8000 while 2.9e-4 from its exact
+/// orbit; `settle_estimate` sees it (within 30 % of the actual distance) and makes it
+/// `unsettled`. At the default t-end it is `ok`, and then within 1e-4 of the orbit.
+#[test]
+fn settle_estimate_tells_a_slow_drift_from_a_settled_state() {
+    let orbit = duffsweep::analysis::periodic::curves(
+        &duffsweep::analysis::periodic::OrbitParams {
+            model: duffsweep::analysis::periodic::OrbitModel::SelfSustained,
+            f0: 1.0,
+            q_inv: 0.1,
+            beta: 0.4 / 3.0,
+            omega2: 1.3,
+            q2_inv: 0.0039,
+            j1: 0.0,
+            j2: 0.0,
+            steps: 4096,
+        },
+        &[0.01 * PI],
+        0.05,
+    )
+    .into_iter()
+    .find(|r| r.on_grid)
+    .unwrap()
+    .orbit;
+    for (t_end, want) in [(Some(8000.0), Status::Unsettled), (None, Status::Ok)] {
+        let mut b = SweepBuilder::new(Model::SelfSustained)
+            .value(Input::Phi0, 0.01 * PI)
+            .precision(duffsweep::config::Precision::F64);
+        if let Some(t) = t_end {
+            b = b.t_end(t);
+        }
+        let cfg = b.build().unwrap();
+        let inputs = chunk_inputs(&cfg, 0, 1);
+        let o = cpu::run_chunk::<f64>(&cfg, &inputs)[0];
+        let dist = ((o.frequency - orbit.frequency) / orbit.frequency)
+            .abs()
+            .max(((o.amplitude - orbit.amplitude) / orbit.amplitude).abs());
+        assert!(
+            o.freq_spread <= cfg.settle_tol && o.amp_spread <= cfg.settle_tol,
+            "{o:?}"
+        );
+        assert_eq!(
+            o.status, want,
+            "t-end {}: {o:?}, distance {dist:e}",
+            cfg.t_end
+        );
+        assert!(
+            (o.settle_estimate - dist).abs() < 0.3 * dist,
+            "t-end {}: estimate {:e}, distance {dist:e}",
+            cfg.t_end,
+            o.settle_estimate
+        );
+        if want == Status::Ok {
+            assert!(dist < 1e-4, "{dist:e}");
+        }
+    }
+}

@@ -371,7 +371,7 @@ pub struct SweepArgs {
     /// Time step [default: 0.01].
     #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<String>,
-    /// Integration time [default: forced 1000, self-sustained 8000, coupled 6000].
+    /// Integration time [default: forced 1000, self-sustained 10000, coupled 6000].
     #[arg(long = "t-end", allow_hyphen_values = true)]
     pub t_end: Option<String>,
     /// Final interval over which observables are measured [default: 200; coupled 400].

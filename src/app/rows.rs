@@ -10,7 +10,7 @@ use crate::output::csv_out::CsvSink;
 use std::path::Path;
 
 /// Observable columns, after the 13 input columns.
-pub const OBSERVABLE_COLUMNS: [&str; 8] = [
+pub const OBSERVABLE_COLUMNS: [&str; 9] = [
     "frequency",
     "amplitude",
     "peak",
@@ -18,6 +18,7 @@ pub const OBSERVABLE_COLUMNS: [&str; 8] = [
     "amplitude2",
     "freq_spread",
     "amp_spread",
+    "settle_estimate",
     "status",
 ];
 
@@ -95,6 +96,7 @@ impl SweepSink {
             });
             rec.push(m(o.freq_spread));
             rec.push(m(o.amp_spread));
+            rec.push(m(o.settle_estimate));
             rec.push(o.status.as_str().to_string());
             self.csv.write_record(&rec)?;
         }

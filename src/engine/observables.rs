@@ -11,9 +11,11 @@ use crate::layout::{NFIT, STATUS_DIVERGED};
 /// Settling verdict of one trajectory.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {
-    /// Periodic and settled: both relative spreads at most the tolerance.
+    /// Periodic and settled: both relative spreads, and the extrapolated distance still to go
+    /// ([`settle_estimate`]), at most the tolerance (the frequency's: [`freq_tol`]).
     Ok,
-    /// Spreads above the tolerance but shrinking (second half of the window below half the first).
+    /// Not `ok` and not `irregular`: spreads above the tolerance but shrinking, or spreads within
+    /// it but an extrapolated distance to the steady state (`settle_estimate`) above it.
     Unsettled,
     /// Spreads above 10× the tolerance and not shrinking: non-periodic motion.
     Irregular,
@@ -49,6 +51,9 @@ pub struct Observables {
     pub freq_spread: f64,
     /// Relative max−min of the fitted amplitude over the interval.
     pub amp_spread: f64,
+    /// The estimated remaining relative distance of Ω and A from their steady values
+    /// ([`settle_estimate`]): the larger of the two.
+    pub settle_estimate: f64,
     pub status: Status,
 }
 
@@ -83,6 +88,39 @@ fn overlap<F: Real>(lo1: F, hi1: F, lo2: F, hi2: F) -> f64 {
 /// against `--settle-tol` alone (its f32 floor is about 1e-5). In f64 the floors are below 1e-9.
 pub const F32_FREQ_SPREAD_FLOOR: f64 = 3e-4;
 
+/// The amplitude spread's f32 noise floor (about 1e-5 measured, see above), with margin.
+pub const F32_AMP_SPREAD_FLOOR: f64 = 3e-5;
+/// Both spreads' noise floor in f64 (settled trajectories: below 1e-9).
+pub const F64_SPREAD_FLOOR: f64 = 1e-9;
+/// Drift ratios between the window's halves above this are taken as this: the estimate is then
+/// a lower bound (a drift slower than 5 % per half-window cannot be extrapolated from it).
+pub const MAX_HALF_RATIO: f64 = 0.95;
+
+/// The noise floors (frequency, amplitude) of the half-window spreads in precision `F`.
+pub fn spread_floors<F: Real>() -> (f64, f64) {
+    match F::WIDTH {
+        Width::F32 => (F32_FREQ_SPREAD_FLOOR, F32_AMP_SPREAD_FLOOR),
+        Width::F64 => (F64_SPREAD_FLOOR, F64_SPREAD_FLOOR),
+    }
+}
+
+/// The remaining relative distance to the steady state of a quantity whose relative spreads
+/// over the measuring window's first and second halves are `s1` and `s2`. An exponential
+/// approach d(t) = C e^{λt} drifts by s1 and s2 = r·s1 over the halves (r = e^{λh}), and has
+/// d = s2·r/(1 − r) left at the window's end. Spreads at or below `floor` are the precision's
+/// noise and count as they are; r is capped at [`MAX_HALF_RATIO`] (a lower bound then). A
+/// trajectory whose spreads are within the tolerance but which is still 2.9e-4 from its orbit
+/// (φ0 = 0.01π of the Fig. 2 set at t = 8000 in f64, relaxation time ~1,200, six times the
+/// 200-unit window) shows it here: estimate 2.7e-4 (tests/physics.rs).
+pub fn settle_estimate(s1: f64, s2: f64, floor: f64) -> f64 {
+    if !(s2 > floor) {
+        return s2.max(0.0);
+    }
+    let r = if s1 > 0.0 { s2 / s1 } else { f64::INFINITY };
+    let r = r.min(MAX_HALF_RATIO);
+    s2 * r / (1.0 - r)
+}
+
 /// The frequency-spread tolerance of status `ok` in precision `F`.
 pub fn freq_tol<F: Real>(settle_tol: f64) -> f64 {
     match F::WIDTH {
@@ -99,8 +137,21 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
     let (amin, amax) = (g(t.amin1).min(g(t.amin2)), g(t.amax1).max(g(t.amax2)));
     let freq_spread = rel_spread(rmin, rmax);
     let amp_spread = rel_spread(amin, amax);
-    let s1 = rel_spread(g(t.rmin1), g(t.rmax1)).max(rel_spread(g(t.amin1), g(t.amax1)));
-    let s2 = rel_spread(g(t.rmin2), g(t.rmax2)).max(rel_spread(g(t.amin2), g(t.amax2)));
+    let (f1, f2) = (
+        rel_spread(g(t.rmin1), g(t.rmax1)),
+        rel_spread(g(t.rmin2), g(t.rmax2)),
+    );
+    let (a1, a2) = (
+        rel_spread(g(t.amin1), g(t.amax1)),
+        rel_spread(g(t.amin2), g(t.amax2)),
+    );
+    let (s1, s2) = (f1.max(a1), f2.max(a2));
+    let (floor_f, floor_a) = spread_floors::<F>();
+    let (est_f, est_a) = (
+        settle_estimate(f1, f2, floor_f),
+        settle_estimate(a1, a2, floor_a),
+    );
+    let tol_f = freq_tol::<F>(settle_tol);
     let frequency = if g(t.time_acc) > 0.0 {
         g(t.phase_acc) / g(t.time_acc)
     } else {
@@ -110,7 +161,11 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
         Status::Diverged
     } else if (t.nmeas as usize) < 2 * NFIT || !frequency.is_finite() {
         Status::Unsettled
-    } else if freq_spread <= freq_tol::<F>(settle_tol) && amp_spread <= settle_tol {
+    } else if freq_spread <= tol_f
+        && amp_spread <= settle_tol
+        && est_f <= tol_f
+        && est_a <= settle_tol
+    {
         Status::Ok
     } else if s2 > 10.0 * settle_tol
         && s2 >= 0.5 * s1
@@ -137,6 +192,7 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
         amplitude2: g((ya * ya + yb * yb).sqrt()),
         freq_spread,
         amp_spread,
+        settle_estimate: est_f.max(est_a),
         status,
     }
 }
