@@ -28,6 +28,18 @@ const SCALE: &[(&str, &str, &str, &str)] = &[
         "--x0 0:20:9 --x2-0=-2500:2500:9",
         "the 81 x 81 coupled map takes 20 s; 9 x 9 still reaches both states",
     ),
+    (
+        "docs/basins-and-diagrams.md",
+        "--omega 1:2.2:121 --x0=-8:8:24 --v0=-16:16:24",
+        "--omega 1:2.2:25 --x0=-8:8:8 --v0=-16:16:8",
+        "the 121 x 576 diagram takes 16 s; 25 x 64 runs the same commands",
+    ),
+    (
+        "README.md",
+        "--omega 1:2.2:121 --x0=-8:8:24 --v0=-16:16:24",
+        "--omega 1:2.2:25 --x0=-8:8:8 --v0=-16:16:8",
+        "the 121 x 576 diagram takes 16 s; 25 x 64 runs the same commands",
+    ),
 ];
 
 /// The `sh` blocks of a Markdown page, in order.
