@@ -307,17 +307,7 @@ fn backbone_fit_recovers_parameters_and_matches_hb_at_high_q() {
 }
 
 fn orbit_params(model: OrbitModel, q_inv: f64, beta: f64, f0: f64) -> OrbitParams {
-    OrbitParams {
-        model,
-        f0,
-        q_inv,
-        beta,
-        omega2: 1.3,
-        q2_inv: 0.0039,
-        j1: 1e-4,
-        j2: 1.0,
-        steps: 2048,
-    }
+    common::orbit_params(model, f0, q_inv, beta, 0.0039, 2048)
 }
 
 #[test]

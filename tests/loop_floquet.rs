@@ -1,5 +1,7 @@
 //! The closed loop's Floquet multipliers (`engine::loop_floquet`) against independent numbers.
 
+mod common;
+
 use duffsweep::analysis::periodic::{curves, OrbitModel, OrbitParams, OrbitRow};
 use duffsweep::config::{Precision, SweepBuilder, SweepConfig};
 use duffsweep::engine::decay::decay_of;
@@ -14,17 +16,7 @@ fn orbit_params(model: OrbitModel, f0: f64, q_inv: f64, beta: f64) -> OrbitParam
 }
 
 fn orbit_params2(model: OrbitModel, f0: f64, q_inv: f64, beta: f64, q2_inv: f64) -> OrbitParams {
-    OrbitParams {
-        model,
-        f0,
-        q_inv,
-        beta,
-        omega2: 1.3,
-        q2_inv,
-        j1: 1e-4,
-        j2: 1.0,
-        steps: 4096,
-    }
+    common::orbit_params(model, f0, q_inv, beta, q2_inv, 4096)
 }
 
 /// The Fig. 2 set and Fig. 4 as printed and under the ω2Q2⁻¹ reading.

@@ -444,17 +444,14 @@ fn strongly_anharmonic_forced_orbits_match_the_exact_fundamental() {
 #[test]
 fn settle_estimate_tells_a_slow_drift_from_a_settled_state() {
     let orbit = duffsweep::analysis::periodic::curves(
-        &duffsweep::analysis::periodic::OrbitParams {
-            model: duffsweep::analysis::periodic::OrbitModel::SelfSustained,
-            f0: 1.0,
-            q_inv: 0.1,
-            beta: 0.4 / 3.0,
-            omega2: 1.3,
-            q2_inv: 0.0039,
-            j1: 0.0,
-            j2: 0.0,
-            steps: 4096,
-        },
+        &common::orbit_params(
+            duffsweep::analysis::periodic::OrbitModel::SelfSustained,
+            1.0,
+            0.1,
+            0.4 / 3.0,
+            0.0039,
+            4096,
+        ),
         &[0.01 * PI],
         0.05,
     )

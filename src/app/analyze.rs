@@ -370,15 +370,15 @@ pub fn loop_stability(
     let Ok(cfg) = b.build() else {
         return rows.len();
     };
+    let pcol = if model == Model::Forced {
+        Input::OmegaDrive
+    } else {
+        Input::Phi0
+    };
     let found: Vec<Option<(f64, f64)>> = rows
         .par_iter()
         .map(|r| {
             let mut inp = inputs_at(&cfg, 0);
-            let pcol = if model == Model::Forced {
-                Input::OmegaDrive
-            } else {
-                Input::Phi0
-            };
             inp[pcol as usize] = r.param;
             for (k, i) in [Input::X0, Input::V0, Input::X2_0, Input::V2_0]
                 .iter()

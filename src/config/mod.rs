@@ -344,10 +344,16 @@ pub struct Points {
     /// x0, v0, x2_0, v2_0 are the orbit's state at the force's phase zero): each row's orbit
     /// frequency. The self-sustained models then start on the orbit (`engine::setup`: Ω̂(0) = Ω,
     /// force phase 0) instead of at the backbone frequency of (x0, v0).
-    #[serde(skip)]
+    /// (In the sidecar as `on_orbits`, whether the rows start on their orbits.)
+    #[serde(rename = "on_orbits", serialize_with = "ser_is_some")]
     pub orbit_omega: Option<Vec<f64>>,
-    /// Whether the rows start on their orbits (recorded in the sidecar).
-    pub on_orbits: bool,
+}
+
+fn ser_is_some<S: serde::Serializer>(
+    v: &Option<Vec<f64>>,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_bool(v.is_some())
 }
 
 fn ser_inputs<S: serde::Serializer>(v: &[Input], s: S) -> std::result::Result<S::Ok, S::Error> {
@@ -478,7 +484,6 @@ impl Points {
             n_rows: rows.len(),
             rows,
             orbit_omega: on_orbit.then_some(orbit_omega),
-            on_orbits: on_orbit,
         })
     }
 }

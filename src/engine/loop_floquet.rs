@@ -89,7 +89,7 @@ fn coords(model: u32) -> Vec<Coord> {
         // The fit only measures; rc, rs are the drive's fixed rotation.
         return ["x", "v", "cd", "sd"]
             .iter()
-            .map(|n| Coord::Float(names.iter().position(|m| m == n).unwrap_or(0)))
+            .filter_map(|n| names.iter().position(|m| m == n).map(Coord::Float))
             .collect();
     }
     let coupled = model == MODEL_COUPLED;

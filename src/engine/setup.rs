@@ -48,7 +48,7 @@ pub fn init_one<F: Real>(cfg: &SweepConfig, inp: &Inputs) -> Traj<F> {
 /// the kernel leaves the force's phase to run at Ω̂: the loop is open, the force is the orbit's
 /// own f0 cos Ωt, and the window fills with the orbit's last period. When the loop closes, its
 /// fit returns the orbit's phase and Ω, so a stable orbit is not left and an unstable one is
-/// left only by its own instability (tests/physics.rs). Ω outside the band is clamped there.
+/// left only by its own instability (tests/loop_floquet.rs). Ω outside the band is clamped there.
 pub fn init_on_orbit<F: Real>(p: &TrajParams<F>, sim: &Sim<F>, y0: [F; 4], omega: F) -> Traj<F> {
     let mut t = init_traj(p, sim, y0[0], y0[1], y0[2], y0[3]);
     let w = omega.clamp(sim.omega_lo, sim.omega_hi);

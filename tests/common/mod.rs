@@ -57,6 +57,29 @@ pub fn gpu_f64_or_skip(test: &str) -> Option<GpuEnsemble> {
     )
 }
 
+/// Exact-orbit parameters with the coupled mode's paper values (ω2 = 1.3, J1 = 1e-4, J2 = 1)
+/// and `q2_inv`, `steps` integration steps per period.
+pub fn orbit_params(
+    model: duffsweep::analysis::periodic::OrbitModel,
+    f0: f64,
+    q_inv: f64,
+    beta: f64,
+    q2_inv: f64,
+    steps: usize,
+) -> duffsweep::analysis::periodic::OrbitParams {
+    duffsweep::analysis::periodic::OrbitParams {
+        model,
+        f0,
+        q_inv,
+        beta,
+        omega2: 1.3,
+        q2_inv,
+        j1: 1e-4,
+        j2: 1.0,
+        steps,
+    }
+}
+
 /// A validated config from (input, RANGE as a user would type it) pairs and the times.
 pub fn config(
     model: Model,

@@ -156,7 +156,6 @@ impl Ensemble {
             rows: vec![Vec::new()],
             n_rows: 1,
             orbit_omega: Some(vec![omega]),
-            on_orbits: true,
         });
         self.run_cfg(cfg)
     }
