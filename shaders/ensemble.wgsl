@@ -15,6 +15,10 @@ struct Sim {
     diverge_bound: real,
     measure_step: u32,
     total_steps: u32,
+    sec_k: u32,
+    sec_from: u32,
+    sec_c: real,
+    sec_s: real,
 }
 
 struct Traj {
@@ -72,6 +76,7 @@ struct Traj {
     steps_done: u32,
     nloc: u32,
     fit_from: u32,
+    sec_n: u32,
 }
 
 @group(0) @binding(BIND_SIM) var<uniform> sim_params: SimParams;
@@ -79,6 +84,8 @@ struct Traj {
 @group(0) @binding(BIND_STATE_F) var<storage, read_write> state_f: array<real>;
 @group(0) @binding(BIND_STATE_U) var<storage, read_write> state_u: array<u32>;
 @group(0) @binding(BIND_RINGS) var<storage, read_write> rings: array<real>;
+@group(0) @binding(BIND_SECTIONS) var<storage, read_write> sections: array<real>;
+@group(0) @binding(BIND_SECTION_STEPS) var<storage, read_write> section_steps: array<u32>;
 
 // This invocation's trajectory and the SoA stride; the ring stays in storage (coalesced:
 // entry k of consecutive trajectories is contiguous), the twin keeps it in `Traj::ring`.
@@ -91,6 +98,15 @@ fn ring_get(k: u32) -> real {
 
 fn ring_set(k: u32, v: real) {
     rings[k * traj_stride + traj_index] = v;
+}
+
+// Field f of section entry j (ring of k entries), SoA across trajectories.
+fn sec_set(k: u32, j: u32, f: u32, v: real) {
+    sections[(f * k + j) * traj_stride + traj_index] = v;
+}
+
+fn sec_step_set(j: u32, step: u32) {
+    section_steps[j * traj_stride + traj_index] = step;
 }
 
 fn set_slot_acc(t: ptr<function, Traj>, a: SlotAcc) {
@@ -107,6 +123,7 @@ fn load_params(i: u32, n: u32) -> TrajParams {
         params[P_PHI0 * n + i],
         params[P_F0 * n + i],
         params[P_OMEGA_DRIVE * n + i],
+        params[P_ALPHA * n + i],
         params[P_Q_INV * n + i],
         params[P_BETA * n + i],
         params[P_OMEGA2 * n + i],
@@ -172,6 +189,7 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.steps_done = state_u[SU_STEPS_DONE * n + i];
     t.nloc = state_u[SU_NLOC * n + i];
     t.fit_from = state_u[SU_FIT_FROM * n + i];
+    t.sec_n = state_u[SU_SEC_N * n + i];
     return t;
 }
 
@@ -230,6 +248,7 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_u[SU_STEPS_DONE * n + i] = (*t).steps_done;
     state_u[SU_NLOC * n + i] = (*t).nloc;
     state_u[SU_FIT_FROM * n + i] = (*t).fit_from;
+    state_u[SU_SEC_N * n + i] = (*t).sec_n;
 }
 
 // WGSL has no isFinite built-in: NaN fails every comparison, ±inf exceeds the largest finite
@@ -242,6 +261,50 @@ fn is_finite(a: real) -> bool {
 fn mech_ok(m1: Mech, bound: real) -> bool {
     let finite = is_finite(m1.x) && is_finite(m1.v) && is_finite(m1.x2) && is_finite(m1.v2);
     return finite && abs(m1.x) <= bound && abs(m1.x2) <= bound;
+}
+
+// The force's phase passed the section's psi upwards in this step (see the twin).
+fn section_crosses(sim: Sim, cd0: real, sd0: real, cd1: real, sd1: real) -> bool {
+    let s0 = sd0 * sim.sec_c - cd0 * sim.sec_s;
+    let s1 = sd1 * sim.sec_c - cd1 * sim.sec_s;
+    let c1 = cd1 * sim.sec_c + sd1 * sim.sec_s;
+    return s0 < 0.0 && !(s1 < 0.0) && c1 > 0.0;
+}
+
+// The crossing's fraction of the step and the Hermite-interpolated state there, into ring
+// entry sec_n mod K (see the twin).
+fn record_section(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: Mech, cd0: real, sd0: real, rc: real, rs: real, step: u32) {
+    let dt = sim.dt;
+    let r0c = cd0 * sim.sec_c + sd0 * sim.sec_s;
+    let r0s = sd0 * sim.sec_c - cd0 * sim.sec_s;
+    let adv = ratan2((*t).sd * cd0 - (*t).cd * sd0, (*t).cd * cd0 + (*t).sd * sd0);
+    var s = real(0.0);
+    if adv > 0.0 {
+        s = min(max(ratan2(-r0s, r0c) / adv, 0.0), 1.0);
+    }
+    let h = rotate(cd0, sd0, rc, rs);
+    let e = rotate(h.x, h.y, rc, rs);
+    let a0 = accel1(p, m0.x, m0.v, m0.x2, cd0);
+    let a1 = accel1(p, m1.x, m1.v, m1.x2, e.x);
+    let x = hermite(s, dt, m0.x, m0.v, m1.x, m1.v);
+    let v = hermite(s, dt, m0.v, a0, m1.v, a1);
+    var x2 = real(0.0);
+    var v2 = real(0.0);
+    if sim.model == MODEL_COUPLED {
+        let b0 = accel2(p, m0.x, m0.x2, m0.v2);
+        let b1 = accel2(p, m1.x, m1.x2, m1.v2);
+        x2 = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        v2 = hermite(s, dt, m0.v2, b0, m1.v2, b1);
+    }
+    let k = sim.sec_k;
+    let j = (*t).sec_n % k;
+    sec_set(k, j, SEC_S, s);
+    sec_set(k, j, SEC_X, x);
+    sec_set(k, j, SEC_V, v);
+    sec_set(k, j, SEC_X2, x2);
+    sec_set(k, j, SEC_V2, v2);
+    sec_step_set(j, step);
+    (*t).sec_n += 1u;
 }
 
 fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: Mech, cd0: real, sd0: real, step: u32) {
@@ -390,6 +453,8 @@ fn step_traj(t: ptr<function, Traj>, p: TrajParams, sim: Sim) -> StepOut {
 }
 
 fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
+    let rc = (*t).rc;
+    let rs = (*t).rs;
     let o = step_traj(t, p, sim);
     if !o.ok {
         return;
@@ -399,6 +464,9 @@ fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
     }
     if step >= (*t).fit_from {
         sample_clock(t, p, sim, o.m0, o.m1, o.cd0, o.sd0, step);
+    }
+    if sim.sec_k > 0u && step >= sim.sec_from && section_crosses(sim, o.cd0, o.sd0, (*t).cd, (*t).sd) {
+        record_section(t, p, sim, o.m0, o.m1, o.cd0, o.sd0, rc, rs, step);
     }
     (*t).nloc += 1u;
 }
@@ -418,6 +486,7 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
     let coupled = sim.model == MODEL_COUPLED;
     let forced = sim.model == MODEL_FORCED;
     let rk4 = sim.method == METHOD_RK4;
+    let sections = sim.sec_k > 0u;
     let dt = sim.dt;
     let du = (*t).omega_hat * dt * (real(NFIT) / TWO_PI);
     let rc = (*t).rc;
@@ -439,6 +508,9 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
         }
         let r = step_mech(p, coupled, rk4, dt, m, cd, sd, rc, rs);
         if !mech_ok(r.m, sim.diverge_bound) {
+            break;
+        }
+        if sections && step >= sim.sec_from && section_crosses(sim, cd, sd, r.ph.x, r.ph.y) {
             break;
         }
         if fit {
@@ -472,7 +544,7 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
 }
 
 fn sim_of(sp: SimParams) -> Sim {
-    return Sim(sp.model, sp.method, sp.dt, sp.omega_lo, sp.omega_hi, sp.diverge_bound, sp.measure_step, sp.total_steps);
+    return Sim(sp.model, sp.method, sp.dt, sp.omega_lo, sp.omega_hi, sp.diverge_bound, sp.measure_step, sp.total_steps, sp.sec_k, sp.sec_from, sp.sec_c, sp.sec_s);
 }
 
 // The full step (fit, control, measurement).

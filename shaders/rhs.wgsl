@@ -5,6 +5,7 @@ struct TrajParams {
     phi0: real,
     f0: real,
     omega_drive: real,
+    alpha: real,
     q_inv: real,
     beta: real,
     omega2: real,
@@ -13,9 +14,9 @@ struct TrajParams {
     j2: real,
 }
 
-// ẍ1 = f0·drive_c − Q⁻¹ v − x − β x³ + J1 x2
+// ẍ1 = f0·drive_c − Q⁻¹ v − α x − β x³ + J1 x2
 fn accel1(p: TrajParams, x: real, v: real, x2: real, drive_c: real) -> real {
-    return p.f0 * drive_c - p.q_inv * v - x - p.beta * x * x * x + p.j1 * x2;
+    return p.f0 * drive_c - p.q_inv * v - p.alpha * x - p.beta * x * x * x + p.j1 * x2;
 }
 
 // ẍ2 = ω2² (J2 x1 − x2) − ω2 Q2⁻¹ v2

@@ -63,6 +63,12 @@ macro_rules! sim_params {
             /// Total steps of the run (the measurement's halves split at its midpoint).
             pub total_steps: u32,
             pub _pad0: u32,
+            /// Section ring length K per trajectory (`--sections`); 0: no sections.
+            pub sec_k: u32,
+            /// Global step index from which section crossings are recorded.
+            pub sec_from: u32,
+            pub _pad1: u32,
+            pub _pad2: u32,
             /// Time step.
             pub dt: $real,
             /// Lower end of the band Ω̂ is clamped to.
@@ -71,6 +77,11 @@ macro_rules! sim_params {
             pub omega_hi: $real,
             /// |x| (or |x2|) beyond this marks a trajectory diverged.
             pub diverge_bound: $real,
+            /// (cos ψ, sin ψ) of the section's force phase ψ (`--section-phase`).
+            pub sec_c: $real,
+            pub sec_s: $real,
+            pub _pad3: $real,
+            pub _pad4: $real,
         }
 
         const _: () = assert!(std::mem::size_of::<$name>() == $size);
@@ -89,10 +100,18 @@ macro_rules! sim_params {
                     ("measure_step", offset_of!($name, measure_step)),
                     ("total_steps", offset_of!($name, total_steps)),
                     ("_pad0", offset_of!($name, _pad0)),
+                    ("sec_k", offset_of!($name, sec_k)),
+                    ("sec_from", offset_of!($name, sec_from)),
+                    ("_pad1", offset_of!($name, _pad1)),
+                    ("_pad2", offset_of!($name, _pad2)),
                     ("dt", offset_of!($name, dt)),
                     ("omega_lo", offset_of!($name, omega_lo)),
                     ("omega_hi", offset_of!($name, omega_hi)),
                     ("diverge_bound", offset_of!($name, diverge_bound)),
+                    ("sec_c", offset_of!($name, sec_c)),
+                    ("sec_s", offset_of!($name, sec_s)),
+                    ("_pad3", offset_of!($name, _pad3)),
+                    ("_pad4", offset_of!($name, _pad4)),
                 ]
             }
         }
@@ -103,20 +122,21 @@ sim_params!(
     /// Per-dispatch uniform of the f32 ensemble kernel. Mirrors `struct SimParams` in common.wgsl.
     SimParams,
     f32,
-    48
+    80
 );
 sim_params!(
     /// Per-dispatch uniform of the f64 ensemble kernel (`real` = f64 in common.wgsl).
     SimParamsF64,
     f64,
-    64
+    112
 );
 
 /// Per-trajectory parameters, stored SoA: field `k` of trajectory `i` at `k * n + i`.
-pub const PARAM_FIELDS: [&str; 9] = [
+pub const PARAM_FIELDS: [&str; 10] = [
     "phi0",
     "f0",
     "omega_drive",
+    "alpha",
     "q_inv",
     "beta",
     "omega2",
@@ -177,7 +197,7 @@ pub const STATE_F_FIELDS: [&str; 47] = [
     "amax2",
 ];
 /// Integer state of a trajectory, stored SoA in this order.
-pub const STATE_U_FIELDS: [&str; 7] = [
+pub const STATE_U_FIELDS: [&str; 8] = [
     "head",
     "count",
     "status",
@@ -185,7 +205,21 @@ pub const STATE_U_FIELDS: [&str; 7] = [
     "steps_done",
     "nloc",
     "fit_from",
+    "sec_n",
 ];
+
+/// Most section crossings a trajectory keeps (`--sections K`, K ≤ this).
+pub const MAX_SECTIONS: u32 = 1024;
+/// Floats of one recorded section crossing, in this order: the crossing's fraction s of its
+/// step, then x, v, x2, v2 there. Entry j of trajectory i, field f, is at (f·K + j)·n + i; its
+/// step index is in the section-steps buffer at j·n + i.
+pub const SECTION_FIELDS: [&str; 5] = ["s", "x", "v", "x2", "v2"];
+/// Indices into [`SECTION_FIELDS`] (the WGSL's `SEC_*` are generated from the table).
+pub const SEC_S: u32 = 0;
+pub const SEC_X: u32 = 1;
+pub const SEC_V: u32 = 2;
+pub const SEC_X2: u32 = 3;
+pub const SEC_V2: u32 = 4;
 
 /// Binding numbers of the ensemble kernel (group 0).
 pub const BIND_SIM: u32 = 0;
@@ -193,10 +227,14 @@ pub const BIND_PARAMS: u32 = 1;
 pub const BIND_STATE_F: u32 = 2;
 pub const BIND_STATE_U: u32 = 3;
 pub const BIND_RINGS: u32 = 4;
+pub const BIND_SECTIONS: u32 = 5;
+pub const BIND_SECTION_STEPS: u32 = 6;
 
-/// Bytes of GPU storage one trajectory needs (params + float state + integer state + rings), f32.
+/// Bytes of GPU storage one trajectory needs (params + float state + integer state + rings), f32,
+/// without sections (K sections add K·(4·SECTION_FIELDS.len() + 4) bytes).
 pub const BYTES_PER_TRAJ: usize =
     4 * (PARAM_FIELDS.len() + STATE_F_FIELDS.len() + STATE_U_FIELDS.len() + RING_LEN);
-/// The same for the f64 kernel (the floats double, the integers stay u32).
+/// The same for the f64 kernel (the floats double, the integers stay u32; K sections add
+/// K·(8·SECTION_FIELDS.len() + 4) bytes).
 pub const BYTES_PER_TRAJ_F64: usize =
     8 * (PARAM_FIELDS.len() + STATE_F_FIELDS.len() + RING_LEN) + 4 * STATE_U_FIELDS.len();

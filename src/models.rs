@@ -1,9 +1,12 @@
 //! The three oscillator models: names, which parameters each uses, and their defaults.
 //!
-//! - `forced`: ẍ + Q⁻¹ẋ + x + βx³ = f0 cos(Ωt) (frequency control);
-//! - `self-sustained`: ẍ + Q⁻¹ẋ + x + βx³ = f0 cos(φ(t) + φ0), eq. (adim) (phase control);
+//! - `forced`: ẍ + Q⁻¹ẋ + αx + βx³ = f0 cos(Ωt) (frequency control);
+//! - `self-sustained`: ẍ + Q⁻¹ẋ + αx + βx³ = f0 cos(φ(t) + φ0), eq. (adim) (phase control);
 //! - `coupled`: eqs. (adim1)–(adim2), the self-sustained mode x1 plus J1·x2 and a linear mode
 //!   ω2⁻²ẍ2 + ω2⁻¹Q2⁻¹ẋ2 + x2 = J2·x1.
+//!
+//! α (`--alpha`, default 1, the paper's value) scales the linear stiffness of x (x1): α = −1 with
+//! β > 0 is the double-well (buckled-beam) Duffing oscillator.
 //!
 //! The right-hand sides are in `kernels/rhs.rs` (twin of `shaders/rhs.wgsl`).
 
@@ -24,6 +27,7 @@ pub enum Input {
     Phi0,
     F0,
     OmegaDrive,
+    Alpha,
     QInv,
     Beta,
     Omega2,
@@ -38,10 +42,11 @@ pub enum Input {
 
 impl Input {
     /// All inputs in CSV column order (the first varies slowest in the row order).
-    pub const ALL: [Input; 13] = [
+    pub const ALL: [Input; 14] = [
         Input::Phi0,
         Input::F0,
         Input::OmegaDrive,
+        Input::Alpha,
         Input::QInv,
         Input::Beta,
         Input::Omega2,
@@ -59,6 +64,7 @@ impl Input {
             Input::Phi0 => "phi0",
             Input::F0 => "f0",
             Input::OmegaDrive => "omega_drive",
+            Input::Alpha => "alpha",
             Input::QInv => "q_inv",
             Input::Beta => "beta",
             Input::Omega2 => "omega2",
@@ -77,6 +83,7 @@ impl Input {
             Input::Phi0 => "--phi0",
             Input::F0 => "--f0",
             Input::OmegaDrive => "--omega",
+            Input::Alpha => "--alpha",
             Input::QInv => "--q-inv",
             Input::Beta => "--beta",
             Input::Omega2 => "--omega2",
@@ -112,7 +119,7 @@ impl Model {
     pub fn uses(self, i: Input) -> bool {
         use Input::*;
         match i {
-            F0 | QInv | Beta | X0 | V0 => true,
+            F0 | Alpha | QInv | Beta | X0 | V0 => true,
             Phi0 => self != Model::Forced,
             OmegaDrive => self == Model::Forced,
             Omega2 | Q2Inv | J1 | J2 | X2_0 | V2_0 => self == Model::Coupled,
@@ -129,6 +136,7 @@ impl Model {
             Phi0 => "0.01pi:0.99pi:99",
             F0 => "1",
             OmegaDrive => "0.5:3.5:31",
+            Alpha => "1",
             QInv if coupled => "0.03",
             QInv => "0.1",
             Beta if coupled => "0.005",

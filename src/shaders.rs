@@ -68,6 +68,8 @@ pub fn constants_wgsl(precision: Precision) -> String {
     u(&mut s, "BIND_STATE_F", BIND_STATE_F);
     u(&mut s, "BIND_STATE_U", BIND_STATE_U);
     u(&mut s, "BIND_RINGS", BIND_RINGS);
+    u(&mut s, "BIND_SECTIONS", BIND_SECTIONS);
+    u(&mut s, "BIND_SECTION_STEPS", BIND_SECTION_STEPS);
     for (k, f) in PARAM_FIELDS.iter().enumerate() {
         u(&mut s, &format!("P_{}", upper(f)), k as u32);
     }
@@ -76,6 +78,9 @@ pub fn constants_wgsl(precision: Precision) -> String {
     }
     for (k, f) in STATE_U_FIELDS.iter().enumerate() {
         u(&mut s, &format!("SU_{}", upper(f)), k as u32);
+    }
+    for (k, f) in SECTION_FIELDS.iter().enumerate() {
+        u(&mut s, &format!("SEC_{}", upper(f)), k as u32);
     }
     let list = |v: &[f64]| {
         v.iter()

@@ -51,13 +51,13 @@ fn sweep_writes_header_rows_in_order_and_sidecar() {
     assert_eq!(rows.len(), 8);
     // phi0 varies slowest, x0 fastest; unused inputs are empty.
     let phi: Vec<f64> = rows.iter().map(|x| x[0].parse().unwrap()).collect();
-    let x0: Vec<f64> = rows.iter().map(|x| x[9].parse().unwrap()).collect();
+    let x0: Vec<f64> = rows.iter().map(|x| x[10].parse().unwrap()).collect();
     assert!(phi.windows(2).all(|w| w[0] <= w[1]));
     assert!((phi[0] - 0.2 * std::f64::consts::PI).abs() < 1e-15);
     assert_eq!(x0, vec![0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0]);
     assert_eq!(&rows[0][2], "", "omega_drive is empty for self-sustained");
-    assert_eq!(&rows[0][17], "", "amplitude2 is empty for self-sustained");
-    assert!(rows.iter().all(|x| &x[21] == "ok"));
+    assert_eq!(&rows[0][18], "", "amplitude2 is empty for self-sustained");
+    assert!(rows.iter().all(|x| &x[23] == "ok"));
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.path().join("out.csv.json")).unwrap())
             .unwrap();
@@ -136,14 +136,14 @@ fn f64_on_the_gpu_runs_the_f64_kernel_or_says_why_not() {
     assert_eq!(gr.len(), 3);
     for (a, b) in gr.iter().zip(&cr) {
         // frequency, amplitude, peak, phase_lag; then the status.
-        for k in [13, 14, 15, 16] {
+        for k in [14, 15, 16, 17] {
             let (x, y): (f64, f64) = (a[k].parse().unwrap(), b[k].parse().unwrap());
             assert!(
                 (x - y).abs() <= 1e-9 * (1.0 + y.abs()),
                 "column {k}: {x} vs {y}"
             );
         }
-        assert_eq!(&a[21], &b[21]);
+        assert_eq!(&a[23], &b[23]);
     }
 }
 
@@ -190,10 +190,10 @@ fn ramp_runs_rows_in_the_usual_order_and_records_itself() {
         vec![1.5, 1.5, 1.75, 1.75, 2.0, 2.0, 2.25, 2.25, 2.5, 2.5]
     );
     assert_eq!(
-        col(9),
+        col(10),
         vec![0.5, 6.0, 0.5, 6.0, 0.5, 6.0, 0.5, 6.0, 0.5, 6.0]
     );
-    let amp = col(14);
+    let amp = col(15);
     assert!(
         amp[0] < 1.5 && amp[1] < 1.5,
         "Ω = 1.5 on the low branch: {amp:?}"
@@ -247,11 +247,11 @@ fn coupled_model_writes_amplitude2() {
     let out = String::from_utf8(o.stdout).unwrap();
     let row: Vec<&str> = out.lines().nth(1).unwrap().split(',').collect();
     assert!(
-        row[17].parse::<f64>().unwrap() > 0.0,
+        row[18].parse::<f64>().unwrap() > 0.0,
         "amplitude2 = {}",
-        row[17]
+        row[18]
     );
-    assert_eq!(row[5], "1.3");
+    assert_eq!(row[6], "1.3");
 }
 
 fn bad(args: &[&str], flag: &str) {
@@ -756,7 +756,7 @@ fn config_file_gives_the_flags_and_the_command_line_overrides_it() {
     let c = std::fs::read_to_string(p.join("c.csv")).unwrap();
     assert_eq!(c.lines().count(), 5);
     assert!(
-        c.lines().skip(1).all(|l| l.split(',').nth(9) == Some("1")),
+        c.lines().skip(1).all(|l| l.split(',').nth(10) == Some("1")),
         "{c}"
     );
     let meta = std::fs::read_to_string(p.join("c.csv.json")).unwrap();
@@ -927,7 +927,7 @@ fn analyze_decay_writes_its_columns_and_rejects_what_it_does_not_use() {
     let mut lines = text.lines();
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(
-        &head[13..],
+        &head[14..],
         [
             "frequency",
             "amplitude",
@@ -938,7 +938,7 @@ fn analyze_decay_writes_its_columns_and_rejects_what_it_does_not_use() {
         ]
     );
     let row: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert!(row[15].parse::<f64>().unwrap() < 0.0, "{text}");
+    assert!(row[16].parse::<f64>().unwrap() < 0.0, "{text}");
     for (args, flag) in [
         (vec!["--backend", "gpu"], "--backend"),
         (vec!["--precision", "f32"], "--precision"),

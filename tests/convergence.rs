@@ -11,6 +11,7 @@ fn state_at(method: u32, dt: f64, t_end: f64) -> (f64, f64) {
         phi0: 0.0,
         f0: 1.0,
         omega_drive: 1.4,
+        alpha: 1.0,
         q_inv: 0.1,
         beta: 0.4 / 3.0,
         omega2: 1.0,
@@ -28,6 +29,10 @@ fn state_at(method: u32, dt: f64, t_end: f64) -> (f64, f64) {
         diverge_bound: 1e6,
         measure_step: steps,
         total_steps: steps,
+        sec_k: 0,
+        sec_from: u32::MAX,
+        sec_c: 1.0,
+        sec_s: 0.0,
     };
     let mut t = init_traj(&p, &sim, 1.0, 0.0, 0.0, 0.0);
     run_steps(&mut t, &p, &sim, 0, steps);

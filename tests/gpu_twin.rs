@@ -48,7 +48,7 @@ fn cases() -> Vec<(&'static str, SweepConfig)> {
         ("coupled", coupled),
     ] {
         for m in [Method::Rk4, Method::Rk2] {
-            let mut c2 = c.clone();
+            let mut c2 = with_sections(c.clone());
             c2.method = m;
             let label = if m == Method::Rk4 { "rk4" } else { "rk2" };
             out.push((
@@ -58,6 +58,17 @@ fn cases() -> Vec<(&'static str, SweepConfig)> {
         }
     }
     out
+}
+
+/// The configuration recording sections over its second half (ψ = 0.7; recording touches only
+/// the section ring, so every other comparison of these cases holds as without).
+fn with_sections(mut c: SweepConfig) -> SweepConfig {
+    c.sections = Some(duffsweep::config::Sections {
+        k: 8,
+        phase: 0.7,
+        t_transient: 0.5 * c.t_end,
+    });
+    c
 }
 
 /// (atol, rtol) of one observable in one case.
@@ -305,6 +316,10 @@ fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
                 );
                 assert_eq!(lanes32[i].ints(), s32.ints(), "{name} f32 trajectory {i}");
                 assert_eq!(lanes32[i].ring, s32.ring, "{name} f32 trajectory {i}");
+                assert_eq!(lanes32[i].sec, s32.sec, "{name} f32 sections {i}");
+                assert_eq!(lanes32[i].sec_step, s32.sec_step, "{name} f32 sections {i}");
+                assert!(s32.sec_n > 0, "{name}: trajectory {i} recorded no section");
+                assert_eq!(lanes64[i].sec, s64.sec, "{name} f64 sections {i}");
                 assert_eq!(
                     lanes64[i].floats(),
                     s64.floats(),
@@ -384,7 +399,7 @@ fn free_steps_equal_advance_step_by_step() {
             60.0,
         ),
     ];
-    for cfg in &cases {
+    for cfg in &cases.map(with_sections) {
         for inp in chunk_inputs(cfg, 0, cfg.n_trajectories()) {
             let sim = setup::sim_for::<f64>(cfg);
             let p = duffsweep::engine::grid::traj_params::<f64>(&inp);
@@ -406,6 +421,7 @@ fn free_steps_equal_advance_step_by_step() {
             assert_eq!(a.floats(), b.floats(), "{:?} {inp:?}", cfg.model);
             assert_eq!(a.ints(), b.ints(), "{:?} {inp:?}", cfg.model);
             assert_eq!(a.ring, b.ring);
+            assert_eq!((&a.sec, &a.sec_step), (&b.sec, &b.sec_step));
         }
     }
 }
@@ -448,7 +464,7 @@ fn a_ramp_on_the_gpu_matches_the_cpu_twin() {
         let mut c = duffsweep::engine::backend::Engine::Cpu(cfg.precision, cpu::Simd::detect());
         let run = |e: &mut duffsweep::engine::backend::Engine| {
             let mut out = Vec::new();
-            duffsweep::engine::sweep::run_sweep(&cfg, e, |_, o| {
+            duffsweep::engine::sweep::run_sweep(&cfg, e, |_, o, _| {
                 out.extend_from_slice(o);
                 Ok(())
             })

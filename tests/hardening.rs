@@ -75,7 +75,7 @@ const POINTS_NAN: &str = "phi0\nNaN\n";
 const POINTS_OMEGA: &str = "omega\n1.5\n";
 const NOT_CSV: &str = "\u{0}\u{1}garbage\"\n\"\n";
 const CONFIG_OK: &str = "phi0 = 0.5\nt-end = 50\n";
-const SWEEP_ABC: &str = "phi0,f0,omega_drive,q_inv,beta,omega2,q2_inv,j1,j2,x0,v0,x2_0,v2_0,frequency,amplitude,peak,phase_lag,amplitude2,freq_spread,amp_spread,status\nabc,1,,0.1,0.1333,,,,,1,0,,,1,1,1,1,,0,0,ok\n";
+const SWEEP_ABC: &str = "phi0,f0,omega_drive,alpha,q_inv,beta,omega2,q2_inv,j1,j2,x0,v0,x2_0,v2_0,frequency,amplitude,peak,phase_lag,amplitude2,freq_spread,amp_spread,status\nabc,1,,1,0.1,0.1333,,,,,1,0,,,1,1,1,1,,0,0,ok\n";
 
 /// (args, files set up first, text stderr must contain). Every case must exit 2.
 fn cases() -> Vec<(Vec<&'static str>, Vec<Setup>, &'static str)> {

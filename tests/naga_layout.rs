@@ -160,16 +160,16 @@ fn every_wgsl_file_names_its_twin() {
 
 #[test]
 fn memory_per_trajectory_is_bounded_and_documented() {
-    // 9 parameters, 47 float and 7 integer state words, 128 ring floats: 764 bytes, whatever dt
-    // and Ω̂ (the README quotes this figure).
-    assert_eq!(BYTES_PER_TRAJ, 764);
-    assert_eq!(BYTES_PER_TRAJ_F64, 1500);
+    // 10 parameters, 47 float and 8 integer state words, 128 ring floats: 772 bytes, whatever dt
+    // and Ω̂ (the README quotes this figure); sections add K·24 bytes (f32), at most 24 KiB.
+    assert_eq!(BYTES_PER_TRAJ, 772);
+    assert_eq!(BYTES_PER_TRAJ_F64, 1512);
     assert_eq!(RING_LEN, 8 * NFIT);
 }
 
 #[test]
 fn parameters_are_the_leading_inputs_in_order() {
-    // gpu/ensemble.rs uploads inputs[0..9] as the SoA parameter fields.
+    // gpu/ensemble.rs uploads inputs[0..10] as the SoA parameter fields.
     let cols: Vec<&str> = duffsweep::models::Input::ALL
         .iter()
         .map(|i| i.column())

@@ -17,6 +17,7 @@ fn params(omega: f64) -> TrajParams<f64> {
         phi0: 0.0,
         f0: 0.0,
         omega_drive: omega,
+        alpha: 1.0,
         q_inv: 0.1,
         beta: 0.0,
         omega2: 1.0,
@@ -36,6 +37,10 @@ fn sim(model: u32, dt: f64) -> Sim<f64> {
         diverge_bound: 1e6,
         measure_step: u32::MAX,
         total_steps: u32::MAX,
+        sec_k: 0,
+        sec_from: u32::MAX,
+        sec_c: 1.0,
+        sec_s: 0.0,
     }
 }
 

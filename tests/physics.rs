@@ -218,18 +218,30 @@ fn slow_settling_is_unsettled_and_chaotic_forcing_is_irregular() {
 #[test]
 fn backbone_start_solves_its_equation() {
     use duffsweep::engine::setup::backbone_start;
-    assert_eq!(backbone_start(0.1f64, 0.0, 0.0, 10.0), 1.0);
-    for &(beta, x0, v0) in &[(0.1f64, 1.0, 0.0), (0.005, 13.5, 4.0), (0.1333, 5.0, -3.0)] {
-        let w = backbone_start(beta, x0, v0, 10.0);
+    assert_eq!(backbone_start(1.0, 0.1f64, 0.0, 0.0, 10.0), 1.0);
+    assert_eq!(backbone_start(4.0, 0.1f64, 0.0, 0.0, 10.0), 2.0);
+    for &(alpha, beta, x0, v0) in &[
+        (1.0, 0.1f64, 1.0, 0.0),
+        (1.0, 0.005, 13.5, 4.0),
+        (1.0, 0.1333, 5.0, -3.0),
+        (0.5, 0.1333, 2.0, 1.0),
+        // The double well above its barrier: a cross-well backbone orbit.
+        (-1.0, 1.0, 2.0, 0.0),
+        (-1.0, 1.0, 0.5, 2.0),
+    ] {
+        let w = backbone_start(alpha, beta, x0, v0, 10.0);
         let a2 = x0 * x0 + (v0 / w) * (v0 / w);
         assert!(
-            (w * w - 1.0 - 0.75 * beta * a2).abs() < 1e-12,
-            "β {beta}: Ω {w}"
+            (w * w - alpha - 0.75 * beta * a2).abs() < 1e-12,
+            "α {alpha}, β {beta}: Ω {w}"
         );
     }
     // Softening: the plain amplitude, never an imaginary frequency.
-    assert!((backbone_start(-0.1f64, 1.0, 0.0, 10.0) - 0.925f64.sqrt()).abs() < 1e-15);
-    assert_eq!(backbone_start(-10.0f64, 3.0, 0.0, 10.0), 0.0);
+    assert!((backbone_start(1.0, -0.1f64, 1.0, 0.0, 10.0) - 0.925f64.sqrt()).abs() < 1e-15);
+    assert_eq!(backbone_start(1.0, -10.0f64, 3.0, 0.0, 10.0), 0.0);
+    // Inside a well of the double well (and at rest on the barrier): the well's own √(−2α).
+    assert_eq!(backbone_start(-1.0, 1.0f64, 1.0, 0.0, 10.0), 2f64.sqrt());
+    assert_eq!(backbone_start(-1.0, 1.0f64, 0.0, 0.0, 10.0), 2f64.sqrt());
 }
 
 #[test]
@@ -243,6 +255,7 @@ fn started_on_a_fig4_plateau_orbit_the_closed_loop_stays_there() {
     let op = OrbitParams {
         model: OrbitModel::Coupled,
         f0: 1.0,
+        alpha: 1.0,
         q_inv: 0.03,
         beta: 0.005,
         omega2: 1.3,
@@ -324,7 +337,7 @@ fn ramp_config(omega: &[f64], down: bool) -> SweepConfig {
 fn run_all(cfg: &SweepConfig) -> Vec<duffsweep::engine::observables::Observables> {
     let mut e = duffsweep::engine::backend::Engine::Cpu(cfg.precision, cpu::Simd::detect());
     let mut out = Vec::new();
-    duffsweep::engine::sweep::run_sweep(cfg, &mut e, |_, o| {
+    duffsweep::engine::sweep::run_sweep(cfg, &mut e, |_, o, _| {
         out.extend_from_slice(o);
         Ok(())
     })
@@ -347,6 +360,7 @@ fn ramps_trace_the_forced_hysteresis_loop_on_the_exact_orbits() {
     let op = OrbitParams {
         model: OrbitModel::Forced,
         f0: 1.0,
+        alpha: 1.0,
         q_inv: 0.1,
         beta: 0.4 / 3.0,
         omega2: 1.3,
@@ -401,6 +415,7 @@ fn strongly_anharmonic_forced_orbits_match_the_exact_fundamental() {
     let op = OrbitParams {
         model: OrbitModel::Forced,
         f0: 10.0,
+        alpha: 1.0,
         q_inv: 0.1,
         beta: 0.4 / 3.0,
         omega2: 1.3,

@@ -38,6 +38,8 @@ pub enum OrbitModel {
 pub struct OrbitParams {
     pub model: OrbitModel,
     pub f0: f64,
+    /// Linear stiffness α (1 in the paper).
+    pub alpha: f64,
     pub q_inv: f64,
     pub beta: f64,
     pub omega2: f64,
@@ -129,6 +131,7 @@ impl OrbitParams {
             phi0: c(0.0),
             f0: c(self.f0),
             omega_drive: c(0.0),
+            alpha: c(self.alpha),
             q_inv: c(self.q_inv),
             beta: c(self.beta),
             omega2: c(self.omega2),

@@ -108,6 +108,26 @@ fn params(p: &ParamArgs, model: Model) -> Result<(f64, f64, f64)> {
     Ok((f0, q_inv, beta))
 }
 
+/// `--alpha` of an analysis that takes it (default 1).
+fn alpha_of(p: &ParamArgs) -> Result<f64> {
+    let alpha = scalar("--alpha", &p.alpha, 1.0)?;
+    within("--alpha", &p.alpha, alpha, 1e3)?;
+    Ok(alpha)
+}
+
+/// `--alpha` for the analyses written for α = 1 (harmonic balance, multiple scales, the
+/// backbone, the gap): any other value is bad input naming the one that takes it.
+fn alpha_one(p: &ParamArgs, what: &str) -> Result<()> {
+    match &p.alpha {
+        Some(t) if alpha_of(p)? != 1.0 => Err(Error::invalid(
+            "--alpha",
+            t,
+            format!("{what} is written for α = 1; analyze periodic takes any α"),
+        )),
+        _ => Ok(()),
+    }
+}
+
 fn phi0_range(v: &Option<String>, default: &str) -> Result<Vec<f64>> {
     let s = v.clone().unwrap_or_else(|| default.to_string());
     let vals = grid_range("--phi0", &s)?;
@@ -211,6 +231,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         ));
     }
     let (header, rows, mut folds) = if !exact {
+        alpha_one(&a.params, "analyze hb")?;
         let out = if forced {
             hb::forced_curves(
                 &hb::ForcedParams {
@@ -244,6 +265,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
                 Model::Coupled => periodic::OrbitModel::Coupled,
             },
             f0,
+            alpha: alpha_of(&a.params)?,
             q_inv,
             beta,
             omega2,
@@ -359,6 +381,7 @@ pub fn loop_stability(
         .value(Input::F0, op.f0)
         .value(Input::QInv, op.q_inv)
         .value(Input::Beta, op.beta)
+        .value(Input::Alpha, op.alpha)
         .dt(dt);
     if model == Model::Coupled {
         b = b
@@ -465,6 +488,7 @@ pub fn periodic_table(
 
 /// `analyze multiple-scales`.
 fn multiple_scales_cmd(a: &MsArgs) -> Result<()> {
+    alpha_one(&a.params, "analyze multiple-scales")?;
     let (f0, q_inv, beta) = params(&a.params, Model::SelfSustained)?;
     let bt = 0.75 * beta;
     let traj = a.a_init.is_some() || a.freq_init.is_some();
@@ -579,6 +603,7 @@ fn multiple_scales_cmd(a: &MsArgs) -> Result<()> {
 
 /// `analyze backbone`.
 fn backbone_cmd(a: &BackboneArgs) -> Result<()> {
+    alpha_one(&a.params, "analyze backbone")?;
     if let Some(path) = &a.fit {
         reject_given(
             &[

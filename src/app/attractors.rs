@@ -8,6 +8,7 @@
 use crate::analysis::attractors::{classify, Classification, Kind, Outcome, COORDS};
 use crate::app::cli::AttractorArgs;
 use crate::config::range::parse_number;
+use crate::engine::grid::N_INPUTS;
 use crate::error::{Error, Result};
 use crate::models::Input;
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
@@ -18,7 +19,7 @@ use std::path::Path;
 
 /// Number of parameter columns (`phi0` … `j2`; a group is one combination of them); the other
 /// four inputs are the initial conditions.
-const N_PARAMS: usize = 9;
+const N_PARAMS: usize = Input::X0 as usize;
 /// Observable columns read, in `Outcome::point` order.
 const POINT_COLUMNS: [&str; COORDS] = ["frequency", "amplitude", "amplitude2", "phase_lag"];
 /// Most parameter sets one map draws (one panel each).
@@ -37,7 +38,7 @@ const SUMMARY_OWN: [&str; 9] = [
     "spread",
 ];
 
-/// The summary's header: the nine parameter columns, `SUMMARY_OWN`, the four initial conditions.
+/// The summary's header: the ten parameter columns, `SUMMARY_OWN`, the four initial conditions.
 pub fn summary_header() -> Vec<&'static str> {
     let cols = Input::ALL.map(|i| i.column());
     cols[..N_PARAMS]
@@ -50,7 +51,7 @@ pub fn summary_header() -> Vec<&'static str> {
 
 struct Table {
     /// Column index of each input (`Input::ALL` order), of each point column, and of `status`.
-    inputs: [usize; 13],
+    inputs: [usize; N_INPUTS],
     point: [usize; COORDS],
     status: usize,
     /// Each group's parameter cells (as written), in order of first appearance.
@@ -107,7 +108,7 @@ fn read(path: &Path) -> Result<Table> {
             )
         })
     };
-    let mut inputs = [0usize; 13];
+    let mut inputs = [0usize; N_INPUTS];
     for (k, i) in Input::ALL.iter().enumerate() {
         inputs[k] = col(i.column())?;
     }
@@ -179,8 +180,9 @@ fn read(path: &Path) -> Result<Table> {
             kind,
             point: p,
         });
-        t.ics
-            .push([9, 10, 11, 12].map(|k| cell_num(get(t.inputs[k]))));
+        t.ics.push(std::array::from_fn(|j| {
+            cell_num(get(t.inputs[N_PARAMS + j]))
+        }));
     }
     if t.outcomes.is_empty() {
         return Err(bad(path, "has no rows"));
@@ -212,7 +214,7 @@ fn map_columns(a: &AttractorArgs) -> Result<Option<(usize, usize)>> {
             _ => Err(Error::invalid(
                 "--map",
                 m,
-                "give two input columns (phi0, f0, omega_drive, q_inv, beta, omega2, q2_inv, j1, j2, x0, v0, x2_0, v2_0)",
+                "give two input columns (phi0, f0, omega_drive, alpha, q_inv, beta, omega2, q2_inv, j1, j2, x0, v0, x2_0, v2_0)",
             )),
         },
         _ => Err(Error::invalid(
@@ -256,7 +258,7 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
                     Error::invalid(
                         "--diagram",
                         d,
-                        "give a parameter column (phi0, f0, omega_drive, q_inv, beta, omega2, q2_inv, j1, j2)",
+                        "give a parameter column (phi0, f0, omega_drive, alpha, q_inv, beta, omega2, q2_inv, j1, j2)",
                     )
                 })?;
             Some(k)
@@ -271,10 +273,12 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
     let t = read(&a.input)?;
     if map == Some((usize::MAX, usize::MAX)) {
         // Default map: the varying initial conditions.
-        let varying: Vec<usize> = (9..13)
+        let varying: Vec<usize> = (N_PARAMS..N_INPUTS)
             .filter(|&k| {
-                let first = t.ics[0][k - 9];
-                t.ics.iter().any(|ic| ic[k - 9].total_cmp(&first).is_ne())
+                let first = t.ics[0][k - N_PARAMS];
+                t.ics
+                    .iter()
+                    .any(|ic| ic[k - N_PARAMS].total_cmp(&first).is_ne())
             })
             .collect();
         if varying.len() != 2 {

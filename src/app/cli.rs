@@ -178,6 +178,10 @@ pub struct ParamArgs {
     /// β̃ = 3β/4 instead of --beta.
     #[arg(long = "beta-tilde", allow_hyphen_values = true)]
     pub beta_tilde: Option<String>,
+    /// Linear stiffness α of x (x1): ẍ + Q⁻¹ẋ + αx + βx³ = … [default: 1]; −1 with β > 0 is
+    /// the double-well oscillator.
+    #[arg(long, allow_hyphen_values = true)]
+    pub alpha: Option<String>,
 }
 
 /// The linear mode of the coupled model, eq. (adim2) (a RANGE each in `sweep`).
@@ -398,7 +402,7 @@ pub struct SweepArgs {
     /// No progress bar and no backend note on stderr.
     #[arg(long)]
     pub quiet: bool,
-    /// Ramp one parameter (phi0, omega, f0, q-inv, beta, omega2, q2-inv, j1, j2): its values are
+    /// Ramp one parameter (phi0, omega, alpha, f0, q-inv, beta, omega2, q2-inv, j1, j2): its values are
     /// visited in order, each run starting from the final state of the previous one (the
     /// others' product runs in parallel as usual); hysteresis up and down a branch.
     #[arg(long)]
@@ -424,6 +428,21 @@ pub struct SweepArgs {
     /// (HyperQueue, Kubernetes Indexed Jobs) with --shard-count.
     #[arg(long)]
     pub shard_from_env: bool,
+    /// Record the last K crossings (K ≤ 1024) of the Poincaré section per trajectory: forced, the
+    /// stroboscopic times t = (n + ψ/2π)·2π/Ω; phase control, the force's phase φ + φ0 through
+    /// ψ. Written to --sections-out; the CSV's `period` column is filled from them.
+    #[arg(long, value_name = "K")]
+    pub sections: Option<String>,
+    /// The section's phase ψ (radians, e.g. 0.5pi) [default: 0].
+    #[arg(long = "section-phase", allow_hyphen_values = true, value_name = "PSI")]
+    pub section_phase: Option<String>,
+    /// Crossings are recorded from this time on [default: forced t-end − (K+1) drive periods of
+    /// the slowest Ω; phase control t-end/2].
+    #[arg(long = "t-transient", value_name = "T")]
+    pub t_transient: Option<String>,
+    /// The sections CSV (row, k, t, x, v, x2, v2) [default: OUTPUT with .sections.csv].
+    #[arg(long = "sections-out", value_name = "FILE")]
+    pub sections_out: Option<PathBuf>,
     /// The number of shards, with --shard-from-env outside Slurm.
     #[arg(long, requires = "shard_from_env")]
     pub shard_count: Option<usize>,
@@ -478,6 +497,7 @@ impl SweepArgs {
                 (Input::Phi0, r(&self.phi0)),
                 (Input::F0, r(&self.params.f0)),
                 (Input::OmegaDrive, r(&self.omega)),
+                (Input::Alpha, r(&self.params.alpha)),
                 (Input::QInv, r(&self.params.q_inv)),
                 (Input::Beta, r(&self.params.beta)),
                 (Input::Omega2, r(&self.mode.omega2)),
@@ -504,6 +524,10 @@ impl SweepArgs {
             ramp_down: self.ramp_down,
             config_file: self.config.clone(),
             points: self.points.clone(),
+            sections: r(&self.sections),
+            section_phase: r(&self.section_phase),
+            t_transient: r(&self.t_transient),
+            sections_out: self.sections_out.clone(),
             shard: if self.shard_from_env {
                 Some(shard_from_env(self.shard_count))
             } else {

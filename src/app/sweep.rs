@@ -1,7 +1,7 @@
 //! `duffsweep sweep`: validated config → backend → chunked run → CSV rows and the JSON sidecar,
 //! which appear together when the run succeeds.
 
-use super::rows::SweepSink;
+use super::rows::{SectionSink, SweepSink};
 use crate::config::{SweepConfig, SweepInputs};
 use crate::engine::backend::{self, Engine};
 use crate::engine::device::DeviceInfo;
@@ -38,6 +38,11 @@ pub struct RunMeta<'a> {
     /// The CSV this sidecar describes: its size and FNV-1a hash, so a CSV and a sidecar of two
     /// different runs (two runs racing to the same `-o`) are told apart (`analyze` checks it).
     pub csv: CsvPrint,
+    /// With `--sections`: the sections file and its print.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sections_file: Option<PathBuf>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sections_csv: Option<CsvPrint>,
 }
 
 /// A shard's place in its sweep.
@@ -63,7 +68,7 @@ pub struct CsvPrint {
 /// and `quiet`): the shards of one sweep share it, and `merge` checks it.
 pub fn rows_hash(cfg: &SweepConfig) -> String {
     let mut c = cfg.clone();
-    (c.output, c.meta, c.shard, c.config_file) = (None, None, None, None);
+    (c.output, c.meta, c.shard, c.config_file, c.sections_out) = (None, None, None, None, None);
     let mut h = crate::output::csv_out::Fnv1a::default();
     h.update(serde_json::to_string(&c).unwrap_or_default().as_bytes());
     format!("{:016x}", h.0)
@@ -85,14 +90,51 @@ pub fn default_meta_path(cfg: &SweepConfig) -> Option<PathBuf> {
         .or_else(|| cfg.output.as_deref().map(sidecar_path))
 }
 
+/// The sections file of a run with `--sections`: `--sections-out`, else `OUTPUT.sections.csv`
+/// next to the CSV (with the CSV on stdout, `--sections-out` is needed).
+pub fn sections_path(
+    cfg: &SweepConfig,
+    given: Option<&Path>,
+) -> crate::error::Result<Option<PathBuf>> {
+    use crate::error::Error;
+    match (cfg.sections, given, &cfg.output) {
+        (None, Some(p), _) => Err(Error::invalid(
+            "--sections-out",
+            p.display(),
+            "needs --sections K (the crossings to record)",
+        )),
+        (None, None, _) => Ok(None),
+        (Some(_), Some(p), _) => Ok(Some(p.to_path_buf())),
+        (Some(_), None, Some(o)) => {
+            let mut s = o.as_os_str().to_owned();
+            s.push(".sections.csv");
+            let full = PathBuf::from(s);
+            // FILE.csv → FILE.sections.csv
+            Ok(Some(match o.extension().and_then(|e| e.to_str()) {
+                Some("csv") => o.with_extension("sections.csv"),
+                _ => full,
+            }))
+        }
+        (Some(s), None, None) => Err(Error::invalid(
+            "--sections",
+            s.k,
+            "writes a sections file: give -o FILE (it goes to FILE.sections.csv) or --sections-out FILE",
+        )),
+    }
+}
+
 /// `duffsweep sweep`.
 pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
     let cfg = SweepConfig::from_inputs(inp)?;
     // The outputs as the merged configuration has them (a --config file may name them).
     let meta_path = default_meta_path(&cfg);
+    let sections_path = sections_path(&cfg, cfg.sections_out.as_deref())?;
     let mut outs: Vec<(&str, &Path)> = Vec::new();
     if let Some(p) = &cfg.output {
         outs.push(("--output", p));
+    }
+    if let Some(p) = &sections_path {
+        outs.push(("--sections-out", p));
     }
     if let Some(p) = &meta_path {
         outs.push(("--meta", p));
@@ -119,11 +161,20 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
     }
     let first_row = cfg.shard.map(|_| cfg.row_range().start);
     let mut sink = SweepSink::new(cfg.model, cfg.output.as_deref(), first_row)?;
+    let mut sec_sink = match &sections_path {
+        Some(p) => Some(SectionSink::new(cfg.model, p)?),
+        None => None,
+    };
     let mut counts: BTreeMap<String, usize> = BTreeMap::new();
-    run_sweep(&cfg, &mut engine, |inputs, obs| {
+    let mut next_row = cfg.row_range().start;
+    run_sweep(&cfg, &mut engine, |inputs, obs, sections| {
         for o in obs {
             *counts.entry(o.status.as_str().to_string()).or_default() += 1;
         }
+        if let Some(s) = &mut sec_sink {
+            s.write_chunk(next_row, sections)?;
+        }
+        next_row += inputs.len();
         sink.write_rows(inputs, obs)
     })?;
     let precision = match &engine {
@@ -157,7 +208,16 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
             bytes: 0,
             fnv1a64: String::new(),
         },
+        sections_csv: None,
+        sections_file: sections_path.clone(),
     };
+    if let Some(s) = sec_sink {
+        let (bytes, hash) = s.finish()?;
+        meta.sections_csv = Some(CsvPrint {
+            bytes,
+            fnv1a64: format!("{:016x}", hash.0),
+        });
+    }
     let (bytes, hash) = sink.finish()?;
     meta.csv = CsvPrint {
         bytes,

@@ -120,13 +120,19 @@ pub struct SweepInputs {
     pub points: Option<PathBuf>,
     /// `--shard I/N`.
     pub shard: Option<String>,
+    /// `--sections K`, `--section-phase ψ`, `--t-transient T`, `--sections-out FILE`.
+    pub sections: Option<Given>,
+    pub sections_out: Option<PathBuf>,
+    pub section_phase: Option<Given>,
+    pub t_transient: Option<Given>,
 }
 
 /// The keys a config file may hold: `sweep`'s long flags (without `--`; `_` may stand for `-`).
-pub const CONFIG_KEYS: [&str; 28] = [
+pub const CONFIG_KEYS: [&str; 33] = [
     "model",
     "phi0",
     "omega",
+    "alpha",
     "f0",
     "q-inv",
     "beta",
@@ -152,6 +158,10 @@ pub const CONFIG_KEYS: [&str; 28] = [
     "ramp",
     "ramp-down",
     "points",
+    "sections",
+    "section-phase",
+    "t-transient",
+    "sections-out",
 ];
 
 /// A TOML value as the command line would have written it: a string as is, a number in its
@@ -269,13 +279,14 @@ impl SweepInputs {
                 "method" => out.method = out.method.or(Some(value_enum(raw, v, &bad)?)),
                 "precision" => out.precision = out.precision.or(Some(value_enum(raw, v, &bad)?)),
                 "backend" => out.backend = out.backend.or(Some(value_enum(raw, v, &bad)?)),
-                "output" | "meta" | "points" => {
+                "output" | "meta" | "points" | "sections-out" => {
                     let toml::Value::String(p) = v else {
                         return Err(bad(raw, "must be a path (a string)".into()));
                     };
                     let slot = match k {
                         "output" => &mut out.output,
                         "meta" => &mut out.meta,
+                        "sections-out" => &mut out.sections_out,
                         _ => &mut out.points,
                     };
                     if slot.is_none() {
@@ -294,6 +305,9 @@ impl SweepInputs {
                 "t-end" => out.t_end = text(&out.t_end)?,
                 "t-measure" => out.t_measure = text(&out.t_measure)?,
                 "settle-tol" => out.settle_tol = text(&out.settle_tol)?,
+                "sections" => out.sections = text(&out.sections)?,
+                "section-phase" => out.section_phase = text(&out.section_phase)?,
+                "t-transient" => out.t_transient = text(&out.t_transient)?,
                 _ => {
                     let input = Input::ALL
                         .into_iter()
@@ -514,8 +528,102 @@ pub struct SweepConfig {
     pub points: Option<Points>,
     /// `--shard I/N`, if given: this run is block I (from 0) of N of the rows.
     pub shard: Option<Shard>,
+    /// `--sections K`, if given: the last K crossings of the section are recorded.
+    pub sections: Option<Sections>,
+    /// `--sections-out`, if given.
+    pub sections_out: Option<PathBuf>,
     #[serde(skip)]
     pub quiet: bool,
+}
+
+/// Poincaré sections (`--sections`): each trajectory keeps the last `k` crossings of the force's
+/// phase through `phase` (ψ; forced: the drive's phase Ωt, the stroboscopic section t = (n +
+/// ψ/2π)T; phase control: φ(t) + φ0) after `t_transient`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Sections {
+    pub k: u32,
+    pub phase: f64,
+    pub t_transient: f64,
+}
+
+impl Sections {
+    /// First step recorded.
+    pub fn from_step(&self, dt: f64) -> u32 {
+        (self.t_transient / dt).round() as u32
+    }
+}
+
+/// `--sections`, `--section-phase` and `--t-transient`, checked. The default transient is
+/// t-end − (K + 1) periods of the slowest drive (forced), or t-end / 2 under phase control, where
+/// Ω is an outcome (the ring keeps the last K crossings, so recording early costs little).
+fn sections_of(
+    inp: &SweepInputs,
+    model: Model,
+    values: &[(String, Vec<f64>)],
+    points: Option<&Points>,
+    t_end: f64,
+) -> Result<Option<Sections>> {
+    let Some(kg) = &inp.sections else {
+        for (flag, g) in [
+            ("--section-phase", &inp.section_phase),
+            ("--t-transient", &inp.t_transient),
+        ] {
+            if g.is_some() {
+                return Err(Error::flag_only(flag, "needs --sections K"));
+            }
+        }
+        return Ok(None);
+    };
+    let k = flags::given_number("--sections", Some(kg), 0.0)?;
+    let max = crate::layout::MAX_SECTIONS;
+    if !(k >= 1.0 && k <= max as f64 && k.fract() == 0.0) {
+        return Err(Error::invalid(
+            "--sections",
+            fmt(k),
+            format!("must be a whole number in [1, {max}]"),
+        ));
+    }
+    let phase = scalar("--section-phase", &inp.section_phase, 0.0)?;
+    if !(phase.abs() <= 2.0 * std::f64::consts::PI) {
+        return Err(Error::invalid(
+            "--section-phase",
+            fmt(phase),
+            "must satisfy |ψ| ≤ 2π (radians; write π/2 as 0.5pi)",
+        ));
+    }
+    let default = if model == Model::Forced {
+        let omega_min = forced_omega_min(values, points);
+        (t_end - (k + 1.0) * std::f64::consts::TAU / omega_min).max(0.0)
+    } else {
+        0.5 * t_end
+    };
+    let t_transient = scalar("--t-transient", &inp.t_transient, default)?;
+    if !(t_transient >= 0.0 && t_transient < t_end) {
+        return Err(Error::invalid(
+            "--t-transient",
+            fmt(t_transient),
+            format!("must satisfy 0 ≤ t-transient < t-end ({})", fmt(t_end)),
+        ));
+    }
+    Ok(Some(Sections {
+        k: k as u32,
+        phase,
+        t_transient,
+    }))
+}
+
+/// The smallest drive frequency Ω of a forced sweep (its ranges and `--points` rows).
+fn forced_omega_min(values: &[(String, Vec<f64>)], points: Option<&Points>) -> f64 {
+    let from_points = points.iter().flat_map(|p| {
+        let c = p.columns.iter().position(|&i| i == Input::OmegaDrive);
+        p.rows.iter().filter_map(move |r| c.map(|c| r[c]))
+    });
+    values[Input::OmegaDrive as usize]
+        .1
+        .iter()
+        .cloned()
+        .chain(from_points)
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// One of N contiguous blocks of a sweep's rows (numbered as in the whole run), for running a
@@ -696,16 +804,7 @@ fn times(
         ));
     }
     let omega_min = if model == Model::Forced {
-        let from_points = points.iter().flat_map(|p| {
-            let c = p.columns.iter().position(|&i| i == Input::OmegaDrive);
-            p.rows.iter().filter_map(move |r| c.map(|c| r[c]))
-        });
-        values[Input::OmegaDrive as usize]
-            .1
-            .iter()
-            .cloned()
-            .chain(from_points)
-            .fold(f64::INFINITY, f64::min)
+        forced_omega_min(values, points)
     } else {
         1.0
     };
@@ -851,6 +950,7 @@ impl SweepConfig {
         too_many(n)?;
         let ramp = ramp_of(inp, model, points.as_ref())?;
         let shard = shard_of(inp, ramp.as_ref(), n as usize)?;
+        let sections = sections_of(inp, model, &values, points.as_ref(), t_end)?;
         Ok(SweepConfig {
             model,
             values,
@@ -869,6 +969,8 @@ impl SweepConfig {
             config_file: inp.config_file.clone(),
             points,
             shard,
+            sections,
+            sections_out: inp.sections_out.clone(),
             quiet: inp.quiet,
         })
     }

@@ -11,7 +11,7 @@ use crate::config::{BackendChoice, Precision, SweepConfig};
 use crate::engine::cpu::Simd;
 use crate::engine::gpu::{self, GpuEnsemble};
 use crate::engine::grid::Inputs;
-use crate::engine::observables::{observe, Observables};
+use crate::engine::observables::{observe, section_points, Observables, SectionPoint};
 use crate::error::{Error, Result};
 use crate::kernels::ensemble::Traj;
 use crate::models::Model;
@@ -131,6 +131,26 @@ fn gpu_f64_or_cpu(ctx: gpu::GpuContext, why: &str) -> Result<(Engine, DeviceInfo
     }
 }
 
+/// What a chunk hands back, in row order: each trajectory's observables and, with
+/// `--sections`, its recorded section crossings (empty lists without).
+#[derive(Debug, Default)]
+pub struct ChunkOut {
+    pub obs: Vec<Observables>,
+    pub sections: Vec<Vec<SectionPoint>>,
+}
+
+/// The observables (and section crossings) of a chunk's final states.
+pub fn observe_chunk<F: crate::kernels::real::Real>(cfg: &SweepConfig, st: &[Traj<F>]) -> ChunkOut {
+    ChunkOut {
+        obs: st.iter().map(|t| observe(t, cfg.settle_tol)).collect(),
+        sections: if cfg.sections.is_some() {
+            st.iter().map(|t| section_points(t, cfg.dt)).collect()
+        } else {
+            vec![Vec::new(); st.len()]
+        },
+    }
+}
+
 /// Final states of a chunk, kept between the values of a ramp.
 pub enum States {
     F32(Vec<Traj<f32>>),
@@ -172,7 +192,7 @@ fn ramp_step<F: StateFloat>(
     cfg: &SweepConfig,
     inputs: &[Inputs],
     prev: Option<&States>,
-) -> Result<(Vec<Observables>, States)> {
+) -> Result<(ChunkOut, States)> {
     let p = match prev {
         None => None,
         Some(s) => Some(
@@ -185,17 +205,35 @@ fn ramp_step<F: StateFloat>(
         Some(g) => g.run_from::<F>(cfg, inputs, start)?,
         None => crate::engine::cpu::run_chunk_states_from(simd, cfg, inputs, &start),
     };
-    let obs = st.iter().map(|t| observe(t, cfg.settle_tol)).collect();
-    Ok((obs, F::wrap(st)))
+    Ok((observe_chunk(cfg, &st), F::wrap(st)))
+}
+
+/// Most bytes the section rings of one chunk take (CPU and GPU alike): with K sections a
+/// trajectory holds K·(5 floats + a u32), 24 KB in f32 at K = 1024, so a chunk then has at most
+/// 10,922 trajectories (f32) or 5,957 (f64).
+pub const SECTION_CHUNK_BYTES: usize = 256 << 20;
+
+/// Most trajectories per chunk that [`SECTION_CHUNK_BYTES`] allows with `sec_k` sections of
+/// `word`-byte floats (unbounded without sections).
+pub fn section_chunk_cap(sec_k: u32, word: usize) -> usize {
+    let per = sec_k as usize * (crate::layout::SECTION_FIELDS.len() * word + 4);
+    SECTION_CHUNK_BYTES
+        .checked_div(per)
+        .map_or(usize::MAX, |c| c.max(1))
 }
 
 impl Engine {
-    /// Trajectories per chunk (bounded by the GPU's limits and memory, or a CPU batch).
+    /// Trajectories per chunk (bounded by the GPU's limits and memory, or a CPU batch, and by
+    /// the sections' memory).
     pub fn chunk_len(&self, cfg: &SweepConfig) -> usize {
         let n = cfg.n_trajectories();
+        let k = cfg.sections.map_or(0, |s| s.k);
         match self {
-            Engine::Cpu(..) => n.clamp(1, 1 << 16),
-            Engine::Gpu(g) => g.max_chunk().min(n).max(1),
+            Engine::Cpu(p, _) => {
+                let word = if *p == Precision::F32 { 4 } else { 8 };
+                n.clamp(1, (1 << 16).min(section_chunk_cap(k, word)))
+            }
+            Engine::Gpu(g) => g.max_chunk_for(k).min(n).max(1),
         }
     }
 
@@ -206,7 +244,7 @@ impl Engine {
         cfg: &SweepConfig,
         inputs: &[Inputs],
         prev: Option<&States>,
-    ) -> Result<(Vec<Observables>, States)> {
+    ) -> Result<(ChunkOut, States)> {
         match self {
             Engine::Cpu(Precision::F32, simd) => ramp_step::<f32>(None, *simd, cfg, inputs, prev),
             Engine::Cpu(Precision::F64, simd) => ramp_step::<f64>(None, *simd, cfg, inputs, prev),
@@ -217,16 +255,20 @@ impl Engine {
         }
     }
 
-    /// Runs one chunk of trajectories and returns their observables.
-    pub fn run_chunk(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<Vec<Observables>> {
-        match self {
-            Engine::Cpu(Precision::F32, simd) => Ok(crate::engine::cpu::run_chunk_with::<f32>(
-                *simd, cfg, inputs,
-            )),
-            Engine::Cpu(Precision::F64, simd) => Ok(crate::engine::cpu::run_chunk_with::<f64>(
-                *simd, cfg, inputs,
-            )),
-            Engine::Gpu(g) => g.run_observe(cfg, inputs),
-        }
+    /// Runs one chunk of trajectories and returns their observables (and sections).
+    pub fn run_chunk(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<ChunkOut> {
+        use crate::engine::cpu::run_chunk_states_with;
+        Ok(match self {
+            Engine::Cpu(Precision::F32, simd) => {
+                observe_chunk(cfg, &run_chunk_states_with::<f32>(*simd, cfg, inputs))
+            }
+            Engine::Cpu(Precision::F64, simd) => {
+                observe_chunk(cfg, &run_chunk_states_with::<f64>(*simd, cfg, inputs))
+            }
+            Engine::Gpu(g) => match g.precision {
+                Precision::F32 => observe_chunk(cfg, &g.run(cfg, inputs)?),
+                Precision::F64 => observe_chunk(cfg, &g.run_f64(cfg, inputs)?),
+            },
+        })
     }
 }

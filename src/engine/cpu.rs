@@ -18,7 +18,7 @@ use super::setup::{init_one, sim_for};
 use crate::config::SweepConfig;
 use crate::engine::grid::{traj_params, Inputs};
 use crate::engine::observables::{observe, Observables};
-use crate::kernels::ensemble::{run_steps, sample_clock, Traj};
+use crate::kernels::ensemble::{record_section, run_steps, sample_clock, section_crosses, Traj};
 use crate::kernels::phase_fit::{slot_step, SlotAcc, TWO_PI};
 use crate::kernels::real::{Lanes, Real, Width};
 use crate::kernels::rhs::TrajParams;
@@ -192,6 +192,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         phi0: field(|p| p.phi0),
         f0: field(|p| p.f0),
         omega_drive: field(|p| p.omega_drive),
+        alpha: field(|p| p.alpha),
         q_inv: field(|p| p.q_inv),
         beta: field(|p| p.beta),
         omega2: field(|p| p.omega2),
@@ -221,6 +222,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     let (coupled, rk4) = (COUPLED, RK4);
     let dt = sim.dt;
     let dtl = Lanes([dt; L]);
+    let sections = sim.sec_k > 0;
     // du = Ω̂·dt·N/2π, evaluated in the order of `sample_clock`.
     let per_2pi = F::from_f64(NFIT as f64) / F::from_f64(TWO_PI);
     let one = F::from_f64(1.0);
@@ -244,6 +246,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             Lanes(rs),
         );
         let (cd_old, sd_old, u_old) = (cd, sd, u);
+        let (rc_old, rs_old) = (rc, rs);
         // Branch-free per-lane bookkeeping in short loops that vectorise: divergence, store,
         // clock, local time.
         let mut ok = [false; L];
@@ -305,6 +308,13 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
                 };
             }
         }
+        // The state after the step, as stored (a stopped lane keeps its last state).
+        let m_now = Mech {
+            x: Lanes(x),
+            v: Lanes(v),
+            x2: Lanes(x2),
+            v2: Lanes(v2),
+        };
         if cross {
             // Lanes whose clock crossed a slot boundary run the scalar sample clock.
             for l in 0..L {
@@ -312,18 +322,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
                     continue;
                 }
                 let t = &mut trajs[l];
-                let l0 = Mech {
-                    x: m0.x.0[l],
-                    v: m0.v.0[l],
-                    x2: m0.x2.0[l],
-                    v2: m0.v2.0[l],
-                };
-                let l1 = Mech {
-                    x: x[l],
-                    v: v[l],
-                    x2: x2[l],
-                    v2: v2[l],
-                };
+                let (l0, l1) = (lane_mech(&m0, l), lane_mech(&m_now, l));
                 (t.cd, t.sd, t.rc, t.rs) = (cd[l], sd[l], rc[l], rs[l]);
                 (t.u, t.omega_hat, t.nloc) = (u_old[l], w[l], nloc[l] - 1);
                 set_lane(&mut *t, &acc, l);
@@ -331,6 +330,20 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
                 (cd[l], sd[l], rc[l], rs[l]) = (t.cd, t.sd, t.rc, t.rs);
                 (u[l], w[l], nloc[l]) = (t.u, t.omega_hat, t.nloc + 1);
                 get_lane(&mut acc, t, l);
+            }
+        }
+        if sections && step >= sim.sec_from {
+            // A lane whose force phase passed the section records it (scalar, as `advance`).
+            for l in 0..L {
+                if !(ok[l] && section_crosses(&sim, cd_old[l], sd_old[l], cd[l], sd[l])) {
+                    continue;
+                }
+                let t = &mut trajs[l];
+                let (l0, l1) = (lane_mech(&m0, l), lane_mech(&m_now, l));
+                (t.cd, t.sd) = (cd[l], sd[l]);
+                record_section(
+                    t, &ps[l], &sim, l0, l1, cd_old[l], sd_old[l], rc_old[l], rs_old[l], step,
+                );
             }
         }
     }
@@ -347,6 +360,17 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     }
     trajs.truncate(used);
     trajs
+}
+
+/// Lane `l` of a lanes state.
+#[inline(always)]
+fn lane_mech<F: Real, const L: usize>(m: &Mech<Lanes<F, L>>, l: usize) -> Mech<F> {
+    Mech {
+        x: m.x.0[l],
+        v: m.v.0[l],
+        x2: m.x2.0[l],
+        v2: m.v2.0[l],
+    }
 }
 
 /// Lane `l` of the lanes loop's slot accumulators into `t`.

@@ -7,20 +7,23 @@ use crate::kernels::real::Real;
 use crate::kernels::rhs::TrajParams;
 use crate::models::Input;
 
-/// One trajectory's inputs, in `Input::ALL` order, then [`ORBIT_OMEGA`].
-pub type Inputs = [f64; 14];
+/// Number of inputs (CSV input columns).
+pub const N_INPUTS: usize = Input::ALL.len();
 
-/// Slot of [`Inputs`] after the 13 inputs: the frequency Ω of the periodic orbit the row starts
+/// One trajectory's inputs, in `Input::ALL` order, then [`ORBIT_OMEGA`].
+pub type Inputs = [f64; N_INPUTS + 1];
+
+/// Slot of [`Inputs`] after the inputs: the frequency Ω of the periodic orbit the row starts
 /// on, for `--points` rows from `analyze periodic` (`config::Points::orbit_omega`); NaN for
-/// every other start. Not an input column: the CSV shows the 13 inputs only.
-pub const ORBIT_OMEGA: usize = 13;
+/// every other start. Not an input column: the CSV shows the inputs only.
+pub const ORBIT_OMEGA: usize = N_INPUTS;
 
 /// Inputs of trajectory `index` of the sweep.
 pub fn inputs_at(cfg: &SweepConfig, index: usize) -> Inputs {
-    let mut out = [0.0; 14];
+    let mut out = [0.0; N_INPUTS + 1];
     out[ORBIT_OMEGA] = f64::NAN;
     let mut rem = index;
-    for k in (0..13).rev() {
+    for k in (0..N_INPUTS).rev() {
         let vals = &cfg.values[k].1;
         out[k] = vals[rem % vals.len()];
         rem /= vals.len();
@@ -55,6 +58,7 @@ pub fn traj_params<F: Real>(inp: &Inputs) -> TrajParams<F> {
         phi0: g(Input::Phi0),
         f0: g(Input::F0),
         omega_drive: g(Input::OmegaDrive),
+        alpha: g(Input::Alpha),
         q_inv: g(Input::QInv),
         beta: g(Input::Beta),
         omega2: g(Input::Omega2),

@@ -152,6 +152,7 @@ fn dual_params<const K: usize>(p: &TrajParams<f64>) -> TrajParams<Dual<K>> {
         phi0: c(p.phi0),
         f0: c(p.f0),
         omega_drive: c(p.omega_drive),
+        alpha: c(p.alpha),
         q_inv: c(p.q_inv),
         beta: c(p.beta),
         omega2: c(p.omega2),
@@ -172,6 +173,10 @@ fn dual_sim<const K: usize>(s: &Sim<f64>) -> Sim<Dual<K>> {
         diverge_bound: c(s.diverge_bound),
         measure_step: s.measure_step,
         total_steps: s.total_steps,
+        sec_k: 0,
+        sec_from: u32::MAX,
+        sec_c: c(1.0),
+        sec_s: c(0.0),
     }
 }
 

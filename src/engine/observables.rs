@@ -6,7 +6,7 @@
 use crate::kernels::ensemble::Traj;
 use crate::kernels::phase_fit::wrap_pi;
 use crate::kernels::real::{Real, Width};
-use crate::layout::{NFIT, STATUS_DIVERGED};
+use crate::layout::{NFIT, SEC_S, SEC_V, SEC_V2, SEC_X, SEC_X2, STATUS_DIVERGED};
 
 /// Settling verdict of one trajectory.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -55,6 +55,78 @@ pub struct Observables {
     /// ([`settle_estimate`]): the larger of the two.
     pub settle_estimate: f64,
     pub status: Status,
+    /// With sections: the smallest p ≤ [`MAX_PERIOD`] with which the recorded section points
+    /// repeat ([`section_period`]); None without sections or when none does.
+    pub period: Option<u32>,
+}
+
+/// One recorded section crossing: its time and the state there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SectionPoint {
+    pub t: f64,
+    pub x: f64,
+    pub v: f64,
+    pub x2: f64,
+    pub v2: f64,
+}
+
+/// Largest period (in section crossings) that `period` reports.
+pub const MAX_PERIOD: usize = 32;
+/// The f32 floor of the period test's tolerance (section points of a settled f32 orbit repeat
+/// to a few 1e-6 of their scale; the interpolant's error varies with the crossing's fraction).
+pub const F32_PERIOD_FLOOR: f64 = 1e-5;
+
+/// The recorded section crossings of a finished trajectory, oldest first (the last
+/// min(`sec_n`, K) of them; time (step + s)·dt).
+pub fn section_points<F: Real>(t: &Traj<F>, dt: f64) -> Vec<SectionPoint> {
+    let k = t.sec_step.len();
+    if k == 0 {
+        return Vec::new();
+    }
+    let n = (t.sec_n as usize).min(k);
+    let first = t.sec_n as usize - n;
+    let f = |j: usize, field: u32| t.sec[field as usize * k + j].to_f64();
+    (first..first + n)
+        .map(|m| {
+            let j = m % k;
+            SectionPoint {
+                t: (t.sec_step[j] as f64 + f(j, SEC_S)) * dt,
+                x: f(j, SEC_X),
+                v: f(j, SEC_V),
+                x2: f(j, SEC_X2),
+                v2: f(j, SEC_V2),
+            }
+        })
+        .collect()
+}
+
+/// The period of a sequence of section points: the smallest p ≤ [`MAX_PERIOD`] with
+/// max |s_{n+p} − s_n| ≤ `tol`·(1 + max |s|) over every n (the largest component of (x, v, x2,
+/// v2)), which needs at least 2p points (each point of a cycle compared with its next repeat);
+/// None if no p passes.
+pub fn section_period(pts: &[SectionPoint], tol: f64) -> Option<u32> {
+    let comp = |a: &SectionPoint| [a.x, a.v, a.x2, a.v2];
+    let scale = pts
+        .iter()
+        .flat_map(|a| comp(a).map(f64::abs))
+        .fold(0.0f64, f64::max);
+    let lim = tol * (1.0 + scale);
+    (1..=MAX_PERIOD.min(pts.len() / 2)).find_map(|p| {
+        let repeats = (0..pts.len() - p).all(|n| {
+            let (a, b) = (comp(&pts[n]), comp(&pts[n + p]));
+            (0..4).all(|i| (a[i] - b[i]).abs() <= lim)
+        });
+        repeats.then_some(p as u32)
+    })
+}
+
+/// The period test's tolerance in precision `F`: `--settle-tol`, at least [`F32_PERIOD_FLOOR`]
+/// in f32.
+pub fn period_tol<F: Real>(settle_tol: f64) -> f64 {
+    match F::WIDTH {
+        Width::F32 => settle_tol.max(F32_PERIOD_FLOOR),
+        Width::F64 => settle_tol,
+    }
 }
 
 fn rel_spread(lo: f64, hi: f64) -> f64 {
@@ -194,5 +266,11 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
         amp_spread,
         settle_estimate: est_f.max(est_a),
         status,
+        period: if t.sec_step.is_empty() || t.status == STATUS_DIVERGED {
+            None
+        } else {
+            // The period needs the points, not their times: dt does not matter here.
+            section_period(&section_points(t, 1.0), period_tol::<F>(settle_tol))
+        },
     }
 }

@@ -11,7 +11,8 @@ use crate::kernels::phase_fit::{run_end, TWO_PI};
 use crate::kernels::real::{c, Real};
 use crate::kernels::rhs::TrajParams;
 use crate::layout::{
-    METHOD_RK2, METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, RING_LEN, STATUS_DIVERGED, STATUS_RUNNING,
+    METHOD_RK2, METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, RING_LEN, SECTION_FIELDS, STATUS_DIVERGED,
+    STATUS_RUNNING,
 };
 
 /// The twin's run-wide settings for a sweep.
@@ -28,6 +29,10 @@ pub fn sim_for<F: Real>(cfg: &SweepConfig) -> Sim<F> {
         diverge_bound: F::from_f64(cfg.diverge_bound),
         measure_step: cfg.measure_step(),
         total_steps: cfg.total_steps(),
+        sec_k: cfg.sections.map_or(0, |s| s.k),
+        sec_from: cfg.sections.map_or(u32::MAX, |s| s.from_step(cfg.dt)),
+        sec_c: F::from_f64(cfg.sections.map_or(1.0, |s| s.phase.cos())),
+        sec_s: F::from_f64(cfg.sections.map_or(0.0, |s| s.phase.sin())),
     }
 }
 
@@ -97,25 +102,36 @@ pub fn continue_traj<F: Real>(
     (t.peak, t.phase_acc, t.phase_c, t.time_acc, t.time_c) = (z, z, z, z, z);
     (t.rmin1, t.rmax1, t.amin1, t.amax1) = (big, -big, big, -big);
     (t.rmin2, t.rmax2, t.amin2, t.amax2) = (big, -big, big, -big);
-    (t.nmeas, t.steps_done, t.fit_from) = (0, 0, 0);
+    (t.nmeas, t.steps_done, t.fit_from, t.sec_n) = (0, 0, 0, 0);
     t
 }
 
 /// The self-sustained models' first frequency estimate: the backbone frequency of the initial
-/// state, Ω with Ω² = 1 + ¾β A² and A² = x0² + (v0/Ω)² (the free oscillation of the Duffing
-/// mode through (x0, v0); 1 from rest), by bisection for β > 0; for β ≤ 0, A = |(x0, v0)|.
-/// Clamped to the band by the caller.
-pub fn backbone_start<F: Real>(beta: F, x0: F, v0: F, hi: F) -> F {
-    let one = c::<F>(1.0);
+/// state, Ω with Ω² = α + ¾β A² and A² = x0² + (v0/Ω)² (the free oscillation of the Duffing
+/// mode through (x0, v0), about x = 0; √α from rest), by bisection for β > 0; for β ≤ 0,
+/// A = |(x0, v0)|. Where no such oscillation passes through (x0, v0) — the double well
+/// (α < 0 < β) started inside a well, below the barrier's backbone — it is the small oscillation
+/// about the well's bottom x² = −α/β, √(−2α); 0 where neither exists (α ≤ 0, β ≤ 0). Clamped to
+/// the band by the caller.
+pub fn backbone_start<F: Real>(alpha: F, beta: F, x0: F, v0: F, hi: F) -> F {
+    let z = c::<F>(0.0);
     let k = c::<F>(0.75) * beta;
-    if !(beta > c::<F>(0.0)) {
+    if !(beta > z) {
         let a2 = x0 * x0 + v0 * v0;
-        return (one + k * a2).max(c::<F>(0.0)).sqrt();
+        return (alpha + k * a2).max(z).sqrt();
     }
-    // g(Ω) = Ω² − 1 − ¾β (x0² + v0²/Ω²) increases with Ω; g(1) ≤ 0.
-    let g = |w: F| w * w - one - k * (x0 * x0 + (v0 / w) * (v0 / w));
-    let (mut lo, mut top) = (one, hi.max(one));
-    if !(g(top) > c::<F>(0.0)) {
+    // g(Ω) = Ω² − α − ¾β (x0² + v0²/Ω²) increases with Ω; g(√α) ≤ 0 for α > 0.
+    let g = |w: F| w * w - alpha - k * (x0 * x0 + (v0 / w) * (v0 / w));
+    let mut lo = if alpha > z {
+        alpha.sqrt()
+    } else {
+        c::<F>(1e-6) * hi
+    };
+    if g(lo) > z {
+        return (c::<F>(-2.0) * alpha).max(z).sqrt();
+    }
+    let mut top = hi.max(lo);
+    if !(g(top) > z) {
         return top;
     }
     for _ in 0..60 {
@@ -130,7 +146,7 @@ pub fn backbone_start<F: Real>(beta: F, x0: F, v0: F, hi: F) -> F {
 }
 
 /// Initial state (host side for both backends): the given (x0, v0, x2_0, v2_0); Ω̂ = Ω for the
-/// forced model, else the backbone frequency of (x0, v0) ([`backbone_start`]; 1 from rest),
+/// forced model, else the backbone frequency of (x0, v0) ([`backbone_start`]; √α from rest),
 /// clamped to the band; the force phase ψ(0) = 0 for the forced model, else φ(0) + φ0 with
 /// φ(0) = atan2(−v0/Ω̂, x0), the phase of a harmonic at Ω̂ through (x0, v0) (0 at x0 = v0 = 0).
 /// Started on a periodic orbit, the loop then starts close to its steady state; with Ω̂ = 1 it
@@ -149,7 +165,8 @@ pub fn init_traj<F: Real>(
     let (w, psi) = if sim.model == MODEL_FORCED {
         (p.omega_drive, z)
     } else {
-        let w = backbone_start(p.beta, x0, v0, sim.omega_hi).clamp(sim.omega_lo, sim.omega_hi);
+        let w =
+            backbone_start(p.alpha, p.beta, x0, v0, sim.omega_hi).clamp(sim.omega_lo, sim.omega_hi);
         (w, (-v0 / w).atan2(x0) + p.phi0)
     };
     let w = w.clamp(sim.omega_lo, sim.omega_hi); // the forced model's Ω (the other is clamped)
@@ -215,7 +232,10 @@ pub fn init_traj<F: Real>(
         steps_done: 0,
         nloc: 0,
         fit_from,
+        sec_n: 0,
         ring: [z; RING_LEN],
+        sec: vec![z; sim.sec_k as usize * SECTION_FIELDS.len()],
+        sec_step: vec![0; sim.sec_k as usize],
     }
 }
 

@@ -4,16 +4,17 @@
 use super::grid::{chunk_inputs, Inputs};
 use crate::config::SweepConfig;
 use crate::engine::backend::{Engine, States};
-use crate::engine::observables::Observables;
+use crate::engine::observables::{Observables, SectionPoint};
 use crate::error::Result;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 
-/// Runs the whole sweep chunk by chunk, handing each finished chunk (in row order) to `sink`.
+/// Runs the whole sweep chunk by chunk, handing each finished chunk (in row order) to `sink`:
+/// its inputs, observables and (with `--sections`, else empty lists) section crossings.
 pub fn run_sweep(
     cfg: &SweepConfig,
     engine: &mut Engine,
-    mut sink: impl FnMut(&[Inputs], &[Observables]) -> Result<()>,
+    mut sink: impl FnMut(&[Inputs], &[Observables], &[Vec<SectionPoint>]) -> Result<()>,
 ) -> Result<()> {
     let rows = cfg.row_range();
     let n = rows.len();
@@ -37,8 +38,8 @@ pub fn run_sweep(
     while start < rows.end {
         let len = chunk.min(rows.end - start);
         let inputs = chunk_inputs(cfg, start, len);
-        let obs = engine.run_chunk(cfg, &inputs)?;
-        sink(&inputs, &obs)?;
+        let out = engine.run_chunk(cfg, &inputs)?;
+        sink(&inputs, &out.obs, &out.sections)?;
         start += len;
         bar.set_position((start - rows.start) as u64);
     }
@@ -48,12 +49,12 @@ pub fn run_sweep(
 
 /// `--ramp`: the product of the other inputs ("lanes") runs in parallel as usual, chunk by
 /// chunk; within a chunk the ramped values run one after another, each from the previous
-/// value's final states (`ensemble::continue_traj`). The observables are kept and written in
-/// the usual row order at the end.
+/// value's final states (`ensemble::continue_traj`). The observables (and sections) are kept and
+/// written in the usual row order at the end.
 fn run_ramp(
     cfg: &SweepConfig,
     engine: &mut Engine,
-    mut sink: impl FnMut(&[Inputs], &[Observables]) -> Result<()>,
+    mut sink: impl FnMut(&[Inputs], &[Observables], &[Vec<SectionPoint>]) -> Result<()>,
     bar: ProgressBar,
 ) -> Result<()> {
     let Some(ramp) = cfg.ramp else {
@@ -73,6 +74,7 @@ fn run_ramp(
     let lanes = n / nr;
     let chunk = engine.chunk_len(cfg).min(lanes).max(1);
     let mut all: Vec<Option<Observables>> = vec![None; n];
+    let mut all_sec: Vec<Vec<SectionPoint>> = vec![Vec::new(); n];
     let mut start = 0;
     let mut done = 0u64;
     while start < lanes {
@@ -82,10 +84,12 @@ fn run_ramp(
             let mut one = cfg.clone();
             one.values[r].1 = vec![vals[j]];
             let inputs = chunk_inputs(&one, start, len);
-            let (obs, st) = engine.run_chunk_from(&one, &inputs, prev.as_ref())?;
-            for (k, o) in obs.into_iter().enumerate() {
+            let (out, st) = engine.run_chunk_from(&one, &inputs, prev.as_ref())?;
+            for (k, (o, sec)) in out.obs.into_iter().zip(out.sections).enumerate() {
                 let lane = start + k;
-                all[(lane / inner) * nr * inner + j * inner + lane % inner] = Some(o);
+                let row = (lane / inner) * nr * inner + j * inner + lane % inner;
+                all[row] = Some(o);
+                all_sec[row] = sec;
             }
             prev = Some(st);
             done += len as u64;
@@ -102,7 +106,9 @@ fn run_ramp(
             .iter_mut()
             .map(|o| o.take().expect("every ramp row was run"))
             .collect();
-        sink(&inputs, &obs)?;
+        let sec: Vec<Vec<SectionPoint>> =
+            all_sec[s..s + len].iter_mut().map(std::mem::take).collect();
+        sink(&inputs, &obs, &sec)?;
         s += len;
     }
     Ok(())

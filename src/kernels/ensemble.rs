@@ -12,10 +12,11 @@
 
 use super::phase_fit::{fit_push, hermite, run_end, simpson_add, slot_step, SlotAcc, TWO_PI};
 use super::real::{c, Real};
-use super::rhs::TrajParams;
+use super::rhs::{accel1, accel2, TrajParams};
 use super::stepper::{rotate, step_mech, Mech};
 use crate::layout::{
-    METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, RING_LEN, STATUS_DIVERGED, STATUS_RUNNING,
+    METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, RING_LEN, SEC_S, SEC_V, SEC_V2, SEC_X, SEC_X2,
+    STATUS_DIVERGED, STATUS_RUNNING,
 };
 
 /// Run-wide settings as the twin sees them (the generic form of `layout::SimParams`).
@@ -29,6 +30,12 @@ pub struct Sim<F> {
     pub diverge_bound: F,
     pub measure_step: u32,
     pub total_steps: u32,
+    /// Section ring length K (0: no sections) and the first step recorded.
+    pub sec_k: u32,
+    pub sec_from: u32,
+    /// (cos ψ, sin ψ) of the section's force phase ψ.
+    pub sec_c: F,
+    pub sec_s: F,
 }
 
 /// Start value of the measured minima (and, negated, maxima).
@@ -106,7 +113,14 @@ pub struct Traj<F> {
     /// need the fit: there it starts two drive periods before the measurement (one to fill the ring, the rest
     /// to fill the sample-time ring for the centroid rate).
     pub fit_from: u32,
+    /// Section crossings recorded so far (the ring keeps the last K).
+    pub sec_n: u32,
     pub ring: [F; RING_LEN],
+    /// The section ring, `layout::SECTION_FIELDS` of each of its K entries: field f of entry j
+    /// at f·K + j (empty without sections; the WGSL keeps it in the `sections` buffer).
+    pub sec: Vec<F>,
+    /// The step index of each entry (the `section_steps` buffer).
+    pub sec_step: Vec<u32>,
 }
 
 impl<F: Real> Traj<F> {
@@ -119,6 +133,16 @@ impl<F: Real> Traj<F> {
     #[inline(always)]
     pub fn ring_set(&mut self, k: u32, v: F) {
         self.ring[k as usize] = v;
+    }
+    /// Sets field `f` of section entry `j` (ring of `k` entries).
+    #[inline(always)]
+    pub fn sec_set(&mut self, k: u32, j: u32, f: u32, v: F) {
+        self.sec[(f * k + j) as usize] = v;
+    }
+    /// Sets the step index of section entry `j`.
+    #[inline(always)]
+    pub fn sec_step_set(&mut self, j: u32, step: u32) {
+        self.sec_step[j as usize] = step;
     }
     /// The open slot's phasor and integrals.
     #[inline(always)]
@@ -145,6 +169,72 @@ impl<F: Real> Traj<F> {
 pub fn mech_ok<F: Real>(m1: &Mech<F>, bound: F) -> bool {
     let finite = m1.x.is_finite() && m1.v.is_finite() && m1.x2.is_finite() && m1.v2.is_finite();
     finite && m1.x.abs() <= bound && m1.x2.abs() <= bound
+}
+
+/// Whether the force's phase passed the section's ψ (upwards) in a step that took the force
+/// phasor from (cd0, sd0) to (cd1, sd1): sin(phase − ψ) turned from negative to non-negative
+/// with cos(phase − ψ) > 0 (the step advances the phase by much less than π).
+#[inline(always)]
+pub fn section_crosses<F: Real>(sim: &Sim<F>, cd0: F, sd0: F, cd1: F, sd1: F) -> bool {
+    let z = c::<F>(0.0);
+    let s0 = sd0 * sim.sec_c - cd0 * sim.sec_s;
+    let s1 = sd1 * sim.sec_c - cd1 * sim.sec_s;
+    let c1 = cd1 * sim.sec_c + sd1 * sim.sec_s;
+    s0 < z && !(s1 < z) && c1 > z
+}
+
+/// Records the section crossing inside the step from `m0` to `m1` (global index `step`; force
+/// phasor (cd0, sd0) at its start, `t.cd, t.sd` at its end, the half-step rotation (rc, rs) the
+/// step used): its fraction s of the step, where the force phase is ψ (the phase is linear in
+/// the step: s = (ψ − phase₀)/(phase₁ − phase₀)), and the state there from the cubic Hermite
+/// interpolants of x from (x, v) and of v from (v, a) at the step's ends (and x2, v2 alike),
+/// into ring entry `sec_n mod K`.
+#[inline(always)]
+pub fn record_section<F: Real>(
+    t: &mut Traj<F>,
+    p: &TrajParams<F>,
+    sim: &Sim<F>,
+    m0: Mech<F>,
+    m1: Mech<F>,
+    cd0: F,
+    sd0: F,
+    rc: F,
+    rs: F,
+    step: u32,
+) {
+    let z = c::<F>(0.0);
+    let one = c::<F>(1.0);
+    let dt = sim.dt;
+    let r0c = cd0 * sim.sec_c + sd0 * sim.sec_s;
+    let r0s = sd0 * sim.sec_c - cd0 * sim.sec_s;
+    let adv = (t.sd * cd0 - t.cd * sd0).atan2(t.cd * cd0 + t.sd * sd0);
+    let mut s = z;
+    if adv > z {
+        s = ((-r0s).atan2(r0c) / adv).max(z).min(one);
+    }
+    // The force cosine at the step's end as the RK step saw it.
+    let (ch, sh) = rotate(cd0, sd0, rc, rs);
+    let (c1, _) = rotate(ch, sh, rc, rs);
+    let a0 = accel1(p, m0.x, m0.v, m0.x2, cd0);
+    let a1 = accel1(p, m1.x, m1.v, m1.x2, c1);
+    let x = hermite(s, dt, m0.x, m0.v, m1.x, m1.v);
+    let v = hermite(s, dt, m0.v, a0, m1.v, a1);
+    let (mut x2, mut v2) = (z, z);
+    if sim.model == MODEL_COUPLED {
+        let b0 = accel2(p, m0.x, m0.x2, m0.v2);
+        let b1 = accel2(p, m1.x, m1.x2, m1.v2);
+        x2 = hermite(s, dt, m0.x2, m0.v2, m1.x2, m1.v2);
+        v2 = hermite(s, dt, m0.v2, b0, m1.v2, b1);
+    }
+    let k = sim.sec_k;
+    let j = t.sec_n % k;
+    t.sec_set(k, j, SEC_S, s);
+    t.sec_set(k, j, SEC_X, x);
+    t.sec_set(k, j, SEC_V, v);
+    t.sec_set(k, j, SEC_X2, x2);
+    t.sec_set(k, j, SEC_V2, v2);
+    t.sec_step_set(j, step);
+    t.sec_n += 1;
 }
 
 /// The phase fit's clock over one step from `m0` to `m1` (force phasor `cd0, sd0` at the step's
@@ -369,9 +459,11 @@ pub fn step_traj<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>) -> S
 }
 
 /// One time step of trajectory `t` (global step index `step`): the mechanical step, the peak,
-/// and — from step `fit_from` on — the phase fit's sample clock.
+/// from step `fit_from` on the phase fit's sample clock, and from `sec_from` on (with sections)
+/// a section crossing's record.
 #[inline(always)]
 pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: u32) {
+    let (rc, rs) = (t.rc, t.rs);
     let o = step_traj(t, p, sim);
     if !o.ok {
         return;
@@ -381,6 +473,9 @@ pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: 
     }
     if step >= t.fit_from {
         sample_clock(t, p, sim, o.m0, o.m1, o.cd0, o.sd0, step);
+    }
+    if sim.sec_k > 0 && step >= sim.sec_from && section_crosses(sim, o.cd0, o.sd0, t.cd, t.sd) {
+        record_section(t, p, sim, o.m0, o.m1, o.cd0, o.sd0, rc, rs, step);
     }
     t.nloc += 1;
 }
@@ -399,7 +494,8 @@ pub fn advance_integrate<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<
 /// `steps`, returning how many were taken: exactly `advance` on such steps (mechanics, peak, the
 /// slot integrals and the clock's phase, local time), but on local copies of the few fields
 /// involved. It stops before a step that would cross a boundary, start the forced model's fit,
-/// or diverge, which `advance` then takes. (On lavapipe, keeping the
+/// diverge or cross the section (while sections are recorded), which `advance` then takes (a
+/// section's step is computed twice, once here to find it, rarely enough not to matter). (On lavapipe, keeping the
 /// hot loop out of the `Traj` struct made the fit phase about 5× faster.)
 pub fn free_steps<F: Real>(
     t: &mut Traj<F>,
@@ -414,6 +510,7 @@ pub fn free_steps<F: Real>(
     let coupled = sim.model == MODEL_COUPLED;
     let forced = sim.model == MODEL_FORCED;
     let rk4 = sim.method == METHOD_RK4;
+    let sections = sim.sec_k > 0;
     let dt = sim.dt;
     let du = t.omega_hat * dt * (F::from_f64(NFIT as f64) / c::<F>(TWO_PI));
     let (rc, rs) = (t.rc, t.rs);
@@ -436,6 +533,9 @@ pub fn free_steps<F: Real>(
         }
         let (m1, cd1, sd1) = step_mech(p, coupled, rk4, dt, m, cd, sd, rc, rs);
         if !mech_ok(&m1, sim.diverge_bound) {
+            break;
+        }
+        if sections && step >= sim.sec_from && section_crosses(sim, cd, sd, cd1, sd1) {
             break;
         }
         if fit {
@@ -523,4 +623,4 @@ traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, gc, gs, kxc, kx
     sum_fs, sum_2c, sum_2s, sum_db, acc_xc, acc_xs, acc_fc, acc_fs, acc_2c, acc_2s, acc_db,
     prev_off, beta_prev, amp, rate, peak, phase_acc,
     phase_c, time_acc, time_c, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2;
-    ints: head, count, status, nmeas, steps_done, nloc, fit_from);
+    ints: head, count, status, nmeas, steps_done, nloc, fit_from, sec_n);

@@ -1,7 +1,7 @@
 //! Right-hand sides of the three models (accelerations). Twin of `shaders/rhs.wgsl`.
 //!
-//! - forced and self-sustained: ẍ = f0 c − Q⁻¹ẋ − x − βx³, with c = cos(Ωt) or cos(φ(t) + φ0);
-//! - coupled, eqs. (adim1)–(adim2): ẍ1 = f0 c − Q1⁻¹ẋ1 − x1 − βx1³ + J1 x2 and
+//! - forced and self-sustained: ẍ = f0 c − Q⁻¹ẋ − αx − βx³, with c = cos(Ωt) or cos(φ(t) + φ0);
+//! - coupled, eqs. (adim1)–(adim2): ẍ1 = f0 c − Q1⁻¹ẋ1 − αx1 − βx1³ + J1 x2 and
 //!   ẍ2 = ω2² (J2 x1 − x2) − ω2 Q2⁻¹ ẋ2 (eq. (adim2) multiplied by ω2²).
 //!
 //! For the forced and self-sustained models J1 = 0 and x2 stays 0, so `accel1` serves all three.
@@ -14,6 +14,7 @@ pub struct TrajParams<F> {
     pub phi0: F,
     pub f0: F,
     pub omega_drive: F,
+    pub alpha: F,
     pub q_inv: F,
     pub beta: F,
     pub omega2: F,
@@ -22,10 +23,10 @@ pub struct TrajParams<F> {
     pub j2: F,
 }
 
-/// ẍ1 = f0·drive_c − Q⁻¹ v − x − β x³ + J1 x2, where `drive_c` is the cosine of the force's phase.
+/// ẍ1 = f0·drive_c − Q⁻¹ v − α x − β x³ + J1 x2, where `drive_c` is the cosine of the force's phase.
 #[inline(always)]
 pub fn accel1<F: Num>(p: &TrajParams<F>, x: F, v: F, x2: F, drive_c: F) -> F {
-    p.f0 * drive_c - p.q_inv * v - x - p.beta * x * x * x + p.j1 * x2
+    p.f0 * drive_c - p.q_inv * v - p.alpha * x - p.beta * x * x * x + p.j1 * x2
 }
 
 /// ẍ2 = ω2² (J2 x1 − x2) − ω2 Q2⁻¹ v2.

@@ -70,6 +70,7 @@ pub fn orbit_params(
     duffsweep::analysis::periodic::OrbitParams {
         model,
         f0,
+        alpha: 1.0,
         q_inv,
         beta,
         omega2: 1.3,

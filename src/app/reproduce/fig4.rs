@@ -126,6 +126,7 @@ fn curves(o: &Opts, rd: &Reading, all: &[f64]) -> Result<Curves> {
     let op = OrbitParams {
         model: OrbitModel::Coupled,
         f0: 1.0,
+        alpha: 1.0,
         q_inv: 0.03,
         beta: 0.005,
         omega2: 1.3,

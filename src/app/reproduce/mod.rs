@@ -185,7 +185,7 @@ impl Ensemble {
         }
         let engine = self.engine.as_mut().unwrap();
         let mut out = Vec::with_capacity(cfg.n_trajectories());
-        run_sweep(&cfg, engine, |inputs, obs| {
+        run_sweep(&cfg, engine, |inputs, obs, _| {
             out.extend(inputs.iter().zip(obs).map(|(i, o)| Dot {
                 inputs: *i,
                 obs: *o,

@@ -78,6 +78,8 @@ pub fn ensemble_bindings() -> Vec<(u32, &'static str, bool)> {
         (BIND_STATE_F, "storage", false),
         (BIND_STATE_U, "storage", false),
         (BIND_RINGS, "storage", false),
+        (BIND_SECTIONS, "storage", false),
+        (BIND_SECTION_STEPS, "storage", false),
     ]
 }
 
@@ -120,6 +122,8 @@ impl GpuEnsemble {
         entries.push(storage_entry(BIND_STATE_F, false));
         entries.push(storage_entry(BIND_STATE_U, false));
         entries.push(storage_entry(BIND_RINGS, false));
+        entries.push(storage_entry(BIND_SECTIONS, false));
+        entries.push(storage_entry(BIND_SECTION_STEPS, false));
         let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("ensemble bindings"),
             entries: &entries,
@@ -158,9 +162,15 @@ impl GpuEnsemble {
         })
     }
 
-    /// Most trajectories per chunk: the ring buffer (the largest binding) must fit
-    /// `max_storage_buffer_binding_size` and `max_buffer_size`.
+    /// Most trajectories per chunk without sections ([`GpuEnsemble::max_chunk_for`]).
     pub fn max_chunk(&self) -> usize {
+        self.max_chunk_for(0)
+    }
+
+    /// Most trajectories per chunk with `sec_k` sections: the largest binding (the ring buffer,
+    /// or the sections) must fit `max_storage_buffer_binding_size` and `max_buffer_size`, and
+    /// the sections at most `backend::SECTION_CHUNK_BYTES` in all.
+    pub fn max_chunk_for(&self, sec_k: u32) -> usize {
         let lim = self
             .ctx
             .limits
@@ -170,9 +180,10 @@ impl GpuEnsemble {
             Precision::F32 => 4,
             Precision::F64 => 8,
         };
-        let per = (word * RING_LEN) as u64;
+        let per = (word * RING_LEN.max(SECTION_FIELDS.len() * sec_k as usize)) as u64;
         ((lim / per) as usize)
             .min(MAX_CHUNK)
+            .min(crate::engine::backend::section_chunk_cap(sec_k, word))
             .max(WORKGROUP_SIZE as usize)
     }
 
@@ -236,9 +247,9 @@ impl GpuEnsemble {
         inputs: &[Inputs],
         starts: Option<Vec<Traj<F>>>,
     ) -> Result<Vec<Traj<F>>> {
-        self.check_chunk::<F>(inputs.len())?;
         let n = inputs.len();
         let sim = sim_for::<F>(cfg);
+        self.check_chunk::<F>(n, sim.sec_k)?;
         let mut trajs: Vec<Traj<F>> = match starts {
             Some(s) if s.len() == n => s,
             Some(s) => {
@@ -250,11 +261,12 @@ impl GpuEnsemble {
             None => inputs.iter().map(|inp| init_one::<F>(cfg, inp)).collect(),
         };
         // The packed copy is dropped once wgpu holds the upload.
-        self.upload(&pack(inputs, &trajs))?;
-        // Until every trajectory's fit starts, dispatches run the integration-only entry point.
+        self.upload(&pack(inputs, &trajs), sim.sec_k)?;
+        // Until every trajectory's fit starts (and sections are recorded), dispatches run the
+        // integration-only entry point.
         let fit_from = trajs.iter().map(|t| t.fit_from).min().unwrap_or(0);
-        self.dispatch(&sim, n, fit_from)?;
-        let back = self.read_back::<F>(n)?;
+        self.dispatch(&sim, n, fit_from.min(sim.sec_from))?;
+        let back = self.read_back::<F>(n, sim.sec_k)?;
         unpack(&mut trajs, &back);
         let total = sim.total_steps;
         if let Some(t) = trajs.iter().find(|t| t.steps_done != total) {
@@ -270,7 +282,7 @@ impl GpuEnsemble {
     }
 
     /// A chunk must be in the kernel's precision and within [`GpuEnsemble::max_chunk`].
-    fn check_chunk<F: Real>(&self, n: usize) -> Result<()> {
+    fn check_chunk<F: Real>(&self, n: usize, sec_k: u32) -> Result<()> {
         let want = match F::WIDTH {
             Width::F32 => Precision::F32,
             Width::F64 => Precision::F64,
@@ -285,10 +297,10 @@ impl GpuEnsemble {
                 ),
             ));
         }
-        if n > self.max_chunk() {
+        if n > self.max_chunk_for(sec_k) {
             return Err(gpu_err(
                 "run",
-                format!("chunk of {n} exceeds {}", self.max_chunk()),
+                format!("chunk of {n} exceeds {}", self.max_chunk_for(sec_k)),
             ));
         }
         Ok(())
@@ -297,8 +309,12 @@ impl GpuEnsemble {
     /// The run's buffers for a chunk of `n`: those of the previous chunk when they are large
     /// enough, else new ones of capacity `n` (the kernel's strides are `n_traj`, so a chunk may
     /// use the front of larger buffers).
-    fn buffers_for<F: Real>(&mut self, n: usize) -> Result<&Buffers> {
-        if self.bufs.as_ref().is_none_or(|b| b.cap < n) {
+    fn buffers_for<F: Real>(&mut self, n: usize, sec_k: u32) -> Result<&Buffers> {
+        if self
+            .bufs
+            .as_ref()
+            .is_none_or(|b| b.cap < n || b.sec_k != sec_k)
+        {
             self.bufs = None;
             let b = Buffers::new(
                 &self.ctx.device,
@@ -306,17 +322,19 @@ impl GpuEnsemble {
                 self.precision,
                 n,
                 std::mem::size_of::<F>(),
+                sec_k,
             )?;
             self.bufs = Some(b);
         }
         Ok(self.bufs.as_ref().expect("buffers were just made"))
     }
 
-    /// Writes a packed chunk into the front of the run's buffers.
-    fn upload<F: Real + bytemuck::Pod>(&mut self, p: &Packed<F>) -> Result<()> {
+    /// Writes a packed chunk into the front of the run's buffers (the sections are written by
+    /// the kernel before they are read: none are uploaded).
+    fn upload<F: Real + bytemuck::Pod>(&mut self, p: &Packed<F>, sec_k: u32) -> Result<()> {
         let n = p.n;
         let queue = self.ctx.queue.clone();
-        let b = self.buffers_for::<F>(n)?;
+        let b = self.buffers_for::<F>(n, sec_k)?;
         queue.write_buffer(&b.params, 0, bytemuck::cast_slice(&p.params));
         queue.write_buffer(&b.state_f, 0, bytemuck::cast_slice(&p.state_f));
         queue.write_buffer(&b.state_u, 0, bytemuck::cast_slice(&p.state_u));
@@ -356,10 +374,18 @@ impl GpuEnsemble {
                 measure_step: sim.measure_step,
                 total_steps: total,
                 _pad0: 0,
+                sec_k: sim.sec_k,
+                sec_from: sim.sec_from,
+                _pad1: 0,
+                _pad2: 0,
                 dt: sim.dt.to_f64(),
                 omega_lo: sim.omega_lo.to_f64(),
                 omega_hi: sim.omega_hi.to_f64(),
                 diverge_bound: sim.diverge_bound.to_f64(),
+                sec_c: sim.sec_c.to_f64(),
+                sec_s: sim.sec_s.to_f64(),
+                _pad3: 0.0,
+                _pad4: 0.0,
             };
             match self.precision {
                 // The f32 values round-trip through f64 exactly.
@@ -373,10 +399,18 @@ impl GpuEnsemble {
                         measure_step: sp.measure_step,
                         total_steps: sp.total_steps,
                         _pad0: 0,
+                        sec_k: sp.sec_k,
+                        sec_from: sp.sec_from,
+                        _pad1: 0,
+                        _pad2: 0,
                         dt: sp.dt as f32,
                         omega_lo: sp.omega_lo as f32,
                         omega_hi: sp.omega_hi as f32,
                         diverge_bound: sp.diverge_bound as f32,
+                        sec_c: sp.sec_c as f32,
+                        sec_s: sp.sec_s as f32,
+                        _pad3: 0.0,
+                        _pad4: 0.0,
                     };
                     queue.write_buffer(&b.sim, 0, bytemuck::bytes_of(&s32))
                 }
@@ -413,16 +447,27 @@ impl GpuEnsemble {
         Ok(())
     }
 
-    /// Reads back the front `n` trajectories' state, integer state and rings, one after another
-    /// through the one staging buffer (sized for the largest of them).
-    fn read_back<F: Real + bytemuck::Pod>(&self, n: usize) -> Result<Packed<F>> {
+    /// Reads back the front `n` trajectories' state, integer state, rings and (`sec_k` > 0)
+    /// sections, one after another through the one staging buffer (sized for the largest).
+    fn read_back<F: Real + bytemuck::Pod>(&self, n: usize, sec_k: u32) -> Result<Packed<F>> {
         let b = self.bufs.as_ref().expect("upload made the buffers");
+        let k = sec_k as usize;
+        let (sections, section_steps) = if k > 0 {
+            (
+                self.read_one::<F>(&b.sections, SECTION_FIELDS.len() * k * n)?,
+                self.read_one::<u32>(&b.section_steps, k * n)?,
+            )
+        } else {
+            (Vec::new(), Vec::new())
+        };
         Ok(Packed {
             n,
             params: Vec::new(),
             state_f: self.read_one::<F>(&b.state_f, STATE_F_FIELDS.len() * n)?,
             state_u: self.read_one::<u32>(&b.state_u, STATE_U_FIELDS.len() * n)?,
             rings: self.read_one::<F>(&b.rings, RING_LEN * n)?,
+            sections,
+            section_steps,
         })
     }
 
@@ -470,6 +515,10 @@ struct Packed<F> {
     state_f: Vec<F>,
     state_u: Vec<u32>,
     rings: Vec<F>,
+    /// Read back only: the section ring (entry j's field f of trajectory i at (f·K + j)·n + i)
+    /// and its step indices (j·n + i).
+    sections: Vec<F>,
+    section_steps: Vec<u32>,
 }
 
 /// Packs the parameters and start states of a chunk. The first `PARAM_FIELDS.len()` inputs are
@@ -505,6 +554,8 @@ fn pack<F: Real>(inputs: &[Inputs], trajs: &[Traj<F>]) -> Packed<F> {
         state_f,
         state_u,
         rings,
+        sections: Vec::new(),
+        section_steps: Vec::new(),
     }
 }
 
@@ -527,6 +578,15 @@ fn unpack<F: Real>(trajs: &mut [Traj<F>], p: &Packed<F>) {
         for k in 0..RING_LEN {
             t.ring[k] = p.rings[k * n + i];
         }
+        let k = t.sec_step.len();
+        if k > 0 && !p.section_steps.is_empty() {
+            for e in 0..SECTION_FIELDS.len() * k {
+                t.sec[e] = p.sections[e * n + i];
+            }
+            for j in 0..k {
+                t.sec_step[j] = p.section_steps[j * n + i];
+            }
+        }
     }
 }
 
@@ -539,7 +599,11 @@ struct Buffers {
     state_f: wgpu::Buffer,
     state_u: wgpu::Buffer,
     rings: wgpu::Buffer,
-    /// Readback of state_f, state_u and rings, one at a time.
+    /// Section ring length K the section buffers were made for (they hold 4 bytes when 0).
+    sec_k: u32,
+    sections: wgpu::Buffer,
+    section_steps: wgpu::Buffer,
+    /// Readback of state_f, state_u, rings and sections, one at a time.
     staging: wgpu::Buffer,
     bind: wgpu::BindGroup,
 }
@@ -552,6 +616,7 @@ impl Buffers {
         precision: Precision,
         cap: usize,
         word: usize,
+        sec_k: u32,
     ) -> Result<Buffers> {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let storage = wgpu::BufferUsages::STORAGE
@@ -573,6 +638,9 @@ impl Buffers {
         let state_f = mk("state_f", f_bytes, storage);
         let state_u = mk("state_u", u_bytes, storage);
         let rings = mk("rings", r_bytes, storage);
+        let s_bytes = (SECTION_FIELDS.len() as u64 * sec_k as u64 * cap64 * w).max(16);
+        let sections = mk("sections", s_bytes, storage);
+        let section_steps = mk("section_steps", (sec_k as u64 * cap64 * 4).max(16), storage);
         let sim_size = match precision {
             Precision::F32 => std::mem::size_of::<SimParams>(),
             Precision::F64 => std::mem::size_of::<SimParamsF64>(),
@@ -585,7 +653,7 @@ impl Buffers {
         // Readback goes one buffer at a time: the staging buffer holds the largest.
         let staging = mk(
             "staging",
-            f_bytes.max(u_bytes).max(r_bytes),
+            f_bytes.max(u_bytes).max(r_bytes).max(s_bytes),
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
         fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
@@ -603,6 +671,8 @@ impl Buffers {
                 entry(BIND_STATE_F, &state_f),
                 entry(BIND_STATE_U, &state_u),
                 entry(BIND_RINGS, &rings),
+                entry(BIND_SECTIONS, &sections),
+                entry(BIND_SECTION_STEPS, &section_steps),
             ],
         });
         if let Some(e) = pollster::block_on(scope.pop()) {
@@ -615,6 +685,9 @@ impl Buffers {
             state_f,
             state_u,
             rings,
+            sec_k,
+            sections,
+            section_steps,
             staging,
             bind,
         })
