@@ -34,7 +34,9 @@ impl Kind {
         match s {
             "ok" => Some(Kind::Periodic),
             "unsettled" => Some(Kind::Unsettled),
-            "irregular" => Some(Kind::Irregular),
+            // A period-p state (p ≥ 2, found from sections): not clustered by its one-period
+            // observables, which vary from period to period.
+            "irregular" | "subharmonic" => Some(Kind::Irregular),
             "diverged" => Some(Kind::Diverged),
             _ => None,
         }

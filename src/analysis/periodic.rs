@@ -48,6 +48,10 @@ pub struct OrbitParams {
     pub j2: f64,
     /// Integration steps per period.
     pub steps: usize,
+    /// Forced model: the orbits sought close after this many drive periods (1: period-1
+    /// orbits; m: period-m orbits, a period-doubled or subharmonic state, and the period-1
+    /// ones again); the multipliers are then those of m periods. 1 under phase control.
+    pub multiple: usize,
 }
 
 /// What is reported for one orbit.
@@ -140,8 +144,9 @@ impl OrbitParams {
             j2: c(self.j2),
         }
     }
-    /// One period from y0 at drive frequency Ω: the end state (x, v, x2, v2, ∫x cos, ∫x sin,
-    /// ∫x2 cos, ∫x2 sin). `observe` sees every step end.
+    /// One period from y0 at drive frequency Ω (`multiple` periods of the drive): the end state
+    /// (x, v, x2, v2, ∫x cos, ∫x sin, ∫x2 cos, ∫x2 sin, the integrals divided by `multiple`).
+    /// `observe` sees every step end.
     fn period<T: Num>(
         &self,
         omega: T,
@@ -173,13 +178,18 @@ impl OrbitParams {
         };
         let z = T::cst(0.0);
         let h = T::cst(TAU / self.steps as f64) / omega;
-        dopri5_period(
-            &f,
-            [y0[0], y0[1], y0[2], y0[3], z, z, z, z],
-            h,
-            self.steps,
-            observe,
-        )
+        let mut y = [y0[0], y0[1], y0[2], y0[3], z, z, z, z];
+        let m = self.multiple.max(1);
+        for _ in 0..m {
+            y = dopri5_period(&f, y, h, self.steps, observe);
+        }
+        if m > 1 {
+            let k = T::cst(1.0 / m as f64);
+            for q in &mut y[4..] {
+                *q *= k;
+            }
+        }
+        y
     }
     /// Scale of x2 residuals relative to x1's (x2 ~ ω2² J2 A1 / |D| can be far larger).
     fn x2_scale(&self) -> f64 {

@@ -230,6 +230,22 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             "seeds the exact orbits: use it with analyze periodic",
         ));
     }
+    let multiple = scalar("--period-multiple", &a.period_multiple, 1.0)?;
+    if !((1.0..=32.0).contains(&multiple) && multiple.fract() == 0.0) {
+        return Err(Error::invalid(
+            "--period-multiple",
+            multiple,
+            "must be a whole number in [1, 32]",
+        ));
+    }
+    let multiple = multiple as usize;
+    if multiple > 1 && !(exact && forced) {
+        return Err(Error::invalid(
+            "--period-multiple",
+            multiple,
+            "seeks period-m orbits of the forced model with analyze periodic (phase control has no drive period to multiply)",
+        ));
+    }
     let (header, rows, mut folds) = if !exact {
         alpha_one(&a.params, "analyze hb")?;
         let out = if forced {
@@ -266,6 +282,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             },
             f0,
             alpha: alpha_of(&a.params)?,
+            multiple,
             q_inv,
             beta,
             omega2,
@@ -294,7 +311,13 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         if !(1e-4..=0.1).contains(&dt) {
             return Err(Error::invalid("--dt", dt, "must be in [1e-4, 0.1]"));
         }
-        let kept = loop_stability(&p, dt, &mut out);
+        // Period-m orbits of the forced model: stable from their m-period monodromy (the open
+        // loop), as `stable_folds` has it.
+        let kept = if multiple == 1 {
+            loop_stability(&p, dt, &mut out)
+        } else {
+            0
+        };
         if kept > 0 && !a.quiet {
             crate::note!(
                 "duffsweep analyze: {kept} orbits without closed-loop multipliers (the loop \
@@ -826,7 +849,7 @@ fn read_seeds(
                 )));
             }
         }
-        let settled = status.is_none_or(|c| rec.get(c) == Some("ok"))
+        let settled = status.is_none_or(|c| matches!(rec.get(c), Some("ok" | "subharmonic")))
             && kind.is_none_or(|c| rec.get(c) == Some("periodic"));
         let same_set = fixed
             .iter()

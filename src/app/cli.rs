@@ -33,6 +33,32 @@ pub enum Command {
     Reproduce(ReproduceArgs),
     /// Join the shards of one sweep (`sweep --shard I/N`) into the CSV the whole sweep writes.
     Merge(MergeArgs),
+    /// A bifurcation diagram: the section points (or A, Ω) of a sweep against one swept
+    /// parameter, as a density image (PNG, log colour scale), in bounded memory.
+    Diagram(Box<DiagramArgs>),
+}
+
+#[derive(Args, Debug, Default)]
+pub struct DiagramArgs {
+    /// The sweep (its flags; -o is the PNG to write, its sidecar FILE.png.json).
+    #[command(flatten)]
+    pub sweep: SweepArgs,
+    /// The swept input on the x axis (a column name, e.g. f0, phi0, omega_drive, alpha).
+    #[arg(long)]
+    pub param: String,
+    /// The y axis: x, v, x2, v2 (section points; --sections K, default 64) or amplitude,
+    /// frequency (one point per row) [default: x].
+    #[arg(long)]
+    pub var: Option<String>,
+    /// Histogram columns and rows, NX,NY [default: 2000,1200].
+    #[arg(long)]
+    pub bins: Option<String>,
+    /// The y range LO:HI [default: the first chunk's span, padded by 5 %].
+    #[arg(long = "y-range", allow_hyphen_values = true)]
+    pub y_range: Option<String>,
+    /// Also write the histogram's non-empty bins as CSV (layer, parameter, variable, count).
+    #[arg(long)]
+    pub counts: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -222,6 +248,10 @@ pub struct CurveArgs {
     /// Integration steps per period of the periodic orbits [default: 4096].
     #[arg(long = "steps-per-period", allow_hyphen_values = true)]
     pub steps_per_period: Option<String>,
+    /// periodic, forced: seek orbits that close after M drive periods (period-doubled and
+    /// subharmonic orbits; seed them with --seeds from a sweep with --sections) [default: 1].
+    #[arg(long = "period-multiple", value_name = "M")]
+    pub period_multiple: Option<String>,
     /// periodic: the time step of the sweep whose closed loop's Floquet multipliers fill the
     /// stable, loop_multiplier_max and loop_decay_rate columns [default: the model's, 0.01].
     #[arg(long, allow_hyphen_values = true)]

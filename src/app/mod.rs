@@ -6,6 +6,7 @@ pub mod analyze;
 pub mod attractors;
 pub mod bench;
 pub mod cli;
+pub mod diagram;
 pub mod info;
 pub mod merge;
 pub mod reproduce;
@@ -33,6 +34,7 @@ pub fn run(cmd: &Command) -> anyhow::Result<()> {
         Command::Bench(b) => all_or_nothing(|| Ok(bench::run(b)?)),
         Command::Analyze(a) => all_or_nothing(|| analyze::run(a)),
         Command::Merge(m) => all_or_nothing(|| Ok(merge::run(m)?)),
+        Command::Diagram(d) => all_or_nothing(|| diagram::run(d)),
         // Its files are written even when a check fails (exit 1 then).
         Command::Reproduce(r) => reproduce::cmd(r),
     }
@@ -66,6 +68,14 @@ fn paths_of(cmd: &Command) -> (Vec<FlagPath>, Vec<FlagPath>) {
             sweep_inputs(a, &mut inp);
         }
         Command::Info => {}
+        Command::Diagram(d) => {
+            o("--output", &d.sweep.output);
+            o("--counts", &d.counts);
+            if let Some(p) = &d.sweep.output {
+                out.push(("sidecar", crate::output::meta::sidecar_path(p)));
+            }
+            sweep_inputs(&d.sweep, &mut inp);
+        }
         Command::Bench(b) => o("--report", &Some(b.report.clone())),
         Command::Reproduce(_) => {}
         Command::Merge(m) => {

@@ -21,6 +21,10 @@ pub enum Status {
     Irregular,
     /// Non-finite state or |x| beyond the bound; the trajectory was stopped.
     Diverged,
+    /// With `--sections`: the section points repeat with a period p ≥ 2 (column `period`), a
+    /// subharmonic or period-doubled state, whose one-period observables vary from period to
+    /// period (so it is never `ok`).
+    Subharmonic,
 }
 
 impl Status {
@@ -30,6 +34,7 @@ impl Status {
             Status::Unsettled => "unsettled",
             Status::Irregular => "irregular",
             Status::Diverged => "diverged",
+            Status::Subharmonic => "subharmonic",
         }
     }
 }
@@ -256,6 +261,16 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
     let lag = wrap_pi(t.beta_prev - t.sum_fs.atan2(t.sum_fc));
     let norm = F::from_f64(std::f64::consts::FRAC_1_PI);
     let (ya, yb) = (norm * t.sum_2c, norm * t.sum_2s);
+    let period = if t.sec_step.is_empty() || t.status == STATUS_DIVERGED {
+        None
+    } else {
+        // The period needs the points, not their times: dt does not matter here.
+        section_period(&section_points(t, 1.0), period_tol::<F>(settle_tol))
+    };
+    let status = match period {
+        Some(p) if p >= 2 && status != Status::Diverged => Status::Subharmonic,
+        _ => status,
+    };
     Observables {
         frequency,
         amplitude: g(t.amp),
@@ -266,11 +281,6 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
         amp_spread,
         settle_estimate: est_f.max(est_a),
         status,
-        period: if t.sec_step.is_empty() || t.status == STATUS_DIVERGED {
-            None
-        } else {
-            // The period needs the points, not their times: dt does not matter here.
-            section_period(&section_points(t, 1.0), period_tol::<F>(settle_tol))
-        },
+        period,
     }
 }

@@ -3,6 +3,7 @@
 //! no engine type: the app lays out the rows (`app::rows`) and the sidecar (`app::sweep`).
 
 pub mod csv_out;
+pub mod density;
 pub mod meta;
 pub mod paths;
 pub mod plot;

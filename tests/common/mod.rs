@@ -71,6 +71,7 @@ pub fn orbit_params(
         model,
         f0,
         alpha: 1.0,
+        multiple: 1,
         q_inv,
         beta,
         omega2: 1.3,

@@ -87,6 +87,7 @@ fn curves(o: &Opts, grid: &[f64]) -> Result<Curves> {
         model: OrbitModel::SelfSustained,
         f0,
         alpha: 1.0,
+        multiple: 1,
         q_inv,
         beta: bt * 4.0 / 3.0,
         omega2: 1.3,

@@ -127,6 +127,7 @@ fn curves(o: &Opts, rd: &Reading, all: &[f64]) -> Result<Curves> {
         model: OrbitModel::Coupled,
         f0: 1.0,
         alpha: 1.0,
+        multiple: 1,
         q_inv: 0.03,
         beta: 0.005,
         omega2: 1.3,

@@ -1,0 +1,537 @@
+//! `duffsweep diagram`: a bifurcation diagram as a density image. The sweep runs as `sweep` does
+//! (any backend, chunk by chunk), and each finished chunk's section points (or, for `--var
+//! amplitude|frequency`, its rows' observables) go into a 2-D histogram against the swept
+//! parameter; no point is kept beyond its chunk, so memory is the histogram's and one chunk's.
+//! With `--ramp P` the diagram is drawn twice, up and down the ramp, in two colours (hysteresis).
+//! Writes the PNG, its sidecar (`FILE.png.json`) and, with `--counts`, the histogram as CSV.
+
+use crate::app::cli::DiagramArgs;
+use crate::config::{Given, SweepConfig};
+use crate::engine::backend;
+use crate::engine::grid::Inputs;
+use crate::engine::observables::{Observables, SectionPoint, Status};
+use crate::engine::sweep::run_sweep;
+use crate::error::{Error, Result};
+use crate::models::{Input, Model};
+use crate::output::density::{render_density, write_counts, DensityPlot, Histogram, Layer};
+use crate::output::meta::{sidecar_path, write_json};
+use crate::output::paths::check_outputs;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What the y axis shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Var {
+    X,
+    V,
+    X2,
+    V2,
+    Amplitude,
+    Frequency,
+}
+
+impl Var {
+    const ALL: [(&'static str, Var); 6] = [
+        ("x", Var::X),
+        ("v", Var::V),
+        ("x2", Var::X2),
+        ("v2", Var::V2),
+        ("amplitude", Var::Amplitude),
+        ("frequency", Var::Frequency),
+    ];
+
+    fn parse(s: &str) -> Result<Var> {
+        Var::ALL
+            .iter()
+            .find(|(n, _)| *n == s.trim())
+            .map(|(_, v)| *v)
+            .ok_or_else(|| {
+                Error::invalid(
+                    "--var",
+                    s,
+                    "must be one of x, v, x2, v2 (section points), amplitude, frequency",
+                )
+            })
+    }
+
+    fn sections(self) -> bool {
+        matches!(self, Var::X | Var::V | Var::X2 | Var::V2)
+    }
+
+    fn name(self) -> &'static str {
+        Var::ALL
+            .iter()
+            .find(|(_, v)| *v == self)
+            .map_or("x", |(n, _)| n)
+    }
+
+    /// The axis label, in the paper's notation.
+    fn label(self, psi: f64) -> String {
+        let at = format!(" at the section (force phase {})", phase_text(psi));
+        match self {
+            Var::X => format!("x{at}"),
+            Var::V => format!("ẋ{at}"),
+            Var::X2 => format!("x2{at}"),
+            Var::V2 => format!("ẋ2{at}"),
+            Var::Amplitude => "A (fundamental amplitude of x)".into(),
+            Var::Frequency => "Ω (frequency)".into(),
+        }
+    }
+
+    fn of_point(self, p: &SectionPoint) -> f64 {
+        match self {
+            Var::X => p.x,
+            Var::V => p.v,
+            Var::X2 => p.x2,
+            Var::V2 => p.v2,
+            _ => f64::NAN,
+        }
+    }
+
+    fn of_row(self, o: &Observables) -> f64 {
+        match (self, o.status) {
+            (_, Status::Diverged) => f64::NAN,
+            (Var::Amplitude, _) => o.amplitude,
+            (Var::Frequency, _) => o.frequency,
+            _ => f64::NAN,
+        }
+    }
+}
+
+fn phase_text(psi: f64) -> String {
+    if psi == 0.0 {
+        "0".into()
+    } else {
+        format!("{:.4}π", psi / std::f64::consts::PI)
+    }
+}
+
+/// The parameter's symbol, in the paper's notation.
+fn symbol(i: Input) -> &'static str {
+    match i {
+        Input::Phi0 => "φ0",
+        Input::F0 => "f0",
+        Input::OmegaDrive => "Ω (drive)",
+        Input::Alpha => "α",
+        Input::QInv => "Q⁻¹",
+        Input::Beta => "β",
+        Input::Omega2 => "ω2",
+        Input::Q2Inv => "Q2⁻¹",
+        Input::J1 => "J1",
+        Input::J2 => "J2",
+        Input::X0 => "x0",
+        Input::V0 => "v0",
+        Input::X2_0 => "x2(0)",
+        Input::V2_0 => "v2(0)",
+    }
+}
+
+/// The input `--param` names (its column or its flag's name).
+fn param_input(s: &str) -> Result<Input> {
+    let want = s.trim().trim_start_matches("--").replace('-', "_");
+    Input::ALL
+        .into_iter()
+        .find(|i| i.column() == want || i.flag().trim_start_matches("--").replace('-', "_") == want)
+        .ok_or_else(|| {
+            Error::invalid(
+                "--param",
+                s,
+                format!(
+                    "must name an input column: {}",
+                    Input::ALL.map(|i| i.column()).join(", ")
+                ),
+            )
+        })
+}
+
+/// `--bins NX,NY`.
+fn bins(s: &str) -> Result<(usize, usize)> {
+    let bad = || {
+        Error::invalid(
+            "--bins",
+            s,
+            "must be NX,NY with whole numbers in [16, 8000] (columns, rows)",
+        )
+    };
+    let (a, b) = s.split_once(',').ok_or_else(bad)?;
+    let p = |t: &str| -> Result<usize> {
+        let v: usize = t.trim().parse().map_err(|_| bad())?;
+        if (16..=8000).contains(&v) {
+            Ok(v)
+        } else {
+            Err(bad())
+        }
+    };
+    Ok((p(a)?, p(b)?))
+}
+
+/// `--y-range LO:HI`.
+fn y_range(s: &str) -> Result<(f64, f64)> {
+    let bad = || Error::invalid("--y-range", s, "must be LO:HI with finite LO < HI");
+    let (a, b) = s.split_once(':').ok_or_else(bad)?;
+    let lo = crate::config::range::parse_number("--y-range", a).map_err(|_| bad())?;
+    let hi = crate::config::range::parse_number("--y-range", b).map_err(|_| bad())?;
+    if lo.is_finite() && hi.is_finite() && lo < hi {
+        Ok((lo, hi))
+    } else {
+        Err(bad())
+    }
+}
+
+/// The sidecar of a diagram.
+#[derive(Serialize)]
+struct DiagramMeta<'a> {
+    program: &'static str,
+    version: &'static str,
+    command: Vec<String>,
+    config: &'a SweepConfig,
+    param: &'static str,
+    var: Var,
+    bins: (usize, usize),
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    /// Per layer (`up`/`down` with a ramp, else `all`): points counted and those outside the
+    /// y range (or not finite).
+    layers: Vec<LayerMeta>,
+    device: &'a crate::engine::device::DeviceInfo,
+    wall_time_s: f64,
+    counts_file: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct LayerMeta {
+    name: String,
+    points: u64,
+    outside: u64,
+    max_count: u64,
+}
+
+/// Default section count of a diagram of section points.
+pub const DEFAULT_SECTIONS: &str = "64";
+/// Fraction of the first chunk's y span added on each side when the y range is automatic.
+const Y_PAD: f64 = 0.05;
+
+/// Accumulates one sweep's points into a histogram whose y range, unless given, is the first
+/// chunk's span (padded).
+struct Accumulator {
+    var: Var,
+    param: usize,
+    bins: (usize, usize),
+    x: (f64, f64),
+    y: Option<(f64, f64)>,
+    hist: Option<Histogram>,
+}
+
+impl Accumulator {
+    fn points(
+        &self,
+        inputs: &[Inputs],
+        obs: &[Observables],
+        sec: &[Vec<SectionPoint>],
+    ) -> Vec<(f64, f64)> {
+        let mut out = Vec::new();
+        for (r, inp) in inputs.iter().enumerate() {
+            let px = inp[self.param];
+            if self.var.sections() {
+                out.extend(sec[r].iter().map(|p| (px, self.var.of_point(p))));
+            } else {
+                out.push((px, self.var.of_row(&obs[r])));
+            }
+        }
+        out
+    }
+
+    fn chunk(&mut self, inputs: &[Inputs], obs: &[Observables], sec: &[Vec<SectionPoint>]) {
+        let pts = self.points(inputs, obs, sec);
+        if self.hist.is_none() {
+            let y = self.y.unwrap_or_else(|| auto_range(&pts));
+            self.y = Some(y);
+            self.hist = Some(Histogram::new(self.bins.0, self.bins.1, self.x, y));
+        }
+        let h = self.hist.as_mut().expect("made above");
+        for (x, y) in pts {
+            h.add(x, y);
+        }
+    }
+}
+
+/// The finite y values' span, padded by [`Y_PAD`] (±1 around a single value; [−1, 1] if none).
+fn auto_range(pts: &[(f64, f64)]) -> (f64, f64) {
+    let (lo, hi) = pts
+        .iter()
+        .map(|p| p.1)
+        .filter(|y| y.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+            (a.min(y), b.max(y))
+        });
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let w = hi - lo;
+    if w > 1e-12 * lo.abs().max(1.0) {
+        (lo - Y_PAD * w, hi + Y_PAD * w)
+    } else {
+        (lo - 1.0, hi + 1.0)
+    }
+}
+
+/// `duffsweep diagram`.
+pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let png =
+        a.sweep.output.clone().ok_or_else(|| {
+            Error::flag_only("--output", "is needed: the PNG to write (-o FILE.png)")
+        })?;
+    if png.extension().and_then(|e| e.to_str()) != Some("png") {
+        return Err(Error::invalid("--output", png.display(), "must name a .png file").into());
+    }
+    if let Some(m) = &a.sweep.meta {
+        return Err(Error::invalid(
+            "--meta",
+            m.display(),
+            "diagram writes its sidecar next to the PNG (FILE.png.json); leave it out",
+        )
+        .into());
+    }
+    if let Some(s) = &a.sweep.sections_out {
+        return Err(Error::invalid(
+            "--sections-out",
+            s.display(),
+            "diagram keeps no section file (use sweep --sections for one); leave it out",
+        )
+        .into());
+    }
+    let var = Var::parse(a.var.as_deref().unwrap_or("x"))?;
+    let param = param_input(&a.param)?;
+    let bins = bins(a.bins.as_deref().unwrap_or("2000,1200"))?;
+    let y_given = a.y_range.as_deref().map(y_range).transpose()?;
+    let mut inp = a.sweep.inputs();
+    inp.output = None;
+    inp.meta = None;
+    if var.sections() && inp.sections.is_none() {
+        inp.sections = Some(Given::Text(DEFAULT_SECTIONS.into()));
+    }
+    if !var.sections() {
+        for (flag, g) in [
+            ("--sections", &inp.sections),
+            ("--section-phase", &inp.section_phase),
+            ("--t-transient", &inp.t_transient),
+        ] {
+            if g.is_some() {
+                return Err(Error::flag_only(
+                    flag,
+                    format!(
+                        "is for section points; --var {} takes one point per row",
+                        var.name()
+                    ),
+                )
+                .into());
+            }
+        }
+    }
+    let cfg = SweepConfig::from_inputs(&inp)?;
+    if !cfg.model.uses(param) {
+        return Err(Error::invalid(
+            "--param",
+            &a.param,
+            format!(
+                "the {} model does not use {}",
+                cfg.model.name(),
+                param.column()
+            ),
+        )
+        .into());
+    }
+    if matches!(var, Var::X2 | Var::V2) && cfg.model != Model::Coupled {
+        return Err(Error::invalid(
+            "--var",
+            var.name(),
+            "x2 and v2 exist in the coupled model only",
+        )
+        .into());
+    }
+    let vals = param_values(&cfg, param);
+    let (lo, hi) = vals
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    if !(hi > lo) {
+        return Err(Error::invalid(
+            "--param",
+            &a.param,
+            format!(
+                "{} takes a single value here; give it a range (e.g. {} 0.2:0.5:301)",
+                param.column(),
+                param.flag()
+            ),
+        )
+        .into());
+    }
+    let counts_path = a.counts.clone();
+    let meta_path = sidecar_path(&png);
+    let mut outs: Vec<(&str, &Path)> = vec![("--output", &png), ("sidecar", &meta_path)];
+    if let Some(c) = &counts_path {
+        outs.push(("--counts", c));
+    }
+    let mut ins: Vec<(&str, &Path)> = Vec::new();
+    if let Some(p) = &cfg.points {
+        ins.push(("--points", &p.file));
+    }
+    check_outputs(&outs, &ins)?;
+    let (mut engine, dev) = backend::select(&cfg)?;
+    if !cfg.quiet {
+        crate::note!(
+            "duffsweep diagram: {} trajectories × {} steps on {} ({}): {}",
+            cfg.n_trajectories() * if cfg.ramp.is_some() { 2 } else { 1 },
+            cfg.total_steps(),
+            dev.backend,
+            dev.name,
+            dev.reason
+        );
+    }
+    // One pass, or a ramp's two directions.
+    let passes: Vec<(&str, SweepConfig, (u8, u8, u8))> = match cfg.ramp {
+        None => vec![("all", cfg.clone(), (10, 30, 110))],
+        Some(r) => {
+            let mut up = cfg.clone();
+            let mut down = cfg.clone();
+            up.ramp = Some(crate::config::Ramp { down: false, ..r });
+            down.ramp = Some(crate::config::Ramp { down: true, ..r });
+            vec![("up", up, (20, 60, 200)), ("down", down, (200, 30, 30))]
+        }
+    };
+    let mut hists: Vec<(&str, Histogram, (u8, u8, u8))> = Vec::new();
+    let mut y_shared = y_given;
+    for (name, c, colour) in passes {
+        let mut acc = Accumulator {
+            var,
+            param: param as usize,
+            bins,
+            x: (lo, hi),
+            y: y_shared,
+            hist: None,
+        };
+        run_sweep(&c, &mut engine, |inputs, obs, sec| {
+            acc.chunk(inputs, obs, sec);
+            Ok(())
+        })?;
+        y_shared = acc.y;
+        let h = acc
+            .hist
+            .unwrap_or_else(|| Histogram::new(bins.0, bins.1, (lo, hi), (-1.0, 1.0)));
+        hists.push((name, h, colour));
+    }
+    let layers: Vec<Layer> = hists
+        .iter()
+        .map(|(n, h, c)| Layer {
+            hist: h,
+            color: *c,
+            name: n,
+        })
+        .collect();
+    let psi = cfg.sections.map_or(0.0, |s| s.phase);
+    let plot = DensityPlot {
+        title: format!(
+            "{} model: {} against {}",
+            cfg.model.name(),
+            if var.sections() {
+                "Poincaré section"
+            } else {
+                var.name()
+            },
+            symbol(param)
+        ),
+        params: params_line(&cfg, param),
+        x_label: symbol(param).to_string(),
+        y_label: var.label(psi),
+        layers,
+    };
+    for (n, h, _) in &hists {
+        if h.outside > 0 && !cfg.quiet {
+            crate::note!(
+                "duffsweep diagram: {} of {} points ({n}) fell outside the y range [{}, {}]{}",
+                h.outside,
+                h.total,
+                h.y.0,
+                h.y.1,
+                if y_given.is_some() {
+                    ""
+                } else {
+                    " (taken from the first chunk; give --y-range LO:HI to widen it)"
+                }
+            );
+        }
+    }
+    render_density(&plot, &png)?;
+    if let Some(cp) = &counts_path {
+        write_counts(&plot.layers, param.column(), var.name(), cp)?;
+    }
+    let first = &hists[0].1;
+    let meta = DiagramMeta {
+        program: "duffsweep",
+        version: env!("CARGO_PKG_VERSION"),
+        command: std::env::args().collect(),
+        config: &cfg,
+        param: param.column(),
+        var,
+        bins,
+        x_range: first.x,
+        y_range: first.y,
+        layers: hists
+            .iter()
+            .map(|(n, h, _)| LayerMeta {
+                name: n.to_string(),
+                points: h.total,
+                outside: h.outside,
+                max_count: h.counts.iter().copied().max().unwrap_or(0),
+            })
+            .collect(),
+        device: &dev,
+        wall_time_s: t0.elapsed().as_secs_f64(),
+        counts_file: counts_path.clone(),
+    };
+    write_json(&meta_path, &meta)?;
+    Ok(())
+}
+
+/// Every value the parameter takes in the sweep (its range, or its `--points` column).
+fn param_values(cfg: &SweepConfig, param: Input) -> Vec<f64> {
+    if let Some(p) = &cfg.points {
+        if let Some(c) = p.columns.iter().position(|&i| i == param) {
+            return p.rows.iter().map(|r| r[c]).collect();
+        }
+    }
+    cfg.values[param as usize].1.clone()
+}
+
+/// The fixed parameters of the run, for the figure's second line.
+fn params_line(cfg: &SweepConfig, param: Input) -> String {
+    let mut parts: Vec<String> = Input::ALL[..Input::X0 as usize]
+        .iter()
+        .filter(|&&i| i != param && cfg.model.uses(i))
+        .map(|&i| {
+            let v = &cfg.values[i as usize].1;
+            if v.len() == 1 {
+                format!("{} = {}", symbol(i), v[0])
+            } else {
+                format!("{}: {} values", symbol(i), v.len())
+            }
+        })
+        .collect();
+    let starts: usize = cfg.values[Input::X0 as usize..]
+        .iter()
+        .map(|(_, v)| v.len())
+        .product();
+    parts.push(format!("{starts} starts per value"));
+    if let Some(s) = cfg.sections {
+        parts.push(format!(
+            "last {} sections after t = {:.1}",
+            s.k, s.t_transient
+        ));
+    }
+    parts.push(format!("dt = {}, t-end = {}", cfg.dt, cfg.t_end));
+    parts.join(", ")
+}

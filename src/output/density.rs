@@ -1,0 +1,250 @@
+//! Density images: a 2-D histogram of points (a bifurcation diagram's section points against its
+//! parameter), accumulated point by point in bounded memory, drawn as a PNG with a log colour
+//! scale, and written as a sparse CSV of its counts. The histogram's layers (a ramp up and down)
+//! are drawn in their own colours over each other. Every plotters call of it lives here. No WGSL
+//! twin.
+
+use crate::error::{Error, Result};
+use crate::output::AtomicFile;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// A 2-D histogram over the box `x` × `y`: `nx` columns whose centres span `x` (a column per
+/// parameter value when the parameter's values are as many and evenly spaced), and `ny` rows
+/// of equal height over `y`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Histogram {
+    pub nx: usize,
+    pub ny: usize,
+    pub x: (f64, f64),
+    pub y: (f64, f64),
+    /// Row-major counts, row 0 at the bottom (`y.0`).
+    pub counts: Vec<u64>,
+    /// Points added, and those that fell outside the box (or were not finite).
+    pub total: u64,
+    pub outside: u64,
+}
+
+impl Histogram {
+    pub fn new(nx: usize, ny: usize, x: (f64, f64), y: (f64, f64)) -> Histogram {
+        Histogram {
+            nx,
+            ny,
+            x,
+            y,
+            counts: vec![0; nx * ny],
+            total: 0,
+            outside: 0,
+        }
+    }
+
+    /// The column of parameter value `x`: the nearest column centre.
+    pub fn column(&self, x: f64) -> Option<usize> {
+        let w = self.x.1 - self.x.0;
+        let f = if w > 0.0 {
+            (x - self.x.0) / w * (self.nx - 1) as f64
+        } else {
+            0.0
+        };
+        let i = f.round();
+        (x.is_finite() && i >= 0.0 && i < self.nx as f64).then_some(i as usize)
+    }
+
+    /// The row of `y`.
+    pub fn row(&self, y: f64) -> Option<usize> {
+        let f = (y - self.y.0) / (self.y.1 - self.y.0) * self.ny as f64;
+        let j = f.floor();
+        (y.is_finite() && j >= 0.0 && j < self.ny as f64).then_some(j as usize)
+    }
+
+    /// Counts one point.
+    pub fn add(&mut self, x: f64, y: f64) {
+        self.total += 1;
+        match (self.column(x), self.row(y)) {
+            (Some(i), Some(j)) => self.counts[j * self.nx + i] += 1,
+            _ => self.outside += 1,
+        }
+    }
+
+    /// The centre of column `i` and of row `j`.
+    pub fn centre(&self, i: usize, j: usize) -> (f64, f64) {
+        let cx = if self.nx > 1 {
+            self.x.0 + (self.x.1 - self.x.0) * i as f64 / (self.nx - 1) as f64
+        } else {
+            self.x.0
+        };
+        let cy = self.y.0 + (self.y.1 - self.y.0) * (j as f64 + 0.5) / self.ny as f64;
+        (cx, cy)
+    }
+
+    /// The x range the columns cover (half a column beyond the outer centres).
+    pub fn x_extent(&self) -> (f64, f64) {
+        let w = self.x.1 - self.x.0;
+        let half = if self.nx > 1 && w > 0.0 {
+            0.5 * w / (self.nx - 1) as f64
+        } else {
+            0.5 * self.x.0.abs().max(1.0)
+        };
+        (self.x.0 - half, self.x.1 + half)
+    }
+}
+
+/// One layer of a density image: its histogram, colour and legend name.
+pub struct Layer<'a> {
+    pub hist: &'a Histogram,
+    pub color: (u8, u8, u8),
+    pub name: &'a str,
+}
+
+/// What a density image shows.
+pub struct DensityPlot<'a> {
+    pub title: String,
+    pub params: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub layers: Vec<Layer<'a>>,
+}
+
+const LEFT: u32 = 80;
+const RIGHT: u32 = 30;
+const TOP: u32 = 80;
+const BOTTOM: u32 = 60;
+
+/// The opacity of a bin of `c` points when the fullest bin has `max`: a log scale, from 0.2 for
+/// one point to 1.
+pub fn opacity(c: u64, max: u64) -> f64 {
+    if c == 0 || max == 0 {
+        return 0.0;
+    }
+    0.2 + 0.8 * (1.0 + c as f64).ln() / (1.0 + max as f64).ln()
+}
+
+/// Draws the image into an RGB buffer of `size`: axes by plotters, then one pixel per bin (the
+/// plotting area is the histogram's size, or scaled to it) composited layer over layer.
+fn draw(rgb: &mut [u8], size: (u32, u32), p: &DensityPlot) -> std::result::Result<(), String> {
+    let e = |x: &dyn std::fmt::Display| x.to_string();
+    let h0 = p.layers[0].hist;
+    let (x0, x1) = h0.x_extent();
+    let (y0, y1) = h0.y;
+    let area;
+    {
+        let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        root.draw(&Text::new(p.title.clone(), (15, 8), ("sans-serif", 24)))
+            .map_err(|x| e(&x))?;
+        root.draw(&Text::new(p.params.clone(), (15, 40), ("sans-serif", 16)))
+            .map_err(|x| e(&x))?;
+        let mut ch = ChartBuilder::on(&root)
+            .margin_top(TOP)
+            .margin_right(RIGHT)
+            .x_label_area_size(BOTTOM)
+            .y_label_area_size(LEFT)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|x| e(&x))?;
+        ch.configure_mesh()
+            .x_desc(&p.x_label)
+            .y_desc(&p.y_label)
+            .axis_desc_style(("sans-serif", 18))
+            .label_style(("sans-serif", 14))
+            .light_line_style(RGBColor(240, 240, 240))
+            .draw()
+            .map_err(|x| e(&x))?;
+        if p.layers.len() > 1 {
+            for (k, l) in p.layers.iter().enumerate() {
+                let c = RGBColor(l.color.0, l.color.1, l.color.2);
+                let at = (size.0 as i32 - 160, 12 + 22 * k as i32);
+                root.draw(&Rectangle::new(
+                    [(at.0, at.1 + 3), (at.0 + 14, at.1 + 17)],
+                    c.filled(),
+                ))
+                .map_err(|x| e(&x))?;
+                root.draw(&Text::new(
+                    l.name.to_string(),
+                    (at.0 + 22, at.1),
+                    ("sans-serif", 16),
+                ))
+                .map_err(|x| e(&x))?;
+            }
+        }
+        area = ch.plotting_area().get_pixel_range();
+        root.present().map_err(|x| e(&x))?;
+    }
+    let (px, py) = area;
+    let (w, h) = ((px.end - px.start) as usize, (py.end - py.start) as usize);
+    for l in &p.layers {
+        let hist = l.hist;
+        let max = hist.counts.iter().copied().max().unwrap_or(0);
+        for r in 0..h {
+            // Pixel row r from the top is histogram row ny − 1 − (scaled r).
+            let j = hist.ny - 1 - (r * hist.ny / h.max(1)).min(hist.ny - 1);
+            for q in 0..w {
+                let i = (q * hist.nx / w.max(1)).min(hist.nx - 1);
+                let a = opacity(hist.counts[j * hist.nx + i], max);
+                if a == 0.0 {
+                    continue;
+                }
+                let (xp, yp) = (px.start as usize + q, py.start as usize + r);
+                let o = 3 * (yp * size.0 as usize + xp);
+                let c = [l.color.0, l.color.1, l.color.2];
+                for k in 0..3 {
+                    let old = rgb[o + k] as f64;
+                    rgb[o + k] = (old * (1.0 - a) + c[k] as f64 * a).round() as u8;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Writes the density image as a PNG (atomically).
+pub fn render_density(p: &DensityPlot, path: &Path) -> Result<()> {
+    let h = p.layers[0].hist;
+    let size = (
+        h.nx as u32 + LEFT + RIGHT + 10,
+        h.ny as u32 + TOP + BOTTOM + 10,
+    );
+    let fail = |m: String| Error::Io {
+        path: path.display().to_string(),
+        source: std::io::Error::other(m),
+    };
+    let mut rgb = vec![255u8; size.0 as usize * size.1 as usize * 3];
+    draw(&mut rgb, size, p).map_err(fail)?;
+    let mut file = AtomicFile::create(path)?;
+    {
+        use image::ImageEncoder;
+        let mut w = std::io::BufWriter::new(file.writer());
+        image::codecs::png::PngEncoder::new(&mut w)
+            .write_image(&rgb, size.0, size.1, image::ColorType::Rgb8)
+            .map_err(|e| fail(e.to_string()))?;
+        std::io::Write::flush(&mut w).map_err(|e| Error::Io {
+            path: path.display().to_string(),
+            source: e,
+        })?;
+    }
+    file.commit()
+}
+
+/// Writes the non-empty bins of every layer as CSV: `layer`, the parameter column's and the
+/// variable's bin centres (named `x_name`, `y_name`), `count`.
+pub fn write_counts(layers: &[Layer], x_name: &str, y_name: &str, path: &Path) -> Result<()> {
+    let header = ["layer", x_name, y_name, "count"];
+    let mut csv = crate::output::csv_out::CsvSink::new(&header, Some(path))?;
+    for l in layers {
+        let h = l.hist;
+        for j in 0..h.ny {
+            for i in 0..h.nx {
+                let c = h.counts[j * h.nx + i];
+                if c > 0 {
+                    let (cx, cy) = h.centre(i, j);
+                    csv.write_record([
+                        l.name.to_string(),
+                        format!("{cx:.9e}"),
+                        format!("{cy:.9e}"),
+                        c.to_string(),
+                    ])?;
+                }
+            }
+        }
+    }
+    csv.finish().map(|_| ())
+}
