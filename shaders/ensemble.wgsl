@@ -19,6 +19,8 @@ struct Sim {
     sec_from: u32,
     sec_c: real,
     sec_s: real,
+    lyap: u32,
+    lyap_from: u32,
 }
 
 struct Traj {
@@ -69,6 +71,12 @@ struct Traj {
     rmax2: real,
     amin2: real,
     amax2: real,
+    tx: real,
+    tv: real,
+    tx2: real,
+    tv2: real,
+    lyap_m: real,
+    lyap_e: real,
     head: u32,
     count: u32,
     status: u32,
@@ -182,6 +190,12 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.rmax2 = state_f[SF_RMAX2 * n + i];
     t.amin2 = state_f[SF_AMIN2 * n + i];
     t.amax2 = state_f[SF_AMAX2 * n + i];
+    t.tx = state_f[SF_TX * n + i];
+    t.tv = state_f[SF_TV * n + i];
+    t.tx2 = state_f[SF_TX2 * n + i];
+    t.tv2 = state_f[SF_TV2 * n + i];
+    t.lyap_m = state_f[SF_LYAP_M * n + i];
+    t.lyap_e = state_f[SF_LYAP_E * n + i];
     t.head = state_u[SU_HEAD * n + i];
     t.count = state_u[SU_COUNT * n + i];
     t.status = state_u[SU_STATUS * n + i];
@@ -241,6 +255,12 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_f[SF_RMAX2 * n + i] = (*t).rmax2;
     state_f[SF_AMIN2 * n + i] = (*t).amin2;
     state_f[SF_AMAX2 * n + i] = (*t).amax2;
+    state_f[SF_TX * n + i] = (*t).tx;
+    state_f[SF_TV * n + i] = (*t).tv;
+    state_f[SF_TX2 * n + i] = (*t).tx2;
+    state_f[SF_TV2 * n + i] = (*t).tv2;
+    state_f[SF_LYAP_M * n + i] = (*t).lyap_m;
+    state_f[SF_LYAP_E * n + i] = (*t).lyap_e;
     state_u[SU_HEAD * n + i] = (*t).head;
     state_u[SU_COUNT * n + i] = (*t).count;
     state_u[SU_STATUS * n + i] = (*t).status;
@@ -441,6 +461,14 @@ fn step_traj(t: ptr<function, Traj>, p: TrajParams, sim: Sim) -> StepOut {
         (*t).status = STATUS_DIVERGED;
         return out;
     }
+    if sim.lyap != 0u {
+        let d0 = Mech((*t).tx, (*t).tv, (*t).tx2, (*t).tv2);
+        let d1 = step_tangent(p, coupled, sim.method == METHOD_RK4, sim.dt, m0, d0, cd0, sd0, (*t).rc, (*t).rs);
+        (*t).tx = d1.x;
+        (*t).tv = d1.v;
+        (*t).tx2 = d1.x2;
+        (*t).tv2 = d1.v2;
+    }
     (*t).x = m1.x;
     (*t).v = m1.v;
     (*t).x2 = m1.x2;
@@ -452,7 +480,39 @@ fn step_traj(t: ptr<function, Traj>, p: TrajParams, sim: Sim) -> StepOut {
     return out;
 }
 
+fn lyap_due(sim: Sim, step: u32) -> bool {
+    return sim.lyap != 0u && (step % LYAP_EVERY == 0u || step == sim.lyap_from);
+}
+
+// The tangent back to unit length; its growth since lyap_from kept as lyap_m * LYAP_SCALE^lyap_e.
+fn lyap_renorm(t: ptr<function, Traj>, sim: Sim, step: u32) {
+    let n = sqrt((*t).tx * (*t).tx + (*t).tv * (*t).tv + (*t).tx2 * (*t).tx2 + (*t).tv2 * (*t).tv2);
+    if !(n > 0.0 && is_finite(n)) {
+        return;
+    }
+    if step > sim.lyap_from {
+        let big = LYAP_SCALE;
+        let small = 1.0 / LYAP_SCALE;
+        (*t).lyap_m *= n;
+        if (*t).lyap_m > big {
+            (*t).lyap_m *= small;
+            (*t).lyap_e += 1.0;
+        } else if (*t).lyap_m < small {
+            (*t).lyap_m *= big;
+            (*t).lyap_e -= 1.0;
+        }
+    }
+    let inv = 1.0 / n;
+    (*t).tx = (*t).tx * inv;
+    (*t).tv = (*t).tv * inv;
+    (*t).tx2 = (*t).tx2 * inv;
+    (*t).tv2 = (*t).tv2 * inv;
+}
+
 fn advance(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step: u32) {
+    if lyap_due(sim, step) && (*t).status == STATUS_RUNNING {
+        lyap_renorm(t, sim, step);
+    }
     let rc = (*t).rc;
     let rs = (*t).rs;
     let o = step_traj(t, p, sim);
@@ -499,11 +559,16 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
     var peak = (*t).peak;
     var nloc = (*t).nloc;
     var kx = vec4<real>((*t).kxc, (*t).kxs, (*t).k2c, (*t).k2s);
+    let tangent = sim.lyap != 0u;
+    var d = Mech((*t).tx, (*t).tv, (*t).tx2, (*t).tv2);
     var k = 0u;
     while k < steps {
         let step = step0 + k;
         let fit = step >= fit_from;
         if fit && (u + du >= 1.0 || (forced && step == fit_from)) {
+            break;
+        }
+        if lyap_due(sim, step) {
             break;
         }
         let r = step_mech(p, coupled, rk4, dt, m, cd, sd, rc, rs);
@@ -512,6 +577,9 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
         }
         if sections && step >= sim.sec_from && section_crosses(sim, cd, sd, r.ph.x, r.ph.y) {
             break;
+        }
+        if tangent {
+            d = step_tangent(p, coupled, rk4, dt, m, d, cd, sd, rc, rs);
         }
         if fit {
             kx = slot_step(kx, coupled, r.ph.x, r.ph.y, r.m);
@@ -537,6 +605,10 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
     (*t).kxs = kx.y;
     (*t).k2c = kx.z;
     (*t).k2s = kx.w;
+    (*t).tx = d.x;
+    (*t).tv = d.v;
+    (*t).tx2 = d.x2;
+    (*t).tv2 = d.v2;
     (*t).peak = peak;
     (*t).nloc = nloc;
     (*t).steps_done += k;
@@ -544,7 +616,7 @@ fn free_steps(t: ptr<function, Traj>, p: TrajParams, sim: Sim, step0: u32, steps
 }
 
 fn sim_of(sp: SimParams) -> Sim {
-    return Sim(sp.model, sp.method, sp.dt, sp.omega_lo, sp.omega_hi, sp.diverge_bound, sp.measure_step, sp.total_steps, sp.sec_k, sp.sec_from, sp.sec_c, sp.sec_s);
+    return Sim(sp.model, sp.method, sp.dt, sp.omega_lo, sp.omega_hi, sp.diverge_bound, sp.measure_step, sp.total_steps, sp.sec_k, sp.sec_from, sp.sec_c, sp.sec_s, sp.lyap, sp.lyap_from);
 }
 
 // The full step (fit, control, measurement).

@@ -39,13 +39,7 @@ fn axpy(coupled: bool, m: Mech, h: real, k: Mech) -> Mech {
     return Mech(m.x + h * k.x, m.v + h * k.v, x2, v2);
 }
 
-fn rk4_step(p: TrajParams, coupled: bool, dt: real, m: Mech, c0: real, ch: real, c1: real) -> Mech {
-    let half = dt * 0.5;
-    let k1 = deriv(p, coupled, m, c0);
-    let k2 = deriv(p, coupled, axpy(coupled, m, half, k1), ch);
-    let k3 = deriv(p, coupled, axpy(coupled, m, half, k2), ch);
-    let k4 = deriv(p, coupled, axpy(coupled, m, dt, k3), c1);
-    let w = dt * (1.0 / 6.0);
+fn rk4_combine(coupled: bool, m: Mech, w: real, k1: Mech, k2: Mech, k3: Mech, k4: Mech) -> Mech {
     let two: real = 2.0;
     var x2 = m.x2;
     var v2 = m.v2;
@@ -59,6 +53,15 @@ fn rk4_step(p: TrajParams, coupled: bool, dt: real, m: Mech, c0: real, ch: real,
         x2,
         v2,
     );
+}
+
+fn rk4_step(p: TrajParams, coupled: bool, dt: real, m: Mech, c0: real, ch: real, c1: real) -> Mech {
+    let half = dt * 0.5;
+    let k1 = deriv(p, coupled, m, c0);
+    let k2 = deriv(p, coupled, axpy(coupled, m, half, k1), ch);
+    let k3 = deriv(p, coupled, axpy(coupled, m, half, k2), ch);
+    let k4 = deriv(p, coupled, axpy(coupled, m, dt, k3), c1);
+    return rk4_combine(coupled, m, dt * (1.0 / 6.0), k1, k2, k3, k4);
 }
 
 fn rk2_step(p: TrajParams, coupled: bool, dt: real, m: Mech, c0: real, ch: real) -> Mech {
@@ -84,4 +87,36 @@ fn step_mech(p: TrajParams, coupled: bool, rk4: bool, dt: real, m0: Mech, cd0: r
     }
     let ph = advance_phasor(cd0, sd0, rc, rs);
     return MechStep(m1, ph);
+}
+
+fn tangent_deriv(p: TrajParams, coupled: bool, m: Mech, d: Mech) -> Mech {
+    let a1 = daccel1(p, m.x, d.x, d.v, d.x2);
+    var a2: real = 0.0;
+    if coupled {
+        a2 = daccel2(p, d.x, d.x2, d.v2);
+    }
+    return Mech(d.v, a1, d.v2, a2);
+}
+
+// The tangent carried through step_mech's step (the derivative of the RK map; see the twin).
+fn step_tangent(p: TrajParams, coupled: bool, rk4: bool, dt: real, m0: Mech, d0: Mech, cd0: real, sd0: real, rc: real, rs: real) -> Mech {
+    let half = dt * 0.5;
+    let h = rotate(cd0, sd0, rc, rs);
+    let k1 = deriv(p, coupled, m0, cd0);
+    let t1 = tangent_deriv(p, coupled, m0, d0);
+    let ma = axpy(coupled, m0, half, k1);
+    let da = axpy(coupled, d0, half, t1);
+    let t2 = tangent_deriv(p, coupled, ma, da);
+    if !rk4 {
+        return axpy(coupled, d0, dt, t2);
+    }
+    let k2 = deriv(p, coupled, ma, h.x);
+    let mb = axpy(coupled, m0, half, k2);
+    let db = axpy(coupled, d0, half, t2);
+    let t3 = tangent_deriv(p, coupled, mb, db);
+    let k3 = deriv(p, coupled, mb, h.x);
+    let mc = axpy(coupled, m0, dt, k3);
+    let dc = axpy(coupled, d0, dt, t3);
+    let t4 = tangent_deriv(p, coupled, mc, dc);
+    return rk4_combine(coupled, d0, dt * (1.0 / 6.0), t1, t2, t3, t4);
 }

@@ -67,8 +67,10 @@ macro_rules! sim_params {
             pub sec_k: u32,
             /// Global step index from which section crossings are recorded.
             pub sec_from: u32,
-            pub _pad1: u32,
-            pub _pad2: u32,
+            /// 1: the tangent is integrated and renormalised (`--lyapunov`), 0: not.
+            pub lyap: u32,
+            /// Global step index from which the tangent's growth is accumulated.
+            pub lyap_from: u32,
             /// Time step.
             pub dt: $real,
             /// Lower end of the band Ω̂ is clamped to.
@@ -102,8 +104,8 @@ macro_rules! sim_params {
                     ("_pad0", offset_of!($name, _pad0)),
                     ("sec_k", offset_of!($name, sec_k)),
                     ("sec_from", offset_of!($name, sec_from)),
-                    ("_pad1", offset_of!($name, _pad1)),
-                    ("_pad2", offset_of!($name, _pad2)),
+                    ("lyap", offset_of!($name, lyap)),
+                    ("lyap_from", offset_of!($name, lyap_from)),
                     ("dt", offset_of!($name, dt)),
                     ("omega_lo", offset_of!($name, omega_lo)),
                     ("omega_hi", offset_of!($name, omega_hi)),
@@ -147,7 +149,7 @@ pub const PARAM_FIELDS: [&str; 10] = [
 
 /// Float state of a trajectory, stored SoA in this order (`Traj` in kernels/ensemble.rs and in
 /// ensemble.wgsl load and store these fields in exactly this order).
-pub const STATE_F_FIELDS: [&str; 47] = [
+pub const STATE_F_FIELDS: [&str; 53] = [
     "x",
     "v",
     "x2",
@@ -195,6 +197,12 @@ pub const STATE_F_FIELDS: [&str; 47] = [
     "rmax2",
     "amin2",
     "amax2",
+    "tx",
+    "tv",
+    "tx2",
+    "tv2",
+    "lyap_m",
+    "lyap_e",
 ];
 /// Integer state of a trajectory, stored SoA in this order.
 pub const STATE_U_FIELDS: [&str; 8] = [
@@ -207,6 +215,13 @@ pub const STATE_U_FIELDS: [&str; 8] = [
     "fit_from",
     "sec_n",
 ];
+
+/// Steps between renormalisations of the tangent (`--lyapunov`).
+pub const LYAP_EVERY: u32 = 32;
+/// The tangent's accumulated growth is kept as lyap_m · LYAP_SCALE^lyap_e, lyap_m brought back
+/// into [1/LYAP_SCALE, LYAP_SCALE] by a power of two: products only, no logarithm in a kernel
+/// (WGSL has none for f64).
+pub const LYAP_SCALE: f64 = 1152921504606846976.0; // 2^60
 
 /// Most section crossings a trajectory keeps (`--sections K`, K ≤ this).
 pub const MAX_SECTIONS: u32 = 1024;

@@ -69,6 +69,7 @@ pub fn constants_wgsl(precision: Precision) -> String {
     u(&mut s, "BIND_STATE_U", BIND_STATE_U);
     u(&mut s, "BIND_RINGS", BIND_RINGS);
     u(&mut s, "BIND_SECTIONS", BIND_SECTIONS);
+    u(&mut s, "LYAP_EVERY", LYAP_EVERY);
     u(&mut s, "BIND_SECTION_STEPS", BIND_SECTION_STEPS);
     for (k, f) in PARAM_FIELDS.iter().enumerate() {
         u(&mut s, &format!("P_{}", upper(f)), k as u32);
@@ -95,12 +96,13 @@ pub fn constants_wgsl(precision: Precision) -> String {
     ));
     s.push_str(&format!(
         "const TWO_PI: real = {:?};\nconst PI: real = {:?};\nconst FRAC_1_PI: real = {:?};\n\
-         const TINY: real = {:e};\nconst REAL_MAX: real = {:e};\n",
+         const TINY: real = {:e};\nconst REAL_MAX: real = {:e};\nconst LYAP_SCALE: real = {:e};\n",
         std::f64::consts::TAU,
         std::f64::consts::PI,
         std::f64::consts::FRAC_1_PI,
         tiny,
-        real_max
+        real_max,
+        LYAP_SCALE
     ));
     s
 }

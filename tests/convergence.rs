@@ -33,6 +33,8 @@ fn state_at(method: u32, dt: f64, t_end: f64) -> (f64, f64) {
         sec_from: u32::MAX,
         sec_c: 1.0,
         sec_s: 0.0,
+        lyap: 0,
+        lyap_from: u32::MAX,
     };
     let mut t = init_traj(&p, &sim, 1.0, 0.0, 0.0, 0.0);
     run_steps(&mut t, &p, &sim, 0, steps);

@@ -60,14 +60,16 @@ fn cases() -> Vec<(&'static str, SweepConfig)> {
     out
 }
 
-/// The configuration recording sections over its second half (ψ = 0.7; recording touches only
-/// the section ring, so every other comparison of these cases holds as without).
+/// The configuration recording sections over its second half (ψ = 0.7) and the tangent of
+/// `--lyapunov` from 0.3·t-end: both touch only their own state (the section ring, the tangent),
+/// so every other comparison of these cases holds as without, and theirs are compared too.
 fn with_sections(mut c: SweepConfig) -> SweepConfig {
     c.sections = Some(duffsweep::config::Sections {
         k: 8,
         phase: 0.7,
         t_transient: 0.5 * c.t_end,
     });
+    c.lyapunov = Some(0.3 * c.t_end);
     c
 }
 

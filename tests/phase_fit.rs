@@ -41,6 +41,8 @@ fn sim(model: u32, dt: f64) -> Sim<f64> {
         sec_from: u32::MAX,
         sec_c: 1.0,
         sec_s: 0.0,
+        lyap: 0,
+        lyap_from: u32::MAX,
     }
 }
 

@@ -36,7 +36,7 @@ impl Kind {
             "unsettled" => Some(Kind::Unsettled),
             // A period-p state (p ≥ 2, found from sections): not clustered by its one-period
             // observables, which vary from period to period.
-            "irregular" | "subharmonic" => Some(Kind::Irregular),
+            "irregular" | "subharmonic" | "chaotic" => Some(Kind::Irregular),
             "diverged" => Some(Kind::Diverged),
             _ => None,
         }

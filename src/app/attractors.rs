@@ -157,7 +157,7 @@ fn read(path: &Path) -> Result<Table> {
             bad(
                 path,
                 format!(
-                    "has status '{st}' at row {}; allowed: ok, unsettled, irregular, subharmonic, diverged",
+                    "has status '{st}' at row {}; allowed: ok, unsettled, irregular, subharmonic, chaotic, diverged",
                     row + 1
                 ),
             )

@@ -470,6 +470,11 @@ pub struct SweepArgs {
     /// the slowest Ω; phase control t-end/2].
     #[arg(long = "t-transient", value_name = "T")]
     pub t_transient: Option<String>,
+    /// The largest Lyapunov exponent of each trajectory (column `lyapunov`, per unit time): a
+    /// tangent integrated beside the state by the same scheme, renormalised every 32 steps, its
+    /// growth accumulated after --t-transient. Under phase control the force is taken as given.
+    #[arg(long)]
+    pub lyapunov: bool,
     /// The sections CSV (row, k, t, x, v, x2, v2) [default: OUTPUT with .sections.csv].
     #[arg(long = "sections-out", value_name = "FILE")]
     pub sections_out: Option<PathBuf>,
@@ -558,6 +563,7 @@ impl SweepArgs {
             section_phase: r(&self.section_phase),
             t_transient: r(&self.t_transient),
             sections_out: self.sections_out.clone(),
+            lyapunov: self.lyapunov,
             shard: if self.shard_from_env {
                 Some(shard_from_env(self.shard_count))
             } else {

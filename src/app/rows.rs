@@ -10,7 +10,7 @@ use crate::output::csv_out::CsvSink;
 use std::path::Path;
 
 /// Observable columns, after the 14 input columns.
-pub const OBSERVABLE_COLUMNS: [&str; 10] = [
+pub const OBSERVABLE_COLUMNS: [&str; 11] = [
     "frequency",
     "amplitude",
     "peak",
@@ -20,6 +20,7 @@ pub const OBSERVABLE_COLUMNS: [&str; 10] = [
     "amp_spread",
     "settle_estimate",
     "period",
+    "lyapunov",
     "status",
 ];
 
@@ -102,6 +103,7 @@ impl SweepSink {
             rec.push(m(o.amp_spread));
             rec.push(m(o.settle_estimate));
             rec.push(o.period.map_or(String::new(), |p| p.to_string()));
+            rec.push(o.lyapunov.map_or(String::new(), num));
             rec.push(o.status.as_str().to_string());
             self.csv.write_record(&rec)?;
         }

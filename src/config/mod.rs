@@ -125,10 +125,12 @@ pub struct SweepInputs {
     pub sections_out: Option<PathBuf>,
     pub section_phase: Option<Given>,
     pub t_transient: Option<Given>,
+    /// `--lyapunov`.
+    pub lyapunov: bool,
 }
 
 /// The keys a config file may hold: `sweep`'s long flags (without `--`; `_` may stand for `-`).
-pub const CONFIG_KEYS: [&str; 33] = [
+pub const CONFIG_KEYS: [&str; 34] = [
     "model",
     "phi0",
     "omega",
@@ -162,6 +164,7 @@ pub const CONFIG_KEYS: [&str; 33] = [
     "section-phase",
     "t-transient",
     "sections-out",
+    "lyapunov",
 ];
 
 /// A TOML value as the command line would have written it: a string as is, a number in its
@@ -294,6 +297,7 @@ impl SweepInputs {
                     }
                 }
                 "quiet" => out.quiet = flag(out.quiet)?,
+                "lyapunov" => out.lyapunov = flag(out.lyapunov)?,
                 "ramp-down" => out.ramp_down = flag(out.ramp_down)?,
                 "ramp" => {
                     if out.ramp.is_none() {
@@ -532,6 +536,9 @@ pub struct SweepConfig {
     pub sections: Option<Sections>,
     /// `--sections-out`, if given.
     pub sections_out: Option<PathBuf>,
+    /// `--lyapunov`: the time from which the tangent's growth is accumulated (the transient's
+    /// end), if on.
+    pub lyapunov: Option<f64>,
     #[serde(skip)]
     pub quiet: bool,
 }
@@ -564,13 +571,14 @@ fn sections_of(
     t_end: f64,
 ) -> Result<Option<Sections>> {
     let Some(kg) = &inp.sections else {
-        for (flag, g) in [
-            ("--section-phase", &inp.section_phase),
-            ("--t-transient", &inp.t_transient),
-        ] {
-            if g.is_some() {
-                return Err(Error::flag_only(flag, "needs --sections K"));
-            }
+        if inp.section_phase.is_some() {
+            return Err(Error::flag_only("--section-phase", "needs --sections K"));
+        }
+        if inp.t_transient.is_some() && !inp.lyapunov {
+            return Err(Error::flag_only(
+                "--t-transient",
+                "needs --sections K or --lyapunov (it ends their transient)",
+            ));
         }
         return Ok(None);
     };
@@ -610,6 +618,26 @@ fn sections_of(
         phase,
         t_transient,
     }))
+}
+
+/// `--lyapunov`: the accumulation's start, the sections' t-transient, else `--t-transient`,
+/// else t-end / 2.
+fn lyapunov_of(inp: &SweepInputs, sections: Option<&Sections>, t_end: f64) -> Result<Option<f64>> {
+    if !inp.lyapunov {
+        return Ok(None);
+    }
+    if let Some(s) = sections {
+        return Ok(Some(s.t_transient));
+    }
+    let t = scalar("--t-transient", &inp.t_transient, 0.5 * t_end)?;
+    if !(t >= 0.0 && t < t_end) {
+        return Err(Error::invalid(
+            "--t-transient",
+            fmt(t),
+            format!("must satisfy 0 ≤ t-transient < t-end ({})", fmt(t_end)),
+        ));
+    }
+    Ok(Some(t))
 }
 
 /// The smallest drive frequency Ω of a forced sweep (its ranges and `--points` rows).
@@ -951,6 +979,7 @@ impl SweepConfig {
         let ramp = ramp_of(inp, model, points.as_ref())?;
         let shard = shard_of(inp, ramp.as_ref(), n as usize)?;
         let sections = sections_of(inp, model, &values, points.as_ref(), t_end)?;
+        let lyapunov = lyapunov_of(inp, sections.as_ref(), t_end)?;
         Ok(SweepConfig {
             model,
             values,
@@ -971,6 +1000,7 @@ impl SweepConfig {
             shard,
             sections,
             sections_out: inp.sections_out.clone(),
+            lyapunov,
             quiet: inp.quiet,
         })
     }

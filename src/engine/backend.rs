@@ -141,8 +141,20 @@ pub struct ChunkOut {
 
 /// The observables (and section crossings) of a chunk's final states.
 pub fn observe_chunk<F: crate::kernels::real::Real>(cfg: &SweepConfig, st: &[Traj<F>]) -> ChunkOut {
+    use crate::engine::observables::{lyapunov_of, Status, CHAOS_THRESHOLD};
+    let obs = st.iter().map(|t| {
+        let mut o = observe(t, cfg.settle_tol);
+        if let Some(from) = cfg.lyapunov {
+            let from = (from / cfg.dt).round() as u32;
+            o.lyapunov = lyapunov_of(t, from, cfg.total_steps(), cfg.dt);
+            if o.status == Status::Irregular && o.lyapunov.is_some_and(|l| l > CHAOS_THRESHOLD) {
+                o.status = Status::Chaotic;
+            }
+        }
+        o
+    });
     ChunkOut {
-        obs: st.iter().map(|t| observe(t, cfg.settle_tol)).collect(),
+        obs: obs.collect(),
         sections: if cfg.sections.is_some() {
             st.iter().map(|t| section_points(t, cfg.dt)).collect()
         } else {

@@ -18,11 +18,13 @@ use super::setup::{init_one, sim_for};
 use crate::config::SweepConfig;
 use crate::engine::grid::{traj_params, Inputs};
 use crate::engine::observables::{observe, Observables};
-use crate::kernels::ensemble::{record_section, run_steps, sample_clock, section_crosses, Traj};
+use crate::kernels::ensemble::{
+    lyap_due, lyap_renorm, record_section, run_steps, sample_clock, section_crosses, Traj,
+};
 use crate::kernels::phase_fit::{slot_step, SlotAcc, TWO_PI};
 use crate::kernels::real::{Lanes, Real, Width};
 use crate::kernels::rhs::TrajParams;
-use crate::kernels::stepper::{step_mech, Mech};
+use crate::kernels::stepper::{step_mech, step_tangent, Mech};
 use crate::layout::{
     METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, STATUS_DIVERGED, STATUS_RUNNING,
 };
@@ -227,7 +229,21 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     let per_2pi = F::from_f64(NFIT as f64) / F::from_f64(TWO_PI);
     let one = F::from_f64(1.0);
     let bound = sim.diverge_bound;
+    let tangent = sim.lyap != 0;
+    let (mut dx, mut dv, mut dx2, mut dv2) =
+        (hot(|t| t.tx), hot(|t| t.tv), hot(|t| t.tx2), hot(|t| t.tv2));
     for step in 0..sim.total_steps {
+        if tangent && lyap_due(&sim, step) {
+            // The renormalisation of `advance`, lane by lane.
+            for l in 0..L {
+                if alive[l] {
+                    let t = &mut trajs[l];
+                    (t.tx, t.tv, t.tx2, t.tv2) = (dx[l], dv[l], dx2[l], dv2[l]);
+                    lyap_renorm(t, &sim, step);
+                    (dx[l], dv[l], dx2[l], dv2[l]) = (t.tx, t.tv, t.tx2, t.tv2);
+                }
+            }
+        }
         let m0 = Mech {
             x: Lanes(x),
             v: Lanes(v),
@@ -245,6 +261,28 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             Lanes(rc),
             Lanes(rs),
         );
+        let d1 = if tangent {
+            let d0 = Mech {
+                x: Lanes(dx),
+                v: Lanes(dv),
+                x2: Lanes(dx2),
+                v2: Lanes(dv2),
+            };
+            step_tangent(
+                &pl,
+                coupled,
+                rk4,
+                dtl,
+                m0,
+                d0,
+                Lanes(cd),
+                Lanes(sd),
+                Lanes(rc),
+                Lanes(rs),
+            )
+        } else {
+            m0
+        };
         let (cd_old, sd_old, u_old) = (cd, sd, u);
         let (rc_old, rs_old) = (rc, rs);
         // Branch-free per-lane bookkeeping in short loops that vectorise: divergence, store,
@@ -258,6 +296,13 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
                 & m1.v2.0[l].is_finite();
         }
         alive = ok;
+        if tangent {
+            for l in 0..L {
+                if ok[l] {
+                    (dx[l], dv[l], dx2[l], dv2[l]) = (d1.x.0[l], d1.v.0[l], d1.x2.0[l], d1.v2.0[l]);
+                }
+            }
+        }
         if ok.iter().fold(true, |a, &o| a & o) {
             // The common case: every lane is running; plain copies vectorise.
             (x, v, x2, v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
@@ -349,6 +394,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     }
     for (l, t) in trajs.iter_mut().enumerate() {
         (t.x, t.v, t.x2, t.v2) = (x[l], v[l], x2[l], v2[l]);
+        (t.tx, t.tv, t.tx2, t.tv2) = (dx[l], dv[l], dx2[l], dv2[l]);
         (t.cd, t.sd, t.rc, t.rs) = (cd[l], sd[l], rc[l], rs[l]);
         (t.u, t.omega_hat, t.peak, t.nloc) = (u[l], w[l], peak[l], nloc[l]);
         set_lane(t, &acc, l);

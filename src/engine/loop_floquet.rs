@@ -177,6 +177,8 @@ fn dual_sim<const K: usize>(s: &Sim<f64>) -> Sim<Dual<K>> {
         sec_from: u32::MAX,
         sec_c: c(1.0),
         sec_s: c(0.0),
+        lyap: 0,
+        lyap_from: u32::MAX,
     }
 }
 

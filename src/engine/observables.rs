@@ -25,6 +25,9 @@ pub enum Status {
     /// subharmonic or period-doubled state, whose one-period observables vary from period to
     /// period (so it is never `ok`).
     Subharmonic,
+    /// With `--lyapunov`: an `irregular` trajectory whose largest Lyapunov exponent exceeds
+    /// [`CHAOS_THRESHOLD`].
+    Chaotic,
 }
 
 impl Status {
@@ -35,6 +38,7 @@ impl Status {
             Status::Irregular => "irregular",
             Status::Diverged => "diverged",
             Status::Subharmonic => "subharmonic",
+            Status::Chaotic => "chaotic",
         }
     }
 }
@@ -63,6 +67,27 @@ pub struct Observables {
     /// With sections: the smallest p ≤ [`MAX_PERIOD`] with which the recorded section points
     /// repeat ([`section_period`]); None without sections or when none does.
     pub period: Option<u32>,
+    /// With `--lyapunov`: the largest Lyapunov exponent per unit time ([`lyapunov_of`]).
+    pub lyapunov: Option<f64>,
+}
+
+/// Largest Lyapunov exponent above which an `irregular` trajectory is `chaotic`. The estimate
+/// of a periodic or quasi-periodic state tends to a value ≤ 0 as 1/T (T the accumulation
+/// time; ~0.01 at T ≈ 100); the double well's chaos has 0.1–0.2 (tests/lyapunov.rs).
+pub const CHAOS_THRESHOLD: f64 = 0.02;
+
+/// The largest Lyapunov exponent of a finished trajectory run with `--lyapunov`: the tangent's
+/// growth from the step `from` to the run's `total` steps of `dt`, ln(lyap_m · LYAP_SCALE^lyap_e
+/// · |tangent|) / ((total − from)·dt). None when diverged or when no time was accumulated.
+pub fn lyapunov_of<F: Real>(t: &Traj<F>, from: u32, total: u32, dt: f64) -> Option<f64> {
+    if t.status == STATUS_DIVERGED || from >= total {
+        return None;
+    }
+    let g = |v: F| v.to_f64();
+    let n = (g(t.tx).powi(2) + g(t.tv).powi(2) + g(t.tx2).powi(2) + g(t.tv2).powi(2)).sqrt();
+    let growth = g(t.lyap_m).ln() + g(t.lyap_e) * crate::layout::LYAP_SCALE.ln() + n.ln();
+    let l = growth / ((total - from) as f64 * dt);
+    l.is_finite().then_some(l)
 }
 
 /// One recorded section crossing: its time and the state there.
@@ -282,5 +307,6 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
         settle_estimate: est_f.max(est_a),
         status,
         period,
+        lyapunov: None,
     }
 }

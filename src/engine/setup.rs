@@ -33,6 +33,10 @@ pub fn sim_for<F: Real>(cfg: &SweepConfig) -> Sim<F> {
         sec_from: cfg.sections.map_or(u32::MAX, |s| s.from_step(cfg.dt)),
         sec_c: F::from_f64(cfg.sections.map_or(1.0, |s| s.phase.cos())),
         sec_s: F::from_f64(cfg.sections.map_or(0.0, |s| s.phase.sin())),
+        lyap: cfg.lyapunov.is_some() as u32,
+        lyap_from: cfg
+            .lyapunov
+            .map_or(u32::MAX, |t| (t / cfg.dt).round() as u32),
     }
 }
 
@@ -103,6 +107,7 @@ pub fn continue_traj<F: Real>(
     (t.rmin1, t.rmax1, t.amin1, t.amax1) = (big, -big, big, -big);
     (t.rmin2, t.rmax2, t.amin2, t.amax2) = (big, -big, big, -big);
     (t.nmeas, t.steps_done, t.fit_from, t.sec_n) = (0, 0, 0, 0);
+    (t.lyap_m, t.lyap_e) = (c::<F>(1.0), z);
     t
 }
 
@@ -162,6 +167,7 @@ pub fn init_traj<F: Real>(
 ) -> Traj<F> {
     let z = c::<F>(0.0);
     let big = c::<F>(BIG);
+    let coupled = sim.model == MODEL_COUPLED;
     let (w, psi) = if sim.model == MODEL_FORCED {
         (p.omega_drive, z)
     } else {
@@ -225,6 +231,14 @@ pub fn init_traj<F: Real>(
         rmax2: -big,
         amin2: big,
         amax2: -big,
+        // A generic unit direction (every component of the model's state, so no mode is
+        // missed; x2 and v2 stay 0 without the linear mode, whose tangent would not move).
+        tx: if coupled { c::<F>(0.5) } else { c::<F>(0.6) },
+        tv: if coupled { c::<F>(0.5) } else { c::<F>(0.8) },
+        tx2: if coupled { c::<F>(0.5) } else { z },
+        tv2: if coupled { c::<F>(0.5) } else { z },
+        lyap_m: c::<F>(1.0),
+        lyap_e: z,
         head: 0,
         count: 0,
         status: STATUS_RUNNING,

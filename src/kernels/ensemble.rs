@@ -13,10 +13,10 @@
 use super::phase_fit::{fit_push, hermite, run_end, simpson_add, slot_step, SlotAcc, TWO_PI};
 use super::real::{c, Real};
 use super::rhs::{accel1, accel2, TrajParams};
-use super::stepper::{rotate, step_mech, Mech};
+use super::stepper::{rotate, step_mech, step_tangent, Mech};
 use crate::layout::{
-    METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, RING_LEN, SEC_S, SEC_V, SEC_V2, SEC_X, SEC_X2,
-    STATUS_DIVERGED, STATUS_RUNNING,
+    LYAP_EVERY, LYAP_SCALE, METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, RING_LEN, SEC_S, SEC_V,
+    SEC_V2, SEC_X, SEC_X2, STATUS_DIVERGED, STATUS_RUNNING,
 };
 
 /// Run-wide settings as the twin sees them (the generic form of `layout::SimParams`).
@@ -36,6 +36,9 @@ pub struct Sim<F> {
     /// (cos ψ, sin ψ) of the section's force phase ψ.
     pub sec_c: F,
     pub sec_s: F,
+    /// 1: the tangent is integrated (`--lyapunov`); its growth is accumulated from `lyap_from`.
+    pub lyap: u32,
+    pub lyap_from: u32,
 }
 
 /// Start value of the measured minima (and, negated, maxima).
@@ -100,6 +103,14 @@ pub struct Traj<F> {
     pub rmax2: F,
     pub amin2: F,
     pub amax2: F,
+    /// The tangent (δx, δv, δx2, δv2) of `--lyapunov`, unit length at each renormalisation.
+    pub tx: F,
+    pub tv: F,
+    pub tx2: F,
+    pub tv2: F,
+    /// Its growth since `lyap_from`: lyap_m · LYAP_SCALE^lyap_e (`lyap_renorm`).
+    pub lyap_m: F,
+    pub lyap_e: F,
     pub head: u32,
     pub count: u32,
     pub status: u32,
@@ -447,6 +458,27 @@ pub fn step_traj<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>) -> S
         t.status = STATUS_DIVERGED;
         return out;
     }
+    if sim.lyap != 0 {
+        let d0 = Mech {
+            x: t.tx,
+            v: t.tv,
+            x2: t.tx2,
+            v2: t.tv2,
+        };
+        let d1 = step_tangent(
+            p,
+            coupled,
+            sim.method == METHOD_RK4,
+            sim.dt,
+            m0,
+            d0,
+            cd0,
+            sd0,
+            t.rc,
+            t.rs,
+        );
+        (t.tx, t.tv, t.tx2, t.tv2) = (d1.x, d1.v, d1.x2, d1.v2);
+    }
     t.x = m1.x;
     t.v = m1.v;
     t.x2 = m1.x2;
@@ -458,11 +490,46 @@ pub fn step_traj<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>) -> S
     out
 }
 
+/// Whether the tangent is renormalised before step `step`: every `LYAP_EVERY` steps, and at
+/// `lyap_from`, where the accumulation starts.
+#[inline(always)]
+pub fn lyap_due<F: Real>(sim: &Sim<F>, step: u32) -> bool {
+    sim.lyap != 0 && (step % LYAP_EVERY == 0 || step == sim.lyap_from)
+}
+
+/// Renormalises the tangent to unit length before step `step`; after `lyap_from` its length
+/// (the growth since the last renormalisation) multiplies lyap_m, which is kept within
+/// [1/LYAP_SCALE, LYAP_SCALE] by counting powers of LYAP_SCALE in lyap_e.
+#[inline(always)]
+pub fn lyap_renorm<F: Real>(t: &mut Traj<F>, sim: &Sim<F>, step: u32) {
+    let n = (t.tx * t.tx + t.tv * t.tv + t.tx2 * t.tx2 + t.tv2 * t.tv2).sqrt();
+    if !(n > c::<F>(0.0) && n.is_finite()) {
+        return;
+    }
+    if step > sim.lyap_from {
+        let big = c::<F>(LYAP_SCALE);
+        let small = c::<F>(1.0 / LYAP_SCALE);
+        t.lyap_m *= n;
+        if t.lyap_m > big {
+            t.lyap_m *= small;
+            t.lyap_e += c::<F>(1.0);
+        } else if t.lyap_m < small {
+            t.lyap_m *= big;
+            t.lyap_e -= c::<F>(1.0);
+        }
+    }
+    let inv = c::<F>(1.0) / n;
+    (t.tx, t.tv, t.tx2, t.tv2) = (t.tx * inv, t.tv * inv, t.tx2 * inv, t.tv2 * inv);
+}
+
 /// One time step of trajectory `t` (global step index `step`): the mechanical step, the peak,
 /// from step `fit_from` on the phase fit's sample clock, and from `sec_from` on (with sections)
 /// a section crossing's record.
 #[inline(always)]
 pub fn advance<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>, step: u32) {
+    if lyap_due(sim, step) && t.status == STATUS_RUNNING {
+        lyap_renorm(t, sim, step);
+    }
     let (rc, rs) = (t.rc, t.rs);
     let o = step_traj(t, p, sim);
     if !o.ok {
@@ -524,11 +591,21 @@ pub fn free_steps<F: Real>(
     let (mut cd, mut sd) = (t.cd, t.sd);
     let (mut u, mut peak, mut nloc) = (t.u, t.peak, t.nloc);
     let mut acc = t.slot_acc();
+    let tangent = sim.lyap != 0;
+    let mut d = Mech {
+        x: t.tx,
+        v: t.tv,
+        x2: t.tx2,
+        v2: t.tv2,
+    };
     let mut k = 0;
     while k < steps {
         let step = step0 + k;
         let fit = step >= fit_from;
         if fit && (u + du >= c(1.0) || (forced && step == fit_from)) {
+            break;
+        }
+        if lyap_due(sim, step) {
             break;
         }
         let (m1, cd1, sd1) = step_mech(p, coupled, rk4, dt, m, cd, sd, rc, rs);
@@ -537,6 +614,9 @@ pub fn free_steps<F: Real>(
         }
         if sections && step >= sim.sec_from && section_crosses(sim, cd, sd, cd1, sd1) {
             break;
+        }
+        if tangent {
+            d = step_tangent(p, coupled, rk4, dt, m, d, cd, sd, rc, rs);
         }
         if fit {
             acc = slot_step(acc, coupled, cd1, sd1, m1);
@@ -559,6 +639,7 @@ pub fn free_steps<F: Real>(
     t.sd = sd;
     t.u = u;
     t.set_slot_acc(acc);
+    (t.tx, t.tv, t.tx2, t.tv2) = (d.x, d.v, d.x2, d.v2);
     t.peak = peak;
     t.nloc = nloc;
     t.steps_done += k;
@@ -622,5 +703,6 @@ macro_rules! traj_fields {
 traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, gc, gs, kxc, kxs, k2c, k2s, sum_xc, sum_xs, sum_fc,
     sum_fs, sum_2c, sum_2s, sum_db, acc_xc, acc_xs, acc_fc, acc_fs, acc_2c, acc_2s, acc_db,
     prev_off, beta_prev, amp, rate, peak, phase_acc,
-    phase_c, time_acc, time_c, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2;
+    phase_c, time_acc, time_c, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2, tx, tv, tx2,
+    tv2, lyap_m, lyap_e;
     ints: head, count, status, nmeas, steps_done, nloc, fit_from, sec_n);

@@ -34,3 +34,17 @@ pub fn accel1<F: Num>(p: &TrajParams<F>, x: F, v: F, x2: F, drive_c: F) -> F {
 pub fn accel2<F: Num>(p: &TrajParams<F>, x1: F, x2: F, v2: F) -> F {
     p.omega2 * p.omega2 * (p.j2 * x1 - x2) - p.omega2 * p.q2_inv * v2
 }
+
+/// The linearisation of `accel1` at (x, ·): δẍ1 = −Q⁻¹ δv − (α + 3βx²) δx + J1 δx2 (the force
+/// is a given function of time here: the variational equations of the open loop).
+#[inline(always)]
+pub fn daccel1<F: Num>(p: &TrajParams<F>, x: F, dx: F, dv: F, dx2: F) -> F {
+    let three = super::real::c::<F>(3.0);
+    -(p.q_inv * dv) - (p.alpha + three * p.beta * x * x) * dx + p.j1 * dx2
+}
+
+/// The linearisation of `accel2`: δẍ2 = ω2² (J2 δx1 − δx2) − ω2 Q2⁻¹ δv2.
+#[inline(always)]
+pub fn daccel2<F: Num>(p: &TrajParams<F>, dx1: F, dx2: F, dv2: F) -> F {
+    p.omega2 * p.omega2 * (p.j2 * dx1 - dx2) - p.omega2 * p.q2_inv * dv2
+}

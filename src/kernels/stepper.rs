@@ -16,7 +16,7 @@
 //! ```
 
 use super::real::{c, Num};
-use super::rhs::{accel1, accel2, TrajParams};
+use super::rhs::{accel1, accel2, daccel1, daccel2, TrajParams};
 
 /// State of the mechanical degrees of freedom (x, v, x2, v2).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -76,6 +76,35 @@ pub fn axpy<F: Num>(coupled: bool, m: Mech<F>, h: F, k: Mech<F>) -> Mech<F> {
     }
 }
 
+/// RK4's weighted sum m + w·(k1 + 2(k2 + k3) + k4), w = dt/6, componentwise; without the
+/// linear mode x2 and v2 are carried unchanged.
+#[inline(always)]
+pub fn rk4_combine<F: Num>(
+    coupled: bool,
+    m: Mech<F>,
+    w: F,
+    k1: Mech<F>,
+    k2: Mech<F>,
+    k3: Mech<F>,
+    k4: Mech<F>,
+) -> Mech<F> {
+    let two = c::<F>(2.0);
+    let (x2, v2) = if coupled {
+        (
+            m.x2 + w * (k1.x2 + two * (k2.x2 + k3.x2) + k4.x2),
+            m.v2 + w * (k1.v2 + two * (k2.v2 + k3.v2) + k4.v2),
+        )
+    } else {
+        (m.x2, m.v2)
+    };
+    Mech {
+        x: m.x + w * (k1.x + two * (k2.x + k3.x) + k4.x),
+        v: m.v + w * (k1.v + two * (k2.v + k3.v) + k4.v),
+        x2,
+        v2,
+    }
+}
+
 /// Classical RK4 step of length dt; the force cosine is `c0` at t, `ch` at t + dt/2, `c1` at t + dt.
 #[inline(always)]
 pub fn rk4_step<F: Num>(
@@ -92,22 +121,7 @@ pub fn rk4_step<F: Num>(
     let k2 = deriv(p, coupled, axpy(coupled, m, half, k1), ch);
     let k3 = deriv(p, coupled, axpy(coupled, m, half, k2), ch);
     let k4 = deriv(p, coupled, axpy(coupled, m, dt, k3), c1);
-    let w = dt * c::<F>(1.0 / 6.0);
-    let two = c::<F>(2.0);
-    let (x2, v2) = if coupled {
-        (
-            m.x2 + w * (k1.x2 + two * (k2.x2 + k3.x2) + k4.x2),
-            m.v2 + w * (k1.v2 + two * (k2.v2 + k3.v2) + k4.v2),
-        )
-    } else {
-        (m.x2, m.v2)
-    };
-    Mech {
-        x: m.x + w * (k1.x + two * (k2.x + k3.x) + k4.x),
-        v: m.v + w * (k1.v + two * (k2.v + k3.v) + k4.v),
-        x2,
-        v2,
-    }
+    rk4_combine(coupled, m, dt * c::<F>(1.0 / 6.0), k1, k2, k3, k4)
 }
 
 /// Explicit midpoint RK2 step of length dt (the paper's second-order Runge–Kutta).
@@ -150,4 +164,58 @@ pub fn step_mech<F: Num>(
     };
     let (cd1, sd1) = advance_phasor(cd0, sd0, rc, rs);
     (m1, cd1, sd1)
+}
+
+/// The variational right-hand side: J(m)·d, the derivative of `deriv` at `m` along `d`.
+#[inline(always)]
+pub fn tangent_deriv<F: Num>(p: &TrajParams<F>, coupled: bool, m: Mech<F>, d: Mech<F>) -> Mech<F> {
+    let a1 = daccel1(p, m.x, d.x, d.v, d.x2);
+    let a2 = if coupled {
+        daccel2(p, d.x, d.x2, d.v2)
+    } else {
+        c(0.0)
+    };
+    Mech {
+        x: d.v,
+        v: a1,
+        x2: d.v2,
+        v2: a2,
+    }
+}
+
+/// The tangent `d0` at `m0` carried through the step `step_mech` takes: the exact derivative
+/// of the RK map (stage by stage, the stages recomputed), so it is the variational equations
+/// integrated by the same scheme. The force cosines are those of `step_mech`.
+#[inline(always)]
+pub fn step_tangent<F: Num>(
+    p: &TrajParams<F>,
+    coupled: bool,
+    rk4: bool,
+    dt: F,
+    m0: Mech<F>,
+    d0: Mech<F>,
+    cd0: F,
+    sd0: F,
+    rc: F,
+    rs: F,
+) -> Mech<F> {
+    let half = dt * c::<F>(0.5);
+    let (ch, _) = rotate(cd0, sd0, rc, rs);
+    let k1 = deriv(p, coupled, m0, cd0);
+    let t1 = tangent_deriv(p, coupled, m0, d0);
+    let ma = axpy(coupled, m0, half, k1);
+    let da = axpy(coupled, d0, half, t1);
+    let t2 = tangent_deriv(p, coupled, ma, da);
+    if !rk4 {
+        return axpy(coupled, d0, dt, t2);
+    }
+    let k2 = deriv(p, coupled, ma, ch);
+    let mb = axpy(coupled, m0, half, k2);
+    let db = axpy(coupled, d0, half, t2);
+    let t3 = tangent_deriv(p, coupled, mb, db);
+    let k3 = deriv(p, coupled, mb, ch);
+    let mc = axpy(coupled, m0, dt, k3);
+    let dc = axpy(coupled, d0, dt, t3);
+    let t4 = tangent_deriv(p, coupled, mc, dc);
+    rk4_combine(coupled, d0, dt * c::<F>(1.0 / 6.0), t1, t2, t3, t4)
 }

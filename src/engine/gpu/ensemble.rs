@@ -29,8 +29,8 @@ pub const TARGET_DISPATCH_S: f64 = 0.15;
 /// 89 s at 0.15 s per dispatch, 20 s at 1 s; 65,536 trajectories × 20,000 steps 7.3–8.2 s and
 /// 6.2–6.9 s.
 pub const TARGET_DISPATCH_SOFTWARE_S: f64 = 1.0;
-/// Most trajectories per chunk (bounds GPU memory at 2²⁰ × `layout::BYTES_PER_TRAJ`, 640 MB in
-/// f32, or `BYTES_PER_TRAJ_F64`, 1.2 GB in f64).
+/// Most trajectories per chunk (bounds GPU memory at 2²⁰ × `layout::BYTES_PER_TRAJ`, 830 MB in
+/// f32, or `BYTES_PER_TRAJ_F64`, 1.6 GB in f64).
 pub const MAX_CHUNK: usize = 1 << 20;
 /// Most steps per dispatch. lavapipe was seen to end a dispatch early, silently, after about
 /// 32,000 steps of one invocation; every run also checks `steps_done` on readback.
@@ -263,9 +263,14 @@ impl GpuEnsemble {
         // The packed copy is dropped once wgpu holds the upload.
         self.upload(&pack(inputs, &trajs), sim.sec_k)?;
         // Until every trajectory's fit starts (and sections are recorded), dispatches run the
-        // integration-only entry point.
+        // integration-only entry point; not at all with a tangent, which `main` renormalises.
         let fit_from = trajs.iter().map(|t| t.fit_from).min().unwrap_or(0);
-        self.dispatch(&sim, n, fit_from.min(sim.sec_from))?;
+        let plain_until = if sim.lyap != 0 {
+            0
+        } else {
+            fit_from.min(sim.sec_from)
+        };
+        self.dispatch(&sim, n, plain_until)?;
         let back = self.read_back::<F>(n, sim.sec_k)?;
         unpack(&mut trajs, &back);
         let total = sim.total_steps;
@@ -376,8 +381,8 @@ impl GpuEnsemble {
                 _pad0: 0,
                 sec_k: sim.sec_k,
                 sec_from: sim.sec_from,
-                _pad1: 0,
-                _pad2: 0,
+                lyap: sim.lyap,
+                lyap_from: sim.lyap_from,
                 dt: sim.dt.to_f64(),
                 omega_lo: sim.omega_lo.to_f64(),
                 omega_hi: sim.omega_hi.to_f64(),
@@ -401,8 +406,8 @@ impl GpuEnsemble {
                         _pad0: 0,
                         sec_k: sp.sec_k,
                         sec_from: sp.sec_from,
-                        _pad1: 0,
-                        _pad2: 0,
+                        lyap: sp.lyap,
+                        lyap_from: sp.lyap_from,
                         dt: sp.dt as f32,
                         omega_lo: sp.omega_lo as f32,
                         omega_hi: sp.omega_hi as f32,
