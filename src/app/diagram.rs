@@ -13,7 +13,9 @@ use crate::engine::observables::{Observables, SectionPoint, Status};
 use crate::engine::sweep::run_sweep;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
-use crate::output::density::{render_density, write_counts, DensityPlot, Histogram, Layer};
+use crate::output::density::{
+    render_density, write_counts, DensityPanel, DensityPlot, Histogram, Layer,
+};
 use crate::output::meta::{sidecar_path, write_json};
 use crate::output::paths::check_outputs;
 use serde::Serialize;
@@ -222,7 +224,15 @@ struct Accumulator {
     x: (f64, f64),
     y: Option<(f64, f64)>,
     hist: Option<Histogram>,
+    /// With `--lyapunov`: each row's exponent against the parameter (rows `LYAP_ROWS`), its
+    /// range from the first chunk unless shared from an earlier pass.
+    lyap: bool,
+    lyap_y: Option<(f64, f64)>,
+    lyap_hist: Option<Histogram>,
 }
+
+/// Rows of the Lyapunov panel's histogram.
+const LYAP_ROWS: usize = 240;
 
 impl Accumulator {
     fn points(
@@ -253,6 +263,22 @@ impl Accumulator {
         let h = self.hist.as_mut().expect("made above");
         for (x, y) in pts {
             h.add(x, y);
+        }
+        if self.lyap {
+            let lp: Vec<(f64, f64)> = inputs
+                .iter()
+                .zip(obs)
+                .map(|(inp, o)| (inp[self.param], o.lyapunov.unwrap_or(f64::NAN)))
+                .collect();
+            if self.lyap_hist.is_none() {
+                let y = self.lyap_y.unwrap_or_else(|| auto_range(&lp));
+                self.lyap_y = Some(y);
+                self.lyap_hist = Some(Histogram::new(self.bins.0, LYAP_ROWS, self.x, y));
+            }
+            let h = self.lyap_hist.as_mut().expect("made above");
+            for (x, y) in lp {
+                h.add(x, y);
+            }
         }
     }
 }
@@ -404,7 +430,8 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         }
     };
     let mut hists: Vec<(&str, Histogram, (u8, u8, u8))> = Vec::new();
-    let mut y_shared = y_given;
+    let mut lyap_hists: Vec<(String, Histogram, (u8, u8, u8))> = Vec::new();
+    let (mut y_shared, mut lyap_shared) = (y_given, None);
     for (name, c, colour) in passes {
         let mut acc = Accumulator {
             var,
@@ -413,18 +440,37 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
             x: (lo, hi),
             y: y_shared,
             hist: None,
+            lyap: cfg.lyapunov.is_some(),
+            lyap_y: lyap_shared,
+            lyap_hist: None,
         };
         run_sweep(&c, &mut engine, |inputs, obs, sec| {
             acc.chunk(inputs, obs, sec);
             Ok(())
         })?;
-        y_shared = acc.y;
+        (y_shared, lyap_shared) = (acc.y, acc.lyap_y);
         let h = acc
             .hist
             .unwrap_or_else(|| Histogram::new(bins.0, bins.1, (lo, hi), (-1.0, 1.0)));
         hists.push((name, h, colour));
+        if let Some(lh) = acc.lyap_hist {
+            let lname = if name == "all" {
+                "lyapunov".to_string()
+            } else {
+                format!("lyapunov-{name}")
+            };
+            lyap_hists.push((lname, lh, colour));
+        }
     }
     let layers: Vec<Layer> = hists
+        .iter()
+        .map(|(n, h, c)| Layer {
+            hist: h,
+            color: *c,
+            name: n,
+        })
+        .collect();
+    let lyap_layers: Vec<Layer> = lyap_hists
         .iter()
         .map(|(n, h, c)| Layer {
             hist: h,
@@ -446,8 +492,14 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         ),
         params: params_line(&cfg, param),
         x_label: symbol(param).to_string(),
-        y_label: var.label(psi),
-        layers,
+        main: DensityPanel {
+            y_label: var.label(psi),
+            layers,
+        },
+        lower: (!lyap_layers.is_empty()).then(|| DensityPanel {
+            y_label: "λ (largest Lyapunov exponent)".into(),
+            layers: lyap_layers,
+        }),
     };
     for (n, h, _) in &hists {
         if h.outside > 0 && !cfg.quiet {
@@ -467,7 +519,14 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
     }
     render_density(&plot, &png)?;
     if let Some(cp) = &counts_path {
-        write_counts(&plot.layers, param.column(), var.name(), cp)?;
+        let all: Vec<Layer> = plot
+            .main
+            .layers
+            .iter()
+            .chain(plot.lower.iter().flat_map(|l| l.layers.iter()))
+            .copied()
+            .collect();
+        write_counts(&all, param.column(), cp)?;
     }
     let first = &hists[0].1;
     let meta = DiagramMeta {
@@ -482,8 +541,10 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         y_range: first.y,
         layers: hists
             .iter()
+            .map(|(n, h, c)| (n.to_string(), h, c))
+            .chain(lyap_hists.iter().map(|(n, h, c)| (n.clone(), h, c)))
             .map(|(n, h, _)| LayerMeta {
-                name: n.to_string(),
+                name: n,
                 points: h.total,
                 outside: h.outside,
                 max_count: h.counts.iter().copied().max().unwrap_or(0),

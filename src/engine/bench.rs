@@ -23,6 +23,25 @@ pub fn bench_config(
     bench_sweep(model, n, steps, precision).build()
 }
 
+/// The forced f32 benchmark with what the diagrams add: 256 sections recorded from t = 0 (the
+/// most recording a run can do), or the tangent of `--lyapunov`. Their rows in the report
+/// against the plain forced row give what each costs a step.
+pub fn extras(n: usize, steps: u32) -> Result<Vec<(&'static str, SweepConfig)>> {
+    let base = bench_config(Model::Forced, n, steps, Precision::F32)?;
+    let mut sec = base.clone();
+    sec.sections = Some(crate::config::Sections {
+        k: 256,
+        phase: 0.0,
+        t_transient: 0.0,
+    });
+    let mut lyap = base;
+    lyap.lyapunov = Some(0.0);
+    Ok(vec![
+        ("forced, --sections 256 from t = 0", sec),
+        ("forced, --lyapunov", lyap),
+    ])
+}
+
 /// Trajectory-steps per second of one run of `engine` over `cfg`, and the seconds it took.
 pub fn measure(engine: &mut Engine, cfg: &SweepConfig) -> Result<(f64, f64)> {
     let t0 = Instant::now();
@@ -87,6 +106,21 @@ pub fn measure_all(n: usize, steps: u32, backends: &str) -> Result<Vec<BenchRow>
                         });
                     }
                 }
+                for (what, cfg) in extras(n, steps)? {
+                    let mut e = Engine::Cpu(Precision::F32, levels[0]);
+                    let (rate, s) = measure(&mut e, &cfg)?;
+                    crate::note!("cpu {what} f32: {rate:.3e} trajectory-steps/s");
+                    rows.push(BenchRow {
+                        model: what,
+                        backend: "cpu".into(),
+                        device: cpu_description(levels[0]),
+                        precision: "f32",
+                        trajectories: n,
+                        steps,
+                        seconds: s,
+                        rate,
+                    });
+                }
             }
             "gpu" => {
                 let Some(ctx) = GpuContext::open(false)? else {
@@ -113,12 +147,21 @@ pub fn measure_all(n: usize, steps: u32, backends: &str) -> Result<Vec<BenchRow>
                 }
                 for (p, pn, g) in engines {
                     let mut e = Engine::Gpu(Box::new(g));
-                    for m in models {
-                        let cfg = bench_config(m, n, steps, p)?;
+                    let more = if p == Precision::F32 {
+                        extras(n, steps)?
+                    } else {
+                        Vec::new()
+                    };
+                    let plain: Vec<(&'static str, SweepConfig)> = models
+                        .iter()
+                        .map(|&m| Ok((m.name(), bench_config(m, n, steps, p)?)))
+                        .collect::<Result<_>>()?;
+                    for (mname, cfg) in plain.into_iter().chain(more) {
+                        let m = mname;
                         let (rate, s) = measure(&mut e, &cfg)?;
-                        crate::note!("gpu {} {pn}: {rate:.3e} trajectory-steps/s", m.name());
+                        crate::note!("gpu {m} {pn}: {rate:.3e} trajectory-steps/s");
                         rows.push(BenchRow {
-                            model: m.name(),
+                            model: m,
                             backend: "gpu".into(),
                             device: name.clone(),
                             precision: pn,

@@ -377,10 +377,16 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
                 get_lane(&mut acc, t, l);
             }
         }
+        let mut hit = [false; L];
         if sections && step >= sim.sec_from {
+            for l in 0..L {
+                hit[l] = ok[l] & section_crosses(&sim, cd_old[l], sd_old[l], cd[l], sd[l]);
+            }
+        }
+        if hit.iter().fold(false, |a, &h| a | h) {
             // A lane whose force phase passed the section records it (scalar, as `advance`).
             for l in 0..L {
-                if !(ok[l] && section_crosses(&sim, cd_old[l], sd_old[l], cd[l], sd[l])) {
+                if !hit[l] {
                     continue;
                 }
                 let t = &mut trajs[l];

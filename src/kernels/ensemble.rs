@@ -191,7 +191,8 @@ pub fn section_crosses<F: Real>(sim: &Sim<F>, cd0: F, sd0: F, cd1: F, sd1: F) ->
     let s0 = sd0 * sim.sec_c - cd0 * sim.sec_s;
     let s1 = sd1 * sim.sec_c - cd1 * sim.sec_s;
     let c1 = cd1 * sim.sec_c + sd1 * sim.sec_s;
-    s0 < z && !(s1 < z) && c1 > z
+    // Non-short-circuit, so the lanes loop's per-lane test vectorises.
+    (s0 < z) & !(s1 < z) & (c1 > z)
 }
 
 /// Records the section crossing inside the step from `m0` to `m1` (global index `step`; force

@@ -90,25 +90,35 @@ impl Histogram {
 }
 
 /// One layer of a density image: its histogram, colour and legend name.
+#[derive(Clone, Copy)]
 pub struct Layer<'a> {
     pub hist: &'a Histogram,
     pub color: (u8, u8, u8),
     pub name: &'a str,
 }
 
-/// What a density image shows.
+/// One panel: its layers (sharing their histograms' box) and its y label.
+pub struct DensityPanel<'a> {
+    pub y_label: String,
+    pub layers: Vec<Layer<'a>>,
+}
+
+/// What a density image shows: a main panel and, optionally, a shorter one beneath it on the
+/// same x axis (a Lyapunov exponent against the parameter).
 pub struct DensityPlot<'a> {
     pub title: String,
     pub params: String,
     pub x_label: String,
-    pub y_label: String,
-    pub layers: Vec<Layer<'a>>,
+    pub main: DensityPanel<'a>,
+    pub lower: Option<DensityPanel<'a>>,
 }
 
 const LEFT: u32 = 80;
 const RIGHT: u32 = 30;
 const TOP: u32 = 80;
 const BOTTOM: u32 = 60;
+/// Extra height of the lower panel beyond its histogram's rows.
+const LOWER_GAP: u32 = 20;
 
 /// The opacity of a bin of `c` points when the fullest bin has `max`: a log scale, from 0.2 for
 /// one point to 1.
@@ -119,14 +129,79 @@ pub fn opacity(c: u64, max: u64) -> f64 {
     0.2 + 0.8 * (1.0 + c as f64).ln() / (1.0 + max as f64).ln()
 }
 
-/// Draws the image into an RGB buffer of `size`: axes by plotters, then one pixel per bin (the
-/// plotting area is the histogram's size, or scaled to it) composited layer over layer.
-fn draw(rgb: &mut [u8], size: (u32, u32), p: &DensityPlot) -> std::result::Result<(), String> {
+type PixelRange = (std::ops::Range<i32>, std::ops::Range<i32>);
+
+/// The axes of one panel on `area` (its caption `caption`), returning the plotting area's
+/// pixel range.
+fn axes<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    panel: &DensityPanel,
+    x_label: &str,
+    top: u32,
+) -> std::result::Result<PixelRange, String>
+where
+    DB::ErrorType: 'static,
+{
     let e = |x: &dyn std::fmt::Display| x.to_string();
-    let h0 = p.layers[0].hist;
+    let h0 = panel.layers[0].hist;
     let (x0, x1) = h0.x_extent();
     let (y0, y1) = h0.y;
-    let area;
+    let mut ch = ChartBuilder::on(area)
+        .margin_top(top)
+        .margin_right(RIGHT)
+        .x_label_area_size(BOTTOM)
+        .y_label_area_size(LEFT)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|x| e(&x))?;
+    ch.configure_mesh()
+        .x_desc(x_label)
+        .y_desc(&panel.y_label)
+        .axis_desc_style(("sans-serif", 18))
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(240, 240, 240))
+        .draw()
+        .map_err(|x| e(&x))?;
+    Ok(ch.plotting_area().get_pixel_range())
+}
+
+/// One pixel per bin (the plotting area is the histogram's size, or scaled to it), layer
+/// composited over layer.
+fn fill(rgb: &mut [u8], width: u32, area: &PixelRange, panel: &DensityPanel) {
+    let (px, py) = area;
+    let (w, h) = ((px.end - px.start) as usize, (py.end - py.start) as usize);
+    for l in &panel.layers {
+        let hist = l.hist;
+        let max = hist.counts.iter().copied().max().unwrap_or(0);
+        for r in 0..h {
+            // Pixel row r from the top is histogram row ny − 1 − (scaled r).
+            let j = hist.ny - 1 - (r * hist.ny / h.max(1)).min(hist.ny - 1);
+            for q in 0..w {
+                let i = (q * hist.nx / w.max(1)).min(hist.nx - 1);
+                let a = opacity(hist.counts[j * hist.nx + i], max);
+                if a == 0.0 {
+                    continue;
+                }
+                let (xp, yp) = (px.start as usize + q, py.start as usize + r);
+                let o = 3 * (yp * width as usize + xp);
+                let c = [l.color.0, l.color.1, l.color.2];
+                for k in 0..3 {
+                    let old = rgb[o + k] as f64;
+                    rgb[o + k] = (old * (1.0 - a) + c[k] as f64 * a).round() as u8;
+                }
+            }
+        }
+    }
+}
+
+/// Draws the image into an RGB buffer of `size` whose top `main_h` pixels hold the main panel.
+fn draw(
+    rgb: &mut [u8],
+    size: (u32, u32),
+    main_h: u32,
+    p: &DensityPlot,
+) -> std::result::Result<(), String> {
+    let e = |x: &dyn std::fmt::Display| x.to_string();
+    let (main_area, lower_area);
     {
         let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
         root.fill(&WHITE).map_err(|x| e(&x))?;
@@ -134,23 +209,14 @@ fn draw(rgb: &mut [u8], size: (u32, u32), p: &DensityPlot) -> std::result::Resul
             .map_err(|x| e(&x))?;
         root.draw(&Text::new(p.params.clone(), (15, 40), ("sans-serif", 16)))
             .map_err(|x| e(&x))?;
-        let mut ch = ChartBuilder::on(&root)
-            .margin_top(TOP)
-            .margin_right(RIGHT)
-            .x_label_area_size(BOTTOM)
-            .y_label_area_size(LEFT)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|x| e(&x))?;
-        ch.configure_mesh()
-            .x_desc(&p.x_label)
-            .y_desc(&p.y_label)
-            .axis_desc_style(("sans-serif", 18))
-            .label_style(("sans-serif", 14))
-            .light_line_style(RGBColor(240, 240, 240))
-            .draw()
-            .map_err(|x| e(&x))?;
-        if p.layers.len() > 1 {
-            for (k, l) in p.layers.iter().enumerate() {
+        let (upper, lower) = root.split_vertically(main_h);
+        main_area = axes(&upper, &p.main, &p.x_label, TOP)?;
+        lower_area = match &p.lower {
+            Some(panel) => Some(axes(&lower, panel, &p.x_label, LOWER_GAP)?),
+            None => None,
+        };
+        if p.main.layers.len() > 1 {
+            for (k, l) in p.main.layers.iter().enumerate() {
                 let c = RGBColor(l.color.0, l.color.1, l.color.2);
                 let at = (size.0 as i32 - 160, 12 + 22 * k as i32);
                 root.draw(&Rectangle::new(
@@ -166,49 +232,31 @@ fn draw(rgb: &mut [u8], size: (u32, u32), p: &DensityPlot) -> std::result::Resul
                 .map_err(|x| e(&x))?;
             }
         }
-        area = ch.plotting_area().get_pixel_range();
         root.present().map_err(|x| e(&x))?;
     }
-    let (px, py) = area;
-    let (w, h) = ((px.end - px.start) as usize, (py.end - py.start) as usize);
-    for l in &p.layers {
-        let hist = l.hist;
-        let max = hist.counts.iter().copied().max().unwrap_or(0);
-        for r in 0..h {
-            // Pixel row r from the top is histogram row ny − 1 − (scaled r).
-            let j = hist.ny - 1 - (r * hist.ny / h.max(1)).min(hist.ny - 1);
-            for q in 0..w {
-                let i = (q * hist.nx / w.max(1)).min(hist.nx - 1);
-                let a = opacity(hist.counts[j * hist.nx + i], max);
-                if a == 0.0 {
-                    continue;
-                }
-                let (xp, yp) = (px.start as usize + q, py.start as usize + r);
-                let o = 3 * (yp * size.0 as usize + xp);
-                let c = [l.color.0, l.color.1, l.color.2];
-                for k in 0..3 {
-                    let old = rgb[o + k] as f64;
-                    rgb[o + k] = (old * (1.0 - a) + c[k] as f64 * a).round() as u8;
-                }
-            }
-        }
+    fill(rgb, size.0, &main_area, &p.main);
+    if let (Some(a), Some(panel)) = (&lower_area, &p.lower) {
+        fill(rgb, size.0, a, panel);
     }
     Ok(())
 }
 
 /// Writes the density image as a PNG (atomically).
 pub fn render_density(p: &DensityPlot, path: &Path) -> Result<()> {
-    let h = p.layers[0].hist;
-    let size = (
-        h.nx as u32 + LEFT + RIGHT + 10,
-        h.ny as u32 + TOP + BOTTOM + 10,
-    );
+    let h = p.main.layers[0].hist;
+    let width = h.nx as u32 + LEFT + RIGHT + 10;
+    let main_h = h.ny as u32 + TOP + BOTTOM + 10;
+    let lower_h = p
+        .lower
+        .as_ref()
+        .map_or(0, |l| l.layers[0].hist.ny as u32 + LOWER_GAP + BOTTOM + 10);
+    let size = (width, main_h + lower_h);
     let fail = |m: String| Error::Io {
         path: path.display().to_string(),
         source: std::io::Error::other(m),
     };
     let mut rgb = vec![255u8; size.0 as usize * size.1 as usize * 3];
-    draw(&mut rgb, size, p).map_err(fail)?;
+    draw(&mut rgb, size, main_h, p).map_err(fail)?;
     let mut file = AtomicFile::create(path)?;
     {
         use image::ImageEncoder;
@@ -224,10 +272,10 @@ pub fn render_density(p: &DensityPlot, path: &Path) -> Result<()> {
     file.commit()
 }
 
-/// Writes the non-empty bins of every layer as CSV: `layer`, the parameter column's and the
-/// variable's bin centres (named `x_name`, `y_name`), `count`.
-pub fn write_counts(layers: &[Layer], x_name: &str, y_name: &str, path: &Path) -> Result<()> {
-    let header = ["layer", x_name, y_name, "count"];
+/// Writes the non-empty bins of every layer as CSV: `layer`, the parameter column's bin centre
+/// (named `x_name`), the y bin centre (`y`), `count`.
+pub fn write_counts(layers: &[Layer], x_name: &str, path: &Path) -> Result<()> {
+    let header = ["layer", x_name, "y", "count"];
     let mut csv = crate::output::csv_out::CsvSink::new(&header, Some(path))?;
     for l in layers {
         let h = l.hist;
