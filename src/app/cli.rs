@@ -53,7 +53,8 @@ pub struct DiagramArgs {
     /// Histogram columns and rows, NX,NY [default: 2000,1200].
     #[arg(long)]
     pub bins: Option<String>,
-    /// The y range LO:HI [default: the first chunk's span, padded by 5 %].
+    /// The y range LO:HI; points outside are counted, not drawn [default: the first chunk's
+    /// span, padded by 5 %, its span doubled towards any later point outside it].
     #[arg(long = "y-range", allow_hyphen_values = true)]
     pub y_range: Option<String>,
     /// Also write the histogram's non-empty bins as CSV (layer, parameter, variable, count).

@@ -212,17 +212,22 @@ struct LayerMeta {
 
 /// Default section count of a diagram of section points.
 pub const DEFAULT_SECTIONS: &str = "64";
-/// Fraction of the first chunk's y span added on each side when the y range is automatic.
-const Y_PAD: f64 = 0.05;
+/// Fraction of the first chunk's y span added on each side when the y range is automatic (it
+/// doubles towards later points outside, and is cut to the occupied rows at the end).
+const Y_PAD: f64 = 0.25;
+/// Margin kept around the occupied rows when an automatic range is cut.
+const CROP_PAD: f64 = 0.03;
 
-/// Accumulates one sweep's points into a histogram whose y range, unless given, is the first
-/// chunk's span (padded).
+/// Accumulates one sweep's points into a histogram whose y range, unless given, starts as the
+/// first chunk's span (padded) and doubles towards any later point outside it.
 struct Accumulator {
     var: Var,
     param: usize,
     bins: (usize, usize),
     x: (f64, f64),
     y: Option<(f64, f64)>,
+    /// `--y-range` given: points outside it are counted as outside, else the range grows.
+    y_fixed: bool,
     hist: Option<Histogram>,
     /// With `--lyapunov`: each row's exponent against the parameter (rows `LYAP_ROWS`), its
     /// range from the first chunk unless shared from an earlier pass.
@@ -262,7 +267,11 @@ impl Accumulator {
         }
         let h = self.hist.as_mut().expect("made above");
         for (x, y) in pts {
-            h.add(x, y);
+            if self.y_fixed {
+                h.add(x, y);
+            } else {
+                h.add_growing(x, y);
+            }
         }
         if self.lyap {
             let lp: Vec<(f64, f64)> = inputs
@@ -277,7 +286,7 @@ impl Accumulator {
             }
             let h = self.lyap_hist.as_mut().expect("made above");
             for (x, y) in lp {
-                h.add(x, y);
+                h.add_growing(x, y);
             }
         }
     }
@@ -439,6 +448,7 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
             bins,
             x: (lo, hi),
             y: y_shared,
+            y_fixed: y_given.is_some(),
             hist: None,
             lyap: cfg.lyapunov.is_some(),
             lyap_y: lyap_shared,
@@ -448,18 +458,49 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
             acc.chunk(inputs, obs, sec);
             Ok(())
         })?;
-        (y_shared, lyap_shared) = (acc.y, acc.lyap_y);
         let h = acc
             .hist
             .unwrap_or_else(|| Histogram::new(bins.0, bins.1, (lo, hi), (-1.0, 1.0)));
+        let h = if y_given.is_some() || cfg.ramp.is_some() {
+            // A ramp's two layers share one box: not cut.
+            h
+        } else {
+            h.crop_rows(CROP_PAD)
+        };
+        // A later pass (a ramp's way down) starts from this one's final ranges.
+        y_shared = Some(h.y);
+        lyap_shared = acc.lyap_hist.as_ref().map(|l| l.y);
         hists.push((name, h, colour));
-        if let Some(lh) = acc.lyap_hist {
+        if let Some(lh) = acc.lyap_hist.map(|l| {
+            if cfg.ramp.is_some() {
+                l
+            } else {
+                l.crop_rows(CROP_PAD)
+            }
+        }) {
             let lname = if name == "all" {
                 "lyapunov".to_string()
             } else {
                 format!("lyapunov-{name}")
             };
             lyap_hists.push((lname, lh, colour));
+        }
+    }
+    // A ramp's layers in one box: the first pass's on the last one's range (which holds it).
+    if let Some((_, last, _)) = hists.last() {
+        let y = last.y;
+        for (_, h, _) in hists.iter_mut() {
+            if h.y != y {
+                *h = h.rebin_rows(y);
+            }
+        }
+    }
+    if let Some((_, last, _)) = lyap_hists.last() {
+        let y = last.y;
+        for (_, h, _) in lyap_hists.iter_mut() {
+            if h.y != y {
+                *h = h.rebin_rows(y);
+            }
         }
     }
     let layers: Vec<Layer> = hists
@@ -500,20 +541,18 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
             y_label: "λ (largest Lyapunov exponent)".into(),
             layers: lyap_layers,
         }),
+        size: (bins.0 as u32, bins.1 as u32),
+        lower_height: LYAP_ROWS as u32,
     };
     for (n, h, _) in &hists {
         if h.outside > 0 && !cfg.quiet {
             crate::note!(
-                "duffsweep diagram: {} of {} points ({n}) fell outside the y range [{}, {}]{}",
+                "duffsweep diagram: {} of {} points ({n}) fell outside the y range [{}, {}] \
+                 or were not finite",
                 h.outside,
                 h.total,
                 h.y.0,
                 h.y.1,
-                if y_given.is_some() {
-                    ""
-                } else {
-                    " (taken from the first chunk; give --y-range LO:HI to widen it)"
-                }
             );
         }
     }

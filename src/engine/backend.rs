@@ -220,18 +220,19 @@ fn ramp_step<F: StateFloat>(
     Ok((observe_chunk(cfg, &st), F::wrap(st)))
 }
 
-/// Most bytes the section rings of one chunk take (CPU and GPU alike): with K sections a
-/// trajectory holds K·(5 floats + a u32), 24 KB in f32 at K = 1024, so a chunk then has at most
-/// 10,922 trajectories (f32) or 5,957 (f64).
-pub const SECTION_CHUNK_BYTES: usize = 256 << 20;
+/// Most bytes the sections of one chunk take on the host, CPU backend: with K sections a
+/// trajectory holds its ring, K·(5 floats + a u32), and its points as handed to the sink,
+/// K·40 bytes: 64 KiB at K = 1024 in f32, so a chunk then has at most 1,024 trajectories.
+pub const SECTION_CHUNK_BYTES_CPU: usize = 64 << 20;
+/// The same for the GPU backend, whose chunks must stay large enough to fill a GPU: 4,096
+/// trajectories at K = 1024 in f32, 65,536 at K = 64.
+pub const SECTION_CHUNK_BYTES_GPU: usize = 256 << 20;
 
-/// Most trajectories per chunk that [`SECTION_CHUNK_BYTES`] allows with `sec_k` sections of
-/// `word`-byte floats (unbounded without sections).
-pub fn section_chunk_cap(sec_k: u32, word: usize) -> usize {
-    let per = sec_k as usize * (crate::layout::SECTION_FIELDS.len() * word + 4);
-    SECTION_CHUNK_BYTES
-        .checked_div(per)
-        .map_or(usize::MAX, |c| c.max(1))
+/// Most trajectories per chunk that `budget` bytes allow with `sec_k` sections of `word`-byte
+/// floats (unbounded without sections).
+pub fn section_chunk_cap(budget: usize, sec_k: u32, word: usize) -> usize {
+    let per = sec_k as usize * (crate::layout::SECTION_FIELDS.len() * word + 4 + 40);
+    budget.checked_div(per).map_or(usize::MAX, |c| c.max(1))
 }
 
 impl Engine {
@@ -243,7 +244,10 @@ impl Engine {
         match self {
             Engine::Cpu(p, _) => {
                 let word = if *p == Precision::F32 { 4 } else { 8 };
-                n.clamp(1, (1 << 16).min(section_chunk_cap(k, word)))
+                n.clamp(
+                    1,
+                    (1 << 16).min(section_chunk_cap(SECTION_CHUNK_BYTES_CPU, k, word)),
+                )
             }
             Engine::Gpu(g) => g.max_chunk_for(k).min(n).max(1),
         }

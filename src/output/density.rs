@@ -57,6 +57,94 @@ impl Histogram {
         (y.is_finite() && j >= 0.0 && j < self.ny as f64).then_some(j as usize)
     }
 
+    /// Widens the y range until it holds `y`, doubling its span towards `y` each time and
+    /// merging pairs of rows (a row then covers twice the span): the counts stay exact, the
+    /// resolution halves per doubling. At most 60 doublings; false if `y` is not finite.
+    pub fn grow_to(&mut self, y: f64) -> bool {
+        if !y.is_finite() {
+            return false;
+        }
+        let mut n = 0;
+        while !(y >= self.y.0 && y < self.y.1) && n < 60 {
+            let w = self.y.1 - self.y.0;
+            let up = y >= self.y.1;
+            let mut c = vec![0u64; self.counts.len()];
+            for j in 0..self.ny {
+                let nj = if up { j / 2 } else { (self.ny + j) / 2 };
+                for i in 0..self.nx {
+                    c[nj * self.nx + i] += self.counts[j * self.nx + i];
+                }
+            }
+            self.counts = c;
+            self.y = if up {
+                (self.y.0, self.y.1 + w)
+            } else {
+                (self.y.0 - w, self.y.1)
+            };
+            n += 1;
+        }
+        y >= self.y.0 && y < self.y.1
+    }
+
+    /// The histogram cut to its occupied rows and a margin of `pad` of their span on each side
+    /// (within the current range): the rows keep their height, so nothing is rebinned.
+    pub fn crop_rows(&self, pad: f64) -> Histogram {
+        let occupied = |j: usize| {
+            self.counts[j * self.nx..(j + 1) * self.nx]
+                .iter()
+                .any(|&c| c > 0)
+        };
+        let (Some(lo), Some(hi)) = (
+            (0..self.ny).find(|&j| occupied(j)),
+            (0..self.ny).rev().find(|&j| occupied(j)),
+        ) else {
+            return self.clone();
+        };
+        let m = ((hi + 1 - lo) as f64 * pad).ceil() as usize;
+        let (lo, hi) = (lo.saturating_sub(m), (hi + m).min(self.ny - 1));
+        let h = (self.y.1 - self.y.0) / self.ny as f64;
+        let ny = hi + 1 - lo;
+        Histogram {
+            nx: self.nx,
+            ny,
+            x: self.x,
+            y: (self.y.0 + lo as f64 * h, self.y.0 + (hi + 1) as f64 * h),
+            counts: self.counts[lo * self.nx..(hi + 1) * self.nx].to_vec(),
+            total: self.total,
+            outside: self.outside,
+        }
+    }
+
+    /// The histogram on another y range of the same rows, each row's counts moved to the row
+    /// holding its centre (to put layers of one figure in one box; a range that contains this
+    /// one loses nothing).
+    pub fn rebin_rows(&self, y: (f64, f64)) -> Histogram {
+        let mut out = Histogram::new(self.nx, self.ny, self.x, y);
+        (out.total, out.outside) = (self.total, self.outside);
+        for j in 0..self.ny {
+            let (_, cy) = self.centre(0, j);
+            match out.row(cy) {
+                Some(nj) => {
+                    for i in 0..self.nx {
+                        out.counts[nj * self.nx + i] += self.counts[j * self.nx + i];
+                    }
+                }
+                None => {
+                    out.outside += self.counts[j * self.nx..(j + 1) * self.nx]
+                        .iter()
+                        .sum::<u64>()
+                }
+            }
+        }
+        out
+    }
+
+    /// Counts one point, first widening the y range to hold it ([`Histogram::grow_to`]).
+    pub fn add_growing(&mut self, x: f64, y: f64) {
+        self.grow_to(y);
+        self.add(x, y);
+    }
+
     /// Counts one point.
     pub fn add(&mut self, x: f64, y: f64) {
         self.total += 1;
@@ -111,6 +199,10 @@ pub struct DensityPlot<'a> {
     pub x_label: String,
     pub main: DensityPanel<'a>,
     pub lower: Option<DensityPanel<'a>>,
+    /// Pixel size of the main panel's plotting area and the lower panel's height (a histogram
+    /// cut to fewer rows is stretched to them).
+    pub size: (u32, u32),
+    pub lower_height: u32,
 }
 
 const LEFT: u32 = 80;
@@ -243,13 +335,12 @@ fn draw(
 
 /// Writes the density image as a PNG (atomically).
 pub fn render_density(p: &DensityPlot, path: &Path) -> Result<()> {
-    let h = p.main.layers[0].hist;
-    let width = h.nx as u32 + LEFT + RIGHT + 10;
-    let main_h = h.ny as u32 + TOP + BOTTOM + 10;
+    let width = p.size.0 + LEFT + RIGHT + 10;
+    let main_h = p.size.1 + TOP + BOTTOM + 10;
     let lower_h = p
         .lower
         .as_ref()
-        .map_or(0, |l| l.layers[0].hist.ny as u32 + LOWER_GAP + BOTTOM + 10);
+        .map_or(0, |_| p.lower_height + LOWER_GAP + BOTTOM + 10);
     let size = (width, main_h + lower_h);
     let fail = |m: String| Error::Io {
         path: path.display().to_string(),

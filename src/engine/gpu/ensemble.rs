@@ -169,7 +169,7 @@ impl GpuEnsemble {
 
     /// Most trajectories per chunk with `sec_k` sections: the largest binding (the ring buffer,
     /// or the sections) must fit `max_storage_buffer_binding_size` and `max_buffer_size`, and
-    /// the sections at most `backend::SECTION_CHUNK_BYTES` in all.
+    /// the sections at most `backend::SECTION_CHUNK_BYTES_GPU` in all.
     pub fn max_chunk_for(&self, sec_k: u32) -> usize {
         let lim = self
             .ctx
@@ -183,7 +183,11 @@ impl GpuEnsemble {
         let per = (word * RING_LEN.max(SECTION_FIELDS.len() * sec_k as usize)) as u64;
         ((lim / per) as usize)
             .min(MAX_CHUNK)
-            .min(crate::engine::backend::section_chunk_cap(sec_k, word))
+            .min(crate::engine::backend::section_chunk_cap(
+                crate::engine::backend::SECTION_CHUNK_BYTES_GPU,
+                sec_k,
+                word,
+            ))
             .max(WORKGROUP_SIZE as usize)
     }
 
