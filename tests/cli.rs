@@ -57,7 +57,7 @@ fn sweep_writes_header_rows_in_order_and_sidecar() {
     assert_eq!(x0, vec![0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0]);
     assert_eq!(&rows[0][2], "", "omega_drive is empty for self-sustained");
     assert_eq!(&rows[0][18], "", "amplitude2 is empty for self-sustained");
-    assert!(rows.iter().all(|x| &x[23] == "ok"));
+    assert!(rows.iter().all(|x| &x[24] == "ok"));
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.path().join("out.csv.json")).unwrap())
             .unwrap();
@@ -143,7 +143,7 @@ fn f64_on_the_gpu_runs_the_f64_kernel_or_says_why_not() {
                 "column {k}: {x} vs {y}"
             );
         }
-        assert_eq!(&a[23], &b[23]);
+        assert_eq!(&a[24], &b[24]);
     }
 }
 

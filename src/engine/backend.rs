@@ -147,7 +147,13 @@ pub fn observe_chunk<F: crate::kernels::real::Real>(cfg: &SweepConfig, st: &[Tra
         if let Some(from) = cfg.lyapunov {
             let from = (from / cfg.dt).round() as u32;
             o.lyapunov = lyapunov_of(t, from, cfg.total_steps(), cfg.dt);
-            if o.status == Status::Irregular && o.lyapunov.is_some_and(|l| l > CHAOS_THRESHOLD) {
+            // Under phase control λ is the open loop's (the force taken as given): an orbit the
+            // loop holds can be unstable as a forced one (λ > 0, the same for every dt), so
+            // `chaotic` is the forced model's only.
+            if cfg.model == crate::models::Model::Forced
+                && o.status == Status::Irregular
+                && o.lyapunov.is_some_and(|l| l > CHAOS_THRESHOLD)
+            {
                 o.status = Status::Chaotic;
             }
         }

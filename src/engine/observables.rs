@@ -25,8 +25,8 @@ pub enum Status {
     /// subharmonic or period-doubled state, whose one-period observables vary from period to
     /// period (so it is never `ok`).
     Subharmonic,
-    /// With `--lyapunov`: an `irregular` trajectory whose largest Lyapunov exponent exceeds
-    /// [`CHAOS_THRESHOLD`].
+    /// With `--lyapunov`, forced model: an `irregular` trajectory whose largest Lyapunov
+    /// exponent exceeds [`CHAOS_THRESHOLD`].
     Chaotic,
 }
 
@@ -130,10 +130,18 @@ pub fn section_points<F: Real>(t: &Traj<F>, dt: f64) -> Vec<SectionPoint> {
         .collect()
 }
 
+/// How far apart the points of a period p ≥ 2 must be, in units of the repeat tolerance, for p
+/// to count: a decaying transient at an incommensurate frequency (a slowly ringing linear mode)
+/// nearly repeats after some p whose points all lie within the transient's amplitude, and is
+/// not a subharmonic.
+pub const PERIOD_SEPARATION: f64 = 10.0;
+
 /// The period of a sequence of section points: the smallest p ≤ [`MAX_PERIOD`] with
 /// max |s_{n+p} − s_n| ≤ `tol`·(1 + max |s|) over every n (the largest component of (x, v, x2,
 /// v2)), which needs at least 2p points (each point of a cycle compared with its next repeat);
-/// None if no p passes.
+/// a p ≥ 2 also needs consecutive points farther apart than [`PERIOD_SEPARATION`] times that
+/// tolerance somewhere. None if no p passes (within a few tolerances of a period-doubling
+/// point, where the two branches have not yet separated, the period is then not reported).
 pub fn section_period(pts: &[SectionPoint], tol: f64) -> Option<u32> {
     let comp = |a: &SectionPoint| [a.x, a.v, a.x2, a.v2];
     let scale = pts
@@ -141,13 +149,16 @@ pub fn section_period(pts: &[SectionPoint], tol: f64) -> Option<u32> {
         .flat_map(|a| comp(a).map(f64::abs))
         .fold(0.0f64, f64::max);
     let lim = tol * (1.0 + scale);
-    (1..=MAX_PERIOD.min(pts.len() / 2)).find_map(|p| {
-        let repeats = (0..pts.len() - p).all(|n| {
-            let (a, b) = (comp(&pts[n]), comp(&pts[n + p]));
-            (0..4).all(|i| (a[i] - b[i]).abs() <= lim)
-        });
-        repeats.then_some(p as u32)
-    })
+    let mismatch = |p: usize| {
+        (0..pts.len() - p)
+            .map(|n| {
+                let (a, b) = (comp(&pts[n]), comp(&pts[n + p]));
+                (0..4).map(|i| (a[i] - b[i]).abs()).fold(0.0f64, f64::max)
+            })
+            .fold(0.0f64, f64::max)
+    };
+    let p = (1..=MAX_PERIOD.min(pts.len() / 2)).find(|&p| mismatch(p) <= lim)?;
+    (p == 1 || mismatch(1) > PERIOD_SEPARATION * lim).then_some(p as u32)
 }
 
 /// The period test's tolerance in precision `F`: `--settle-tol`, at least [`F32_PERIOD_FLOOR`]

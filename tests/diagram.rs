@@ -1,0 +1,250 @@
+//! `duffsweep diagram` and the section flags from the command line: the files a diagram writes
+//! (PNG, sidecar, counts) and that they agree with each other and with the run's size; a ramp's
+//! two layers; bad input (exit 2, one sentence naming the flag, no file).
+
+mod common;
+
+use common::run_bin as run;
+use std::path::Path;
+
+fn files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn ok(dir: &Path, args: &[&str]) {
+    let o = run(dir, args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
+fn a_diagram_writes_its_image_sidecar_and_counts_which_agree() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    // The double well over the period doubling: 40 values × 2 starts × 32 sections, and λ.
+    ok(
+        p,
+        &[
+            "diagram",
+            "--model",
+            "forced",
+            "--alpha=-1",
+            "--beta",
+            "1",
+            "--q-inv",
+            "0.3",
+            "--omega",
+            "1.2",
+            "--f0",
+            "0.2:0.3:40",
+            "--x0=-1,1",
+            "--t-end",
+            "600",
+            "--sections",
+            "32",
+            "--lyapunov",
+            "--param",
+            "f0",
+            "--bins",
+            "200,120",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "-o",
+            "d.png",
+            "--counts",
+            "d-counts.csv",
+        ],
+    );
+    assert_eq!(files(p), ["d-counts.csv", "d.png", "d.png.json"]);
+    let size = duffsweep::output::plot::png_size(&p.join("d.png")).unwrap();
+    assert!(size.0 > 200 && size.1 > 120 + 120, "{size:?}");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p.join("d.png.json")).unwrap()).unwrap();
+    let layers = meta["layers"].as_array().unwrap();
+    assert_eq!(layers[0]["name"], "all");
+    assert_eq!(layers[0]["points"], 40 * 2 * 32);
+    assert_eq!(layers[0]["outside"], 0);
+    assert_eq!(layers[1]["name"], "lyapunov");
+    assert_eq!(layers[1]["points"], 40 * 2);
+    // The counts file holds every point of every layer.
+    let mut r = csv::Reader::from_path(p.join("d-counts.csv")).unwrap();
+    assert_eq!(r.headers().unwrap(), vec!["layer", "f0", "y", "count"]);
+    let mut sums = std::collections::BTreeMap::<String, u64>::new();
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        *sums.entry(rec[0].to_string()).or_default() += rec[3].parse::<u64>().unwrap();
+        let y: f64 = rec[2].parse().unwrap();
+        let yr = if &rec[0] == "all" {
+            &meta["y_range"]
+        } else {
+            &serde_json::Value::Null
+        };
+        if let Some(lo) = yr[0].as_f64() {
+            assert!(y >= lo && y <= yr[1].as_f64().unwrap(), "{y} outside {yr}");
+        }
+    }
+    assert_eq!(sums["all"], 40 * 2 * 32);
+    assert_eq!(sums["lyapunov"], 40 * 2);
+}
+
+#[test]
+fn a_ramped_diagram_has_an_up_and_a_down_layer() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    ok(
+        p,
+        &[
+            "diagram",
+            "--model",
+            "forced",
+            "--param",
+            "omega_drive",
+            "--omega",
+            "1:2.2:30",
+            "--x0",
+            "0.5",
+            "--ramp",
+            "omega",
+            "--t-end",
+            "300",
+            "--var",
+            "amplitude",
+            "--bins",
+            "100,80",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "-o",
+            "r.png",
+        ],
+    );
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p.join("r.png.json")).unwrap()).unwrap();
+    let names: Vec<&str> = meta["layers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["up", "down"]);
+    for l in meta["layers"].as_array().unwrap() {
+        assert_eq!(l["points"], 30);
+    }
+}
+
+/// The command fails with exit 2, names `flag`, and writes nothing.
+fn rejected(args: &[&str], flag: &str) {
+    let d = tempfile::tempdir().unwrap();
+    let o = run(d.path(), args);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(flag), "{args:?} should name {flag}: {err}");
+    assert_eq!(err.trim().lines().count(), 1, "{args:?}: one line: {err}");
+    assert!(
+        files(d.path()).is_empty(),
+        "{args:?} left {:?}",
+        files(d.path())
+    );
+}
+
+#[test]
+fn bad_diagram_and_section_input_is_refused() {
+    let base = [
+        "diagram",
+        "--model",
+        "forced",
+        "--omega",
+        "1.2",
+        "--f0",
+        "0.2:0.3:4",
+    ];
+    let with = |extra: &[&'static str]| -> Vec<&'static str> {
+        base.iter().copied().chain(extra.iter().copied()).collect()
+    };
+    rejected(&with(&["--param", "f0", "-o", "d.csv"]), "--output");
+    rejected(&with(&["--param", "f0"]), "--output");
+    rejected(&with(&["--param", "q_inv", "-o", "d.png"]), "--param");
+    rejected(&with(&["--param", "nonsense", "-o", "d.png"]), "--param");
+    rejected(&with(&["--param", "phi0", "-o", "d.png"]), "--param");
+    rejected(
+        &with(&["--param", "f0", "--var", "x2", "-o", "d.png"]),
+        "--var",
+    );
+    rejected(
+        &with(&["--param", "f0", "--var", "y", "-o", "d.png"]),
+        "--var",
+    );
+    rejected(
+        &with(&["--param", "f0", "--bins", "10,10", "-o", "d.png"]),
+        "--bins",
+    );
+    rejected(
+        &with(&["--param", "f0", "--y-range", "1:0", "-o", "d.png"]),
+        "--y-range",
+    );
+    rejected(
+        &with(&[
+            "--param",
+            "f0",
+            "--var",
+            "amplitude",
+            "--sections",
+            "8",
+            "-o",
+            "d.png",
+        ]),
+        "--sections",
+    );
+    let sweep = |extra: &[&'static str]| -> Vec<&'static str> {
+        ["sweep", "--model", "forced", "--omega", "1.2"]
+            .iter()
+            .copied()
+            .chain(extra.iter().copied())
+            .collect()
+    };
+    rejected(&sweep(&["--sections", "0", "-o", "s.csv"]), "--sections");
+    rejected(&sweep(&["--sections", "2000", "-o", "s.csv"]), "--sections");
+    rejected(&sweep(&["--sections", "8"]), "--sections");
+    rejected(
+        &sweep(&["--sections-out", "x.csv", "-o", "s.csv"]),
+        "--sections-out",
+    );
+    rejected(
+        &sweep(&["--section-phase", "1", "-o", "s.csv"]),
+        "--section-phase",
+    );
+    rejected(
+        &sweep(&["--t-transient", "10", "-o", "s.csv"]),
+        "--t-transient",
+    );
+    rejected(
+        &sweep(&["--sections", "8", "--t-transient", "2000", "-o", "s.csv"]),
+        "--t-transient",
+    );
+    rejected(
+        &sweep(&["--lyapunov", "--t-transient=-1", "-o", "s.csv"]),
+        "--t-transient",
+    );
+    rejected(&sweep(&["--alpha", "x", "-o", "s.csv"]), "--alpha");
+    rejected(&["analyze", "hb", "--alpha=-1", "-o", "h.csv"], "--alpha");
+    rejected(
+        &[
+            "analyze",
+            "periodic",
+            "--period-multiple",
+            "2",
+            "-o",
+            "p.csv",
+        ],
+        "--period-multiple",
+    );
+}
