@@ -223,8 +223,6 @@ pub const LYAP_EVERY: u32 = 32;
 /// (WGSL has none for f64).
 pub const LYAP_SCALE: f64 = 1152921504606846976.0; // 2^60
 
-/// Most section crossings a trajectory keeps (`--sections K`, K ≤ this).
-pub const MAX_SECTIONS: u32 = 1024;
 /// Floats of one recorded section crossing, in this order: the crossing's fraction s of its
 /// step, then x, v, x2, v2 there. Entry j of trajectory i, field f, is at (f·K + j)·n + i; its
 /// step index is in the section-steps buffer at j·n + i.

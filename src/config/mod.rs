@@ -90,6 +90,9 @@ pub const DT_MAX: f64 = 0.1;
 /// t-measure must cover at least this many periods (of the drive for `forced`, of the linear
 /// natural frequency otherwise).
 pub const MIN_MEASURE_PERIODS: f64 = 4.0;
+/// Most section crossings a trajectory keeps (`--sections K`, K ≤ this): its ring is K·24
+/// bytes in f32, at most 24 KiB.
+pub const MAX_SECTIONS: u32 = 1024;
 /// Largest ensemble of one run.
 pub const MAX_TRAJECTORIES: usize = 1 << 31;
 
@@ -583,7 +586,7 @@ fn sections_of(
         return Ok(None);
     };
     let k = flags::given_number("--sections", Some(kg), 0.0)?;
-    let max = crate::layout::MAX_SECTIONS;
+    let max = MAX_SECTIONS;
     if !(k >= 1.0 && k <= max as f64 && k.fract() == 0.0) {
         return Err(Error::invalid(
             "--sections",
