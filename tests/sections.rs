@@ -297,3 +297,67 @@ fn the_gpu_records_the_sections_of_the_cpu_twin() {
         }
     }
 }
+
+#[test]
+fn a_chaotic_case_has_the_same_section_distribution_on_the_gpu() {
+    // Chaos (the double well at f0 = 0.45) cannot agree point by point between two float
+    // implementations; its invariant measure can. The statistic: the largest distance between
+    // the empirical distributions of x at the section (Kolmogorov–Smirnov), 32 starts × 256
+    // sections each. The points of one start are correlated, so the bound is looser than the
+    // independent-sample 0.1 % level (0.043 for these sizes): 0.08.
+    let Some(mut gpu) = common::gpu_or_skip("chaotic sections on the gpu") else {
+        return;
+    };
+    let mut cfg = common::config(
+        Model::Forced,
+        &[
+            (Input::Alpha, "-1"),
+            (Input::Beta, "1"),
+            (Input::QInv, "0.3"),
+            (Input::F0, "0.45"),
+            (Input::OmegaDrive, "1.2"),
+            (Input::X0, "-1:1:32"),
+        ],
+        0.01,
+        1800.0,
+        50.0,
+    );
+    cfg.sections = Some(Sections {
+        k: 256,
+        phase: 0.0,
+        t_transient: 400.0,
+    });
+    let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let xs = |st: &[duffsweep::kernels::ensemble::Traj<f32>]| -> Vec<f64> {
+        st.iter()
+            .flat_map(|t| section_points(t, cfg.dt).into_iter().map(|p| p.x))
+            .collect()
+    };
+    let (mut a, mut b) = (
+        xs(&gpu.run(&cfg, &inputs).unwrap()),
+        xs(&cpu::run_chunk_states::<f32>(&cfg, &inputs)),
+    );
+    assert_eq!((a.len(), b.len()), (32 * 256, 32 * 256));
+    // On lavapipe the forced kernel's arithmetic is the twin's to the bit (no contraction into
+    // FMA, no transcendental on its path), so the points agree and the distance is 0; on a GPU
+    // that contracts, chaos parts them within a few hundred periods and the distributions are
+    // what is compared.
+    let apart = a
+        .iter()
+        .zip(&b)
+        .filter(|(p, q)| (*p - *q).abs() > 0.1)
+        .count();
+    a.sort_by(f64::total_cmp);
+    b.sort_by(f64::total_cmp);
+    let cdf = |v: &[f64], x: f64| v.partition_point(|&y| y <= x) as f64 / v.len() as f64;
+    let ks = a
+        .iter()
+        .chain(&b)
+        .map(|&x| (cdf(&a, x) - cdf(&b, x)).abs())
+        .fold(0.0f64, f64::max);
+    assert!(ks < 0.08, "Kolmogorov–Smirnov distance {ks}");
+    eprintln!(
+        "chaotic sections, GPU against CPU f32: {apart} of {} points apart, KS distance {ks:.4}",
+        a.len()
+    );
+}
