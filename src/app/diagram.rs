@@ -7,7 +7,7 @@
 
 use crate::app::cli::DiagramArgs;
 use crate::config::{Given, SweepConfig};
-use crate::engine::backend;
+use crate::engine::backend::{self, Engine};
 use crate::engine::grid::Inputs;
 use crate::engine::observables::{Observables, SectionPoint, Status};
 use crate::engine::sweep::run_sweep;
@@ -312,31 +312,47 @@ fn auto_range(pts: &[(f64, f64)]) -> (f64, f64) {
     }
 }
 
-/// `duffsweep diagram`.
-pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
-    let t0 = Instant::now();
+/// A layer's name, histogram and colour.
+type Named = (String, Histogram, (u8, u8, u8));
+
+/// A validated `duffsweep diagram` command line.
+struct Request {
+    png: PathBuf,
+    var: Var,
+    param: Input,
+    bins: (usize, usize),
+    y_given: Option<(f64, f64)>,
+    cfg: SweepConfig,
+    /// The parameter's range (the x box).
+    x: (f64, f64),
+}
+
+/// Checks the flags, every problem bad input naming its flag.
+fn request(a: &DiagramArgs) -> Result<Request> {
     let png =
         a.sweep.output.clone().ok_or_else(|| {
             Error::flag_only("--output", "is needed: the PNG to write (-o FILE.png)")
         })?;
     if png.extension().and_then(|e| e.to_str()) != Some("png") {
-        return Err(Error::invalid("--output", png.display(), "must name a .png file").into());
+        return Err(Error::invalid(
+            "--output",
+            png.display(),
+            "must name a .png file",
+        ));
     }
     if let Some(m) = &a.sweep.meta {
         return Err(Error::invalid(
             "--meta",
             m.display(),
             "diagram writes its sidecar next to the PNG (FILE.png.json); leave it out",
-        )
-        .into());
+        ));
     }
     if let Some(s) = &a.sweep.sections_out {
         return Err(Error::invalid(
             "--sections-out",
             s.display(),
             "diagram keeps no section file (use sweep --sections for one); leave it out",
-        )
-        .into());
+        ));
     }
     let var = Var::parse(a.var.as_deref().unwrap_or("x"))?;
     let param = param_input(&a.param)?;
@@ -361,8 +377,7 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
                         "is for section points; --var {} takes one point per row",
                         var.name()
                     ),
-                )
-                .into());
+                ));
             }
         }
     }
@@ -376,19 +391,16 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
                 cfg.model.name(),
                 param.column()
             ),
-        )
-        .into());
+        ));
     }
     if matches!(var, Var::X2 | Var::V2) && cfg.model != Model::Coupled {
         return Err(Error::invalid(
             "--var",
             var.name(),
             "x2 and v2 exist in the coupled model only",
-        )
-        .into());
+        ));
     }
-    let vals = param_values(&cfg, param);
-    let (lo, hi) = vals
+    let (lo, hi) = param_values(&cfg, param)
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
             (a.min(v), b.max(v))
@@ -402,13 +414,116 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
                 param.column(),
                 param.flag()
             ),
-        )
-        .into());
+        ));
     }
-    let counts_path = a.counts.clone();
-    let meta_path = sidecar_path(&png);
-    let mut outs: Vec<(&str, &Path)> = vec![("--output", &png), ("sidecar", &meta_path)];
-    if let Some(c) = &counts_path {
+    Ok(Request {
+        png,
+        var,
+        param,
+        bins,
+        y_given,
+        cfg,
+        x: (lo, hi),
+    })
+}
+
+/// Runs the sweep (once, or a ramp's two directions) into the main layers and, with
+/// `--lyapunov`, the Lyapunov panel's layers, each panel's layers in one box.
+fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named>)> {
+    let cfg = &r.cfg;
+    let passes: Vec<(&str, SweepConfig, (u8, u8, u8))> = match cfg.ramp {
+        None => vec![("all", cfg.clone(), (10, 30, 110))],
+        Some(ramp) => {
+            let mut up = cfg.clone();
+            let mut down = cfg.clone();
+            up.ramp = Some(crate::config::Ramp {
+                down: false,
+                ..ramp
+            });
+            down.ramp = Some(crate::config::Ramp { down: true, ..ramp });
+            vec![("up", up, (20, 60, 200)), ("down", down, (200, 30, 30))]
+        }
+    };
+    // A ramp's two layers share one box: not cut to their occupied rows.
+    let cut = |h: Histogram, fixed: bool| {
+        if fixed || cfg.ramp.is_some() {
+            h
+        } else {
+            h.crop_rows(CROP_PAD)
+        }
+    };
+    let (mut main, mut lower): (Vec<Named>, Vec<Named>) = (Vec::new(), Vec::new());
+    let (mut y_shared, mut lyap_shared) = (r.y_given, None);
+    for (name, c, colour) in passes {
+        let mut acc = Accumulator {
+            var: r.var,
+            param: r.param as usize,
+            bins: r.bins,
+            x: r.x,
+            y: y_shared,
+            y_fixed: r.y_given.is_some(),
+            hist: None,
+            lyap: cfg.lyapunov.is_some(),
+            lyap_y: lyap_shared,
+            lyap_hist: None,
+        };
+        run_sweep(&c, engine, |inputs, obs, sec| {
+            acc.chunk(inputs, obs, sec);
+            Ok(())
+        })?;
+        let h = acc
+            .hist
+            .unwrap_or_else(|| Histogram::new(r.bins.0, r.bins.1, r.x, (-1.0, 1.0)));
+        let h = cut(h, r.y_given.is_some());
+        // A later pass (a ramp's way down) starts from this one's final ranges.
+        y_shared = Some(h.y);
+        lyap_shared = acc.lyap_hist.as_ref().map(|l| l.y);
+        main.push((name.to_string(), h, colour));
+        if let Some(lh) = acc.lyap_hist {
+            let lname = if name == "all" {
+                "lyapunov".to_string()
+            } else {
+                format!("lyapunov-{name}")
+            };
+            lower.push((lname, cut(lh, false), colour));
+        }
+    }
+    one_box(&mut main);
+    one_box(&mut lower);
+    Ok((main, lower))
+}
+
+/// A ramp's layers in one box: the earlier passes' on the last one's range (which holds them).
+fn one_box(layers: &mut [Named]) {
+    if let Some(y) = layers.last().map(|l| l.1.y) {
+        for (_, h, _) in layers.iter_mut() {
+            if h.y != y {
+                *h = h.rebin_rows(y);
+            }
+        }
+    }
+}
+
+/// The drawing's view of named layers.
+fn layers_of(named: &[Named]) -> Vec<Layer<'_>> {
+    named
+        .iter()
+        .map(|(n, h, c)| Layer {
+            hist: h,
+            color: *c,
+            name: n,
+        })
+        .collect()
+}
+
+/// `duffsweep diagram`.
+pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let r = request(a)?;
+    let (cfg, var, param, bins) = (&r.cfg, r.var, r.param, r.bins);
+    let meta_path = sidecar_path(&r.png);
+    let mut outs: Vec<(&str, &Path)> = vec![("--output", &r.png), ("sidecar", &meta_path)];
+    if let Some(c) = &a.counts {
         outs.push(("--counts", c));
     }
     let mut ins: Vec<(&str, &Path)> = Vec::new();
@@ -416,7 +531,7 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         ins.push(("--points", &p.file));
     }
     check_outputs(&outs, &ins)?;
-    let (mut engine, dev) = backend::select(&cfg)?;
+    let (mut engine, dev) = backend::select(cfg)?;
     if !cfg.quiet {
         crate::note!(
             "duffsweep diagram: {} trajectories × {} steps on {} ({}): {}",
@@ -427,98 +542,19 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
             dev.reason
         );
     }
-    // One pass, or a ramp's two directions.
-    let passes: Vec<(&str, SweepConfig, (u8, u8, u8))> = match cfg.ramp {
-        None => vec![("all", cfg.clone(), (10, 30, 110))],
-        Some(r) => {
-            let mut up = cfg.clone();
-            let mut down = cfg.clone();
-            up.ramp = Some(crate::config::Ramp { down: false, ..r });
-            down.ramp = Some(crate::config::Ramp { down: true, ..r });
-            vec![("up", up, (20, 60, 200)), ("down", down, (200, 30, 30))]
-        }
-    };
-    let mut hists: Vec<(&str, Histogram, (u8, u8, u8))> = Vec::new();
-    let mut lyap_hists: Vec<(String, Histogram, (u8, u8, u8))> = Vec::new();
-    let (mut y_shared, mut lyap_shared) = (y_given, None);
-    for (name, c, colour) in passes {
-        let mut acc = Accumulator {
-            var,
-            param: param as usize,
-            bins,
-            x: (lo, hi),
-            y: y_shared,
-            y_fixed: y_given.is_some(),
-            hist: None,
-            lyap: cfg.lyapunov.is_some(),
-            lyap_y: lyap_shared,
-            lyap_hist: None,
-        };
-        run_sweep(&c, &mut engine, |inputs, obs, sec| {
-            acc.chunk(inputs, obs, sec);
-            Ok(())
-        })?;
-        let h = acc
-            .hist
-            .unwrap_or_else(|| Histogram::new(bins.0, bins.1, (lo, hi), (-1.0, 1.0)));
-        let h = if y_given.is_some() || cfg.ramp.is_some() {
-            // A ramp's two layers share one box: not cut.
-            h
-        } else {
-            h.crop_rows(CROP_PAD)
-        };
-        // A later pass (a ramp's way down) starts from this one's final ranges.
-        y_shared = Some(h.y);
-        lyap_shared = acc.lyap_hist.as_ref().map(|l| l.y);
-        hists.push((name, h, colour));
-        if let Some(lh) = acc.lyap_hist.map(|l| {
-            if cfg.ramp.is_some() {
-                l
-            } else {
-                l.crop_rows(CROP_PAD)
-            }
-        }) {
-            let lname = if name == "all" {
-                "lyapunov".to_string()
-            } else {
-                format!("lyapunov-{name}")
-            };
-            lyap_hists.push((lname, lh, colour));
+    let (main, lower) = accumulate(&r, &mut engine)?;
+    for (n, h, _) in &main {
+        if h.outside > 0 && !cfg.quiet {
+            crate::note!(
+                "duffsweep diagram: {} of {} points ({n}) fell outside the y range [{}, {}] \
+                 or were not finite",
+                h.outside,
+                h.total,
+                h.y.0,
+                h.y.1,
+            );
         }
     }
-    // A ramp's layers in one box: the first pass's on the last one's range (which holds it).
-    if let Some((_, last, _)) = hists.last() {
-        let y = last.y;
-        for (_, h, _) in hists.iter_mut() {
-            if h.y != y {
-                *h = h.rebin_rows(y);
-            }
-        }
-    }
-    if let Some((_, last, _)) = lyap_hists.last() {
-        let y = last.y;
-        for (_, h, _) in lyap_hists.iter_mut() {
-            if h.y != y {
-                *h = h.rebin_rows(y);
-            }
-        }
-    }
-    let layers: Vec<Layer> = hists
-        .iter()
-        .map(|(n, h, c)| Layer {
-            hist: h,
-            color: *c,
-            name: n,
-        })
-        .collect();
-    let lyap_layers: Vec<Layer> = lyap_hists
-        .iter()
-        .map(|(n, h, c)| Layer {
-            hist: h,
-            color: *c,
-            name: n,
-        })
-        .collect();
     let psi = cfg.sections.map_or(0.0, |s| s.phase);
     let plot = DensityPlot {
         title: format!(
@@ -531,59 +567,42 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
             },
             symbol(param)
         ),
-        params: params_line(&cfg, param),
+        params: params_line(cfg, param),
         x_label: symbol(param).to_string(),
         main: DensityPanel {
             y_label: var.label(psi),
-            layers,
+            layers: layers_of(&main),
         },
-        lower: (!lyap_layers.is_empty()).then(|| DensityPanel {
+        lower: (!lower.is_empty()).then(|| DensityPanel {
             y_label: "λ (largest Lyapunov exponent)".into(),
-            layers: lyap_layers,
+            layers: layers_of(&lower),
         }),
         size: (bins.0 as u32, bins.1 as u32),
         lower_height: LYAP_ROWS as u32,
     };
-    for (n, h, _) in &hists {
-        if h.outside > 0 && !cfg.quiet {
-            crate::note!(
-                "duffsweep diagram: {} of {} points ({n}) fell outside the y range [{}, {}] \
-                 or were not finite",
-                h.outside,
-                h.total,
-                h.y.0,
-                h.y.1,
-            );
-        }
-    }
-    render_density(&plot, &png)?;
-    if let Some(cp) = &counts_path {
-        let all: Vec<Layer> = plot
-            .main
-            .layers
-            .iter()
-            .chain(plot.lower.iter().flat_map(|l| l.layers.iter()))
-            .copied()
+    render_density(&plot, &r.png)?;
+    if let Some(cp) = &a.counts {
+        let all: Vec<Layer> = layers_of(&main)
+            .into_iter()
+            .chain(layers_of(&lower))
             .collect();
         write_counts(&all, param.column(), cp)?;
     }
-    let first = &hists[0].1;
     let meta = DiagramMeta {
         program: "duffsweep",
         version: env!("CARGO_PKG_VERSION"),
         command: std::env::args().collect(),
-        config: &cfg,
+        config: cfg,
         param: param.column(),
         var,
         bins,
-        x_range: first.x,
-        y_range: first.y,
-        layers: hists
+        x_range: main[0].1.x,
+        y_range: main[0].1.y,
+        layers: main
             .iter()
-            .map(|(n, h, c)| (n.to_string(), h, c))
-            .chain(lyap_hists.iter().map(|(n, h, c)| (n.clone(), h, c)))
+            .chain(&lower)
             .map(|(n, h, _)| LayerMeta {
-                name: n,
+                name: n.clone(),
                 points: h.total,
                 outside: h.outside,
                 max_count: h.counts.iter().copied().max().unwrap_or(0),
@@ -591,7 +610,7 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
             .collect(),
         device: &dev,
         wall_time_s: t0.elapsed().as_secs_f64(),
-        counts_file: counts_path.clone(),
+        counts_file: a.counts.clone(),
     };
     write_json(&meta_path, &meta)?;
     Ok(())
