@@ -108,6 +108,26 @@ fn params(p: &ParamArgs, model: Model) -> Result<(f64, f64, f64)> {
     Ok((f0, q_inv, beta))
 }
 
+/// `--period-multiple M` (default 1), which only `analyze periodic --model forced` takes.
+fn period_multiple(given: &Option<String>, allowed: bool) -> Result<usize> {
+    let m = scalar("--period-multiple", given, 1.0)?;
+    if !((1.0..=32.0).contains(&m) && m.fract() == 0.0) {
+        return Err(Error::invalid(
+            "--period-multiple",
+            m,
+            "must be a whole number in [1, 32]",
+        ));
+    }
+    if m > 1.0 && !allowed {
+        return Err(Error::invalid(
+            "--period-multiple",
+            m,
+            "seeks period-m orbits of the forced model with analyze periodic (phase control has no drive period to multiply)",
+        ));
+    }
+    Ok(m as usize)
+}
+
 /// `--alpha` of an analysis that takes it (default 1).
 fn alpha_of(p: &ParamArgs) -> Result<f64> {
     let alpha = scalar("--alpha", &p.alpha, 1.0)?;
@@ -230,22 +250,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             "seeds the exact orbits: use it with analyze periodic",
         ));
     }
-    let multiple = scalar("--period-multiple", &a.period_multiple, 1.0)?;
-    if !((1.0..=32.0).contains(&multiple) && multiple.fract() == 0.0) {
-        return Err(Error::invalid(
-            "--period-multiple",
-            multiple,
-            "must be a whole number in [1, 32]",
-        ));
-    }
-    let multiple = multiple as usize;
-    if multiple > 1 && !(exact && forced) {
-        return Err(Error::invalid(
-            "--period-multiple",
-            multiple,
-            "seeks period-m orbits of the forced model with analyze periodic (phase control has no drive period to multiply)",
-        ));
-    }
+    let multiple = period_multiple(&a.period_multiple, exact && forced)?;
     let (header, rows, mut folds) = if !exact {
         alpha_one(&a.params, "analyze hb")?;
         let out = if forced {

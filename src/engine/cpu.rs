@@ -19,7 +19,7 @@ use crate::config::SweepConfig;
 use crate::engine::grid::{traj_params, Inputs};
 use crate::engine::observables::{observe, Observables};
 use crate::kernels::ensemble::{
-    lyap_due, lyap_renorm, record_section, run_steps, sample_clock, section_crosses, Traj,
+    lyap_due, lyap_renorm, record_section, run_steps, sample_clock, section_crosses, Sim, Traj,
 };
 use crate::kernels::phase_fit::{slot_step, SlotAcc, TWO_PI};
 use crate::kernels::real::{Lanes, Real, Width};
@@ -230,19 +230,15 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     let one = F::from_f64(1.0);
     let bound = sim.diverge_bound;
     let tangent = sim.lyap != 0;
-    let (mut dx, mut dv, mut dx2, mut dv2) =
-        (hot(|t| t.tx), hot(|t| t.tv), hot(|t| t.tx2), hot(|t| t.tv2));
+    let mut d = Mech {
+        x: Lanes(hot(|t| t.tx)),
+        v: Lanes(hot(|t| t.tv)),
+        x2: Lanes(hot(|t| t.tx2)),
+        v2: Lanes(hot(|t| t.tv2)),
+    };
     for step in 0..sim.total_steps {
         if tangent && lyap_due(&sim, step) {
-            // The renormalisation of `advance`, lane by lane.
-            for l in 0..L {
-                if alive[l] {
-                    let t = &mut trajs[l];
-                    (t.tx, t.tv, t.tx2, t.tv2) = (dx[l], dv[l], dx2[l], dv2[l]);
-                    lyap_renorm(t, &sim, step);
-                    (dx[l], dv[l], dx2[l], dv2[l]) = (t.tx, t.tv, t.tx2, t.tv2);
-                }
-            }
+            renorm_lanes(&mut trajs, &mut d, &alive, &sim, step);
         }
         let m0 = Mech {
             x: Lanes(x),
@@ -262,26 +258,20 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             Lanes(rs),
         );
         let d1 = if tangent {
-            let d0 = Mech {
-                x: Lanes(dx),
-                v: Lanes(dv),
-                x2: Lanes(dx2),
-                v2: Lanes(dv2),
-            };
             step_tangent(
                 &pl,
                 coupled,
                 rk4,
                 dtl,
                 m0,
-                d0,
+                d,
                 Lanes(cd),
                 Lanes(sd),
                 Lanes(rc),
                 Lanes(rs),
             )
         } else {
-            m0
+            d
         };
         let (cd_old, sd_old, u_old) = (cd, sd, u);
         let (rc_old, rs_old) = (rc, rs);
@@ -299,7 +289,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         if tangent {
             for l in 0..L {
                 if ok[l] {
-                    (dx[l], dv[l], dx2[l], dv2[l]) = (d1.x.0[l], d1.v.0[l], d1.x2.0[l], d1.v2.0[l]);
+                    set_lane_mech(&mut d, l, lane_mech(&d1, l));
                 }
             }
         }
@@ -385,10 +375,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         }
         if hit.iter().fold(false, |a, &h| a | h) {
             // A lane whose force phase passed the section records it (scalar, as `advance`).
-            for l in 0..L {
-                if !hit[l] {
-                    continue;
-                }
+            for l in (0..L).filter(|&l| hit[l]) {
                 let t = &mut trajs[l];
                 let (l0, l1) = (lane_mech(&m0, l), lane_mech(&m_now, l));
                 (t.cd, t.sd) = (cd[l], sd[l]);
@@ -400,7 +387,8 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     }
     for (l, t) in trajs.iter_mut().enumerate() {
         (t.x, t.v, t.x2, t.v2) = (x[l], v[l], x2[l], v2[l]);
-        (t.tx, t.tv, t.tx2, t.tv2) = (dx[l], dv[l], dx2[l], dv2[l]);
+        let dl = lane_mech(&d, l);
+        (t.tx, t.tv, t.tx2, t.tv2) = (dl.x, dl.v, dl.x2, dl.v2);
         (t.cd, t.sd, t.rc, t.rs) = (cd[l], sd[l], rc[l], rs[l]);
         (t.u, t.omega_hat, t.peak, t.nloc) = (u[l], w[l], peak[l], nloc[l]);
         set_lane(t, &acc, l);
@@ -422,6 +410,40 @@ fn lane_mech<F: Real, const L: usize>(m: &Mech<Lanes<F, L>>, l: usize) -> Mech<F
         v: m.v.0[l],
         x2: m.x2.0[l],
         v2: m.v2.0[l],
+    }
+}
+
+/// Sets lane `l` of a lanes state.
+#[inline(always)]
+fn set_lane_mech<F: Real, const L: usize>(m: &mut Mech<Lanes<F, L>>, l: usize, v: Mech<F>) {
+    (m.x.0[l], m.v.0[l], m.x2.0[l], m.v2.0[l]) = (v.x, v.v, v.x2, v.v2);
+}
+
+/// The tangent's renormalisation of `advance` (`ensemble::lyap_renorm`), lane by lane on the
+/// running lanes, through their `Traj`s (which keep the accumulated growth).
+#[inline(always)]
+fn renorm_lanes<F: Real, const L: usize>(
+    trajs: &mut [Traj<F>],
+    d: &mut Mech<Lanes<F, L>>,
+    alive: &[bool; L],
+    sim: &Sim<F>,
+    step: u32,
+) {
+    for l in (0..L).filter(|&l| alive[l]) {
+        let t = &mut trajs[l];
+        let dl = lane_mech(d, l);
+        (t.tx, t.tv, t.tx2, t.tv2) = (dl.x, dl.v, dl.x2, dl.v2);
+        lyap_renorm(t, sim, step);
+        set_lane_mech(
+            d,
+            l,
+            Mech {
+                x: t.tx,
+                v: t.tv,
+                x2: t.tx2,
+                v2: t.tv2,
+            },
+        );
     }
 }
 
