@@ -288,7 +288,7 @@ fn section_crosses(sim: Sim, cd0: real, sd0: real, cd1: real, sd1: real) -> bool
     let s0 = sd0 * sim.sec_c - cd0 * sim.sec_s;
     let s1 = sd1 * sim.sec_c - cd1 * sim.sec_s;
     let c1 = cd1 * sim.sec_c + sd1 * sim.sec_s;
-    return s0 < 0.0 && !(s1 < 0.0) && c1 > 0.0;
+    return (s0 < 0.0) & !(s1 < 0.0) & (c1 > 0.0);
 }
 
 // The crossing's fraction of the step and the Hermite-interpolated state there, into ring
