@@ -32,22 +32,7 @@ fn bad(dir: &Path, args: &[&str], needle: &str, outputs: &[&str]) {
     }
 }
 
-/// A CSV as a header index and rows of cells.
-fn table(text: &str) -> (HashMap<String, usize>, Vec<Vec<String>>) {
-    let mut r = csv::Reader::from_reader(text.as_bytes());
-    let h = r
-        .headers()
-        .unwrap()
-        .iter()
-        .enumerate()
-        .map(|(i, c)| (c.to_string(), i))
-        .collect();
-    let rows = r
-        .records()
-        .map(|x| x.unwrap().iter().map(String::from).collect())
-        .collect();
-    (h, rows)
-}
+use common::csv_table as table;
 
 fn f(row: &[String], h: &HashMap<String, usize>, c: &str) -> f64 {
     row[h[c]].parse().unwrap_or(f64::NAN)

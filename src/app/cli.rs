@@ -482,6 +482,13 @@ pub struct SweepArgs {
     /// The number of shards, with --shard-from-env outside Slurm.
     #[arg(long, requires = "shard_from_env")]
     pub shard_count: Option<usize>,
+    /// Draw N starts from the box the initial-condition ranges span (e.g. --x0 -8,8 --v0
+    /// -16,16): uniform (independent) or sobol (low-discrepancy, digitally shifted by the seed).
+    #[arg(long, value_name = "uniform:N|sobol:N")]
+    pub sample: Option<String>,
+    /// The seed of --sample (a whole number) [default: 0].
+    #[arg(long)]
+    pub seed: Option<String>,
 }
 
 /// `--shard-from-env`: "I/N" from the job scheduler's variables, or a text naming what is
@@ -565,6 +572,8 @@ impl SweepArgs {
             t_transient: r(&self.t_transient),
             sections_out: self.sections_out.clone(),
             lyapunov: self.lyapunov,
+            sample: self.sample.clone(),
+            seed: self.seed.clone(),
             shard: if self.shard_from_env {
                 Some(shard_from_env(self.shard_count))
             } else {

@@ -41,6 +41,14 @@ impl SweepBuilder {
         }
     }
 
+    /// `--sample KIND:N --seed S` (KIND uniform or sobol) over the box the initial conditions'
+    /// values span.
+    pub fn sample(mut self, spec: &str, seed: u64) -> SweepBuilder {
+        self.inp.sample = Some(spec.to_string());
+        self.inp.seed = Some(seed.to_string());
+        self
+    }
+
     /// The values of one input (a factor of the Cartesian product), in order.
     pub fn values(mut self, input: Input, values: impl Into<Vec<f64>>) -> SweepBuilder {
         let g = Some(Given::Values(values.into()));

@@ -8,9 +8,11 @@ pub mod range;
 
 pub mod builder;
 pub mod flags;
+pub mod sample;
 
 pub use builder::SweepBuilder;
 pub use range::Given;
+pub use sample::Sample;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -130,10 +132,13 @@ pub struct SweepInputs {
     pub t_transient: Option<Given>,
     /// `--lyapunov`.
     pub lyapunov: bool,
+    /// `--sample KIND:N` and `--seed S`.
+    pub sample: Option<String>,
+    pub seed: Option<String>,
 }
 
 /// The keys a config file may hold: `sweep`'s long flags (without `--`; `_` may stand for `-`).
-pub const CONFIG_KEYS: [&str; 34] = [
+pub const CONFIG_KEYS: [&str; 36] = [
     "model",
     "phi0",
     "omega",
@@ -168,6 +173,8 @@ pub const CONFIG_KEYS: [&str; 34] = [
     "t-transient",
     "sections-out",
     "lyapunov",
+    "sample",
+    "seed",
 ];
 
 /// A TOML value as the command line would have written it: a string as is, a number in its
@@ -305,6 +312,16 @@ impl SweepInputs {
                 "ramp" => {
                     if out.ramp.is_none() {
                         out.ramp = Some(toml_text(raw, v, &bad)?);
+                    }
+                }
+                "sample" => {
+                    if out.sample.is_none() {
+                        out.sample = Some(toml_text(raw, v, &bad)?);
+                    }
+                }
+                "seed" => {
+                    if out.seed.is_none() {
+                        out.seed = Some(toml_text(raw, v, &bad)?);
                     }
                 }
                 "beta-tilde" => out.beta_tilde = text(&out.beta_tilde)?,
@@ -542,6 +559,9 @@ pub struct SweepConfig {
     /// `--lyapunov`: the time from which the tangent's growth is accumulated (the transient's
     /// end), if on.
     pub lyapunov: Option<f64>,
+    /// `--sample`, if given: its `n` starts are the fastest factor of the rows, and `values`
+    /// holds a single placeholder (the box's lower end) for each of its box's inputs.
+    pub sample: Option<Sample>,
     #[serde(skip)]
     pub quiet: bool,
 }
@@ -806,6 +826,23 @@ fn read_points(
     })
 }
 
+/// `--sample` and `--seed`.
+fn sample_of(
+    inp: &SweepInputs,
+    model: Model,
+    values: &mut [(String, Vec<f64>)],
+) -> Result<Option<Sample>> {
+    match (&inp.sample, &inp.seed) {
+        (None, None) => Ok(None),
+        (None, Some(s)) => Err(Error::invalid(
+            "--seed",
+            s,
+            "seeds --sample; give --sample uniform:N or sobol:N",
+        )),
+        (Some(t), seed) => Sample::parse(t, seed.as_deref(), model, values).map(Some),
+    }
+}
+
 /// The times and the settling tolerance, (dt, t-end, t-measure, settle-tol), checked.
 fn times(
     inp: &SweepInputs,
@@ -975,9 +1012,11 @@ impl SweepConfig {
         check_counts(inp, model)?;
         let mut values = input_values(inp, model)?;
         let points = read_points(inp, model, &mut values)?;
+        let sample = sample_of(inp, model, &mut values)?;
         let (dt, t_end, t_measure, settle_tol) = times(inp, model, &values, points.as_ref())?;
         let n: f64 = values.iter().map(|(_, v)| v.len() as f64).product::<f64>()
-            * points.as_ref().map_or(1.0, |p| p.rows.len() as f64);
+            * points.as_ref().map_or(1.0, |p| p.rows.len() as f64)
+            * sample.as_ref().map_or(1.0, |s| s.n as f64);
         too_many(n)?;
         let ramp = ramp_of(inp, model, points.as_ref())?;
         let shard = shard_of(inp, ramp.as_ref(), n as usize)?;
@@ -1004,6 +1043,7 @@ impl SweepConfig {
             sections,
             sections_out: inp.sections_out.clone(),
             lyapunov,
+            sample,
             quiet: inp.quiet,
         })
     }
@@ -1021,6 +1061,7 @@ impl SweepConfig {
     pub fn n_trajectories(&self) -> usize {
         self.values.iter().map(|(_, v)| v.len()).product::<usize>()
             * self.points.as_ref().map_or(1, |p| p.rows.len())
+            * self.sample.as_ref().map_or(1, |s| s.n)
     }
 
     /// Total number of steps (t-end / dt, rounded).

@@ -1,6 +1,7 @@
 //! The ensemble layout: the Cartesian product of the swept inputs, one trajectory per
 //! combination, in row-major order of the CSV columns (`phi0` varies slowest, `v2_0` fastest);
-//! with `--points`, the file's rows (in file order) vary slower still.
+//! with `--points`, the file's rows (in file order) vary slower still; with `--sample`, the
+//! sample's starts (`config::sample`) vary faster than every input.
 
 use crate::config::SweepConfig;
 use crate::kernels::real::Real;
@@ -23,6 +24,12 @@ pub fn inputs_at(cfg: &SweepConfig, index: usize) -> Inputs {
     let mut out = [0.0; N_INPUTS + 1];
     out[ORBIT_OMEGA] = f64::NAN;
     let mut rem = index;
+    // `--sample`: the start's index in the sample varies fastest.
+    let drawn = cfg.sample.as_ref().map(|s| {
+        let j = rem % s.n;
+        rem /= s.n;
+        (s, j)
+    });
     for k in (0..N_INPUTS).rev() {
         let vals = &cfg.values[k].1;
         out[k] = vals[rem % vals.len()];
@@ -35,6 +42,11 @@ pub fn inputs_at(cfg: &SweepConfig, index: usize) -> Inputs {
         }
         if let Some(w) = &p.orbit_omega {
             out[ORBIT_OMEGA] = w[rem];
+        }
+    }
+    if let Some((s, j)) = drawn {
+        for (d, b) in s.dims.iter().enumerate() {
+            out[b.input as usize] = s.value(j, d);
         }
     }
     out

@@ -69,7 +69,11 @@ fn run_ramp(
         (0..nr).collect()
     };
     // Row index = outer · (nr · inner) + j · inner + inner index, j the ramp value's index.
-    let inner: usize = cfg.values[r + 1..].iter().map(|(_, v)| v.len()).product();
+    let inner: usize = cfg.values[r + 1..]
+        .iter()
+        .map(|(_, v)| v.len())
+        .product::<usize>()
+        * cfg.sample.as_ref().map_or(1, |s| s.n);
     let n = cfg.n_trajectories();
     let lanes = n / nr;
     let chunk = engine.chunk_len(cfg).min(lanes).max(1);

@@ -151,3 +151,20 @@ pub fn run_bin(dir: &Path, args: &[&str]) -> Output {
         .output()
         .expect("binary runs")
 }
+
+/// A CSV text as a header index (column name → position) and rows of cells.
+pub fn csv_table(text: &str) -> (std::collections::HashMap<String, usize>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_reader(text.as_bytes());
+    let h = r
+        .headers()
+        .unwrap()
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (c.to_string(), i))
+        .collect();
+    let rows = r
+        .records()
+        .map(|x| x.unwrap().iter().map(String::from).collect())
+        .collect();
+    (h, rows)
+}
