@@ -10,15 +10,7 @@ use std::path::Path;
 mod common;
 use common::run_bin as run;
 
-fn ok(dir: &Path, args: &[&str]) -> String {
-    let o = run(dir, args);
-    assert!(
-        o.status.success(),
-        "{args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
-}
+use common::run_ok as ok;
 
 /// Bad input: exit code 2, one line on stderr containing `needle`, none of `outputs` written.
 fn bad(dir: &Path, args: &[&str], needle: &str, outputs: &[&str]) {

@@ -9,15 +9,9 @@ use std::collections::HashMap;
 use std::path::Path;
 
 mod common;
-use common::run_bin as run;
 
 fn ok(dir: &Path, args: &[&str]) {
-    let o = run(dir, args);
-    assert!(
-        o.status.success(),
-        "{args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    common::run_ok(dir, args);
 }
 
 /// A CSV file as a header index and rows of cells.

@@ -8,11 +8,14 @@
 //! - [`gap`]: the internal-resonance gap, eq. (gap), and ν from a measured gap;
 //! - [`periodic`]: exact periodic orbits by shooting and continuation;
 //! - [`attractors`]: a sweep's settled states clustered into attractors, with their basins;
+//! - [`basin_entropy`]: basin entropy, boundary basin entropy and the uncertainty exponent of a
+//!   label map;
 //! - [`continuation`], [`family`], [`ode`]: the machinery they share (dual numbers are
 //!   `kernels::dual`, a float type of the twins).
 
 pub mod attractors;
 pub mod backbone;
+pub mod basin_entropy;
 pub mod continuation;
 pub mod family;
 pub mod gap;

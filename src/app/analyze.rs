@@ -22,6 +22,7 @@ pub fn run(cmd: &AnalyzeCommand) -> anyhow::Result<()> {
         AnalyzeCommand::Backbone(a) => backbone_cmd(a)?,
         AnalyzeCommand::Gap(a) => gap_cmd(a)?,
         AnalyzeCommand::Attractors(a) => crate::app::attractors::run(a)?,
+        AnalyzeCommand::Boundary(a) => crate::app::boundary::run(a)?,
         AnalyzeCommand::Decay(a) => decay_cmd(a)?,
     }
     Ok(())

@@ -19,7 +19,7 @@ use std::path::Path;
 
 /// Number of parameter columns (`phi0` … `j2`; a group is one combination of them); the other
 /// four inputs are the initial conditions.
-const N_PARAMS: usize = Input::X0 as usize;
+pub(crate) const N_PARAMS: usize = Input::X0 as usize;
 /// Observable columns read, in `Outcome::point` order.
 const POINT_COLUMNS: [&str; COORDS] = ["frequency", "amplitude", "amplitude2", "phase_lag"];
 /// Most parameter sets one map draws (one panel each).
@@ -49,34 +49,42 @@ pub fn summary_header() -> Vec<&'static str> {
         .collect()
 }
 
-struct Table {
+pub(crate) struct Table {
     /// Column index of each input (`Input::ALL` order), of each point column, and of `status`.
     inputs: [usize; N_INPUTS],
     point: [usize; COORDS],
     status: usize,
     /// Each group's parameter cells (as written), in order of first appearance.
-    groups: Vec<Vec<String>>,
-    outcomes: Vec<Outcome>,
+    pub(crate) groups: Vec<Vec<String>>,
+    pub(crate) outcomes: Vec<Outcome>,
     /// Each row's initial conditions x0, v0, x2_0, v2_0 (NaN where empty; the sweep writes
     /// them in the shortest form that reads back exactly, so printing them again with `{}`
     /// gives the same text).
-    ics: Vec<[f64; 4]>,
+    pub(crate) ics: Vec<[f64; 4]>,
 }
 
 impl Table {
+    /// The initial-condition columns (`Input::ALL` indices) whose values differ between rows.
+    pub(crate) fn varying_ics(&self) -> Vec<usize> {
+        (N_PARAMS..N_INPUTS)
+            .filter(|&k| {
+                let first = self.ics[0][k - N_PARAMS];
+                self.ics
+                    .iter()
+                    .any(|ic| ic[k - N_PARAMS].total_cmp(&first).is_ne())
+            })
+            .collect()
+    }
+
     /// Row `r`'s value of input `k` (`Input::ALL` order): its initial condition, or its
     /// parameter set's value (NaN where empty).
-    fn value(&self, r: usize, k: usize) -> f64 {
+    pub(crate) fn value(&self, r: usize, k: usize) -> f64 {
         if k >= N_PARAMS {
             self.ics[r][k - N_PARAMS]
         } else {
             cell_num(&self.groups[self.outcomes[r].group][k])
         }
     }
-}
-
-fn bad(path: &Path, why: impl ToString) -> Error {
-    Error::invalid("analyze attractors INPUT", path.display(), why)
 }
 
 fn cell_num(s: &str) -> f64 {
@@ -88,18 +96,16 @@ fn cell_num(s: &str) -> f64 {
     }
 }
 
-fn read(path: &Path) -> Result<Table> {
+/// Reads a sweep CSV; `flag` names the file in an error (the subcommand's INPUT).
+pub(crate) fn read(flag: &'static str, path: &Path) -> Result<Table> {
+    let bad = |path: &Path, why: String| Error::invalid(flag, path.display(), why);
     let mut r =
         csv::Reader::from_path(path).map_err(|e| bad(path, format!("cannot be read ({e})")))?;
     let h = r
         .headers()
         .map_err(|e| bad(path, format!("has no CSV header ({e})")))?
         .clone();
-    crate::config::flags::check_header(
-        "analyze attractors INPUT",
-        &path.display().to_string(),
-        h.iter(),
-    )?;
+    crate::config::flags::check_header(flag, &path.display().to_string(), h.iter())?;
     let col = |name: &str| {
         h.iter().position(|c| c == name).ok_or_else(|| {
             bad(
@@ -185,7 +191,7 @@ fn read(path: &Path) -> Result<Table> {
         }));
     }
     if t.outcomes.is_empty() {
-        return Err(bad(path, "has no rows"));
+        return Err(bad(path, "has no rows".into()));
     }
     Ok(t)
 }
@@ -225,15 +231,21 @@ fn map_columns(a: &AttractorArgs) -> Result<Option<(usize, usize)>> {
     }
 }
 
-/// Runs `analyze attractors`.
-pub fn run(a: &AttractorArgs) -> Result<()> {
-    let tol = match &a.tol {
+/// `--tol` of the clustering: 0 < tol ≤ 0.1, default 1e-3.
+pub(crate) fn tol_of(text: Option<&str>) -> Result<f64> {
+    let tol = match text {
         None => 1e-3,
         Some(s) => parse_number("--tol", s)?,
     };
     if !(tol > 0.0 && tol <= 0.1) {
         return Err(Error::invalid("--tol", tol, "must satisfy 0 < tol ≤ 0.1"));
     }
+    Ok(tol)
+}
+
+/// Runs `analyze attractors`.
+pub fn run(a: &AttractorArgs) -> Result<()> {
+    let tol = tol_of(a.tol.as_deref())?;
     let diagram = match (&a.diagram, &a.plot, &a.map) {
         (None, _, _) => None,
         (Some(d), None, _) => {
@@ -270,17 +282,10 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
         map_columns(a)?
     };
     crate::output::meta::check_sidecar("analyze attractors INPUT", &a.input)?;
-    let t = read(&a.input)?;
+    let t = read("analyze attractors INPUT", &a.input)?;
     if map == Some((usize::MAX, usize::MAX)) {
         // Default map: the varying initial conditions.
-        let varying: Vec<usize> = (N_PARAMS..N_INPUTS)
-            .filter(|&k| {
-                let first = t.ics[0][k - N_PARAMS];
-                t.ics
-                    .iter()
-                    .any(|ic| ic[k - N_PARAMS].total_cmp(&first).is_ne())
-            })
-            .collect();
+        let varying = t.varying_ics();
         if varying.len() != 2 {
             let names: Vec<&str> = varying.iter().map(|&k| Input::ALL[k].column()).collect();
             return Err(Error::invalid(

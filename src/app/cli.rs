@@ -136,6 +136,9 @@ pub enum AnalyzeCommand {
     /// clustered by (frequency, amplitude, amplitude2, phase lag), with the share of initial
     /// conditions reaching each.
     Attractors(AttractorArgs),
+    /// Basin entropy, boundary basin entropy and the uncertainty exponent of a grid sweep's
+    /// basin map (over the two initial conditions that vary), one row per parameter set.
+    Boundary(BoundaryArgs),
     /// Closed-loop decay rates: each trajectory of a sweep (same flags) run to t-end in f64 on
     /// the CPU, kicked, and the return of its fitted A and Ω timed: λ < 0 stable, > 0 unstable.
     // sweep's flags that decay refuses are hidden from its help.
@@ -186,6 +189,25 @@ pub struct AttractorArgs {
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// No summary on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug, Default, Clone)]
+pub struct BoundaryArgs {
+    /// The CSV written by `duffsweep sweep` over a grid of two initial conditions.
+    pub input: PathBuf,
+    /// Side of the boxes, in grid cells, that basin entropy counts labels in.
+    #[arg(long = "box", default_value = "5")]
+    pub box_size: String,
+    /// Relative tolerance of the clustering into attractors, as for `analyze attractors`
+    /// [default: 1e-3].
+    #[arg(long, allow_hyphen_values = true)]
+    pub tol: Option<String>,
+    /// CSV output file (default: stdout).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// No per-set note on stderr.
     #[arg(long)]
     pub quiet: bool,
 }

@@ -5,6 +5,7 @@
 pub mod analyze;
 pub mod attractors;
 pub mod bench;
+pub mod boundary;
 pub mod cli;
 pub mod diagram;
 pub mod info;
@@ -107,6 +108,10 @@ fn paths_of(cmd: &Command) -> (Vec<FlagPath>, Vec<FlagPath>) {
                     o("--plot", &Some(stem.with_extension("svg")));
                 }
                 inp.push(("INPUT", t.input.clone()));
+            }
+            AnalyzeCommand::Boundary(b) => {
+                o("--output", &b.output);
+                inp.push(("INPUT", b.input.clone()));
             }
             AnalyzeCommand::Decay(d) => {
                 o("--output", &d.sweep.output);

@@ -168,3 +168,14 @@ pub fn csv_table(text: &str) -> (std::collections::HashMap<String, usize>, Vec<V
         .collect();
     (h, rows)
 }
+
+/// Runs the binary like [`run_bin`], asserts it succeeded (quoting its stderr), returns stdout.
+pub fn run_ok(dir: &Path, args: &[&str]) -> String {
+    let o = run_bin(dir, args);
+    assert!(
+        o.status.success(),
+        "{args:?} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
