@@ -10,6 +10,7 @@
 //! - [`attractors`]: a sweep's settled states clustered into attractors, with their basins;
 //! - [`basin_entropy`]: basin entropy, boundary basin entropy and the uncertainty exponent of a
 //!   label map;
+//! - [`matching`]: an attractor continued from one parameter value to the next;
 //! - [`continuation`], [`family`], [`ode`]: the machinery they share (dual numbers are
 //!   `kernels::dual`, a float type of the twins).
 
@@ -20,6 +21,7 @@ pub mod continuation;
 pub mod family;
 pub mod gap;
 pub mod hb;
+pub mod matching;
 pub mod multiple_scales;
 pub mod ode;
 pub mod periodic;

@@ -36,6 +36,43 @@ pub enum Command {
     /// A bifurcation diagram: the section points (or A, Ω) of a sweep against one swept
     /// parameter, as a density image (PNG, log colour scale), in bounded memory.
     Diagram(Box<DiagramArgs>),
+    /// Basins across a parameter: attractors and their basin fractions continued along one
+    /// parameter, with seeds carried from value to value.
+    #[command(subcommand)]
+    Basins(Box<BasinsCommand>),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum BasinsCommand {
+    /// Continue attractors and basin fractions along --param (its range, in order), from the box
+    /// of starts that the initial-condition ranges (or --sample) give.
+    Continue(ContinueArgs),
+}
+
+#[derive(Args, Debug, Default)]
+pub struct ContinueArgs {
+    /// The sweep (its flags; -o is the continuation's CSV: one row per value × attractor).
+    #[command(flatten)]
+    pub sweep: SweepArgs,
+    /// The parameter continued (phi0, omega, alpha, f0, q-inv, beta, omega2, q2-inv, j1, j2).
+    #[arg(long)]
+    pub param: String,
+    /// Trajectories of each attractor run on from one value to the next [default: 16].
+    #[arg(long)]
+    pub seeds: Option<String>,
+    /// Relative tolerance of the clustering, as for `analyze attractors` [default: 1e-3].
+    #[arg(long, allow_hyphen_values = true)]
+    pub tol: Option<String>,
+    /// Largest relative distance in (Ω, A, A2, lag/π) at which an attractor continues one of the
+    /// previous value [default: 0.25].
+    #[arg(long = "match-threshold", allow_hyphen_values = true)]
+    pub match_threshold: Option<String>,
+    /// Also write the tipping probabilities between consecutive values to this CSV.
+    #[arg(long)]
+    pub tipping: Option<PathBuf>,
+    /// Draw the stacked fractions and the attractors' A against the parameter to STEM.png/.svg.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
 }
 
 #[derive(Args, Debug, Default)]

@@ -4,6 +4,7 @@
 
 pub mod analyze;
 pub mod attractors;
+pub mod basins;
 pub mod bench;
 pub mod boundary;
 pub mod cli;
@@ -36,6 +37,9 @@ pub fn run(cmd: &Command) -> anyhow::Result<()> {
         Command::Analyze(a) => all_or_nothing(|| analyze::run(a)),
         Command::Merge(m) => all_or_nothing(|| Ok(merge::run(m)?)),
         Command::Diagram(d) => all_or_nothing(|| diagram::run(d)),
+        Command::Basins(b) => match b.as_ref() {
+            cli::BasinsCommand::Continue(c) => all_or_nothing(|| Ok(basins::run(c)?)),
+        },
         // Its files are written even when a check fails (exit 1 then).
         Command::Reproduce(r) => reproduce::cmd(r),
     }
@@ -78,6 +82,17 @@ fn paths_of(cmd: &Command) -> (Vec<FlagPath>, Vec<FlagPath>) {
             sweep_inputs(&d.sweep, &mut inp);
         }
         Command::Bench(b) => o("--report", &Some(b.report.clone())),
+        Command::Basins(b) => match b.as_ref() {
+            cli::BasinsCommand::Continue(c) => {
+                o("--output", &c.sweep.output);
+                o("--tipping", &c.tipping);
+                if let Some(stem) = &c.plot {
+                    o("--plot", &Some(stem.with_extension("png")));
+                    o("--plot", &Some(stem.with_extension("svg")));
+                }
+                sweep_inputs(&c.sweep, &mut inp);
+            }
+        },
         Command::Reproduce(_) => {}
         Command::Merge(m) => {
             o("--output", &m.output);

@@ -936,38 +936,39 @@ fn ramp_of(inp: &SweepInputs, model: Model, points: Option<&Points>) -> Result<O
             ))
         }
         None => None,
-        Some(name) => {
-            let want = name.trim().trim_start_matches("--").replace('-', "_");
-            let input = Input::ALL.iter().copied().find(|i| {
-                i.column() == want || i.flag().trim_start_matches("--").replace('-', "_") == want
-            });
-            let allowed = |m: Model| {
-                Input::ALL
-                    .iter()
-                    .filter(|i| (**i as usize) < Input::X0 as usize && m.uses(**i))
-                    .map(|i| i.flag().trim_start_matches("--"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            };
-            match input {
-                Some(i) if (i as usize) < Input::X0 as usize && model.uses(i) => Some(Ramp {
-                    input: i,
-                    down: inp.ramp_down,
-                }),
-                _ => {
-                    return Err(Error::invalid(
-                        "--ramp",
-                        name,
-                        format!(
-                            "must name a parameter of the {} model: {}",
-                            model.name(),
-                            allowed(model)
-                        ),
-                    ))
-                }
-            }
-        }
+        Some(name) => Some(Ramp {
+            input: parameter_named("--ramp", name, model)?,
+            down: inp.ramp_down,
+        }),
     })
+}
+
+/// The parameter input (`phi0` … `j2`, by column or flag name) that `flag` names, one the model
+/// uses.
+pub fn parameter_named(flag: &str, name: &str, model: Model) -> Result<Input> {
+    let want = name.trim().trim_start_matches("--").replace('-', "_");
+    let input = Input::ALL.iter().copied().find(|i| {
+        i.column() == want || i.flag().trim_start_matches("--").replace('-', "_") == want
+    });
+    match input {
+        Some(i) if (i as usize) < Input::X0 as usize && model.uses(i) => Ok(i),
+        _ => {
+            let allowed: Vec<&str> = Input::ALL
+                .iter()
+                .filter(|i| (**i as usize) < Input::X0 as usize && model.uses(**i))
+                .map(|i| i.flag().trim_start_matches("--"))
+                .collect();
+            Err(Error::invalid(
+                flag,
+                name,
+                format!(
+                    "must name a parameter of the {} model: {}",
+                    model.name(),
+                    allowed.join(", ")
+                ),
+            ))
+        }
+    }
 }
 
 /// `--shard` (or `--shard-from-env`) of a sweep of `rows` rows.

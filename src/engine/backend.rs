@@ -175,6 +175,43 @@ pub enum States {
     F64(Vec<Traj<f64>>),
 }
 
+impl States {
+    /// The states of trajectories `idx` (indices into these), in that order.
+    pub fn select(&self, idx: &[usize]) -> States {
+        match self {
+            States::F32(v) => States::F32(idx.iter().map(|&i| v[i].clone()).collect()),
+            States::F64(v) => States::F64(idx.iter().map(|&i| v[i].clone()).collect()),
+        }
+    }
+
+    /// The states of `parts` one after another (None when there are none); all of one precision.
+    pub fn concat(parts: Vec<States>) -> Option<States> {
+        let mut it = parts.into_iter();
+        let mut first = it.next()?;
+        for p in it {
+            match (&mut first, p) {
+                (States::F32(a), States::F32(b)) => a.extend(b),
+                (States::F64(a), States::F64(b)) => a.extend(b),
+                _ => unreachable!("one run's states share its precision"),
+            }
+        }
+        Some(first)
+    }
+
+    /// Number of trajectories.
+    pub fn len(&self) -> usize {
+        match self {
+            States::F32(v) => v.len(),
+            States::F64(v) => v.len(),
+        }
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// The float types a ramp's states come in.
 trait StateFloat: crate::kernels::real::Real + bytemuck::Pod {
     fn wrap(v: Vec<Traj<Self>>) -> States;

@@ -1,0 +1,579 @@
+//! `duffsweep basins continue`: attractors and their basin fractions continued along one
+//! parameter. At each value of `--param` (in the order given) the same box of starts (the
+//! initial-condition grid, or `--sample`) runs fresh, and beside it up to `--seeds` trajectories of
+//! each attractor of the previous value run on from their final states (as a ramp does); the
+//! settled states are clustered (`analysis::attractors`) and matched to the previous value's
+//! attractors (`analysis::matching`), so an attractor keeps its id along its branch, a new one
+//! gets the next id (`born`), and one not matched at the next value has `died`. Fractions count
+//! the box's starts only, with the binomial standard error √(f(1−f)/N). Optional: the tipping
+//! probabilities between consecutive values (the share of basin i at p_k whose starts lie in basin
+//! j at p_k+1) and a figure (stacked fractions, and each attractor's A, against the parameter).
+//! Bad input: one sentence, exit code 2, no output. No WGSL twin.
+
+use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
+use crate::analysis::matching::match_attractors;
+use crate::app::attractors::tol_of;
+use crate::app::cli::ContinueArgs;
+use crate::config::range::parse_number;
+use crate::config::{parameter_named, SweepConfig};
+use crate::engine::backend::{self, Engine, States};
+use crate::engine::grid::{chunk_inputs, Inputs};
+use crate::engine::observables::Observables;
+use crate::error::{Error, Result};
+use crate::models::{Input, Model};
+use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
+use crate::output::table::{num, write_table};
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// Most seeds per attractor.
+const MAX_SEEDS: usize = 1024;
+/// Box starts (from the first of each value's chunks) whose final states are kept as seeds.
+const KEPT_BOX_STATES: usize = 4096;
+
+/// The continuation's own columns, after the parameter's.
+const OWN: [&str; 13] = [
+    "attractor",
+    "kind",
+    "frequency",
+    "amplitude",
+    "amplitude2",
+    "phase_lag",
+    "count",
+    "fraction",
+    "fraction_err",
+    "seeds",
+    "seeds_landed",
+    "born",
+    "died",
+];
+
+/// One attractor (or non-periodic kind) at one parameter value.
+#[derive(Clone, Debug)]
+struct Row {
+    value: f64,
+    /// Continued id (0 for a non-periodic kind).
+    id: usize,
+    kind: Kind,
+    mean: [f64; COORDS],
+    count: usize,
+    fraction: f64,
+    /// Seeds run from the previous value, and how many of them settled here.
+    seeds: usize,
+    landed: usize,
+    born: bool,
+    died: bool,
+}
+
+/// The continuation's inputs, checked.
+struct Plan {
+    cfg: SweepConfig,
+    param: Input,
+    values: Vec<f64>,
+    seeds: usize,
+    tol: f64,
+    threshold: f64,
+}
+
+fn plan(a: &ContinueArgs) -> Result<Plan> {
+    let s = &a.sweep;
+    for (flag, given) in [
+        ("--ramp", s.ramp.is_some() || s.ramp_down),
+        ("--shard", s.shard.is_some() || s.shard_from_env),
+        ("--sections", s.sections.is_some()),
+        ("--lyapunov", s.lyapunov),
+        ("--points", s.points.is_some()),
+    ] {
+        if given {
+            return Err(Error::invalid(
+                flag,
+                "given",
+                "is not used by basins continue, which runs the values of --param in sequence from the box of starts",
+            ));
+        }
+    }
+    let mut cfg = SweepConfig::from_inputs(&s.inputs())?;
+    let param = parameter_named("--param", &a.param, cfg.model)?;
+    let values = cfg.values[param as usize].1.clone();
+    if values.len() < 2 {
+        return Err(Error::invalid(
+            "--param",
+            &a.param,
+            format!(
+                "continues a range: give {} at least two values",
+                param.flag()
+            ),
+        ));
+    }
+    for &i in &Input::ALL[..Input::X0 as usize] {
+        if i != param && cfg.values[i as usize].1.len() > 1 {
+            return Err(Error::invalid(
+                i.flag(),
+                format!("{} values", cfg.values[i as usize].1.len()),
+                format!(
+                    "basins continue follows one parameter (--param {}); give the others one value",
+                    param.column()
+                ),
+            ));
+        }
+    }
+    let seeds = match &a.seeds {
+        None => 16,
+        Some(t) => t
+            .trim()
+            .parse::<usize>()
+            .ok()
+            .filter(|&k| (1..=MAX_SEEDS).contains(&k))
+            .ok_or_else(|| {
+                Error::invalid("--seeds", t, format!("a whole number from 1 to {MAX_SEEDS}"))
+            })?,
+    };
+    let tol = tol_of(a.tol.as_deref())?;
+    let threshold = match &a.match_threshold {
+        None => 0.25,
+        Some(t) => parse_number("--match-threshold", t)?,
+    };
+    if !(threshold > 0.0 && threshold <= 1.0) {
+        return Err(Error::invalid(
+            "--match-threshold",
+            threshold,
+            "must satisfy 0 < threshold ≤ 1 (a relative distance)",
+        ));
+    }
+    cfg.values[param as usize].1 = vec![values[0]];
+    cfg.quiet = true;
+    Ok(Plan {
+        cfg,
+        param,
+        values,
+        seeds,
+        tol,
+        threshold,
+    })
+}
+
+/// Where a trajectory ended, for the clustering.
+fn outcome(model: Model, o: &Observables) -> Outcome {
+    Outcome {
+        group: 0,
+        kind: Kind::parse(o.status.as_str()).unwrap_or(Kind::Unsettled),
+        point: [
+            o.frequency,
+            o.amplitude,
+            if model == Model::Coupled {
+                o.amplitude2
+            } else {
+                f64::NAN
+            },
+            o.phase_lag,
+        ],
+    }
+}
+
+/// Trajectories run on from the previous value: their inputs, states and previous attractor.
+struct Seeds {
+    inputs: Vec<Inputs>,
+    states: Option<States>,
+    from: Vec<usize>,
+}
+
+/// Runs the box and the seeds at one value: every trajectory's observables (box first), the
+/// final states of the first [`KEPT_BOX_STATES`] box starts and of the seeds.
+fn run_value(
+    cfg: &SweepConfig,
+    engine: &mut Engine,
+    seeds: &Seeds,
+    param: usize,
+    value: f64,
+) -> Result<(Vec<Observables>, Vec<Inputs>, Option<States>, Option<States>)> {
+    let n_box = cfg.n_trajectories();
+    let chunk = engine.chunk_len(cfg);
+    let mut obs = Vec::with_capacity(n_box + seeds.inputs.len());
+    let mut inputs = Vec::with_capacity(n_box + seeds.inputs.len());
+    let mut kept = None;
+    let mut start = 0;
+    while start < n_box {
+        let len = chunk.min(n_box - start);
+        let inp = chunk_inputs(cfg, start, len);
+        let (out, st) = engine.run_chunk_from(cfg, &inp, None)?;
+        if start == 0 {
+            kept = Some(st.select(&(0..len.min(KEPT_BOX_STATES)).collect::<Vec<_>>()));
+        }
+        obs.extend(out.obs);
+        inputs.extend(inp);
+        start += len;
+    }
+    let mut seed_states = None;
+    if let Some(prev) = &seeds.states {
+        let inp: Vec<Inputs> = seeds
+            .inputs
+            .iter()
+            .map(|i| {
+                let mut i = *i;
+                i[param] = value;
+                i
+            })
+            .collect();
+        let (out, st) = engine.run_chunk_from(cfg, &inp, Some(prev))?;
+        obs.extend(out.obs);
+        inputs.extend(inp);
+        seed_states = Some(st);
+    }
+    Ok((obs, inputs, kept, seed_states))
+}
+
+/// Runs `basins continue`.
+pub fn run(a: &ContinueArgs) -> Result<()> {
+    let p = plan(a)?;
+    let (mut engine, dev) = backend::select(&p.cfg)?;
+    let n_box = p.cfg.n_trajectories();
+    let quiet = a.sweep.quiet;
+    if !quiet {
+        crate::note!(
+            "duffsweep basins continue: {} values of {} × {n_box} starts (+ up to {} seeds per attractor) on {} ({})",
+            p.values.len(),
+            p.param.column(),
+            p.seeds,
+            dev.backend,
+            dev.name
+        );
+    }
+    let t0 = Instant::now();
+    let mut engine_time = 0.0;
+    let k_param = p.param as usize;
+    let mut rows: Vec<Row> = Vec::new();
+    // The previous value's attractors: (id, mean point), and each box start's id (0: none).
+    let mut prev: Vec<(usize, [f64; COORDS])> = Vec::new();
+    let mut prev_labels: Vec<usize> = Vec::new();
+    let mut tipping: Vec<(f64, f64, usize, usize, usize, usize)> = Vec::new();
+    let mut seeds = Seeds {
+        inputs: Vec::new(),
+        states: None,
+        from: Vec::new(),
+    };
+    let mut next_id = 1;
+    for (k, &value) in p.values.iter().enumerate() {
+        let mut cfg = p.cfg.clone();
+        cfg.values[k_param].1 = vec![value];
+        let te = Instant::now();
+        let (obs, inputs, kept, seed_states) =
+            run_value(&cfg, &mut engine, &seeds, k_param, value)?;
+        engine_time += te.elapsed().as_secs_f64();
+        let outcomes: Vec<Outcome> = obs.iter().map(|o| outcome(cfg.model, o)).collect();
+        let c = classify(&outcomes, 1, p.tol);
+        let clusters: Vec<&crate::analysis::attractors::Basin> = c
+            .basins
+            .iter()
+            .filter(|b| b.kind == Kind::Periodic)
+            .collect();
+        // Seeds' votes: previous attractor (index into `prev`) → cluster (index into clusters).
+        let mut votes = vec![vec![0usize; clusters.len()]; prev.len()];
+        let mut landed = vec![0usize; prev.len()];
+        for (s, &from) in seeds.from.iter().enumerate() {
+            let r = n_box + s;
+            if outcomes[r].kind == Kind::Periodic {
+                if let Some(ci) = clusters.iter().position(|b| b.id == c.labels[r]) {
+                    votes[from][ci] += 1;
+                    landed[from] += 1;
+                }
+            }
+        }
+        let points: Vec<[f64; COORDS]> = clusters.iter().map(|b| b.mean).collect();
+        let prev_points: Vec<[f64; COORDS]> = prev.iter().map(|q| q.1).collect();
+        let matched = match_attractors(&prev_points, &points, &votes, p.threshold);
+        let ids: Vec<usize> = matched
+            .iter()
+            .map(|m| match m {
+                Some(i) => prev[*i].0,
+                None => {
+                    next_id += 1;
+                    next_id - 1
+                }
+            })
+            .collect();
+        // Deaths: previous attractors nobody continues.
+        for (i, q) in prev.iter().enumerate() {
+            if !matched.contains(&Some(i)) {
+                if let Some(r) = rows.iter_mut().rev().find(|r| r.id == q.0 && r.kind == Kind::Periodic) {
+                    r.died = true;
+                }
+            }
+        }
+        // Box counts per cluster, and each box start's id.
+        let label_of = |r: usize| -> usize {
+            if outcomes[r].kind != Kind::Periodic {
+                return 0;
+            }
+            clusters
+                .iter()
+                .position(|b| b.id == c.labels[r])
+                .map_or(0, |ci| ids[ci])
+        };
+        let labels: Vec<usize> = (0..n_box).map(label_of).collect();
+        let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
+        let mut kinds: BTreeMap<&'static str, (Kind, usize)> = BTreeMap::new();
+        for (r, &l) in labels.iter().enumerate() {
+            if l > 0 {
+                *counts.entry(l).or_default() += 1;
+            } else {
+                kinds.entry(outcomes[r].kind.name()).or_insert((outcomes[r].kind, 0)).1 += 1;
+            }
+        }
+        let mut order: Vec<usize> = (0..clusters.len()).collect();
+        order.sort_by_key(|&ci| ids[ci]);
+        for &ci in &order {
+            let id = ids[ci];
+            let count = counts.get(&id).copied().unwrap_or(0);
+            let from = matched[ci];
+            rows.push(Row {
+                value,
+                id,
+                kind: Kind::Periodic,
+                mean: clusters[ci].mean,
+                count,
+                fraction: count as f64 / n_box as f64,
+                seeds: from.map_or(0, |i| seeds.from.iter().filter(|&&f| f == i).count()),
+                landed: from.map_or(0, |i| votes[i][ci]),
+                born: from.is_none() && k > 0,
+                died: false,
+            });
+        }
+        for (kind, n) in kinds.values() {
+            rows.push(Row {
+                value,
+                id: 0,
+                kind: *kind,
+                mean: [f64::NAN; COORDS],
+                count: *n,
+                fraction: *n as f64 / n_box as f64,
+                seeds: 0,
+                landed: 0,
+                born: false,
+                died: false,
+            });
+        }
+        if a.tipping.is_some() && k > 0 {
+            let mut m: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+            for (r, &l) in labels.iter().enumerate() {
+                *m.entry((prev_labels[r], l)).or_default() += 1;
+            }
+            let from_total = |i: usize| prev_labels.iter().filter(|&&x| x == i).count();
+            for ((i, j), n) in m {
+                tipping.push((p.values[k - 1], value, i, j, n, from_total(i)));
+            }
+        }
+        // Seeds for the next value: up to K per attractor, its own seeds first, then box starts
+        // whose states were kept.
+        let mut next = Seeds {
+            inputs: Vec::new(),
+            states: None,
+            from: Vec::new(),
+        };
+        let mut pick_box = Vec::new();
+        let mut pick_seed = Vec::new();
+        for (ci, _) in clusters.iter().enumerate() {
+            let id = ids[ci];
+            let mut taken = 0;
+            for s in 0..seeds.from.len() {
+                if taken < p.seeds && label_of(n_box + s) == id {
+                    pick_seed.push((s, ci));
+                    taken += 1;
+                }
+            }
+            let kept_n = kept.as_ref().map_or(0, States::len);
+            for r in 0..kept_n {
+                if taken < p.seeds && labels[r] == id {
+                    pick_box.push((r, ci));
+                    taken += 1;
+                }
+            }
+        }
+        let mut parts: Vec<States> = Vec::new();
+        if let (Some(st), false) = (&seed_states, pick_seed.is_empty()) {
+            parts.push(st.select(&pick_seed.iter().map(|q| q.0).collect::<Vec<_>>()));
+            next.inputs
+                .extend(pick_seed.iter().map(|q| inputs[n_box + q.0]));
+            next.from.extend(pick_seed.iter().map(|q| q.1));
+        }
+        if let (Some(st), false) = (&kept, pick_box.is_empty()) {
+            parts.push(st.select(&pick_box.iter().map(|q| q.0).collect::<Vec<_>>()));
+            next.inputs.extend(pick_box.iter().map(|q| inputs[q.0]));
+            next.from.extend(pick_box.iter().map(|q| q.1));
+        }
+        next.states = States::concat(parts);
+        seeds = next;
+        prev = clusters
+            .iter()
+            .enumerate()
+            .map(|(ci, b)| (ids[ci], b.mean))
+            .collect();
+        prev_labels = labels;
+    }
+    let total = t0.elapsed().as_secs_f64();
+    if !quiet {
+        crate::note!(
+            "duffsweep basins continue: {} attractors in all, {:.2} s ({:.1} % outside the integration)",
+            next_id - 1,
+            total,
+            100.0 * (1.0 - engine_time / total)
+        );
+    }
+    if let Some(stem) = &a.plot {
+        draw(&p, &rows, n_box, stem)?;
+    }
+    if let Some(path) = &a.tipping {
+        let col = p.param.column();
+        let (from_c, to_c) = (format!("from_{col}"), format!("to_{col}"));
+        let header = [
+            from_c.as_str(),
+            to_c.as_str(),
+            "from",
+            "to",
+            "count",
+            "probability",
+        ];
+        let t: Vec<Vec<String>> = tipping
+            .iter()
+            .map(|&(f, t, i, j, n, of)| {
+                vec![
+                    format!("{f}"),
+                    format!("{t}"),
+                    i.to_string(),
+                    j.to_string(),
+                    n.to_string(),
+                    num(n as f64 / of as f64),
+                ]
+            })
+            .collect();
+        write_table(Some(path), &header, &t)?;
+    }
+    let header: Vec<&str> = std::iter::once(p.param.column()).chain(OWN).collect();
+    let out: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let f = r.fraction;
+            vec![
+                format!("{}", r.value),
+                if r.id > 0 {
+                    r.id.to_string()
+                } else {
+                    String::new()
+                },
+                r.kind.name().to_string(),
+                num(r.mean[0]),
+                num(r.mean[1]),
+                num(r.mean[2]),
+                num(r.mean[3]),
+                r.count.to_string(),
+                num(f),
+                num((f * (1.0 - f) / n_box as f64).sqrt()),
+                r.seeds.to_string(),
+                r.landed.to_string(),
+                r.born.to_string(),
+                r.died.to_string(),
+            ]
+        })
+        .collect();
+    write_table(a.sweep.output.as_deref(), &header, &out)
+}
+
+/// Colour of attractor `id` (1, 2, …).
+fn colour(id: usize) -> (u8, u8, u8) {
+    const P: [(u8, u8, u8); 8] = [
+        (30, 90, 200),
+        (230, 130, 20),
+        (20, 150, 70),
+        (200, 40, 40),
+        (140, 80, 190),
+        (20, 170, 190),
+        (190, 170, 20),
+        (230, 110, 170),
+    ];
+    P[(id.max(1) - 1) % P.len()]
+}
+
+/// The figure: stacked basin fractions, and each attractor's A, against the parameter.
+fn draw(p: &Plan, rows: &[Row], n_box: usize, stem: &std::path::Path) -> Result<()> {
+    let dx = p
+        .values
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(f64::INFINITY, f64::min)
+        .max(1e-12);
+    let step = 0.004;
+    let mut bands: BTreeMap<usize, Vec<(f64, f64)>> = BTreeMap::new();
+    let mut amps: BTreeMap<usize, Vec<(f64, f64)>> = BTreeMap::new();
+    for &v in &p.values {
+        let mut cum = 0.0;
+        // Attractors by id, then the non-periodic kinds (grey, id 0).
+        let mut here: Vec<&Row> = rows.iter().filter(|r| r.value == v).collect();
+        here.sort_by_key(|r| if r.id == 0 { usize::MAX } else { r.id });
+        for r in here {
+            let cells = (r.fraction / step).round() as usize;
+            let e = bands.entry(r.id).or_default();
+            for m in 0..cells {
+                e.push((v, cum + (m as f64 + 0.5) * step));
+            }
+            cum += cells as f64 * step;
+            if r.id > 0 {
+                amps.entry(r.id).or_default().push((v, r.mean[1]));
+            }
+        }
+    }
+    let label = |id: usize| {
+        if id == 0 {
+            "not settled on a periodic state".to_string()
+        } else {
+            format!("attractor {id}")
+        }
+    };
+    let grey = (170, 170, 170);
+    let band_series = bands
+        .iter()
+        .map(|(&id, pts)| {
+            Series::new(
+                Some(&label(id)),
+                Style::Cell(dx, step),
+                if id == 0 { grey } else { colour(id) },
+                pts.clone(),
+            )
+        })
+        .collect();
+    let amp_series = amps
+        .iter()
+        .map(|(&id, pts)| Series::new(Some(&label(id)), Style::Filled(4), colour(id), pts.clone()))
+        .collect();
+    let name = p.param.column();
+    let (lo, hi) = (
+        p.values.iter().copied().fold(f64::INFINITY, f64::min) - dx / 2.0,
+        p.values.iter().copied().fold(f64::NEG_INFINITY, f64::max) + dx / 2.0,
+    );
+    let fig = Figure {
+        title: format!("Attractors and basin fractions continued in {name}"),
+        params: format!("{} model, {n_box} starts per value", p.cfg.model.name()),
+        panels: vec![
+            Panel {
+                title: format!("basin fractions (stacked), {n_box} starts each"),
+                x_label: name.into(),
+                y_label: "fraction".into(),
+                series: band_series,
+                x_range: Some((lo, hi)),
+                y_range: Some((0.0, 1.0)),
+                legend: Some(Legend::UpperRight),
+                ..Default::default()
+            },
+            Panel {
+                title: "attractors' amplitude".into(),
+                x_label: name.into(),
+                y_label: "A".into(),
+                series: amp_series,
+                x_range: Some((lo, hi)),
+                legend: Some(Legend::UpperLeft),
+                ..Default::default()
+            },
+        ],
+        cols: 2,
+        panel_size: (640, 480),
+    };
+    render(&fig, stem)
+}
