@@ -6,10 +6,13 @@
 //! A new attractor inherits the id of a previous one in two passes, each taking pairs in order and
 //! never reusing an attractor:
 //! 1. by lineage: pairs (previous i, new c) with at least one of i's seeds (trajectories continued
-//!    from i's states) settled on c, most seeds first, ties broken by distance;
-//! 2. by distance alone, nearest first, for what is left.
+//!    from i's states) settled on c, by the share of i's settled seeds that settled on c, largest
+//!    first, ties broken by distance; with no bound on the distance, since a branch near a fold
+//!    moves far between two values;
+//! 2. by distance alone, nearest first, for what is left, only within `threshold`.
 //!
-//! A pair is matched only if its distance is within `threshold`. The distance of two points
+//! Limitation: if an attractor dies and its seeds land on an attractor born at the same value
+//! (which has no seeds of its own), the newborn inherits the dead one's id. The distance of two points
 //! (frequency, amplitude, amplitude2, phase lag) is the largest of |Δ| / max(|a|, |b|) over the
 //! first three (a coordinate NaN in both is skipped) and the wrapped |Δ lag| / π. So a branch that
 //! persists keeps its id as long as its seeds stay on it (they follow it continuously), and when
@@ -45,20 +48,28 @@ pub fn match_attractors(
 ) -> Vec<Option<usize>> {
     let mut out = vec![None; new.len()];
     let mut used = vec![false; prev.len()];
-    let mut pairs: Vec<(usize, f64, usize, usize)> = Vec::new();
+    // Lineage: (share of i's settled seeds on c, distance, i, c), largest share first, then
+    // nearest; no distance bound (a branch near a fold moves fast).
+    let mut lineage: Vec<(f64, f64, usize, usize)> = Vec::new();
+    for (i, v) in votes.iter().enumerate().take(prev.len()) {
+        let landed: usize = v.iter().sum();
+        for (c, &n) in v.iter().enumerate().take(new.len()) {
+            if n > 0 {
+                lineage.push((n as f64 / landed as f64, distance(&prev[i], &new[c]), i, c));
+            }
+        }
+    }
+    lineage.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.total_cmp(&b.1)));
+    // Then distance alone, within the threshold.
+    let mut rest: Vec<(f64, f64, usize, usize)> = Vec::new();
     for (i, p) in prev.iter().enumerate() {
         for (c, q) in new.iter().enumerate() {
             let d = distance(p, q);
             if d <= threshold {
-                let v = votes.get(i).and_then(|v| v.get(c)).copied().unwrap_or(0);
-                pairs.push((v, d, i, c));
+                rest.push((0.0, d, i, c));
             }
         }
     }
-    // Lineage first (most seeds, then nearest), then distance alone.
-    let mut lineage: Vec<_> = pairs.iter().filter(|p| p.0 > 0).copied().collect();
-    lineage.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.total_cmp(&b.1)));
-    let mut rest = pairs;
     rest.sort_by(|a, b| a.1.total_cmp(&b.1));
     for (_, _, i, c) in lineage.into_iter().chain(rest) {
         if !used[i] && out[c].is_none() {
@@ -122,6 +133,29 @@ mod tests {
         assert_eq!(
             match_attractors(&prev, &new, &votes, 0.25),
             vec![Some(0), None]
+        );
+        // Fewer seeds of the survivor change nothing: shares, not counts, are compared.
+        let votes = vec![vec![2, 0], vec![16, 0]];
+        assert_eq!(
+            match_attractors(&prev, &new, &votes, 0.25),
+            vec![Some(0), None]
+        );
+    }
+
+    #[test]
+    fn lineage_follows_a_branch_that_moves_past_the_threshold() {
+        // Near a fold the low branch moves by 30 % between two values; its seeds carry its id.
+        let prev = [pt(1.4, 3.4), pt(1.4, 1.21)];
+        let new = [pt(1.5, 3.77), pt(1.5, 0.84)];
+        let votes = vec![vec![16, 0], vec![0, 16]];
+        assert_eq!(
+            match_attractors(&prev, &new, &votes, 0.25),
+            vec![Some(0), Some(1)]
+        );
+        assert_eq!(
+            match_attractors(&prev, &new, &[], 0.25),
+            vec![Some(0), None],
+            "by distance alone it would be born"
         );
     }
 }

@@ -384,7 +384,7 @@ fn write_labels(input: &Path, c: &Classification, out: &Path) -> Result<()> {
 }
 
 /// Colours of attractors 1, 2, …, then of the non-periodic kinds.
-const PALETTE: [(u8, u8, u8); 8] = [
+pub(crate) const PALETTE: [(u8, u8, u8); 8] = [
     (30, 90, 200),
     (230, 130, 20),
     (20, 150, 70),

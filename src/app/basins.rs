@@ -12,7 +12,7 @@
 
 use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
 use crate::analysis::matching::match_attractors;
-use crate::app::attractors::tol_of;
+use crate::app::attractors::{tol_of, PALETTE};
 use crate::app::cli::ContinueArgs;
 use crate::config::range::parse_number;
 use crate::config::{parameter_named, SweepConfig};
@@ -64,6 +64,10 @@ struct Row {
     born: bool,
     died: bool,
 }
+
+/// One tipping count: (from value, to value, from id, to id, starts that moved, starts in the
+/// from basin); id 0 is "not settled on a periodic state".
+type Tip = (f64, f64, usize, usize, usize, usize);
 
 /// The continuation's inputs, checked.
 struct Plan {
@@ -125,7 +129,11 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
             .ok()
             .filter(|&k| (1..=MAX_SEEDS).contains(&k))
             .ok_or_else(|| {
-                Error::invalid("--seeds", t, format!("a whole number from 1 to {MAX_SEEDS}"))
+                Error::invalid(
+                    "--seeds",
+                    t,
+                    format!("a whole number from 1 to {MAX_SEEDS}"),
+                )
             })?,
     };
     let tol = tol_of(a.tol.as_deref())?;
@@ -177,15 +185,23 @@ struct Seeds {
     from: Vec<usize>,
 }
 
-/// Runs the box and the seeds at one value: every trajectory's observables (box first), the
-/// final states of the first [`KEPT_BOX_STATES`] box starts and of the seeds.
+/// One value's run: every trajectory's observables and inputs (box first, then the seeds), and
+/// the final states of the first [`KEPT_BOX_STATES`] box starts and of the seeds.
+struct ValueRun {
+    obs: Vec<Observables>,
+    inputs: Vec<Inputs>,
+    kept: Option<States>,
+    seed_states: Option<States>,
+}
+
+/// Runs the box and the seeds at one value.
 fn run_value(
     cfg: &SweepConfig,
     engine: &mut Engine,
     seeds: &Seeds,
     param: usize,
     value: f64,
-) -> Result<(Vec<Observables>, Vec<Inputs>, Option<States>, Option<States>)> {
+) -> Result<ValueRun> {
     let n_box = cfg.n_trajectories();
     let chunk = engine.chunk_len(cfg);
     let mut obs = Vec::with_capacity(n_box + seeds.inputs.len());
@@ -219,7 +235,54 @@ fn run_value(
         inputs.extend(inp);
         seed_states = Some(st);
     }
-    Ok((obs, inputs, kept, seed_states))
+    Ok(ValueRun {
+        obs,
+        inputs,
+        kept,
+        seed_states,
+    })
+}
+
+/// Seeds for the next value: up to `k` per attractor (`ids[ci]` of cluster ci), its own seeds
+/// first, then box starts whose states were kept; `labels` are every trajectory's ids (box, then
+/// seeds).
+fn next_seeds(run: &ValueRun, labels: &[usize], ids: &[usize], n_box: usize, k: usize) -> Seeds {
+    let n_seeds = labels.len() - n_box;
+    let kept_n = run.kept.as_ref().map_or(0, States::len);
+    let (mut pick_seed, mut pick_box) = (Vec::new(), Vec::new());
+    for (ci, &id) in ids.iter().enumerate() {
+        let own = (0..n_seeds)
+            .filter(|&s| labels[n_box + s] == id)
+            .map(|s| (s, ci));
+        let taken = pick_seed.len();
+        pick_seed.extend(own.take(k));
+        let left = k - (pick_seed.len() - taken);
+        pick_box.extend(
+            (0..kept_n)
+                .filter(|&r| labels[r] == id)
+                .map(|r| (r, ci))
+                .take(left),
+        );
+    }
+    let mut next = Seeds {
+        inputs: Vec::new(),
+        states: None,
+        from: Vec::new(),
+    };
+    let mut parts: Vec<States> = Vec::new();
+    for (st, picks, offset) in [
+        (&run.seed_states, &pick_seed, n_box),
+        (&run.kept, &pick_box, 0),
+    ] {
+        if let (Some(st), false) = (st, picks.is_empty()) {
+            parts.push(st.select(&picks.iter().map(|q| q.0).collect::<Vec<_>>()));
+            next.inputs
+                .extend(picks.iter().map(|q| run.inputs[offset + q.0]));
+            next.from.extend(picks.iter().map(|q| q.1));
+        }
+    }
+    next.states = States::concat(parts);
+    next
 }
 
 /// Runs `basins continue`.
@@ -245,7 +308,7 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
     // The previous value's attractors: (id, mean point), and each box start's id (0: none).
     let mut prev: Vec<(usize, [f64; COORDS])> = Vec::new();
     let mut prev_labels: Vec<usize> = Vec::new();
-    let mut tipping: Vec<(f64, f64, usize, usize, usize, usize)> = Vec::new();
+    let mut tipping: Vec<Tip> = Vec::new();
     let mut seeds = Seeds {
         inputs: Vec::new(),
         states: None,
@@ -256,8 +319,12 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
         let mut cfg = p.cfg.clone();
         cfg.values[k_param].1 = vec![value];
         let te = Instant::now();
-        let (obs, inputs, kept, seed_states) =
-            run_value(&cfg, &mut engine, &seeds, k_param, value)?;
+        let ValueRun {
+            obs,
+            inputs,
+            kept,
+            seed_states,
+        } = run_value(&cfg, &mut engine, &seeds, k_param, value)?;
         engine_time += te.elapsed().as_secs_f64();
         let outcomes: Vec<Outcome> = obs.iter().map(|o| outcome(cfg.model, o)).collect();
         let c = classify(&outcomes, 1, p.tol);
@@ -294,7 +361,11 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
         // Deaths: previous attractors nobody continues.
         for (i, q) in prev.iter().enumerate() {
             if !matched.contains(&Some(i)) {
-                if let Some(r) = rows.iter_mut().rev().find(|r| r.id == q.0 && r.kind == Kind::Periodic) {
+                if let Some(r) = rows
+                    .iter_mut()
+                    .rev()
+                    .find(|r| r.id == q.0 && r.kind == Kind::Periodic)
+                {
                     r.died = true;
                 }
             }
@@ -316,7 +387,10 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
             if l > 0 {
                 *counts.entry(l).or_default() += 1;
             } else {
-                kinds.entry(outcomes[r].kind.name()).or_insert((outcomes[r].kind, 0)).1 += 1;
+                kinds
+                    .entry(outcomes[r].kind.name())
+                    .or_insert((outcomes[r].kind, 0))
+                    .1 += 1;
             }
         }
         let mut order: Vec<usize> = (0..clusters.len()).collect();
@@ -362,45 +436,19 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
                 tipping.push((p.values[k - 1], value, i, j, n, from_total(i)));
             }
         }
-        // Seeds for the next value: up to K per attractor, its own seeds first, then box starts
-        // whose states were kept.
-        let mut next = Seeds {
-            inputs: Vec::new(),
-            states: None,
-            from: Vec::new(),
-        };
-        let mut pick_box = Vec::new();
-        let mut pick_seed = Vec::new();
-        for (ci, _) in clusters.iter().enumerate() {
-            let id = ids[ci];
-            let mut taken = 0;
-            for s in 0..seeds.from.len() {
-                if taken < p.seeds && label_of(n_box + s) == id {
-                    pick_seed.push((s, ci));
-                    taken += 1;
-                }
-            }
-            let kept_n = kept.as_ref().map_or(0, States::len);
-            for r in 0..kept_n {
-                if taken < p.seeds && labels[r] == id {
-                    pick_box.push((r, ci));
-                    taken += 1;
-                }
-            }
-        }
-        let mut parts: Vec<States> = Vec::new();
-        if let (Some(st), false) = (&seed_states, pick_seed.is_empty()) {
-            parts.push(st.select(&pick_seed.iter().map(|q| q.0).collect::<Vec<_>>()));
-            next.inputs
-                .extend(pick_seed.iter().map(|q| inputs[n_box + q.0]));
-            next.from.extend(pick_seed.iter().map(|q| q.1));
-        }
-        if let (Some(st), false) = (&kept, pick_box.is_empty()) {
-            parts.push(st.select(&pick_box.iter().map(|q| q.0).collect::<Vec<_>>()));
-            next.inputs.extend(pick_box.iter().map(|q| inputs[q.0]));
-            next.from.extend(pick_box.iter().map(|q| q.1));
-        }
-        next.states = States::concat(parts);
+        let all_labels: Vec<usize> = (0..outcomes.len()).map(label_of).collect();
+        let next = next_seeds(
+            &ValueRun {
+                obs: Vec::new(),
+                inputs,
+                kept,
+                seed_states,
+            },
+            &all_labels,
+            &ids,
+            n_box,
+            p.seeds,
+        );
         seeds = next;
         prev = clusters
             .iter()
@@ -418,8 +466,13 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
             100.0 * (1.0 - engine_time / total)
         );
     }
+    write(a, &p, &rows, &tipping, n_box)
+}
+
+/// The outputs: the figure, the tipping CSV and the continuation's CSV.
+fn write(a: &ContinueArgs, p: &Plan, rows: &[Row], tipping: &[Tip], n_box: usize) -> Result<()> {
     if let Some(stem) = &a.plot {
-        draw(&p, &rows, n_box, stem)?;
+        draw(p, rows, n_box, stem)?;
     }
     if let Some(path) = &a.tipping {
         let col = p.param.column();
@@ -477,19 +530,9 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
     write_table(a.sweep.output.as_deref(), &header, &out)
 }
 
-/// Colour of attractor `id` (1, 2, …).
+/// Colour of attractor `id` (1, 2, …), as in `analyze attractors`.
 fn colour(id: usize) -> (u8, u8, u8) {
-    const P: [(u8, u8, u8); 8] = [
-        (30, 90, 200),
-        (230, 130, 20),
-        (20, 150, 70),
-        (200, 40, 40),
-        (140, 80, 190),
-        (20, 170, 190),
-        (190, 170, 20),
-        (230, 110, 170),
-    ];
-    P[(id.max(1) - 1) % P.len()]
+    PALETTE[(id.max(1) - 1) % PALETTE.len()]
 }
 
 /// The figure: stacked basin fractions, and each attractor's A, against the parameter.

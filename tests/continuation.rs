@@ -1,0 +1,230 @@
+//! `basins continue` through the binary, on the bistable forced Duffing oscillator (Q⁻¹ = 0.1,
+//! β̃ = 0.1, f0 = 1) across Ω = 1.2 … 2.1: exactly two attractors between the exact folds of
+//! `analyze periodic` and one outside, each branch keeping its id, the low branch born and the
+//! resonant one dying at the values next to the folds, fractions within 3 standard errors of a
+//! direct 64 × 64 grid count at each Ω, tipping probabilities that add to 1 and send the resonant
+//! basin to the low state past the fold; bad input is one sentence, exit code 2, no output.
+
+use std::collections::{BTreeMap, HashMap};
+
+mod common;
+use common::{csv_table, run_bin as run, run_ok as ok};
+
+const OMEGAS: &str = "1.2:2.1:10";
+
+/// One row of the continuation: id, amplitude, fraction, its error, born, died.
+type Attractor = (String, f64, f64, f64, bool, bool);
+
+fn f(row: &[String], h: &HashMap<String, usize>, c: &str) -> f64 {
+    row[h[c]].parse().unwrap_or(f64::NAN)
+}
+
+#[test]
+fn the_forced_bistable_band_continued() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let base = [
+        "--model",
+        "forced",
+        "--omega",
+        OMEGAS,
+        "--t-end",
+        "600",
+        "--quiet",
+        "--backend",
+        "cpu",
+    ];
+    // The exact folds of the response curve.
+    let (hp, orbits) = csv_table(&ok(
+        d,
+        &[
+            "analyze",
+            "periodic",
+            "--model",
+            "forced",
+            "--omega",
+            "1.2:2.1:91",
+        ],
+    ));
+    // Each fold ends two branches, so it is listed twice.
+    let mut folds: Vec<f64> = orbits
+        .iter()
+        .filter(|r| r[hp["fold"]] == "true")
+        .map(|r| f(r, &hp, "omega_drive"))
+        .collect();
+    folds.sort_by(f64::total_cmp);
+    folds.dedup();
+    assert_eq!(folds.len(), 2, "{folds:?}");
+    let (lo, hi) = (folds[0].min(folds[1]), folds[0].max(folds[1]));
+    eprintln!("exact folds at Ω = {lo:.5}, {hi:.5}");
+
+    let mut c = vec!["basins", "continue", "--param", "omega"];
+    c.extend(base);
+    c.extend([
+        "--x0=-8,8",
+        "--v0=-16,16",
+        "--sample",
+        "uniform:1000",
+        "--seed",
+        "2",
+        "--tipping",
+        "tip.csv",
+        "--plot",
+        "cont",
+        "-o",
+        "cont.csv",
+    ]);
+    ok(d, &c);
+    assert!(d.join("cont.png").exists() && d.join("cont.svg").exists());
+    let (h, rows) = csv_table(&std::fs::read_to_string(d.join("cont.csv")).unwrap());
+    // Per Ω: (id, amplitude, fraction, err, born, died) of the periodic attractors.
+    let mut at: BTreeMap<u64, Vec<Attractor>> = BTreeMap::new();
+    for r in &rows {
+        assert_eq!(r[h["kind"]], "periodic", "every start settles: {r:?}");
+        at.entry(f(r, &h, "omega_drive").to_bits())
+            .or_default()
+            .push((
+                r[h["attractor"]].clone(),
+                f(r, &h, "amplitude"),
+                f(r, &h, "fraction"),
+                f(r, &h, "fraction_err"),
+                r[h["born"]] == "true",
+                r[h["died"]] == "true",
+            ));
+    }
+    assert_eq!(at.len(), 10);
+    let (mut resonant_id, mut low_id) = (None, None);
+    for (bits, list) in &at {
+        let w = f64::from_bits(*bits);
+        let want = if w > lo && w < hi { 2 } else { 1 };
+        assert_eq!(list.len(), want, "Ω = {w}: {list:?}");
+        let total: f64 = list.iter().map(|a| a.2).sum();
+        assert!((total - 1.0).abs() < 1e-12);
+        for a in list {
+            // Resonant: A > 2 (the exact orbits have A ≈ 0.3–1.2 and 2.7–5.1 here).
+            let slot = if a.1 > 2.0 {
+                &mut resonant_id
+            } else {
+                &mut low_id
+            };
+            match slot {
+                None => *slot = Some(a.0.clone()),
+                Some(id) => assert_eq!(*id, a.0, "Ω = {w}: a branch changed its id"),
+            }
+            assert_eq!(a.4, a.1 < 2.0 && w > lo && w - 0.1 < lo, "born at Ω = {w}");
+            assert_eq!(a.5, a.1 > 2.0 && w < hi && w + 0.1 > hi, "died at Ω = {w}");
+        }
+    }
+    assert_ne!(resonant_id, low_id);
+
+    // A direct grid at each Ω: fractions within 3 standard errors of the sample's.
+    let mut g = vec!["sweep"];
+    g.extend(base);
+    g.extend(["--x0=-8:8:64", "--v0=-16:16:64", "-o", "grid.csv"]);
+    ok(d, &g);
+    let (hg, grid) = csv_table(&std::fs::read_to_string(d.join("grid.csv")).unwrap());
+    let mut count: BTreeMap<u64, (usize, usize)> = BTreeMap::new();
+    for r in &grid {
+        let e = count.entry(f(r, &hg, "omega_drive").to_bits()).or_default();
+        e.1 += 1;
+        e.0 += (f(r, &hg, "amplitude") > 2.0) as usize;
+    }
+    for (bits, list) in &at {
+        let (n_res, n) = count[bits];
+        let fg = n_res as f64 / n as f64;
+        let (fs, se) = list
+            .iter()
+            .find(|a| a.1 > 2.0)
+            .map_or((0.0, 0.0), |a| (a.2, a.3));
+        eprintln!(
+            "Ω = {:.2}: resonant {fs:.3} ± {se:.3}, grid {fg:.3}",
+            f64::from_bits(*bits)
+        );
+        assert!(
+            (fs - fg).abs() <= 3.0 * se.max(0.5 / n as f64),
+            "Ω = {}: {fs} ± {se} vs the grid's {fg}",
+            f64::from_bits(*bits)
+        );
+    }
+
+    // Tipping: each basin's shares add to 1; past the upper fold the resonant basin tips to the low state.
+    let (ht, tip) = csv_table(&std::fs::read_to_string(d.join("tip.csv")).unwrap());
+    let mut sums: BTreeMap<(String, String), f64> = BTreeMap::new();
+    for r in &tip {
+        *sums
+            .entry((r[ht["from_omega_drive"]].clone(), r[ht["from"]].clone()))
+            .or_default() += f(r, &ht, "probability");
+    }
+    assert!(sums.values().all(|s| (s - 1.0).abs() < 1e-12), "{sums:?}");
+    let past: Vec<&Vec<String>> = tip
+        .iter()
+        .filter(|r| {
+            let a = f(r, &ht, "from_omega_drive");
+            a < hi
+                && f(r, &ht, "to_omega_drive") > hi
+                && Some(&r[ht["from"]]) == resonant_id.as_ref()
+        })
+        .collect();
+    assert_eq!(past.len(), 1, "{past:?}");
+    assert_eq!(Some(&past[0][ht["to"]]), low_id.as_ref());
+    assert_eq!(f(past[0], &ht, "probability"), 1.0);
+}
+
+#[test]
+fn bad_continuation_input_is_one_sentence_exit_2_and_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let base = [
+        "basins",
+        "continue",
+        "--model",
+        "forced",
+        "--x0=-8,8",
+        "--quiet",
+    ];
+    for (extra, needle) in [
+        (
+            vec!["--param", "omega", "--omega", "1.7"],
+            "at least two values",
+        ),
+        (
+            vec!["--param", "x0", "--omega", "1.5,1.7"],
+            "must name a parameter",
+        ),
+        (
+            vec!["--param", "omega", "--omega", "1.5,1.7", "--f0", "1,2"],
+            "give the others one value",
+        ),
+        (
+            vec!["--param", "omega", "--omega", "1.5,1.7", "--seeds", "0"],
+            "--seeds",
+        ),
+        (
+            vec!["--param", "omega", "--omega", "1.5,1.7", "--ramp", "omega"],
+            "--ramp",
+        ),
+        (
+            vec![
+                "--param",
+                "omega",
+                "--omega",
+                "1.5,1.7",
+                "--match-threshold",
+                "2",
+            ],
+            "0 < threshold ≤ 1",
+        ),
+    ] {
+        let mut a = base.to_vec();
+        a.extend(&extra);
+        a.extend(["-o", "out.csv", "--plot", "p", "--tipping", "t.csv"]);
+        let o = run(d, &a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
+        assert!(err.contains(needle), "{a:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        for out in ["out.csv", "p.png", "p.svg", "t.csv"] {
+            assert!(!d.join(out).exists(), "{a:?} left {out}");
+        }
+    }
+}
