@@ -11,6 +11,12 @@ use std::time::Instant;
 /// (page, text in a block, what the test runs instead, why).
 const SCALE: &[(&str, &str, &str, &str)] = &[
     (
+        "README.md",
+        "--omega 1.3:2.0:36 --x0=-8,8 --v0=-16,16 --sample sobol:4096",
+        "--omega 1.3:2.0:8 --x0=-8,8 --v0=-16,16 --sample sobol:256",
+        "36 values x 4096 starts take 35 s; 8 x 256 run the same command",
+    ),
+    (
         "docs/reproducing.md",
         "duffsweep reproduce all --out paper",
         "duffsweep reproduce all --out paper --quick",
