@@ -23,6 +23,7 @@ pub fn run(cmd: &AnalyzeCommand) -> anyhow::Result<()> {
         AnalyzeCommand::Gap(a) => gap_cmd(a)?,
         AnalyzeCommand::Attractors(a) => crate::app::attractors::run(a)?,
         AnalyzeCommand::Boundary(a) => crate::app::boundary::run(a)?,
+        AnalyzeCommand::Edge(a) => crate::app::edge::run(a)?,
         AnalyzeCommand::Decay(a) => decay_cmd(a)?,
     }
     Ok(())

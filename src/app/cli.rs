@@ -176,6 +176,16 @@ pub enum AnalyzeCommand {
     /// Basin entropy, boundary basin entropy and the uncertainty exponent of a grid sweep's
     /// basin map (over the two initial conditions that vary), one row per parameter set.
     Boundary(BoundaryArgs),
+    /// The saddle between two basins of the forced model, by edge tracking on many pairs of
+    /// starts at once (sweep's flags: one parameter set, a box of starts), polished into its
+    /// exact periodic orbit with its Floquet multipliers.
+    #[command(
+        mut_arg("backend", |a| a.hide(true)),
+        mut_arg("precision", |a| a.hide(true)),
+        mut_arg("ramp", |a| a.hide(true)),
+        mut_arg("ramp_down", |a| a.hide(true))
+    )]
+    Edge(Box<EdgeArgs>),
     /// Closed-loop decay rates: each trajectory of a sweep (same flags) run to t-end in f64 on
     /// the CPU, kicked, and the return of its fitted A and Ω timed: λ < 0 stable, > 0 unstable.
     // sweep's flags that decay refuses are hidden from its help.
@@ -228,6 +238,25 @@ pub struct AttractorArgs {
     /// No summary on stderr.
     #[arg(long)]
     pub quiet: bool,
+}
+
+#[derive(Args, Debug, Default)]
+pub struct EdgeArgs {
+    #[command(flatten)]
+    pub sweep: SweepArgs,
+    /// Pairs of starts tracked at once [default: 8].
+    #[arg(long)]
+    pub pairs: Option<String>,
+    /// A pair is bisected until its ends are this close (relative to the attractors' A and ΩA)
+    /// [default: 1e-9].
+    #[arg(long, allow_hyphen_values = true)]
+    pub eps: Option<String>,
+    /// The edge state has settled when it moves less than this in one period [default: 1e-8].
+    #[arg(long = "edge-tol", allow_hyphen_values = true)]
+    pub edge_tol: Option<String>,
+    /// Most drive periods followed [default: 200].
+    #[arg(long)]
+    pub periods: Option<String>,
 }
 
 #[derive(Args, Debug, Default, Clone)]

@@ -9,6 +9,7 @@ pub mod bench;
 pub mod boundary;
 pub mod cli;
 pub mod diagram;
+pub mod edge;
 pub mod info;
 pub mod merge;
 pub mod reproduce;
@@ -123,6 +124,10 @@ fn paths_of(cmd: &Command) -> (Vec<FlagPath>, Vec<FlagPath>) {
                     o("--plot", &Some(stem.with_extension("svg")));
                 }
                 inp.push(("INPUT", t.input.clone()));
+            }
+            AnalyzeCommand::Edge(e) => {
+                o("--output", &e.sweep.output);
+                sweep_inputs(&e.sweep, &mut inp);
             }
             AnalyzeCommand::Boundary(b) => {
                 o("--output", &b.output);

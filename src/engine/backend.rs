@@ -198,6 +198,14 @@ impl States {
         Some(first)
     }
 
+    /// Each trajectory's position and velocity (x, v).
+    pub fn positions(&self) -> Vec<[f64; 2]> {
+        match self {
+            States::F32(v) => v.iter().map(|t| [t.x as f64, t.v as f64]).collect(),
+            States::F64(v) => v.iter().map(|t| [t.x, t.v]).collect(),
+        }
+    }
+
     /// Number of trajectories.
     pub fn len(&self) -> usize {
         match self {

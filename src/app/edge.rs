@@ -1,0 +1,344 @@
+//! `duffsweep analyze edge`: the saddle on the boundary between two basins of the forced model,
+//! by edge tracking (Skufca, Yorke and Eckhardt, PRL 96, 174101 (2006); Attractors.jl's
+//! `edgetracking`), on many pairs at once, and its exact periodic orbit. The box of starts (the
+//! initial-condition grid or `--sample`) runs once to find two attractors and pairs of starts
+//! reaching each; then, for every pair together on the ensemble, in f64:
+//!
+//! 1. bisect: [`SECTIONS`] points along the segment run to t-end and are told apart by the
+//!    attractor their (Ω, A) is nearest; the segment shrinks to the two neighbours whose
+//!    attractors differ, until it is shorter than `--eps`;
+//! 2. step: both ends run one drive period (the step divides the period exactly, so each lands
+//!    on the drive's phase zero), and the pair is bisected again.
+//!
+//! The midpoint (the edge state) then follows the boundary onto the saddle. Once it moves less
+//! than `--edge-tol` in one period (or after `--periods` steps) it is handed to the shooting of
+//! `analyze periodic` (`OrbitParams::polish`), which polishes it into the saddle's periodic orbit
+//! and reports its Floquet multipliers. Forced model only: under phase control the state includes
+//! the estimator's, which a pair of mechanical starts does not bisect. No WGSL twin.
+
+use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
+use crate::analysis::periodic::{OrbitModel, OrbitParams};
+use crate::app::cli::EdgeArgs;
+use crate::config::range::parse_number;
+use crate::config::{Precision, SweepConfig};
+use crate::engine::backend::{self, Engine};
+use crate::engine::grid::{chunk_inputs, Inputs};
+use crate::error::{Error, Result};
+use crate::models::{Input, Model};
+use crate::output::table::{num, write_table};
+
+/// Points per segment in one bisection round (the segment shrinks by SECTIONS − 1 per round).
+const SECTIONS: usize = 16;
+
+const HEADER: [&str; 14] = [
+    "pair",
+    "x0",
+    "v0",
+    "x2_0",
+    "v2_0",
+    "edge_x0",
+    "edge_v0",
+    "frequency",
+    "amplitude",
+    "phase_lag",
+    "floquet_max",
+    "unstable_multipliers",
+    "edge_distance",
+    "periods",
+];
+
+/// One pair's ends, (x, v) at the drive's phase zero.
+type Pair = ([f64; 2], [f64; 2]);
+
+/// Which of the two attractors (0, 1) each trajectory's (Ω, A) is nearest, relative.
+fn side(o: &crate::engine::observables::Observables, att: &[[f64; COORDS]; 2]) -> usize {
+    let d = |a: &[f64; COORDS]| {
+        ((o.amplitude - a[1]) / a[1]).abs() + ((o.frequency - a[0]) / a[0]).abs()
+    };
+    if d(&att[1]) < d(&att[0]) {
+        1
+    } else {
+        0
+    }
+}
+
+/// Runs the starts (x, v) from phase zero for `cfg`'s t-end and returns each one's side.
+fn sides(
+    cfg: &SweepConfig,
+    engine: &mut Engine,
+    base: &Inputs,
+    starts: &[[f64; 2]],
+    att: &[[f64; COORDS]; 2],
+) -> Result<Vec<usize>> {
+    let inputs: Vec<Inputs> = starts
+        .iter()
+        .map(|s| {
+            let mut i = *base;
+            i[Input::X0 as usize] = s[0];
+            i[Input::V0 as usize] = s[1];
+            i
+        })
+        .collect();
+    let out = engine.run_chunk(cfg, &inputs)?;
+    Ok(out.obs.iter().map(|o| side(o, att)).collect())
+}
+
+/// Bisects every pair (in place) until its ends are closer than `eps` (scaled distance).
+fn bisect(
+    cfg: &SweepConfig,
+    engine: &mut Engine,
+    base: &Inputs,
+    pairs: &mut [Pair],
+    att: &[[f64; COORDS]; 2],
+    scale: [f64; 2],
+    eps: f64,
+) -> Result<()> {
+    let dist = |p: &Pair| {
+        (((p.0[0] - p.1[0]) / scale[0]).powi(2) + ((p.0[1] - p.1[1]) / scale[1]).powi(2)).sqrt()
+    };
+    for _ in 0..64 {
+        let open: Vec<usize> = (0..pairs.len())
+            .filter(|&k| dist(&pairs[k]) >= eps)
+            .collect();
+        if open.is_empty() {
+            return Ok(());
+        }
+        let mut starts = Vec::with_capacity(open.len() * SECTIONS);
+        for &k in &open {
+            let (a, b) = pairs[k];
+            for m in 0..SECTIONS {
+                let t = m as f64 / (SECTIONS - 1) as f64;
+                starts.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+            }
+        }
+        let s = sides(cfg, engine, base, &starts, att)?;
+        for (n, &k) in open.iter().enumerate() {
+            let seg = &s[n * SECTIONS..(n + 1) * SECTIONS];
+            let pts = &starts[n * SECTIONS..(n + 1) * SECTIONS];
+            // The first change of side along the segment (the ends are on opposite sides).
+            if let Some(m) = (0..SECTIONS - 1).find(|&m| seg[m] != seg[m + 1]) {
+                pairs[k] = (pts[m], pts[m + 1]);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `--pairs`, `--eps`, `--edge-tol`, `--periods`, checked.
+fn options(a: &EdgeArgs) -> Result<(f64, f64, f64, f64)> {
+    let number = |flag: &str, t: &Option<String>, d: f64| match t {
+        None => Ok(d),
+        Some(s) => parse_number(flag, s),
+    };
+    let whole = |flag: &str, v: f64, hi: f64| {
+        if (1.0..=hi).contains(&v) && v.fract() == 0.0 {
+            Ok(v)
+        } else {
+            Err(Error::invalid(
+                flag,
+                v,
+                format!("a whole number from 1 to {hi}"),
+            ))
+        }
+    };
+    let pairs = whole("--pairs", number("--pairs", &a.pairs, 8.0)?, 256.0)?;
+    let eps = number("--eps", &a.eps, 1e-9)?;
+    if !(eps > 0.0 && eps < 1e-2) {
+        return Err(Error::invalid("--eps", eps, "must satisfy 0 < eps < 0.01"));
+    }
+    let edge_tol = number("--edge-tol", &a.edge_tol, 1e-8)?;
+    if !(edge_tol > 0.0) {
+        return Err(Error::invalid("--edge-tol", edge_tol, "must be > 0"));
+    }
+    let periods = whole("--periods", number("--periods", &a.periods, 200.0)?, 1e5)?;
+    Ok((pairs, eps, edge_tol, periods))
+}
+
+/// Runs `analyze edge`.
+pub fn run(a: &EdgeArgs) -> Result<()> {
+    let mut inp = a.sweep.inputs();
+    if inp.model.unwrap_or(Model::SelfSustained) != Model::Forced {
+        return Err(Error::invalid(
+            "--model",
+            inp.model.map_or("self-sustained", |m| m.name()),
+            "analyze edge tracks the saddle of the forced model; give --model forced",
+        ));
+    }
+    inp.precision = Some(Precision::F64);
+    inp.quiet = true;
+    let box_cfg = SweepConfig::from_inputs(&inp)?;
+    for &i in &Input::ALL[..Input::X0 as usize] {
+        if box_cfg.values[i as usize].1.len() > 1 {
+            return Err(Error::invalid(
+                i.flag(),
+                format!("{} values", box_cfg.values[i as usize].1.len()),
+                "analyze edge works at one parameter set; give every parameter one value",
+            ));
+        }
+    }
+    let (pairs_n, eps, edge_tol, periods) = options(a)?;
+    let (mut engine, _) = backend::select(&box_cfg)?;
+    // The attractors of the box, and starts reaching each.
+    let n = box_cfg.n_trajectories();
+    let inputs = chunk_inputs(&box_cfg, 0, n);
+    let mut obs = Vec::with_capacity(n);
+    for part in inputs.chunks(engine.chunk_len(&box_cfg)) {
+        obs.extend(engine.run_chunk(&box_cfg, part)?.obs);
+    }
+    let outcomes: Vec<Outcome> = obs
+        .iter()
+        .map(|o| Outcome {
+            group: 0,
+            kind: Kind::parse(o.status.as_str()).unwrap_or(Kind::Unsettled),
+            point: [o.frequency, o.amplitude, f64::NAN, o.phase_lag],
+        })
+        .collect();
+    let c = classify(&outcomes, 1, 1e-3);
+    let mut basins: Vec<&crate::analysis::attractors::Basin> = c
+        .basins
+        .iter()
+        .filter(|b| b.kind == Kind::Periodic)
+        .collect();
+    basins.sort_by_key(|b| std::cmp::Reverse(b.count));
+    if basins.len() < 2 {
+        return Err(Error::invalid(
+            "--x0/--v0",
+            format!("{n} starts"),
+            format!(
+                "reach {} attractor(s); edge tracking needs starts in two basins (widen the box or change the parameters)",
+                basins.len()
+            ),
+        ));
+    }
+    let (b0, b1) = (basins[0], basins[1]);
+    let att = [b0.mean, b1.mean];
+    let members = |id: usize| -> Vec<usize> {
+        (0..n)
+            .filter(|&r| outcomes[r].kind == Kind::Periodic && c.labels[r] == id)
+            .collect()
+    };
+    let (m0, m1) = (members(b0.id), members(b1.id));
+    let k = (pairs_n as usize).min(m0.len()).min(m1.len());
+    let ic = |r: usize| [inputs[r][Input::X0 as usize], inputs[r][Input::V0 as usize]];
+    // Pairs spread over both members' lists.
+    let mut pairs: Vec<Pair> = (0..k)
+        .map(|j| (ic(m0[j * m0.len() / k]), ic(m1[j * m1.len() / k])))
+        .collect();
+    // The time step that divides the drive period exactly.
+    let omega = box_cfg.values[Input::OmegaDrive as usize].1[0];
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let steps = (period / box_cfg.dt).ceil();
+    let mut class_cfg = box_cfg.clone();
+    class_cfg.dt = period / steps;
+    class_cfg.t_end = (box_cfg.t_end / period).ceil() * period;
+    class_cfg.t_measure = box_cfg.t_measure.min(class_cfg.t_end / 2.0);
+    let mut step_cfg = class_cfg.clone();
+    step_cfg.t_end = period;
+    step_cfg.t_measure = period;
+    let base = inputs[0];
+    let scale = [att[0][1].max(att[1][1]), omega * att[0][1].max(att[1][1])];
+    let mid = |p: &Pair| [(p.0[0] + p.1[0]) / 2.0, (p.0[1] + p.1[1]) / 2.0];
+    bisect(&class_cfg, &mut engine, &base, &mut pairs, &att, scale, eps)?;
+    let mut moved = vec![f64::INFINITY; pairs.len()];
+    let mut done = vec![0usize; pairs.len()];
+    for it in 1..=periods as usize {
+        let open: Vec<usize> = (0..pairs.len()).filter(|&j| moved[j] >= edge_tol).collect();
+        if open.is_empty() {
+            break;
+        }
+        // One period of both ends of every open pair.
+        let starts: Vec<[f64; 2]> = open
+            .iter()
+            .flat_map(|&j| [pairs[j].0, pairs[j].1])
+            .collect();
+        let ins: Vec<Inputs> = starts
+            .iter()
+            .map(|s| {
+                let mut i = base;
+                i[Input::X0 as usize] = s[0];
+                i[Input::V0 as usize] = s[1];
+                i
+            })
+            .collect();
+        let (_, st) = engine.run_chunk_from(&step_cfg, &ins, None)?;
+        let ends = st.positions();
+        let before: Vec<[f64; 2]> = open.iter().map(|&j| mid(&pairs[j])).collect();
+        let mut sub: Vec<Pair> = open
+            .iter()
+            .enumerate()
+            .map(|(n, _)| (ends[2 * n], ends[2 * n + 1]))
+            .collect();
+        bisect(&class_cfg, &mut engine, &base, &mut sub, &att, scale, eps)?;
+        for (n, &j) in open.iter().enumerate() {
+            pairs[j] = sub[n];
+            let m = mid(&pairs[j]);
+            moved[j] = (((m[0] - before[n][0]) / scale[0]).powi(2)
+                + ((m[1] - before[n][1]) / scale[1]).powi(2))
+            .sqrt();
+            done[j] = it;
+        }
+    }
+    // Polish each edge state into the saddle's orbit.
+    let g = |i: Input| box_cfg.values[i as usize].1[0];
+    let op = OrbitParams {
+        model: OrbitModel::Forced,
+        f0: g(Input::F0),
+        alpha: g(Input::Alpha),
+        q_inv: g(Input::QInv),
+        beta: g(Input::Beta),
+        omega2: 0.0,
+        q2_inv: 0.0,
+        j1: 0.0,
+        j2: 0.0,
+        steps: 2000,
+        multiple: 1,
+    };
+    let rows: Vec<Vec<String>> = pairs
+        .iter()
+        .enumerate()
+        .map(|(j, p)| {
+            let e = mid(p);
+            let orbit = op.polish(omega, [e[0], e[1], 0.0, 0.0]);
+            let y = orbit.as_ref().map_or(e, |o| [o.y0[0], o.y0[1]]);
+            let mut r = vec![
+                j.to_string(),
+                format!("{}", y[0]),
+                format!("{}", y[1]),
+                String::new(),
+                String::new(),
+                format!("{}", e[0]),
+                format!("{}", e[1]),
+            ];
+            match orbit {
+                Some(o) => {
+                    let fm = o.floquet.iter().map(|m| m.norm()).fold(0.0, f64::max);
+                    let unstable = o.floquet.iter().filter(|m| m.norm() > 1.0).count();
+                    let d = (((o.y0[0] - e[0]) / scale[0]).powi(2)
+                        + ((o.y0[1] - e[1]) / scale[1]).powi(2))
+                    .sqrt();
+                    r.extend([
+                        num(o.frequency),
+                        num(o.amplitude),
+                        num(o.phase_lag),
+                        num(fm),
+                        unstable.to_string(),
+                        num(d),
+                    ]);
+                }
+                None => r.extend(std::iter::repeat_n(String::new(), 6)),
+            }
+            r.push(done[j].to_string());
+            r
+        })
+        .collect();
+    if !a.sweep.quiet {
+        crate::note!(
+            "duffsweep analyze edge: {} pairs between the attractors A = {:.5} and A = {:.5}, {} periods at most",
+            pairs.len(),
+            att[0][1],
+            att[1][1],
+            periods
+        );
+    }
+    write_table(a.sweep.output.as_deref(), &HEADER, &rows)
+}
