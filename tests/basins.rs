@@ -12,17 +12,7 @@ use common::run_bin as run;
 
 use common::run_ok as ok;
 
-/// Bad input: exit code 2, one line on stderr containing `needle`, none of `outputs` written.
-fn bad(dir: &Path, args: &[&str], needle: &str, outputs: &[&str]) {
-    let o = run(dir, args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(needle), "{args:?}: {err}");
-    assert_eq!(err.trim().lines().count(), 1, "{err}");
-    for f in outputs {
-        assert!(!dir.join(f).exists(), "{args:?} left {f}");
-    }
-}
+use common::assert_bad as bad;
 
 use common::csv_table as table;
 

@@ -6,7 +6,7 @@
 //! sentence, exit code 2, no output.
 
 mod common;
-use common::{csv_table, run_bin as run};
+use common::csv_table;
 
 use common::run_ok as ok;
 
@@ -115,11 +115,6 @@ fn bad_boundary_input_is_one_sentence_exit_2_and_no_output() {
         let mut full = vec!["analyze", "boundary"];
         full.extend(&args);
         full.extend(["-o", "out.csv"]);
-        let o = run(d, &full);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{full:?}: {err}");
-        assert!(err.contains(needle), "{full:?}: {err}");
-        assert_eq!(err.trim().lines().count(), 1, "{err}");
-        assert!(!d.join("out.csv").exists());
+        common::assert_bad(d, &full, needle, &["out.csv"]);
     }
 }

@@ -5,19 +5,17 @@
 //! direct 64 × 64 grid count at each Ω, tipping probabilities that add to 1 and send the resonant
 //! basin to the low state past the fold; bad input is one sentence, exit code 2, no output.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 mod common;
-use common::{csv_table, run_bin as run, run_ok as ok};
+use common::{csv_table, run_ok as ok};
 
 const OMEGAS: &str = "1.2:2.1:10";
 
 /// One row of the continuation: id, amplitude, fraction, its error, born, died.
 type Attractor = (String, f64, f64, f64, bool, bool);
 
-fn f(row: &[String], h: &HashMap<String, usize>, c: &str) -> f64 {
-    row[h[c]].parse().unwrap_or(f64::NAN)
-}
+use common::cell as f;
 
 #[test]
 fn the_forced_bistable_band_continued() {
@@ -218,13 +216,6 @@ fn bad_continuation_input_is_one_sentence_exit_2_and_no_output() {
         let mut a = base.to_vec();
         a.extend(&extra);
         a.extend(["-o", "out.csv", "--plot", "p", "--tipping", "t.csv"]);
-        let o = run(d, &a);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
-        assert!(err.contains(needle), "{a:?}: {err}");
-        assert_eq!(err.trim().lines().count(), 1, "{err}");
-        for out in ["out.csv", "p.png", "p.svg", "t.csv"] {
-            assert!(!d.join(out).exists(), "{a:?} left {out}");
-        }
+        common::assert_bad(d, &a, needle, &["out.csv", "p.png", "p.svg", "t.csv"]);
     }
 }

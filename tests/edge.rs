@@ -3,14 +3,10 @@
 //! (x0, v0), before and after the polish, with exactly one Floquet multiplier outside the unit
 //! circle; bad input is one sentence, exit code 2, no output.
 
-use std::collections::HashMap;
-
 mod common;
-use common::{csv_table, run_bin as run, run_ok as ok};
+use common::{csv_table, run_ok as ok};
 
-fn f(row: &[String], h: &HashMap<String, usize>, c: &str) -> f64 {
-    row[h[c]].parse().unwrap_or(f64::NAN)
-}
+use common::cell as f;
 
 #[test]
 fn the_edge_state_is_the_saddle_orbit() {
@@ -91,11 +87,6 @@ fn bad_edge_input_is_one_sentence_exit_2_and_no_output() {
         let mut a = vec!["analyze", "edge"];
         a.extend(&args);
         a.extend(["-o", "out.csv"]);
-        let o = run(d, &a);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
-        assert!(err.contains(needle), "{a:?}: {err}");
-        assert_eq!(err.trim().lines().count(), 1, "{err}");
-        assert!(!d.join("out.csv").exists());
+        common::assert_bad(d, &a, needle, &["out.csv"]);
     }
 }

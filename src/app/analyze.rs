@@ -24,6 +24,7 @@ pub fn run(cmd: &AnalyzeCommand) -> anyhow::Result<()> {
         AnalyzeCommand::Attractors(a) => crate::app::attractors::run(a)?,
         AnalyzeCommand::Boundary(a) => crate::app::boundary::run(a)?,
         AnalyzeCommand::Edge(a) => crate::app::edge::run(a)?,
+        AnalyzeCommand::Shock(a) => crate::app::shock::run(a)?,
         AnalyzeCommand::Decay(a) => decay_cmd(a)?,
     }
     Ok(())

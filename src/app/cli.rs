@@ -186,6 +186,16 @@ pub enum AnalyzeCommand {
         mut_arg("ramp_down", |a| a.hide(true))
     )]
     Edge(Box<EdgeArgs>),
+    /// The minimal critical shock of each attractor of the forced model: the smallest kick of
+    /// (x, v) at the drive's phase zero that sends its orbit to another attractor, bisected along
+    /// many directions at once (sweep's flags: one parameter set, a box of starts).
+    #[command(
+        mut_arg("backend", |a| a.hide(true)),
+        mut_arg("precision", |a| a.hide(true)),
+        mut_arg("ramp", |a| a.hide(true)),
+        mut_arg("ramp_down", |a| a.hide(true))
+    )]
+    Shock(Box<ShockArgs>),
     /// Closed-loop decay rates: each trajectory of a sweep (same flags) run to t-end in f64 on
     /// the CPU, kicked, and the return of its fitted A and Ω timed: λ < 0 stable, > 0 unstable.
     // sweep's flags that decay refuses are hidden from its help.
@@ -238,6 +248,18 @@ pub struct AttractorArgs {
     /// No summary on stderr.
     #[arg(long)]
     pub quiet: bool,
+}
+
+#[derive(Args, Debug, Default)]
+pub struct ShockArgs {
+    #[command(flatten)]
+    pub sweep: SweepArgs,
+    /// Directions of the kick in the (x/A*, v/(ΩA*)) plane [default: 64].
+    #[arg(long)]
+    pub directions: Option<String>,
+    /// Bisection tolerance of the kick's size (in units of A*) [default: 1e-4].
+    #[arg(long, allow_hyphen_values = true)]
+    pub eps: Option<String>,
 }
 
 #[derive(Args, Debug, Default)]

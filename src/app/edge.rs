@@ -154,91 +154,169 @@ fn options(a: &EdgeArgs) -> Result<(f64, f64, f64, f64)> {
     Ok((pairs, eps, edge_tol, periods))
 }
 
-/// Runs `analyze edge`.
-pub fn run(a: &EdgeArgs) -> Result<()> {
-    let mut inp = a.sweep.inputs();
-    if inp.model.unwrap_or(Model::SelfSustained) != Model::Forced {
-        return Err(Error::invalid(
-            "--model",
-            inp.model.map_or("self-sustained", |m| m.name()),
-            "analyze edge tracks the saddle of the forced model; give --model forced",
-        ));
-    }
-    inp.precision = Some(Precision::F64);
-    inp.quiet = true;
-    let box_cfg = SweepConfig::from_inputs(&inp)?;
-    for &i in &Input::ALL[..Input::X0 as usize] {
-        if box_cfg.values[i as usize].1.len() > 1 {
+/// What edge tracking and the critical shock share: the forced box run once and clustered, and
+/// the run settings whose time step divides the drive period.
+pub(crate) struct ForcedBox {
+    pub engine: Engine,
+    pub box_cfg: SweepConfig,
+    /// Classification runs: t-end a whole number of periods, the step dividing the period.
+    pub class_cfg: SweepConfig,
+    /// One drive period.
+    pub step_cfg: SweepConfig,
+    pub inputs: Vec<Inputs>,
+    pub outcomes: Vec<Outcome>,
+    pub labels: Vec<usize>,
+    /// The periodic attractors, largest basin first.
+    pub basins: Vec<crate::analysis::attractors::Basin>,
+    pub omega: f64,
+}
+
+impl ForcedBox {
+    /// Runs the box of `a` (forced model, one parameter set, f64) and clusters it; `cmd` names
+    /// the subcommand in errors.
+    pub(crate) fn run(a: &crate::app::cli::SweepArgs, cmd: &str) -> Result<ForcedBox> {
+        let mut inp = a.inputs();
+        if inp.model.unwrap_or(Model::SelfSustained) != Model::Forced {
             return Err(Error::invalid(
-                i.flag(),
-                format!("{} values", box_cfg.values[i as usize].1.len()),
-                "analyze edge works at one parameter set; give every parameter one value",
+                "--model",
+                inp.model.map_or("self-sustained", |m| m.name()),
+                format!("{cmd} works on the forced model; give --model forced"),
             ));
         }
-    }
-    let (pairs_n, eps, edge_tol, periods) = options(a)?;
-    let (mut engine, _) = backend::select(&box_cfg)?;
-    // The attractors of the box, and starts reaching each.
-    let n = box_cfg.n_trajectories();
-    let inputs = chunk_inputs(&box_cfg, 0, n);
-    let mut obs = Vec::with_capacity(n);
-    for part in inputs.chunks(engine.chunk_len(&box_cfg)) {
-        obs.extend(engine.run_chunk(&box_cfg, part)?.obs);
-    }
-    let outcomes: Vec<Outcome> = obs
-        .iter()
-        .map(|o| Outcome {
-            group: 0,
-            kind: Kind::parse(o.status.as_str()).unwrap_or(Kind::Unsettled),
-            point: [o.frequency, o.amplitude, f64::NAN, o.phase_lag],
+        inp.precision = Some(Precision::F64);
+        inp.quiet = true;
+        let box_cfg = SweepConfig::from_inputs(&inp)?;
+        for &i in &Input::ALL[..Input::X0 as usize] {
+            if box_cfg.values[i as usize].1.len() > 1 {
+                return Err(Error::invalid(
+                    i.flag(),
+                    format!("{} values", box_cfg.values[i as usize].1.len()),
+                    format!("{cmd} works at one parameter set; give every parameter one value"),
+                ));
+            }
+        }
+        let (mut engine, _) = backend::select(&box_cfg)?;
+        let n = box_cfg.n_trajectories();
+        let inputs = chunk_inputs(&box_cfg, 0, n);
+        let mut obs = Vec::with_capacity(n);
+        for part in inputs.chunks(engine.chunk_len(&box_cfg)) {
+            obs.extend(engine.run_chunk(&box_cfg, part)?.obs);
+        }
+        let outcomes: Vec<Outcome> = obs
+            .iter()
+            .map(|o| Outcome {
+                group: 0,
+                kind: Kind::parse(o.status.as_str()).unwrap_or(Kind::Unsettled),
+                point: [o.frequency, o.amplitude, f64::NAN, o.phase_lag],
+            })
+            .collect();
+        let c = classify(&outcomes, 1, 1e-3);
+        let mut basins: Vec<crate::analysis::attractors::Basin> = c
+            .basins
+            .iter()
+            .filter(|b| b.kind == Kind::Periodic)
+            .cloned()
+            .collect();
+        basins.sort_by_key(|b| std::cmp::Reverse(b.count));
+        if basins.len() < 2 {
+            return Err(Error::invalid(
+                "--x0/--v0",
+                format!("{n} starts"),
+                format!(
+                    "reach {} attractor(s); {cmd} needs starts in two basins (widen the box or change the parameters)",
+                    basins.len()
+                ),
+            ));
+        }
+        let omega = box_cfg.values[Input::OmegaDrive as usize].1[0];
+        let period = 2.0 * std::f64::consts::PI / omega;
+        let steps = (period / box_cfg.dt).ceil();
+        let mut class_cfg = box_cfg.clone();
+        class_cfg.dt = period / steps;
+        class_cfg.t_end = (box_cfg.t_end / period).ceil() * period;
+        class_cfg.t_measure = box_cfg.t_measure.min(class_cfg.t_end / 2.0);
+        let mut step_cfg = class_cfg.clone();
+        step_cfg.t_end = period;
+        step_cfg.t_measure = period;
+        Ok(ForcedBox {
+            engine,
+            box_cfg,
+            class_cfg,
+            step_cfg,
+            inputs,
+            outcomes,
+            labels: c.labels,
+            basins,
+            omega,
         })
-        .collect();
-    let c = classify(&outcomes, 1, 1e-3);
-    let mut basins: Vec<&crate::analysis::attractors::Basin> = c
-        .basins
-        .iter()
-        .filter(|b| b.kind == Kind::Periodic)
-        .collect();
-    basins.sort_by_key(|b| std::cmp::Reverse(b.count));
-    if basins.len() < 2 {
-        return Err(Error::invalid(
-            "--x0/--v0",
-            format!("{n} starts"),
-            format!(
-                "reach {} attractor(s); edge tracking needs starts in two basins (widen the box or change the parameters)",
-                basins.len()
-            ),
-        ));
     }
-    let (b0, b1) = (basins[0], basins[1]);
-    let att = [b0.mean, b1.mean];
-    let members = |id: usize| -> Vec<usize> {
-        (0..n)
-            .filter(|&r| outcomes[r].kind == Kind::Periodic && c.labels[r] == id)
+
+    /// The box rows that reached the periodic attractor `id`.
+    pub(crate) fn members(&self, id: usize) -> Vec<usize> {
+        (0..self.outcomes.len())
+            .filter(|&r| self.outcomes[r].kind == Kind::Periodic && self.labels[r] == id)
             .collect()
-    };
-    let (m0, m1) = (members(b0.id), members(b1.id));
+    }
+
+    /// Row r's start (x0, v0).
+    pub(crate) fn start(&self, r: usize) -> [f64; 2] {
+        [
+            self.inputs[r][Input::X0 as usize],
+            self.inputs[r][Input::V0 as usize],
+        ]
+    }
+
+    /// The inputs of a start (x, v) at the box's parameters.
+    pub(crate) fn inputs_at(&self, s: [f64; 2]) -> Inputs {
+        let mut i = self.inputs[0];
+        i[Input::X0 as usize] = s[0];
+        i[Input::V0 as usize] = s[1];
+        i
+    }
+
+    /// The periodic orbit's shooting parameters at the box's parameter set.
+    pub(crate) fn orbit_params(&self) -> OrbitParams {
+        let g = |i: Input| self.box_cfg.values[i as usize].1[0];
+        OrbitParams {
+            model: OrbitModel::Forced,
+            f0: g(Input::F0),
+            alpha: g(Input::Alpha),
+            q_inv: g(Input::QInv),
+            beta: g(Input::Beta),
+            omega2: 0.0,
+            q2_inv: 0.0,
+            j1: 0.0,
+            j2: 0.0,
+            steps: 2000,
+            multiple: 1,
+        }
+    }
+}
+
+/// Runs `analyze edge`.
+pub fn run(a: &EdgeArgs) -> Result<()> {
+    let (pairs_n, eps, edge_tol, periods) = options(a)?;
+    let mut fb = ForcedBox::run(&a.sweep, "analyze edge")?;
+    let basins = &fb.basins;
+    let att = [basins[0].mean, basins[1].mean];
+    let (m0, m1) = (fb.members(basins[0].id), fb.members(basins[1].id));
     let k = (pairs_n as usize).min(m0.len()).min(m1.len());
-    let ic = |r: usize| [inputs[r][Input::X0 as usize], inputs[r][Input::V0 as usize]];
     // Pairs spread over both members' lists.
     let mut pairs: Vec<Pair> = (0..k)
-        .map(|j| (ic(m0[j * m0.len() / k]), ic(m1[j * m1.len() / k])))
+        .map(|j| {
+            (
+                fb.start(m0[j * m0.len() / k]),
+                fb.start(m1[j * m1.len() / k]),
+            )
+        })
         .collect();
-    // The time step that divides the drive period exactly.
-    let omega = box_cfg.values[Input::OmegaDrive as usize].1[0];
-    let period = 2.0 * std::f64::consts::PI / omega;
-    let steps = (period / box_cfg.dt).ceil();
-    let mut class_cfg = box_cfg.clone();
-    class_cfg.dt = period / steps;
-    class_cfg.t_end = (box_cfg.t_end / period).ceil() * period;
-    class_cfg.t_measure = box_cfg.t_measure.min(class_cfg.t_end / 2.0);
-    let mut step_cfg = class_cfg.clone();
-    step_cfg.t_end = period;
-    step_cfg.t_measure = period;
-    let base = inputs[0];
+    let omega = fb.omega;
+    let base = fb.inputs[0];
+    let (class_cfg, step_cfg) = (fb.class_cfg.clone(), fb.step_cfg.clone());
+    let engine = &mut fb.engine;
     let scale = [att[0][1].max(att[1][1]), omega * att[0][1].max(att[1][1])];
     let mid = |p: &Pair| [(p.0[0] + p.1[0]) / 2.0, (p.0[1] + p.1[1]) / 2.0];
-    bisect(&class_cfg, &mut engine, &base, &mut pairs, &att, scale, eps)?;
+    bisect(&class_cfg, engine, &base, &mut pairs, &att, scale, eps)?;
     let mut moved = vec![f64::INFINITY; pairs.len()];
     let mut done = vec![0usize; pairs.len()];
     for it in 1..=periods as usize {
@@ -268,7 +346,7 @@ pub fn run(a: &EdgeArgs) -> Result<()> {
             .enumerate()
             .map(|(n, _)| (ends[2 * n], ends[2 * n + 1]))
             .collect();
-        bisect(&class_cfg, &mut engine, &base, &mut sub, &att, scale, eps)?;
+        bisect(&class_cfg, engine, &base, &mut sub, &att, scale, eps)?;
         for (n, &j) in open.iter().enumerate() {
             pairs[j] = sub[n];
             let m = mid(&pairs[j]);
@@ -279,20 +357,7 @@ pub fn run(a: &EdgeArgs) -> Result<()> {
         }
     }
     // Polish each edge state into the saddle's orbit.
-    let g = |i: Input| box_cfg.values[i as usize].1[0];
-    let op = OrbitParams {
-        model: OrbitModel::Forced,
-        f0: g(Input::F0),
-        alpha: g(Input::Alpha),
-        q_inv: g(Input::QInv),
-        beta: g(Input::Beta),
-        omega2: 0.0,
-        q2_inv: 0.0,
-        j1: 0.0,
-        j2: 0.0,
-        steps: 2000,
-        multiple: 1,
-    };
+    let op = fb.orbit_params();
     let rows: Vec<Vec<String>> = pairs
         .iter()
         .enumerate()

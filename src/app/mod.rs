@@ -14,6 +14,7 @@ pub mod info;
 pub mod merge;
 pub mod reproduce;
 pub mod rows;
+pub mod shock;
 pub mod sweep;
 
 use crate::output::{all_or_nothing, paths::check_outputs};
@@ -126,6 +127,10 @@ fn paths_of(cmd: &Command) -> (Vec<FlagPath>, Vec<FlagPath>) {
                 inp.push(("INPUT", t.input.clone()));
             }
             AnalyzeCommand::Edge(e) => {
+                o("--output", &e.sweep.output);
+                sweep_inputs(&e.sweep, &mut inp);
+            }
+            AnalyzeCommand::Shock(e) => {
                 o("--output", &e.sweep.output);
                 sweep_inputs(&e.sweep, &mut inp);
             }

@@ -179,3 +179,21 @@ pub fn run_ok(dir: &Path, args: &[&str]) -> String {
     );
     String::from_utf8(o.stdout).unwrap()
 }
+
+/// Bad input: `args` exits with code 2 and one line on stderr containing `needle`, and none of
+/// `outputs` (relative to `dir`) exists afterwards.
+pub fn assert_bad(dir: &Path, args: &[&str], needle: &str, outputs: &[&str]) {
+    let o = run_bin(dir, args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(needle), "{args:?}: {err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    for f in outputs {
+        assert!(!dir.join(f).exists(), "{args:?} left {f}");
+    }
+}
+
+/// A numeric cell of a [`csv_table`] row (NaN when empty).
+pub fn cell(row: &[String], h: &std::collections::HashMap<String, usize>, c: &str) -> f64 {
+    row[h[c]].parse().unwrap_or(f64::NAN)
+}
