@@ -47,6 +47,26 @@ pub enum BasinsCommand {
     /// Continue attractors and basin fractions along --param (its range, in order), from the box
     /// of starts that the initial-condition ranges (or --sample) give.
     Continue(ContinueArgs),
+    /// A basin map at full resolution by adaptive refinement of the boundary: coarse nodes
+    /// first, then only the squares whose corners differ, halving the spacing down to the grid.
+    Refine(RefineArgs),
+}
+
+#[derive(Args, Debug, Default)]
+pub struct RefineArgs {
+    /// The sweep (its flags: one parameter set, two initial conditions as start:stop:count; -o
+    /// is the labels file, with its sidecar FILE.json).
+    #[command(flatten)]
+    pub sweep: SweepArgs,
+    /// The coarse spacing in grid cells, a power of two dividing count − 1 [default: 32].
+    #[arg(long)]
+    pub coarse: Option<String>,
+    /// Relative tolerance of the coarse clustering, as for `analyze attractors` [default: 1e-3].
+    #[arg(long, allow_hyphen_values = true)]
+    pub tol: Option<String>,
+    /// Also draw the map to this PNG.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
 }
 
 #[derive(Args, Debug, Default)]

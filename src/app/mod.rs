@@ -12,6 +12,7 @@ pub mod diagram;
 pub mod edge;
 pub mod info;
 pub mod merge;
+pub mod refine;
 pub mod reproduce;
 pub mod rows;
 pub mod shock;
@@ -41,6 +42,7 @@ pub fn run(cmd: &Command) -> anyhow::Result<()> {
         Command::Diagram(d) => all_or_nothing(|| diagram::run(d)),
         Command::Basins(b) => match b.as_ref() {
             cli::BasinsCommand::Continue(c) => all_or_nothing(|| Ok(basins::run(c)?)),
+            cli::BasinsCommand::Refine(r) => all_or_nothing(|| Ok(refine::run(r)?)),
         },
         // Its files are written even when a check fails (exit 1 then).
         Command::Reproduce(r) => reproduce::cmd(r),
@@ -93,6 +95,14 @@ fn paths_of(cmd: &Command) -> (Vec<FlagPath>, Vec<FlagPath>) {
                     o("--plot", &Some(stem.with_extension("svg")));
                 }
                 sweep_inputs(&c.sweep, &mut inp);
+            }
+            cli::BasinsCommand::Refine(r) => {
+                o("--output", &r.sweep.output);
+                o("--plot", &r.plot);
+                if let Some(p) = &r.sweep.output {
+                    out.push(("sidecar", crate::output::meta::sidecar_path(p)));
+                }
+                sweep_inputs(&r.sweep, &mut inp);
             }
         },
         Command::Reproduce(_) => {}

@@ -132,7 +132,7 @@ pub fn run(a: &ShockArgs) -> Result<()> {
                 }
             }
             let mut ends = Vec::with_capacity(ins.len());
-            for part in ins.chunks(fb.engine.chunk_len(&class_cfg)) {
+            for part in ins.chunks(fb.engine.chunk_cap(&class_cfg)) {
                 ends.extend(
                     fb.engine
                         .run_chunk(&class_cfg, part)?

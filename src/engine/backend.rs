@@ -290,17 +290,19 @@ impl Engine {
     /// Trajectories per chunk (bounded by the GPU's limits and memory, or a CPU batch, and by
     /// the sections' memory).
     pub fn chunk_len(&self, cfg: &SweepConfig) -> usize {
-        let n = cfg.n_trajectories();
+        cfg.n_trajectories().clamp(1, self.chunk_cap(cfg))
+    }
+
+    /// Most trajectories one chunk of `cfg`'s settings may hold, whatever the sweep's size (for
+    /// callers that run their own lists of starts).
+    pub fn chunk_cap(&self, cfg: &SweepConfig) -> usize {
         let k = cfg.sections.map_or(0, |s| s.k);
         match self {
             Engine::Cpu(p, _) => {
                 let word = if *p == Precision::F32 { 4 } else { 8 };
-                n.clamp(
-                    1,
-                    (1 << 16).min(section_chunk_cap(SECTION_CHUNK_BYTES_CPU, k, word)),
-                )
+                (1 << 16).min(section_chunk_cap(SECTION_CHUNK_BYTES_CPU, k, word))
             }
-            Engine::Gpu(g) => g.max_chunk_for(k).min(n).max(1),
+            Engine::Gpu(g) => g.max_chunk_for(k).max(1),
         }
     }
 
