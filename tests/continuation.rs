@@ -202,6 +202,21 @@ fn bad_continuation_input_is_one_sentence_exit_2_and_no_output() {
             "--ramp",
         ),
         (
+            vec!["--param", "omega", "--omega", "1.5,1.7", "--t-basin", "0"],
+            "0 < t-basin",
+        ),
+        (
+            vec![
+                "--param",
+                "omega",
+                "--omega",
+                "1.5,1.7",
+                "--conv-tol",
+                "1e-4",
+            ],
+            "give --t-basin",
+        ),
+        (
             vec![
                 "--param",
                 "omega",
@@ -217,5 +232,76 @@ fn bad_continuation_input_is_one_sentence_exit_2_and_no_output() {
         a.extend(&extra);
         a.extend(["-o", "out.csv", "--plot", "p", "--tipping", "t.csv"]);
         common::assert_bad(d, &a, needle, &["out.csv", "p.png", "p.svg", "t.csv"]);
+    }
+}
+
+#[test]
+fn convergence_times_follow_the_floquet_decay_rate() {
+    // Near an attractor the distance falls as e^{−λt}, λ = −ln|μ|·Ω/2π from its Floquet
+    // multipliers; so tightening the tolerance tenfold adds ln 10 / λ to every convergence time.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let run_tol = |tol: &str, t_basin: &str, out: &str| {
+        ok(
+            d,
+            &[
+                "basins",
+                "continue",
+                "--param",
+                "omega",
+                "--model",
+                "forced",
+                "--omega",
+                "1.5,1.7",
+                "--x0=-8,8",
+                "--v0=-16,16",
+                "--sample",
+                "sobol:1024",
+                "--t-end",
+                "600",
+                "--quiet",
+                "--backend",
+                "cpu",
+                "--t-basin",
+                t_basin,
+                "--conv-tol",
+                tol,
+                "-o",
+                out,
+            ],
+        );
+        csv_table(&std::fs::read_to_string(d.join(out)).unwrap())
+    };
+    let (h3, r3) = run_tol("1e-3", "600", "c3.csv");
+    let (h4, r4) = run_tol("1e-4", "50", "c4.csv");
+    let (hp, orbits) = csv_table(&ok(
+        d,
+        &[
+            "analyze", "periodic", "--model", "forced", "--omega", "1.5,1.7",
+        ],
+    ));
+    assert_eq!(r3.len(), 4);
+    for (a, b) in r3.iter().zip(&r4) {
+        let w = f(a, &h3, "omega_drive");
+        let amp = f(a, &h3, "amplitude");
+        let orbit = orbits
+            .iter()
+            .find(|o| {
+                (f(o, &hp, "omega_drive") - w).abs() < 1e-12
+                    && o[hp["stable"]] == "true"
+                    && (f(o, &hp, "amplitude") - amp).abs() < 1e-4
+            })
+            .expect("the attractor is a stable exact orbit");
+        let lambda = -f(orbit, &hp, "floquet_max").ln() * w / (2.0 * std::f64::consts::PI);
+        let gap = f(b, &h4, "t_conv_median") - f(a, &h3, "t_conv_median");
+        let want = 10f64.ln() / lambda;
+        eprintln!(
+            "Ω = {w}, A = {amp:.4}: λ = {lambda:.5}, median gap {gap:.2} vs ln 10/λ = {want:.2}"
+        );
+        assert!((gap / want - 1.0).abs() < 0.15, "{gap} vs {want}");
+        // Finite-time basin stability: the whole basin by t-end, none by t = 50.
+        assert_eq!(f(a, &h3, "basin_stability_t"), f(a, &h3, "fraction"));
+        assert_eq!(f(b, &h4, "basin_stability_t"), 0.0);
+        assert!(f(a, &h3, "t_conv_max") >= f(a, &h3, "t_conv_median"));
     }
 }

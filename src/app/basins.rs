@@ -18,7 +18,7 @@ use crate::config::range::parse_number;
 use crate::config::{parameter_named, SweepConfig};
 use crate::engine::backend::{self, Engine, States};
 use crate::engine::grid::{chunk_inputs, Inputs};
-use crate::engine::observables::Observables;
+use crate::engine::observables::{convergence_time, Observables};
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
@@ -32,7 +32,7 @@ const MAX_SEEDS: usize = 1024;
 const KEPT_BOX_STATES: usize = 4096;
 
 /// The continuation's own columns, after the parameter's.
-const OWN: [&str; 13] = [
+const OWN: [&str; 17] = [
     "attractor",
     "kind",
     "frequency",
@@ -46,6 +46,10 @@ const OWN: [&str; 13] = [
     "seeds_landed",
     "born",
     "died",
+    "t_conv_mean",
+    "t_conv_median",
+    "t_conv_max",
+    "basin_stability_t",
 ];
 
 /// One attractor (or non-periodic kind) at one parameter value.
@@ -63,6 +67,9 @@ struct Row {
     landed: usize,
     born: bool,
     died: bool,
+    /// With `--t-basin`: the members' convergence times (mean, median, max) and the share of the
+    /// box that reached this attractor by t-basin.
+    conv: Option<[f64; 4]>,
 }
 
 /// One tipping count: (from value, to value, from id, to id, starts that moved, starts in the
@@ -77,6 +84,8 @@ struct Plan {
     seeds: usize,
     tol: f64,
     threshold: f64,
+    /// `--t-basin` and `--conv-tol`.
+    t_basin: Option<(f64, f64)>,
 }
 
 fn plan(a: &ContinueArgs) -> Result<Plan> {
@@ -148,6 +157,44 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
             "must satisfy 0 < threshold ≤ 1 (a relative distance)",
         ));
     }
+    let t_basin = match &a.t_basin {
+        None => None,
+        Some(t) => {
+            let tb = parse_number("--t-basin", t)?;
+            if !(tb > 0.0 && tb <= cfg.t_end) {
+                return Err(Error::invalid(
+                    "--t-basin",
+                    t,
+                    format!("must satisfy 0 < t-basin ≤ t-end ({})", cfg.t_end),
+                ));
+            }
+            let tol = match &a.conv_tol {
+                None => 1e-3,
+                Some(c) => parse_number("--conv-tol", c)?,
+            };
+            if !(tol > 0.0 && tol < 0.1) {
+                return Err(Error::invalid(
+                    "--conv-tol",
+                    tol,
+                    "must satisfy 0 < tol < 0.1",
+                ));
+            }
+            // Every crossing of the force's phase zero from t = 0 (the ring keeps the last 1024).
+            cfg.sections = Some(crate::config::Sections {
+                k: crate::config::MAX_SECTIONS,
+                phase: 0.0,
+                t_transient: 0.0,
+            });
+            Some((tb, tol))
+        }
+    };
+    if a.conv_tol.is_some() && t_basin.is_none() {
+        return Err(Error::invalid(
+            "--conv-tol",
+            a.conv_tol.as_deref().unwrap_or(""),
+            "sets the tolerance of --t-basin; give --t-basin T",
+        ));
+    }
     cfg.values[param as usize].1 = vec![values[0]];
     cfg.quiet = true;
     Ok(Plan {
@@ -157,6 +204,7 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
         seeds,
         tol,
         threshold,
+        t_basin,
     })
 }
 
@@ -189,6 +237,8 @@ struct Seeds {
 /// the final states of the first [`KEPT_BOX_STATES`] box starts and of the seeds.
 struct ValueRun {
     obs: Vec<Observables>,
+    /// Each trajectory's convergence time (with `--t-basin`; else empty).
+    conv: Vec<f64>,
     inputs: Vec<Inputs>,
     kept: Option<States>,
     seed_states: Option<States>,
@@ -201,12 +251,14 @@ fn run_value(
     seeds: &Seeds,
     param: usize,
     value: f64,
+    conv_tol: Option<f64>,
 ) -> Result<ValueRun> {
     let n_box = cfg.n_trajectories();
     let chunk = engine.chunk_len(cfg);
     let mut obs = Vec::with_capacity(n_box + seeds.inputs.len());
     let mut inputs = Vec::with_capacity(n_box + seeds.inputs.len());
     let mut kept = None;
+    let mut conv = Vec::new();
     let mut start = 0;
     while start < n_box {
         let len = chunk.min(n_box - start);
@@ -214,6 +266,9 @@ fn run_value(
         let (out, st) = engine.run_chunk_from(cfg, &inp, None)?;
         if start == 0 {
             kept = Some(st.select(&(0..len.min(KEPT_BOX_STATES)).collect::<Vec<_>>()));
+        }
+        if let Some(tol) = conv_tol {
+            conv.extend(out.sections.iter().map(|sec| convergence_time(sec, tol)));
         }
         obs.extend(out.obs);
         inputs.extend(inp);
@@ -231,12 +286,16 @@ fn run_value(
             })
             .collect();
         let (out, st) = engine.run_chunk_from(cfg, &inp, Some(prev))?;
+        if let Some(tol) = conv_tol {
+            conv.extend(out.sections.iter().map(|sec| convergence_time(sec, tol)));
+        }
         obs.extend(out.obs);
         inputs.extend(inp);
         seed_states = Some(st);
     }
     Ok(ValueRun {
         obs,
+        conv,
         inputs,
         kept,
         seed_states,
@@ -285,6 +344,33 @@ fn next_seeds(run: &ValueRun, labels: &[usize], ids: &[usize], n_box: usize, k: 
     next
 }
 
+/// The convergence times (mean, median, max) of the box starts on attractor `id` and the share
+/// of the box (`labels.len()` starts) that reached it by `t_basin`.
+fn conv_stats(labels: &[usize], conv: &[f64], id: usize, t_basin: f64) -> [f64; 4] {
+    let mut t: Vec<f64> = (0..labels.len())
+        .filter(|&r| labels[r] == id)
+        .map(|r| conv[r])
+        .filter(|t| t.is_finite())
+        .collect();
+    t.sort_by(f64::total_cmp);
+    let n = t.len();
+    if n == 0 {
+        return [f64::NAN, f64::NAN, f64::NAN, 0.0];
+    }
+    let median = if n % 2 == 1 {
+        t[n / 2]
+    } else {
+        (t[n / 2 - 1] + t[n / 2]) / 2.0
+    };
+    let within = t.iter().filter(|&&x| x <= t_basin).count();
+    [
+        t.iter().sum::<f64>() / n as f64,
+        median,
+        t[n - 1],
+        within as f64 / labels.len() as f64,
+    ]
+}
+
 /// Runs `basins continue`.
 pub fn run(a: &ContinueArgs) -> Result<()> {
     let p = plan(a)?;
@@ -321,10 +407,18 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
         let te = Instant::now();
         let ValueRun {
             obs,
+            conv,
             inputs,
             kept,
             seed_states,
-        } = run_value(&cfg, &mut engine, &seeds, k_param, value)?;
+        } = run_value(
+            &cfg,
+            &mut engine,
+            &seeds,
+            k_param,
+            value,
+            p.t_basin.map(|t| t.1),
+        )?;
         engine_time += te.elapsed().as_secs_f64();
         let outcomes: Vec<Outcome> = obs.iter().map(|o| outcome(cfg.model, o)).collect();
         let c = classify(&outcomes, 1, p.tol);
@@ -399,7 +493,9 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
             let id = ids[ci];
             let count = counts.get(&id).copied().unwrap_or(0);
             let from = matched[ci];
+            let conv_stats = p.t_basin.map(|(tb, _)| conv_stats(&labels, &conv, id, tb));
             rows.push(Row {
+                conv: conv_stats,
                 value,
                 id,
                 kind: Kind::Periodic,
@@ -424,6 +520,7 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
                 landed: 0,
                 born: false,
                 died: false,
+                conv: None,
             });
         }
         if a.tipping.is_some() && k > 0 {
@@ -440,6 +537,7 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
         let next = next_seeds(
             &ValueRun {
                 obs: Vec::new(),
+                conv: Vec::new(),
                 inputs,
                 kept,
                 seed_states,
@@ -525,6 +623,12 @@ fn write(a: &ContinueArgs, p: &Plan, rows: &[Row], tipping: &[Tip], n_box: usize
                 r.born.to_string(),
                 r.died.to_string(),
             ]
+            .into_iter()
+            .chain(match r.conv {
+                Some(c) => c.map(num).to_vec(),
+                None => vec![String::new(); 4],
+            })
+            .collect()
         })
         .collect();
     write_table(a.sweep.output.as_deref(), &header, &out)

@@ -93,6 +93,15 @@ pub struct ContinueArgs {
     /// Draw the stacked fractions and the attractors' A against the parameter to STEM.png/.svg.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Record every crossing of the force's phase zero and report each attractor's convergence
+    /// times and its finite-time basin stability: the share of the box within --conv-tol of it
+    /// by this time.
+    #[arg(long = "t-basin", value_name = "T")]
+    pub t_basin: Option<String>,
+    /// Relative distance of a section point from the attractor's that counts as converged
+    /// [default: 1e-3].
+    #[arg(long = "conv-tol", allow_hyphen_values = true)]
+    pub conv_tol: Option<String>,
 }
 
 #[derive(Args, Debug, Default)]

@@ -100,6 +100,38 @@ pub struct SectionPoint {
     pub v2: f64,
 }
 
+/// The convergence time of a trajectory from its section points: the time of the first crossing
+/// from which every later one lies within `tol` of the last (relative to the largest |x|, |v|,
+/// |x2|, |v2| over the points, per coordinate); NaN without points. For a periodic state the last
+/// point is the attractor's, so this is when the trajectory came within `tol` of its attractor and
+/// stayed. A ring that dropped earlier crossings gives the first kept one's time at most: an
+/// upper bound then.
+pub fn convergence_time(sec: &[SectionPoint], tol: f64) -> f64 {
+    let Some(last) = sec.last() else {
+        return f64::NAN;
+    };
+    let coords = |p: &SectionPoint| [p.x, p.v, p.x2, p.v2];
+    let mut scale = [0.0f64; 4];
+    for p in sec {
+        for (s, c) in scale.iter_mut().zip(coords(p)) {
+            if c.is_finite() {
+                *s = s.max(c.abs());
+            }
+        }
+    }
+    let l = coords(last);
+    let near = |p: &SectionPoint| {
+        coords(p).iter().zip(&l).zip(&scale).all(|((c, e), s)| {
+            !(c.is_finite() && e.is_finite()) || *s == 0.0 || (c - e).abs() <= tol * s
+        })
+    };
+    let first_far = sec.iter().rposition(|p| !near(p));
+    match first_far {
+        None => sec[0].t,
+        Some(k) => sec[(k + 1).min(sec.len() - 1)].t,
+    }
+}
+
 /// Largest period (in section crossings) that `period` reports.
 pub const MAX_PERIOD: usize = 32;
 /// The f32 floor of the period test's tolerance (section points of a settled f32 orbit repeat
@@ -319,5 +351,35 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
         status,
         period,
         lyapunov: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn convergence_time_is_the_first_crossing_after_which_all_stay_near() {
+        // x = 1 + e^{-t/10} at t = 0, 1, …, 199, scale 2: within 1e-3 · 2 of the last from
+        // t = 10 ln 500 = 62.1, so from the crossing at 63.
+        let sec: Vec<SectionPoint> = (0..200)
+            .map(|k| {
+                let t = k as f64;
+                SectionPoint {
+                    t,
+                    x: 1.0 + (-t / 10.0).exp(),
+                    v: 0.5,
+                    x2: f64::NAN,
+                    v2: f64::NAN,
+                }
+            })
+            .collect();
+        assert_eq!(convergence_time(&sec, 1e-3), 63.0);
+        assert!(convergence_time(&[], 1e-3).is_nan());
+        assert_eq!(
+            convergence_time(&sec[150..], 1e-3),
+            150.0,
+            "an upper bound from the ring"
+        );
     }
 }
