@@ -202,6 +202,10 @@ fn bad_continuation_input_is_one_sentence_exit_2_and_no_output() {
             "--ramp",
         ),
         (
+            vec!["--param", "omega", "--omega", "1.5,1.7", "--overlay", "hb"],
+            "give --overlay periodic",
+        ),
+        (
             vec!["--param", "omega", "--omega", "1.5,1.7", "--t-basin", "0"],
             "0 < t-basin",
         ),

@@ -86,6 +86,8 @@ struct Plan {
     threshold: f64,
     /// `--t-basin` and `--conv-tol`.
     t_basin: Option<(f64, f64)>,
+    /// `--overlay periodic`.
+    overlay: bool,
 }
 
 fn plan(a: &ContinueArgs) -> Result<Plan> {
@@ -195,9 +197,21 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
             "sets the tolerance of --t-basin; give --t-basin T",
         ));
     }
+    let overlay = match &a.overlay {
+        None => false,
+        Some(o) if o == "periodic" && cfg.model == Model::Forced && a.plot.is_some() => true,
+        Some(o) => {
+            return Err(Error::invalid(
+                "--overlay",
+                o,
+                "draws the forced model's exact orbits on --plot: give --overlay periodic with --model forced and --plot",
+            ))
+        }
+    };
     cfg.values[param as usize].1 = vec![values[0]];
     cfg.quiet = true;
     Ok(Plan {
+        overlay,
         cfg,
         param,
         values,
@@ -634,6 +648,60 @@ fn write(a: &ContinueArgs, p: &Plan, rows: &[Row], tipping: &[Tip], n_box: usize
     write_table(a.sweep.output.as_deref(), &header, &out)
 }
 
+/// The forced model's exact periodic orbits over the continued range (`analyze periodic`): one
+/// line per run of one stability along a branch, stable solid, unstable dashed.
+fn exact_orbits(p: &Plan) -> Vec<Series> {
+    use crate::analysis::periodic::{curves, OrbitModel, OrbitParams};
+    let g = |i: Input| p.cfg.values[i as usize].1[0];
+    let op = OrbitParams {
+        model: OrbitModel::Forced,
+        f0: g(Input::F0),
+        alpha: g(Input::Alpha),
+        q_inv: g(Input::QInv),
+        beta: g(Input::Beta),
+        omega2: 0.0,
+        q2_inv: 0.0,
+        j1: 0.0,
+        j2: 0.0,
+        steps: 512,
+        multiple: 1,
+    };
+    let rows = curves(&op, &p.values, 0.05);
+    let mut out: Vec<Series> = Vec::new();
+    let (mut stable_shown, mut unstable_shown) = (false, false);
+    let mut k = 0;
+    while k < rows.len() {
+        let (b, st) = (rows[k].branch, rows[k].stable_folds);
+        let mut pts = Vec::new();
+        while k < rows.len() && rows[k].branch == b && rows[k].stable_folds == st {
+            pts.push((rows[k].param, rows[k].orbit.amplitude));
+            k += 1;
+        }
+        // Join the run to the next point so the curve has no gap at a change of stability.
+        if k < rows.len() && rows[k].branch == b {
+            pts.push((rows[k].param, rows[k].orbit.amplitude));
+        }
+        let shown = if st {
+            &mut stable_shown
+        } else {
+            &mut unstable_shown
+        };
+        let label = (!*shown).then_some(if st {
+            "exact orbits, stable"
+        } else {
+            "exact orbits, unstable (the saddle)"
+        });
+        *shown = true;
+        out.push(Series::new(
+            label,
+            if st { Style::Solid } else { Style::Dashed },
+            (0, 0, 0),
+            pts,
+        ));
+    }
+    out
+}
+
 /// Colour of attractor `id` (1, 2, …), as in `analyze attractors`.
 fn colour(id: usize) -> (u8, u8, u8) {
     PALETTE[(id.max(1) - 1) % PALETTE.len()]
@@ -686,10 +754,13 @@ fn draw(p: &Plan, rows: &[Row], n_box: usize, stem: &std::path::Path) -> Result<
             )
         })
         .collect();
-    let amp_series = amps
+    let mut amp_series: Vec<Series> = amps
         .iter()
         .map(|(&id, pts)| Series::new(Some(&label(id)), Style::Filled(4), colour(id), pts.clone()))
         .collect();
+    if p.overlay {
+        amp_series.extend(exact_orbits(p));
+    }
     let name = p.param.column();
     let (lo, hi) = (
         p.values.iter().copied().fold(f64::INFINITY, f64::min) - dx / 2.0,

@@ -93,6 +93,10 @@ pub struct ContinueArgs {
     /// Draw the stacked fractions and the attractors' A against the parameter to STEM.png/.svg.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// With --plot, forced model: draw the exact periodic orbits of `analyze periodic` over the
+    /// attractors' A (stable solid, unstable dashed: the saddle between the basins).
+    #[arg(long)]
+    pub overlay: Option<String>,
     /// Record every crossing of the force's phase zero and report each attractor's convergence
     /// times and its finite-time basin stability: the share of the box within --conv-tol of it
     /// by this time.
