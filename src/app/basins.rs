@@ -651,22 +651,8 @@ fn write(a: &ContinueArgs, p: &Plan, rows: &[Row], tipping: &[Tip], n_box: usize
 /// The forced model's exact periodic orbits over the continued range (`analyze periodic`): one
 /// line per run of one stability along a branch, stable solid, unstable dashed.
 fn exact_orbits(p: &Plan) -> Vec<Series> {
-    use crate::analysis::periodic::{curves, OrbitModel, OrbitParams};
-    let g = |i: Input| p.cfg.values[i as usize].1[0];
-    let op = OrbitParams {
-        model: OrbitModel::Forced,
-        f0: g(Input::F0),
-        alpha: g(Input::Alpha),
-        q_inv: g(Input::QInv),
-        beta: g(Input::Beta),
-        omega2: 0.0,
-        q2_inv: 0.0,
-        j1: 0.0,
-        j2: 0.0,
-        steps: 512,
-        multiple: 1,
-    };
-    let rows = curves(&op, &p.values, 0.05);
+    let op = crate::app::edge::forced_orbit_params(&p.cfg, 512);
+    let rows = crate::analysis::periodic::curves(&op, &p.values, 0.05);
     let mut out: Vec<Series> = Vec::new();
     let (mut stable_shown, mut unstable_shown) = (false, false);
     let mut k = 0;

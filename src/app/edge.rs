@@ -154,6 +154,24 @@ fn options(a: &EdgeArgs) -> Result<(f64, f64, f64, f64)> {
     Ok((pairs, eps, edge_tol, periods))
 }
 
+/// The forced model's shooting parameters at `cfg`'s (first) parameter set, `steps` per period.
+pub(crate) fn forced_orbit_params(cfg: &SweepConfig, steps: usize) -> OrbitParams {
+    let g = |i: Input| cfg.values[i as usize].1[0];
+    OrbitParams {
+        model: OrbitModel::Forced,
+        f0: g(Input::F0),
+        alpha: g(Input::Alpha),
+        q_inv: g(Input::QInv),
+        beta: g(Input::Beta),
+        omega2: 0.0,
+        q2_inv: 0.0,
+        j1: 0.0,
+        j2: 0.0,
+        steps,
+        multiple: 1,
+    }
+}
+
 /// What edge tracking and the critical shock share: the forced box run once and clustered, and
 /// the run settings whose time step divides the drive period.
 pub(crate) struct ForcedBox {
@@ -276,20 +294,7 @@ impl ForcedBox {
 
     /// The periodic orbit's shooting parameters at the box's parameter set.
     pub(crate) fn orbit_params(&self) -> OrbitParams {
-        let g = |i: Input| self.box_cfg.values[i as usize].1[0];
-        OrbitParams {
-            model: OrbitModel::Forced,
-            f0: g(Input::F0),
-            alpha: g(Input::Alpha),
-            q_inv: g(Input::QInv),
-            beta: g(Input::Beta),
-            omega2: 0.0,
-            q2_inv: 0.0,
-            j1: 0.0,
-            j2: 0.0,
-            steps: 2000,
-            multiple: 1,
-        }
+        forced_orbit_params(&self.box_cfg, 2000)
     }
 }
 
