@@ -9,8 +9,9 @@ use crate::analysis::attractors::{classify, Classification, Kind, Outcome, COORD
 use crate::app::cli::AttractorArgs;
 use crate::config::range::parse_number;
 use crate::engine::grid::N_INPUTS;
+use crate::engine::observables::Observables;
 use crate::error::{Error, Result};
-use crate::models::Input;
+use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
 use crate::output::table::{num, write_table};
 use crate::output::AtomicFile;
@@ -228,6 +229,24 @@ fn map_columns(a: &AttractorArgs) -> Result<Option<(usize, usize)>> {
             m,
             "give two different input columns, e.g. x0,v0",
         )),
+    }
+}
+
+/// Where a trajectory ended, from the engine's observables, for the clustering (group 0).
+pub(crate) fn outcome(model: Model, o: &Observables) -> Outcome {
+    Outcome {
+        group: 0,
+        kind: Kind::parse(o.status.as_str()).unwrap_or(Kind::Unsettled),
+        point: [
+            o.frequency,
+            o.amplitude,
+            if model == Model::Coupled {
+                o.amplitude2
+            } else {
+                f64::NAN
+            },
+            o.phase_lag,
+        ],
     }
 }
 

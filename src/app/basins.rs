@@ -12,7 +12,7 @@
 
 use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
 use crate::analysis::matching::match_attractors;
-use crate::app::attractors::{tol_of, PALETTE};
+use crate::app::attractors::{outcome, tol_of, PALETTE};
 use crate::app::cli::ContinueArgs;
 use crate::config::range::parse_number;
 use crate::config::{parameter_named, SweepConfig};
@@ -222,24 +222,6 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
     })
 }
 
-/// Where a trajectory ended, for the clustering.
-fn outcome(model: Model, o: &Observables) -> Outcome {
-    Outcome {
-        group: 0,
-        kind: Kind::parse(o.status.as_str()).unwrap_or(Kind::Unsettled),
-        point: [
-            o.frequency,
-            o.amplitude,
-            if model == Model::Coupled {
-                o.amplitude2
-            } else {
-                f64::NAN
-            },
-            o.phase_lag,
-        ],
-    }
-}
-
 /// Trajectories run on from the previous value: their inputs, states and previous attractor.
 struct Seeds {
     inputs: Vec<Inputs>,
@@ -299,13 +281,20 @@ fn run_value(
                 i
             })
             .collect();
-        let (out, st) = engine.run_chunk_from(cfg, &inp, Some(prev))?;
-        if let Some(tol) = conv_tol {
-            conv.extend(out.sections.iter().map(|sec| convergence_time(sec, tol)));
+        let mut parts = Vec::new();
+        let cap = engine.chunk_cap(cfg);
+        for lo in (0..inp.len()).step_by(cap) {
+            let idx: Vec<usize> = (lo..inp.len().min(lo + cap)).collect();
+            let part = &inp[lo..lo + idx.len()];
+            let (out, st) = engine.run_chunk_from(cfg, part, Some(&prev.select(&idx)))?;
+            if let Some(tol) = conv_tol {
+                conv.extend(out.sections.iter().map(|sec| convergence_time(sec, tol)));
+            }
+            obs.extend(out.obs);
+            parts.push(st);
         }
-        obs.extend(out.obs);
         inputs.extend(inp);
-        seed_states = Some(st);
+        seed_states = States::concat(parts);
     }
     Ok(ValueRun {
         obs,

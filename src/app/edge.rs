@@ -18,6 +18,7 @@
 
 use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
 use crate::analysis::periodic::{OrbitModel, OrbitParams};
+use crate::app::attractors::outcome;
 use crate::app::cli::EdgeArgs;
 use crate::config::range::parse_number;
 use crate::config::{Precision, SweepConfig};
@@ -50,16 +51,14 @@ const HEADER: [&str; 14] = [
 /// One pair's ends, (x, v) at the drive's phase zero.
 type Pair = ([f64; 2], [f64; 2]);
 
-/// Which of the two attractors (0, 1) each trajectory's (Ω, A) is nearest, relative.
-fn side(o: &crate::engine::observables::Observables, att: &[[f64; COORDS]; 2]) -> usize {
+/// The attractor (index into `att`) whose (Ω, A) is nearest, relative.
+pub(crate) fn nearest(o: &crate::engine::observables::Observables, att: &[[f64; COORDS]]) -> usize {
     let d = |a: &[f64; COORDS]| {
         ((o.amplitude - a[1]) / a[1]).abs() + ((o.frequency - a[0]) / a[0]).abs()
     };
-    if d(&att[1]) < d(&att[0]) {
-        1
-    } else {
-        0
-    }
+    (0..att.len())
+        .min_by(|&i, &j| d(&att[i]).total_cmp(&d(&att[j])))
+        .unwrap_or(0)
 }
 
 /// Runs the starts (x, v) from phase zero for `cfg`'s t-end and returns each one's side.
@@ -79,8 +78,17 @@ fn sides(
             i
         })
         .collect();
-    let out = engine.run_chunk(cfg, &inputs)?;
-    Ok(out.obs.iter().map(|o| side(o, att)).collect())
+    let mut ends = Vec::with_capacity(inputs.len());
+    for part in inputs.chunks(engine.chunk_cap(cfg)) {
+        ends.extend(
+            engine
+                .run_chunk(cfg, part)?
+                .obs
+                .iter()
+                .map(|o| nearest(o, att)),
+        );
+    }
+    Ok(ends)
 }
 
 /// Bisects every pair (in place) until its ends are closer than `eps` (scaled distance).
@@ -220,14 +228,7 @@ impl ForcedBox {
         for part in inputs.chunks(engine.chunk_len(&box_cfg)) {
             obs.extend(engine.run_chunk(&box_cfg, part)?.obs);
         }
-        let outcomes: Vec<Outcome> = obs
-            .iter()
-            .map(|o| Outcome {
-                group: 0,
-                kind: Kind::parse(o.status.as_str()).unwrap_or(Kind::Unsettled),
-                point: [o.frequency, o.amplitude, f64::NAN, o.phase_lag],
-            })
-            .collect();
+        let outcomes: Vec<Outcome> = obs.iter().map(|o| outcome(Model::Forced, o)).collect();
         let c = classify(&outcomes, 1, 1e-3);
         let mut basins: Vec<crate::analysis::attractors::Basin> = c
             .basins

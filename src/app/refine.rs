@@ -19,7 +19,7 @@
 
 use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
 use crate::analysis::basin_entropy::{basin_entropy, uncertainty};
-use crate::app::attractors::{tol_of, PALETTE};
+use crate::app::attractors::{outcome, tol_of, PALETTE};
 use crate::app::cli::RefineArgs;
 use crate::config::SweepConfig;
 use crate::engine::backend::{self, Engine};
@@ -71,16 +71,7 @@ struct Meta {
 fn label(model: Model, o: &Observables, att: &[[f64; COORDS]]) -> u8 {
     match Kind::parse(o.status.as_str()) {
         Some(Kind::Periodic) => {
-            let p = [
-                o.frequency,
-                o.amplitude,
-                if model == Model::Coupled {
-                    o.amplitude2
-                } else {
-                    f64::NAN
-                },
-                o.phase_lag,
-            ];
+            let p = outcome(model, o).point;
             att.iter()
                 .enumerate()
                 .map(|(k, a)| (k, crate::analysis::matching::distance(a, &p)))
@@ -218,23 +209,7 @@ pub fn run(a: &RefineArgs) -> Result<()> {
         .collect();
     let obs = run_nodes(&g, &mut engine, &coarse)?;
     let model = g.cfg.model;
-    let outcomes: Vec<Outcome> = obs
-        .iter()
-        .map(|o| Outcome {
-            group: 0,
-            kind: Kind::parse(o.status.as_str()).unwrap_or(Kind::Unsettled),
-            point: [
-                o.frequency,
-                o.amplitude,
-                if model == Model::Coupled {
-                    o.amplitude2
-                } else {
-                    f64::NAN
-                },
-                o.phase_lag,
-            ],
-        })
-        .collect();
+    let outcomes: Vec<Outcome> = obs.iter().map(|o| outcome(model, o)).collect();
     let c = classify(&outcomes, 1, tol);
     let att: Vec<[f64; COORDS]> = c
         .basins
@@ -375,18 +350,5 @@ fn write_png(lab: &[u8], nx: usize, ny: usize, path: &std::path::Path) -> Result
             rgb.extend([c.0, c.1, c.2]);
         }
     }
-    let fail = |m: String| Error::Io {
-        path: path.display().to_string(),
-        source: std::io::Error::other(m),
-    };
-    let mut file = AtomicFile::create(path)?;
-    {
-        use image::ImageEncoder;
-        let mut wr = std::io::BufWriter::new(file.writer());
-        image::codecs::png::PngEncoder::new(&mut wr)
-            .write_image(&rgb, w as u32, h as u32, image::ColorType::Rgb8)
-            .map_err(|e| fail(e.to_string()))?;
-        wr.flush().map_err(|e| fail(e.to_string()))?;
-    }
-    file.commit()
+    crate::output::density::write_png(path, &rgb, (w as u32, h as u32))
 }

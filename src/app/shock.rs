@@ -18,7 +18,7 @@
 
 use crate::analysis::attractors::COORDS;
 use crate::app::cli::ShockArgs;
-use crate::app::edge::ForcedBox;
+use crate::app::edge::{nearest, ForcedBox};
 use crate::config::range::parse_number;
 use crate::engine::grid::Inputs;
 use crate::error::{Error, Result};
@@ -43,16 +43,6 @@ const HEADER: [&str; 13] = [
     "directions",
     "eps",
 ];
-
-/// The attractor (index into `att`) whose (Ω, A) is nearest, relative.
-fn nearest(o: &crate::engine::observables::Observables, att: &[[f64; COORDS]]) -> usize {
-    let d = |a: &[f64; COORDS]| {
-        ((o.amplitude - a[1]) / a[1]).abs() + ((o.frequency - a[0]) / a[0]).abs()
-    };
-    (0..att.len())
-        .min_by(|&i, &j| d(&att[i]).total_cmp(&d(&att[j])))
-        .unwrap_or(0)
-}
 
 /// Runs `analyze shock`.
 pub fn run(a: &ShockArgs) -> Result<()> {

@@ -348,12 +348,21 @@ pub fn render_density(p: &DensityPlot, path: &Path) -> Result<()> {
     };
     let mut rgb = vec![255u8; size.0 as usize * size.1 as usize * 3];
     draw(&mut rgb, size, main_h, p).map_err(fail)?;
+    write_png(path, &rgb, size)
+}
+
+/// Writes an RGB8 image of `size` pixels (row-major, 3 bytes a pixel) as a PNG, atomically.
+pub fn write_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<()> {
+    let fail = |m: String| Error::Io {
+        path: path.display().to_string(),
+        source: std::io::Error::other(m),
+    };
     let mut file = AtomicFile::create(path)?;
     {
         use image::ImageEncoder;
         let mut w = std::io::BufWriter::new(file.writer());
         image::codecs::png::PngEncoder::new(&mut w)
-            .write_image(&rgb, size.0, size.1, image::ColorType::Rgb8)
+            .write_image(rgb, size.0, size.1, image::ColorType::Rgb8)
             .map_err(|e| fail(e.to_string()))?;
         std::io::Write::flush(&mut w).map_err(|e| Error::Io {
             path: path.display().to_string(),
