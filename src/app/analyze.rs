@@ -11,6 +11,7 @@ use crate::config::range::range_count;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::table::{num, opt, write_table};
+use crate::output::tabular::TableReader;
 use std::f64::consts::PI;
 
 /// Runs one `analyze` subcommand.
@@ -801,11 +802,8 @@ fn read_seeds(
     let shown = path.display().to_string();
     let bad = |why: String| Error::invalid("--seeds", &shown, why);
     crate::output::meta::check_sidecar("--seeds", path)?;
-    let mut r = csv::Reader::from_path(path).map_err(|e| bad(format!("cannot be read ({e})")))?;
-    let h = r
-        .headers()
-        .map_err(|e| bad(format!("has no CSV header ({e})")))?
-        .clone();
+    let mut r = TableReader::open(path).map_err(bad)?;
+    let h = r.headers().clone();
     crate::config::flags::check_header("--seeds", &shown, h.iter())?;
     let col = |n: &str| h.iter().position(|c| c == n);
     let need = |n: &str| col(n).ok_or_else(|| bad(format!("has no '{n}' column")));
@@ -837,7 +835,7 @@ fn read_seeds(
     let (lo, hi) = (grid[0], grid[grid.len() - 1]);
     let (mut out, mut skipped) = (Vec::new(), 0usize);
     for (n, rec) in r.records().enumerate() {
-        let rec = rec.map_err(|e| bad(format!("is not valid CSV at row {} ({e})", n + 1)))?;
+        let rec = rec.map_err(bad)?;
         let num = |c: usize| {
             rec.get(c)
                 .unwrap_or("")
@@ -898,14 +896,10 @@ fn read_seeds(
 
 /// Reads two numeric columns of a CSV (rows with an empty or non-numeric cell are skipped).
 fn read_columns(path: &std::path::Path, fc: &str, ac: &str) -> Result<(Vec<f64>, Vec<f64>)> {
-    let mut r = csv::Reader::from_path(path)
-        .map_err(|e| Error::invalid("--fit", path.display(), format!("cannot be read ({e})")))?;
     let shown = path.display().to_string();
     let bad = |why: String| Error::invalid("--fit", &shown, why);
-    let h = r
-        .headers()
-        .map_err(|e| bad(format!("has no CSV header ({e})")))?
-        .clone();
+    let mut r = TableReader::open(path).map_err(bad)?;
+    let h = r.headers().clone();
     crate::config::flags::check_header("--fit", &shown, h.iter())?;
     let find = |name: &str, flag: &str| {
         h.iter().position(|c| c == name).ok_or_else(|| {
@@ -914,8 +908,8 @@ fn read_columns(path: &std::path::Path, fc: &str, ac: &str) -> Result<(Vec<f64>,
     };
     let (i, j) = (find(fc, "--freq-col")?, find(ac, "--amp-col")?);
     let (mut w, mut a) = (Vec::new(), Vec::new());
-    for (n, rec) in r.records().enumerate() {
-        let rec = rec.map_err(|e| bad(format!("is not valid CSV at row {} ({e})", n + 1)))?;
+    for rec in r.records() {
+        let rec = rec.map_err(bad)?;
         let (Some(x), Some(y)) = (rec.get(i), rec.get(j)) else {
             continue;
         };

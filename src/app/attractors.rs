@@ -14,6 +14,7 @@ use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
 use crate::output::table::{num, write_table};
+use crate::output::tabular::TableReader;
 use crate::output::AtomicFile;
 use std::collections::HashMap;
 use std::path::Path;
@@ -100,12 +101,8 @@ fn cell_num(s: &str) -> f64 {
 /// Reads a sweep CSV; `flag` names the file in an error (the subcommand's INPUT).
 pub(crate) fn read(flag: &'static str, path: &Path) -> Result<Table> {
     let bad = |path: &Path, why: String| Error::invalid(flag, path.display(), why);
-    let mut r =
-        csv::Reader::from_path(path).map_err(|e| bad(path, format!("cannot be read ({e})")))?;
-    let h = r
-        .headers()
-        .map_err(|e| bad(path, format!("has no CSV header ({e})")))?
-        .clone();
+    let mut r = TableReader::open(path).map_err(|e| bad(path, e))?;
+    let h = r.headers().clone();
     crate::config::flags::check_header(flag, &path.display().to_string(), h.iter())?;
     let col = |name: &str| {
         h.iter().position(|c| c == name).ok_or_else(|| {
@@ -134,8 +131,7 @@ pub(crate) fn read(flag: &'static str, path: &Path) -> Result<Table> {
     };
     let mut index: HashMap<Vec<String>, usize> = HashMap::new();
     for (row, rec) in r.records().enumerate() {
-        let rec =
-            rec.map_err(|e| bad(path, format!("is not valid CSV at row {} ({e})", row + 1)))?;
+        let rec = rec.map_err(|e| bad(path, e))?;
         let get = |i: usize| rec.get(i).unwrap_or("");
         // Input cells are numbers or empty (an input the model lacks).
         for (k, inp) in Input::ALL.iter().enumerate() {
@@ -380,17 +376,18 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
     write_table(a.output.as_deref(), &summary_header(), &rows)
 }
 
-/// The input file again, each row with its attractor id appended (0 where not settled).
+/// The input file again (CSV or Parquet), each row with its attractor id appended (0 where not
+/// settled), as CSV.
 fn write_labels(input: &Path, c: &Classification, out: &Path) -> Result<()> {
-    let mut r = csv::Reader::from_path(input)?;
-    let mut h = r.headers()?.clone();
+    let mut r = TableReader::open(input).map_err(|e| Error::invalid("INPUT", input.display(), e))?;
+    let mut h = r.headers().clone();
     h.push_field("attractor");
     let mut f = AtomicFile::create(out)?;
     {
         let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f.writer()));
         w.write_record(&h)?;
         for (rec, &l) in r.records().zip(&c.labels) {
-            let mut rec = rec?;
+            let mut rec = rec.map_err(|e| Error::invalid("INPUT", input.display(), e))?;
             rec.push_field(&l.to_string());
             w.write_record(&rec)?;
         }

@@ -1,7 +1,7 @@
 //! Command-line interface: the clap derive types (the only ones in the crate), the config's
 //! choices as clap values, and the conversion of `sweep`'s flags into raw config inputs.
 
-use crate::config::{BackendChoice, Choice, Given, Method, Precision, SweepInputs};
+use crate::config::{BackendChoice, Choice, Given, Method, Precision, SweepInputs, TableFormat};
 use crate::models::{Input, Model};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -134,12 +134,15 @@ pub struct DiagramArgs {
 
 #[derive(Args, Debug)]
 pub struct MergeArgs {
-    /// The shard CSVs, or folders holding them (with their .json sidecars).
+    /// The shards' files (CSV or Parquet), or folders holding them (with their .json sidecars).
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
-    /// CSV output file (default: stdout).
+    /// Output file (default: stdout, CSV); .parquet writes Parquet.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// The output's format [default: by -o's extension].
+    #[arg(long, value_enum)]
+    pub format: Option<TableFormat>,
 }
 
 /// Which figures.
@@ -166,7 +169,7 @@ macro_rules! choice_value_enum {
         }
     )*};
 }
-choice_value_enum!(Method, Precision, BackendChoice);
+choice_value_enum!(Method, Precision, BackendChoice, TableFormat);
 
 #[derive(Args, Debug)]
 pub struct ReproduceArgs {
@@ -632,6 +635,10 @@ pub struct SweepArgs {
     /// The seed of --sample (a whole number) [default: 0].
     #[arg(long)]
     pub seed: Option<String>,
+    /// The rows' file format [default: by -o's extension: .parquet is Parquet, else CSV]. The
+    /// sections file takes the same format unless --sections-out names another.
+    #[arg(long, value_enum)]
+    pub format: Option<TableFormat>,
 }
 
 /// `--shard-from-env`: "I/N" from the job scheduler's variables, or a text naming what is
@@ -717,6 +724,7 @@ impl SweepArgs {
             lyapunov: self.lyapunov,
             sample: self.sample.clone(),
             seed: self.seed.clone(),
+            format: self.format,
             shard: if self.shard_from_env {
                 Some(shard_from_env(self.shard_count))
             } else {

@@ -6,7 +6,8 @@
 
 use crate::app::cli::MergeArgs;
 use crate::error::{Error, Result};
-use crate::output::csv_out::CsvSink;
+use crate::app::rows::columns;
+use crate::output::tabular::{TableFormat, TableReader, TableSink};
 use crate::output::meta::sidecar_path as sidecar;
 use std::path::{Path, PathBuf};
 
@@ -26,7 +27,8 @@ fn bad(what: impl ToString, why: impl ToString) -> Error {
     Error::invalid("merge", what, why)
 }
 
-/// The CSVs given: files as they are, a folder's `*.csv` files that have a shard sidecar.
+/// The files given: files as they are, a folder's `*.csv` and `*.parquet` files that have a
+/// shard sidecar.
 fn shard_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for p in inputs {
@@ -34,7 +36,9 @@ fn shard_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             let mut v: Vec<PathBuf> = std::fs::read_dir(p)
                 .map_err(|e| bad(p.display(), format!("cannot be read ({e})")))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| f.extension().is_some_and(|x| x == "csv") && is_shard(f))
+                .filter(|f| {
+                    f.extension().is_some_and(|x| x == "csv" || x == "parquet") && is_shard(f)
+                })
                 .collect();
             v.sort();
             out.extend(v);
@@ -240,7 +244,9 @@ pub fn run(a: &MergeArgs) -> Result<()> {
             ),
         ));
     }
-    let mut sink: Option<CsvSink> = None;
+    let format = TableFormat::resolve(a.format, a.output.as_deref());
+    let mut sink: Option<TableSink> = None;
+    let mut first_header: Option<csv::StringRecord> = None;
     let mut next_row = 0usize;
     for p in &parts {
         if p.first_row != next_row {
@@ -249,30 +255,36 @@ pub fn run(a: &MergeArgs) -> Result<()> {
                 format!("starts at row {}, expected {next_row}", p.first_row),
             ));
         }
-        let mut r = csv::Reader::from_path(&p.csv)
-            .map_err(|e| bad(p.csv.display(), format!("cannot be read ({e})")))?;
-        let h = r
-            .headers()
-            .map_err(|e| bad(p.csv.display(), format!("has no CSV header ({e})")))?
-            .clone();
+        let mut r = TableReader::open(&p.csv).map_err(|e| bad(p.csv.display(), e))?;
+        let h = r.headers().clone();
         if h.get(0) != Some("row") {
             return Err(bad(p.csv.display(), "has no first column 'row'"));
         }
+        let names: Vec<&str> = h.iter().skip(1).collect();
+        match &first_header {
+            Some(f) if *f != h => {
+                return Err(bad(
+                    p.csv.display(),
+                    format!(
+                        "has other columns than {} (a shard of another sweep)",
+                        parts[0].csv.display()
+                    ),
+                ))
+            }
+            Some(_) => {}
+            None => first_header = Some(h.clone()),
+        }
         let out = match &mut sink {
             Some(s) => s,
-            None => sink.insert(CsvSink::new(
-                &h.iter().skip(1).collect::<Vec<_>>(),
+            None => sink.insert(TableSink::new(
+                format,
+                &columns(&names),
                 a.output.as_deref(),
             )?),
         };
         let mut n = 0usize;
-        for (k, rec) in r.records().enumerate() {
-            let rec = rec.map_err(|e| {
-                bad(
-                    p.csv.display(),
-                    format!("is not valid CSV at row {} ({e})", k + 1),
-                )
-            })?;
+        for rec in r.records() {
+            let rec = rec.map_err(|e| bad(p.csv.display(), e))?;
             let row: Option<usize> = rec.get(0).and_then(|x| x.parse().ok());
             if row != Some(next_row) {
                 return Err(bad(
@@ -283,7 +295,15 @@ pub fn run(a: &MergeArgs) -> Result<()> {
                     ),
                 ));
             }
-            out.write_record(rec.iter().skip(1))?;
+            for (k, cell) in rec.iter().skip(1).enumerate() {
+                out.cell(cell).map_err(|e| {
+                    bad(
+                        p.csv.display(),
+                        format!("row {next_row}, column {}: {e}", names.get(k).unwrap_or(&"?")),
+                    )
+                })?;
+            }
+            out.end_row()?;
             next_row += 1;
             n += 1;
         }
@@ -300,6 +320,6 @@ pub fn run(a: &MergeArgs) -> Result<()> {
             format!("hold {next_row} rows of the sweep's {total}"),
         ));
     }
-    sink.expect("at least one shard").finish()?;
+    sink.expect("at least one shard").finish(&[])?;
     Ok(())
 }

@@ -6,7 +6,7 @@ use crate::engine::grid::Inputs;
 use crate::engine::observables::{Observables, SectionPoint, Status};
 use crate::error::Result;
 use crate::models::{Input, Model};
-use crate::output::csv_out::CsvSink;
+use crate::output::tabular::{ColKind, Column, TableFormat, TableSink};
 use std::path::Path;
 
 /// Observable columns, after the 14 input columns.
@@ -48,10 +48,32 @@ pub fn input_cells(model: Model, inp: &Inputs) -> impl Iterator<Item = String> +
     })
 }
 
-/// A sweep's CSV: the header, then one row per trajectory, streamed.
+/// What a column of a sweep's rows (or its sections file) holds: `row`, `k` and `period`
+/// whole numbers, `status` text, the inputs exact numbers, the rest numbers to 10 digits.
+pub fn kind_of(column: &str) -> ColKind {
+    match column {
+        "row" | "k" | "period" => ColKind::Int,
+        "status" => ColKind::Text,
+        c if Input::ALL.iter().any(|i| i.column() == c) => ColKind::Exact,
+        _ => ColKind::Float,
+    }
+}
+
+/// The columns of `names`, typed by [`kind_of`].
+pub fn columns<'a>(names: &[&'a str]) -> Vec<Column<'a>> {
+    names
+        .iter()
+        .map(|&name| Column {
+            name,
+            kind: kind_of(name),
+        })
+        .collect()
+}
+
+/// A sweep's rows (CSV or Parquet): the header, then one row per trajectory, streamed.
 pub struct SweepSink {
     model: Model,
-    csv: CsvSink,
+    out: TableSink,
     /// With `--shard`: the next row's number in the whole sweep (a first column `row`).
     row: Option<usize>,
 }
@@ -59,61 +81,55 @@ pub struct SweepSink {
 impl SweepSink {
     /// Opens `path` (atomically) or stdout and writes the header; `first_row` (a shard's) adds
     /// a first column `row`, the row's number in the whole sweep.
-    pub fn new(model: Model, path: Option<&Path>, first_row: Option<usize>) -> Result<SweepSink> {
+    pub fn new(
+        model: Model,
+        format: TableFormat,
+        path: Option<&Path>,
+        first_row: Option<usize>,
+    ) -> Result<SweepSink> {
         let mut h = header();
         if first_row.is_some() {
             h.insert(0, "row");
         }
         Ok(SweepSink {
             model,
-            csv: CsvSink::new(&h, path)?,
+            out: TableSink::new(format, &columns(&h), path)?,
             row: first_row,
         })
     }
 
     /// Writes one row per trajectory.
     pub fn write_rows(&mut self, inputs: &[Inputs], obs: &[Observables]) -> Result<()> {
-        let mut rec: Vec<String> = Vec::with_capacity(25);
+        let out = &mut self.out;
         for (inp, o) in inputs.iter().zip(obs) {
-            rec.clear();
             if let Some(r) = &mut self.row {
-                rec.push(r.to_string());
+                out.int(Some(*r as i64));
                 *r += 1;
             }
-            rec.extend(input_cells(self.model, inp));
-            let num = |v: f64| {
-                if v.is_finite() {
-                    format!("{v:.9e}")
-                } else {
-                    String::new()
-                }
-            };
-            let diverged = o.status == Status::Diverged;
-            let m = |v: f64| if diverged { String::new() } else { num(v) };
-            rec.push(m(o.frequency));
-            rec.push(m(o.amplitude));
-            rec.push(m(o.peak));
-            rec.push(m(o.phase_lag));
-            rec.push(if self.model == Model::Coupled {
-                m(o.amplitude2)
-            } else {
-                String::new()
-            });
-            rec.push(m(o.freq_spread));
-            rec.push(m(o.amp_spread));
-            rec.push(m(o.settle_estimate));
-            rec.push(o.period.map_or(String::new(), |p| p.to_string()));
-            rec.push(o.lyapunov.map_or(String::new(), num));
-            rec.push(o.status.as_str().to_string());
-            self.csv.write_record(&rec)?;
+            for (k, i) in Input::ALL.iter().enumerate() {
+                out.num(self.model.uses(*i).then_some(inp[k]));
+            }
+            let m = (o.status != Status::Diverged).then_some(());
+            out.num(m.map(|_| o.frequency));
+            out.num(m.map(|_| o.amplitude));
+            out.num(m.map(|_| o.peak));
+            out.num(m.map(|_| o.phase_lag));
+            out.num(m.filter(|_| self.model == Model::Coupled).map(|_| o.amplitude2));
+            out.num(m.map(|_| o.freq_spread));
+            out.num(m.map(|_| o.amp_spread));
+            out.num(m.map(|_| o.settle_estimate));
+            out.int(o.period.map(|p| p as i64));
+            out.num(o.lyapunov);
+            out.text(Some(o.status.as_str()));
+            out.end_row()?;
         }
         Ok(())
     }
 
-    /// Flushes and, for a file, moves it into place.
-    /// Returns the CSV's size in bytes and its FNV-1a hash, for the sidecar.
-    pub fn finish(self) -> Result<(u64, crate::output::csv_out::Fnv1a)> {
-        self.csv.finish()
+    /// Flushes and, for a file, moves it into place (`meta` into a Parquet file's footer).
+    /// Returns the file's size in bytes and its FNV-1a hash, for the sidecar.
+    pub fn finish(self, meta: &[(&str, String)]) -> Result<(u64, crate::output::csv_out::Fnv1a)> {
+        self.out.finish(meta)
     }
 }
 
@@ -122,47 +138,38 @@ impl SweepSink {
 /// trajectory's recorded ones (oldest first), streamed chunk by chunk.
 pub struct SectionSink {
     coupled: bool,
-    csv: CsvSink,
+    out: TableSink,
 }
 
 impl SectionSink {
     /// Opens `path` (atomically) and writes the header.
-    pub fn new(model: Model, path: &Path) -> Result<SectionSink> {
+    pub fn new(model: Model, format: TableFormat, path: &Path) -> Result<SectionSink> {
         Ok(SectionSink {
             coupled: model == Model::Coupled,
-            csv: CsvSink::new(&SECTION_COLUMNS, Some(path))?,
+            out: TableSink::new(format, &columns(&SECTION_COLUMNS), Some(path))?,
         })
     }
 
     /// Writes the crossings of a chunk whose first row is `first_row`.
     pub fn write_chunk(&mut self, first_row: usize, sections: &[Vec<SectionPoint>]) -> Result<()> {
-        let num = |v: f64| {
-            if v.is_finite() {
-                format!("{v:.9e}")
-            } else {
-                String::new()
-            }
-        };
-        let mut rec: Vec<String> = Vec::with_capacity(SECTION_COLUMNS.len());
+        let out = &mut self.out;
         for (r, pts) in sections.iter().enumerate() {
             for (k, p) in pts.iter().enumerate() {
-                rec.clear();
-                rec.push((first_row + r).to_string());
-                rec.push(k.to_string());
-                rec.extend([num(p.t), num(p.x), num(p.v)]);
-                if self.coupled {
-                    rec.extend([num(p.x2), num(p.v2)]);
-                } else {
-                    rec.extend([String::new(), String::new()]);
-                }
-                self.csv.write_record(&rec)?;
+                out.int(Some((first_row + r) as i64));
+                out.int(Some(k as i64));
+                out.num(Some(p.t));
+                out.num(Some(p.x));
+                out.num(Some(p.v));
+                out.num(self.coupled.then_some(p.x2));
+                out.num(self.coupled.then_some(p.v2));
+                out.end_row()?;
             }
         }
         Ok(())
     }
 
     /// Flushes and moves the file into place.
-    pub fn finish(self) -> Result<(u64, crate::output::csv_out::Fnv1a)> {
-        self.csv.finish()
+    pub fn finish(self, meta: &[(&str, String)]) -> Result<(u64, crate::output::csv_out::Fnv1a)> {
+        self.out.finish(meta)
     }
 }

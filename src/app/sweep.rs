@@ -8,6 +8,7 @@ use crate::engine::device::DeviceInfo;
 use crate::engine::sweep::run_sweep;
 use crate::output::meta::{sidecar_path, write_json};
 use crate::output::paths::check_outputs;
+use crate::output::tabular::TableFormat;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -35,15 +36,20 @@ pub struct RunMeta<'a> {
     /// same for every shard of one sweep) and the command that ran it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shard: Option<ShardMeta>,
-    /// The CSV this sidecar describes: its size and FNV-1a hash, so a CSV and a sidecar of two
-    /// different runs (two runs racing to the same `-o`) are told apart (`analyze` checks it).
-    pub csv: CsvPrint,
+    /// The rows' file (CSV or Parquet) this sidecar describes: its size and FNV-1a hash, so a
+    /// file and a sidecar of two different runs (two runs racing to the same `-o`) are told
+    /// apart (`analyze` checks it). Absent from the copy in a Parquet file's own metadata.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub csv: Option<CsvPrint>,
     /// With `--sections`: the sections file and its print.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sections_file: Option<PathBuf>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sections_csv: Option<CsvPrint>,
 }
+
+/// The key of the sidecar's copy in a Parquet file's key-value metadata.
+pub const PARQUET_META_KEY: &str = "duffsweep.meta";
 
 /// A shard's place in its sweep.
 #[derive(Serialize)]
@@ -69,6 +75,7 @@ pub struct CsvPrint {
 pub fn rows_hash(cfg: &SweepConfig) -> String {
     let mut c = cfg.clone();
     (c.output, c.meta, c.shard, c.config_file, c.sections_out) = (None, None, None, None, None);
+    c.format = TableFormat::Csv;
     let mut h = crate::output::csv_out::Fnv1a::default();
     h.update(serde_json::to_string(&c).unwrap_or_default().as_bytes());
     format!("{:016x}", h.0)
@@ -91,7 +98,8 @@ pub fn default_meta_path(cfg: &SweepConfig) -> Option<PathBuf> {
 }
 
 /// The sections file of a run with `--sections`: `--sections-out`, else `OUTPUT.sections.csv`
-/// next to the CSV (with the CSV on stdout, `--sections-out` is needed).
+/// (`.sections.parquet` for Parquet rows) next to the rows (with the rows on stdout,
+/// `--sections-out` is needed).
 pub fn sections_path(
     cfg: &SweepConfig,
     given: Option<&Path>,
@@ -106,12 +114,13 @@ pub fn sections_path(
         (None, None, _) => Ok(None),
         (Some(_), Some(p), _) => Ok(Some(p.to_path_buf())),
         (Some(_), None, Some(o)) => {
+            let ext = cfg.format.extension();
             let mut s = o.as_os_str().to_owned();
-            s.push(".sections.csv");
+            s.push(format!(".sections.{ext}"));
             let full = PathBuf::from(s);
-            // FILE.csv → FILE.sections.csv
+            // FILE.csv → FILE.sections.csv, FILE.parquet → FILE.sections.parquet
             Ok(Some(match o.extension().and_then(|e| e.to_str()) {
-                Some("csv") => o.with_extension("sections.csv"),
+                Some(e) if e == ext => o.with_extension(format!("sections.{ext}")),
                 _ => full,
             }))
         }
@@ -160,9 +169,14 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
         );
     }
     let first_row = cfg.shard.map(|_| cfg.row_range().start);
-    let mut sink = SweepSink::new(cfg.model, cfg.output.as_deref(), first_row)?;
+    let mut sink = SweepSink::new(cfg.model, cfg.format, cfg.output.as_deref(), first_row)?;
+    // The sections take the rows' format, or the one --sections-out's extension names.
+    let sec_format = match &cfg.sections_out {
+        Some(p) => TableFormat::of_path(p),
+        None => cfg.format,
+    };
     let mut sec_sink = match &sections_path {
-        Some(p) => Some(SectionSink::new(cfg.model, p)?),
+        Some(p) => Some(SectionSink::new(cfg.model, sec_format, p)?),
         None => None,
     };
     let mut counts: BTreeMap<String, usize> = BTreeMap::new();
@@ -204,25 +218,29 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
             rows_hash: rows_hash(&cfg),
             command: std::env::args().collect(),
         }),
-        csv: CsvPrint {
-            bytes: 0,
-            fnv1a64: String::new(),
-        },
+        csv: None,
         sections_csv: None,
         sections_file: sections_path.clone(),
     };
+    // A Parquet file carries the sidecar in its own metadata (without its own print).
+    let embedded = |m: &RunMeta| -> Vec<(&'static str, String)> {
+        vec![(
+            PARQUET_META_KEY,
+            serde_json::to_string(m).unwrap_or_default(),
+        )]
+    };
     if let Some(s) = sec_sink {
-        let (bytes, hash) = s.finish()?;
+        let (bytes, hash) = s.finish(&embedded(&meta))?;
         meta.sections_csv = Some(CsvPrint {
             bytes,
             fnv1a64: format!("{:016x}", hash.0),
         });
     }
-    let (bytes, hash) = sink.finish()?;
-    meta.csv = CsvPrint {
+    let (bytes, hash) = sink.finish(&embedded(&meta))?;
+    meta.csv = Some(CsvPrint {
         bytes,
         fnv1a64: format!("{:016x}", hash.0),
-    };
+    });
     if let Some(mp) = meta_path {
         write_json(&mp, &meta)?;
     }

@@ -4,6 +4,8 @@
 
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
+use crate::output::tabular::TableReader;
+pub use crate::output::tabular::TableFormat;
 pub mod range;
 
 pub mod builder;
@@ -67,6 +69,16 @@ impl Choice for Precision {
         match self {
             Precision::F32 => "f32",
             Precision::F64 => "f64",
+        }
+    }
+}
+
+impl Choice for TableFormat {
+    const ALL: &'static [Self] = &[TableFormat::Csv, TableFormat::Parquet];
+    fn name(self) -> &'static str {
+        match self {
+            TableFormat::Csv => "csv",
+            TableFormat::Parquet => "parquet",
         }
     }
 }
@@ -135,10 +147,12 @@ pub struct SweepInputs {
     /// `--sample KIND:N` and `--seed S`.
     pub sample: Option<String>,
     pub seed: Option<String>,
+    /// `--format csv|parquet` (default: by the output's extension).
+    pub format: Option<TableFormat>,
 }
 
 /// The keys a config file may hold: `sweep`'s long flags (without `--`; `_` may stand for `-`).
-pub const CONFIG_KEYS: [&str; 36] = [
+pub const CONFIG_KEYS: [&str; 37] = [
     "model",
     "phi0",
     "omega",
@@ -175,6 +189,7 @@ pub const CONFIG_KEYS: [&str; 36] = [
     "lyapunov",
     "sample",
     "seed",
+    "format",
 ];
 
 /// A TOML value as the command line would have written it: a string as is, a number in its
@@ -292,6 +307,7 @@ impl SweepInputs {
                 "method" => out.method = out.method.or(Some(value_enum(raw, v, &bad)?)),
                 "precision" => out.precision = out.precision.or(Some(value_enum(raw, v, &bad)?)),
                 "backend" => out.backend = out.backend.or(Some(value_enum(raw, v, &bad)?)),
+                "format" => out.format = out.format.or(Some(value_enum(raw, v, &bad)?)),
                 "output" | "meta" | "points" | "sections-out" => {
                     let toml::Value::String(p) = v else {
                         return Err(bad(raw, "must be a path (a string)".into()));
@@ -405,14 +421,10 @@ impl Points {
         let shown = path.display().to_string();
         let bad = |why: String| Error::invalid("--points", &shown, why);
         if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
-            return Err(bad("is not a regular file; give a CSV file".into()));
+            return Err(bad("is not a regular file; give a CSV or Parquet file".into()));
         }
-        let mut r =
-            csv::Reader::from_path(path).map_err(|e| bad(format!("cannot be read ({e})")))?;
-        let h = r
-            .headers()
-            .map_err(|e| bad(format!("has no CSV header ({e})")))?
-            .clone();
+        let mut r = TableReader::open(path).map_err(bad)?;
+        let h = r.headers().clone();
         flags::check_header("--points", &shown, h.iter())?;
         let cols: Vec<(Input, usize)> = Input::ALL
             .iter()
@@ -425,7 +437,7 @@ impl Points {
         let mut orbit_omega = Vec::new();
         let mut cells: Vec<Vec<Option<f64>>> = Vec::new();
         for (n, rec) in r.records().enumerate() {
-            let rec = rec.map_err(|e| bad(format!("is not valid CSV at row {} ({e})", n + 1)))?;
+            let rec = rec.map_err(bad)?;
             if let Some(k) = orbit_col {
                 let t = rec.get(k).unwrap_or("").trim();
                 match t.parse::<f64>() {
@@ -562,6 +574,8 @@ pub struct SweepConfig {
     /// `--sample`, if given: its `n` starts are the fastest factor of the rows, and `values`
     /// holds a single placeholder (the box's lower end) for each of its box's inputs.
     pub sample: Option<Sample>,
+    /// The rows' file format (`--format`, else the output's extension; CSV on stdout).
+    pub format: TableFormat,
     #[serde(skip)]
     pub quiet: bool,
 }
@@ -645,6 +659,36 @@ fn sections_of(
 
 /// `--lyapunov`: the accumulation's start, the sections' t-transient, else `--t-transient`,
 /// else t-end / 2.
+/// The rows' format: `--format`, else the output's extension. Parquet needs a file, and a
+/// `--format` that contradicts the output's `.csv` or `.parquet` is refused.
+fn format_of(inp: &SweepInputs) -> Result<TableFormat> {
+    let by_path = inp.output.as_deref().map(TableFormat::of_path);
+    let explicit = inp.output.as_deref().and_then(|p| p.extension()).is_some_and(|e| {
+        ["csv", "parquet", "pq"]
+            .iter()
+            .any(|x| e.eq_ignore_ascii_case(x))
+    });
+    let format = TableFormat::resolve(inp.format, inp.output.as_deref());
+    match (inp.format, &inp.output) {
+        (Some(TableFormat::Parquet), None) => Err(Error::invalid(
+            "--format",
+            "parquet",
+            "writes a binary file: give -o FILE.parquet (stdout takes CSV only)",
+        )),
+        (Some(f), Some(p)) if explicit && by_path != Some(f) => Err(Error::invalid(
+            "--format",
+            f.name(),
+            format!(
+                "contradicts -o {} (a {} name); name the file .{} or drop --format",
+                p.display(),
+                by_path.map_or("csv", |b| b.name()),
+                f.extension()
+            ),
+        )),
+        _ => Ok(format),
+    }
+}
+
 fn lyapunov_of(inp: &SweepInputs, sections: Option<&Sections>, t_end: f64) -> Result<Option<f64>> {
     if !inp.lyapunov {
         return Ok(None);
@@ -1023,6 +1067,7 @@ impl SweepConfig {
         let shard = shard_of(inp, ramp.as_ref(), n as usize)?;
         let sections = sections_of(inp, model, &values, points.as_ref(), t_end)?;
         let lyapunov = lyapunov_of(inp, sections.as_ref(), t_end)?;
+        let format = format_of(inp)?;
         Ok(SweepConfig {
             model,
             values,
@@ -1045,6 +1090,7 @@ impl SweepConfig {
             sections_out: inp.sections_out.clone(),
             lyapunov,
             sample,
+            format,
             quiet: inp.quiet,
         })
     }

@@ -8,6 +8,7 @@ pub mod meta;
 pub mod paths;
 pub mod plot;
 pub mod table;
+pub mod tabular;
 
 use crate::error::{Error, Result};
 use std::cell::RefCell;
