@@ -17,7 +17,7 @@ const ALLOWED: &[(&str, &[&str])] = &[
         "engine",
         &["config", "error", "kernels", "layout", "models", "shaders"],
     ),
-    ("config", &["error", "models"]),
+    ("config", &["error", "models", "output"]),
     ("analysis", &["kernels"]),
     ("kernels", &["layout"]),
     ("output", &["error"]),

@@ -72,7 +72,10 @@ fn parquet_rows_equal_the_csv_rows_and_carry_the_sidecar() {
     run_ok(d, &with(&["--sections", "8", "-o", "a.csv"]));
     run_ok(d, &with(&["--sections", "8", "-o", "a.parquet"]));
     // --format wins over a name with no extension it knows.
-    run_ok(d, &with(&["--sections", "8", "--format", "parquet", "-o", "b.out"]));
+    run_ok(
+        d,
+        &with(&["--sections", "8", "--format", "parquet", "-o", "b.out"]),
+    );
     assert!(d.join("a.sections.parquet").exists());
     assert!(d.join("a.parquet.json").exists());
     assert_same_cells(&d.join("a.csv"), &d.join("a.parquet"));
@@ -108,13 +111,10 @@ fn points_and_merge_read_parquet() {
     run_ok(d, &with(&["-o", "pts.csv"]));
     run_ok(d, &with(&["-o", "pts.parquet"]));
     let again = |points: &str, out: &str| {
-        run_ok(
-            d,
-            &[
-                "sweep", "--quiet", "--backend", "cpu", "--model", "forced", "--points", points,
-                "--t-end", "100", "-o", out,
-            ],
-        );
+        let base = "sweep --quiet --backend cpu --model forced --t-end 100 --points";
+        let mut args: Vec<&str> = base.split_whitespace().collect();
+        args.extend([points, "-o", out]);
+        run_ok(d, &args);
     };
     again("pts.csv", "from-csv.csv");
     again("pts.parquet", "from-pq.csv");
@@ -137,23 +137,28 @@ fn points_and_merge_read_parquet() {
         std::fs::read(d.join("whole.csv")).unwrap()
     );
     run_ok(d, &["merge", ".", "-o", "merged.parquet"]);
-    assert_eq!(rows(&d.join("merged.parquet")), rows(&d.join("whole.parquet")));
+    assert_eq!(
+        rows(&d.join("merged.parquet")),
+        rows(&d.join("whole.parquet"))
+    );
     // The merged Parquet file is typed like the sweep's.
-    assert!(duffsweep::output::tabular::is_parquet(&d.join("merged.parquet")));
+    assert!(duffsweep::output::tabular::is_parquet(
+        &d.join("merged.parquet")
+    ));
 }
 
 #[test]
 fn several_row_groups_stream_and_read_back() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let args = [
-        "sweep", "--quiet", "--backend", "cpu", "--model", "forced", "--omega", "1.5", "--x0",
-        "-4,4", "--v0", "-4,4", "--sample", "uniform:70000", "--t-end", "20", "--t-measure", "17",
-    ];
-    let mut a: Vec<&str> = args.to_vec();
+    let args: Vec<&str> = "sweep --quiet --backend cpu --model forced --omega 1.5 --x0 -4,4 \
+        --v0 -4,4 --sample uniform:70000 --t-end 20 --t-measure 17"
+        .split_whitespace()
+        .collect();
+    let mut a = args.clone();
     a.extend(["-o", "big.parquet"]);
     run_ok(d, &a);
-    let mut b: Vec<&str> = args.to_vec();
+    let mut b = args.clone();
     b.extend(["-o", "big.csv"]);
     run_ok(d, &b);
     assert_same_cells(&d.join("big.csv"), &d.join("big.parquet"));
@@ -185,7 +190,10 @@ fn pyarrow_reads_the_file_with_the_csv_values() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     run_ok(d, &with(&["--lyapunov", "--sections", "4", "-o", "a.csv"]));
-    run_ok(d, &with(&["--lyapunov", "--sections", "4", "-o", "a.parquet"]));
+    run_ok(
+        d,
+        &with(&["--lyapunov", "--sections", "4", "-o", "a.parquet"]),
+    );
     let script = r#"
 import csv, json, sys
 import pyarrow.parquet as pq
@@ -219,7 +227,10 @@ for i, r in enumerate(rows[1:]):
         n += 1
 print(n)
 "#;
-    for (pq, csv) in [("a.parquet", "a.csv"), ("a.sections.parquet", "a.sections.csv")] {
+    for (pq, csv) in [
+        ("a.parquet", "a.csv"),
+        ("a.sections.parquet", "a.sections.csv"),
+    ] {
         let o = std::process::Command::new("python3")
             .args(["-c", script, pq, csv])
             .current_dir(d)

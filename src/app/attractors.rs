@@ -379,7 +379,8 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
 /// The input file again (CSV or Parquet), each row with its attractor id appended (0 where not
 /// settled), as CSV.
 fn write_labels(input: &Path, c: &Classification, out: &Path) -> Result<()> {
-    let mut r = TableReader::open(input).map_err(|e| Error::invalid("INPUT", input.display(), e))?;
+    let mut r =
+        TableReader::open(input).map_err(|e| Error::invalid("INPUT", input.display(), e))?;
     let mut h = r.headers().clone();
     h.push_field("attractor");
     let mut f = AtomicFile::create(out)?;

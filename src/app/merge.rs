@@ -5,10 +5,10 @@
 //! named (bad input, exit 2, no output).
 
 use crate::app::cli::MergeArgs;
-use crate::error::{Error, Result};
 use crate::app::rows::columns;
-use crate::output::tabular::{TableFormat, TableReader, TableSink};
+use crate::error::{Error, Result};
 use crate::output::meta::sidecar_path as sidecar;
+use crate::output::tabular::{TableFormat, TableReader, TableSink};
 use std::path::{Path, PathBuf};
 
 /// One shard: its CSV and what its sidecar says of it.
@@ -299,7 +299,10 @@ pub fn run(a: &MergeArgs) -> Result<()> {
                 out.cell(cell).map_err(|e| {
                     bad(
                         p.csv.display(),
-                        format!("row {next_row}, column {}: {e}", names.get(k).unwrap_or(&"?")),
+                        format!(
+                            "row {next_row}, column {}: {e}",
+                            names.get(k).unwrap_or(&"?")
+                        ),
                     )
                 })?;
             }

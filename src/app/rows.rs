@@ -114,7 +114,10 @@ impl SweepSink {
             out.num(m.map(|_| o.amplitude));
             out.num(m.map(|_| o.peak));
             out.num(m.map(|_| o.phase_lag));
-            out.num(m.filter(|_| self.model == Model::Coupled).map(|_| o.amplitude2));
+            out.num(
+                m.filter(|_| self.model == Model::Coupled)
+                    .map(|_| o.amplitude2),
+            );
             out.num(m.map(|_| o.freq_spread));
             out.num(m.map(|_| o.amp_spread));
             out.num(m.map(|_| o.settle_estimate));

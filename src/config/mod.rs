@@ -4,8 +4,8 @@
 
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
-use crate::output::tabular::TableReader;
 pub use crate::output::tabular::TableFormat;
+use crate::output::tabular::TableReader;
 pub mod range;
 
 pub mod builder;
@@ -421,7 +421,9 @@ impl Points {
         let shown = path.display().to_string();
         let bad = |why: String| Error::invalid("--points", &shown, why);
         if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
-            return Err(bad("is not a regular file; give a CSV or Parquet file".into()));
+            return Err(bad(
+                "is not a regular file; give a CSV or Parquet file".into()
+            ));
         }
         let mut r = TableReader::open(path).map_err(bad)?;
         let h = r.headers().clone();
@@ -663,11 +665,15 @@ fn sections_of(
 /// `--format` that contradicts the output's `.csv` or `.parquet` is refused.
 fn format_of(inp: &SweepInputs) -> Result<TableFormat> {
     let by_path = inp.output.as_deref().map(TableFormat::of_path);
-    let explicit = inp.output.as_deref().and_then(|p| p.extension()).is_some_and(|e| {
-        ["csv", "parquet", "pq"]
-            .iter()
-            .any(|x| e.eq_ignore_ascii_case(x))
-    });
+    let explicit = inp
+        .output
+        .as_deref()
+        .and_then(|p| p.extension())
+        .is_some_and(|e| {
+            ["csv", "parquet", "pq"]
+                .iter()
+                .any(|x| e.eq_ignore_ascii_case(x))
+        });
     let format = TableFormat::resolve(inp.format, inp.output.as_deref());
     match (inp.format, &inp.output) {
         (Some(TableFormat::Parquet), None) => Err(Error::invalid(

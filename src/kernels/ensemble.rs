@@ -495,7 +495,7 @@ pub fn step_traj<F: Real>(t: &mut Traj<F>, p: &TrajParams<F>, sim: &Sim<F>) -> S
 /// `lyap_from`, where the accumulation starts.
 #[inline(always)]
 pub fn lyap_due<F: Real>(sim: &Sim<F>, step: u32) -> bool {
-    sim.lyap != 0 && (step % LYAP_EVERY == 0 || step == sim.lyap_from)
+    sim.lyap != 0 && (step.is_multiple_of(LYAP_EVERY) || step == sim.lyap_from)
 }
 
 /// Renormalises the tangent to unit length before step `step`; after `lyap_from` its length

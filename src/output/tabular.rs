@@ -85,11 +85,10 @@ pub struct TableSink {
     inner: Sink,
 }
 
+// One sink per table: the size of the CSV variant does not matter.
+#[allow(clippy::large_enum_variant)]
 enum Sink {
-    Csv {
-        csv: CsvSink,
-        rec: Vec<String>,
-    },
+    Csv { csv: CsvSink, rec: Vec<String> },
     Parquet(Box<ParquetSink>),
 }
 
@@ -102,7 +101,9 @@ impl TableSink {
                 csv: CsvSink::new(&columns.iter().map(|c| c.name).collect::<Vec<_>>(), path)?,
                 rec: Vec::with_capacity(columns.len()),
             },
-            (TableFormat::Parquet, Some(p)) => Sink::Parquet(Box::new(ParquetSink::new(columns, p)?)),
+            (TableFormat::Parquet, Some(p)) => {
+                Sink::Parquet(Box::new(ParquetSink::new(columns, p)?))
+            }
             (TableFormat::Parquet, None) => {
                 return Err(Error::invalid(
                     "--format",
@@ -249,14 +250,20 @@ impl ParquetSink {
                 ColKind::Exact | ColKind::Float => "DOUBLE",
                 ColKind::Text => "BYTE_ARRAY",
             };
-            let ann = if c.kind == ColKind::Text { " (UTF8)" } else { "" };
+            let ann = if c.kind == ColKind::Text {
+                " (UTF8)"
+            } else {
+                ""
+            };
             schema.push_str(&format!("  OPTIONAL {ty} {}{ann};\n", c.name));
         }
         schema.push('}');
-        let schema = parquet::schema::parser::parse_message_type(&schema)
-            .map_err(|e| pq_err(path, e))?;
+        let schema =
+            parquet::schema::parser::parse_message_type(&schema).map_err(|e| pq_err(path, e))?;
         let props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).map_err(|e| pq_err(path, e))?))
+            .set_compression(Compression::ZSTD(
+                ZstdLevel::try_new(3).map_err(|e| pq_err(path, e))?,
+            ))
             .set_created_by(format!("duffsweep {}", env!("CARGO_PKG_VERSION")))
             .build();
         let mut file = AtomicFile::create(path)?;
@@ -325,22 +332,29 @@ impl ParquetSink {
         let e = |e| pq_err(&path, e);
         let mut g = self.w.next_row_group().map_err(e)?;
         for b in &mut self.bufs {
-            let mut c = g.next_column().map_err(e)?.ok_or_else(|| {
-                pq_err(&path, "the schema has fewer columns than the rows")
-            })?;
+            let mut c = g
+                .next_column()
+                .map_err(e)?
+                .ok_or_else(|| pq_err(&path, "the schema has fewer columns than the rows"))?;
             match b {
                 Buf::Num(v, d) => {
-                    c.typed::<DoubleType>().write_batch(v, Some(d), None).map_err(e)?;
+                    c.typed::<DoubleType>()
+                        .write_batch(v, Some(d), None)
+                        .map_err(e)?;
                     v.clear();
                     d.clear();
                 }
                 Buf::Int(v, d) => {
-                    c.typed::<Int64Type>().write_batch(v, Some(d), None).map_err(e)?;
+                    c.typed::<Int64Type>()
+                        .write_batch(v, Some(d), None)
+                        .map_err(e)?;
                     v.clear();
                     d.clear();
                 }
                 Buf::Text(v, d) => {
-                    c.typed::<ByteArrayType>().write_batch(v, Some(d), None).map_err(e)?;
+                    c.typed::<ByteArrayType>()
+                        .write_batch(v, Some(d), None)
+                        .map_err(e)?;
                     v.clear();
                     d.clear();
                 }
@@ -450,13 +464,12 @@ impl TableReader {
         &mut self,
     ) -> Box<dyn Iterator<Item = std::result::Result<csv::StringRecord, String>> + '_> {
         match &mut self.inner {
-            Reader::Csv(r) => Box::new(
-                r.records()
-                    .enumerate()
-                    .map(|(k, rec)| rec.map_err(|e| format!("is not valid CSV at row {} ({e})", k + 1))),
-            ),
+            Reader::Csv(r) => Box::new(r.records().enumerate().map(|(k, rec)| {
+                rec.map_err(|e| format!("is not valid CSV at row {} ({e})", k + 1))
+            })),
             Reader::Parquet(it) => Box::new(it.enumerate().map(|(k, row)| {
-                let row = row.map_err(|e| format!("is not valid Parquet at row {} ({e})", k + 1))?;
+                let row =
+                    row.map_err(|e| format!("is not valid Parquet at row {} ({e})", k + 1))?;
                 let mut rec = csv::StringRecord::new();
                 for (_, f) in row.get_column_iter() {
                     rec.push_field(&field_text(f));
