@@ -1,11 +1,96 @@
-//! `duffsweep bench`: measures every model × backend × precision (`engine::bench`) and writes
-//! the Markdown table of results/bench.md.
+//! `duffsweep bench`: measures every model × backend × precision (`engine::bench`), the
+//! short-trajectory case with and without writing the rows (what the host costs per
+//! trajectory), and the forced f32 rate against this CPU's FMA peak; writes the Markdown tables
+//! of results/bench.md.
 
 use crate::app::cli::BenchArgs;
-use crate::engine::bench::measure_all;
+use crate::config::builder::short_sweep;
+use crate::config::BackendChoice;
+use crate::engine::bench::{fma_peak, measure, measure_all, BenchRow, FORCED_RK4_FLOPS};
 use crate::error::Result;
 use crate::output::AtomicFile;
 use std::io::Write;
+use std::time::Instant;
+
+/// The short-trajectory case on one backend: the engine alone (set-up, integration,
+/// observables, readback; the rows dropped), and the whole sweep writing CSV, and Parquet.
+pub struct ShortRow {
+    pub backend: &'static str,
+    pub device: String,
+    pub trajectories: usize,
+    pub steps: u32,
+    pub engine_s: f64,
+    pub csv_s: f64,
+    pub parquet_s: f64,
+}
+
+impl ShortRow {
+    /// What writing the rows adds, per trajectory, in µs.
+    fn host_us(&self, whole: f64) -> f64 {
+        (whole - self.engine_s) / self.trajectories as f64 * 1e6
+    }
+}
+
+/// Times the short case on `backend` (each timing from the engine's selection on, so the
+/// device's start-up is in all three alike).
+fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
+    let io = |e: std::io::Error| crate::error::Error::Io {
+        path: "a temporary folder".into(),
+        source: e,
+    };
+    let base = short_sweep(n).backend(backend);
+    let cfg = base.build()?;
+    let t0 = Instant::now();
+    let (mut engine, dev) = match crate::engine::backend::select(&cfg) {
+        Ok(x) => x,
+        Err(e) if backend == BackendChoice::Gpu => {
+            crate::note!("bench: no GPU for the short case ({e})");
+            return Ok(None);
+        }
+        Err(e) => return Err(e),
+    };
+    measure(&mut engine, &cfg)?;
+    let engine_s = t0.elapsed().as_secs_f64();
+    drop(engine);
+    let dir = tempfile::tempdir().map_err(io)?;
+    let whole = |name: &str| -> Result<f64> {
+        let c = base.clone().output(dir.path().join(name)).build()?;
+        let t0 = Instant::now();
+        // Its own group: the files are in place (flushed) before the clock stops.
+        crate::output::all_or_nothing(|| {
+            crate::app::sweep::run_config(&c).map_err(|e| crate::error::Error::Io {
+                path: name.into(),
+                source: std::io::Error::other(format!("{e:#}")),
+            })
+        })?;
+        let s = t0.elapsed().as_secs_f64();
+        let _ = std::fs::remove_file(dir.path().join(name));
+        Ok(s)
+    };
+    let csv_s = whole("short.csv")?;
+    let parquet_s = whole("short.parquet")?;
+    let row = ShortRow {
+        backend: if backend == BackendChoice::Gpu {
+            "gpu"
+        } else {
+            "cpu"
+        },
+        device: format!("{} ({})", dev.name, dev.backend),
+        trajectories: n,
+        steps: cfg.total_steps(),
+        engine_s,
+        csv_s,
+        parquet_s,
+    };
+    crate::note!(
+        "{} short case: engine {:.2} s, with CSV {:.2} s, with Parquet {:.2} s",
+        row.backend,
+        engine_s,
+        csv_s,
+        parquet_s
+    );
+    Ok(Some(row))
+}
 
 /// `duffsweep bench`.
 pub fn run(args: &BenchArgs) -> Result<()> {
@@ -17,6 +102,22 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     );
     check_args(n, steps, backends)?;
     let rows = measure_all(n, steps, backends)?;
+    let mut short = Vec::new();
+    if args.short_trajectories > 0 {
+        for b in backends.split(',').map(str::trim) {
+            let choice = if b == "gpu" {
+                BackendChoice::Gpu
+            } else {
+                BackendChoice::Cpu
+            };
+            short.extend(short_case(choice, args.short_trajectories)?);
+        }
+    }
+    let peak = if backends.split(',').any(|b| b.trim() == "cpu") {
+        fma_peak()
+    } else {
+        None
+    };
     let mut md = String::new();
     md.push_str("# Throughput (`duffsweep bench`)\n\n");
     md.push_str(&format!(
@@ -33,6 +134,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             r.model, r.backend, r.device, r.precision, r.trajectories, r.steps, r.seconds, r.rate
         ));
     }
+    md.push_str(&short_table(&short));
+    md.push_str(&peak_table(&rows, peak));
     let mut f = AtomicFile::create(report)?;
     f.writer()
         .write_all(md.as_bytes())
@@ -42,6 +145,73 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         })?;
     f.commit()?;
     Ok(())
+}
+
+/// The short-trajectory table.
+fn short_table(short: &[ShortRow]) -> String {
+    let mut md = String::new();
+    if short.is_empty() {
+        return md;
+    }
+    md.push_str(
+        "\n## Short trajectories: what the host costs per trajectory\n\n\
+         Forced, Ω = 2, N starts drawn uniformly from x0, v0 ∈ [−4, 4] (`--sample uniform:N \
+         --seed 0`), dt = 0.01, t-end 20, t-measure 13: 2,000 steps each (`config::builder::short_sweep`). \
+         *engine*: set-up, integration with the phase fit, readback and observables, the rows \
+         dropped; *CSV*, *Parquet*: the whole `sweep` writing them to a file (and its sidecar), \
+         each timed from the backend's selection on. *host* = (whole − engine) / N.\n\n",
+    );
+    md.push_str("| backend | device | trajectories | steps | engine s | CSV s | Parquet s | host µs/traj, CSV | host µs/traj, Parquet | CSV / engine | Parquet / engine |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for r in short {
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            r.backend,
+            r.device,
+            r.trajectories,
+            r.steps,
+            r.engine_s,
+            r.csv_s,
+            r.parquet_s,
+            r.host_us(r.csv_s),
+            r.host_us(r.parquet_s),
+            r.csv_s / r.engine_s,
+            r.parquet_s / r.engine_s
+        ));
+    }
+    md
+}
+
+/// The forced f32 CPU rows against the measured FMA peak.
+fn peak_table(rows: &[BenchRow], peak: Option<(f64, &'static str)>) -> String {
+    let Some((peak, what)) = peak else {
+        return String::new();
+    };
+    let mut md = format!(
+        "\n## Forced f32 on the CPU against its FMA peak\n\n\
+         A forced RK4 step as the kernel writes it is {FORCED_RK4_FLOPS} floating-point operations \
+         (`engine::bench::FORCED_RK4_FLOPS`, counted from `kernels::stepper::step_mech`; the phase \
+         fit adds 7 per step inside the measuring window, and its slot boundaries more, not counted). \
+         This CPU's measured peak ({what}, all threads, an FMA counted as 2): {:.1} Gflop/s. \
+         The kernel has no FMA (Rust does not contract a·b + c), so that peak is twice what its \
+         separate multiplications and additions could reach.\n\n\
+         | device | trajectory-steps/s | Gflop/s | fraction of the FMA peak |\n|---|---|---|---|\n",
+        peak / 1e9
+    );
+    for r in rows
+        .iter()
+        .filter(|r| r.model == "forced" && r.backend == "cpu" && r.precision == "f32")
+    {
+        let g = r.rate * FORCED_RK4_FLOPS as f64;
+        md.push_str(&format!(
+            "| {} | {:.3e} | {:.1} | {:.3} |\n",
+            r.device,
+            r.rate,
+            g / 1e9,
+            g / peak
+        ));
+    }
+    md
 }
 
 /// Fewest steps the bench takes: it measures over max(t-end/4, 60) (at most t-end), which must

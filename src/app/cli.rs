@@ -669,6 +669,10 @@ pub struct BenchArgs {
     /// Trajectories per measurement.
     #[arg(long, default_value_t = 65536)]
     pub trajectories: usize,
+    /// Trajectories of the short-trajectory case (2,000 steps each, timed with and without
+    /// writing CSV and Parquet; 0 leaves it out).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub short_trajectories: usize,
     /// Steps per trajectory.
     #[arg(long, default_value_t = 20000)]
     pub steps: u32,

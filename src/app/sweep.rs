@@ -5,6 +5,8 @@ use super::rows::{SectionSink, SweepSink};
 use crate::config::{SweepConfig, SweepInputs};
 use crate::engine::backend::{self, Engine};
 use crate::engine::device::DeviceInfo;
+use crate::engine::grid::Inputs;
+use crate::engine::observables::{Observables, SectionPoint};
 use crate::engine::sweep::run_sweep;
 use crate::output::meta::{sidecar_path, write_json};
 use crate::output::paths::check_outputs;
@@ -134,7 +136,12 @@ pub fn sections_path(
 
 /// `duffsweep sweep`.
 pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
-    let cfg = SweepConfig::from_inputs(inp)?;
+    run_config(&SweepConfig::from_inputs(inp)?)
+}
+
+/// A validated sweep, run and written: the rows, the sections and the sidecar.
+pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
+    let cfg = cfg.clone();
     // The outputs as the merged configuration has them (a --config file may name them).
     let meta_path = default_meta_path(&cfg);
     let sections_path = sections_path(&cfg, cfg.sections_out.as_deref())?;
@@ -179,17 +186,43 @@ pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
         Some(p) => Some(SectionSink::new(cfg.model, sec_format, p)?),
         None => None,
     };
-    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
-    let mut next_row = cfg.row_range().start;
-    run_sweep(&cfg, &mut engine, |inputs, obs, sections| {
-        for o in obs {
-            *counts.entry(o.status.as_str().to_string()).or_default() += 1;
-        }
-        if let Some(s) = &mut sec_sink {
-            s.write_chunk(next_row, sections)?;
-        }
-        next_row += inputs.len();
-        sink.write_rows(inputs, obs)
+    // The rows are written on a thread of their own while the engine integrates the next
+    // chunk (one chunk waits at most, so memory stays bounded); the files are committed here,
+    // on this thread, with the sidecar.
+    type Chunk = (Vec<Inputs>, Vec<Observables>, Vec<Vec<SectionPoint>>);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Chunk>(1);
+    let first = cfg.row_range().start;
+    let (sink, sec_sink, counts) = std::thread::scope(|scope| -> anyhow::Result<_> {
+        let writer = scope.spawn(move || -> crate::error::Result<_> {
+            let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+            let mut next_row = first;
+            for (inputs, obs, sections) in rx {
+                for o in &obs {
+                    *counts.entry(o.status.as_str().to_string()).or_default() += 1;
+                }
+                if let Some(s) = &mut sec_sink {
+                    s.write_chunk(next_row, &sections)?;
+                }
+                next_row += inputs.len();
+                sink.write_rows(&inputs, &obs)?;
+            }
+            Ok((sink, sec_sink, counts))
+        });
+        let ran = run_sweep(&cfg, &mut engine, |inputs, obs, sections| {
+            tx.send((inputs.to_vec(), obs.to_vec(), sections.to_vec()))
+                .map_err(|_| crate::error::Error::Io {
+                    path: "the rows' writer".into(),
+                    source: std::io::Error::other("stopped"),
+                })
+        });
+        drop(tx);
+        let written = writer
+            .join()
+            .map_err(|_| anyhow::anyhow!("the rows' writer stopped unexpectedly"))?;
+        // The writer's error first: it is why a chunk could not be handed over.
+        let w = written?;
+        ran?;
+        Ok(w)
     })?;
     let precision = match &engine {
         Engine::Gpu(g) => format!("{:?}", g.precision).to_lowercase(),

@@ -147,6 +147,21 @@ impl SweepBuilder {
     }
 }
 
+/// The short-trajectory case of `duffsweep bench`: `n` forced starts drawn uniformly (seed 0)
+/// from x0, v0 ∈ [−4, 4] at Ω = 2, dt = 0.01, t-end 20, t-measure 13: 2,000 steps each, where
+/// the cost of everything done once per trajectory (set-up, observables, the rows) shows.
+pub fn short_sweep(n: usize) -> SweepBuilder {
+    SweepBuilder::new(Model::Forced)
+        .value(Input::OmegaDrive, 2.0)
+        .values(Input::X0, [-4.0, 4.0])
+        .values(Input::V0, [-4.0, 4.0])
+        .sample(&format!("uniform:{n}"), 0)
+        .dt(0.01)
+        .t_end(20.0)
+        .t_measure(13.0)
+        .backend(BackendChoice::Cpu)
+}
+
 /// The benchmark sweep of `duffsweep bench`, `benches/throughput.rs` and the f64 probe: `n`
 /// trajectories × `steps` RK4 steps of dt = 0.01, t-measure = max(t-end/4, 60) capped at t-end;
 /// forced: Ω = 0.5…3.5, the others: φ0 = 0.01π…0.99π; from the default x0 = 1.

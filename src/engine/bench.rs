@@ -42,6 +42,109 @@ pub fn extras(n: usize, steps: u32) -> Result<Vec<(&'static str, SweepConfig)>> 
     ])
 }
 
+/// The self-sustained f32 pair that shows what divergence at slot boundaries costs: every
+/// trajectory at φ0 = 0.5π (all cross their slot boundaries at the same steps) against φ0
+/// spread over 0.01π…0.99π (the plain row's set, whose clocks drift apart).
+pub fn phase_control_pair(n: usize, steps: u32) -> Result<Vec<(&'static str, SweepConfig)>> {
+    let spread = bench_config(Model::SelfSustained, n, steps, Precision::F32)?;
+    let mut uniform = spread.clone();
+    let k = crate::models::Input::Phi0 as usize;
+    uniform.values[k].1 = vec![0.5 * std::f64::consts::PI; n];
+    Ok(vec![
+        ("self-sustained, φ0 spread 0.01π…0.99π", spread),
+        ("self-sustained, uniform φ0 = 0.5π", uniform),
+    ])
+}
+
+/// Floating-point operations of one forced RK4 step as the kernel writes it
+/// (`kernels::stepper::step_mech`, not coupled): the force phasor's half and full rotations (6 + 6),
+/// four evaluations of `accel1` (11 each: 7 multiplications, 4 additions), three `axpy` (4 each),
+/// the RK4 combination (12, and 2 for dt/2 and dt/6), and `advance_phasor` (19).
+pub const FORCED_RK4_FLOPS: u32 = 6 + 6 + 4 * 11 + 3 * 4 + 12 + 2 + 19;
+
+/// The measured FMA peak of this CPU, in flop/s (an FMA counts 2), on all threads: 12
+/// independent chains of FMAs on the widest vectors the CPU has (AVX-512: 16 f32 lanes, AVX2 +
+/// FMA: 8), long enough (~0.5 s) to be timed; and what ran. None without an FMA unit.
+pub fn fma_peak() -> Option<(f64, &'static str)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use rayon::prelude::*;
+        let threads = rayon::current_num_threads();
+        let (lanes, what) = if is_x86_feature_detected!("avx512f") {
+            (16usize, "AVX-512 FMA, f32")
+        } else if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            (8, "AVX2 FMA, f32")
+        } else {
+            return None;
+        };
+        let run = |iters: usize| -> f64 {
+            let t0 = Instant::now();
+            let sums: Vec<f32> = (0..threads)
+                .into_par_iter()
+                .map(|k| {
+                    // SAFETY: the CPU has the instructions, detected just above.
+                    #[allow(unsafe_code)]
+                    unsafe {
+                        if lanes == 16 {
+                            fma_chains_avx512(iters, k as f32)
+                        } else {
+                            fma_chains_avx2(iters, k as f32)
+                        }
+                    }
+                })
+                .collect();
+            std::hint::black_box(sums);
+            t0.elapsed().as_secs_f64()
+        };
+        // Calibrate to about half a second.
+        let mut iters = 1usize << 16;
+        while run(iters) < 0.05 {
+            iters *= 2;
+        }
+        iters *= 10;
+        let best = (0..3).map(|_| run(iters)).fold(f64::INFINITY, f64::min);
+        let flops = 2.0 * (lanes * CHAINS) as f64 * iters as f64 * threads as f64;
+        Some((flops / best, what))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    None
+}
+
+/// Independent FMA chains of the peak measurement (enough to cover the FMA latency on two
+/// pipes).
+const CHAINS: usize = 12;
+
+/// `iters` rounds of `CHAINS` × `L` independent f32 FMAs (a ← a·b + c), inlined into the
+/// callers below, which enable the instructions.
+#[inline(always)]
+fn fma_chains<const L: usize>(iters: usize, seed: f32) -> f32 {
+    let mut acc = [[seed; L]; CHAINS];
+    let (b, c) = (
+        std::hint::black_box(0.999_999_9f32),
+        std::hint::black_box(1e-7f32),
+    );
+    for _ in 0..iters {
+        for a in acc.iter_mut() {
+            for x in a.iter_mut() {
+                *x = x.mul_add(b, c);
+            }
+        }
+    }
+    acc.iter().flatten().sum()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn fma_chains_avx2(iters: usize, seed: f32) -> f32 {
+    fma_chains::<8>(iters, seed)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+fn fma_chains_avx512(iters: usize, seed: f32) -> f32 {
+    fma_chains::<16>(iters, seed)
+}
+
 /// Trajectory-steps per second of one run of `engine` over `cfg`, and the seconds it took.
 pub fn measure(engine: &mut Engine, cfg: &SweepConfig) -> Result<(f64, f64)> {
     let t0 = Instant::now();
@@ -106,7 +209,10 @@ pub fn measure_all(n: usize, steps: u32, backends: &str) -> Result<Vec<BenchRow>
                         });
                     }
                 }
-                for (what, cfg) in extras(n, steps)? {
+                for (what, cfg) in extras(n, steps)?
+                    .into_iter()
+                    .chain(phase_control_pair(n, steps)?)
+                {
                     let mut e = Engine::Cpu(Precision::F32, levels[0]);
                     let (rate, s) = measure(&mut e, &cfg)?;
                     crate::note!("cpu {what} f32: {rate:.3e} trajectory-steps/s");
@@ -148,7 +254,9 @@ pub fn measure_all(n: usize, steps: u32, backends: &str) -> Result<Vec<BenchRow>
                 for (p, pn, g) in engines {
                     let mut e = Engine::Gpu(Box::new(g));
                     let more = if p == Precision::F32 {
-                        extras(n, steps)?
+                        let mut v = extras(n, steps)?;
+                        v.extend(phase_control_pair(n, steps)?);
+                        v
                     } else {
                         Vec::new()
                     };

@@ -39,18 +39,17 @@ impl Fnv1a {
 }
 
 /// Counts and hashes what passes through to the inner writer.
-struct Hashing<W> {
-    inner: W,
-    bytes: std::rc::Rc<std::cell::Cell<(u64, Fnv1a)>>,
+pub(crate) struct Hashing<W> {
+    pub(crate) inner: W,
+    pub(crate) n: u64,
+    pub(crate) h: Fnv1a,
 }
 
 impl<W: Write> Write for Hashing<W> {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         let k = self.inner.write(buf)?;
-        let (mut n, mut h) = self.bytes.get();
-        h.update(&buf[..k]);
-        n += k as u64;
-        self.bytes.set((n, h));
+        self.h.update(&buf[..k]);
+        self.n += k as u64;
         Ok(k)
     }
     fn flush(&mut self) -> std::io::Result<()> {
@@ -58,16 +57,16 @@ impl<W: Write> Write for Hashing<W> {
     }
 }
 
-/// Streams rows to a file (atomically) or to stdout.
+/// Streams rows to a file (atomically) or to stdout; it may move to another thread (the
+/// file is committed where `finish` is called).
 pub struct CsvSink {
-    w: csv::Writer<Box<dyn Write>>,
+    w: csv::Writer<Hashing<Box<dyn Write + Send>>>,
     file: Option<AtomicFile>,
-    written: std::rc::Rc<std::cell::Cell<(u64, Fnv1a)>>,
 }
 
 impl CsvSink {
     pub fn new<T: AsRef<[u8]>>(header: &[T], path: Option<&Path>) -> Result<CsvSink> {
-        let (boxed, file): (Box<dyn Write>, Option<AtomicFile>) = match path {
+        let (boxed, file): (Box<dyn Write + Send>, Option<AtomicFile>) = match path {
             None => (Box::new(std::io::BufWriter::new(std::io::stdout())), None),
             Some(p) => {
                 let mut f = AtomicFile::create(p)?;
@@ -78,14 +77,16 @@ impl CsvSink {
                 (Box::new(std::io::BufWriter::new(clone)), Some(f))
             }
         };
-        let written = std::rc::Rc::new(std::cell::Cell::new((0, Fnv1a::default())));
-        let hashing: Box<dyn Write> = Box::new(Hashing {
+        let hashing = Hashing {
             inner: boxed,
-            bytes: written.clone(),
-        });
-        let mut w = csv::WriterBuilder::new().from_writer(hashing);
+            n: 0,
+            h: Fnv1a::default(),
+        };
+        let mut w = csv::WriterBuilder::new()
+            .buffer_capacity(1 << 16)
+            .from_writer(hashing);
         w.write_record(header)?;
-        Ok(CsvSink { w, file, written })
+        Ok(CsvSink { w, file })
     }
 
     /// Writes one record (as many cells as the header).
@@ -100,7 +101,7 @@ impl CsvSink {
 
     /// Flushes and, for a file, moves it into place; returns the bytes written and their hash.
     pub fn finish(self) -> Result<(u64, Fnv1a)> {
-        let CsvSink { w, file, written } = self;
+        let CsvSink { w, file } = self;
         let mut inner = w.into_inner().map_err(|e| Error::Io {
             path: "CSV output".into(),
             source: e.into_error(),
@@ -109,10 +110,11 @@ impl CsvSink {
             path: "CSV output".into(),
             source: e,
         })?;
+        let print = (inner.n, inner.h);
         drop(inner);
         if let Some(f) = file {
             f.commit()?;
         }
-        Ok(written.get())
+        Ok(print)
     }
 }

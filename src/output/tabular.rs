@@ -16,7 +16,6 @@ use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, Int64Type};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use parquet::file::writer::SerializedFileWriter;
-use parquet::record::Field;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -88,7 +87,13 @@ pub struct TableSink {
 // One sink per table: the size of the CSV variant does not matter.
 #[allow(clippy::large_enum_variant)]
 enum Sink {
-    Csv { csv: CsvSink, rec: Vec<String> },
+    Csv {
+        csv: CsvSink,
+        /// The row's cells, their buffers reused from row to row.
+        cells: Vec<String>,
+        /// Per column, the value (bits) whose text `cells` holds, for inputs.
+        last: Vec<Option<u64>>,
+    },
     Parquet(Box<ParquetSink>),
 }
 
@@ -99,7 +104,8 @@ impl TableSink {
         let inner = match (format, path) {
             (TableFormat::Csv, _) => Sink::Csv {
                 csv: CsvSink::new(&columns.iter().map(|c| c.name).collect::<Vec<_>>(), path)?,
-                rec: Vec::with_capacity(columns.len()),
+                cells: vec![String::with_capacity(24); columns.len()],
+                last: vec![None; columns.len()],
             },
             (TableFormat::Parquet, Some(p)) => {
                 Sink::Parquet(Box::new(ParquetSink::new(columns, p)?))
@@ -121,18 +127,33 @@ impl TableSink {
 
     /// The next cell of the row: a number (None, or not finite: empty / null).
     pub fn num(&mut self, v: Option<f64>) {
+        use std::fmt::Write as _;
         let v = v.filter(|x| x.is_finite());
-        let kind = self.kinds[self.col];
+        let (col, kind) = (self.col, self.kinds[self.col]);
         match &mut self.inner {
-            Sink::Csv { rec, .. } => rec.push(match (v, kind) {
-                (None, _) => String::new(),
-                (Some(x), ColKind::Float) => format!("{x:.9e}"),
-                (Some(x), ColKind::Int) => format!("{}", x as i64),
-                (Some(x), _) => format!("{x}"),
-            }),
+            Sink::Csv { cells, last, .. } => {
+                let cell = &mut cells[col];
+                match (v, kind) {
+                    (None, _) => {
+                        cell.clear();
+                        last[col] = None;
+                    }
+                    // An input repeats from row to row: its text is kept while its value does.
+                    (Some(x), ColKind::Exact) if last[col] == Some(x.to_bits()) => {}
+                    (Some(x), _) => {
+                        cell.clear();
+                        let _ = match kind {
+                            ColKind::Float => write!(cell, "{x:.9e}"),
+                            ColKind::Int => write!(cell, "{}", x as i64),
+                            _ => write!(cell, "{x}"),
+                        };
+                        last[col] = (kind == ColKind::Exact).then_some(x.to_bits());
+                    }
+                }
+            }
             Sink::Parquet(p) => match kind {
-                ColKind::Int => p.push_int(self.col, v.map(|x| x as i64)),
-                _ => p.push_num(self.col, v),
+                ColKind::Int => p.push_int(col, v.map(|x| x as i64)),
+                _ => p.push_num(col, v),
             },
         }
         self.col += 1;
@@ -140,8 +161,15 @@ impl TableSink {
 
     /// The next cell of the row: a whole number.
     pub fn int(&mut self, v: Option<i64>) {
+        use std::fmt::Write as _;
         match &mut self.inner {
-            Sink::Csv { rec, .. } => rec.push(v.map_or(String::new(), |x| x.to_string())),
+            Sink::Csv { cells, .. } => {
+                let cell = &mut cells[self.col];
+                cell.clear();
+                if let Some(x) = v {
+                    let _ = write!(cell, "{x}");
+                }
+            }
             Sink::Parquet(p) => p.push_int(self.col, v),
         }
         self.col += 1;
@@ -150,7 +178,11 @@ impl TableSink {
     /// The next cell of the row: text (None: empty / null).
     pub fn text(&mut self, v: Option<&str>) {
         match &mut self.inner {
-            Sink::Csv { rec, .. } => rec.push(v.unwrap_or("").to_string()),
+            Sink::Csv { cells, .. } => {
+                let cell = &mut cells[self.col];
+                cell.clear();
+                cell.push_str(v.unwrap_or(""));
+            }
             Sink::Parquet(p) => p.push_text(self.col, v),
         }
         self.col += 1;
@@ -180,11 +212,7 @@ impl TableSink {
         debug_assert_eq!(self.col, self.kinds.len(), "one cell per column");
         self.col = 0;
         match &mut self.inner {
-            Sink::Csv { csv, rec } => {
-                csv.write_record(rec.iter())?;
-                rec.clear();
-                Ok(())
-            }
+            Sink::Csv { csv, cells, .. } => csv.write_record(cells.iter()),
             Sink::Parquet(p) => p.end_row(),
         }
     }
@@ -199,24 +227,8 @@ impl TableSink {
     }
 }
 
-/// Counts and hashes the bytes on their way to the file (the sidecar's print of it).
-struct Hashing {
-    inner: std::io::BufWriter<std::fs::File>,
-    n: u64,
-    h: Fnv1a,
-}
-
-impl Write for Hashing {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let k = self.inner.write(buf)?;
-        self.h.update(&buf[..k]);
-        self.n += k as u64;
-        Ok(k)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
-    }
-}
+/// The bytes on their way to a Parquet file, counted and hashed (the sidecar's print of it).
+type Hashing = super::csv_out::Hashing<std::io::BufWriter<std::fs::File>>;
 
 /// One column's cells of the row group being filled, with their definition levels (1: a
 /// value, 0: null).
@@ -404,7 +416,150 @@ pub struct TableReader {
 
 enum Reader {
     Csv(csv::Reader<std::fs::File>),
-    Parquet(parquet::record::reader::RowIter<'static>),
+    Parquet(Box<ParquetRows>),
+}
+
+/// A Parquet file read row group by row group, each column decoded whole (far faster than
+/// assembling rows field by field).
+struct ParquetRows {
+    file: parquet::file::serialized_reader::SerializedFileReader<std::fs::File>,
+    /// The next row group to decode.
+    group: usize,
+    /// The decoded row group's columns and the next row in it.
+    cols: Vec<ColData>,
+    row: usize,
+    rows: usize,
+    /// Rows handed out before this row group (for messages).
+    before: usize,
+}
+
+/// One decoded column of a row group: a cell per row, None for null.
+enum ColData {
+    Num(Vec<Option<f64>>),
+    Int(Vec<Option<i64>>),
+    Text(Vec<Option<String>>),
+}
+
+/// Reads a column chunk's `rows` records: their definition levels and non-null values.
+fn read_all<T: parquet::data_type::DataType>(
+    r: &mut parquet::column::reader::ColumnReaderImpl<T>,
+    rows: usize,
+    def: &mut Vec<i16>,
+    values: &mut Vec<T::T>,
+) -> parquet::errors::Result<()> {
+    let mut got = 0;
+    while got < rows {
+        let (n, _, _) = r.read_records(rows - got, Some(def), None, values)?;
+        if n == 0 {
+            break;
+        }
+        got += n;
+    }
+    Ok(())
+}
+
+/// Spreads the non-null `values` over the rows by their definition levels.
+fn spread<T>(values: Vec<T>, def: &[i16], rows: usize) -> Vec<Option<T>> {
+    if def.len() < rows {
+        return values.into_iter().map(Some).collect();
+    }
+    let mut it = values.into_iter();
+    def[..rows]
+        .iter()
+        .map(|&d| if d > 0 { it.next() } else { None })
+        .collect()
+}
+
+impl ParquetRows {
+    /// Decodes the next row group; false at the end of the file.
+    fn next_group(&mut self) -> parquet::errors::Result<bool> {
+        use parquet::column::reader::ColumnReader;
+        use parquet::file::reader::FileReader;
+        if self.group >= self.file.num_row_groups() {
+            return Ok(false);
+        }
+        let g = self.file.get_row_group(self.group)?;
+        let rows = g.metadata().num_rows() as usize;
+        let mut cols = Vec::with_capacity(g.num_columns());
+        for c in 0..g.num_columns() {
+            let mut def: Vec<i16> = Vec::with_capacity(rows);
+            cols.push(match g.get_column_reader(c)? {
+                ColumnReader::DoubleColumnReader(mut r) => {
+                    let mut v: Vec<f64> = Vec::with_capacity(rows);
+                    read_all(&mut r, rows, &mut def, &mut v)?;
+                    ColData::Num(spread(v, &def, rows))
+                }
+                ColumnReader::FloatColumnReader(mut r) => {
+                    let mut v: Vec<f32> = Vec::with_capacity(rows);
+                    read_all(&mut r, rows, &mut def, &mut v)?;
+                    ColData::Num(spread(v.into_iter().map(f64::from).collect(), &def, rows))
+                }
+                ColumnReader::Int64ColumnReader(mut r) => {
+                    let mut v: Vec<i64> = Vec::with_capacity(rows);
+                    read_all(&mut r, rows, &mut def, &mut v)?;
+                    ColData::Int(spread(v, &def, rows))
+                }
+                ColumnReader::Int32ColumnReader(mut r) => {
+                    let mut v: Vec<i32> = Vec::with_capacity(rows);
+                    read_all(&mut r, rows, &mut def, &mut v)?;
+                    ColData::Int(spread(v.into_iter().map(i64::from).collect(), &def, rows))
+                }
+                ColumnReader::ByteArrayColumnReader(mut r) => {
+                    let mut v: Vec<ByteArray> = Vec::with_capacity(rows);
+                    read_all(&mut r, rows, &mut def, &mut v)?;
+                    let text = v
+                        .iter()
+                        .map(|b| String::from_utf8_lossy(b.data()).into_owned())
+                        .collect();
+                    ColData::Text(spread(text, &def, rows))
+                }
+                _ => {
+                    return Err(parquet::errors::ParquetError::General(format!(
+                        "column {} has a type duffsweep does not write",
+                        c + 1
+                    )))
+                }
+            });
+        }
+        self.before += self.rows;
+        (self.cols, self.row, self.rows) = (cols, 0, rows);
+        self.group += 1;
+        Ok(true)
+    }
+
+    /// The next row as text cells.
+    fn next_row(&mut self) -> Option<std::result::Result<csv::StringRecord, String>> {
+        while self.row >= self.rows {
+            match self.next_group() {
+                Ok(true) => {}
+                Ok(false) => return None,
+                Err(e) => {
+                    self.group = usize::MAX;
+                    return Some(Err(format!(
+                        "is not valid Parquet after row {} ({e})",
+                        self.before + self.rows
+                    )));
+                }
+            }
+        }
+        let k = self.row;
+        self.row += 1;
+        let mut rec = csv::StringRecord::new();
+        for c in &self.cols {
+            match c {
+                ColData::Num(v) => match v[k] {
+                    Some(x) => rec.push_field(&format!("{x}")),
+                    None => rec.push_field(""),
+                },
+                ColData::Int(v) => match v[k] {
+                    Some(x) => rec.push_field(&x.to_string()),
+                    None => rec.push_field(""),
+                },
+                ColData::Text(v) => rec.push_field(v[k].as_deref().unwrap_or("")),
+            }
+        }
+        Some(Ok(rec))
+    }
 }
 
 impl TableReader {
@@ -425,7 +580,14 @@ impl TableReader {
                 .collect();
             Ok(TableReader {
                 header,
-                inner: Reader::Parquet(r.into_iter()),
+                inner: Reader::Parquet(Box::new(ParquetRows {
+                    file: r,
+                    group: 0,
+                    cols: Vec::new(),
+                    row: 0,
+                    rows: 0,
+                    before: 0,
+                })),
             })
         } else {
             let mut r =
@@ -467,29 +629,7 @@ impl TableReader {
             Reader::Csv(r) => Box::new(r.records().enumerate().map(|(k, rec)| {
                 rec.map_err(|e| format!("is not valid CSV at row {} ({e})", k + 1))
             })),
-            Reader::Parquet(it) => Box::new(it.enumerate().map(|(k, row)| {
-                let row =
-                    row.map_err(|e| format!("is not valid Parquet at row {} ({e})", k + 1))?;
-                let mut rec = csv::StringRecord::new();
-                for (_, f) in row.get_column_iter() {
-                    rec.push_field(&field_text(f));
-                }
-                Ok(rec)
-            })),
+            Reader::Parquet(p) => Box::new(std::iter::from_fn(move || p.next_row())),
         }
-    }
-}
-
-/// A Parquet cell as text: numbers in their shortest exact form, null empty.
-fn field_text(f: &Field) -> String {
-    match f {
-        Field::Null => String::new(),
-        Field::Double(x) => format!("{x}"),
-        Field::Float(x) => format!("{x}"),
-        Field::Long(x) => x.to_string(),
-        Field::Int(x) => x.to_string(),
-        Field::Str(s) => s.clone(),
-        Field::Bool(b) => b.to_string(),
-        other => other.to_string(),
     }
 }
