@@ -25,8 +25,8 @@ const SCALE: &[(&str, &str, &str, &str)] = &[
     (
         "docs/performance.md",
         "duffsweep bench --trajectories 65536 --steps 20000",
-        "duffsweep bench --trajectories 2048 --steps 6000",
-        "the committed measurement takes 100 s",
+        "duffsweep bench --trajectories 2048 --steps 6000 --short-trajectories 20000",
+        "the committed measurement takes 6 min",
     ),
     (
         "docs/basins-and-diagrams.md",

@@ -165,7 +165,7 @@ fn short_table(short: &[ShortRow]) -> String {
     md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in short {
         md.push_str(&format!(
-            "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} | {:.3} | {:.3} |\n",
             r.backend,
             r.device,
             r.trajectories,
