@@ -639,6 +639,17 @@ pub struct SweepArgs {
     /// sections file takes the same format unless --sections-out names another.
     #[arg(long, value_enum)]
     pub format: Option<TableFormat>,
+    /// Save the run's progress to FILE (and FILE.rows) every --checkpoint-every seconds and at
+    /// SIGINT/SIGTERM, so that --resume FILE continues it after a crash; removed on success.
+    #[arg(long, value_name = "FILE")]
+    pub checkpoint: Option<PathBuf>,
+    /// Seconds between checkpoints [default: 60].
+    #[arg(long, value_name = "SECONDS")]
+    pub checkpoint_every: Option<String>,
+    /// Continue the run saved in FILE (the same command, with --resume FILE; it goes on
+    /// checkpointing there).
+    #[arg(long, value_name = "FILE")]
+    pub resume: Option<PathBuf>,
 }
 
 /// `--shard-from-env`: "I/N" from the job scheduler's variables, or a text naming what is
@@ -729,6 +740,9 @@ impl SweepArgs {
             sample: self.sample.clone(),
             seed: self.seed.clone(),
             format: self.format,
+            checkpoint: self.checkpoint.clone(),
+            checkpoint_every: self.checkpoint_every.clone(),
+            resume: self.resume.clone(),
             shard: if self.shard_from_env {
                 Some(shard_from_env(self.shard_count))
             } else {

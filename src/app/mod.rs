@@ -7,6 +7,7 @@ pub mod attractors;
 pub mod basins;
 pub mod bench;
 pub mod boundary;
+pub mod checkpoint;
 pub mod cli;
 pub mod diagram;
 pub mod edge;

@@ -2,12 +2,13 @@
 //! which appear together when the run succeeds.
 
 use super::rows::{SectionSink, SweepSink};
+use crate::app::checkpoint::Checkpoint;
 use crate::config::{SweepConfig, SweepInputs};
 use crate::engine::backend::{self, Engine};
 use crate::engine::device::DeviceInfo;
 use crate::engine::grid::Inputs;
 use crate::engine::observables::{Observables, SectionPoint};
-use crate::engine::sweep::run_sweep;
+use crate::engine::sweep::{run_sweep, run_sweep_segmented};
 use crate::output::meta::{sidecar_path, write_json};
 use crate::output::paths::check_outputs;
 use crate::output::tabular::TableFormat;
@@ -155,6 +156,9 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
     if let Some(p) = &meta_path {
         outs.push(("--meta", p));
     }
+    if let Some(c) = &cfg.checkpoint {
+        outs.push((if c.resume { "--resume" } else { "--checkpoint" }, &c.path));
+    }
     let mut ins: Vec<(&str, &Path)> = Vec::new();
     if let Some(p) = &cfg.points {
         ins.push(("--points", &p.file));
@@ -189,6 +193,20 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
     // The rows are written on a thread of their own while the engine integrates the next
     // chunk (one chunk waits at most, so memory stays bounded); the files are committed here,
     // on this thread, with the sidecar.
+    // With --checkpoint: the run goes in segments, its progress saved as it goes.
+    let mut checkpoint = match &cfg.checkpoint {
+        None => None,
+        Some(_) => {
+            crate::output::defer_interrupts();
+            let name = if dev.backend == "gpu" {
+                format!("gpu ({})", dev.name)
+            } else {
+                "cpu".to_string()
+            };
+            let (ck, resumed) = Checkpoint::open(&cfg, rows_hash(&cfg), name)?;
+            Some((ck, resumed))
+        }
+    };
     type Chunk = (Vec<Inputs>, Vec<Observables>, Vec<Vec<SectionPoint>>);
     let (tx, rx) = std::sync::mpsc::sync_channel::<Chunk>(1);
     let first = cfg.row_range().start;
@@ -208,13 +226,48 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
             }
             Ok((sink, sec_sink, counts))
         });
-        let ran = run_sweep(&cfg, &mut engine, |inputs, obs, sections| {
+        let send = |inputs: &[Inputs], obs: &[Observables], sections: &[Vec<SectionPoint>]| {
             tx.send((inputs.to_vec(), obs.to_vec(), sections.to_vec()))
                 .map_err(|_| crate::error::Error::Io {
                     path: "the rows' writer".into(),
                     source: std::io::Error::other("stopped"),
                 })
-        });
+        };
+        let ran = match checkpoint.as_mut() {
+            None => run_sweep(&cfg, &mut engine, send),
+            Some((ck, resumed)) => {
+                let progress = match resumed.take() {
+                    // The rows it had finished go to the writers again, chunk by chunk.
+                    Some(r) => {
+                        let chunk = engine.chunk_len(&cfg);
+                        let mut at = cfg.row_range().start;
+                        for obs in r.rows.chunks(chunk) {
+                            let inputs = crate::engine::grid::chunk_inputs(&cfg, at, obs.len());
+                            send(&inputs, obs, &vec![Vec::new(); obs.len()])?;
+                            at += obs.len();
+                        }
+                        r.progress
+                    }
+                    None => crate::engine::sweep::Progress {
+                        next_row: cfg.row_range().start,
+                        states: None,
+                    },
+                };
+                let ck = std::cell::RefCell::new(ck);
+                let seg = ck.borrow().segment_s();
+                run_sweep_segmented(
+                    &cfg,
+                    &mut engine,
+                    progress,
+                    seg,
+                    |inputs, obs, sections| {
+                        ck.borrow_mut().log_rows(obs)?;
+                        send(inputs, obs, sections)
+                    },
+                    |p| ck.borrow_mut().at_segment(p),
+                )
+            }
+        };
         drop(tx);
         let written = writer
             .join()
@@ -276,6 +329,9 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
     });
     if let Some(mp) = meta_path {
         write_json(&mp, &meta)?;
+    }
+    if let Some((ck, _)) = checkpoint {
+        ck.remove();
     }
     Ok(())
 }

@@ -149,6 +149,10 @@ pub struct SweepInputs {
     pub seed: Option<String>,
     /// `--format csv|parquet` (default: by the output's extension).
     pub format: Option<TableFormat>,
+    /// `--checkpoint FILE`, `--checkpoint-every SECONDS`, `--resume FILE`.
+    pub checkpoint: Option<PathBuf>,
+    pub checkpoint_every: Option<String>,
+    pub resume: Option<PathBuf>,
 }
 
 /// The keys a config file may hold: `sweep`'s long flags (without `--`; `_` may stand for `-`).
@@ -578,6 +582,14 @@ pub struct SweepConfig {
     pub sample: Option<Sample>,
     /// The rows' file format (`--format`, else the output's extension; CSV on stdout).
     pub format: TableFormat,
+    /// `--checkpoint` / `--resume`, if given (not part of what the rows are).
+    #[serde(skip)]
+    pub checkpoint: Option<Checkpointing>,
+    /// Integrate only up to this step (a segment of a checkpointed run; None: to the end).
+    /// The kernels' settings still count from step 0 to `total_steps`, so segments joined end
+    /// to end are the whole run.
+    #[serde(skip)]
+    pub stop_at: Option<u32>,
     #[serde(skip)]
     pub quiet: bool,
 }
@@ -661,6 +673,95 @@ fn sections_of(
 
 /// `--lyapunov`: the accumulation's start, the sections' t-transient, else `--t-transient`,
 /// else t-end / 2.
+/// A checkpointed run: where its progress goes, how often, and whether it continues one.
+#[derive(Clone, Debug)]
+pub struct Checkpointing {
+    pub path: PathBuf,
+    pub every_s: f64,
+    pub resume: bool,
+}
+
+/// `--checkpoint`, `--checkpoint-every` and `--resume`: the output must be a file (a resumed
+/// run writes it whole at its end), and neither sections nor ramps combine with them.
+fn checkpoint_of(inp: &SweepInputs, sections: bool, ramp: bool) -> Result<Option<Checkpointing>> {
+    let path = match (&inp.checkpoint, &inp.resume) {
+        (None, None) => {
+            if let Some(e) = &inp.checkpoint_every {
+                return Err(Error::invalid(
+                    "--checkpoint-every",
+                    e,
+                    "needs --checkpoint FILE (or --resume FILE)",
+                ));
+            }
+            return Ok(None);
+        }
+        (Some(c), Some(r)) if c != r => {
+            return Err(Error::invalid(
+                "--checkpoint",
+                c.display(),
+                format!(
+                    "differs from --resume {}: a resumed run goes on checkpointing to the file it resumes",
+                    r.display()
+                ),
+            ))
+        }
+        (Some(c), _) => c.clone(),
+        (None, Some(r)) => r.clone(),
+    };
+    let flag = if inp.resume.is_some() {
+        "--resume"
+    } else {
+        "--checkpoint"
+    };
+    let shown = path.display().to_string();
+    if inp.output.is_none() {
+        return Err(Error::invalid(
+            flag,
+            &shown,
+            "needs -o FILE: a checkpointed run writes its rows to a file when it ends",
+        ));
+    }
+    if sections {
+        return Err(Error::invalid(
+            flag,
+            &shown,
+            "does not combine with --sections (the section rings are not checkpointed)",
+        ));
+    }
+    if ramp {
+        return Err(Error::invalid(
+            flag,
+            &shown,
+            "does not combine with --ramp (its values run one after another)",
+        ));
+    }
+    let every_s = match &inp.checkpoint_every {
+        None => 60.0,
+        Some(t) => match t.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 => v,
+            _ => {
+                return Err(Error::invalid(
+                    "--checkpoint-every",
+                    t,
+                    "must be a number of seconds > 0",
+                ))
+            }
+        },
+    };
+    if inp.resume.as_deref().is_some_and(|r| !r.is_file()) {
+        return Err(Error::invalid(
+            "--resume",
+            &shown,
+            "is not a checkpoint file (none there)",
+        ));
+    }
+    Ok(Some(Checkpointing {
+        path,
+        every_s,
+        resume: inp.resume.is_some(),
+    }))
+}
+
 /// The rows' format: `--format`, else the output's extension. Parquet needs a file, and a
 /// `--format` that contradicts the output's `.csv` or `.parquet` is refused.
 fn format_of(inp: &SweepInputs) -> Result<TableFormat> {
@@ -1097,6 +1198,8 @@ impl SweepConfig {
             lyapunov,
             sample,
             format,
+            stop_at: None,
+            checkpoint: checkpoint_of(inp, sections.is_some(), ramp.is_some())?,
             quiet: inp.quiet,
         })
     }

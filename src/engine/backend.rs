@@ -221,6 +221,92 @@ impl States {
 }
 
 /// The float types a ramp's states come in.
+impl States {
+    /// The steps the trajectories have taken (the least, where they differ).
+    pub fn steps_done(&self) -> u32 {
+        match self {
+            States::F32(v) => v.iter().map(|t| t.steps_done).min().unwrap_or(0),
+            States::F64(v) => v.iter().map(|t| t.steps_done).min().unwrap_or(0),
+        }
+    }
+
+    /// The kernel state of every trajectory (its float fields, integer fields and ring, in the
+    /// GPU's field order), as bytes: floats as little-endian f64 (an f32 round-trips exactly),
+    /// integers as little-endian u32. Sections are not included.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        fn put<F: crate::kernels::real::Real>(v: &[Traj<F>], out: &mut Vec<u8>) {
+            for t in v {
+                for x in t.floats().iter().chain(t.ring.iter()) {
+                    out.extend_from_slice(&x.to_f64().to_le_bytes());
+                }
+                for u in t.ints() {
+                    out.extend_from_slice(&u.to_le_bytes());
+                }
+            }
+        }
+        let mut out = Vec::new();
+        match self {
+            States::F32(v) => put(v, &mut out),
+            States::F64(v) => put(v, &mut out),
+        }
+        out
+    }
+
+    /// The states of `inputs` from [`States::to_bytes`]'s bytes, in `precision`; None when the
+    /// bytes do not hold exactly that many states.
+    pub fn from_bytes(
+        cfg: &SweepConfig,
+        inputs: &[Inputs],
+        precision: Precision,
+        bytes: &[u8],
+    ) -> Option<States> {
+        fn get<F: crate::kernels::real::Real>(
+            cfg: &SweepConfig,
+            inputs: &[Inputs],
+            bytes: &[u8],
+        ) -> Option<Vec<Traj<F>>> {
+            let f64_at = |b: &[u8], k: usize| {
+                let mut w = [0u8; 8];
+                w.copy_from_slice(&b[8 * k..8 * k + 8]);
+                F::from_f64(f64::from_le_bytes(w))
+            };
+            let mut out = Vec::with_capacity(inputs.len());
+            let mut at = 0usize;
+            for inp in inputs {
+                let mut t = super::setup::init_one::<F>(cfg, inp);
+                let (nf, nr, nu) = (t.floats().len(), t.ring.len(), t.ints().len());
+                let need = 8 * (nf + nr) + 4 * nu;
+                let b = bytes.get(at..at + need)?;
+                let floats: Vec<F> = (0..nf).map(|k| f64_at(b, k)).collect();
+                for k in 0..nr {
+                    t.ring[k] = f64_at(b, nf + k);
+                }
+                let u: Vec<u32> = b[8 * (nf + nr)..]
+                    .chunks_exact(4)
+                    .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                    .collect();
+                t.set_floats(&floats);
+                t.set_ints(&u);
+                out.push(t);
+                at += need;
+            }
+            (at == bytes.len()).then_some(out)
+        }
+        Some(match precision {
+            Precision::F32 => States::F32(get(cfg, inputs, bytes)?),
+            Precision::F64 => States::F64(get(cfg, inputs, bytes)?),
+        })
+    }
+}
+
+/// The observables (and sections) of final states of either precision.
+pub fn observe_states(cfg: &SweepConfig, st: &States) -> ChunkOut {
+    match st {
+        States::F32(v) => observe_chunk(cfg, v),
+        States::F64(v) => observe_chunk(cfg, v),
+    }
+}
+
 trait StateFloat: crate::kernels::real::Real + bytemuck::Pod {
     fn wrap(v: Vec<Traj<Self>>) -> States;
     fn unwrap(s: &States) -> Option<&[Traj<Self>]>;
@@ -287,6 +373,41 @@ pub fn section_chunk_cap(budget: usize, sec_k: u32, word: usize) -> usize {
 }
 
 impl Engine {
+    /// One segment of a checkpointed run: `inputs` from `starts` (their states at the end of
+    /// the previous segment; None: their initial states) up to step `cfg.stop_at` (or the end).
+    /// Segments joined end to end give the states of the whole run, bit for bit.
+    pub fn run_segment(
+        &mut self,
+        cfg: &SweepConfig,
+        inputs: &[Inputs],
+        starts: Option<States>,
+    ) -> Result<States> {
+        use crate::engine::cpu::{run_chunk_states_from, run_chunk_states_with};
+        let wrong = || Error::Backend("a checkpoint's states are of another precision".into());
+        Ok(match (self, starts) {
+            (Engine::Cpu(Precision::F32, simd), None) => {
+                States::F32(run_chunk_states_with(*simd, cfg, inputs))
+            }
+            (Engine::Cpu(Precision::F64, simd), None) => {
+                States::F64(run_chunk_states_with(*simd, cfg, inputs))
+            }
+            (Engine::Cpu(Precision::F32, simd), Some(States::F32(v))) => {
+                States::F32(run_chunk_states_from(*simd, cfg, inputs, &v))
+            }
+            (Engine::Cpu(Precision::F64, simd), Some(States::F64(v))) => {
+                States::F64(run_chunk_states_from(*simd, cfg, inputs, &v))
+            }
+            (Engine::Gpu(g), st) => match (g.precision, st) {
+                (Precision::F32, None) => States::F32(g.run(cfg, inputs)?),
+                (Precision::F64, None) => States::F64(g.run_f64(cfg, inputs)?),
+                (Precision::F32, Some(States::F32(v))) => States::F32(g.run_from(cfg, inputs, v)?),
+                (Precision::F64, Some(States::F64(v))) => States::F64(g.run_from(cfg, inputs, v)?),
+                _ => return Err(wrong()),
+            },
+            _ => return Err(wrong()),
+        })
+    }
+
     /// Trajectories per chunk (bounded by the GPU's limits and memory, or a CPU batch, and by
     /// the sections' memory).
     pub fn chunk_len(&self, cfg: &SweepConfig) -> usize {

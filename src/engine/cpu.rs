@@ -218,7 +218,8 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     let forced = sim.model == MODEL_FORCED;
     let mut nloc: [u32; L] = std::array::from_fn(|l| trajs[l].nloc);
     let fit_from: [u32; L] = std::array::from_fn(|l| trajs[l].fit_from);
-    let mut alive = [true; L];
+    // A start from a checkpoint's segment may hold stopped lanes.
+    let mut alive: [bool; L] = std::array::from_fn(|l| trajs[l].status != STATUS_DIVERGED);
     debug_assert_eq!(COUPLED, sim.model == MODEL_COUPLED);
     debug_assert_eq!(RK4, sim.method == METHOD_RK4);
     let (coupled, rk4) = (COUPLED, RK4);
@@ -236,7 +237,11 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         x2: Lanes(hot(|t| t.tx2)),
         v2: Lanes(hot(|t| t.tv2)),
     };
-    for step in 0..sim.total_steps {
+    // From where the starts are (0, or a segment's end) to the end, or to `cfg.stop_at`.
+    let from = trajs[0].steps_done;
+    debug_assert!(trajs.iter().all(|t| t.steps_done == from));
+    let to = cfg.stop_at.unwrap_or(sim.total_steps).min(sim.total_steps);
+    for step in from..to {
         if tangent && lyap_due(&sim, step) {
             renorm_lanes(&mut trajs, &mut d, &alive, &sim, step);
         }
@@ -396,7 +401,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             t.status = STATUS_DIVERGED;
         }
         debug_assert!(t.status == STATUS_RUNNING || !alive[l]);
-        t.steps_done = sim.total_steps;
+        t.steps_done = to.max(from);
     }
     trajs.truncate(used);
     trajs

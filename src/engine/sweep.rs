@@ -117,3 +117,70 @@ fn run_ramp(
     }
     Ok(())
 }
+
+/// Where a checkpointed run stands: the rows before `next_row` are finished (handed to the
+/// sink); the chunk that starts at `next_row` is in flight at `states` (None: not started).
+pub struct Progress {
+    pub next_row: usize,
+    pub states: Option<States>,
+}
+
+/// [`run_sweep`] in segments of about `segment_s` seconds each, from `resume` (a checkpoint's
+/// progress, or the start of the rows): after every segment and every finished chunk
+/// `at_segment` sees the progress (the app writes a checkpoint when one is due). Each chunk's
+/// segments joined end to end are its whole run, so the rows are those of `run_sweep`, bit for
+/// bit. Not for ramps (their values run one after another) or sections (the section rings are
+/// not part of a segment's states); the config refuses those combinations.
+pub fn run_sweep_segmented(
+    cfg: &SweepConfig,
+    engine: &mut Engine,
+    resume: Progress,
+    segment_s: f64,
+    mut sink: impl FnMut(&[Inputs], &[Observables], &[Vec<SectionPoint>]) -> Result<()>,
+    mut at_segment: impl FnMut(&Progress) -> Result<()>,
+) -> Result<()> {
+    let rows = cfg.row_range();
+    let chunk = engine.chunk_len(cfg);
+    let total = cfg.total_steps();
+    let (mut start, mut states) = (resume.next_row.max(rows.start), resume.states);
+    while start < rows.end {
+        // A resumed chunk keeps the length it was checkpointed with.
+        let len = states
+            .as_ref()
+            .map_or(chunk.min(rows.end - start), |s| s.len());
+        let inputs = chunk_inputs(cfg, start, len);
+        // First segment: about 2^22 trajectory-steps, then aimed at `segment_s`.
+        let mut steps_per = ((1u64 << 22) / len as u64).clamp(1, total.max(1) as u64) as u32;
+        loop {
+            let from = states.as_ref().map_or(0, States::steps_done);
+            if from >= total && states.is_some() {
+                break;
+            }
+            let to = from.saturating_add(steps_per).min(total);
+            let mut seg = cfg.clone();
+            seg.stop_at = Some(to);
+            let t0 = std::time::Instant::now();
+            states = Some(engine.run_segment(&seg, &inputs, states.take())?);
+            let el = t0.elapsed().as_secs_f64().max(1e-3);
+            let scale = (segment_s / el).clamp(0.25, 4.0);
+            steps_per = ((steps_per as f64 * scale) as u32).clamp(1, total.max(1));
+            if to < total {
+                let p = Progress {
+                    next_row: start,
+                    states,
+                };
+                at_segment(&p)?;
+                states = p.states;
+            }
+        }
+        let done = states.take().expect("a chunk's segments ran");
+        let out = super::backend::observe_states(cfg, &done);
+        sink(&inputs, &out.obs, &out.sections)?;
+        start += len;
+        at_segment(&Progress {
+            next_row: start,
+            states: None,
+        })?;
+    }
+    Ok(())
+}

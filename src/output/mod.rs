@@ -331,3 +331,38 @@ pub fn exit_on_interrupt() {
 /// Elsewhere the default handling stays.
 #[cfg(not(unix))]
 pub fn exit_on_interrupt() {}
+
+/// The signal (SIGINT or SIGTERM) that arrived since [`defer_interrupts`], 0 for none.
+static INTERRUPT: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
+
+/// From now on SIGINT and SIGTERM only note their arrival ([`interrupted`]): a checkpointed run
+/// saves its progress at the next segment's end, then exits with 128 + the signal.
+#[cfg(unix)]
+#[allow(unsafe_code)]
+pub fn defer_interrupts() {
+    extern "C" fn on_signal(sig: libc::c_int) {
+        // An atomic store is async-signal-safe.
+        INTERRUPT.store(sig, std::sync::atomic::Ordering::SeqCst);
+    }
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: installs a handler that only stores to an atomic; the pointer is 'static.
+        unsafe {
+            libc::signal(
+                sig,
+                on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t,
+            );
+        }
+    }
+}
+
+/// Elsewhere the default handling stays.
+#[cfg(not(unix))]
+pub fn defer_interrupts() {}
+
+/// The signal that arrived since [`defer_interrupts`], if any.
+pub fn interrupted() -> Option<i32> {
+    match INTERRUPT.load(std::sync::atomic::Ordering::SeqCst) {
+        0 => None,
+        s => Some(s),
+    }
+}

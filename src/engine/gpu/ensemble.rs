@@ -274,10 +274,16 @@ impl GpuEnsemble {
         } else {
             fit_from.min(sim.sec_from)
         };
-        self.dispatch(&sim, n, plain_until)?;
+        // From where the starts are (0, or a segment's end) to the end or `cfg.stop_at`.
+        let from = trajs.iter().map(|t| t.steps_done).min().unwrap_or(0);
+        let total = cfg
+            .stop_at
+            .unwrap_or(sim.total_steps)
+            .min(sim.total_steps)
+            .max(from);
+        self.dispatch(&sim, n, plain_until, from, total)?;
         let back = self.read_back::<F>(n, sim.sec_k)?;
         unpack(&mut trajs, &back);
-        let total = sim.total_steps;
         if let Some(t) = trajs.iter().find(|t| t.steps_done != total) {
             return Err(gpu_err(
                 "the ensemble kernel",
@@ -351,12 +357,19 @@ impl GpuEnsemble {
         Ok(())
     }
 
-    /// Runs the `n` uploaded trajectories through all `sim.total_steps` steps in many short
-    /// dispatches, each aimed at the target wall time (module doc); before `fit_from` the
-    /// integration-only entry point.
-    fn dispatch<F: Real>(&mut self, sim: &Sim<F>, n: usize, fit_from: u32) -> Result<()> {
+    /// Runs the `n` uploaded trajectories from step `from` to step `to` (of the run's
+    /// `sim.total_steps`) in many short dispatches, each aimed at the target wall time (module
+    /// doc); before `fit_from` the integration-only entry point.
+    fn dispatch<F: Real>(
+        &mut self,
+        sim: &Sim<F>,
+        n: usize,
+        fit_from: u32,
+        from: u32,
+        to: u32,
+    ) -> Result<()> {
         let (gx, gy) = self.grid(n);
-        let total = sim.total_steps;
+        let total = to;
         // First dispatch: about 2^21 trajectory-steps, then adapt to the measured time.
         let mut steps_per =
             ((1u64 << 20) / n as u64).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32;
@@ -368,11 +381,15 @@ impl GpuEnsemble {
         let device = &self.ctx.device;
         let queue = &self.ctx.queue;
         let b = self.bufs.as_ref().expect("upload made the buffers");
-        let mut step0 = 0u32;
+        let mut step0 = from;
         let mut dispatches = 0;
         while step0 < total {
             let integrate_only = step0 < fit_from;
-            let end = if integrate_only { fit_from } else { total };
+            let end = if integrate_only {
+                fit_from.min(total)
+            } else {
+                total
+            };
             let steps = steps_per.min(end - step0);
             let sp = SimParamsF64 {
                 n_traj: n as u32,
@@ -381,7 +398,7 @@ impl GpuEnsemble {
                 steps,
                 step0,
                 measure_step: sim.measure_step,
-                total_steps: total,
+                total_steps: sim.total_steps,
                 _pad0: 0,
                 sec_k: sim.sec_k,
                 sec_from: sim.sec_from,

@@ -1,0 +1,241 @@
+//! `sweep --checkpoint FILE` and `--resume FILE` through the binary: a run killed with SIGKILL
+//! (at several moments, and again while resuming) and resumed writes the uninterrupted run's
+//! rows byte for byte, on the CPU (several chunks, so finished rows and a chunk in flight are
+//! both in the checkpoint) and on the GPU backend; SIGTERM saves and exits 143 with no output;
+//! the checkpoint is gone after success; a checkpoint of another sweep, and the combinations a
+//! checkpoint cannot hold, are bad input (exit 2, no output).
+
+mod common;
+use common::{assert_bad, run_ok};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// 140,000 short forced trajectories: three CPU chunks, about two seconds here.
+const CPU_SWEEP: &str = "sweep --quiet --backend cpu --model forced --omega 2 --x0 -4,4 --v0 -4,4 \
+    --sample uniform:140000 --t-end 20 --t-measure 13";
+
+fn args(s: &str, extra: &[&str]) -> Vec<String> {
+    s.split_whitespace()
+        .chain(extra.iter().copied())
+        .map(String::from)
+        .collect()
+}
+
+fn s(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+fn spawn(dir: &Path, a: &[String]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .args(a)
+        .current_dir(dir)
+        .env("XDG_RUNTIME_DIR", dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Starts `a`, and once `after` has passed and a checkpoint exists, kills it with `signal`
+/// (9 or 15); returns its exit code (None when killed), or Some(0) if it finished first.
+fn run_and_kill(dir: &Path, a: &[String], after: Duration, signal: i32) -> Option<i32> {
+    let mut c = spawn(dir, a);
+    let t0 = Instant::now();
+    loop {
+        if let Some(st) = c.try_wait().unwrap() {
+            return st.code();
+        }
+        if t0.elapsed() >= after && dir.join("ck").exists() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let pid = c.id().to_string();
+    let s = format!("-{signal}");
+    Command::new("kill").args([&s, &pid]).status().unwrap();
+    c.wait().unwrap().code()
+}
+
+/// Kills a checkpointed run at each of `kills` (the first fresh, the others while resuming),
+/// then resumes it to the end; the rows equal `whole.csv`'s and the checkpoint is gone.
+fn killed_and_resumed_equals_whole(dir: &Path, sweep: &str, kills: &[u64]) {
+    let _ = std::fs::remove_file(dir.join("r.csv"));
+    let every = ["--checkpoint-every", "0.15"];
+    let mut interrupted = 0;
+    for (k, ms) in kills.iter().enumerate() {
+        let flag = if k == 0 { "--checkpoint" } else { "--resume" };
+        let a = args(sweep, &[&every[..], &["-o", "r.csv", flag, "ck"]].concat());
+        let code = run_and_kill(dir, &a, Duration::from_millis(*ms), 9);
+        if code == Some(0) {
+            break; // finished before the kill: nothing left to resume
+        }
+        assert_eq!(code, None, "killed run {k} exited {code:?}");
+        assert!(!dir.join("r.csv").exists(), "a killed run left its output");
+        assert!(dir.join("ck").exists() && dir.join("ck.rows").exists());
+        interrupted += 1;
+    }
+    assert!(
+        interrupted > 0,
+        "the runs finished before any kill: lengthen the sweep"
+    );
+    if !dir.join("r.csv").exists() {
+        run_ok(dir, &s(&args(sweep, &["-o", "r.csv", "--resume", "ck"])));
+    }
+    assert_eq!(
+        std::fs::read(dir.join("r.csv")).unwrap(),
+        std::fs::read(dir.join("whole.csv")).unwrap(),
+        "resumed rows differ from the uninterrupted run's"
+    );
+    assert!(!dir.join("ck").exists() && !dir.join("ck.rows").exists());
+}
+
+#[test]
+fn cpu_run_killed_at_several_moments_resumes_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let whole = args(CPU_SWEEP, &["-o", "whole.csv"]);
+    run_ok(d, &s(&whole));
+    // Killed early, in the middle (while resuming), and late.
+    killed_and_resumed_equals_whole(d, CPU_SWEEP, &[400, 500, 700]);
+    // Once more, killed once only, later in the first run.
+    killed_and_resumed_equals_whole(d, CPU_SWEEP, &[1100]);
+}
+
+#[test]
+fn sigterm_saves_and_exits_143_without_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let whole = args(CPU_SWEEP, &["-o", "whole.csv"]);
+    run_ok(d, &s(&whole));
+    let a = args(
+        CPU_SWEEP,
+        &[
+            "-o",
+            "r.csv",
+            "--checkpoint",
+            "ck",
+            "--checkpoint-every",
+            "30",
+        ],
+    );
+    // The interval is long: the state saved is the one the signal asked for.
+    let code = run_and_kill_without_file(d, &a, Duration::from_millis(600), 15);
+    assert_eq!(code, Some(143));
+    assert!(!d.join("r.csv").exists() && d.join("ck").exists());
+    run_ok(d, &s(&args(CPU_SWEEP, &["-o", "r.csv", "--resume", "ck"])));
+    assert_eq!(
+        std::fs::read(d.join("r.csv")).unwrap(),
+        std::fs::read(d.join("whole.csv")).unwrap()
+    );
+}
+
+/// Like [`run_and_kill`] without waiting for a checkpoint file.
+fn run_and_kill_without_file(
+    dir: &Path,
+    a: &[String],
+    after: Duration,
+    signal: i32,
+) -> Option<i32> {
+    let mut c = spawn(dir, a);
+    std::thread::sleep(after);
+    if let Some(st) = c.try_wait().unwrap() {
+        return st.code();
+    }
+    let s = format!("-{signal}");
+    Command::new("kill")
+        .args([&s, &c.id().to_string()])
+        .status()
+        .unwrap();
+    c.wait().unwrap().code()
+}
+
+#[test]
+fn gpu_run_killed_resumes_byte_for_byte() {
+    if common::gpu_or_skip("gpu_run_killed_resumes_byte_for_byte").is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sweep = "sweep --quiet --backend gpu --model forced --omega 1.2:2.1:16 --x0 -3:5:16 \
+        --v0 0:2:16 --t-end 600";
+    run_ok(d, &s(&args(sweep, &["-o", "whole.csv"])));
+    killed_and_resumed_equals_whole(d, sweep, &[900, 700]);
+}
+
+#[test]
+fn bad_checkpoint_input_is_refused_with_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let small = "sweep --quiet --backend cpu --model forced --omega 1.5,1.7 --t-end 300";
+    let a = |extra: &[&str]| args(small, extra);
+    assert_bad(d, &s(&a(&["--checkpoint", "ck"])), "needs -o FILE", &["ck"]);
+    assert_bad(
+        d,
+        &s(&a(&[
+            "-o",
+            "o.csv",
+            "--checkpoint",
+            "ck",
+            "--sections",
+            "4",
+        ])),
+        "--sections",
+        &["o.csv", "ck"],
+    );
+    assert_bad(
+        d,
+        &s(&a(&[
+            "-o",
+            "o.csv",
+            "--checkpoint",
+            "ck",
+            "--checkpoint-every",
+            "0",
+        ])),
+        "--checkpoint-every",
+        &["o.csv", "ck"],
+    );
+    assert_bad(
+        d,
+        &s(&a(&["-o", "o.csv", "--resume", "none"])),
+        "--resume",
+        &["o.csv"],
+    );
+    assert_bad(
+        d,
+        &s(&a(&["-o", "o.csv", "--checkpoint-every", "5"])),
+        "--checkpoint",
+        &["o.csv"],
+    );
+    // A checkpoint of another sweep: interrupt one, then resume it with other flags.
+    let long = args(
+        CPU_SWEEP,
+        &[
+            "-o",
+            "r.csv",
+            "--checkpoint",
+            "ck",
+            "--checkpoint-every",
+            "0.1",
+        ],
+    );
+    assert_eq!(run_and_kill(d, &long, Duration::from_millis(300), 9), None);
+    let other = CPU_SWEEP.replace("--omega 2", "--omega 2.1");
+    assert_bad(
+        d,
+        &s(&args(&other, &["-o", "r.csv", "--resume", "ck"])),
+        "another sweep",
+        &["r.csv"],
+    );
+    // Resumed on another backend.
+    let on_gpu = CPU_SWEEP.replace("--backend cpu", "--backend gpu");
+    let o = common::run_bin(d, &s(&args(&on_gpu, &["-o", "r.csv", "--resume", "ck"])));
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!d.join("r.csv").exists());
+}
