@@ -248,3 +248,134 @@ fn bad_diagram_and_section_input_is_refused() {
         "--period-multiple",
     );
 }
+
+/// The stable polylines' y at parameter `w` (every crossing of the polyline with that Ω).
+fn curve_ys(curves: &[serde_json::Value], w: f64) -> Vec<f64> {
+    let mut ys = Vec::new();
+    for c in curves.iter().filter(|c| c["stable"] == true) {
+        let p: Vec<(f64, f64)> = c["points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|q| (q[0].as_f64().unwrap(), q[1].as_f64().unwrap()))
+            .collect();
+        for s in p.windows(2) {
+            let (a, b) = (s[0], s[1]);
+            if (a.0 - w) * (b.0 - w) <= 0.0 && a.0 != b.0 {
+                ys.push(a.1 + (b.1 - a.1) * (w - a.0) / (b.0 - a.0));
+            }
+        }
+    }
+    ys
+}
+
+#[test]
+fn the_periodic_overlay_runs_through_the_settled_section_points() {
+    // Ω across the bistable band from 16 starts each: every settled section point lies on a
+    // stable exact orbit's x at the section (phase 0 and 0.5π), within two bins; the unstable
+    // middle branch is drawn too (dashed), and the picture has the overlay's red.
+    for psi in ["0", "0.5pi"] {
+        let d = tempfile::tempdir().unwrap();
+        ok(
+            d.path(),
+            &[
+                "diagram",
+                "--quiet",
+                "--backend",
+                "cpu",
+                "--model",
+                "forced",
+                "--param",
+                "omega",
+                "--omega",
+                "1.0:2.2:25",
+                "--x0=-8:8:4",
+                "--v0=-16:16:4",
+                "--t-end",
+                "600",
+                "--section-phase",
+                psi,
+                "--var",
+                "x",
+                "--bins",
+                "400,300",
+                "--overlay",
+                "periodic",
+                "--counts",
+                "c.csv",
+                "-o",
+                "d.png",
+            ],
+        );
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.path().join("d.png.json")).unwrap())
+                .unwrap();
+        let ov = &meta["overlay"];
+        assert_eq!(ov["theory"], "periodic");
+        assert!(ov["stable_runs"].as_u64().unwrap() >= 2, "{ov}");
+        assert!(ov["unstable_runs"].as_u64().unwrap() >= 1, "{ov}");
+        let curves = ov["curves"].as_array().unwrap();
+        let (y0, y1) = (
+            meta["y_range"][0].as_f64().unwrap(),
+            meta["y_range"][1].as_f64().unwrap(),
+        );
+        let bin = (y1 - y0) / 300.0;
+        let text = std::fs::read_to_string(d.path().join("c.csv")).unwrap();
+        let (h, rows) = common::csv_table(&text);
+        let (mut near, mut all) = (0usize, 0usize);
+        for r in &rows {
+            let (w, y) = (common::cell(r, &h, "omega_drive"), common::cell(r, &h, "y"));
+            all += 1;
+            if curve_ys(curves, w)
+                .iter()
+                .any(|c| (c - y).abs() <= 2.0 * bin)
+            {
+                near += 1;
+            }
+        }
+        assert!(all > 25, "{all} bins");
+        assert!(
+            near as f64 >= 0.98 * all as f64,
+            "ψ = {psi}: {near} of {all} populated bins lie on a stable exact orbit"
+        );
+        let img = image::open(d.path().join("d.png")).unwrap().to_rgb8();
+        assert!(
+            img.pixels().any(|p| p.0 == [215, 40, 40]),
+            "no overlay colour in the PNG"
+        );
+    }
+}
+
+#[test]
+fn overlay_input_is_checked() {
+    let with = |extra: &[&'static str]| -> Vec<&'static str> {
+        "diagram --model forced --omega 1.2:1.8:4 --param omega -o d.png"
+            .split(' ')
+            .chain(extra.iter().copied())
+            .collect()
+    };
+    rejected(&with(&["--overlay", "nonsense"]), "--overlay");
+    rejected(
+        &with(&["--overlay", "periodic", "--f0", "1,2"]),
+        "--overlay",
+    );
+    rejected(&with(&["--overlay", "hb", "--alpha", "-1"]), "--overlay");
+    rejected(
+        &[
+            "diagram",
+            "--model",
+            "forced",
+            "--omega",
+            "1.2",
+            "--f0",
+            "0.2:0.3:4",
+            "--param",
+            "f0",
+            "--overlay",
+            "periodic",
+            "-o",
+            "d.png",
+        ],
+        "--overlay",
+    );
+}

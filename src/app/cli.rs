@@ -130,6 +130,11 @@ pub struct DiagramArgs {
     /// Also write the histogram's non-empty bins as CSV (layer, parameter, variable, count).
     #[arg(long)]
     pub counts: Option<PathBuf>,
+    /// Draw a theory's branches over the density, stable solid and unstable dashed: `periodic`
+    /// (exact orbits and their Floquet multipliers) or `hb` (harmonic balance). The forced model
+    /// against --param omega, with --var x, v, amplitude or frequency.
+    #[arg(long, value_name = "hb|periodic")]
+    pub overlay: Option<String>,
 }
 
 #[derive(Args, Debug)]

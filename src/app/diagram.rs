@@ -14,7 +14,7 @@ use crate::engine::sweep::run_sweep;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::density::{
-    render_density, write_counts, DensityPanel, DensityPlot, Histogram, Layer,
+    render_density, write_counts, Curve, DensityPanel, DensityPlot, Histogram, Layer,
 };
 use crate::output::meta::{sidecar_path, write_json};
 use crate::output::paths::check_outputs;
@@ -200,6 +200,191 @@ struct DiagramMeta<'a> {
     device: &'a crate::engine::device::DeviceInfo,
     wall_time_s: f64,
     counts_file: Option<PathBuf>,
+    /// `--overlay`: the theory drawn and its polylines (stable and unstable runs of branches).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    overlay: Option<OverlayMeta>,
+}
+
+#[derive(Serialize)]
+struct OverlayMeta {
+    theory: &'static str,
+    stable_runs: usize,
+    unstable_runs: usize,
+    /// Each drawn polyline: its stability and its (parameter, y) points.
+    curves: Vec<OverlayCurve>,
+}
+
+#[derive(Serialize)]
+struct OverlayCurve {
+    stable: bool,
+    points: Vec<(f64, f64)>,
+}
+
+/// The overlay's colour: red, over the density's blues and greys.
+const OVERLAY_COLOUR: (u8, u8, u8) = (215, 40, 40);
+
+/// `--overlay`: the theory whose branches are drawn over the density.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Overlay {
+    Hb,
+    Periodic,
+}
+
+impl Overlay {
+    fn name(self) -> &'static str {
+        match self {
+            Overlay::Hb => "hb",
+            Overlay::Periodic => "periodic",
+        }
+    }
+}
+
+/// Checks `--overlay` against the run: the forced model with Ω on the x axis, one value of
+/// every other parameter, and a y variable the theory gives.
+fn overlay_of(
+    a: &DiagramArgs,
+    cfg: &SweepConfig,
+    param: Input,
+    var: Var,
+) -> Result<Option<Overlay>> {
+    let Some(o) = &a.overlay else {
+        return Ok(None);
+    };
+    let which = match o.trim() {
+        "hb" => Overlay::Hb,
+        "periodic" => Overlay::Periodic,
+        _ => return Err(Error::invalid("--overlay", o, "must be hb or periodic")),
+    };
+    let bad = |why: String| Err(Error::invalid("--overlay", o, why));
+    if cfg.model != Model::Forced || param != Input::OmegaDrive {
+        return bad(format!(
+            "draws the forced model's branches against Ω: give --model forced --param omega (here {} against {})",
+            cfg.model.name(),
+            param.column()
+        ));
+    }
+    if !matches!(var, Var::X | Var::V | Var::Amplitude | Var::Frequency) {
+        return bad(format!(
+            "gives x, v, amplitude and frequency, not {}",
+            var.name()
+        ));
+    }
+    for i in [Input::F0, Input::Alpha, Input::QInv, Input::Beta] {
+        if cfg.values[i as usize].1.len() != 1 {
+            return bad(format!(
+                "draws one parameter set's branches: give {} a single value",
+                i.flag()
+            ));
+        }
+    }
+    if cfg.points.is_some() {
+        return bad("takes its parameters from the flags, not --points".into());
+    }
+    if which == Overlay::Hb && cfg.values[Input::Alpha as usize].1[0] != 1.0 {
+        return bad("harmonic balance is written for α = 1 here; use --overlay periodic".into());
+    }
+    Ok(Some(which))
+}
+
+/// The theory's branches as polylines in (Ω, y): runs of one branch and one stability, each
+/// joined to the next point of its branch; stable solid, unstable dashed. x and v are the
+/// state at the section's drive phase ψ: the exact orbit's, integrated from its phase-zero
+/// state by ψ/Ω (RK4, 512 steps a period); harmonic balance's A cos(ψ − θ), −AΩ sin(ψ − θ).
+fn overlay_curves(cfg: &SweepConfig, var: Var, x: (f64, f64), which: Overlay) -> Vec<Curve> {
+    use crate::analysis::{hb, periodic};
+    let g = |i: Input| cfg.values[i as usize].1[0];
+    let psi = cfg
+        .sections
+        .map_or(0.0, |s| s.phase)
+        .rem_euclid(std::f64::consts::TAU);
+    let grid: Vec<f64> = (0..=200)
+        .map(|k| x.0 + (x.1 - x.0) * k as f64 / 200.0)
+        .collect();
+    // (branch, stable, Ω, y)
+    let mut pts: Vec<(usize, bool, f64, f64)> = Vec::new();
+    match which {
+        Overlay::Periodic => {
+            let op = crate::app::edge::forced_orbit_params(cfg, 512);
+            for r in periodic::curves(&op, &grid, 0.05) {
+                let w = r.param;
+                let y = match var {
+                    Var::Amplitude => r.orbit.amplitude,
+                    Var::Frequency => w,
+                    _ => {
+                        let (xs, vs) = forced_state_at(cfg, r.orbit.y0, w, psi);
+                        if var == Var::X {
+                            xs
+                        } else {
+                            vs
+                        }
+                    }
+                };
+                pts.push((r.branch, r.stable, w, y));
+            }
+        }
+        Overlay::Hb => {
+            let fp = hb::ForcedParams {
+                f0: g(Input::F0),
+                q_inv: g(Input::QInv),
+                beta_tilde: 0.75 * g(Input::Beta),
+            };
+            for r in hb::forced_curves(&fp, &grid, 0.05) {
+                let (w, a) = (r.param, r.amplitude);
+                let lag = fp.lag(w, a);
+                let y = match var {
+                    Var::Amplitude => a,
+                    Var::Frequency => w,
+                    Var::X => a * (psi - lag).cos(),
+                    _ => -a * w * (psi - lag).sin(),
+                };
+                pts.push((r.branch, r.stable, w, y));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < pts.len() {
+        let (b, st) = (pts[k].0, pts[k].1);
+        let mut line = Vec::new();
+        while k < pts.len() && pts[k].0 == b && pts[k].1 == st {
+            line.push((pts[k].2, pts[k].3));
+            k += 1;
+        }
+        if k < pts.len() && pts[k].0 == b {
+            line.push((pts[k].2, pts[k].3));
+        }
+        out.push(Curve {
+            points: line,
+            dashed: !st,
+            color: OVERLAY_COLOUR,
+        });
+    }
+    out
+}
+
+/// The forced model's state (x, v) at drive phase ψ of the orbit through `y0` at phase zero:
+/// the kernels' RK4 step in f64 over ψ/Ω, 512 steps a period.
+fn forced_state_at(cfg: &SweepConfig, y0: [f64; 4], omega: f64, psi: f64) -> (f64, f64) {
+    use crate::kernels::stepper::{rk4_step, Mech};
+    // The run's parameters (one value each) at this Ω.
+    let mut inp = crate::engine::grid::chunk_inputs(cfg, 0, 1)[0];
+    inp[Input::OmegaDrive as usize] = omega;
+    let p = crate::engine::grid::traj_params::<f64>(&inp);
+    let t_end = psi / omega;
+    let n = ((512.0 * psi / std::f64::consts::TAU).ceil() as usize).max(1);
+    let h = t_end / n as f64;
+    let mut m = Mech {
+        x: y0[0],
+        v: y0[1],
+        x2: 0.0,
+        v2: 0.0,
+    };
+    for k in 0..n {
+        let t = k as f64 * h;
+        let c = |s: f64| (omega * s).cos();
+        m = rk4_step(&p, false, h, m, c(t), c(t + 0.5 * h), c(t + h));
+    }
+    (m.x, m.v)
 }
 
 #[derive(Serialize)]
@@ -325,6 +510,7 @@ struct Request {
     cfg: SweepConfig,
     /// The parameter's range (the x box).
     x: (f64, f64),
+    overlay: Option<Overlay>,
 }
 
 /// Checks the flags, every problem bad input naming its flag.
@@ -416,6 +602,7 @@ fn request(a: &DiagramArgs) -> Result<Request> {
             ),
         ));
     }
+    let overlay = overlay_of(a, &cfg, param, var)?;
     Ok(Request {
         png,
         var,
@@ -424,6 +611,7 @@ fn request(a: &DiagramArgs) -> Result<Request> {
         y_given,
         cfg,
         x: (lo, hi),
+        overlay,
     })
 }
 
@@ -556,6 +744,22 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         }
     }
     let psi = cfg.sections.map_or(0.0, |s| s.phase);
+    let curves = r
+        .overlay
+        .map(|o| overlay_curves(cfg, var, r.x, o))
+        .unwrap_or_default();
+    let overlay = r.overlay.map(|o| OverlayMeta {
+        theory: o.name(),
+        stable_runs: curves.iter().filter(|c| !c.dashed).count(),
+        unstable_runs: curves.iter().filter(|c| c.dashed).count(),
+        curves: curves
+            .iter()
+            .map(|c| OverlayCurve {
+                stable: !c.dashed,
+                points: c.points.clone(),
+            })
+            .collect(),
+    });
     let plot = DensityPlot {
         title: format!(
             "{} model: {} against {}",
@@ -572,10 +776,12 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         main: DensityPanel {
             y_label: var.label(psi),
             layers: layers_of(&main),
+            curves,
         },
         lower: (!lower.is_empty()).then(|| DensityPanel {
             y_label: "λ (largest Lyapunov exponent)".into(),
             layers: layers_of(&lower),
+            curves: Vec::new(),
         }),
         size: (bins.0 as u32, bins.1 as u32),
         lower_height: LYAP_ROWS as u32,
@@ -611,6 +817,7 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         device: &dev,
         wall_time_s: t0.elapsed().as_secs_f64(),
         counts_file: a.counts.clone(),
+        overlay,
     };
     write_json(&meta_path, &meta)?;
     Ok(())

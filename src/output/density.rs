@@ -185,10 +185,69 @@ pub struct Layer<'a> {
     pub name: &'a str,
 }
 
-/// One panel: its layers (sharing their histograms' box) and its y label.
+/// One panel: its layers (sharing their histograms' box), its y label and curves drawn over
+/// the density (a theory's branches).
 pub struct DensityPanel<'a> {
     pub y_label: String,
     pub layers: Vec<Layer<'a>>,
+    pub curves: Vec<Curve>,
+}
+
+/// A polyline in the panel's data coordinates, solid or dashed, 2 pixels wide.
+pub struct Curve {
+    pub points: Vec<(f64, f64)>,
+    pub dashed: bool,
+    pub color: (u8, u8, u8),
+}
+
+/// Draws `curves` over the plotting area `area` whose data box is the first layer's: each
+/// segment walked pixel by pixel (dashes of 8 pixels on, 6 off along the arc), clipped to the
+/// area.
+fn draw_curves(rgb: &mut [u8], width: u32, area: &PixelRange, panel: &DensityPanel) {
+    let Some(h0) = panel.layers.first().map(|l| l.hist) else {
+        return;
+    };
+    let (px, py) = area;
+    let (x0, x1) = h0.x_extent();
+    let (y0, y1) = h0.y;
+    let (w, h) = ((px.end - px.start) as f64, (py.end - py.start) as f64);
+    let to_px = |(x, y): (f64, f64)| {
+        (
+            px.start as f64 + (x - x0) / (x1 - x0) * w,
+            py.end as f64 - (y - y0) / (y1 - y0) * h,
+        )
+    };
+    for c in &panel.curves {
+        let mut arc = 0.0f64;
+        for seg in c.points.windows(2) {
+            if !(seg[0].0.is_finite()
+                && seg[0].1.is_finite()
+                && seg[1].0.is_finite()
+                && seg[1].1.is_finite())
+            {
+                continue;
+            }
+            let (a, b) = (to_px(seg[0]), to_px(seg[1]));
+            let len = (b.0 - a.0).hypot(b.1 - a.1);
+            let n = len.ceil().max(1.0) as usize;
+            for k in 0..=n {
+                let t = k as f64 / n as f64;
+                let s = arc + t * len;
+                if c.dashed && s % 14.0 >= 8.0 {
+                    continue;
+                }
+                let (x, y) = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+                for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+                    let (xi, yi) = ((x + dx - 0.5).floor() as i32, (y + dy - 0.5).floor() as i32);
+                    if px.contains(&xi) && py.contains(&yi) {
+                        let o = 3 * (yi as usize * width as usize + xi as usize);
+                        rgb[o..o + 3].copy_from_slice(&[c.color.0, c.color.1, c.color.2]);
+                    }
+                }
+            }
+            arc += len;
+        }
+    }
 }
 
 /// What a density image shows: a main panel and, optionally, a shorter one beneath it on the
@@ -327,8 +386,10 @@ fn draw(
         root.present().map_err(|x| e(&x))?;
     }
     fill(rgb, size.0, &main_area, &p.main);
+    draw_curves(rgb, size.0, &main_area, &p.main);
     if let (Some(a), Some(panel)) = (&lower_area, &p.lower) {
         fill(rgb, size.0, a, panel);
+        draw_curves(rgb, size.0, a, panel);
     }
     Ok(())
 }
