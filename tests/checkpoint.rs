@@ -228,6 +228,34 @@ fn bad_checkpoint_input_is_refused_with_no_output() {
         "another sweep",
         &["r.csv"],
     );
+    // Another shard of the same sweep.
+    let _ = std::fs::remove_file(d.join("ck"));
+    let shard0 = args(
+        CPU_SWEEP,
+        &[
+            "-o",
+            "p.csv",
+            "--shard",
+            "0/2",
+            "--checkpoint",
+            "ck",
+            "--checkpoint-every",
+            "0.1",
+        ],
+    );
+    assert_eq!(
+        run_and_kill(d, &shard0, Duration::from_millis(300), 9),
+        None
+    );
+    assert_bad(
+        d,
+        &s(&args(
+            CPU_SWEEP,
+            &["-o", "p.csv", "--shard", "1/2", "--resume", "ck"],
+        )),
+        "another sweep",
+        &["p.csv"],
+    );
     // Resumed on another backend.
     let on_gpu = CPU_SWEEP.replace("--backend cpu", "--backend gpu");
     let o = common::run_bin(d, &s(&args(&on_gpu, &["-o", "r.csv", "--resume", "ck"])));

@@ -203,7 +203,12 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
             } else {
                 "cpu".to_string()
             };
-            let (ck, resumed) = Checkpoint::open(&cfg, rows_hash(&cfg), name)?;
+            // The rows hash names the sweep; a shard's block is part of what it resumes.
+            let hash = match cfg.shard {
+                Some(s) => format!("{}-shard-{}-of-{}", rows_hash(&cfg), s.index, s.count),
+                None => rows_hash(&cfg),
+            };
+            let (ck, resumed) = Checkpoint::open(&cfg, hash, name)?;
             Some((ck, resumed))
         }
     };
