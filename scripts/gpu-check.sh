@@ -48,6 +48,8 @@ fi
 OUT="${OUT:-$(mktemp -d)}"
 export XDG_RUNTIME_DIR="$(mktemp -d)"
 export DUFFSWEEP_REQUIRE_GPU=1
+# The tests that run the binary through tests/common take this one (checkpoint, diagram, …).
+export DUFFSWEEP_BIN="$PWD/.gpu-bundle/duffsweep"
 export LD_LIBRARY_PATH="$PWD/.gpu-bundle/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 icd=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
 [ -f "$icd" ] && export VK_DRIVER_FILES="$icd"
@@ -57,7 +59,8 @@ status=0
 for t in "$b"/test-*; do
   # The CLI, basins, reproduce, docs, hardening, shards and slurm tests need the binary at its
   # build-time path, architecture and twins the source tree there (all CPU-only); the kernels
-  # are covered by the rest.
+  # are covered by the rest, and the tests that run the binary through tests/common find it by
+  # DUFFSWEEP_BIN.
   case "$t" in *test-cli|*test-basins|*test-reproduce|*test-docs|*test-hardening|*test-shards|*test-slurm|*test-architecture|*test-twins) continue ;; esac
   echo "== $t" | tee -a "$OUT/tests.txt"
   "$t" --test-threads 1 2>&1 | tee -a "$OUT/tests.txt" || status=1

@@ -27,7 +27,7 @@ fn s(v: &[String]) -> Vec<&str> {
 }
 
 fn spawn(dir: &Path, a: &[String]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+    Command::new(common::bin())
         .args(a)
         .current_dir(dir)
         .env("XDG_RUNTIME_DIR", dir)

@@ -142,9 +142,17 @@ pub fn assert_close(name: &str, what: &str, g: &[f64], c: &[f64], atol: f64, rto
     );
 }
 
+/// The `duffsweep` binary under test: `DUFFSWEEP_BIN` where set (a test executable run away
+/// from its build tree, as `scripts/gpu-check.sh` does), else the one cargo built.
+pub fn bin() -> std::path::PathBuf {
+    std::env::var_os("DUFFSWEEP_BIN")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| env!("CARGO_BIN_EXE_duffsweep").into())
+}
+
 /// Runs the real `duffsweep` binary with `args` in `dir` (lavapipe's runtime folder there too).
 pub fn run_bin(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+    Command::new(bin())
         .args(args)
         .current_dir(dir)
         .env("XDG_RUNTIME_DIR", dir)
