@@ -40,20 +40,34 @@ fn spawn(dir: &Path, a: &[String]) -> Child {
 /// Starts `a`, and once `after` has passed and a checkpoint exists, kills it with `signal`
 /// (9 or 15); returns its exit code (None when killed), or Some(0) if it finished first.
 fn run_and_kill(dir: &Path, a: &[String], after: Duration, signal: i32) -> Option<i32> {
+    kill_after(dir, a, after, signal, true)
+}
+
+/// Starts `a` and kills it with `signal` once `after` has passed and, with `wait_for_file`, a
+/// checkpoint exists; its exit code (None when killed by the signal).
+fn kill_after(
+    dir: &Path,
+    a: &[String],
+    after: Duration,
+    signal: i32,
+    wait_for_file: bool,
+) -> Option<i32> {
     let mut c = spawn(dir, a);
     let t0 = Instant::now();
     loop {
         if let Some(st) = c.try_wait().unwrap() {
             return st.code();
         }
-        if t0.elapsed() >= after && dir.join("ck").exists() {
+        if t0.elapsed() >= after && (!wait_for_file || dir.join("ck").exists()) {
             break;
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    let pid = c.id().to_string();
     let s = format!("-{signal}");
-    Command::new("kill").args([&s, &pid]).status().unwrap();
+    Command::new("kill")
+        .args([&s, &c.id().to_string()])
+        .status()
+        .unwrap();
     c.wait().unwrap().code()
 }
 
@@ -120,7 +134,7 @@ fn sigterm_saves_and_exits_143_without_output() {
         ],
     );
     // The interval is long: the state saved is the one the signal asked for.
-    let code = run_and_kill_without_file(d, &a, Duration::from_millis(600), 15);
+    let code = kill_after(d, &a, Duration::from_millis(600), 15, false);
     assert_eq!(code, Some(143));
     assert!(!d.join("r.csv").exists() && d.join("ck").exists());
     run_ok(d, &s(&args(CPU_SWEEP, &["-o", "r.csv", "--resume", "ck"])));
@@ -128,26 +142,6 @@ fn sigterm_saves_and_exits_143_without_output() {
         std::fs::read(d.join("r.csv")).unwrap(),
         std::fs::read(d.join("whole.csv")).unwrap()
     );
-}
-
-/// Like [`run_and_kill`] without waiting for a checkpoint file.
-fn run_and_kill_without_file(
-    dir: &Path,
-    a: &[String],
-    after: Duration,
-    signal: i32,
-) -> Option<i32> {
-    let mut c = spawn(dir, a);
-    std::thread::sleep(after);
-    if let Some(st) = c.try_wait().unwrap() {
-        return st.code();
-    }
-    let s = format!("-{signal}");
-    Command::new("kill")
-        .args([&s, &c.id().to_string()])
-        .status()
-        .unwrap();
-    c.wait().unwrap().code()
 }
 
 #[test]

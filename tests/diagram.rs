@@ -141,6 +141,11 @@ fn a_ramped_diagram_has_an_up_and_a_down_layer() {
     }
 }
 
+/// The words of `base` followed by `extra`.
+fn args_with(base: &'static str, extra: &[&'static str]) -> Vec<&'static str> {
+    base.split(' ').chain(extra.iter().copied()).collect()
+}
+
 /// The command fails with exit 2, names `flag`, and writes nothing.
 fn rejected(args: &[&str], flag: &str) {
     let d = tempfile::tempdir().unwrap();
@@ -158,17 +163,8 @@ fn rejected(args: &[&str], flag: &str) {
 
 #[test]
 fn bad_diagram_and_section_input_is_refused() {
-    let base = [
-        "diagram",
-        "--model",
-        "forced",
-        "--omega",
-        "1.2",
-        "--f0",
-        "0.2:0.3:4",
-    ];
-    let with = |extra: &[&'static str]| -> Vec<&'static str> {
-        base.iter().copied().chain(extra.iter().copied()).collect()
+    let with = |extra: &[&'static str]| {
+        args_with("diagram --model forced --omega 1.2 --f0 0.2:0.3:4", extra)
     };
     rejected(&with(&["--param", "f0", "-o", "d.csv"]), "--output");
     rejected(&with(&["--param", "f0"]), "--output");
@@ -348,11 +344,11 @@ fn the_periodic_overlay_runs_through_the_settled_section_points() {
 
 #[test]
 fn overlay_input_is_checked() {
-    let with = |extra: &[&'static str]| -> Vec<&'static str> {
-        "diagram --model forced --omega 1.2:1.8:4 --param omega -o d.png"
-            .split(' ')
-            .chain(extra.iter().copied())
-            .collect()
+    let with = |extra: &[&'static str]| {
+        args_with(
+            "diagram --model forced --omega 1.2:1.8:4 --param omega -o d.png",
+            extra,
+        )
     };
     rejected(&with(&["--overlay", "nonsense"]), "--overlay");
     rejected(

@@ -307,6 +307,19 @@ pub fn all_or_nothing<T, E: From<Error>>(
     Ok(v)
 }
 
+/// Installs `handler` for SIGINT and SIGTERM (it must be async-signal-safe).
+#[cfg(unix)]
+#[allow(unsafe_code)]
+fn on_interrupt(handler: extern "C" fn(libc::c_int)) {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: installs a 'static handler that only does async-signal-safe work (its
+        // callers': _exit, or an atomic store).
+        unsafe {
+            libc::signal(sig, handler as libc::sighandler_t);
+        }
+    }
+}
+
 /// SIGINT and SIGTERM end the process at once with exit code 128 + the signal (130, 143), even
 /// where the parent left them ignored: files in progress are unnamed (`O_TMPFILE`) and vanish
 /// with the process, so nothing half-written is left behind.
@@ -317,15 +330,7 @@ pub fn exit_on_interrupt() {
         // SAFETY: _exit is async-signal-safe; nothing else runs in the handler.
         unsafe { libc::_exit(128 + sig) }
     }
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: installs a handler that only calls _exit; the function pointer is 'static.
-        unsafe {
-            libc::signal(
-                sig,
-                on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t,
-            );
-        }
-    }
+    on_interrupt(on_signal);
 }
 
 /// Elsewhere the default handling stays.
@@ -338,21 +343,12 @@ static INTERRUPT: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::n
 /// From now on SIGINT and SIGTERM only note their arrival ([`interrupted`]): a checkpointed run
 /// saves its progress at the next segment's end, then exits with 128 + the signal.
 #[cfg(unix)]
-#[allow(unsafe_code)]
 pub fn defer_interrupts() {
     extern "C" fn on_signal(sig: libc::c_int) {
         // An atomic store is async-signal-safe.
         INTERRUPT.store(sig, std::sync::atomic::Ordering::SeqCst);
     }
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: installs a handler that only stores to an atomic; the pointer is 'static.
-        unsafe {
-            libc::signal(
-                sig,
-                on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t,
-            );
-        }
-    }
+    on_interrupt(on_signal);
 }
 
 /// Elsewhere the default handling stays.
