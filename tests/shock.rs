@@ -2,7 +2,10 @@
 //! attractor's point is its exact orbit's state at phase zero (`analyze periodic`), and its minimal
 //! critical shock over 32 directions agrees, within one bisection tolerance plus the grid step,
 //! with a brute-force search: every kick of a fine radial grid along the same directions, run by
-//! `sweep --points`; bad input is one sentence, exit code 2, no output.
+//! `sweep --points`. Under phase control (coupled, φ0 = 0.7: plateau and island) the kick hits a
+//! member's whole final state, estimator included: the point kicked lies on its attractor's orbit,
+//! and the bisection agrees with the brute-force grid search (`--grid-step`) along the same
+//! directions on S³. Bad input is one sentence, exit code 2, no output.
 
 use std::fmt::Write;
 
@@ -100,11 +103,87 @@ fn the_minimal_critical_shock_matches_a_brute_force_search() {
 }
 
 #[test]
+fn under_phase_control_the_bisection_matches_the_grid_search_on_the_sphere() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (eps, step) = (1e-2, 5e-3);
+    let run = |search: &[&str]| {
+        let mut a = vec![
+            "analyze",
+            "shock",
+            "--model",
+            "coupled",
+            "--phi0",
+            "0.7",
+            "--x0",
+            "0,20",
+            "--x2-0=-2500,2500",
+            "--sample",
+            "sobol:64",
+            "--seed",
+            "1",
+            "--t-end",
+            "3000",
+            "--directions",
+            "8",
+            "--quiet",
+        ];
+        a.extend(search);
+        csv_table(&ok(d, &a))
+    };
+    let (h, bis) = run(&["--eps", "1e-2"]);
+    let (hg, grid) = run(&["--grid-step", "5e-3"]);
+    assert_eq!(bis.len(), 2, "plateau and island");
+    let a_star = bis
+        .iter()
+        .map(|r| f(r, &h, "amplitude"))
+        .fold(0.0, f64::max);
+    let a2_star = bis
+        .iter()
+        .map(|r| f(r, &h, "amplitude2"))
+        .fold(0.0, f64::max);
+    for (b, g) in bis.iter().zip(&grid) {
+        assert_eq!(b[h["attractor"]], g[hg["attractor"]]);
+        // The point kicked is on its attractor: x2 moves at Ω with amplitude A2 there.
+        let (om, a2) = (f(b, &h, "frequency"), f(b, &h, "amplitude2"));
+        let r2 = f(b, &h, "x2_0").hypot(f(b, &h, "v2_0") / om);
+        assert!((r2 / a2 - 1.0).abs() < 0.02, "{r2} vs A2 = {a2}");
+        let (sb, sg) = (f(b, &h, "min_shock"), f(g, &hg, "min_shock"));
+        eprintln!("A2 = {a2:.1}: bisection {sb:.5}, grid {sg:.5}");
+        // Size 0 (the grid's first) stays: the state kicked is its own attractor's.
+        assert!(sg > 0.0);
+        assert!((sb - sg).abs() <= eps + step, "{sb} vs {sg}");
+        assert_eq!(b[h["tips_to"]], g[hg["tips_to"]]);
+        // The kick reported has the size reported, in (x/A*, v/(ΩA*), x2/A2*, v2/(ΩA2*)).
+        let om_star = bis
+            .iter()
+            .find(|r| f(r, &h, "amplitude") == a_star)
+            .map(|r| f(r, &h, "frequency"))
+            .unwrap();
+        let n = [
+            f(b, &h, "shock_dx") / a_star,
+            f(b, &h, "shock_dv") / (om_star * a_star),
+            f(b, &h, "shock_dx2") / a2_star,
+            f(b, &h, "shock_dv2") / (om_star * a2_star),
+        ]
+        .iter()
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt();
+        assert!((n - sb).abs() < 1e-9 * sb.max(1.0), "{n} vs {sb}");
+    }
+}
+
+#[test]
 fn bad_shock_input_is_one_sentence_exit_2_and_no_output() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     for (args, needle) in [
-        (vec!["--model", "coupled"], "give --model forced"),
+        (
+            vec!["--model", "forced", "--omega", "1.0"],
+            "needs starts in two basins",
+        ),
+        (vec!["--model", "forced", "--grid-step", "0"], "0 < h < 1"),
         (
             vec!["--model", "forced", "--directions", "2"],
             "from 4 to 4096",

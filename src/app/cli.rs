@@ -227,9 +227,9 @@ pub enum AnalyzeCommand {
         mut_arg("ramp_down", |a| a.hide(true))
     )]
     Edge(Box<EdgeArgs>),
-    /// The minimal critical shock of each attractor of the forced model: the smallest kick of
-    /// (x, v) at the drive's phase zero that sends its orbit to another attractor, bisected along
-    /// many directions at once (sweep's flags: one parameter set, a box of starts).
+    /// The minimal critical shock of each attractor: the smallest kick of (x, v) (and (x2, v2),
+    /// coupled) that sends it to another attractor, bisected along many directions at once
+    /// (sweep's flags: one parameter set, a box of starts).
     #[command(
         mut_arg("backend", |a| a.hide(true)),
         mut_arg("precision", |a| a.hide(true)),
@@ -295,12 +295,17 @@ pub struct AttractorArgs {
 pub struct ShockArgs {
     #[command(flatten)]
     pub sweep: SweepArgs,
-    /// Directions of the kick in the (x/A*, v/(ΩA*)) plane [default: 64].
+    /// Directions of the kick: in the (x/A*, v/(ΩA*)) plane, or, coupled, on the unit sphere of
+    /// (x/A*, v/(ΩA*), x2/A2*, v2/(ΩA2*)) [default: 64].
     #[arg(long)]
     pub directions: Option<String>,
-    /// Bisection tolerance of the kick's size (in units of A*) [default: 1e-4].
+    /// Bisection tolerance of the kick's size (in the scaled units) [default: 1e-4].
     #[arg(long, allow_hyphen_values = true)]
     pub eps: Option<String>,
+    /// Instead of bisecting, run every size 0, h, 2h, … along each direction up to the first
+    /// that leaves (a brute-force search; slower).
+    #[arg(long = "grid-step", allow_hyphen_values = true)]
+    pub grid_step: Option<String>,
 }
 
 #[derive(Args, Debug, Default)]

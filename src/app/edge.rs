@@ -51,10 +51,16 @@ const HEADER: [&str; 14] = [
 /// One pair's ends, (x, v) at the drive's phase zero.
 type Pair = ([f64; 2], [f64; 2]);
 
-/// The attractor (index into `att`) whose (Ω, A) is nearest, relative.
+/// The attractor (index into `att`) whose (Ω, A) is nearest, relative, and (Ω, A, A2) where the
+/// attractor has a second mode.
 pub(crate) fn nearest(o: &crate::engine::observables::Observables, att: &[[f64; COORDS]]) -> usize {
     let d = |a: &[f64; COORDS]| {
-        ((o.amplitude - a[1]) / a[1]).abs() + ((o.frequency - a[0]) / a[0]).abs()
+        let a2 = if a[2] > 0.0 {
+            ((o.amplitude2 - a[2]) / a[2]).abs()
+        } else {
+            0.0
+        };
+        ((o.amplitude - a[1]) / a[1]).abs() + ((o.frequency - a[0]) / a[0]).abs() + a2
     };
     (0..att.len())
         .min_by(|&i, &j| d(&att[i]).total_cmp(&d(&att[j])))
@@ -180,29 +186,37 @@ pub(crate) fn forced_orbit_params(cfg: &SweepConfig, steps: usize) -> OrbitParam
     }
 }
 
-/// What edge tracking and the critical shock share: the forced box run once and clustered, and
-/// the run settings whose time step divides the drive period.
-pub(crate) struct ForcedBox {
+/// What edge tracking and the critical shock share: the box run once and clustered, and, forced,
+/// the run settings whose time step divides the drive period (the self-sustained models, which
+/// only `analyze shock` takes, keep the box's settings).
+pub(crate) struct BoxRun {
     pub engine: Engine,
     pub box_cfg: SweepConfig,
     /// Classification runs: t-end a whole number of periods, the step dividing the period.
     pub class_cfg: SweepConfig,
-    /// One drive period.
+    /// One drive period (forced).
     pub step_cfg: SweepConfig,
     pub inputs: Vec<Inputs>,
     pub outcomes: Vec<Outcome>,
     pub labels: Vec<usize>,
     /// The periodic attractors, largest basin first.
     pub basins: Vec<crate::analysis::attractors::Basin>,
+    /// The drive's Ω (forced), or the frequency of the attractor of largest A.
     pub omega: f64,
+    pub model: Model,
 }
 
-impl ForcedBox {
-    /// Runs the box of `a` (forced model, one parameter set, f64) and clusters it; `cmd` names
-    /// the subcommand in errors.
-    pub(crate) fn run(a: &crate::app::cli::SweepArgs, cmd: &str) -> Result<ForcedBox> {
+impl BoxRun {
+    /// Runs the box of `a` (one parameter set, f64) and clusters it; `cmd` names the subcommand
+    /// in errors. Only the forced model unless `any_model`.
+    pub(crate) fn run(
+        a: &crate::app::cli::SweepArgs,
+        cmd: &str,
+        any_model: bool,
+    ) -> Result<BoxRun> {
         let mut inp = a.inputs();
-        if inp.model.unwrap_or(Model::SelfSustained) != Model::Forced {
+        let model = inp.model.unwrap_or(Model::SelfSustained);
+        if model != Model::Forced && !any_model {
             return Err(Error::invalid(
                 "--model",
                 inp.model.map_or("self-sustained", |m| m.name()),
@@ -228,7 +242,7 @@ impl ForcedBox {
         for part in inputs.chunks(engine.chunk_len(&box_cfg)) {
             obs.extend(engine.run_chunk(&box_cfg, part)?.obs);
         }
-        let outcomes: Vec<Outcome> = obs.iter().map(|o| outcome(Model::Forced, o)).collect();
+        let outcomes: Vec<Outcome> = obs.iter().map(|o| outcome(model, o)).collect();
         let c = classify(&outcomes, 1, 1e-3);
         let mut basins: Vec<crate::analysis::attractors::Basin> = c
             .basins
@@ -247,6 +261,24 @@ impl ForcedBox {
                 ),
             ));
         }
+        if model != Model::Forced {
+            let omega = basins
+                .iter()
+                .max_by(|p, q| p.mean[1].total_cmp(&q.mean[1]))
+                .map_or(1.0, |b| b.mean[0]);
+            return Ok(BoxRun {
+                engine,
+                class_cfg: box_cfg.clone(),
+                step_cfg: box_cfg.clone(),
+                box_cfg,
+                inputs,
+                outcomes,
+                labels: c.labels,
+                basins,
+                omega,
+                model,
+            });
+        }
         let omega = box_cfg.values[Input::OmegaDrive as usize].1[0];
         let period = 2.0 * std::f64::consts::PI / omega;
         let steps = (period / box_cfg.dt).ceil();
@@ -257,7 +289,7 @@ impl ForcedBox {
         let mut step_cfg = class_cfg.clone();
         step_cfg.t_end = period;
         step_cfg.t_measure = period;
-        Ok(ForcedBox {
+        Ok(BoxRun {
             engine,
             box_cfg,
             class_cfg,
@@ -267,6 +299,7 @@ impl ForcedBox {
             labels: c.labels,
             basins,
             omega,
+            model,
         })
     }
 
@@ -302,7 +335,7 @@ impl ForcedBox {
 /// Runs `analyze edge`.
 pub fn run(a: &EdgeArgs) -> Result<()> {
     let (pairs_n, eps, edge_tol, periods) = options(a)?;
-    let mut fb = ForcedBox::run(&a.sweep, "analyze edge")?;
+    let mut fb = BoxRun::run(&a.sweep, "analyze edge", false)?;
     let basins = &fb.basins;
     let att = [basins[0].mean, basins[1].mean];
     let (m0, m1) = (fb.members(basins[0].id), fb.members(basins[1].id));

@@ -1,167 +1,357 @@
-//! `duffsweep analyze shock`: the minimal critical shock of each attractor of the forced model
-//! (Klinshov, Nekorkin and Kurths, New J. Phys. 18, 013004 (2016); Attractors.jl's
-//! `minimal_critical_shock`): the smallest kick of (x, v), applied at the drive's phase zero to
-//! a point of the attractor, after which the trajectory ends on another attractor. Distances are
-//! Euclidean in (x / A*, v / (Ω A*)), A* the largest attractor's amplitude, so both axes are
-//! in units of that orbit's size.
+//! `duffsweep analyze shock`: the minimal critical shock of each attractor (Klinshov, Nekorkin
+//! and Kurths, New J. Phys. 18, 013004 (2016); Attractors.jl's `minimal_critical_shock`): the
+//! smallest kick of the mechanical state, applied to a point of the attractor, after which the
+//! trajectory ends on another attractor. Distances are Euclidean in the scaled coordinates
+//! (x / A*, v / (Ω* A*)) and, coupled, (x2 / A2*, v2 / (Ω* A2*)): A* and A2* the largest
+//! attractor amplitudes of x and x2, Ω* the drive (forced) or the frequency of the attractor
+//! with A*.
 //!
-//! The box of starts runs once (`ForcedBox`, f64, a time step dividing the period) for the
-//! attractors; each attractor's point at phase zero is the exact periodic orbit's state there
-//! (the shooting polishes the final state of a member run to a whole number of periods). Then, for
-//! `--directions D` directions θ_k = 2πk/D at once, the kick size is bisected on the ensemble:
-//! 16 sizes in [lo, hi] run to t-end, the interval shrinks to the first two neighbours whose end
-//! states differ (the smallest size that leaves, not any), until hi − lo < `--eps`. The result is
-//! the smallest hi over the directions, its direction and the attractor it tips to. A direction
-//! that does not leave within the box's half-diagonal gives nothing. Only kicks along the D
-//! directions are seen, and a tongue of another basin thinner than one sixteenth of the first
-//! interval can be stepped over. No WGSL twin.
+//! The box of starts runs once (`BoxRun`, f64) for the attractors. The point kicked:
+//! - forced: the exact periodic orbit's state at the drive's phase zero (the shooting polishes the
+//!   final state of a member run to a whole number of periods); the kicked start runs from
+//!   there with a fresh fit, as any start;
+//! - self-sustained and coupled: a member's whole final state at t-end, estimator included. The
+//!   kick changes (x, v, x2, v2) only: a mechanical shock hits the resonator, not the
+//!   electronics, so the ring of slot integrals and the force's phase go on as they were, and
+//!   the run continues from there (as a ramp continues).
+//!
+//! Directions: D angles θ_k = 2πk/D in the (x, v) plane, or, coupled, D points of a Sobol
+//! sequence mapped to the unit sphere S³ (equal-area Hopf coordinates). Along all of them at
+//! once the kick size is bisected on the ensemble (16 sizes in [lo, hi] run to t-end, the interval
+//! shrinks to the first two neighbours whose end states differ: the smallest size that leaves,
+//! not any) until hi − lo < `--eps`; or, with `--grid-step h`, every size 0, h, 2h, … is run, 16
+//! at a time, up to the first that leaves (the brute force the bisection is tested against). The
+//! result is the smallest size over the directions, its direction and the attractor it tips to;
+//! a direction that does not leave within the box's half-diagonal gives nothing. Only kicks along
+//! the D directions are seen, and a tongue of another basin thinner than one sixteenth of the
+//! first interval (or than h) can be stepped over. `basins continue --shock D` runs the same
+//! search at every value, from members' final states. No WGSL twin.
 
 use crate::analysis::attractors::COORDS;
 use crate::app::cli::ShockArgs;
-use crate::app::edge::{nearest, ForcedBox};
+use crate::app::edge::{nearest, BoxRun};
 use crate::config::range::parse_number;
+use crate::config::sample::sobol_bits;
+use crate::config::SweepConfig;
+use crate::engine::backend::{Engine, States};
 use crate::engine::grid::Inputs;
 use crate::error::{Error, Result};
-use crate::models::Input;
+use crate::models::{Input, Model};
 use crate::output::table::{num, write_table};
 
-/// Sizes per interval in one round.
+/// Sizes per interval in one round (and per block of the grid search).
 const SIZES: usize = 16;
 
-const HEADER: [&str; 13] = [
+const HEADER: [&str; 20] = [
     "attractor",
     "frequency",
     "amplitude",
+    "amplitude2",
     "fraction",
     "x0",
     "v0",
+    "x2_0",
+    "v2_0",
+    "kick_phase",
     "min_shock",
     "direction",
     "shock_dx",
     "shock_dv",
+    "shock_dx2",
+    "shock_dv2",
     "tips_to",
     "directions",
     "eps",
+    "grid_step",
 ];
 
-/// Runs `analyze shock`.
-pub fn run(a: &ShockArgs) -> Result<()> {
-    let dirs = match &a.directions {
+/// How the kick sizes are searched: unit directions in the scaled space, the largest size, and
+/// the bisection tolerance or the grid step.
+pub(crate) struct Search {
+    pub dirs: Vec<[f64; 4]>,
+    pub r_max: f64,
+    pub eps: f64,
+    pub grid_step: Option<f64>,
+}
+
+/// The smallest kick found: its scaled size, the index of its direction, the attractor it ends on.
+pub(crate) type Shock = (f64, usize, usize);
+
+/// `n` unit directions in the scaled (x, v, x2, v2) space: the (x, v) plane's θ_k = 2πk/n, or,
+/// with `four` (coupled), Sobol points on S³: (√u cos 2πs, √u sin 2πs, √(1−u) cos 2πw,
+/// √(1−u) sin 2πw) with (u, s, w) the k-th point, uniform on the sphere.
+pub(crate) fn directions(n: usize, four: bool) -> Vec<[f64; 4]> {
+    use std::f64::consts::TAU;
+    (0..n)
+        .map(|k| {
+            if four {
+                let u = |d: usize| (sobol_bits(k as u64, d) as f64 + 0.5) / 4_294_967_296.0;
+                let (a, b) = (u(0).sqrt(), (1.0 - u(0)).sqrt());
+                let (s, w) = (TAU * u(1), TAU * u(2));
+                [a * s.cos(), a * s.sin(), b * w.cos(), b * w.sin()]
+            } else {
+                let th = TAU * k as f64 / n as f64;
+                [th.cos(), th.sin(), 0.0, 0.0]
+            }
+        })
+        .collect()
+}
+
+/// Half the box's diagonal in the scaled coordinates (at least 1): the largest kick tried.
+pub(crate) fn box_radius(inputs: &[Inputs], scale: [f64; 4]) -> f64 {
+    let ic = [Input::X0, Input::V0, Input::X2_0, Input::V2_0];
+    let r2: f64 = ic
+        .iter()
+        .zip(scale)
+        .map(|(&i, s)| {
+            let (lo, hi) = inputs
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
+                    (l.min(x[i as usize]), h.max(x[i as usize]))
+                });
+            ((hi - lo) / 2.0 / s).powi(2)
+        })
+        .filter(|x| x.is_finite())
+        .sum();
+    r2.sqrt().max(1.0)
+}
+
+/// The scale (A*, Ω*A*, A2*, Ω*A2*) of attractors `att` at frequency `omega`; A2* is A* where no
+/// attractor moves x2.
+pub(crate) fn scale_of(att: &[[f64; COORDS]], omega: f64) -> [f64; 4] {
+    let a = att.iter().map(|p| p[1]).fold(0.0, f64::max);
+    let a2 = att
+        .iter()
+        .map(|p| p[2])
+        .filter(|x| x.is_finite())
+        .fold(0.0, f64::max);
+    let a2 = if a2 > 0.0 { a2 } else { a };
+    [a, omega * a, a2, omega * a2]
+}
+
+/// The smallest kick along `s`'s directions after which the run ends away from `home`; `ends`
+/// runs a list of scaled kicks and says which attractor each ends on.
+pub(crate) fn smallest_kick(
+    s: &Search,
+    home: usize,
+    mut ends: impl FnMut(&[[f64; 4]]) -> Result<Vec<usize>>,
+) -> Result<Option<Shock>> {
+    let nd = s.dirs.len();
+    let kick = |k: usize, r: f64| s.dirs[k].map(|c| c * r);
+    // Per direction: the first size that leaves, and where to.
+    let mut found: Vec<Option<(f64, usize)>> = vec![None; nd];
+    match s.grid_step {
+        None => {
+            // [lo, hi] per direction; None once it is known not to leave.
+            let mut iv: Vec<Option<(f64, f64)>> = vec![Some((0.0, s.r_max)); nd];
+            loop {
+                let open: Vec<usize> = (0..nd)
+                    .filter(|&k| {
+                        iv[k].is_some_and(|(lo, hi)| found[k].is_none() || hi - lo >= s.eps)
+                    })
+                    .collect();
+                if open.is_empty() {
+                    break;
+                }
+                let r =
+                    |(lo, hi): (f64, f64), m: usize| lo + (hi - lo) * m as f64 / (SIZES - 1) as f64;
+                let mut kicks = Vec::with_capacity(open.len() * SIZES);
+                for &k in &open {
+                    let b = iv[k].unwrap_or((0.0, 0.0));
+                    kicks.extend((0..SIZES).map(|m| kick(k, r(b, m))));
+                }
+                let e = ends(&kicks)?;
+                for (n, &k) in open.iter().enumerate() {
+                    let b = iv[k].unwrap_or((0.0, 0.0));
+                    let e = &e[n * SIZES..(n + 1) * SIZES];
+                    match (1..SIZES).find(|&m| e[m] != home) {
+                        Some(m) => {
+                            iv[k] = Some((r(b, m - 1), r(b, m)));
+                            found[k] = Some((r(b, m), e[m]));
+                        }
+                        None => iv[k] = None,
+                    }
+                }
+            }
+        }
+        Some(h) => {
+            let n_max = (s.r_max / h).floor() as usize;
+            let mut open: Vec<usize> = (0..nd).collect();
+            let mut m0 = 0;
+            while m0 <= n_max && !open.is_empty() {
+                let ms: Vec<usize> = (m0..(m0 + SIZES).min(n_max + 1)).collect();
+                let kicks: Vec<[f64; 4]> = open
+                    .iter()
+                    .flat_map(|&k| ms.iter().map(move |&m| (k, m)))
+                    .map(|(k, m)| kick(k, m as f64 * h))
+                    .collect();
+                let e = ends(&kicks)?;
+                for (n, &k) in open.iter().enumerate() {
+                    let e = &e[n * ms.len()..(n + 1) * ms.len()];
+                    found[k] = (0..ms.len())
+                        .find(|&j| e[j] != home)
+                        .map(|j| (ms[j] as f64 * h, e[j]));
+                }
+                open.retain(|&k| found[k].is_none());
+                m0 += SIZES;
+            }
+        }
+    }
+    Ok((0..nd)
+        .filter_map(|k| found[k].map(|(r, to)| (r, k, to)))
+        .min_by(|p, q| p.0.total_cmp(&q.0)))
+}
+
+/// Kicks of a whole final state: copies of `point`'s trajectory `i` (inputs `input`) with the
+/// scaled kicks (times `scale`) added, run on under `cfg` from there (drive phase and estimator
+/// as they were), each told by the attractor of `att` it ends nearest.
+pub(crate) fn state_kicks<'a>(
+    engine: &'a mut Engine,
+    cfg: &'a SweepConfig,
+    point: &'a States,
+    i: usize,
+    input: Inputs,
+    scale: [f64; 4],
+    att: &'a [[f64; COORDS]],
+) -> impl FnMut(&[[f64; 4]]) -> Result<Vec<usize>> + 'a {
+    move |kicks: &[[f64; 4]]| {
+        let cap = engine.chunk_cap(cfg);
+        let mut out = Vec::with_capacity(kicks.len());
+        for part in kicks.chunks(cap) {
+            let real: Vec<[f64; 4]> = part
+                .iter()
+                .map(|k| [0, 1, 2, 3].map(|c| k[c] * scale[c]))
+                .collect();
+            let inputs = vec![input; part.len()];
+            let (o, _) = engine.run_chunk_from(cfg, &inputs, Some(&point.kicked(i, &real)))?;
+            out.extend(o.obs.iter().map(|o| nearest(o, att)));
+        }
+        Ok(out)
+    }
+}
+
+/// The number of directions (flag `flag_d`, default 64) and the bisection tolerance (flag
+/// `flag_e`), checked.
+pub(crate) fn search_options(
+    (flag_d, directions): (&str, Option<&str>),
+    (flag_e, eps): (&str, Option<&str>),
+    eps_default: f64,
+) -> Result<(usize, f64)> {
+    let dirs = match directions {
         None => 64.0,
-        Some(t) => parse_number("--directions", t)?,
+        Some(t) => parse_number(flag_d, t)?,
     };
     if !((4.0..=4096.0).contains(&dirs) && dirs.fract() == 0.0) {
         return Err(Error::invalid(
-            "--directions",
+            flag_d,
             dirs,
             "a whole number from 4 to 4096",
         ));
     }
-    let dirs = dirs as usize;
-    let eps = match &a.eps {
-        None => 1e-4,
-        Some(t) => parse_number("--eps", t)?,
+    let eps = match eps {
+        None => eps_default,
+        Some(t) => parse_number(flag_e, t)?,
     };
     if !(eps > 0.0 && eps < 0.1) {
-        return Err(Error::invalid("--eps", eps, "must satisfy 0 < eps < 0.1"));
+        return Err(Error::invalid(flag_e, eps, "must satisfy 0 < eps < 0.1"));
     }
-    let mut fb = ForcedBox::run(&a.sweep, "analyze shock")?;
-    let att: Vec<[f64; COORDS]> = fb.basins.iter().map(|b| b.mean).collect();
-    let a_star = att.iter().map(|p| p[1]).fold(0.0, f64::max);
-    let scale = [a_star, fb.omega * a_star];
-    // The kick's largest size: the box's half-diagonal, scaled.
-    let span = |k: usize| {
-        let (lo, hi) = fb
-            .inputs
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), i| {
-                (l.min(i[k]), h.max(i[k]))
-            });
-        (hi - lo) / 2.0
+    Ok((dirs as usize, eps))
+}
+
+/// Runs `analyze shock`.
+pub fn run(a: &ShockArgs) -> Result<()> {
+    let (n_dirs, eps) = search_options(
+        ("--directions", a.directions.as_deref()),
+        ("--eps", a.eps.as_deref()),
+        1e-4,
+    )?;
+    let grid_step = match &a.grid_step {
+        None => None,
+        Some(t) => {
+            let h = parse_number("--grid-step", t)?;
+            if !(h > 0.0 && h < 1.0) {
+                return Err(Error::invalid("--grid-step", h, "must satisfy 0 < h < 1"));
+            }
+            Some(h)
+        }
     };
-    let r_max = ((span(Input::X0 as usize) / scale[0]).powi(2)
-        + (span(Input::V0 as usize) / scale[1]).powi(2))
-    .sqrt()
-    .max(1.0);
+    let mut fb = BoxRun::run(&a.sweep, "analyze shock", true)?;
+    let att: Vec<[f64; COORDS]> = fb.basins.iter().map(|b| b.mean).collect();
+    let coupled = fb.model == Model::Coupled;
+    let mut scale = scale_of(&att, fb.omega);
+    let mut span_scale = scale;
+    if !coupled {
+        // x2 does not move: it is not kicked, and its box span (none) counts for nothing.
+        (scale[2], scale[3]) = (0.0, 0.0);
+        (span_scale[2], span_scale[3]) = (f64::INFINITY, f64::INFINITY);
+    }
+    let search = Search {
+        dirs: directions(n_dirs, coupled),
+        r_max: box_radius(&fb.inputs, span_scale),
+        eps,
+        grid_step,
+    };
     let op = fb.orbit_params();
     let n_box = fb.outcomes.len();
     let (class_cfg, omega) = (fb.class_cfg.clone(), fb.omega);
     let mut rows = Vec::new();
     for (ai, b) in fb.basins.clone().iter().enumerate() {
         let member = fb.members(b.id)[0];
-        let start = fb.inputs_at(fb.start(member));
+        let start = fb.inputs[member];
         let (_, st) = fb.engine.run_chunk_from(&class_cfg, &[start], None)?;
-        let y = st.positions()[0];
-        let y = op
-            .polish(omega, [y[0], y[1], 0.0, 0.0])
-            .map_or(y, |o| [o.y0[0], o.y0[1]]);
-        let kick = |r: f64, th: f64| {
-            [
-                y[0] + r * th.cos() * scale[0],
-                y[1] + r * th.sin() * scale[1],
-            ]
-        };
-        // Per direction: [lo, hi] and, once it leaves, where to.
-        let theta: Vec<f64> = (0..dirs)
-            .map(|k| 2.0 * std::f64::consts::PI * k as f64 / dirs as f64)
-            .collect();
-        let mut iv: Vec<Option<(f64, f64, usize)>> = vec![Some((0.0, r_max, usize::MAX)); dirs];
-        loop {
-            let open: Vec<usize> = (0..dirs)
-                .filter(|&k| iv[k].is_some_and(|(lo, hi, to)| to == usize::MAX || hi - lo >= eps))
-                .collect();
-            if open.is_empty() {
-                break;
-            }
-            let mut ins: Vec<Inputs> = Vec::with_capacity(open.len() * SIZES);
-            for &k in &open {
-                let (lo, hi, _) = iv[k].unwrap_or((0.0, 0.0, 0));
-                for m in 0..SIZES {
-                    let r = lo + (hi - lo) * m as f64 / (SIZES - 1) as f64;
-                    ins.push(fb.inputs_at(kick(r, theta[k])));
+        let (y, phase, shock) = if fb.model == Model::Forced {
+            let y = st.positions()[0];
+            let y = op
+                .polish(omega, [y[0], y[1], 0.0, 0.0])
+                .map_or(y, |o| [o.y0[0], o.y0[1]]);
+            let cap = fb.engine.chunk_cap(&class_cfg);
+            let fbr = &mut fb;
+            let shock = smallest_kick(&search, ai, |kicks| {
+                let ins: Vec<Inputs> = kicks
+                    .iter()
+                    .map(|k| fbr.inputs_at([y[0] + k[0] * scale[0], y[1] + k[1] * scale[1]]))
+                    .collect();
+                let mut ends = Vec::with_capacity(ins.len());
+                for part in ins.chunks(cap) {
+                    let o = fbr.engine.run_chunk(&class_cfg, part)?.obs;
+                    ends.extend(o.iter().map(|o| nearest(o, &att)));
                 }
-            }
-            let mut ends = Vec::with_capacity(ins.len());
-            for part in ins.chunks(fb.engine.chunk_cap(&class_cfg)) {
-                ends.extend(
-                    fb.engine
-                        .run_chunk(&class_cfg, part)?
-                        .obs
-                        .iter()
-                        .map(|o| nearest(o, &att)),
-                );
-            }
-            for (n, &k) in open.iter().enumerate() {
-                let (lo, hi, _) = iv[k].unwrap_or((0.0, 0.0, 0));
-                let e = &ends[n * SIZES..(n + 1) * SIZES];
-                iv[k] = (1..SIZES).find(|&m| e[m] != ai).map(|m| {
-                    let r = |m: usize| lo + (hi - lo) * m as f64 / (SIZES - 1) as f64;
-                    (r(m - 1), r(m), e[m])
-                });
-            }
-        }
-        let best = (0..dirs)
-            .filter_map(|k| iv[k].map(|(_, hi, to)| (hi, k, to)))
-            .min_by(|p, q| p.0.total_cmp(&q.0));
+                Ok(ends)
+            })?;
+            ([y[0], y[1], 0.0, 0.0], 0.0, shock)
+        } else {
+            let (y, phase) = st.mechanical()[0];
+            let ends = state_kicks(&mut fb.engine, &class_cfg, &st, 0, start, scale, &att);
+            (y, phase, smallest_kick(&search, ai, ends)?)
+        };
         let mut row = vec![
             b.id.to_string(),
             num(b.mean[0]),
             num(b.mean[1]),
+            if coupled { num(b.mean[2]) } else { num(0.0) },
             num(b.count as f64 / n_box as f64),
-            format!("{}", y[0]),
-            format!("{}", y[1]),
         ];
-        match best {
-            Some((r, k, to)) => row.extend([
-                num(r),
-                num(theta[k]),
-                num(r * theta[k].cos() * scale[0]),
-                num(r * theta[k].sin() * scale[1]),
-                fb.basins[to].id.to_string(),
-            ]),
-            None => row.extend(std::iter::repeat_n(String::new(), 5)),
+        row.extend(y.iter().map(|c| format!("{c}")));
+        row.push(num(phase));
+        match shock {
+            Some((r, k, to)) => {
+                let d = search.dirs[k];
+                row.push(num(r));
+                row.push(num(d[1].atan2(d[0])));
+                row.extend((0..4).map(|c| num(r * d[c] * scale[c])));
+                row.push(fb.basins[to].id.to_string());
+            }
+            None => row.extend(std::iter::repeat_n(String::new(), 7)),
         }
-        row.extend([dirs.to_string(), num(eps)]);
+        row.extend([
+            n_dirs.to_string(),
+            if grid_step.is_some() {
+                String::new()
+            } else {
+                num(eps)
+            },
+            grid_step.map_or(String::new(), num),
+        ]);
         rows.push(row);
     }
     rows.sort_by_key(|r| r[0].parse::<usize>().unwrap_or(0));

@@ -206,6 +206,44 @@ impl States {
         }
     }
 
+    /// Each trajectory's mechanical state (x, v, x2, v2) and its force's phase atan2(sd, cd).
+    pub fn mechanical(&self) -> Vec<([f64; 4], f64)> {
+        fn of<F: crate::kernels::real::Real>(v: &[Traj<F>]) -> Vec<([f64; 4], f64)> {
+            v.iter()
+                .map(|t| {
+                    let y = [t.x, t.v, t.x2, t.v2].map(|c| c.to_f64());
+                    (y, t.sd.to_f64().atan2(t.cd.to_f64()))
+                })
+                .collect()
+        }
+        match self {
+            States::F32(v) => of(v),
+            States::F64(v) => of(v),
+        }
+    }
+
+    /// One copy of trajectory `i`'s state per kick, with the kick added to (x, v, x2, v2) and
+    /// everything else (the drive's phase, the estimator's state) as it was.
+    pub fn kicked(&self, i: usize, kicks: &[[f64; 4]]) -> States {
+        fn of<F: crate::kernels::real::Real>(t: &Traj<F>, kicks: &[[f64; 4]]) -> Vec<Traj<F>> {
+            kicks
+                .iter()
+                .map(|d| {
+                    let mut k = t.clone();
+                    k.x = F::from_f64(t.x.to_f64() + d[0]);
+                    k.v = F::from_f64(t.v.to_f64() + d[1]);
+                    k.x2 = F::from_f64(t.x2.to_f64() + d[2]);
+                    k.v2 = F::from_f64(t.v2.to_f64() + d[3]);
+                    k
+                })
+                .collect()
+        }
+        match self {
+            States::F32(v) => States::F32(of(&v[i], kicks)),
+            States::F64(v) => States::F64(of(&v[i], kicks)),
+        }
+    }
+
     /// Number of trajectories.
     pub fn len(&self) -> usize {
         match self {
