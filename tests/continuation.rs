@@ -231,6 +231,21 @@ fn bad_continuation_input_is_one_sentence_exit_2_and_no_output() {
             ],
             "0 < threshold ≤ 1",
         ),
+        (
+            vec!["--param", "omega", "--omega", "1.5,1.7", "--shock", "2"],
+            "from 4 to 4096",
+        ),
+        (
+            vec![
+                "--param",
+                "omega",
+                "--omega",
+                "1.5,1.7",
+                "--shock-eps",
+                "1e-3",
+            ],
+            "give --shock D",
+        ),
     ] {
         let mut a = base.to_vec();
         a.extend(&extra);
@@ -308,4 +323,87 @@ fn convergence_times_follow_the_floquet_decay_rate() {
         assert_eq!(f(b, &h4, "basin_stability_t"), 0.0);
         assert!(f(a, &h3, "t_conv_max") >= f(a, &h3, "t_conv_median"));
     }
+}
+
+/// `--shock` kicks a member's final state run on to the drive's phase zero (t-end = 600 is not a
+/// whole number of periods): the exact orbit's state there, which `analyze shock` kicks from
+/// fresh starts, so the two must agree. Along the band the resonant state's shock falls towards
+/// the upper fold (where its saddle meets it).
+#[test]
+fn the_continued_shock_is_analyze_shocks_and_vanishes_towards_the_fold() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let omega = 1.7f64;
+    let common = [
+        "--model",
+        "forced",
+        "--x0=-8:8:8",
+        "--v0=-16:16:8",
+        "--precision",
+        "f64",
+        "--t-end",
+        "600",
+        "--quiet",
+    ];
+    let mut c = vec![
+        "basins", "continue", "--param", "omega", "--omega", "1.7,1.7",
+    ];
+    c.extend(common);
+    c.extend(["--shock", "32", "--shock-eps", "1e-3"]);
+    let (hc, cont) = csv_table(&ok(d, &c));
+    let mut s = vec![
+        "analyze",
+        "shock",
+        "--omega",
+        "1.7",
+        "--directions",
+        "32",
+        "--eps",
+        "1e-3",
+    ];
+    s.extend(common);
+    let (hs, shock) = csv_table(&ok(d, &s));
+    assert_eq!(shock.len(), 2);
+    for r in &shock {
+        let a = f(r, &hs, "amplitude");
+        let m = cont
+            .iter()
+            .find(|q| {
+                f(q, &hc, "omega_drive") == omega && (f(q, &hc, "amplitude") / a - 1.0).abs() < 1e-3
+            })
+            .expect("the attractor is continued");
+        let (sc, ss) = (f(m, &hc, "min_shock"), f(r, &hs, "min_shock"));
+        eprintln!("A = {a:.4}: continue {sc:.5}, analyze shock {ss:.5}");
+        assert!((sc - ss).abs() <= 2e-3, "{sc} vs {ss}");
+    }
+    // Towards the upper fold (1.930621) the resonant state's shock falls.
+    let c = vec![
+        "basins",
+        "continue",
+        "--param",
+        "omega",
+        "--model",
+        "forced",
+        "--omega",
+        "1.7,1.8,1.9,1.925",
+        "--x0=-8:8:8",
+        "--v0=-16:16:8",
+        "--t-end",
+        "600",
+        "--shock",
+        "16",
+        "--shock-eps",
+        "1e-3",
+        "--quiet",
+    ];
+    let (h, rows) = csv_table(&ok(d, &c));
+    let res: Vec<f64> = rows
+        .iter()
+        .filter(|r| r[h["kind"]] == "periodic" && f(r, &h, "amplitude") > 2.0)
+        .map(|r| f(r, &h, "min_shock"))
+        .collect();
+    eprintln!("resonant shock towards the fold: {res:?}");
+    assert_eq!(res.len(), 4);
+    assert!(res.windows(2).all(|w| w[1] < w[0]), "{res:?}");
+    assert!(res[3] < 0.25 * res[0], "{res:?}");
 }

@@ -32,7 +32,7 @@ const MAX_SEEDS: usize = 1024;
 const KEPT_BOX_STATES: usize = 4096;
 
 /// The continuation's own columns, after the parameter's.
-const OWN: [&str; 17] = [
+const OWN: [&str; 19] = [
     "attractor",
     "kind",
     "frequency",
@@ -50,6 +50,8 @@ const OWN: [&str; 17] = [
     "t_conv_median",
     "t_conv_max",
     "basin_stability_t",
+    "min_shock",
+    "tips_to",
 ];
 
 /// One attractor (or non-periodic kind) at one parameter value.
@@ -70,6 +72,8 @@ struct Row {
     /// With `--t-basin`: the members' convergence times (mean, median, max) and the share of the
     /// box that reached this attractor by t-basin.
     conv: Option<[f64; 4]>,
+    /// With `--shock`: the minimal critical shock (scaled) and the id it tips to.
+    shock: Option<(f64, usize)>,
 }
 
 /// One tipping count: (from value, to value, from id, to id, starts that moved, starts in the
@@ -88,6 +92,8 @@ struct Plan {
     t_basin: Option<(f64, f64)>,
     /// `--overlay periodic`.
     overlay: bool,
+    /// `--shock D` and `--shock-eps`.
+    shock: Option<(usize, f64)>,
 }
 
 fn plan(a: &ContinueArgs) -> Result<Plan> {
@@ -208,9 +214,25 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
             ))
         }
     };
+    let shock = match (&a.shock, &a.shock_eps) {
+        (None, None) => None,
+        (None, Some(e)) => {
+            return Err(Error::invalid(
+                "--shock-eps",
+                e,
+                "sets the tolerance of --shock; give --shock D",
+            ))
+        }
+        (d, e) => Some(crate::app::shock::search_options(
+            ("--shock", d.as_deref()),
+            ("--shock-eps", e.as_deref()),
+            1e-3,
+        )?),
+    };
     cfg.values[param as usize].1 = vec![values[0]];
     cfg.quiet = true;
     Ok(Plan {
+        shock,
         overlay,
         cfg,
         param,
@@ -374,6 +396,69 @@ fn conv_stats(labels: &[usize], conv: &[f64], id: usize, t_basin: f64) -> [f64; 
     ]
 }
 
+/// The minimal critical shock of every cluster at one value (`--shock`, as `analyze shock`
+/// searches it): kicks of a member's final state (a kept box start's, else a seed's) run on to
+/// the force's phase zero, then run under `cfg` without sections; `states` are the kept box states and the seeds' states, whose
+/// trajectories are rows 0.. and n_box.. of `labels`/`inputs`. Each entry: the shock and the
+/// continued id it tips to; None where no member's state was kept or no direction leaves.
+#[allow(clippy::too_many_arguments)]
+fn shocks_at(
+    cfg: &SweepConfig,
+    engine: &mut Engine,
+    (n_dirs, eps): (usize, f64),
+    points: &[[f64; COORDS]],
+    inputs: &[Inputs],
+    n_box: usize,
+    states: [&Option<States>; 2],
+    labels: &[usize],
+    ids: &[usize],
+) -> Result<Vec<Option<(f64, usize)>>> {
+    use crate::app::shock::{
+        at_phase_zero, box_radius, directions, scale_of, smallest_kick, state_kicks, Search,
+    };
+    let mut kcfg = cfg.clone();
+    kcfg.sections = None;
+    let coupled = cfg.model == Model::Coupled;
+    let omega = if cfg.model == Model::Forced {
+        cfg.values[Input::OmegaDrive as usize].1[0]
+    } else {
+        points
+            .iter()
+            .max_by(|p, q| p[1].total_cmp(&q[1]))
+            .map_or(1.0, |q| q[0])
+    };
+    let (scale, span) = scale_of(points, omega, coupled);
+    let search = Search {
+        dirs: directions(n_dirs, coupled),
+        r_max: box_radius(&inputs[..n_box], span),
+        eps,
+        grid_step: None,
+    };
+    let mut out = Vec::with_capacity(ids.len());
+    for (ci, &id) in ids.iter().enumerate() {
+        // (states, index in them, row)
+        let member = [(0usize, 0usize), (1, n_box)].iter().find_map(|&(w, off)| {
+            let st = states[w].as_ref()?;
+            (0..st.len())
+                .find(|&i| labels[off + i] == id)
+                .map(|i| (st, i, off + i))
+        });
+        let Some((st, i, row)) = member else {
+            out.push(None);
+            continue;
+        };
+        let w = if cfg.model == Model::Forced {
+            omega
+        } else {
+            points[ci][0]
+        };
+        let st = at_phase_zero(engine, &kcfg, st, i, inputs[row], w)?;
+        let ends = state_kicks(engine, &kcfg, &st, 0, inputs[row], scale, points);
+        out.push(smallest_kick(&search, ci, ends)?.map(|(r, _, to)| (r, ids[to])));
+    }
+    Ok(out)
+}
+
 /// Runs `basins continue`.
 pub fn run(a: &ContinueArgs) -> Result<()> {
     let p = plan(a)?;
@@ -490,6 +575,27 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
                     .1 += 1;
             }
         }
+        let all_labels: Vec<usize> = (0..outcomes.len()).map(label_of).collect();
+        let shocks: Vec<Option<(f64, usize)>> = match p.shock {
+            None => vec![None; clusters.len()],
+            Some(opt) => {
+                let te = Instant::now();
+                let st = [&kept, &seed_states];
+                let sh = shocks_at(
+                    &cfg,
+                    &mut engine,
+                    opt,
+                    &points,
+                    &inputs,
+                    n_box,
+                    st,
+                    &all_labels,
+                    &ids,
+                )?;
+                engine_time += te.elapsed().as_secs_f64();
+                sh
+            }
+        };
         let mut order: Vec<usize> = (0..clusters.len()).collect();
         order.sort_by_key(|&ci| ids[ci]);
         for &ci in &order {
@@ -509,6 +615,7 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
                 landed: from.map_or(0, |i| votes[i][ci]),
                 born: from.is_none() && k > 0,
                 died: false,
+                shock: shocks[ci],
             });
         }
         for (kind, n) in kinds.values() {
@@ -524,6 +631,7 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
                 born: false,
                 died: false,
                 conv: None,
+                shock: None,
             });
         }
         if a.tipping.is_some() && k > 0 {
@@ -536,7 +644,6 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
                 tipping.push((p.values[k - 1], value, i, j, n, from_total(i)));
             }
         }
-        let all_labels: Vec<usize> = (0..outcomes.len()).map(label_of).collect();
         let next = next_seeds(
             &ValueRun {
                 obs: Vec::new(),
@@ -631,6 +738,10 @@ fn write(a: &ContinueArgs, p: &Plan, rows: &[Row], tipping: &[Tip], n_box: usize
                 Some(c) => c.map(num).to_vec(),
                 None => vec![String::new(); 4],
             })
+            .chain(match r.shock {
+                Some((m, to)) => vec![num(m), to.to_string()],
+                None => vec![String::new(); 2],
+            })
             .collect()
         })
         .collect();
@@ -693,6 +804,7 @@ fn draw(p: &Plan, rows: &[Row], n_box: usize, stem: &std::path::Path) -> Result<
     let step = 0.004;
     let mut bands: BTreeMap<usize, Vec<(f64, f64)>> = BTreeMap::new();
     let mut amps: BTreeMap<usize, Vec<(f64, f64)>> = BTreeMap::new();
+    let mut shocks: BTreeMap<usize, Vec<(f64, f64)>> = BTreeMap::new();
     for &v in &p.values {
         let mut cum = 0.0;
         // Attractors by id, then the non-periodic kinds (grey, id 0).
@@ -707,6 +819,9 @@ fn draw(p: &Plan, rows: &[Row], n_box: usize, stem: &std::path::Path) -> Result<
             cum += cells as f64 * step;
             if r.id > 0 {
                 amps.entry(r.id).or_default().push((v, r.mean[1]));
+                if let Some((m, _)) = r.shock {
+                    shocks.entry(r.id).or_default().push((v, m));
+                }
             }
         }
     }
@@ -741,31 +856,56 @@ fn draw(p: &Plan, rows: &[Row], n_box: usize, stem: &std::path::Path) -> Result<
         p.values.iter().copied().fold(f64::INFINITY, f64::min) - dx / 2.0,
         p.values.iter().copied().fold(f64::NEG_INFINITY, f64::max) + dx / 2.0,
     );
+    let mut panels = vec![
+        Panel {
+            title: format!("basin fractions (stacked), {n_box} starts each"),
+            x_label: name.into(),
+            y_label: "fraction".into(),
+            series: band_series,
+            x_range: Some((lo, hi)),
+            y_range: Some((0.0, 1.0)),
+            legend: Some(Legend::UpperRight),
+            ..Default::default()
+        },
+        Panel {
+            title: "attractors' amplitude".into(),
+            x_label: name.into(),
+            y_label: "A".into(),
+            series: amp_series,
+            x_range: Some((lo, hi)),
+            legend: Some(Legend::UpperLeft),
+            ..Default::default()
+        },
+    ];
+    if let Some((n_dirs, _)) = p.shock {
+        // From 0 (where a state meets its saddle), with room above for the legend.
+        let top = shocks
+            .values()
+            .flatten()
+            .map(|q| q.1)
+            .fold(0.0, f64::max)
+            .max(1e-3);
+        panels.push(Panel {
+            title: format!("minimal critical shock ({n_dirs} directions)"),
+            x_label: name.into(),
+            y_label: "shock (scaled by A*)".into(),
+            series: shocks
+                .iter()
+                .map(|(&id, pts)| {
+                    Series::new(Some(&label(id)), Style::Filled(4), colour(id), pts.clone())
+                })
+                .collect(),
+            x_range: Some((lo, hi)),
+            y_range: Some((0.0, 1.25 * top)),
+            legend: Some(Legend::UpperRight),
+            ..Default::default()
+        });
+    }
     let fig = Figure {
         title: format!("Attractors and basin fractions continued in {name}"),
         params: format!("{} model, {n_box} starts per value", p.cfg.model.name()),
-        panels: vec![
-            Panel {
-                title: format!("basin fractions (stacked), {n_box} starts each"),
-                x_label: name.into(),
-                y_label: "fraction".into(),
-                series: band_series,
-                x_range: Some((lo, hi)),
-                y_range: Some((0.0, 1.0)),
-                legend: Some(Legend::UpperRight),
-                ..Default::default()
-            },
-            Panel {
-                title: "attractors' amplitude".into(),
-                x_label: name.into(),
-                y_label: "A".into(),
-                series: amp_series,
-                x_range: Some((lo, hi)),
-                legend: Some(Legend::UpperLeft),
-                ..Default::default()
-            },
-        ],
-        cols: 2,
+        cols: panels.len(),
+        panels,
         panel_size: (640, 480),
     };
     render(&fig, stem)

@@ -106,6 +106,13 @@ pub struct ContinueArgs {
     /// [default: 1e-3].
     #[arg(long = "conv-tol", allow_hyphen_values = true)]
     pub conv_tol: Option<String>,
+    /// The minimal critical shock of every attractor at every value, bisected along D directions
+    /// as `analyze shock` does, from a member's final state: columns `min_shock` and `tips_to`.
+    #[arg(long, value_name = "D")]
+    pub shock: Option<String>,
+    /// Bisection tolerance of `--shock` (scaled units) [default: 1e-3].
+    #[arg(long = "shock-eps", allow_hyphen_values = true)]
+    pub shock_eps: Option<String>,
 }
 
 #[derive(Args, Debug, Default)]

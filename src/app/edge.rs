@@ -261,34 +261,25 @@ impl BoxRun {
                 ),
             ));
         }
-        if model != Model::Forced {
+        let (omega, class_cfg, step_cfg) = if model == Model::Forced {
+            let omega = box_cfg.values[Input::OmegaDrive as usize].1[0];
+            let period = 2.0 * std::f64::consts::PI / omega;
+            let steps = (period / box_cfg.dt).ceil();
+            let mut class_cfg = box_cfg.clone();
+            class_cfg.dt = period / steps;
+            class_cfg.t_end = (box_cfg.t_end / period).ceil() * period;
+            class_cfg.t_measure = box_cfg.t_measure.min(class_cfg.t_end / 2.0);
+            let mut step_cfg = class_cfg.clone();
+            step_cfg.t_end = period;
+            step_cfg.t_measure = period;
+            (omega, class_cfg, step_cfg)
+        } else {
             let omega = basins
                 .iter()
                 .max_by(|p, q| p.mean[1].total_cmp(&q.mean[1]))
                 .map_or(1.0, |b| b.mean[0]);
-            return Ok(BoxRun {
-                engine,
-                class_cfg: box_cfg.clone(),
-                step_cfg: box_cfg.clone(),
-                box_cfg,
-                inputs,
-                outcomes,
-                labels: c.labels,
-                basins,
-                omega,
-                model,
-            });
-        }
-        let omega = box_cfg.values[Input::OmegaDrive as usize].1[0];
-        let period = 2.0 * std::f64::consts::PI / omega;
-        let steps = (period / box_cfg.dt).ceil();
-        let mut class_cfg = box_cfg.clone();
-        class_cfg.dt = period / steps;
-        class_cfg.t_end = (box_cfg.t_end / period).ceil() * period;
-        class_cfg.t_measure = box_cfg.t_measure.min(class_cfg.t_end / 2.0);
-        let mut step_cfg = class_cfg.clone();
-        step_cfg.t_end = period;
-        step_cfg.t_measure = period;
+            (omega, box_cfg.clone(), box_cfg.clone())
+        };
         Ok(BoxRun {
             engine,
             box_cfg,

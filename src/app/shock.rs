@@ -10,10 +10,11 @@
 //! - forced: the exact periodic orbit's state at the drive's phase zero (the shooting polishes the
 //!   final state of a member run to a whole number of periods); the kicked start runs from
 //!   there with a fresh fit, as any start;
-//! - self-sustained and coupled: a member's whole final state at t-end, estimator included. The
-//!   kick changes (x, v, x2, v2) only: a mechanical shock hits the resonator, not the
-//!   electronics, so the ring of slot integrals and the force's phase go on as they were, and
-//!   the run continues from there (as a ramp continues).
+//! - self-sustained and coupled: a member's whole final state, estimator included, run on to the
+//!   force's next phase zero (to within half a step). The kick changes (x, v, x2, v2) only: a
+//!   mechanical shock hits the resonator, not the electronics, so the ring of slot integrals and
+//!   the force's phase go on as they were, and the run continues from there (as a ramp
+//!   continues).
 //!
 //! Directions: D angles θ_k = 2πk/D in the (x, v) plane, or, coupled, D points of a Sobol
 //! sequence mapped to the unit sphere S³ (equal-area Hopf coordinates). Along all of them at
@@ -25,7 +26,7 @@
 //! a direction that does not leave within the box's half-diagonal gives nothing. Only kicks along
 //! the D directions are seen, and a tongue of another basin thinner than one sixteenth of the
 //! first interval (or than h) can be stepped over. `basins continue --shock D` runs the same
-//! search at every value, from members' final states. No WGSL twin.
+//! search at every value, from a member's final state run on to phase zero. No WGSL twin.
 
 use crate::analysis::attractors::COORDS;
 use crate::app::cli::ShockArgs;
@@ -116,17 +117,25 @@ pub(crate) fn box_radius(inputs: &[Inputs], scale: [f64; 4]) -> f64 {
     r2.sqrt().max(1.0)
 }
 
-/// The scale (A*, Ω*A*, A2*, Ω*A2*) of attractors `att` at frequency `omega`; A2* is A* where no
-/// attractor moves x2.
-pub(crate) fn scale_of(att: &[[f64; COORDS]], omega: f64) -> [f64; 4] {
+/// The scale (A*, Ω*A*, A2*, Ω*A2*) of attractors `att` at frequency `omega`, and the scale the
+/// box's spans are measured in. Coupled, A2* is A* where no attractor moves x2; otherwise x2 is
+/// not kicked (scale 0) and the box's x2 span counts for nothing.
+pub(crate) fn scale_of(att: &[[f64; COORDS]], omega: f64, coupled: bool) -> ([f64; 4], [f64; 4]) {
     let a = att.iter().map(|p| p[1]).fold(0.0, f64::max);
+    if !coupled {
+        return (
+            [a, omega * a, 0.0, 0.0],
+            [a, omega * a, f64::INFINITY, f64::INFINITY],
+        );
+    }
     let a2 = att
         .iter()
         .map(|p| p[2])
         .filter(|x| x.is_finite())
         .fold(0.0, f64::max);
     let a2 = if a2 > 0.0 { a2 } else { a };
-    [a, omega * a, a2, omega * a2]
+    let s = [a, omega * a, a2, omega * a2];
+    (s, s)
 }
 
 /// The smallest kick along `s`'s directions after which the run ends away from `home`; `ends`
@@ -230,6 +239,33 @@ pub(crate) fn state_kicks<'a>(
     }
 }
 
+/// Trajectory `i` of `st` (inputs `input`) run on to its force's next phase zero, as a state of
+/// its own: `omega` is its frequency. Forced, the step is trimmed to divide the time left, so it
+/// lands there exactly; under phase control the step stays (the estimator's slots are counted in
+/// it) and it lands within half a step's phase, Ω·dt/2.
+pub(crate) fn at_phase_zero(
+    engine: &mut Engine,
+    cfg: &SweepConfig,
+    st: &States,
+    i: usize,
+    input: Inputs,
+    omega: f64,
+) -> Result<States> {
+    use std::f64::consts::TAU;
+    let psi = st.mechanical()[i].1.rem_euclid(TAU);
+    let tau = (TAU - psi) / omega;
+    let mut c = cfg.clone();
+    (c.sections, c.lyapunov) = (None, None);
+    let n = (tau / cfg.dt).round().max(1.0);
+    if cfg.model == Model::Forced {
+        c.dt = tau / n;
+    }
+    c.t_end = n * c.dt;
+    c.t_measure = c.t_end;
+    let (_, out) = engine.run_chunk_from(&c, &[input], Some(&st.select(&[i])))?;
+    Ok(out)
+}
+
 /// The number of directions (flag `flag_d`, default 64) and the bisection tolerance (flag
 /// `flag_e`), checked.
 pub(crate) fn search_options(
@@ -278,13 +314,7 @@ pub fn run(a: &ShockArgs) -> Result<()> {
     let mut fb = BoxRun::run(&a.sweep, "analyze shock", true)?;
     let att: Vec<[f64; COORDS]> = fb.basins.iter().map(|b| b.mean).collect();
     let coupled = fb.model == Model::Coupled;
-    let mut scale = scale_of(&att, fb.omega);
-    let mut span_scale = scale;
-    if !coupled {
-        // x2 does not move: it is not kicked, and its box span (none) counts for nothing.
-        (scale[2], scale[3]) = (0.0, 0.0);
-        (span_scale[2], span_scale[3]) = (f64::INFINITY, f64::INFINITY);
-    }
+    let (scale, span_scale) = scale_of(&att, fb.omega, coupled);
     let search = Search {
         dirs: directions(n_dirs, coupled),
         r_max: box_radius(&fb.inputs, span_scale),
@@ -320,6 +350,7 @@ pub fn run(a: &ShockArgs) -> Result<()> {
             })?;
             ([y[0], y[1], 0.0, 0.0], 0.0, shock)
         } else {
+            let st = at_phase_zero(&mut fb.engine, &class_cfg, &st, 0, start, b.mean[0])?;
             let (y, phase) = st.mechanical()[0];
             let ends = state_kicks(&mut fb.engine, &class_cfg, &st, 0, start, scale, &att);
             (y, phase, smallest_kick(&search, ai, ends)?)
