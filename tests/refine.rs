@@ -6,6 +6,7 @@
 //! bad input is one sentence, exit code 2, no output.
 
 mod common;
+use common::cell as f;
 use common::{csv_table, run_ok as ok};
 
 #[test]
@@ -82,6 +83,38 @@ fn the_refined_map_is_the_full_grid_away_from_the_boundary() {
         "refined: {:.1} % integrated; {differ} boundary nodes of {uncertain} differ",
         100.0 * frac
     );
+    // `analyze boundary` reads the labels file: its basin entropy is the sidecar's, its
+    // parameter cells are the sweep's, and it agrees with the full grid's CSV as far as the
+    // maps agree (they differ at `differ` boundary nodes only).
+    let (hb, refined) = csv_table(&ok(d, &["analyze", "boundary", "map.bin", "--quiet"]));
+    let (hf, fullb) = csv_table(&ok(d, &["analyze", "boundary", "full.csv", "--quiet"]));
+    let (r, g) = (&refined[0], &fullb[0]);
+    assert_eq!(refined.len(), 1);
+    for k in ["sb", "sbb"] {
+        let m = meta[k].as_f64().unwrap();
+        assert!((f(r, &hb, k) - m).abs() <= 1e-10 * m.abs(), "{k}");
+    }
+    for k in ["omega_drive", "f0", "q_inv", "beta", "phi0", "alpha", "omega2", "j1"] {
+        assert_eq!(r[hb[k]], g[hf[k]], "{k}");
+    }
+    for k in ["map_x", "map_y", "nx", "ny", "attractors", "box", "boxes"] {
+        assert_eq!(r[hb[k]], g[hf[k]], "{k}");
+    }
+    let (bb_r, bb_f) = (f(r, &hb, "boundary_boxes"), f(g, &hf, "boundary_boxes"));
+    assert!((bb_r - bb_f).abs() <= differ as f64, "{bb_r} vs {bb_f}");
+    let (sb_r, sb_f) = (f(r, &hb, "sb"), f(g, &hf, "sb"));
+    eprintln!(
+        "Sb refined {sb_r}, full {sb_f}; Sbb {} vs {}",
+        f(r, &hb, "sbb"),
+        f(g, &hf, "sbb")
+    );
+    assert!(
+        (sb_r - sb_f).abs() <= 0.05 * sb_f + 1e-12,
+        "{sb_r} vs {sb_f}"
+    );
+    if differ == 0 {
+        assert_eq!(r[hb["uncertainty_exponent"]], g[hf["uncertainty_exponent"]]);
+    }
 }
 
 #[test]
@@ -89,6 +122,31 @@ fn bad_refine_input_is_one_sentence_exit_2_and_no_output() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let base = ["basins", "refine", "--model", "forced", "--omega", "1.7"];
+    // A labels file cut short, and --tol (for clustering a CSV) with a labels file.
+    std::fs::write(
+        d.join("cut.bin"),
+        b"duffsweep-labels 1 4 4 x0 -8 8 v0 -16 16\n\x01\x02",
+    )
+    .unwrap();
+    common::assert_bad(
+        d,
+        &["analyze", "boundary", "cut.bin", "-o", "b.csv"],
+        "is not a labels file",
+        &["b.csv"],
+    );
+    std::fs::write(
+        d.join("ok.bin"),
+        b"duffsweep-labels 1 2 2 x0 -8 8 v0 -16 16\n\x01\x02\x01\x02",
+    )
+    .unwrap();
+    common::assert_bad(
+        d,
+        &[
+            "analyze", "boundary", "ok.bin", "--box", "2", "--tol", "1e-3", "-o", "b.csv",
+        ],
+        "labelled already",
+        &["b.csv"],
+    );
     for (extra, needle) in [
         (
             vec!["--x0=-8:8:100", "--v0=-16:16:129"],

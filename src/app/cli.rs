@@ -336,7 +336,8 @@ pub struct EdgeArgs {
 
 #[derive(Args, Debug, Default, Clone)]
 pub struct BoundaryArgs {
-    /// The CSV written by `duffsweep sweep` over a grid of two initial conditions.
+    /// The CSV (or Parquet) written by `duffsweep sweep` over a grid of two initial conditions,
+    /// or the labels file written by `basins refine`.
     pub input: PathBuf,
     /// Side of the boxes, in grid cells, that basin entropy counts labels in.
     #[arg(long = "box", default_value = "5")]

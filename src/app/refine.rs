@@ -14,7 +14,7 @@
 //! X_COLUMN X_LO X_HI Y_COLUMN Y_LO Y_HI`, then NX·NY bytes, row-major with x fastest; 0 is
 //! never written, 1… are attractor ids, 251 unsettled, 252 irregular, 253 diverged, 254 a
 //! periodic state none of the coarse attractors is near), its sidecar FILE.json (the attractors,
-//! the computed fraction, basin entropy), and `--plot FILE.png`, the map (at most 1024 pixels a
+//! the computed fraction, basin entropy, the parameter set; `analyze boundary` reads both), and `--plot FILE.png`, the map (at most 1024 pixels a
 //! side). No WGSL twin.
 
 use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
@@ -64,6 +64,9 @@ struct Meta {
     sbb: f64,
     entropy_box: usize,
     uncertainty_exponent: f64,
+    /// The values of the parameters the model uses, by CSV column (`analyze boundary` reads
+    /// them back; the others are empty cells, as in a sweep's CSV).
+    parameters: Vec<(String, f64)>,
     command: String,
 }
 
@@ -323,6 +326,11 @@ pub fn run(a: &RefineArgs) -> Result<()> {
         sbb: e.sbb,
         entropy_box: 5,
         uncertainty_exponent: u.exponent,
+        parameters: Input::ALL[..Input::X0 as usize]
+            .iter()
+            .filter(|&&i| g.cfg.model.uses(i))
+            .map(|&i| (i.column().to_string(), g.cfg.values[i as usize].1[0]))
+            .collect(),
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
     if let Some(png) = &a.plot {
