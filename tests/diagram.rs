@@ -265,6 +265,34 @@ fn curve_ys(curves: &[serde_json::Value], w: f64) -> Vec<f64> {
     ys
 }
 
+/// The overlay in `dir`'s d.png.json, and how many of the populated bins of c.csv (x column
+/// `col`, 300 rows of bins) lie within two bins of a stable curve: (overlay, near, all).
+fn bins_on_stable(dir: &Path, col: &str) -> (serde_json::Value, usize, usize) {
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("d.png.json")).unwrap()).unwrap();
+    let ov = meta["overlay"].clone();
+    let curves = ov["curves"].as_array().unwrap();
+    let r = |a: &str, k: usize| meta[a][k].as_f64().unwrap();
+    let bin = (r("y_range", 1) - r("y_range", 0)) / 300.0;
+    let text = std::fs::read_to_string(dir.join("c.csv")).unwrap();
+    let (h, rows) = common::csv_table(&text);
+    let mut near = 0;
+    for row in &rows {
+        // The counts' x has 10 digits; the curves end at the x range's ends exactly.
+        let w = common::cell(row, &h, col).clamp(r("x_range", 0), r("x_range", 1));
+        let y = common::cell(row, &h, "y");
+        if curve_ys(curves, w)
+            .iter()
+            .any(|c| (c - y).abs() <= 2.0 * bin)
+        {
+            near += 1;
+        } else {
+            eprintln!("{col} = {w}, y = {y} is on no stable curve");
+        }
+    }
+    (ov, near, rows.len())
+}
+
 #[test]
 fn the_periodic_overlay_runs_through_the_settled_section_points() {
     // Ω across the bistable band from 16 starts each: every settled section point lies on a
@@ -303,32 +331,10 @@ fn the_periodic_overlay_runs_through_the_settled_section_points() {
                 "d.png",
             ],
         );
-        let meta: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(d.path().join("d.png.json")).unwrap())
-                .unwrap();
-        let ov = &meta["overlay"];
+        let (ov, near, all) = bins_on_stable(d.path(), "omega_drive");
         assert_eq!(ov["theory"], "periodic");
         assert!(ov["stable_runs"].as_u64().unwrap() >= 2, "{ov}");
         assert!(ov["unstable_runs"].as_u64().unwrap() >= 1, "{ov}");
-        let curves = ov["curves"].as_array().unwrap();
-        let (y0, y1) = (
-            meta["y_range"][0].as_f64().unwrap(),
-            meta["y_range"][1].as_f64().unwrap(),
-        );
-        let bin = (y1 - y0) / 300.0;
-        let text = std::fs::read_to_string(d.path().join("c.csv")).unwrap();
-        let (h, rows) = common::csv_table(&text);
-        let (mut near, mut all) = (0usize, 0usize);
-        for r in &rows {
-            let (w, y) = (common::cell(r, &h, "omega_drive"), common::cell(r, &h, "y"));
-            all += 1;
-            if curve_ys(curves, w)
-                .iter()
-                .any(|c| (c - y).abs() <= 2.0 * bin)
-            {
-                near += 1;
-            }
-        }
         assert!(all > 25, "{all} bins");
         assert!(
             near as f64 >= 0.98 * all as f64,
@@ -338,6 +344,65 @@ fn the_periodic_overlay_runs_through_the_settled_section_points() {
         assert!(
             img.pixels().any(|p| p.0 == [215, 40, 40]),
             "no overlay colour in the PNG"
+        );
+    }
+}
+
+#[test]
+fn under_phase_control_the_overlay_is_the_loop_stable_exact_orbits() {
+    // Fig. 2 (self-sustained, one attractor per φ0) and Fig. 4's plateau and island (coupled):
+    // every settled amplitude lies on an exact orbit that the closed loop's multipliers call
+    // stable, within two bins; the coupled branches have unstable runs too (the island's lower
+    // side, dashed).
+    for (model, phi0, ics, min_unstable) in [
+        (
+            "self-sustained",
+            "0.05pi:0.95pi:19",
+            vec!["--x0", "0.5"],
+            0u64,
+        ),
+        (
+            "coupled",
+            "0.6:0.8:5",
+            vec!["--x0", "0:20:3", "--x2-0=-2500:2500:3"],
+            1,
+        ),
+    ] {
+        let d = tempfile::tempdir().unwrap();
+        let mut a = vec![
+            "diagram",
+            "--quiet",
+            "--backend",
+            "cpu",
+            "--model",
+            model,
+            "--param",
+            "phi0",
+            "--phi0",
+            phi0,
+            "--var",
+            "amplitude",
+            "--bins",
+            "200,300",
+            "--overlay",
+            "periodic",
+            "--counts",
+            "c.csv",
+            "-o",
+            "d.png",
+        ];
+        a.extend(ics);
+        ok(d.path(), &a);
+        let (ov, near, all) = bins_on_stable(d.path(), "phi0");
+        assert!(ov["stable_runs"].as_u64().unwrap() >= 1, "{ov}");
+        assert!(
+            ov["unstable_runs"].as_u64().unwrap() >= min_unstable,
+            "{model}: {ov}"
+        );
+        assert!(all >= 5, "{all} bins");
+        assert!(
+            near as f64 >= 0.98 * all as f64,
+            "{model}: {near} of {all} populated bins lie on a loop-stable exact orbit"
         );
     }
 }
@@ -356,6 +421,24 @@ fn overlay_input_is_checked() {
         "--overlay",
     );
     rejected(&with(&["--overlay", "hb", "--alpha", "-1"]), "--overlay");
+    let loop_with = |extra: &[&'static str]| {
+        args_with(
+            "diagram --model self-sustained --phi0 0.1pi:0.9pi:4 --param phi0 -o d.png",
+            extra,
+        )
+    };
+    rejected(
+        &loop_with(&["--overlay", "hb", "--var", "amplitude"]),
+        "--overlay",
+    );
+    rejected(
+        &loop_with(&["--overlay", "periodic", "--var", "x"]),
+        "--overlay",
+    );
+    rejected(
+        &loop_with(&["--overlay", "periodic", "--var", "amplitude", "--f0", "1,2"]),
+        "--overlay",
+    );
     rejected(
         &[
             "diagram",

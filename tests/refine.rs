@@ -94,7 +94,16 @@ fn the_refined_map_is_the_full_grid_away_from_the_boundary() {
         let m = meta[k].as_f64().unwrap();
         assert!((f(r, &hb, k) - m).abs() <= 1e-10 * m.abs(), "{k}");
     }
-    for k in ["omega_drive", "f0", "q_inv", "beta", "phi0", "alpha", "omega2", "j1"] {
+    for k in [
+        "omega_drive",
+        "f0",
+        "q_inv",
+        "beta",
+        "phi0",
+        "alpha",
+        "omega2",
+        "j1",
+    ] {
         assert_eq!(r[hb[k]], g[hf[k]], "{k}");
     }
     for k in ["map_x", "map_y", "nx", "ny", "attractors", "box", "boxes"] {

@@ -751,7 +751,7 @@ fn write(a: &ContinueArgs, p: &Plan, rows: &[Row], tipping: &[Tip], n_box: usize
 /// The forced model's exact periodic orbits over the continued range (`analyze periodic`): one
 /// line per run of one stability along a branch, stable solid, unstable dashed.
 fn exact_orbits(p: &Plan) -> Vec<Series> {
-    let op = crate::app::edge::forced_orbit_params(&p.cfg, 512);
+    let op = crate::app::edge::orbit_params_of(&p.cfg, 512);
     let rows = crate::analysis::periodic::curves(&op, &p.values, 0.05);
     let mut out: Vec<Series> = Vec::new();
     let (mut stable_shown, mut unstable_shown) = (false, false);

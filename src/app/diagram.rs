@@ -239,8 +239,9 @@ impl Overlay {
     }
 }
 
-/// Checks `--overlay` against the run: the forced model with Ω on the x axis, one value of
-/// every other parameter, and a y variable the theory gives.
+/// Checks `--overlay` against the run: the forced model with Ω on the x axis, or a phase-control
+/// model with φ0 (`periodic`, amplitude or frequency), one value of every other parameter, and a
+/// y variable the theory gives.
 fn overlay_of(
     a: &DiagramArgs,
     cfg: &SweepConfig,
@@ -256,11 +257,24 @@ fn overlay_of(
         _ => return Err(Error::invalid("--overlay", o, "must be hb or periodic")),
     };
     let bad = |why: String| Err(Error::invalid("--overlay", o, why));
-    if cfg.model != Model::Forced || param != Input::OmegaDrive {
+    let forced = cfg.model == Model::Forced;
+    if (forced && param != Input::OmegaDrive) || (!forced && param != Input::Phi0) {
         return bad(format!(
-            "draws the forced model's branches against Ω: give --model forced --param omega (here {} against {})",
+            "draws the branches against Ω (forced) or φ0 (phase control): give --param {} (here {} against {})",
+            if forced { "omega" } else { "phi0" },
             cfg.model.name(),
             param.column()
+        ));
+    }
+    if !forced && which == Overlay::Hb {
+        return bad(
+            "under phase control draws the exact orbits, stable by the closed loop's multipliers: give --overlay periodic".into(),
+        );
+    }
+    if !forced && !matches!(var, Var::Amplitude | Var::Frequency) {
+        return bad(format!(
+            "under phase control gives amplitude and frequency, not {} (a section point of an exact orbit needs the estimator's phase on it)",
+            var.name()
         ));
     }
     if !matches!(var, Var::X | Var::V | Var::Amplitude | Var::Frequency) {
@@ -269,7 +283,11 @@ fn overlay_of(
             var.name()
         ));
     }
-    for i in [Input::F0, Input::Alpha, Input::QInv, Input::Beta] {
+    let mut single = vec![Input::F0, Input::Alpha, Input::QInv, Input::Beta];
+    if cfg.model == Model::Coupled {
+        single.extend([Input::Omega2, Input::Q2Inv, Input::J1, Input::J2]);
+    }
+    for i in single {
         if cfg.values[i as usize].1.len() != 1 {
             return bad(format!(
                 "draws one parameter set's branches: give {} a single value",
@@ -286,8 +304,9 @@ fn overlay_of(
     Ok(Some(which))
 }
 
-/// The theory's branches as polylines in (Ω, y): runs of one branch and one stability, each
-/// joined to the next point of its branch; stable solid, unstable dashed. x and v are the
+/// The theory's branches as polylines in (Ω or φ0, y): runs of one branch and one stability, each
+/// joined to the next point of its branch; stable solid, unstable dashed (under phase control as
+/// the closed loop's Floquet multipliers say, `analyze periodic`'s `stable`). x and v are the
 /// state at the section's drive phase ψ: the exact orbit's, integrated from its phase-zero
 /// state by ψ/Ω (RK4, 512 steps a period); harmonic balance's A cos(ψ − θ), −AΩ sin(ψ − θ).
 fn overlay_curves(cfg: &SweepConfig, var: Var, x: (f64, f64), which: Overlay) -> Vec<Curve> {
@@ -304,12 +323,17 @@ fn overlay_curves(cfg: &SweepConfig, var: Var, x: (f64, f64), which: Overlay) ->
     let mut pts: Vec<(usize, bool, f64, f64)> = Vec::new();
     match which {
         Overlay::Periodic => {
-            let op = crate::app::edge::forced_orbit_params(cfg, 512);
-            for r in periodic::curves(&op, &grid, 0.05) {
+            let op = crate::app::edge::orbit_params_of(cfg, 512);
+            let mut rows = periodic::curves(&op, &grid, 0.05);
+            if cfg.model != Model::Forced {
+                // Stable or not under this estimator: the closed loop's multipliers.
+                crate::app::analyze::loop_stability(&op, cfg.dt, &mut rows);
+            }
+            for r in rows {
                 let w = r.param;
                 let y = match var {
                     Var::Amplitude => r.orbit.amplitude,
-                    Var::Frequency => w,
+                    Var::Frequency => r.orbit.frequency,
                     _ => {
                         let (xs, vs) = forced_state_at(cfg, r.orbit.y0, w, psi);
                         if var == Var::X {

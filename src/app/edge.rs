@@ -168,19 +168,26 @@ fn options(a: &EdgeArgs) -> Result<(f64, f64, f64, f64)> {
     Ok((pairs, eps, edge_tol, periods))
 }
 
-/// The forced model's shooting parameters at `cfg`'s (first) parameter set, `steps` per period.
-pub(crate) fn forced_orbit_params(cfg: &SweepConfig, steps: usize) -> OrbitParams {
+/// The shooting parameters of `cfg`'s model at its (first) parameter set, `steps` per period (the
+/// second mode's and the coupling's only for the coupled model).
+pub(crate) fn orbit_params_of(cfg: &SweepConfig, steps: usize) -> OrbitParams {
     let g = |i: Input| cfg.values[i as usize].1[0];
+    let coupled = cfg.model == Model::Coupled;
+    let c = |i: Input| if coupled { g(i) } else { 0.0 };
     OrbitParams {
-        model: OrbitModel::Forced,
+        model: match cfg.model {
+            Model::Forced => OrbitModel::Forced,
+            Model::SelfSustained => OrbitModel::SelfSustained,
+            Model::Coupled => OrbitModel::Coupled,
+        },
         f0: g(Input::F0),
         alpha: g(Input::Alpha),
         q_inv: g(Input::QInv),
         beta: g(Input::Beta),
-        omega2: 0.0,
-        q2_inv: 0.0,
-        j1: 0.0,
-        j2: 0.0,
+        omega2: c(Input::Omega2),
+        q2_inv: c(Input::Q2Inv),
+        j1: c(Input::J1),
+        j2: c(Input::J2),
         steps,
         multiple: 1,
     }
@@ -319,7 +326,7 @@ impl BoxRun {
 
     /// The periodic orbit's shooting parameters at the box's parameter set.
     pub(crate) fn orbit_params(&self) -> OrbitParams {
-        forced_orbit_params(&self.box_cfg, 2000)
+        orbit_params_of(&self.box_cfg, 2000)
     }
 }
 
