@@ -350,20 +350,29 @@ fn the_periodic_overlay_runs_through_the_settled_section_points() {
 
 #[test]
 fn under_phase_control_the_overlay_is_the_loop_stable_exact_orbits() {
-    // Fig. 2 (self-sustained, one attractor per φ0) and Fig. 4's plateau and island (coupled):
-    // every settled amplitude lies on an exact orbit that the closed loop's multipliers call
-    // stable, within two bins; the coupled branches have unstable runs too (the island's lower
-    // side, dashed).
-    for (model, phi0, ics, min_unstable) in [
+    // Fig. 2 (self-sustained, one attractor per φ0; its amplitude, and x at the force's phase
+    // π/2) and Fig. 4's plateau and island (coupled; x2 at phase 0): every settled value lies on
+    // an exact orbit that the closed loop's multipliers call stable, within two bins; the coupled
+    // branches have unstable runs too (the island's lower side, dashed).
+    for (model, phi0, var, extra, min_unstable) in [
         (
             "self-sustained",
             "0.05pi:0.95pi:19",
+            "amplitude",
             vec!["--x0", "0.5"],
             0u64,
         ),
         (
+            "self-sustained",
+            "0.05pi:0.95pi:19",
+            "x",
+            vec!["--x0", "0.5", "--section-phase", "0.5pi"],
+            0,
+        ),
+        (
             "coupled",
             "0.6:0.8:5",
+            "x2",
             vec!["--x0", "0:20:3", "--x2-0=-2500:2500:3"],
             1,
         ),
@@ -381,7 +390,7 @@ fn under_phase_control_the_overlay_is_the_loop_stable_exact_orbits() {
             "--phi0",
             phi0,
             "--var",
-            "amplitude",
+            var,
             "--bins",
             "200,300",
             "--overlay",
@@ -391,7 +400,7 @@ fn under_phase_control_the_overlay_is_the_loop_stable_exact_orbits() {
             "-o",
             "d.png",
         ];
-        a.extend(ics);
+        a.extend(extra);
         ok(d.path(), &a);
         let (ov, near, all) = bins_on_stable(d.path(), "phi0");
         assert!(ov["stable_runs"].as_u64().unwrap() >= 1, "{ov}");
@@ -402,7 +411,7 @@ fn under_phase_control_the_overlay_is_the_loop_stable_exact_orbits() {
         assert!(all >= 5, "{all} bins");
         assert!(
             near as f64 >= 0.98 * all as f64,
-            "{model}: {near} of {all} populated bins lie on a loop-stable exact orbit"
+            "{model} {var}: {near} of {all} populated bins lie on a loop-stable exact orbit"
         );
     }
 }
@@ -429,10 +438,6 @@ fn overlay_input_is_checked() {
     };
     rejected(
         &loop_with(&["--overlay", "hb", "--var", "amplitude"]),
-        "--overlay",
-    );
-    rejected(
-        &loop_with(&["--overlay", "periodic", "--var", "x"]),
         "--overlay",
     );
     rejected(

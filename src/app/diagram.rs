@@ -240,8 +240,8 @@ impl Overlay {
 }
 
 /// Checks `--overlay` against the run: the forced model with Ω on the x axis, or a phase-control
-/// model with φ0 (`periodic`, amplitude or frequency), one value of every other parameter, and a
-/// y variable the theory gives.
+/// model with φ0 (`periodic` only), one value of every other parameter, and a y variable the
+/// theory gives.
 fn overlay_of(
     a: &DiagramArgs,
     cfg: &SweepConfig,
@@ -271,15 +271,12 @@ fn overlay_of(
             "under phase control draws the exact orbits, stable by the closed loop's multipliers: give --overlay periodic".into(),
         );
     }
-    if !forced && !matches!(var, Var::Amplitude | Var::Frequency) {
+    if !matches!(
+        var,
+        Var::X | Var::V | Var::X2 | Var::V2 | Var::Amplitude | Var::Frequency
+    ) {
         return bad(format!(
-            "under phase control gives amplitude and frequency, not {} (a section point of an exact orbit needs the estimator's phase on it)",
-            var.name()
-        ));
-    }
-    if !matches!(var, Var::X | Var::V | Var::Amplitude | Var::Frequency) {
-        return bad(format!(
-            "gives x, v, amplitude and frequency, not {}",
+            "gives x, v (x2, v2 coupled), amplitude and frequency, not {}",
             var.name()
         ));
     }
@@ -335,11 +332,12 @@ fn overlay_curves(cfg: &SweepConfig, var: Var, x: (f64, f64), which: Overlay) ->
                     Var::Amplitude => r.orbit.amplitude,
                     Var::Frequency => r.orbit.frequency,
                     _ => {
-                        let (xs, vs) = forced_state_at(cfg, r.orbit.y0, w, psi);
-                        if var == Var::X {
-                            xs
-                        } else {
-                            vs
+                        let y = orbit_state_at(cfg, r.orbit.y0, r.orbit.frequency, psi);
+                        match var {
+                            Var::X => y[0],
+                            Var::V => y[1],
+                            Var::X2 => y[2],
+                            _ => y[3],
                         }
                     }
                 };
@@ -386,29 +384,31 @@ fn overlay_curves(cfg: &SweepConfig, var: Var, x: (f64, f64), which: Overlay) ->
     out
 }
 
-/// The forced model's state (x, v) at drive phase ψ of the orbit through `y0` at phase zero:
-/// the kernels' RK4 step in f64 over ψ/Ω, 512 steps a period.
-fn forced_state_at(cfg: &SweepConfig, y0: [f64; 4], omega: f64, psi: f64) -> (f64, f64) {
+/// The state (x, v, x2, v2) at the force's phase ψ of the orbit through `y0` at phase zero, of
+/// frequency `omega`: on an exact orbit the force is f0 cos(Ωt) from there, under phase control
+/// too (the shooting's orbits are phase-locked), so the kernels' RK4 step in f64 carries it over
+/// ψ/Ω, 512 steps a period.
+fn orbit_state_at(cfg: &SweepConfig, y0: [f64; 4], omega: f64, psi: f64) -> [f64; 4] {
     use crate::kernels::stepper::{rk4_step, Mech};
-    // The run's parameters (one value each) at this Ω.
-    let mut inp = crate::engine::grid::chunk_inputs(cfg, 0, 1)[0];
-    inp[Input::OmegaDrive as usize] = omega;
+    // The run's parameters (one value each); the force is given, so Ω and φ0 do not enter.
+    let inp = crate::engine::grid::chunk_inputs(cfg, 0, 1)[0];
     let p = crate::engine::grid::traj_params::<f64>(&inp);
+    let coupled = cfg.model == Model::Coupled;
     let t_end = psi / omega;
     let n = ((512.0 * psi / std::f64::consts::TAU).ceil() as usize).max(1);
     let h = t_end / n as f64;
     let mut m = Mech {
         x: y0[0],
         v: y0[1],
-        x2: 0.0,
-        v2: 0.0,
+        x2: if coupled { y0[2] } else { 0.0 },
+        v2: if coupled { y0[3] } else { 0.0 },
     };
     for k in 0..n {
         let t = k as f64 * h;
         let c = |s: f64| (omega * s).cos();
-        m = rk4_step(&p, false, h, m, c(t), c(t + 0.5 * h), c(t + h));
+        m = rk4_step(&p, coupled, h, m, c(t), c(t + 0.5 * h), c(t + h));
     }
-    (m.x, m.v)
+    [m.x, m.v, m.x2, m.v2]
 }
 
 #[derive(Serialize)]
