@@ -11,7 +11,7 @@ use crate::config::{BackendChoice, Precision, SweepConfig};
 use crate::engine::cpu::Simd;
 use crate::engine::gpu::{self, GpuEnsemble};
 use crate::engine::grid::Inputs;
-use crate::engine::observables::{observe, section_points, Observables, SectionPoint};
+use crate::engine::observables::{section_points, Observables, SectionPoint};
 use crate::error::{Error, Result};
 use crate::kernels::ensemble::Traj;
 use crate::models::Model;
@@ -141,9 +141,20 @@ pub struct ChunkOut {
 
 /// The observables (and section crossings) of a chunk's final states.
 pub fn observe_chunk<F: crate::kernels::real::Real>(cfg: &SweepConfig, st: &[Traj<F>]) -> ChunkOut {
-    use crate::engine::observables::{lyapunov_of, Status, CHAOS_THRESHOLD};
-    let obs = st.iter().map(|t| {
-        let mut o = observe(t, cfg.settle_tol);
+    use crate::engine::observables::{lyapunov_of, observe_with, Status, CHAOS_THRESHOLD};
+    // Each trajectory's section points, converted once: for its period and for the output.
+    let sections: Vec<Vec<SectionPoint>> = st
+        .iter()
+        .map(|t| {
+            if t.sec_step.is_empty() {
+                Vec::new()
+            } else {
+                section_points(t, cfg.dt)
+            }
+        })
+        .collect();
+    let obs = st.iter().zip(&sections).map(|(t, sec)| {
+        let mut o = observe_with(t, cfg.settle_tol, Some(sec));
         if let Some(from) = cfg.lyapunov {
             let from = (from / cfg.dt).round() as u32;
             o.lyapunov = lyapunov_of(t, from, cfg.total_steps(), cfg.dt);
@@ -159,10 +170,11 @@ pub fn observe_chunk<F: crate::kernels::real::Real>(cfg: &SweepConfig, st: &[Tra
         }
         o
     });
+    let obs = obs.collect();
     ChunkOut {
-        obs: obs.collect(),
+        obs,
         sections: if cfg.sections.is_some() {
-            st.iter().map(|t| section_points(t, cfg.dt)).collect()
+            sections
         } else {
             vec![Vec::new(); st.len()]
         },

@@ -277,6 +277,16 @@ pub fn freq_tol<F: Real>(settle_tol: f64) -> f64 {
 /// Observables of a finished trajectory; `settle_tol` is the spread tolerance of status `ok`
 /// (for the frequency, at least the precision's floor, [`freq_tol`]).
 pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
+    observe_with(t, settle_tol, None)
+}
+
+/// [`observe`], given the trajectory's section points where the caller has them already
+/// ([`section_points`] at any dt: the period needs the points, not their times).
+pub fn observe_with<F: Real>(
+    t: &Traj<F>,
+    settle_tol: f64,
+    points: Option<&[SectionPoint]>,
+) -> Observables {
     let g = |v: F| v.to_f64();
     let (rmin, rmax) = (g(t.rmin1).min(g(t.rmin2)), g(t.rmax1).max(g(t.rmax2)));
     let (amin, amax) = (g(t.amin1).min(g(t.amin2)), g(t.amax1).max(g(t.amax2)));
@@ -332,8 +342,12 @@ pub fn observe<F: Real>(t: &Traj<F>, settle_tol: f64) -> Observables {
     let period = if t.sec_step.is_empty() || t.status == STATUS_DIVERGED {
         None
     } else {
-        // The period needs the points, not their times: dt does not matter here.
-        section_period(&section_points(t, 1.0), period_tol::<F>(settle_tol))
+        let tol = period_tol::<F>(settle_tol);
+        match points {
+            Some(p) => section_period(p, tol),
+            // The period needs the points, not their times: dt does not matter here.
+            None => section_period(&section_points(t, 1.0), tol),
+        }
     };
     let status = match period {
         Some(p) if p >= 2 && status != Status::Diverged => Status::Subharmonic,
