@@ -396,16 +396,55 @@ fn conv_stats(labels: &[usize], conv: &[f64], id: usize, t_basin: f64) -> [f64; 
     ]
 }
 
+/// Deaths: each previous attractor (id, point) that no cluster continues (`matched`) has `died`
+/// on its last row.
+fn mark_deaths(rows: &mut [Row], prev: &[(usize, [f64; COORDS])], matched: &[Option<usize>]) {
+    for (i, q) in prev.iter().enumerate() {
+        if !matched.contains(&Some(i)) {
+            if let Some(r) = rows
+                .iter_mut()
+                .rev()
+                .find(|r| r.id == q.0 && r.kind == Kind::Periodic)
+            {
+                r.died = true;
+            }
+        }
+    }
+}
+
+/// Seeds' votes: for each previous attractor (index into the previous value's), how many of its
+/// seeds (`from`, rows n_box.. of `outcomes`) settled on each cluster.
+fn seed_votes(
+    from: &[usize],
+    outcomes: &[Outcome],
+    clusters: &[&crate::analysis::attractors::Basin],
+    labels: &[usize],
+    n_box: usize,
+    n_prev: usize,
+) -> Vec<Vec<usize>> {
+    let mut votes = vec![vec![0usize; clusters.len()]; n_prev];
+    for (s, &f) in from.iter().enumerate() {
+        let r = n_box + s;
+        if outcomes[r].kind == Kind::Periodic {
+            if let Some(ci) = clusters.iter().position(|b| b.id == labels[r]) {
+                votes[f][ci] += 1;
+            }
+        }
+    }
+    votes
+}
+
 /// The minimal critical shock of every cluster at one value (`--shock`, as `analyze shock`
-/// searches it): kicks of a member's final state (a kept box start's, else a seed's) run on to
-/// the force's phase zero, then run under `cfg` without sections; `states` are the kept box states and the seeds' states, whose
-/// trajectories are rows 0.. and n_box.. of `labels`/`inputs`. Each entry: the shock and the
-/// continued id it tips to; None where no member's state was kept or no direction leaves.
+/// searches it; all None without it): kicks of a member's final state (a kept box start's, else
+/// a seed's) run on to the force's phase zero, then run under `cfg` without sections; `states`
+/// are the kept box states and the seeds' states, whose trajectories are rows 0.. and n_box.. of
+/// `labels`/`inputs`. Each entry: the shock and the continued id it tips to; None where no
+/// member's state was kept or no direction leaves.
 #[allow(clippy::too_many_arguments)]
 fn shocks_at(
     cfg: &SweepConfig,
     engine: &mut Engine,
-    (n_dirs, eps): (usize, f64),
+    shock: Option<(usize, f64)>,
     points: &[[f64; COORDS]],
     inputs: &[Inputs],
     n_box: usize,
@@ -416,16 +455,16 @@ fn shocks_at(
     use crate::app::shock::{
         at_phase_zero, box_radius, directions, scale_of, smallest_kick, state_kicks, Search,
     };
+    let Some((n_dirs, eps)) = shock else {
+        return Ok(vec![None; ids.len()]);
+    };
     let mut kcfg = cfg.clone();
     kcfg.sections = None;
     let coupled = cfg.model == Model::Coupled;
     let omega = if cfg.model == Model::Forced {
         cfg.values[Input::OmegaDrive as usize].1[0]
     } else {
-        points
-            .iter()
-            .max_by(|p, q| p[1].total_cmp(&q[1]))
-            .map_or(1.0, |q| q[0])
+        crate::app::shock::largest_frequency(points)
     };
     let (scale, span) = scale_of(points, omega, coupled);
     let search = Search {
@@ -515,18 +554,14 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
             .iter()
             .filter(|b| b.kind == Kind::Periodic)
             .collect();
-        // Seeds' votes: previous attractor (index into `prev`) → cluster (index into clusters).
-        let mut votes = vec![vec![0usize; clusters.len()]; prev.len()];
-        let mut landed = vec![0usize; prev.len()];
-        for (s, &from) in seeds.from.iter().enumerate() {
-            let r = n_box + s;
-            if outcomes[r].kind == Kind::Periodic {
-                if let Some(ci) = clusters.iter().position(|b| b.id == c.labels[r]) {
-                    votes[from][ci] += 1;
-                    landed[from] += 1;
-                }
-            }
-        }
+        let votes = seed_votes(
+            &seeds.from,
+            &outcomes,
+            &clusters,
+            &c.labels,
+            n_box,
+            prev.len(),
+        );
         let points: Vec<[f64; COORDS]> = clusters.iter().map(|b| b.mean).collect();
         let prev_points: Vec<[f64; COORDS]> = prev.iter().map(|q| q.1).collect();
         let matched = match_attractors(&prev_points, &points, &votes, p.threshold);
@@ -540,18 +575,7 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
                 }
             })
             .collect();
-        // Deaths: previous attractors nobody continues.
-        for (i, q) in prev.iter().enumerate() {
-            if !matched.contains(&Some(i)) {
-                if let Some(r) = rows
-                    .iter_mut()
-                    .rev()
-                    .find(|r| r.id == q.0 && r.kind == Kind::Periodic)
-                {
-                    r.died = true;
-                }
-            }
-        }
+        mark_deaths(&mut rows, &prev, &matched);
         // Box counts per cluster, and each box start's id.
         let label_of = |r: usize| -> usize {
             if outcomes[r].kind != Kind::Periodic {
@@ -576,26 +600,20 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
             }
         }
         let all_labels: Vec<usize> = (0..outcomes.len()).map(label_of).collect();
-        let shocks: Vec<Option<(f64, usize)>> = match p.shock {
-            None => vec![None; clusters.len()],
-            Some(opt) => {
-                let te = Instant::now();
-                let st = [&kept, &seed_states];
-                let sh = shocks_at(
-                    &cfg,
-                    &mut engine,
-                    opt,
-                    &points,
-                    &inputs,
-                    n_box,
-                    st,
-                    &all_labels,
-                    &ids,
-                )?;
-                engine_time += te.elapsed().as_secs_f64();
-                sh
-            }
-        };
+        let te = Instant::now();
+        let members = [&kept, &seed_states];
+        let shocks = shocks_at(
+            &cfg,
+            &mut engine,
+            p.shock,
+            &points,
+            &inputs,
+            n_box,
+            members,
+            &all_labels,
+            &ids,
+        )?;
+        engine_time += te.elapsed().as_secs_f64();
         let mut order: Vec<usize> = (0..clusters.len()).collect();
         order.sort_by_key(|&ci| ids[ci]);
         for &ci in &order {

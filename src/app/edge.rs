@@ -281,10 +281,8 @@ impl BoxRun {
             step_cfg.t_measure = period;
             (omega, class_cfg, step_cfg)
         } else {
-            let omega = basins
-                .iter()
-                .max_by(|p, q| p.mean[1].total_cmp(&q.mean[1]))
-                .map_or(1.0, |b| b.mean[0]);
+            let att: Vec<[f64; COORDS]> = basins.iter().map(|b| b.mean).collect();
+            let omega = crate::app::shock::largest_frequency(&att);
             (omega, box_cfg.clone(), box_cfg.clone())
         };
         Ok(BoxRun {

@@ -138,6 +138,13 @@ pub(crate) fn scale_of(att: &[[f64; COORDS]], omega: f64, coupled: bool) -> ([f6
     (s, s)
 }
 
+/// The frequency of the attractor (of `att`) with the largest A: Ω* under phase control.
+pub(crate) fn largest_frequency(att: &[[f64; COORDS]]) -> f64 {
+    att.iter()
+        .max_by(|p, q| p[1].total_cmp(&q[1]))
+        .map_or(1.0, |q| q[0])
+}
+
 /// The smallest kick along `s`'s directions after which the run ends away from `home`; `ends`
 /// runs a list of scaled kicks and says which attractor each ends on.
 pub(crate) fn smallest_kick(
