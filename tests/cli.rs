@@ -496,6 +496,12 @@ fn analyze_bad_input_is_one_sentence_exit_2_and_no_file() {
     bad_analyze(&["hb", "--model", "forced", "--phi0", "1"], "--phi0");
     bad_analyze(&["hb", "--model", "forced", "--omega", "0"], "--omega");
     bad_analyze(&["hb", "--model", "coupled", "--q2-inv", "0"], "--q2-inv");
+    bad_analyze(&["hb", "--stability", "maybe"], "--stability");
+    bad_analyze(&["hb", "--model", "forced", "--stability", "loop"], "--stability");
+    bad_analyze(&["periodic", "--stability", "folds"], "--stability");
+    bad_analyze(&["hb", "--stability", "folds", "--dt", "0.01"], "--dt");
+    bad_analyze(&["hb", "--model", "forced", "--dt", "0.01"], "--dt");
+    bad_analyze(&["hb", "--dt", "0.5"], "--dt");
     bad_analyze(
         &["periodic", "--steps-per-period", "10"],
         "--steps-per-period",
@@ -558,12 +564,20 @@ fn analyze_csv(args: &[&str]) -> (Vec<String>, Vec<csv::StringRecord>) {
     let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
     let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
     // Every point is finite: numbers are written empty only when not finite, and only the
-    // linear mode's columns may be empty (models without it).
+    // linear mode's columns (models without it) and the loop's (forced hb: no loop) may be empty.
     for row in &rows {
         for (c, v) in h.iter().zip(row.iter()) {
             if v.is_empty() {
                 assert!(
-                    ["amplitude2", "psi2", "x2_0", "v2_0"].contains(&c.as_str()),
+                    [
+                        "amplitude2",
+                        "psi2",
+                        "x2_0",
+                        "v2_0",
+                        "loop_multiplier_max",
+                        "loop_decay_rate"
+                    ]
+                    .contains(&c.as_str()),
                     "{args:?}: empty {c}"
                 );
             } else if let Ok(x) = v.parse::<f64>() {
@@ -587,11 +601,22 @@ fn analyze_commands_write_their_documented_columns() {
             "amplitude2",
             "psi2",
             "stable",
+            "loop_multiplier_max",
+            "loop_decay_rate",
+            "stable_folds",
             "residual",
             "fold"
         ]
     );
     assert!(rows.len() > 9);
+    // Fig. 2 at 0.1π–0.9π: every point's exact orbit is judged by the loop, and stable there.
+    for r in &rows {
+        let mu: f64 = r[7].parse().expect("loop_multiplier_max");
+        assert!(mu < 1.0 && &r[6] == "true" && &r[9] == "true", "{r:?}");
+    }
+    let (_, folds) = analyze_csv(&["hb", "--phi0", "0.1pi:0.9pi:9", "--stability", "folds"]);
+    assert_eq!(folds.len(), rows.len());
+    assert!(folds.iter().all(|r| r[7].is_empty() && r[6] == r[9]));
     let (h, rows) = analyze_csv(&["hb", "--model", "forced", "--omega", "1:2:11"]);
     assert_eq!(h[0], "omega_drive");
     assert!(

@@ -266,8 +266,8 @@ fn curve_ys(curves: &[serde_json::Value], w: f64) -> Vec<f64> {
 }
 
 /// The overlay in `dir`'s d.png.json, and how many of the populated bins of c.csv (x column
-/// `col`, 300 rows of bins) lie within two bins of a stable curve: (overlay, near, all).
-fn bins_on_stable(dir: &Path, col: &str) -> (serde_json::Value, usize, usize) {
+/// `col`, 300 rows of bins) lie within `tol` bins of a stable curve: (overlay, near, all).
+fn bins_on_stable(dir: &Path, col: &str, tol: f64) -> (serde_json::Value, usize, usize) {
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("d.png.json")).unwrap()).unwrap();
     let ov = meta["overlay"].clone();
@@ -283,7 +283,7 @@ fn bins_on_stable(dir: &Path, col: &str) -> (serde_json::Value, usize, usize) {
         let y = common::cell(row, &h, "y");
         if curve_ys(curves, w)
             .iter()
-            .any(|c| (c - y).abs() <= 2.0 * bin)
+            .any(|c| (c - y).abs() <= tol * bin)
         {
             near += 1;
         } else {
@@ -331,7 +331,7 @@ fn the_periodic_overlay_runs_through_the_settled_section_points() {
                 "d.png",
             ],
         );
-        let (ov, near, all) = bins_on_stable(d.path(), "omega_drive");
+        let (ov, near, all) = bins_on_stable(d.path(), "omega_drive", 2.0);
         assert_eq!(ov["theory"], "periodic");
         assert!(ov["stable_runs"].as_u64().unwrap() >= 2, "{ov}");
         assert!(ov["unstable_runs"].as_u64().unwrap() >= 1, "{ov}");
@@ -402,7 +402,7 @@ fn under_phase_control_the_overlay_is_the_loop_stable_exact_orbits() {
         ];
         a.extend(extra);
         ok(d.path(), &a);
-        let (ov, near, all) = bins_on_stable(d.path(), "phi0");
+        let (ov, near, all) = bins_on_stable(d.path(), "phi0", 2.0);
         assert!(ov["stable_runs"].as_u64().unwrap() >= 1, "{ov}");
         assert!(
             ov["unstable_runs"].as_u64().unwrap() >= min_unstable,
@@ -414,6 +414,48 @@ fn under_phase_control_the_overlay_is_the_loop_stable_exact_orbits() {
             "{model} {var}: {near} of {all} populated bins lie on a loop-stable exact orbit"
         );
     }
+}
+
+#[test]
+fn under_phase_control_harmonic_balance_is_judged_by_the_loop() {
+    // Fig. 4's plateau and island (x2 at phase 0) against harmonic balance: every settled value
+    // lies on a branch the closed loop calls stable, within harmonic balance's own error (3 % of
+    // the y range here, about 30 in x2, where its x2 is 10–25 off the exact orbits'); the
+    // island's lower side is dashed.
+    let d = tempfile::tempdir().unwrap();
+    ok(
+        d.path(),
+        &[
+            "diagram",
+            "--quiet",
+            "--backend",
+            "cpu",
+            "--model",
+            "coupled",
+            "--param",
+            "phi0",
+            "--phi0",
+            "0.55:0.8:11",
+            "--var",
+            "x2",
+            "--x0",
+            "0:20:3",
+            "--x2-0=-2500:2500:3",
+            "--bins",
+            "200,300",
+            "--overlay",
+            "hb",
+            "--counts",
+            "c.csv",
+            "-o",
+            "d.png",
+        ],
+    );
+    let (ov, near, all) = bins_on_stable(d.path(), "phi0", 9.0);
+    assert_eq!(ov["theory"], "hb");
+    assert!(ov["unstable_runs"].as_u64().unwrap() >= 1, "{ov}");
+    assert!(all >= 11, "{all} bins");
+    assert_eq!(near, all, "populated bins off every loop-stable hb branch");
 }
 
 #[test]
@@ -436,10 +478,6 @@ fn overlay_input_is_checked() {
             extra,
         )
     };
-    rejected(
-        &loop_with(&["--overlay", "hb", "--var", "amplitude"]),
-        "--overlay",
-    );
     rejected(
         &loop_with(&["--overlay", "periodic", "--var", "amplitude", "--f0", "1,2"]),
         "--overlay",

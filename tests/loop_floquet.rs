@@ -315,3 +315,82 @@ fn unstable_orbits_are_left_at_the_computed_rate() {
     }
     assert_eq!(n, 1, "the middle orbit at φ0 = 0.2π is unstable");
 }
+
+/// `analyze hb` under phase control: each harmonic-balance point carries the closed loop's
+/// verdict on the exact orbit it converges to. On the Fig. 2 set and Fig. 4 as printed, every
+/// on-grid point that has one agrees (|μ|max to 1e-6, `stable` exactly) with `analyze
+/// periodic`'s orbit at that φ0 within 10 % in Ω and A; a point without one has no such orbit;
+/// and on Fig. 4 the loop overturns the fold heuristic somewhere (the island's side next to
+/// φ0 ≈ 0.62 and 2.57).
+#[test]
+fn harmonic_balance_points_take_their_exact_orbits_loop_verdict() {
+    use duffsweep::analysis::hb::{phase_curves, PhaseParams};
+    use duffsweep::app::analyze::{hb_loop_stability, loop_stability, HB_ORBIT_MATCH};
+    let fig2 = common::orbit_params(OrbitModel::SelfSustained, 1.0, 0.1, 0.4 / 3.0, 0.0039, 1024);
+    let fig4 = common::orbit_params(OrbitModel::Coupled, 1.0, 0.03, 0.005, 0.0039, 1024);
+    let hp2 = PhaseParams::self_sustained(1.0, 0.1, 0.1);
+    let hp4 = PhaseParams {
+        f0: 1.0,
+        q_inv: 0.03,
+        beta_tilde: 0.75 * 0.005,
+        omega2: 1.3,
+        q2_inv: 0.0039,
+        j1: 1e-4,
+        j2: 1.0,
+    };
+    let mut overturned = 0;
+    // Fig. 2 at 0.0125π: harmonic balance is 10 % off the exact orbit there (min_judged
+    // leaves it out).
+    for (op, hp, grid, min_judged) in [
+        (fig2, hp2, vec![0.0125 * PI, 0.05 * PI, 0.3 * PI, 0.7 * PI, 0.95 * PI], 4),
+        (fig4, hp4, vec![0.3, 0.62, 0.625, 1.0, 2.0, 2.57, 2.575, 3.0], 8),
+    ] {
+        let mut hb: Vec<_> = phase_curves(&hp, &grid, 0.05)
+            .into_iter()
+            .filter(|r| r.on_grid)
+            .collect();
+        hb_loop_stability(&op, 0.01, &mut hb);
+        let mut per: Vec<OrbitRow> = curves(&op, &grid, 0.05)
+            .into_iter()
+            .filter(|r| r.on_grid)
+            .collect();
+        loop_stability(&op, 0.01, &mut per);
+        let mut judged = 0;
+        for h in &hb {
+            let near = |r: &&OrbitRow| {
+                r.param == h.param
+                    && (r.orbit.frequency - h.frequency).abs() <= HB_ORBIT_MATCH * h.frequency
+                    && (r.orbit.amplitude - h.amplitude).abs() <= HB_ORBIT_MATCH * h.amplitude
+            };
+            match h.loop_stability {
+                Some((mu, _)) => {
+                    judged += 1;
+                    let same = per
+                        .iter()
+                        .filter(near)
+                        .filter_map(|r| r.loop_stability.map(|l| (l.0, r.stable)))
+                        .find(|(m, _)| (m - mu).abs() < 1e-6);
+                    assert_eq!(
+                        same.map(|s| s.1),
+                        Some(h.stable),
+                        "φ0 = {}, Ω = {}: hb's |μ| = {mu} is no exact orbit's near it",
+                        h.param,
+                        h.frequency
+                    );
+                    assert_eq!(h.stable, mu < 1.0);
+                    if h.stable != h.stable_folds {
+                        overturned += 1;
+                    }
+                }
+                None => assert!(
+                    per.iter().filter(near).all(|r| r.loop_stability.is_none()),
+                    "φ0 = {}, Ω = {}: an exact orbit with multipliers lies within 10 %",
+                    h.param,
+                    h.frequency
+                ),
+            }
+        }
+        assert!(judged >= min_judged, "{judged} of {} points judged", hb.len());
+    }
+    assert!(overturned >= 1, "the loop agrees with the fold heuristic everywhere");
+}

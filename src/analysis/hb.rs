@@ -336,7 +336,16 @@ pub struct HbRow {
     pub amplitude: f64,
     pub amplitude2: Option<f64>,
     pub psi2: Option<f64>,
+    /// Stable: under phase control from the closed loop's multipliers of the exact orbit this
+    /// point converges to, where `loop_stability` has them (the app fills both), else as
+    /// `stable_folds` says; forced: the slow flow's verdict.
     pub stable: bool,
+    /// The fold heuristic under phase control (the small-φ0 end of a branch stable, stability
+    /// changing at each fold); forced: the slow flow's verdict, as `stable`.
+    pub stable_folds: bool,
+    /// The closed loop's largest non-neutral multiplier modulus and its ln|μ|/T, of the exact
+    /// orbit the shooting converges to from this point.
+    pub loop_stability: Option<(f64, f64)>,
     pub residual: f64,
     pub fold: bool,
     pub on_grid: bool,
@@ -409,6 +418,8 @@ pub fn phase_curves(p: &PhaseParams, grid: &[f64], h_max: f64) -> Vec<HbRow> {
                 amplitude2: a2,
                 psi2,
                 stable: b.stable,
+                stable_folds: b.stable,
+                loop_stability: None,
                 residual: p.residual(phi0, w, a),
                 fold: b.fold,
                 on_grid: grid.contains(&phi0),
@@ -530,6 +541,7 @@ pub fn forced_curves(p: &ForcedParams, grid: &[f64], h_max: f64) -> Vec<HbRow> {
         .into_iter()
         .map(|b| {
             let (w, a) = (b.z[0], b.z[1]);
+            let stable = p.stable(w, a);
             HbRow {
                 param: w,
                 branch: b.branch,
@@ -537,7 +549,9 @@ pub fn forced_curves(p: &ForcedParams, grid: &[f64], h_max: f64) -> Vec<HbRow> {
                 amplitude: a,
                 amplitude2: None,
                 psi2: None,
-                stable: p.stable(w, a),
+                stable,
+                stable_folds: stable,
+                loop_stability: None,
                 residual: p.residual(w, a),
                 fold: b.fold,
                 on_grid: grid.contains(&w),

@@ -240,11 +240,11 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         sorted(phi0_range(&a.phi0, "0.01pi:0.99pi:99")?)
     };
     let pcol = if forced { "omega_drive" } else { "phi0" };
-    if let (false, Some(dt)) = (exact, &a.dt) {
+    if let (false, true, Some(dt)) = (exact, forced, &a.dt) {
         return Err(Error::invalid(
             "--dt",
             dt,
-            "is the step of the closed loop whose multipliers analyze periodic computes; hb has none",
+            "is the step of the closed loop whose multipliers judge the orbits under phase control; the forced model has none",
         ));
     }
     if let (false, Some(path)) = (exact, &a.seeds) {
@@ -255,6 +255,46 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         ));
     }
     let multiple = period_multiple(&a.period_multiple, exact && forced)?;
+    let by_loop = match a.stability.as_deref().map(str::trim) {
+        None | Some("loop") => true,
+        Some("folds") => false,
+        Some(s) => return Err(Error::invalid("--stability", s, "must be loop or folds")),
+    };
+    if let (Some(s), true) = (&a.stability, exact || forced) {
+        return Err(Error::invalid(
+            "--stability",
+            s,
+            "chooses how analyze hb judges orbits under phase control; analyze periodic always uses the closed loop, the forced hb its slow flow",
+        ));
+    }
+    if let (false, Some(dt)) = (by_loop, &a.dt) {
+        return Err(Error::invalid(
+            "--dt",
+            dt,
+            "is the closed loop's step; --stability folds does not run the loop",
+        ));
+    }
+    let p = periodic::OrbitParams {
+        model: match model {
+            Model::Forced => periodic::OrbitModel::Forced,
+            Model::SelfSustained => periodic::OrbitModel::SelfSustained,
+            Model::Coupled => periodic::OrbitModel::Coupled,
+        },
+        f0,
+        alpha: alpha_of(&a.params)?,
+        multiple,
+        q_inv,
+        beta,
+        omega2,
+        q2_inv,
+        j1,
+        j2,
+        steps: steps as usize,
+    };
+    let dt = positive("--dt", scalar("--dt", &a.dt, model.default_times().0)?)?;
+    if !(1e-4..=0.1).contains(&dt) {
+        return Err(Error::invalid("--dt", dt, "must be in [1e-4, 0.1]"));
+    }
     let (header, rows, mut folds) = if !exact {
         alpha_one(&a.params, "analyze hb")?;
         let out = if forced {
@@ -268,7 +308,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
                 h_max,
             )
         } else {
-            let p = hb::PhaseParams {
+            let hp = hb::PhaseParams {
                 f0,
                 q_inv,
                 beta_tilde: 0.75 * beta,
@@ -277,29 +317,25 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
                 j1: if coupled { j1 } else { 0.0 },
                 j2: if coupled { j2 } else { 0.0 },
             };
-            hb::phase_curves(&p, &grid, h_max)
+            let mut out = hb::phase_curves(&hp, &grid, h_max);
+            let kept = if by_loop {
+                hb_loop_stability(&p, dt, &mut out)
+            } else {
+                0
+            };
+            if kept > 0 && !a.quiet {
+                crate::note!(
+                    "duffsweep analyze: {kept} points without an exact orbit within {} % or without \
+                     closed-loop multipliers: their stable column is the fold heuristic's",
+                    100.0 * HB_ORBIT_MATCH
+                );
+            }
+            out
         };
         let folds: Vec<f64> = out.iter().filter(|r| r.fold).map(|r| r.param).collect();
         let (h, r) = hb_table(pcol, &out);
         (h, r, folds)
     } else {
-        let p = periodic::OrbitParams {
-            model: match model {
-                Model::Forced => periodic::OrbitModel::Forced,
-                Model::SelfSustained => periodic::OrbitModel::SelfSustained,
-                Model::Coupled => periodic::OrbitModel::Coupled,
-            },
-            f0,
-            alpha: alpha_of(&a.params)?,
-            multiple,
-            q_inv,
-            beta,
-            omega2,
-            q2_inv,
-            j1,
-            j2,
-            steps: steps as usize,
-        };
         let extra = match &a.seeds {
             None => Vec::new(),
             Some(path) => {
@@ -316,10 +352,6 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             }
         };
         let (mut out, dropped) = periodic::curves_seeded(&p, &grid, h_max, &extra);
-        let dt = positive("--dt", scalar("--dt", &a.dt, model.default_times().0)?)?;
-        if !(1e-4..=0.1).contains(&dt) {
-            return Err(Error::invalid("--dt", dt, "must be in [1e-4, 0.1]"));
-        }
         // Period-m orbits of the forced model: stable from their m-period monodromy (the open
         // loop), as `stable_folds` has it.
         let kept = if multiple == 1 {
@@ -369,6 +401,9 @@ pub fn hb_table(pcol: &'static str, out: &[hb::HbRow]) -> (Vec<&'static str>, Ve
         "amplitude2",
         "psi2",
         "stable",
+        "loop_multiplier_max",
+        "loop_decay_rate",
+        "stable_folds",
         "residual",
         "fold",
     ];
@@ -383,6 +418,9 @@ pub fn hb_table(pcol: &'static str, out: &[hb::HbRow]) -> (Vec<&'static str>, Ve
                 opt(r.amplitude2),
                 opt(r.psi2),
                 r.stable.to_string(),
+                opt(r.loop_stability.map(|l| l.0)),
+                opt(r.loop_stability.map(|l| l.1)),
+                r.stable_folds.to_string(),
                 num(r.residual),
                 r.fold.to_string(),
             ]
@@ -458,6 +496,56 @@ pub fn loop_stability(
         }
     }
     kept
+}
+
+/// How far (relative, in Ω and in A each) the exact orbit the shooting converges to from a
+/// harmonic-balance point may lie from it and still be that point's orbit: harmonic balance is
+/// within 5.4 % in Ω and 1.3 % in A of the exact orbits on the Fig. 2 set (the 5.4 % at φ0 =
+/// 0.01π), so a point that lands farther has converged onto another branch.
+pub const HB_ORBIT_MATCH: f64 = 0.1;
+
+/// Under phase control: fills each harmonic-balance point's `loop_stability` from the closed
+/// loop's multipliers of the exact orbit the shooting converges to from it (seeded as
+/// `analyze periodic --seeds` seeds a measured state, accepted within [`HB_ORBIT_MATCH`]) and
+/// sets `stable` from them; a point without such an orbit, or whose loop cannot be analysed,
+/// keeps the fold heuristic's verdict. Returns how many kept it.
+pub fn hb_loop_stability(op: &periodic::OrbitParams, dt: f64, rows: &mut [hb::HbRow]) -> usize {
+    use rayon::prelude::*;
+    let close = |a: f64, b: f64| (a - b).abs() <= HB_ORBIT_MATCH * b.abs();
+    let orbits: Vec<Option<periodic::OrbitRow>> = rows
+        .par_iter()
+        .map(|r| {
+            let seed = periodic::ExtraSeed::Measured {
+                phi0: r.param,
+                frequency: r.frequency,
+                amplitude: r.amplitude,
+            };
+            let orbit = op.orbit(&op.converge_seed(&seed)?);
+            (close(orbit.frequency, r.frequency) && close(orbit.amplitude, r.amplitude)).then(
+                || periodic::OrbitRow {
+                    param: r.param,
+                    branch: r.branch,
+                    stable: r.stable,
+                    stable_folds: r.stable_folds,
+                    loop_stability: None,
+                    fold: r.fold,
+                    on_grid: r.on_grid,
+                    orbit,
+                },
+            )
+        })
+        .collect();
+    let (at, mut found): (Vec<usize>, Vec<periodic::OrbitRow>) = orbits
+        .into_iter()
+        .enumerate()
+        .filter_map(|(k, o)| o.map(|o| (k, o)))
+        .unzip();
+    loop_stability(op, dt, &mut found);
+    for (k, o) in at.into_iter().zip(found) {
+        rows[k].loop_stability = o.loop_stability;
+        rows[k].stable = o.stable;
+    }
+    rows.iter().filter(|r| r.loop_stability.is_none()).count()
 }
 
 /// The `analyze periodic` table: header and rows (the last four columns are the orbit's state

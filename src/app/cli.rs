@@ -417,10 +417,16 @@ pub struct CurveArgs {
     /// subharmonic orbits; seed them with --seeds from a sweep with --sections) [default: 1].
     #[arg(long = "period-multiple", value_name = "M")]
     pub period_multiple: Option<String>,
-    /// periodic: the time step of the sweep whose closed loop's Floquet multipliers fill the
-    /// stable, loop_multiplier_max and loop_decay_rate columns [default: the model's, 0.01].
+    /// periodic, and hb under phase control: the time step of the sweep whose closed loop's
+    /// Floquet multipliers fill the stable, loop_multiplier_max and loop_decay_rate columns
+    /// [default: the model's, 0.01].
     #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<String>,
+    /// hb under phase control: what fills the stable column. loop (default): the closed loop's
+    /// multipliers of the exact orbit each point converges to (seconds to a minute or two);
+    /// folds: the fold heuristic alone (instant; small-φ0 end stable, changing at each fold).
+    #[arg(long)]
+    pub stability: Option<String>,
     /// periodic: more starts for the shooting, from a CSV of settled states (`analyze
     /// attractors` output, or a `sweep` CSV): forced, its rows' omega_drive, x0, v0 (integrated
     /// onto the orbit first); phase control, phi0, frequency, amplitude. Finds orbits harmonic

@@ -240,8 +240,7 @@ impl Overlay {
 }
 
 /// Checks `--overlay` against the run: the forced model with Ω on the x axis, or a phase-control
-/// model with φ0 (`periodic` only), one value of every other parameter, and a y variable the
-/// theory gives.
+/// model with φ0, one value of every other parameter, and a y variable the theory gives.
 fn overlay_of(
     a: &DiagramArgs,
     cfg: &SweepConfig,
@@ -265,11 +264,6 @@ fn overlay_of(
             cfg.model.name(),
             param.column()
         ));
-    }
-    if !forced && which == Overlay::Hb {
-        return bad(
-            "under phase control draws the exact orbits, stable by the closed loop's multipliers: give --overlay periodic".into(),
-        );
     }
     if !matches!(
         var,
@@ -303,9 +297,10 @@ fn overlay_of(
 
 /// The theory's branches as polylines in (Ω or φ0, y): runs of one branch and one stability, each
 /// joined to the next point of its branch; stable solid, unstable dashed (under phase control as
-/// the closed loop's Floquet multipliers say, `analyze periodic`'s `stable`). x and v are the
-/// state at the section's drive phase ψ: the exact orbit's, integrated from its phase-zero
-/// state by ψ/Ω (RK4, 512 steps a period); harmonic balance's A cos(ψ − θ), −AΩ sin(ψ − θ).
+/// the closed loop's Floquet multipliers say, `analyze periodic`'s and `analyze hb`'s `stable`).
+/// x and v are the state at the section's drive phase ψ: the exact orbit's, integrated from its
+/// phase-zero state by ψ/Ω (RK4, 512 steps a period); harmonic balance's A cos(ψ − θ),
+/// −AΩ sin(ψ − θ) with θ the lag (φ0 under phase control; x2 with its ψ2 added).
 fn overlay_curves(cfg: &SweepConfig, var: Var, x: (f64, f64), which: Overlay) -> Vec<Curve> {
     use crate::analysis::{hb, periodic};
     let g = |i: Input| cfg.values[i as usize].1[0];
@@ -344,7 +339,7 @@ fn overlay_curves(cfg: &SweepConfig, var: Var, x: (f64, f64), which: Overlay) ->
                 pts.push((r.branch, r.stable, w, y));
             }
         }
-        Overlay::Hb => {
+        Overlay::Hb if cfg.model == Model::Forced => {
             let fp = hb::ForcedParams {
                 f0: g(Input::F0),
                 q_inv: g(Input::QInv),
@@ -360,6 +355,37 @@ fn overlay_curves(cfg: &SweepConfig, var: Var, x: (f64, f64), which: Overlay) ->
                     _ => -a * w * (psi - lag).sin(),
                 };
                 pts.push((r.branch, r.stable, w, y));
+            }
+        }
+        Overlay::Hb => {
+            // Phase control: x1 = A cos(Ωt − φ0), x2 = A2 cos(Ωt − φ0 + ψ2) against the force
+            // f0 cos Ωt; stable as the closed loop judges each point's exact orbit.
+            let coupled = cfg.model == Model::Coupled;
+            let hp = hb::PhaseParams {
+                f0: g(Input::F0),
+                q_inv: g(Input::QInv),
+                beta_tilde: 0.75 * g(Input::Beta),
+                omega2: if coupled { g(Input::Omega2) } else { 1.0 },
+                q2_inv: if coupled { g(Input::Q2Inv) } else { 1.0 },
+                j1: if coupled { g(Input::J1) } else { 0.0 },
+                j2: if coupled { g(Input::J2) } else { 0.0 },
+            };
+            let op = crate::app::edge::orbit_params_of(cfg, 512);
+            let mut rows = hb::phase_curves(&hp, &grid, 0.05);
+            crate::app::analyze::hb_loop_stability(&op, cfg.dt, &mut rows);
+            for r in rows {
+                let (phi0, w, a) = (r.param, r.frequency, r.amplitude);
+                let (a2, psi2) = (r.amplitude2.unwrap_or(0.0), r.psi2.unwrap_or(0.0));
+                let th = psi - phi0;
+                let y = match var {
+                    Var::Amplitude => a,
+                    Var::Frequency => w,
+                    Var::X => a * th.cos(),
+                    Var::V => -a * w * th.sin(),
+                    Var::X2 => a2 * (th + psi2).cos(),
+                    _ => -a2 * w * (th + psi2).sin(),
+                };
+                pts.push((r.branch, r.stable, phi0, y));
             }
         }
     }

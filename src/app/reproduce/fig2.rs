@@ -7,7 +7,7 @@ use super::{csv, rel, sci, Check, Dot, Ensemble, Opts};
 use crate::analysis::hb::{self, PhaseParams};
 use crate::analysis::multiple_scales::SlowFlow;
 use crate::analysis::periodic::{self, OrbitModel, OrbitParams};
-use crate::app::analyze::{hb_table, loop_stability, periodic_table};
+use crate::app::analyze::{hb_loop_stability, hb_table, loop_stability, periodic_table};
 use crate::error::Result;
 use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
@@ -54,10 +54,7 @@ struct Curves {
 fn curves(o: &Opts, grid: &[f64]) -> Result<Curves> {
     let (f0, q_inv, bt) = (F0, Q_INV, BETA_TILDE);
     let hp = PhaseParams::self_sustained(f0, q_inv, bt);
-    let hbr = hb::phase_curves(&hp, grid, 0.01);
-    let (h, rows) = hb_table("phi0", &hbr);
-    csv(&o.out, "fig2-hb.csv", &h, &rows)?;
-
+    let mut hbr = hb::phase_curves(&hp, grid, 0.01);
     let ms_grid: Vec<f64> = (1..=199).map(|k| k as f64 * 0.005 * PI).collect();
     let ms: Vec<(f64, f64, f64)> = ms_grid
         .iter()
@@ -96,8 +93,12 @@ fn curves(o: &Opts, grid: &[f64]) -> Result<Curves> {
         j2: 0.0,
         steps: if o.quick { 1024 } else { 4096 },
     };
+    let dt = Model::SelfSustained.default_times().0;
+    hb_loop_stability(&op, dt, &mut hbr);
+    let (h, rows) = hb_table("phi0", &hbr);
+    csv(&o.out, "fig2-hb.csv", &h, &rows)?;
     let mut per = periodic::curves(&op, grid, 0.05);
-    loop_stability(&op, Model::SelfSustained.default_times().0, &mut per);
+    loop_stability(&op, dt, &mut per);
     let (h, rows) = periodic_table("phi0", &per);
     csv(&o.out, "fig2-periodic.csv", &h, &rows)?;
 
@@ -347,18 +348,25 @@ fn draw(o: &Opts, grid: &[f64], c: &Curves, dots: &[Dot]) -> Result<()> {
     Ok(())
 }
 
-/// One branch: its (inferred or computed) stability and its (parameter, Ω, A) points.
+/// One run of a branch: its stability and its (parameter, Ω, A) points.
 pub type Branch = (bool, Vec<(f64, f64, f64)>);
 
-/// Splits rows into branches, in row order; `f` gives (parameter, Ω, A, branch id, stable).
+/// Splits rows into runs of one branch and one stability, in row order; `f` gives (parameter,
+/// Ω, A, branch id, stable).
 pub fn branches_xy<T>(rows: &[T], f: impl Fn(&T) -> (f64, f64, f64, usize, bool)) -> Vec<Branch> {
     let mut out: Vec<Branch> = Vec::new();
-    let mut last = usize::MAX;
+    let mut last = (usize::MAX, false);
     for r in rows {
         let (x, w, a, b, st) = f(r);
-        if b != last {
-            out.push((st, Vec::new()));
-            last = b;
+        if (b, st) != last {
+            // A run ends where its branch or its stability changes; a run of the same branch
+            // starts at the last point of the one before, so the branch is drawn unbroken.
+            let joint = match out.last() {
+                Some((_, pts)) if b == last.0 => pts.last().copied(),
+                _ => None,
+            };
+            out.push((st, joint.into_iter().collect()));
+            last = (b, st);
         }
         out.last_mut().unwrap().1.push((x, w, a));
     }

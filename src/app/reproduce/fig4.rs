@@ -1,7 +1,8 @@
 //! Fig. 4: the self-sustained Duffing mode coupled to a linear mode (β = 0.005, f0 = 1, ω2 = 1.3,
 //! Q1⁻¹ = 0.03, J1 = 1e-4, J2 = 1), for the printed ω2⁻¹Q2⁻¹ = 0.003 and for the reading
 //! ω2Q2⁻¹ = 0.003 that reproduces the text (README). Lines: eqs. (algebres), stable solid,
-//! unstable dotted (from the closed loop's multipliers); open dots: the ensemble from three kinds of initial
+//! unstable dotted (from the closed loop's multipliers of the exact orbit each point converges
+//! to, as `analyze hb` has them); open dots: the ensemble from three kinds of initial
 //! condition — x1 small, x1 large, and x2 excited near its plateau amplitude — on the paper's
 //! φ0 grid plus refined grids in the three-solution windows. Each dot is matched to the nearest
 //! exact periodic orbit (`analyze periodic`) at its φ0, which says which state it reached and
@@ -11,7 +12,7 @@ use super::fig2::branches_xy;
 use super::{csv, rel, Check, Dot, Ensemble, Opts};
 use crate::analysis::hb::{self, PhaseParams};
 use crate::analysis::periodic::{self, OrbitModel, OrbitParams, OrbitRow};
-use crate::app::analyze::{hb_table, loop_stability, periodic_table};
+use crate::app::analyze::{hb_loop_stability, hb_table, loop_stability, periodic_table};
 use crate::error::Result;
 use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
@@ -120,9 +121,8 @@ fn curves(o: &Opts, rd: &Reading, all: &[f64]) -> Result<Curves> {
         j1: 1e-4,
         j2: 1.0,
     };
-    let hbr = hb::phase_curves(&hp, all, 0.01);
-    let (h, rows) = hb_table("phi0", &hbr);
-    csv(&o.out, &format!("{tag}-hb.csv"), &h, &rows)?;
+    // Quick: a coarser arclength step, since every point is judged by the closed loop.
+    let mut hbr = hb::phase_curves(&hp, all, if o.quick { 0.05 } else { 0.01 });
     let op = OrbitParams {
         model: OrbitModel::Coupled,
         f0: 1.0,
@@ -136,8 +136,12 @@ fn curves(o: &Opts, rd: &Reading, all: &[f64]) -> Result<Curves> {
         j2: 1.0,
         steps: if o.quick { 1024 } else { 4096 },
     };
+    let dt = Model::Coupled.default_times().0;
+    hb_loop_stability(&op, dt, &mut hbr);
+    let (h, rows) = hb_table("phi0", &hbr);
+    csv(&o.out, &format!("{tag}-hb.csv"), &h, &rows)?;
     let mut per = periodic::curves(&op, all, 0.05);
-    loop_stability(&op, Model::Coupled.default_times().0, &mut per);
+    loop_stability(&op, dt, &mut per);
     let (h, rows) = periodic_table("phi0", &per);
     csv(&o.out, &format!("{tag}-periodic.csv"), &h, &rows)?;
 
