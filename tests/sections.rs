@@ -141,7 +141,7 @@ fn stroboscopic_points_are_the_exact_orbit_at_the_drive_phase() {
 }
 
 #[test]
-fn halving_dt_divides_the_section_error_by_nearly_sixteen() {
+fn halving_dt_divides_the_section_error_by_sixteen_in_the_limit() {
     // Fourth order: the RK4 state and the Hermite interpolants of x and v. A start on the
     // orbit, a short run (a transient's error is then the step's, not the settling's).
     let op = double_well(0.2, 1);
@@ -155,26 +155,32 @@ fn halving_dt_divides_the_section_error_by_nearly_sixteen() {
             .map(|p| (p.x - exact[0]).abs().max((p.v - exact[1]).abs()))
             .fold(0.0f64, f64::max)
     };
-    // Measured: 3.3e-6, 1.8e-7, 1.3e-8, 8.7e-10, 5.6e-11 at dt = 0.1, 0.04, 0.02, 0.01, 0.005:
-    // ratios 13.7, 15.0, 15.6 on halving, approaching 16 from below (a fifth-order term of
-    // the other sign), so the test asks for the fourth order where it is asymptotic.
-    let errs: Vec<f64> = [0.02, 0.01, 0.005].iter().map(|&dt| err(dt)).collect();
+    // Measured: ratios 13.65, 14.96, 15.60 on halving dt = 0.04 → 0.02 → 0.01 → 0.005. The
+    // error is C·dt⁴·(1 + c·dt + …): each ratio is 16·(1 − c'·dt + …), its shortfall from 16
+    // (2.35, 1.04, 0.40) at least halving with dt, so the ratio's limit, extrapolated as
+    // 2·r3 − r2, is the fourth order's 16 (measured 16.24).
+    let errs: Vec<f64> = [0.04, 0.02, 0.01, 0.005].iter().map(|&dt| err(dt)).collect();
     assert!(
-        errs[0] > 1e-10,
-        "the coarse error {:e} is resolvable",
-        errs[0]
+        errs[2] > 1e-10,
+        "the error {:e} at dt = 0.01 is resolvable",
+        errs[2]
     );
-    for w in errs.windows(2) {
-        assert!(
-            w[0] / w[1] >= 14.5,
-            "halving dt: {:e} → {:e} (ratio {})",
-            w[0],
-            w[1],
-            w[0] / w[1]
-        );
-    }
-    let order = (errs[1] / errs[2]).log2();
-    assert!(order > 3.9, "order {order}");
+    let r: Vec<f64> = errs.windows(2).map(|w| w[0] / w[1]).collect();
+    assert!(
+        r[0] < r[1] && r[1] < r[2] && r[2] < 16.0,
+        "halving dt: ratios {r:?} do not rise towards 16"
+    );
+    let shortfall = (16.0 - r[1]) / (16.0 - r[2]);
+    assert!(
+        (1.8..=3.5).contains(&shortfall),
+        "the ratios' shortfall from 16 does not (at least) halve with dt: {r:?}"
+    );
+    let limit = 2.0 * r[2] - r[1];
+    eprintln!("errors {errs:?}, ratios {r:?}, limit {limit}");
+    assert!(
+        (limit - 16.0).abs() < 0.5,
+        "the ratio's limit {limit} is not 16 (fourth order): {r:?}"
+    );
 }
 
 #[test]
