@@ -61,11 +61,17 @@ fn basis(k: u32) -> vec2<real> {
     return vec2<real>(BASIS_COS[k], BASIS_SIN[k]);
 }
 
-// Kahan-compensated sum + x; returns (sum, compensation).
-fn kahan_add(sum: real, comp: real, x: real) -> vec2<real> {
+// 1 from a run-time value, which a compiler that reassociates float arithmetic cannot fold:
+// without it the Kahan compensation (s - sum) - y is simplified to 0.
+fn opaque_one(sim: Sim) -> real {
+    return select(real(0.0), real(1.0), sim.total_steps > 0u);
+}
+
+// Kahan-compensated sum + x; returns (sum, compensation); one is opaque_one(sim).
+fn kahan_add(sum: real, comp: real, x: real, one: real) -> vec2<real> {
     let y = x - comp;
     let s = sum + y;
-    return vec2<real>(s, (s - sum) - y);
+    return vec2<real>(s, ((s * one) - sum) - y);
 }
 
 fn time_slot(head: u32, j: u32) -> u32 {
@@ -195,10 +201,11 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, jxc: real, jxs: rea
 
     if step >= sim.measure_step {
         (*t).nmeas += 1u;
-        let pa = kahan_add((*t).phase_acc, (*t).phase_c, slot_phase - db);
+        let one = opaque_one(sim);
+        let pa = kahan_add((*t).phase_acc, (*t).phase_c, slot_phase - db, one);
         (*t).phase_acc = pa.x;
         (*t).phase_c = pa.y;
-        let ta = kahan_add((*t).time_acc, (*t).time_c, dts);
+        let ta = kahan_add((*t).time_acc, (*t).time_c, dts, one);
         (*t).time_acc = ta.x;
         (*t).time_c = ta.y;
         let mid = sim.measure_step + (sim.total_steps - sim.measure_step) / 2u;

@@ -2,11 +2,12 @@
 //! `shaders/*.wgsl` concatenated in a fixed order, in one of two float types.
 //!
 //! The WGSL is written against `alias real`, which the header makes `f32` or `f64`, and calls
-//! `rcos`, `rsin` and `ratan2`: the built-ins in f32, and in f64 the arithmetic versions of
-//! `shaders/real64.wgsl` (Vulkan's GLSL.std.450 has no 64-bit Sin, Cos or Atan2).
+//! `rcos`, `rsin` and `ratan2`: the arithmetic versions of `shaders/real32.wgsl` in f32 (the
+//! built-ins' precision is the driver's: Vulkan bounds them loosely) and of
+//! `shaders/real64.wgsl` in f64 (Vulkan's GLSL.std.450 has no 64-bit Sin, Cos or Atan2).
 
 use crate::config::Precision;
-use crate::kernels::real64;
+use crate::kernels::{real32, real64};
 use crate::layout::*;
 
 /// The WGSL files of the ensemble kernel, in assembly order (name, source).
@@ -20,6 +21,9 @@ pub const ENSEMBLE_FILES: [(&str, &str); 5] = [
 
 /// The f64 kernel's cos, sin and atan2 (twin: `kernels/real64.rs`), placed after the header.
 pub const REAL64_FILE: (&str, &str) = ("real64.wgsl", include_str!("../shaders/real64.wgsl"));
+
+/// The f32 kernel's cos, sin and atan2 (twin: `kernels/real32.rs`), placed after the header.
+pub const REAL32_FILE: (&str, &str) = ("real32.wgsl", include_str!("../shaders/real32.wgsl"));
 
 /// Entry point of the ensemble kernel (full steps).
 pub const ENSEMBLE_ENTRY: &str = "main";
@@ -137,10 +141,43 @@ fn real64_constants() -> String {
     s
 }
 
+/// The f32 kernel's math constants, from `kernels/real32.rs`: each f32 written as the f64 it
+/// equals exactly, so that the literal reads back as the twin's f32 without a double rounding.
+fn real32_constants() -> String {
+    let mut s = String::from("// generated from src/kernels/real32.rs by src/shaders.rs\n");
+    let mut c = |name: String, v: f32| {
+        s.push_str(&format!("const R32_{name}: f32 = {:?};\n", v as f64));
+    };
+    let tables: [(&str, &[f32]); 4] = [
+        ("SIN_COEF", &real32::SIN_COEF),
+        ("COS_COEF", &real32::COS_COEF),
+        ("ATAN_COEF", &real32::ATAN_COEF),
+        ("RED_PIO2", &real32::RED_PIO2),
+    ];
+    for (name, t) in tables {
+        for (k, v) in t.iter().enumerate() {
+            c(format!("{name}_{k}"), *v);
+        }
+    }
+    for (name, v) in [
+        ("TWO_OVER_PI", real32::TWO_OVER_PI),
+        ("TAN_PI8", real32::TAN_PI8),
+        ("PIO4_HI", real32::PIO4_HI),
+        ("PIO4_LO", real32::PIO4_LO),
+        ("PIO2_HI", real32::PIO2_HI),
+        ("PIO2_LO", real32::PIO2_LO),
+        ("PI_HI", real32::PI_HI),
+        ("PI_LO", real32::PI_LO),
+    ] {
+        c(name.to_string(), v);
+    }
+    s
+}
+
 /// `rcos`, `rsin`, `ratan2` for the kernel's float type.
 fn real_functions(precision: Precision) -> String {
     let (c, s, a) = match precision {
-        Precision::F32 => ("cos", "sin", "atan2"),
+        Precision::F32 => ("cos32", "sin32", "atan2_32"),
         Precision::F64 => ("cos64", "sin64", "atan2_64"),
     };
     format!(
@@ -157,6 +194,10 @@ pub fn ensemble_source(precision: Precision) -> String {
         s.push_str(&real64_constants());
         s.push_str(&format!("\n// ---- {} ----\n", REAL64_FILE.0));
         s.push_str(REAL64_FILE.1);
+    } else {
+        s.push_str(&real32_constants());
+        s.push_str(&format!("\n// ---- {} ----\n", REAL32_FILE.0));
+        s.push_str(REAL32_FILE.1);
     }
     s.push_str(&real_functions(precision));
     for (name, src) in ENSEMBLE_FILES {

@@ -497,7 +497,10 @@ fn analyze_bad_input_is_one_sentence_exit_2_and_no_file() {
     bad_analyze(&["hb", "--model", "forced", "--omega", "0"], "--omega");
     bad_analyze(&["hb", "--model", "coupled", "--q2-inv", "0"], "--q2-inv");
     bad_analyze(&["hb", "--stability", "maybe"], "--stability");
-    bad_analyze(&["hb", "--model", "forced", "--stability", "loop"], "--stability");
+    bad_analyze(
+        &["hb", "--model", "forced", "--stability", "loop"],
+        "--stability",
+    );
     bad_analyze(&["periodic", "--stability", "folds"], "--stability");
     bad_analyze(&["hb", "--stability", "folds", "--dt", "0.01"], "--dt");
     bad_analyze(&["hb", "--model", "forced", "--dt", "0.01"], "--dt");

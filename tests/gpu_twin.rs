@@ -478,3 +478,66 @@ fn a_ramp_on_the_gpu_matches_the_cpu_twin() {
         compare_all(name, &go, &co);
     }
 }
+
+/// The f32 kernel against the exact orbits (`analysis::periodic`), not only against its twin:
+/// on the Fig. 2 set (the sweep's defaults, φ0 = 0.05π … 0.95π) the GPU's relative errors in Ω
+/// and A, median and largest, are within 2× the CPU f32 twin's (plus 2e-8 for rounding ties).
+/// Before the kernel had its own cos/sin/atan2 (real32.wgsl) and an opaque 1 in its Kahan sums,
+/// lavapipe's f32 Ω was 5.9e-6 off (median; the twin 1.2e-7): its compiler had reassociated the
+/// compensation away, and its built-ins moved A by up to 3e-5.
+#[test]
+fn gpu_f32_is_as_close_to_the_exact_orbits_as_the_cpu_twin() {
+    use duffsweep::analysis::periodic::{curves, OrbitModel};
+    let Some(mut gpu) = gpu_or_skip("gpu_f32_is_as_close_to_the_exact_orbits") else {
+        return;
+    };
+    let cfg = duffsweep::config::SweepBuilder::new(Model::SelfSustained)
+        .values(
+            Input::Phi0,
+            (0..37)
+                .map(|k| (0.05 + 0.025 * k as f64) * std::f64::consts::PI)
+                .collect::<Vec<f64>>(),
+        )
+        .build()
+        .expect("the Fig. 2 defaults");
+    let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let g = gpu.run_observe(&cfg, &inputs).unwrap();
+    let c = cpu::run_chunk::<f32>(&cfg, &inputs);
+    let op = common::orbit_params(OrbitModel::SelfSustained, 1.0, 0.1, 0.4 / 3.0, 0.0039, 4096);
+    let grid: Vec<f64> = inputs.iter().map(|i| i[Input::Phi0 as usize]).collect();
+    let exact = curves(&op, &grid, 0.05);
+    let mut err: [[Vec<f64>; 2]; 2] = Default::default();
+    for (k, phi0) in grid.iter().enumerate() {
+        let o = exact
+            .iter()
+            .filter(|r| r.on_grid && r.param == *phi0)
+            .min_by(|a, b| {
+                let d = |r: &&duffsweep::analysis::periodic::OrbitRow| {
+                    (r.orbit.frequency - c[k].frequency).abs()
+                };
+                d(a).total_cmp(&d(b))
+            })
+            .expect("an exact orbit at every φ0");
+        for (b, run) in [&g, &c].into_iter().enumerate() {
+            assert_eq!(run[k].status, Status::Ok, "φ0 = {phi0}");
+            err[b][0].push((run[k].frequency / o.orbit.frequency - 1.0).abs());
+            err[b][1].push((run[k].amplitude / o.orbit.amplitude - 1.0).abs());
+        }
+    }
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    for (q, what) in ["frequency", "amplitude"].iter().enumerate() {
+        let (gm, cm) = (median(&err[0][q]), median(&err[1][q]));
+        let (gx, cx) = (max(&err[0][q]), max(&err[1][q]));
+        eprintln!("{what}: GPU median {gm:.2e} max {gx:.2e}; CPU f32 median {cm:.2e} max {cx:.2e}");
+        assert!(
+            gm <= 2.0 * cm + 2e-8 && gx <= 2.0 * cx + 2e-8,
+            "{what}: the GPU's error (median {gm:e}, max {gx:e}) is not within 2× the CPU f32 \
+             twin's (median {cm:e}, max {cx:e})"
+        );
+    }
+}

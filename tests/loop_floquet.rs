@@ -342,8 +342,18 @@ fn harmonic_balance_points_take_their_exact_orbits_loop_verdict() {
     // Fig. 2 at 0.0125π: harmonic balance is 10 % off the exact orbit there (min_judged
     // leaves it out).
     for (op, hp, grid, min_judged) in [
-        (fig2, hp2, vec![0.0125 * PI, 0.05 * PI, 0.3 * PI, 0.7 * PI, 0.95 * PI], 4),
-        (fig4, hp4, vec![0.3, 0.62, 0.625, 1.0, 2.0, 2.57, 2.575, 3.0], 8),
+        (
+            fig2,
+            hp2,
+            vec![0.0125 * PI, 0.05 * PI, 0.3 * PI, 0.7 * PI, 0.95 * PI],
+            4,
+        ),
+        (
+            fig4,
+            hp4,
+            vec![0.3, 0.62, 0.625, 1.0, 2.0, 2.57, 2.575, 3.0],
+            8,
+        ),
     ] {
         let mut hb: Vec<_> = phase_curves(&hp, &grid, 0.05)
             .into_iter()
@@ -390,7 +400,14 @@ fn harmonic_balance_points_take_their_exact_orbits_loop_verdict() {
                 ),
             }
         }
-        assert!(judged >= min_judged, "{judged} of {} points judged", hb.len());
+        assert!(
+            judged >= min_judged,
+            "{judged} of {} points judged",
+            hb.len()
+        );
     }
-    assert!(overturned >= 1, "the loop agrees with the fold heuristic everywhere");
+    assert!(
+        overturned >= 1,
+        "the loop agrees with the fold heuristic everywhere"
+    );
 }

@@ -159,7 +159,10 @@ fn halving_dt_divides_the_section_error_by_sixteen_in_the_limit() {
     // error is C·dt⁴·(1 + c·dt + …): each ratio is 16·(1 − c'·dt + …), its shortfall from 16
     // (2.35, 1.04, 0.40) at least halving with dt, so the ratio's limit, extrapolated as
     // 2·r3 − r2, is the fourth order's 16 (measured 16.24).
-    let errs: Vec<f64> = [0.04, 0.02, 0.01, 0.005].iter().map(|&dt| err(dt)).collect();
+    let errs: Vec<f64> = [0.04, 0.02, 0.01, 0.005]
+        .iter()
+        .map(|&dt| err(dt))
+        .collect();
     assert!(
         errs[2] > 1e-10,
         "the error {:e} at dt = 0.01 is resolvable",

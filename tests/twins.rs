@@ -30,7 +30,7 @@ const ENTRY_TWINS: &[(&str, &str)] = &[
 const TWIN_ONLY: &[(&str, &str)] = &[("ensemble", "slot_acc")];
 
 /// Functions `src/shaders.rs` generates for the kernel's float type (the twin's `Real::cos`,
-/// `sin`, `atan2`; in f64 they call real64.wgsl).
+/// `sin`, `atan2`; they call real32.wgsl in f32 and real64.wgsl in f64).
 const GENERATED: &[&str] = &["rcos", "rsin", "ratan2"];
 
 /// The names of the functions defined in `src` (WGSL: `fn name(` at the start of a line), in
@@ -88,16 +88,25 @@ fn rust_order(src: &str) -> Vec<String> {
 
 #[test]
 fn every_wgsl_function_has_its_twin_in_the_same_order() {
-    // The f64 kernel holds every file (real64.wgsl only there).
-    let src = shaders::ensemble_source(Precision::F64);
-    let module = naga::front::wgsl::parse_str(&src)
-        .unwrap_or_else(|e| panic!("ensemble WGSL does not parse:\n{}", e.emit_to_string(&src)));
-    let mut names: Vec<String> = module
-        .functions
-        .iter()
-        .filter_map(|(_, f)| f.name.clone())
-        .collect();
-    names.extend(module.entry_points.iter().map(|e| e.name.clone()));
+    // The two kernels hold every file between them (real64.wgsl only in f64, real32.wgsl only
+    // in f32).
+    let mut names: Vec<String> = Vec::new();
+    for precision in [Precision::F64, Precision::F32] {
+        let src = shaders::ensemble_source(precision);
+        let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| {
+            panic!("ensemble WGSL does not parse:\n{}", e.emit_to_string(&src))
+        });
+        for n in module
+            .functions
+            .iter()
+            .filter_map(|(_, f)| f.name.clone())
+            .chain(module.entry_points.iter().map(|e| e.name.clone()))
+        {
+            if !names.contains(&n) {
+                names.push(n);
+            }
+        }
+    }
     let root = env!("CARGO_MANIFEST_DIR");
     let mut checked = 0;
     let mut seen = Vec::new();

@@ -521,18 +521,17 @@ pub fn hb_loop_stability(op: &periodic::OrbitParams, dt: f64, rows: &mut [hb::Hb
                 amplitude: r.amplitude,
             };
             let orbit = op.orbit(&op.converge_seed(&seed)?);
-            (close(orbit.frequency, r.frequency) && close(orbit.amplitude, r.amplitude)).then(
-                || periodic::OrbitRow {
-                    param: r.param,
-                    branch: r.branch,
-                    stable: r.stable,
-                    stable_folds: r.stable_folds,
-                    loop_stability: None,
-                    fold: r.fold,
-                    on_grid: r.on_grid,
-                    orbit,
-                },
-            )
+            let same = close(orbit.frequency, r.frequency) && close(orbit.amplitude, r.amplitude);
+            same.then_some(periodic::OrbitRow {
+                param: r.param,
+                branch: r.branch,
+                stable: r.stable,
+                stable_folds: r.stable_folds,
+                loop_stability: None,
+                fold: r.fold,
+                on_grid: r.on_grid,
+                orbit,
+            })
         })
         .collect();
     let (at, mut found): (Vec<usize>, Vec<periodic::OrbitRow>) = orbits

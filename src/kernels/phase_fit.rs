@@ -202,12 +202,21 @@ pub fn basis<F: Real>(k: u32) -> (F, F) {
     )
 }
 
-/// Kahan-compensated `sum += x` (the measurement's long sums stay exact to f32 rounding).
+/// 1, from a run-time value (the run has steps), so that a compiler cannot see it is 1: the
+/// GPU drivers' compilers may reassociate float arithmetic, which turns a Kahan compensation
+/// (s − sum) − y into 0 (lavapipe did: a bias of 5e-6 in the f32 kernel's Ω on the Fig. 2 set).
 #[inline(always)]
-pub fn kahan_add<F: Real>(sum: &mut F, comp: &mut F, x: F) {
+pub fn opaque_one<F: Real>(sim: &Sim<F>) -> F {
+    F::from_f64(if sim.total_steps > 0 { 1.0 } else { 0.0 })
+}
+
+/// Kahan-compensated `sum += x` (the measurement's long sums stay exact to f32 rounding); `one`
+/// is [`opaque_one`], which keeps the compensation from being simplified away on the GPU.
+#[inline(always)]
+pub fn kahan_add<F: Real>(sum: &mut F, comp: &mut F, x: F, one: F) {
     let y = x - *comp;
     let s = *sum + y;
-    *comp = (s - *sum) - y;
+    *comp = ((s * one) - *sum) - y;
     *sum = s;
 }
 
@@ -366,8 +375,9 @@ pub fn fit_push<F: Real>(
     // Measurement over the last t-measure, split in two halves for the settling verdict.
     if step >= sim.measure_step {
         t.nmeas += 1;
-        kahan_add(&mut t.phase_acc, &mut t.phase_c, slot_phase - db);
-        kahan_add(&mut t.time_acc, &mut t.time_c, dts);
+        let one = opaque_one(sim);
+        kahan_add(&mut t.phase_acc, &mut t.phase_c, slot_phase - db, one);
+        kahan_add(&mut t.time_acc, &mut t.time_c, dts, one);
         let mid = sim.measure_step + (sim.total_steps - sim.measure_step) / 2;
         if step < mid {
             t.rmin1 = t.rmin1.min(rate);
