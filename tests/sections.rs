@@ -281,15 +281,18 @@ fn the_gpu_records_the_sections_of_the_cpu_twin() {
                 .iter()
                 .map(|p| p.x.abs().max(p.v.abs()))
                 .fold(1.0f64, f64::max);
+            let worst = pa
+                .iter()
+                .zip(&pb)
+                .map(|(p, q)| (p.t - q.t).abs())
+                .fold(0.0f64, f64::max);
+            eprintln!("{:?}: crossing times differ by {worst:e} at most", cfg.model);
             for (p, q) in pa.iter().zip(&pb) {
-                // Same crossing: forced to rounding; under phase control the f32 frequencies of
-                // the two differ by ~3e-6 (cos/sin rounding in the fit), a phase drift of a
-                // few 1e-3 over the run, while the state at the force's phase agrees.
-                let dt_tol = if cfg.model == Model::Forced {
-                    1e-3
-                } else {
-                    2e-2
-                };
+                // Same crossing: forced to rounding (measured 6e-10); under phase control the
+                // f32 frequencies of the two differ by rounding in the fit, a phase drift over
+                // the run (measured 0.8–1.5e-4; 1e-2 while the GPU's Kahan compensation was
+                // folded away), while the state at the force's phase agrees.
+                let dt_tol = 1e-3;
                 assert!(
                     (p.t - q.t).abs() < dt_tol,
                     "{:?}: t {} vs {}",
