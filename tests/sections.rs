@@ -286,7 +286,10 @@ fn the_gpu_records_the_sections_of_the_cpu_twin() {
                 .zip(&pb)
                 .map(|(p, q)| (p.t - q.t).abs())
                 .fold(0.0f64, f64::max);
-            eprintln!("{:?}: crossing times differ by {worst:e} at most", cfg.model);
+            eprintln!(
+                "{:?}: crossing times differ by {worst:e} at most",
+                cfg.model
+            );
             for (p, q) in pa.iter().zip(&pb) {
                 // Same crossing: forced to rounding (measured 6e-10); under phase control the
                 // f32 frequencies of the two differ by rounding in the fit, a phase drift over

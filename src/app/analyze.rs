@@ -297,41 +297,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
     }
     let (header, rows, mut folds) = if !exact {
         alpha_one(&a.params, "analyze hb")?;
-        let out = if forced {
-            hb::forced_curves(
-                &hb::ForcedParams {
-                    f0,
-                    q_inv,
-                    beta_tilde: 0.75 * beta,
-                },
-                &grid,
-                h_max,
-            )
-        } else {
-            let hp = hb::PhaseParams {
-                f0,
-                q_inv,
-                beta_tilde: 0.75 * beta,
-                omega2,
-                q2_inv,
-                j1: if coupled { j1 } else { 0.0 },
-                j2: if coupled { j2 } else { 0.0 },
-            };
-            let mut out = hb::phase_curves(&hp, &grid, h_max);
-            let kept = if by_loop {
-                hb_loop_stability(&p, dt, &mut out)
-            } else {
-                0
-            };
-            if kept > 0 && !a.quiet {
-                crate::note!(
-                    "duffsweep analyze: {kept} points without an exact orbit within {} % or without \
-                     closed-loop multipliers: their stable column is the fold heuristic's",
-                    100.0 * HB_ORBIT_MATCH
-                );
-            }
-            out
-        };
+        let out = hb_rows(&p, &grid, h_max, dt, by_loop, a.quiet);
         let folds: Vec<f64> = out.iter().filter(|r| r.fold).map(|r| r.param).collect();
         let (h, r) = hb_table(pcol, &out);
         (h, r, folds)
@@ -389,6 +355,52 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
         );
     }
     write_table(a.output.as_deref(), &header, &rows)
+}
+
+/// `analyze hb`'s rows: harmonic balance for `p`'s model over `grid` (forced: against Ω, with
+/// the slow flow's stability; phase control: against φ0, judged by the closed loop at step `dt`
+/// when `by_loop`, else by the fold rule).
+fn hb_rows(
+    p: &periodic::OrbitParams,
+    grid: &[f64],
+    h_max: f64,
+    dt: f64,
+    by_loop: bool,
+    quiet: bool,
+) -> Vec<hb::HbRow> {
+    let beta_tilde = 0.75 * p.beta;
+    if p.model == periodic::OrbitModel::Forced {
+        let fp = hb::ForcedParams {
+            f0: p.f0,
+            q_inv: p.q_inv,
+            beta_tilde,
+        };
+        return hb::forced_curves(&fp, grid, h_max);
+    }
+    let coupled = p.model == periodic::OrbitModel::Coupled;
+    let hp = hb::PhaseParams {
+        f0: p.f0,
+        q_inv: p.q_inv,
+        beta_tilde,
+        omega2: p.omega2,
+        q2_inv: p.q2_inv,
+        j1: if coupled { p.j1 } else { 0.0 },
+        j2: if coupled { p.j2 } else { 0.0 },
+    };
+    let mut out = hb::phase_curves(&hp, grid, h_max);
+    let kept = if by_loop {
+        hb_loop_stability(p, dt, &mut out)
+    } else {
+        0
+    };
+    if kept > 0 && !quiet {
+        crate::note!(
+            "duffsweep analyze: {kept} points without an exact orbit within {} % or without \
+             closed-loop multipliers: their stable column is the fold heuristic's",
+            100.0 * HB_ORBIT_MATCH
+        );
+    }
+    out
 }
 
 /// The `analyze hb` table: header and rows.
