@@ -86,11 +86,15 @@ fn the_report_has_every_table_with_finite_numbers() {
         assert!(f(k) >= lo - 0.001 && f(k) <= hi + 0.001, "{k}: {r:?}");
     }
     if is_x86_feature_detected_fma() {
+        // One row per lane width the CPU runs (AVX2, and AVX-512 where it has it).
         let peak = table_after(&md, "## Forced f32 on the CPU against its FMA peak");
-        assert_eq!(peak.len(), 1, "{md}");
-        let frac: f64 = peak[0][3].parse().unwrap();
-        // The kernel does not reach the FMA peak; anything above it would be a counting error.
-        assert!(frac > 0.0 && frac < 1.0, "{:?}", peak[0]);
+        assert!(!peak.is_empty() && peak.len() <= 2, "{md}");
+        for row in &peak {
+            let frac: f64 = row[3].parse().unwrap();
+            // The kernel does not reach the FMA peak; anything above it would be a counting
+            // (or a peak-measuring) error.
+            assert!(frac > 0.0 && frac < 1.0, "{row:?}");
+        }
         assert!(md.contains("101 floating-point operations"), "{md}");
     }
     // Only the report is left.

@@ -114,35 +114,44 @@ pub fn fma_peak() -> Option<(f64, &'static str)> {
 /// pipes).
 const CHAINS: usize = 12;
 
-/// `iters` rounds of `CHAINS` × `L` independent f32 FMAs (a ← a·b + c), inlined into the
-/// callers below, which enable the instructions.
-#[inline(always)]
-fn fma_chains<const L: usize>(iters: usize, seed: f32) -> f32 {
-    let mut acc = [[seed; L]; CHAINS];
-    let (b, c) = (
-        std::hint::black_box(0.999_999_9f32),
-        std::hint::black_box(1e-7f32),
-    );
-    for _ in 0..iters {
-        for a in acc.iter_mut() {
-            for x in a.iter_mut() {
-                *x = x.mul_add(b, c);
-            }
-        }
-    }
-    acc.iter().flatten().sum()
-}
-
+/// `iters` rounds of `CHAINS` independent vector FMAs (a ← a·b + c) on 8 f32 lanes, the
+/// accumulators in registers (written with intrinsics: left to the vectorizer, an array of
+/// chains went through memory by gathers and scatters, a tenth of the peak).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn fma_chains_avx2(iters: usize, seed: f32) -> f32 {
-    fma_chains::<8>(iters, seed)
+    use std::arch::x86_64::{_mm256_fmadd_ps, _mm256_set1_ps};
+    let b = _mm256_set1_ps(std::hint::black_box(0.999_999_9f32));
+    let c = _mm256_set1_ps(std::hint::black_box(1e-7f32));
+    let mut acc = [_mm256_set1_ps(seed); CHAINS];
+    for _ in 0..iters {
+        for a in acc.iter_mut() {
+            *a = _mm256_fmadd_ps(*a, b, c);
+        }
+    }
+    // SAFETY: __m256 is 8 f32 lanes.
+    #[allow(unsafe_code)]
+    let lanes: [[f32; 8]; CHAINS] = unsafe { std::mem::transmute(acc) };
+    lanes.iter().flatten().sum()
 }
 
+/// As [`fma_chains_avx2`], on 16 lanes.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,fma")]
 fn fma_chains_avx512(iters: usize, seed: f32) -> f32 {
-    fma_chains::<16>(iters, seed)
+    use std::arch::x86_64::{_mm512_fmadd_ps, _mm512_set1_ps};
+    let b = _mm512_set1_ps(std::hint::black_box(0.999_999_9f32));
+    let c = _mm512_set1_ps(std::hint::black_box(1e-7f32));
+    let mut acc = [_mm512_set1_ps(seed); CHAINS];
+    for _ in 0..iters {
+        for a in acc.iter_mut() {
+            *a = _mm512_fmadd_ps(*a, b, c);
+        }
+    }
+    // SAFETY: __m512 is 16 f32 lanes.
+    #[allow(unsafe_code)]
+    let lanes: [[f32; 16]; CHAINS] = unsafe { std::mem::transmute(acc) };
+    lanes.iter().flatten().sum()
 }
 
 /// Trajectory-steps per second of one run of `engine` over `cfg`, and the seconds it took.
