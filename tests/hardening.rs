@@ -901,7 +901,14 @@ mod property {
             std::fs::write(d.join("c.toml"), CONFIGS[c]).unwrap();
             std::fs::write(d.join("a.csv"), SWEEP_ABC.replace("abc", "0.5")).unwrap();
             let before = files(d);
-            let a: Vec<&str> = args.iter().map(String::as_str).collect();
+            let mut a: Vec<&str> = args.iter().map(String::as_str).collect();
+            // `analyze hb` under phase control judges every point by the closed loop (seconds
+            // to minutes; tests/loop_floquet.rs checks it): here the fold rule keeps each case
+            // short. The forced model takes no --stability.
+            let forced = a.windows(2).any(|w| w == ["--model", "forced"]);
+            if a.get(1) == Some(&"hb") && !forced {
+                a.extend(["--stability", "folds"]);
+            }
             let (code, err) = run_in(d, &a, Duration::from_secs(30));
             prop_assert!(code == 0 || code == 2, "{args:?}: exit {code}: {err}");
             prop_assert!(!err.contains("panicked"), "{args:?}: {err}");
