@@ -53,6 +53,9 @@ fn reproduce_all_quick_writes_every_figure_and_passes_its_checks() {
         "amplitude2",
         "psi2",
         "stable",
+        "loop_multiplier_max",
+        "loop_decay_rate",
+        "stable_folds",
         "residual",
         "fold",
     ];
