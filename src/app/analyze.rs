@@ -360,7 +360,7 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
 /// `analyze hb`'s rows: harmonic balance for `p`'s model over `grid` (forced: against Ω, with
 /// the slow flow's stability; phase control: against φ0, judged by the closed loop at step `dt`
 /// when `by_loop`, else by the fold rule).
-fn hb_rows(
+pub fn hb_rows(
     p: &periodic::OrbitParams,
     grid: &[f64],
     h_max: f64,

@@ -360,19 +360,8 @@ fn overlay_curves(cfg: &SweepConfig, var: Var, x: (f64, f64), which: Overlay) ->
         Overlay::Hb => {
             // Phase control: x1 = A cos(Ωt − φ0), x2 = A2 cos(Ωt − φ0 + ψ2) against the force
             // f0 cos Ωt; stable as the closed loop judges each point's exact orbit.
-            let coupled = cfg.model == Model::Coupled;
-            let hp = hb::PhaseParams {
-                f0: g(Input::F0),
-                q_inv: g(Input::QInv),
-                beta_tilde: 0.75 * g(Input::Beta),
-                omega2: if coupled { g(Input::Omega2) } else { 1.0 },
-                q2_inv: if coupled { g(Input::Q2Inv) } else { 1.0 },
-                j1: if coupled { g(Input::J1) } else { 0.0 },
-                j2: if coupled { g(Input::J2) } else { 0.0 },
-            };
             let op = crate::app::edge::orbit_params_of(cfg, 512);
-            let mut rows = hb::phase_curves(&hp, &grid, 0.05);
-            crate::app::analyze::hb_loop_stability(&op, cfg.dt, &mut rows);
+            let rows = crate::app::analyze::hb_rows(&op, &grid, 0.05, cfg.dt, true, true);
             for r in rows {
                 let (phi0, w, a) = (r.param, r.frequency, r.amplitude);
                 let (a2, psi2) = (r.amplitude2.unwrap_or(0.0), r.psi2.unwrap_or(0.0));
