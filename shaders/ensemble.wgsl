@@ -63,6 +63,14 @@ struct Traj {
     phase_c: real,
     time_acc: real,
     time_c: real,
+    phase_at0: real,
+    time_at0: real,
+    phase_at1: real,
+    time_at1: real,
+    phase_at2: real,
+    time_at2: real,
+    phase_at3: real,
+    time_at3: real,
     rmin1: real,
     rmax1: real,
     amin1: real,
@@ -182,6 +190,14 @@ fn load_traj(i: u32, n: u32) -> Traj {
     t.phase_c = state_f[SF_PHASE_C * n + i];
     t.time_acc = state_f[SF_TIME_ACC * n + i];
     t.time_c = state_f[SF_TIME_C * n + i];
+    t.phase_at0 = state_f[SF_PHASE_AT0 * n + i];
+    t.time_at0 = state_f[SF_TIME_AT0 * n + i];
+    t.phase_at1 = state_f[SF_PHASE_AT1 * n + i];
+    t.time_at1 = state_f[SF_TIME_AT1 * n + i];
+    t.phase_at2 = state_f[SF_PHASE_AT2 * n + i];
+    t.time_at2 = state_f[SF_TIME_AT2 * n + i];
+    t.phase_at3 = state_f[SF_PHASE_AT3 * n + i];
+    t.time_at3 = state_f[SF_TIME_AT3 * n + i];
     t.rmin1 = state_f[SF_RMIN1 * n + i];
     t.rmax1 = state_f[SF_RMAX1 * n + i];
     t.amin1 = state_f[SF_AMIN1 * n + i];
@@ -247,6 +263,14 @@ fn store_traj(i: u32, n: u32, t: ptr<function, Traj>) {
     state_f[SF_PHASE_C * n + i] = (*t).phase_c;
     state_f[SF_TIME_ACC * n + i] = (*t).time_acc;
     state_f[SF_TIME_C * n + i] = (*t).time_c;
+    state_f[SF_PHASE_AT0 * n + i] = (*t).phase_at0;
+    state_f[SF_TIME_AT0 * n + i] = (*t).time_at0;
+    state_f[SF_PHASE_AT1 * n + i] = (*t).phase_at1;
+    state_f[SF_TIME_AT1 * n + i] = (*t).time_at1;
+    state_f[SF_PHASE_AT2 * n + i] = (*t).phase_at2;
+    state_f[SF_TIME_AT2 * n + i] = (*t).time_at2;
+    state_f[SF_PHASE_AT3 * n + i] = (*t).phase_at3;
+    state_f[SF_TIME_AT3 * n + i] = (*t).time_at3;
     state_f[SF_RMIN1 * n + i] = (*t).rmin1;
     state_f[SF_RMAX1 * n + i] = (*t).rmax1;
     state_f[SF_AMIN1 * n + i] = (*t).amin1;

@@ -208,6 +208,23 @@ fn fit_push(t: ptr<function, Traj>, p: TrajParams, sim: Sim, jxc: real, jxs: rea
         let ta = kahan_add((*t).time_acc, (*t).time_c, dts, one);
         (*t).time_acc = ta.x;
         (*t).time_c = ta.y;
+        if k == 0u {
+            if (*t).time_at0 == 0.0 {
+                (*t).phase_at0 = (*t).phase_acc;
+                (*t).time_at0 = (*t).time_acc;
+            }
+            let third = (sim.total_steps - sim.measure_step) / 3u;
+            if step < sim.measure_step + third {
+                (*t).phase_at1 = (*t).phase_acc;
+                (*t).time_at1 = (*t).time_acc;
+            }
+            if step < sim.measure_step + 2u * third {
+                (*t).phase_at2 = (*t).phase_acc;
+                (*t).time_at2 = (*t).time_acc;
+            }
+            (*t).phase_at3 = (*t).phase_acc;
+            (*t).time_at3 = (*t).time_acc;
+        }
         let mid = sim.measure_step + (sim.total_steps - sim.measure_step) / 2u;
         if step < mid {
             (*t).rmin1 = min((*t).rmin1, rate);

@@ -149,7 +149,7 @@ pub const PARAM_FIELDS: [&str; 10] = [
 
 /// Float state of a trajectory, stored SoA in this order (`Traj` in kernels/ensemble.rs and in
 /// ensemble.wgsl load and store these fields in exactly this order).
-pub const STATE_F_FIELDS: [&str; 53] = [
+pub const STATE_F_FIELDS: [&str; 61] = [
     "x",
     "v",
     "x2",
@@ -189,6 +189,14 @@ pub const STATE_F_FIELDS: [&str; 53] = [
     "phase_c",
     "time_acc",
     "time_c",
+    "phase_at0",
+    "time_at0",
+    "phase_at1",
+    "time_at1",
+    "phase_at2",
+    "time_at2",
+    "phase_at3",
+    "time_at3",
     "rmin1",
     "rmax1",
     "amin1",

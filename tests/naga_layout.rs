@@ -163,8 +163,8 @@ fn memory_per_trajectory_is_bounded_and_documented() {
     // 10 parameters, 53 float and 8 integer state words, 128 ring floats: 796 bytes, whatever dt
     // and Ω̂ (docs/phase-fit.md quotes this figure); sections add K·24 bytes (f32), at most
     // 24 KiB.
-    assert_eq!(BYTES_PER_TRAJ, 796);
-    assert_eq!(BYTES_PER_TRAJ_F64, 1560);
+    assert_eq!(BYTES_PER_TRAJ, 828);
+    assert_eq!(BYTES_PER_TRAJ_F64, 1624);
     assert_eq!(RING_LEN, 8 * NFIT);
 }
 

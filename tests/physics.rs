@@ -457,8 +457,10 @@ fn strongly_anharmonic_forced_orbits_match_the_exact_fundamental() {
 
 /// `ok` means converged: φ0 = 0.01π of the Fig. 2 set (relaxation time ~1,200, six times the
 /// measuring window) has spreads within the tolerance at t = 8000 while 2.9e-4 from its exact
-/// orbit; `settle_estimate` sees it (within 30 % of the actual distance) and makes it
-/// `unsettled`. At the default t-end it is `ok`, and then within 1e-4 of the orbit.
+/// orbit; `settle_estimate` sees it (in f64 within 5 % of the actual distance, in f32, whose
+/// one-period rates are too noisy for it and where the thirds' mean frequencies see it, within a
+/// factor 2) and makes it `unsettled`. At the default t-end it is `ok`, and then within 1e-4 of
+/// the orbit.
 #[test]
 fn settle_estimate_tells_a_slow_drift_from_a_settled_state() {
     let orbit = duffsweep::analysis::periodic::curves(
@@ -477,34 +479,47 @@ fn settle_estimate_tells_a_slow_drift_from_a_settled_state() {
     .find(|r| r.on_grid)
     .unwrap()
     .orbit;
-    for (t_end, want) in [(Some(8000.0), Status::Unsettled), (None, Status::Ok)] {
+    use duffsweep::config::Precision;
+    let cases = [
+        (Precision::F64, Some(8000.0), Status::Unsettled),
+        (Precision::F64, None, Status::Ok),
+        (Precision::F32, Some(8000.0), Status::Unsettled),
+        (Precision::F32, None, Status::Ok),
+    ];
+    for (precision, t_end, want) in cases {
         let mut b = SweepBuilder::new(Model::SelfSustained)
             .value(Input::Phi0, 0.01 * PI)
-            .precision(duffsweep::config::Precision::F64);
+            .precision(precision);
         if let Some(t) = t_end {
             b = b.t_end(t);
         }
         let cfg = b.build().unwrap();
         let inputs = chunk_inputs(&cfg, 0, 1);
-        let o = cpu::run_chunk::<f64>(&cfg, &inputs)[0];
+        let o = match precision {
+            Precision::F64 => cpu::run_chunk::<f64>(&cfg, &inputs)[0],
+            Precision::F32 => cpu::run_chunk::<f32>(&cfg, &inputs)[0],
+        };
         let dist = ((o.frequency - orbit.frequency) / orbit.frequency)
             .abs()
             .max(((o.amplitude - orbit.amplitude) / orbit.amplitude).abs());
-        assert!(
-            o.freq_spread <= cfg.settle_tol && o.amp_spread <= cfg.settle_tol,
-            "{o:?}"
-        );
-        assert_eq!(
-            o.status, want,
-            "t-end {}: {o:?}, distance {dist:e}",
+        let what = format!(
+            "{precision:?}, t-end {}: {o:?}, distance {dist:e}",
             cfg.t_end
         );
         assert!(
-            (o.settle_estimate - dist).abs() < 0.3 * dist,
-            "t-end {}: estimate {:e}, distance {dist:e}",
-            cfg.t_end,
-            o.settle_estimate
+            o.freq_spread <= cfg.settle_tol && o.amp_spread <= cfg.settle_tol,
+            "{what}"
         );
+        assert_eq!(o.status, want, "{what}");
+        let close = match precision {
+            Precision::F64 => (o.settle_estimate - dist).abs() < 0.05 * dist,
+            // The thirds' means carry f32 noise of ~1e-7 relative: a factor 2 where it matters.
+            Precision::F32 => {
+                want == Status::Ok
+                    || (o.settle_estimate > 0.5 * dist && o.settle_estimate < 2.0 * dist)
+            }
+        };
+        assert!(close, "{what}");
         if want == Status::Ok {
             assert!(dist < 1e-4, "{dist:e}");
         }

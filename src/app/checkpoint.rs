@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 const MAGIC: &[u8; 8] = b"DUFFCKPT";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 /// Bytes of one row in `FILE.rows`.
 pub const ROW_BYTES: usize = 8 * 8 + 1 + 4 + 1 + 8;
 

@@ -12,7 +12,9 @@ use crate::layout::{NFIT, SEC_S, SEC_V, SEC_V2, SEC_X, SEC_X2, STATUS_DIVERGED};
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {
     /// Periodic and settled: both relative spreads, and the extrapolated distance still to go
-    /// ([`settle_estimate`]), at most the tolerance (the frequency's: [`freq_tol`]).
+    /// ([`settle_estimate`]), at most the tolerance (the frequency's: [`freq_tol`]), and the
+    /// drift of the window's thirds' mean frequencies ([`mean_drift_estimate`]) at most the
+    /// tolerance itself.
     Ok,
     /// Not `ok` and not `irregular`: spreads above the tolerance but shrinking, or spreads within
     /// it but an extrapolated distance to the steady state (`settle_estimate`) above it.
@@ -60,8 +62,8 @@ pub struct Observables {
     pub freq_spread: f64,
     /// Relative max−min of the fitted amplitude over the interval.
     pub amp_spread: f64,
-    /// The estimated remaining relative distance of Ω and A from their steady values
-    /// ([`settle_estimate`]): the larger of the two.
+    /// The estimated remaining relative distance of Ω and A from their steady values: the
+    /// largest of [`settle_estimate`] of both spreads and [`mean_drift_estimate`].
     pub settle_estimate: f64,
     pub status: Status,
     /// With sections: the smallest p ≤ [`MAX_PERIOD`] with which the recorded section points
@@ -266,6 +268,84 @@ pub fn settle_estimate(s1: f64, s2: f64, floor: f64) -> f64 {
     s2 * r / (1.0 - r)
 }
 
+/// The slowest decay [`mean_drift_estimate`] extrapolates: e^{λT/3} at most this (T the
+/// measuring window); a slower drift gives a lower bound.
+pub const MAX_THIRD_RATIO: f64 = 0.97;
+
+/// The remaining relative distance of the reported frequency (the window's mean) from the
+/// steady one, from the mean frequencies M1, M2, M3 of three stretches of whole periods of
+/// samples that tile the window's thirds. An exponential approach M(t) = Ω∞ + K e^{λt} gives
+/// drifts D1 = M2 − M1 and D2 = M3 − M2 whose ratio is a known function of λ (the stretches'
+/// means of e^{λt}); λ (at most ln([`MAX_THIRD_RATIO`])·3/T) and then K follow, and the
+/// window's mean is off by K(e^{λT} − 1)/(λT). Drifts of opposite sign are not
+/// extrapolated (the larger counts). The stretches' means are phase differences over ~60
+/// radians between samples at the same slot, so their noise is about 1e-7 relative in f32,
+/// where the one-period rates' is 3e-4 ([`F32_FREQ_SPREAD_FLOOR`]); the ratio D2/D1 carries
+/// it, so near 1e-4 the f32 estimate is good to a factor 2–3 (f64: to 2 %). φ0 = 0.01π of the
+/// Fig. 2 set at t = 8000 is 3e-4 from its orbit with spreads within the tolerance in either
+/// precision; this sees it in f32 too (tests/physics.rs). 0 when a stretch holds no period.
+pub fn mean_drift_estimate<F: Real>(t: &Traj<F>) -> f64 {
+    let g = |v: F| v.to_f64();
+    drift_of_thirds(
+        [t.phase_at0, t.phase_at1, t.phase_at2, t.phase_at3].map(g),
+        [t.time_at0, t.time_at1, t.time_at2, t.time_at3].map(g),
+        g(t.phase_acc),
+        g(t.time_acc),
+    )
+}
+
+/// [`mean_drift_estimate`] from the phase and time sums `ph`, `tm` at the four slot-0 samples
+/// and at the window's end (`phase`, `total`), all counted from the window's start.
+pub fn drift_of_thirds(ph: [f64; 4], tm: [f64; 4], phase: f64, total: f64) -> f64 {
+    let mean = phase / total;
+    let len = [tm[1] - tm[0], tm[2] - tm[1], tm[3] - tm[2]];
+    if !(len.iter().all(|&l| l > 0.0) && mean.is_finite() && mean != 0.0) {
+        return 0.0;
+    }
+    let m: [f64; 3] = std::array::from_fn(|k| (ph[k + 1] - ph[k]) / len[k]);
+    let c: [f64; 3] = std::array::from_fn(|k| 0.5 * (tm[k] + tm[k + 1]));
+    let (d1, d2) = (m[1] - m[0], m[2] - m[1]);
+    if d2 == 0.0 {
+        return 0.0;
+    }
+    if d1 * d2 <= 0.0 {
+        return d1.abs().max(d2.abs()) / mean.abs();
+    }
+    let (s1, s2) = (c[1] - c[0], c[2] - c[1]);
+    let (lo, hi) = (-20.0 / s2, MAX_THIRD_RATIO.ln() * 3.0 / total);
+    // e^{λt} averaged over the stretches, and the drift ratio it gives.
+    let means = |lam: f64| -> [f64; 3] {
+        std::array::from_fn(|k| (lam * tm[k]).exp() * (lam * len[k]).exp_m1() / (lam * len[k]))
+    };
+    let log_ratio = |lam: f64| {
+        let e = means(lam);
+        ((e[2] - e[1]) / (e[1] - e[0])).ln()
+    };
+    let want = (d2 / d1).ln();
+    // Start from the ratio of point values at the centres, e^{λ(s1+s2)/2}·s2/s1, then secant
+    // steps on the stretches' exact means (the start is off by O(λ·ΔL) relative in λ).
+    let mut lam = (2.0 * (d2 / d1 * s1 / s2).ln() / (s1 + s2)).max(lo).min(hi);
+    let mut prev = (lam * 1.01).max(lo).min(hi);
+    let mut h_prev = log_ratio(prev) - want;
+    for _ in 0..4 {
+        let h = log_ratio(lam) - want;
+        if h == 0.0 || h == h_prev || !h.is_finite() {
+            break;
+        }
+        let next = (lam - h * (lam - prev) / (h - h_prev)).max(lo).min(hi);
+        (prev, h_prev, lam) = (lam, h, next);
+    }
+    let e = means(lam);
+    let k = d2 / (e[2] - e[1]);
+    let off = k * (lam * total).exp_m1() / (lam * total);
+    let est = (off / mean).abs();
+    if est.is_finite() {
+        est
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// The frequency-spread tolerance of status `ok` in precision `F`.
 pub fn freq_tol<F: Real>(settle_tol: f64) -> f64 {
     match F::WIDTH {
@@ -306,6 +386,7 @@ pub fn observe_with<F: Real>(
         settle_estimate(f1, f2, floor_f),
         settle_estimate(a1, a2, floor_a),
     );
+    let est_m = mean_drift_estimate(t);
     let tol_f = freq_tol::<F>(settle_tol);
     let frequency = if g(t.time_acc) > 0.0 {
         g(t.phase_acc) / g(t.time_acc)
@@ -320,6 +401,7 @@ pub fn observe_with<F: Real>(
         && amp_spread <= settle_tol
         && est_f <= tol_f
         && est_a <= settle_tol
+        && est_m <= settle_tol
     {
         Status::Ok
     } else if s2 > 10.0 * settle_tol
@@ -361,7 +443,7 @@ pub fn observe_with<F: Real>(
         amplitude2: g((ya * ya + yb * yb).sqrt()),
         freq_spread,
         amp_spread,
-        settle_estimate: est_f.max(est_a),
+        settle_estimate: est_f.max(est_a).max(est_m),
         status,
         period,
         lyapunov: None,
@@ -371,6 +453,50 @@ pub fn observe_with<F: Real>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The phase and time sums of a frequency Ω(t) = w + k·e^{λt} at the slot-0 times `tm`
+    /// and at the window's end `total`, and the window mean's true relative offset.
+    fn exp_drift(w: f64, k: f64, lam: f64, tm: [f64; 4], total: f64) -> ([f64; 4], f64, f64) {
+        let phase = |t: f64| w * t + k * (lam * t).exp_m1() / lam;
+        let off = k * (lam * total).exp_m1() / (lam * total);
+        (tm.map(phase), phase(total), off / (phase(total) / total))
+    }
+
+    #[test]
+    fn drift_of_thirds_extrapolates_an_exponential_approach() {
+        // Unequal stretches, as slot 0 falls: 2, 3 and 3 periods of 21 in a 200-unit window.
+        let tm = [12.0, 54.0, 117.0, 180.0];
+        for (k, lam) in [
+            (1e-4, -1.0 / 1200.0),
+            (-3e-3, -1.0 / 300.0),
+            (2e-5, -1.0 / 2000.0),
+        ] {
+            let (ph, phase, want) = exp_drift(0.3, k, lam, tm, 200.0);
+            let got = drift_of_thirds(ph, tm, phase, 200.0);
+            assert!(
+                (got - want.abs()).abs() < 1e-6 * want.abs(),
+                "λ {lam}: {got:e} vs {want:e}"
+            );
+        }
+        // Slower than e^{λT/3} = 0.97: a lower bound.
+        let (ph, phase, want) = exp_drift(0.3, 1e-4, -1.0 / 20000.0, tm, 200.0);
+        let got = drift_of_thirds(ph, tm, phase, 200.0);
+        assert!(
+            got < want.abs() && got > 0.05 * want.abs(),
+            "{got:e} vs {want:e}"
+        );
+        // No drift; a drift that changes sign counts its larger step; a third without a period.
+        let (ph, phase, _) = exp_drift(0.3, 0.0, -1e-3, tm, 200.0);
+        assert!(drift_of_thirds(ph, tm, phase, 200.0) < 1e-13);
+        let ph = [12.0 * 0.3, 54.0 * 0.3 + 1e-5, 117.0 * 0.3, 180.0 * 0.3];
+        let got = drift_of_thirds(ph, tm, 60.0, 200.0);
+        let steps = [1e-5 / 42.0 + 1e-5 / 63.0, 1e-5 / 63.0];
+        assert!((got - steps[0] / 0.3).abs() < 1e-12, "{got:e} {steps:?}");
+        assert_eq!(
+            drift_of_thirds(ph, [12.0, 54.0, 54.0, 180.0], 60.0, 200.0),
+            0.0
+        );
+    }
 
     #[test]
     fn convergence_time_is_the_first_crossing_after_which_all_stay_near() {

@@ -104,6 +104,8 @@ pub fn continue_traj<F: Real>(
     let big = c::<F>(BIG);
     let mut t = prev.clone();
     (t.peak, t.phase_acc, t.phase_c, t.time_acc, t.time_c) = (z, z, z, z, z);
+    (t.phase_at0, t.time_at0, t.phase_at1, t.time_at1) = (z, z, z, z);
+    (t.phase_at2, t.time_at2, t.phase_at3, t.time_at3) = (z, z, z, z);
     (t.rmin1, t.rmax1, t.amin1, t.amax1) = (big, -big, big, -big);
     (t.rmin2, t.rmax2, t.amin2, t.amax2) = (big, -big, big, -big);
     (t.nmeas, t.steps_done, t.fit_from, t.sec_n) = (0, 0, 0, 0);
@@ -223,6 +225,14 @@ pub fn init_traj<F: Real>(
         phase_c: z,
         time_acc: z,
         time_c: z,
+        phase_at0: z,
+        time_at0: z,
+        phase_at1: z,
+        time_at1: z,
+        phase_at2: z,
+        time_at2: z,
+        phase_at3: z,
+        time_at3: z,
         rmin1: big,
         rmax1: -big,
         amin1: big,

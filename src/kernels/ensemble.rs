@@ -95,6 +95,17 @@ pub struct Traj<F> {
     pub time_acc: F,
     /// Compensation of the Kahan sum `time_acc`.
     pub time_c: F,
+    /// `phase_acc` and `time_acc` at slot-0 samples of the measuring window: its first, its
+    /// last in the first third and in the second, and its last (whole periods of samples
+    /// between them; the thirds' mean frequencies of `observables::mean_drift_estimate`).
+    pub phase_at0: F,
+    pub time_at0: F,
+    pub phase_at1: F,
+    pub time_at1: F,
+    pub phase_at2: F,
+    pub time_at2: F,
+    pub phase_at3: F,
+    pub time_at3: F,
     pub rmin1: F,
     pub rmax1: F,
     pub amin1: F,
@@ -704,6 +715,7 @@ macro_rules! traj_fields {
 traj_fields!(floats: x, v, x2, v2, cd, sd, rc, rs, omega_hat, u, gc, gs, kxc, kxs, k2c, k2s, sum_xc, sum_xs, sum_fc,
     sum_fs, sum_2c, sum_2s, sum_db, acc_xc, acc_xs, acc_fc, acc_fs, acc_2c, acc_2s, acc_db,
     prev_off, beta_prev, amp, rate, peak, phase_acc,
-    phase_c, time_acc, time_c, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2, tx, tv, tx2,
+    phase_c, time_acc, time_c, phase_at0, time_at0, phase_at1, time_at1, phase_at2, time_at2,
+    phase_at3, time_at3, rmin1, rmax1, amin1, amax1, rmin2, rmax2, amin2, amax2, tx, tv, tx2,
     tv2, lyap_m, lyap_e;
     ints: head, count, status, nmeas, steps_done, nloc, fit_from, sec_n);

@@ -378,6 +378,23 @@ pub fn fit_push<F: Real>(
         let one = opaque_one(sim);
         kahan_add(&mut t.phase_acc, &mut t.phase_c, slot_phase - db, one);
         kahan_add(&mut t.time_acc, &mut t.time_c, dts, one);
+        // The sums at slot 0 (whole periods of samples between them, so the fit's error
+        // pattern over a period cancels): at the window's first slot 0, its last in the first
+        // and in the second third, and its last. The thirds' mean frequencies measure a drift
+        // far below the one-period rates' noise.
+        if k == 0 {
+            if t.time_at0 == c::<F>(0.0) {
+                (t.phase_at0, t.time_at0) = (t.phase_acc, t.time_acc);
+            }
+            let third = (sim.total_steps - sim.measure_step) / 3;
+            if step < sim.measure_step + third {
+                (t.phase_at1, t.time_at1) = (t.phase_acc, t.time_acc);
+            }
+            if step < sim.measure_step + 2 * third {
+                (t.phase_at2, t.time_at2) = (t.phase_acc, t.time_acc);
+            }
+            (t.phase_at3, t.time_at3) = (t.phase_acc, t.time_acc);
+        }
         let mid = sim.measure_step + (sim.total_steps - sim.measure_step) / 2;
         if step < mid {
             t.rmin1 = t.rmin1.min(rate);

@@ -29,8 +29,8 @@ pub const TARGET_DISPATCH_S: f64 = 0.15;
 /// 89 s at 0.15 s per dispatch, 20 s at 1 s; 65,536 trajectories × 20,000 steps 7.3–8.2 s and
 /// 6.2–6.9 s.
 pub const TARGET_DISPATCH_SOFTWARE_S: f64 = 1.0;
-/// Most trajectories per chunk (bounds GPU memory at 2²⁰ × `layout::BYTES_PER_TRAJ`, 830 MB in
-/// f32, or `BYTES_PER_TRAJ_F64`, 1.6 GB in f64).
+/// Most trajectories per chunk (bounds GPU memory at 2²⁰ × `layout::BYTES_PER_TRAJ`, 870 MB in
+/// f32, or `BYTES_PER_TRAJ_F64`, 1.7 GB in f64).
 pub const MAX_CHUNK: usize = 1 << 20;
 /// Most steps per dispatch. lavapipe was seen to end a dispatch early, silently, after about
 /// 32,000 steps of one invocation; every run also checks `steps_done` on readback.
