@@ -1,5 +1,5 @@
 //! `duffsweep bench` through the binary, small: the report has every table (the rates, the
-//! self-sustained uniform/spread pair, the short-trajectory case with its host cost per
+//! self-sustained uniform/spread pair, the overheads measured in pairs, the short-trajectory case with its host cost per
 //! trajectory, the forced f32 row against the FMA peak) with finite, consistent numbers, and the
 //! short case's rows files are gone afterwards. Speed itself is not asserted.
 
@@ -41,6 +41,8 @@ fn the_report_has_every_table_with_finite_numbers() {
             "cpu",
             "--short-trajectories",
             "3000",
+            "--pairs",
+            "2",
             "--report",
             "r.md",
         ],
@@ -58,6 +60,31 @@ fn the_report_has_every_table_with_finite_numbers() {
             .unwrap_or_else(|| panic!("no row '{name}' in {md}"));
         let rate: f64 = row[7].parse().unwrap();
         assert!(rate.is_finite() && rate > 0.0, "{row:?}");
+    }
+    // The overheads in pairs: two ratios each, the median their mean, all positive.
+    let pairs = table_after(&md, "## Overheads, measured in pairs");
+    let variants: Vec<&str> = pairs.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(
+        variants,
+        [
+            "forced, --sections 256 from t = 0",
+            "forced, --lyapunov",
+            "self-sustained, uniform φ0 = 0.5π"
+        ],
+        "{md}"
+    );
+    for r in &pairs {
+        assert_eq!((r[2].as_str(), r[4].as_str()), ("cpu", "2"), "{r:?}");
+        let ratios: Vec<f64> = r[5].split(", ").map(|x| x.parse().unwrap()).collect();
+        let median: f64 = r[6].parse().unwrap();
+        assert!(
+            ratios.len() == 2 && ratios.iter().all(|&x| x > 0.0),
+            "{r:?}"
+        );
+        assert!(
+            (median - 0.5 * (ratios[0] + ratios[1])).abs() <= 0.0015,
+            "{r:?}"
+        );
     }
     let short = table_after(&md, "## Short trajectories");
     assert_eq!(short.len(), 1, "{md}");

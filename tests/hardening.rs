@@ -262,6 +262,7 @@ fn cases() -> Vec<(Vec<&'static str>, Vec<Setup>, &'static str)> {
         c(&["bench", "--trajectories", "0"], &[], "--trajectories"),
         c(&["bench", "--steps", "100"], &[], "--steps"),
         c(&["bench", "--backends", "cpu,tpu"], &[], "--backends"),
+        c(&["bench", "--pairs", "21"], &[], "--pairs"),
         // Input files.
         c(
             &["sweep", "--points", "p.csv", "-o", "x.csv"],

@@ -1,4 +1,5 @@
 //! `duffsweep bench`: measures every model × backend × precision (`engine::bench`), the
+//! overheads of sections, the tangent and a uniform ensemble in interleaved pairs, the
 //! short-trajectory case with and without writing the rows (what the host costs per
 //! trajectory), and the forced f32 rate against this CPU's FMA peak; writes the Markdown tables
 //! of results/bench.md.
@@ -6,7 +7,9 @@
 use crate::app::cli::BenchArgs;
 use crate::config::builder::short_sweep;
 use crate::config::BackendChoice;
-use crate::engine::bench::{fma_peak, measure, measure_all, BenchRow, FORCED_RK4_FLOPS};
+use crate::engine::bench::{
+    fma_peak, measure, measure_all, measure_pairs, BenchRow, PairRow, FORCED_RK4_FLOPS,
+};
 use crate::error::Result;
 use crate::output::AtomicFile;
 use std::io::Write;
@@ -100,8 +103,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         args.backends.as_str(),
         args.report.as_path(),
     );
-    check_args(n, steps, backends)?;
+    check_args(n, steps, backends, args.pairs)?;
     let rows = measure_all(n, steps, backends)?;
+    let pairs = measure_pairs(n, steps, backends, args.pairs)?;
     let mut short = Vec::new();
     if args.short_trajectories > 0 {
         for b in backends.split(',').map(str::trim) {
@@ -134,6 +138,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             r.model, r.backend, r.device, r.precision, r.trajectories, r.steps, r.seconds, r.rate
         ));
     }
+    md.push_str(&pair_table(&pairs));
     md.push_str(&short_table(&short));
     md.push_str(&peak_table(&rows, peak));
     let mut f = AtomicFile::create(report)?;
@@ -145,6 +150,40 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         })?;
     f.commit()?;
     Ok(())
+}
+
+/// Most pairs `--pairs` takes.
+pub const MAX_PAIRS: usize = 20;
+
+/// The paired comparisons' table.
+fn pair_table(pairs: &[PairRow]) -> String {
+    let mut md = String::new();
+    if pairs.is_empty() {
+        return md;
+    }
+    md.push_str(
+        "\n## Overheads, measured in pairs\n\n\
+         The rows above run minutes apart, and on a shared machine their ratios carry its drift. \
+         Here each comparison runs its baseline and its variant in turn (A B A B …, same \
+         trajectories and steps as above), and each pair's time ratio variant/baseline is taken; \
+         quote the median.\n\n",
+    );
+    md.push_str("| variant | baseline | backend | device | pairs | ratios | median ratio |\n");
+    md.push_str("|---|---|---|---|---|---|---|\n");
+    for r in pairs {
+        let list: Vec<String> = r.ratios.iter().map(|x| format!("{x:.3}")).collect();
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {:.3} |\n",
+            r.variant,
+            r.baseline,
+            r.backend,
+            r.device,
+            r.ratios.len(),
+            list.join(", "),
+            r.median()
+        ));
+    }
+    md
 }
 
 /// The short-trajectory table.
@@ -219,7 +258,7 @@ fn peak_table(rows: &[BenchRow], peak: Option<(f64, &'static str)>) -> String {
 pub const MIN_STEPS: u32 = 5027;
 
 /// `bench`'s own flags, named as the user typed them, before anything runs.
-pub fn check_args(n: usize, steps: u32, backends: &str) -> Result<()> {
+pub fn check_args(n: usize, steps: u32, backends: &str, pairs: usize) -> Result<()> {
     use crate::config::MAX_TRAJECTORIES;
     use crate::error::Error;
     if n == 0 || n > MAX_TRAJECTORIES {
@@ -238,6 +277,13 @@ pub fn check_args(n: usize, steps: u32, backends: &str) -> Result<()> {
                  which must cover four periods at Ω = 0.5",
                 u32::MAX / 2
             ),
+        ));
+    }
+    if pairs > MAX_PAIRS {
+        return Err(Error::invalid(
+            "--pairs",
+            pairs,
+            format!("must be in [0, {MAX_PAIRS}]"),
         ));
     }
     for b in backends.split(',').map(str::trim) {

@@ -717,6 +717,10 @@ pub struct BenchArgs {
     /// Markdown report to write (atomically).
     #[arg(long, default_value = "results/bench.md")]
     pub report: PathBuf,
+    /// Pairs of runs (baseline, variant, in turn) for each overhead the report compares
+    /// (sections, --lyapunov, the uniform self-sustained ensemble); 0 leaves them out.
+    #[arg(long, default_value_t = 3)]
+    pub pairs: usize,
 }
 
 impl SweepArgs {

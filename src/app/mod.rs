@@ -28,7 +28,7 @@ use std::path::{Path, PathBuf};
 pub fn run(cmd: &Command) -> anyhow::Result<()> {
     // A command's own flags first, so a bad value is blamed before a default path is.
     if let Command::Bench(b) = cmd {
-        bench::check_args(b.trajectories, b.steps, &b.backends)?;
+        bench::check_args(b.trajectories, b.steps, &b.backends, b.pairs)?;
     }
     let (outputs, inputs) = paths_of(cmd);
     let o: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (*f, p.as_path())).collect();

@@ -168,6 +168,104 @@ pub fn measure(engine: &mut Engine, cfg: &SweepConfig) -> Result<(f64, f64)> {
     ))
 }
 
+/// The comparisons the report makes in pairs: (variant, baseline, their configurations), the
+/// diagrams' additions against the plain forced f32 run and the uniform self-sustained ensemble
+/// against the spread one.
+pub fn paired_cases(
+    n: usize,
+    steps: u32,
+) -> Result<Vec<(&'static str, &'static str, SweepConfig, SweepConfig)>> {
+    let forced = bench_config(Model::Forced, n, steps, Precision::F32)?;
+    let mut v: Vec<_> = extras(n, steps)?
+        .into_iter()
+        .map(|(what, cfg)| (what, "forced", cfg, forced.clone()))
+        .collect();
+    let pc = phase_control_pair(n, steps)?;
+    v.push((pc[1].0, pc[0].0, pc[1].1.clone(), pc[0].1.clone()));
+    Ok(v)
+}
+
+/// `pairs` runs of `baseline` and `variant` in turn (A B A B …) on `engine`: each pair's time
+/// ratio variant/baseline. Taken pair by pair, the ratio holds when a shared machine's speed
+/// drifts between the report's rows.
+pub fn paired(
+    engine: &mut Engine,
+    variant: &SweepConfig,
+    baseline: &SweepConfig,
+    pairs: usize,
+) -> Result<Vec<f64>> {
+    (0..pairs)
+        .map(|_| {
+            let (_, b) = measure(engine, baseline)?;
+            let (_, v) = measure(engine, variant)?;
+            Ok(v / b)
+        })
+        .collect()
+}
+
+/// One paired comparison of the report.
+pub struct PairRow {
+    pub variant: &'static str,
+    pub baseline: &'static str,
+    pub backend: &'static str,
+    pub device: String,
+    /// Each pair's time ratio variant/baseline, in the order run.
+    pub ratios: Vec<f64>,
+}
+
+impl PairRow {
+    /// The median of the ratios (the mean of the middle two for an even count).
+    pub fn median(&self) -> f64 {
+        let mut r = self.ratios.clone();
+        r.sort_by(f64::total_cmp);
+        let m = r.len() / 2;
+        if r.len() % 2 == 1 {
+            r[m]
+        } else {
+            0.5 * (r[m - 1] + r[m])
+        }
+    }
+}
+
+/// The paired comparisons on each of `backends` (CPU: its best vector instructions; GPU: f32).
+pub fn measure_pairs(n: usize, steps: u32, backends: &str, pairs: usize) -> Result<Vec<PairRow>> {
+    let mut rows = Vec::new();
+    if pairs == 0 {
+        return Ok(rows);
+    }
+    for b in backends.split(',').map(str::trim) {
+        let (mut engine, backend, device) = if b == "gpu" {
+            let Some(ctx) = GpuContext::open(false)? else {
+                continue;
+            };
+            let name = format!(
+                "{} ({}, {})",
+                ctx.info.name, ctx.info.backend, ctx.info.device_type
+            );
+            (Engine::Gpu(Box::new(GpuEnsemble::new(ctx)?)), "gpu", name)
+        } else {
+            let simd = Simd::detect();
+            (
+                Engine::Cpu(Precision::F32, simd),
+                "cpu",
+                cpu_description(simd),
+            )
+        };
+        for (variant, baseline, v, base) in paired_cases(n, steps)? {
+            let ratios = paired(&mut engine, &v, &base, pairs)?;
+            crate::note!("{backend} {variant} / {baseline}: {ratios:.3?}");
+            rows.push(PairRow {
+                variant,
+                baseline,
+                backend,
+                device: device.clone(),
+                ratios,
+            });
+        }
+    }
+    Ok(rows)
+}
+
 /// One row of the report.
 pub struct BenchRow {
     pub model: &'static str,
