@@ -203,6 +203,14 @@ pub fn paired(
         .collect()
 }
 
+/// The report's name of a GPU adapter: its name, API and device type.
+fn gpu_name(ctx: &GpuContext) -> String {
+    format!(
+        "{} ({}, {})",
+        ctx.info.name, ctx.info.backend, ctx.info.device_type
+    )
+}
+
 /// One paired comparison of the report.
 pub struct PairRow {
     pub variant: &'static str,
@@ -238,10 +246,7 @@ pub fn measure_pairs(n: usize, steps: u32, backends: &str, pairs: usize) -> Resu
             let Some(ctx) = GpuContext::open(false)? else {
                 continue;
             };
-            let name = format!(
-                "{} ({}, {})",
-                ctx.info.name, ctx.info.backend, ctx.info.device_type
-            );
+            let name = gpu_name(&ctx);
             (Engine::Gpu(Box::new(GpuEnsemble::new(ctx)?)), "gpu", name)
         } else {
             let simd = Simd::detect();
@@ -340,10 +345,7 @@ pub fn measure_all(n: usize, steps: u32, backends: &str) -> Result<Vec<BenchRow>
                     crate::note!("bench: no wgpu adapter, skipping gpu");
                     continue;
                 };
-                let name = format!(
-                    "{} ({}, {})",
-                    ctx.info.name, ctx.info.backend, ctx.info.device_type
-                );
+                let name = gpu_name(&ctx);
                 // f32, and f64 where the adapter has SHADER_F64 (a second device for it).
                 let f64_ok = ctx.f64_enabled;
                 let mut engines = vec![(Precision::F32, "f32", GpuEnsemble::new(ctx)?)];
