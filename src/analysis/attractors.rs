@@ -9,6 +9,11 @@
 //! diagonally) belong to one attractor. Two settled rows closer than `tol · scale` in every
 //! coordinate therefore always share an attractor, and two rows in one attractor are joined by a
 //! chain of such steps. Linear in the number of rows.
+//!
+//! It runs in passes that hold no row: `Scales` (the scales), `Clusterer` (per-cell aggregates:
+//! count, sums, extremes, first member), `Clusters::label` (a row's id from its cell), so a file
+//! of any length is clustered in memory proportional to its parameter sets and occupied cells;
+//! `classify` runs them over a slice.
 
 use std::collections::HashMap;
 use std::f64::consts::PI;
@@ -74,7 +79,9 @@ pub struct Basin {
     pub fraction: f64,
     /// Mean point (the phase lag as a circular mean); NaN for the non-periodic kinds.
     pub mean: [f64; COORDS],
-    /// Largest extent over the members of any coordinate, relative to its scale.
+    /// Largest extent over the members of any coordinate, relative to its scale (the phase lag's:
+    /// twice its farthest member's distance from the circular mean; 2 where the members reach
+    /// the mean's antipode, within one phase cell).
     pub spread: f64,
     /// Index (in the input) of its first member.
     pub first: usize,
@@ -91,19 +98,11 @@ pub struct Classification {
 impl Classification {
     /// Number of periodic attractors of each of `groups` parameter sets.
     pub fn attractors_per_group(&self, groups: usize) -> Vec<usize> {
-        let mut n = vec![0usize; groups];
-        for b in self.basins.iter().filter(|b| b.kind == Kind::Periodic) {
-            n[b.group] += 1;
-        }
-        n
+        attractors_per_group(&self.basins, groups)
     }
     /// Trajectories that did not settle on a periodic state (all groups).
     pub fn not_settled(&self) -> usize {
-        self.basins
-            .iter()
-            .filter(|b| b.kind != Kind::Periodic)
-            .map(|b| b.count)
-            .sum()
+        not_settled(&self.basins)
     }
 }
 
@@ -128,31 +127,86 @@ fn phase_dist(a: f64, b: f64) -> f64 {
     d.min(2.0 * PI - d)
 }
 
-/// Clusters the outcomes of `groups` parameter sets with relative tolerance `tol` (> 0).
-pub fn classify(outcomes: &[Outcome], groups: usize, tol: f64) -> Classification {
-    // Scales per group and coordinate (phase: π).
-    let mut scale = vec![[0.0f64; COORDS]; groups];
-    for o in outcomes.iter().filter(|o| o.kind == Kind::Periodic) {
+/// A phase brought into [−π, π) the way the phase cells cut it, so a cell's phases form one
+/// interval.
+fn unwrap_phase(v: f64) -> f64 {
+    (v + PI).rem_euclid(2.0 * PI) - PI
+}
+
+/// The first pass over the outcomes: each group's scale per coordinate (its settled rows'
+/// largest |value|). Memory: one entry per parameter set.
+#[derive(Clone, Debug)]
+pub struct Scales {
+    tol: f64,
+    max: Vec<[f64; COORDS]>,
+}
+
+impl Scales {
+    /// For relative tolerance `tol` (> 0).
+    pub fn new(tol: f64) -> Scales {
+        Scales {
+            tol,
+            max: Vec::new(),
+        }
+    }
+
+    pub fn observe(&mut self, o: &Outcome) {
+        if self.max.len() <= o.group {
+            self.max.resize(o.group + 1, [0.0; COORDS]);
+        }
+        if o.kind != Kind::Periodic {
+            return;
+        }
         for k in 0..COORDS {
             if k != PHASE && o.point[k].is_finite() {
-                scale[o.group][k] = scale[o.group][k].max(o.point[k].abs());
+                self.max[o.group][k] = self.max[o.group][k].max(o.point[k].abs());
             }
         }
     }
-    for s in &mut scale {
-        for (k, v) in s.iter_mut().enumerate() {
-            *v = if k == PHASE {
-                PI
-            } else if *v > 0.0 {
-                *v
-            } else {
-                1.0
-            };
+
+    /// The clustering of `groups` parameter sets (at least those observed) on these scales.
+    pub fn finish(self, groups: usize) -> Clusterer {
+        let mut scale = self.max;
+        scale.resize(groups.max(scale.len()), [0.0; COORDS]);
+        for s in &mut scale {
+            for (k, v) in s.iter_mut().enumerate() {
+                *v = if k == PHASE {
+                    PI
+                } else if *v > 0.0 {
+                    *v
+                } else {
+                    1.0
+                };
+            }
+        }
+        let cells = Cells {
+            tol: self.tol,
+            // Phase cells around the circle: `m` cells of width ≥ tol·π, indices wrap modulo m.
+            m_phase: ((2.0 / self.tol).floor() as i64).max(1),
+            scale,
+        };
+        Clusterer {
+            totals: vec![0; cells.scale.len()],
+            cells,
+            index: HashMap::new(),
+            aggs: Vec::new(),
+            other: HashMap::new(),
         }
     }
-    // Phase cells around the circle: `m` cells of width ≥ tol·π, indices wrap modulo m.
-    let m_phase = ((2.0 / tol).floor() as i64).max(1);
-    let cell_of = |o: &Outcome| -> [i64; COORDS] {
+}
+
+/// How outcomes are cut into cells.
+#[derive(Clone, Debug)]
+struct Cells {
+    tol: f64,
+    m_phase: i64,
+    scale: Vec<[f64; COORDS]>,
+}
+
+type CellKey = (usize, [i64; COORDS]);
+
+impl Cells {
+    fn key(&self, o: &Outcome) -> CellKey {
         let mut c = [0i64; COORDS];
         for k in 0..COORDS {
             let v = o.point[k];
@@ -160,161 +214,319 @@ pub fn classify(outcomes: &[Outcome], groups: usize, tol: f64) -> Classification
                 0
             } else if k == PHASE {
                 let t = (v + PI).rem_euclid(2.0 * PI) / (2.0 * PI);
-                ((t * m_phase as f64).floor() as i64).rem_euclid(m_phase)
+                ((t * self.m_phase as f64).floor() as i64).rem_euclid(self.m_phase)
             } else {
-                (v / (tol * scale[o.group][k])).floor() as i64
+                (v / (self.tol * self.scale[o.group][k])).floor() as i64
             };
         }
-        c
-    };
-    // Occupied cells and the union-find over them.
-    let mut cells: HashMap<(usize, [i64; COORDS]), usize> = HashMap::new();
-    let mut cell_of_row = vec![usize::MAX; outcomes.len()];
-    for (r, o) in outcomes.iter().enumerate() {
+        (o.group, c)
+    }
+}
+
+/// What one occupied cell holds of its members: enough for the means, extents and first member
+/// of the attractor it belongs to.
+#[derive(Clone, Debug)]
+struct CellAgg {
+    group: usize,
+    count: usize,
+    first: usize,
+    /// Sums of the non-phase coordinates (NaN stays NaN: amplitude2 of a one-mode model).
+    sum: [f64; COORDS],
+    sin: f64,
+    cos: f64,
+    /// Smallest and largest finite value of each coordinate (the phase unwrapped as its cell
+    /// cuts it).
+    lo: [f64; COORDS],
+    hi: [f64; COORDS],
+    /// The phases (as given) of the smallest and largest unwrapped one.
+    phase_lo: f64,
+    phase_hi: f64,
+}
+
+/// The second pass: outcomes added in input order, aggregated per occupied cell (settled rows)
+/// or per group and kind (the others). Memory: one entry per occupied cell and parameter set,
+/// independent of how many rows fall into them.
+#[derive(Clone, Debug)]
+pub struct Clusterer {
+    cells: Cells,
+    totals: Vec<usize>,
+    index: HashMap<CellKey, usize>,
+    aggs: Vec<CellAgg>,
+    other: HashMap<(usize, Kind), (usize, usize)>,
+}
+
+impl Clusterer {
+    /// Adds outcome `o`, row `row` of the input (rows added in increasing order). True when it is
+    /// the first row of its cell or of its group's kind: the only rows a basin can name as its
+    /// first member.
+    pub fn add(&mut self, row: usize, o: &Outcome) -> bool {
+        if self.totals.len() <= o.group {
+            self.totals.resize(o.group + 1, 0);
+        }
+        self.totals[o.group] += 1;
         if o.kind != Kind::Periodic {
-            continue;
+            let e = self.other.entry((o.group, o.kind));
+            let new = matches!(e, std::collections::hash_map::Entry::Vacant(_));
+            e.or_insert((0, row)).0 += 1;
+            return new;
         }
-        let n = cells.len();
-        cell_of_row[r] = *cells.entry((o.group, cell_of(o))).or_insert(n);
-    }
-    let mut parent: Vec<usize> = (0..cells.len()).collect();
-    let keys: Vec<((usize, [i64; COORDS]), usize)> = cells.iter().map(|(k, &v)| (*k, v)).collect();
-    for ((g, c), idx) in keys {
-        for code in 0..3i64.pow(COORDS as u32) {
-            let mut nb = c;
-            let mut rest = code;
-            for (k, cell) in nb.iter_mut().enumerate() {
-                let d = rest % 3 - 1;
-                rest /= 3;
-                *cell += d;
-                if k == PHASE {
-                    *cell = cell.rem_euclid(m_phase);
-                }
-            }
-            if let Some(&j) = cells.get(&(g, nb)) {
-                union(&mut parent, idx, j);
-            }
+        let key = self.cells.key(o);
+        let n = self.aggs.len();
+        let i = *self.index.entry(key).or_insert(n);
+        let new = i == n;
+        if new {
+            self.aggs.push(CellAgg {
+                group: o.group,
+                count: 0,
+                first: row,
+                sum: [0.0; COORDS],
+                sin: 0.0,
+                cos: 0.0,
+                lo: [f64::INFINITY; COORDS],
+                hi: [f64::NEG_INFINITY; COORDS],
+                phase_lo: f64::NAN,
+                phase_hi: f64::NAN,
+            });
         }
-    }
-    // Clusters per group: members, then ids by increasing mean amplitude.
-    let mut members: HashMap<usize, Vec<usize>> = HashMap::new();
-    for (r, &c) in cell_of_row.iter().enumerate() {
-        if c != usize::MAX {
-            members.entry(find(&mut parent, c)).or_default().push(r);
-        }
-    }
-    let mut totals = vec![0usize; groups];
-    for o in outcomes {
-        totals[o.group] += 1;
-    }
-    let mut basins: Vec<Basin> = members
-        .into_values()
-        .map(|rows| {
-            let o0 = outcomes[rows[0]];
-            let g = o0.group;
-            let mut mean = [0.0; COORDS];
-            let (mut ps, mut pc) = (0.0, 0.0);
-            for &r in &rows {
-                let p = outcomes[r].point;
-                for k in 0..COORDS {
+        let a = &mut self.aggs[i];
+        a.count += 1;
+        for k in 0..COORDS {
+            let v = o.point[k];
+            let w = if k == PHASE {
+                a.sin += v.sin();
+                a.cos += v.cos();
+                unwrap_phase(v)
+            } else {
+                a.sum[k] += v;
+                v
+            };
+            if w.is_finite() {
+                if w < a.lo[k] {
+                    a.lo[k] = w;
                     if k == PHASE {
-                        ps += p[k].sin();
-                        pc += p[k].cos();
-                    } else {
-                        mean[k] += p[k];
+                        a.phase_lo = v;
+                    }
+                }
+                if w > a.hi[k] {
+                    a.hi[k] = w;
+                    if k == PHASE {
+                        a.phase_hi = v;
                     }
                 }
             }
-            for (k, v) in mean.iter_mut().enumerate() {
-                *v = if k == PHASE {
-                    ps.atan2(pc)
-                } else {
-                    *v / rows.len() as f64
-                };
-            }
-            let mut spread: f64 = 0.0;
-            for k in 0..COORDS {
-                let vals = rows.iter().map(|&r| outcomes[r].point[k]);
-                let ext = if k == PHASE {
-                    vals.map(|v| phase_dist(v, mean[PHASE])).fold(0.0, f64::max) * 2.0
-                } else {
-                    let (lo, hi) = vals
-                        .filter(|v| v.is_finite())
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                            (a.min(v), b.max(v))
-                        });
-                    if hi >= lo {
-                        hi - lo
-                    } else {
-                        0.0
+        }
+        new
+    }
+
+    /// Joins touching cells into attractors and numbers them.
+    pub fn finish(self) -> Clusters {
+        let Clusterer {
+            cells,
+            totals,
+            index,
+            aggs,
+            other,
+        } = self;
+        let mut parent: Vec<usize> = (0..aggs.len()).collect();
+        for (&(g, c), &idx) in &index {
+            for code in 0..3i64.pow(COORDS as u32) {
+                let mut nb = c;
+                let mut rest = code;
+                for (k, cell) in nb.iter_mut().enumerate() {
+                    let d = rest % 3 - 1;
+                    rest /= 3;
+                    *cell += d;
+                    if k == PHASE {
+                        *cell = cell.rem_euclid(cells.m_phase);
                     }
-                };
-                spread = spread.max(ext / scale[g][k]);
-            }
-            Basin {
-                group: g,
-                kind: Kind::Periodic,
-                id: 0,
-                count: rows.len(),
-                fraction: rows.len() as f64 / totals[g] as f64,
-                mean,
-                spread,
-                first: rows[0],
-            }
-        })
-        .collect();
-    basins.sort_by(|a, b| {
-        (a.group, a.mean[1], a.mean[0], a.first)
-            .partial_cmp(&(b.group, b.mean[1], b.mean[0], b.first))
-            .unwrap_or(std::cmp::Ordering::Equal)
-    });
-    let mut next = vec![1usize; groups];
-    let mut id_of_first: HashMap<usize, usize> = HashMap::new();
-    for b in &mut basins {
-        b.id = next[b.group];
-        next[b.group] += 1;
-        id_of_first.insert(b.first, b.id);
-    }
-    let mut labels = vec![0usize; outcomes.len()];
-    {
-        // Each row's cluster root → the id of the basin whose first member shares it.
-        let mut id_of_root: HashMap<usize, usize> = HashMap::new();
-        for b in &basins {
-            id_of_root.insert(find(&mut parent, cell_of_row[b.first]), b.id);
-        }
-        for (r, &c) in cell_of_row.iter().enumerate() {
-            if c != usize::MAX {
-                labels[r] = id_of_root[&find(&mut parent, c)];
+                }
+                if let Some(&j) = index.get(&(g, nb)) {
+                    union(&mut parent, idx, j);
+                }
             }
         }
-    }
-    // Non-periodic kinds, one entry per group and kind present.
-    let mut other: HashMap<(usize, Kind), (usize, usize)> = HashMap::new();
-    for (r, o) in outcomes.iter().enumerate() {
-        if o.kind != Kind::Periodic {
-            other.entry((o.group, o.kind)).or_insert((0, r)).0 += 1;
+        // Each cluster's cells, in order of their first member.
+        let mut members: HashMap<usize, Vec<usize>> = HashMap::new();
+        for i in 0..aggs.len() {
+            members.entry(find(&mut parent, i)).or_default().push(i);
         }
-    }
-    for ((g, kind), (count, first)) in other {
-        basins.push(Basin {
-            group: g,
-            kind,
-            id: 0,
-            count,
-            fraction: count as f64 / totals[g] as f64,
-            mean: [f64::NAN; COORDS],
-            spread: f64::NAN,
-            first,
+        let mut basins: Vec<(usize, Basin)> = members
+            .into_iter()
+            .map(|(root, cl)| (root, periodic_basin(&cells, &totals, &aggs, &cl)))
+            .collect();
+        basins.sort_by(|(_, a), (_, b)| {
+            (a.group, a.mean[1], a.mean[0], a.first)
+                .partial_cmp(&(b.group, b.mean[1], b.mean[0], b.first))
+                .unwrap_or(std::cmp::Ordering::Equal)
         });
+        let mut next = vec![1usize; totals.len()];
+        let mut id_of_root = vec![0usize; aggs.len()];
+        for (root, b) in &mut basins {
+            b.id = next[b.group];
+            next[b.group] += 1;
+            id_of_root[*root] = b.id;
+        }
+        let label: HashMap<CellKey, usize> = index
+            .into_iter()
+            .map(|(k, i)| (k, id_of_root[find(&mut parent, i)]))
+            .collect();
+        let mut basins: Vec<Basin> = basins.into_iter().map(|(_, b)| b).collect();
+        // Non-periodic kinds, one entry per group and kind present.
+        for ((g, kind), (count, first)) in other {
+            basins.push(Basin {
+                group: g,
+                kind,
+                id: 0,
+                count,
+                fraction: count as f64 / totals[g] as f64,
+                mean: [f64::NAN; COORDS],
+                spread: f64::NAN,
+                first,
+            });
+        }
+        let rank = |k: Kind| match k {
+            Kind::Periodic => 0,
+            Kind::Unsettled => 1,
+            Kind::Irregular => 2,
+            Kind::Diverged => 3,
+        };
+        basins.sort_by_key(|b| (b.group, rank(b.kind), b.id));
+        Clusters {
+            basins,
+            cells,
+            label,
+        }
     }
-    let rank = |k: Kind| match k {
-        Kind::Periodic => 0,
-        Kind::Unsettled => 1,
-        Kind::Irregular => 2,
-        Kind::Diverged => 3,
-    };
-    basins.sort_by_key(|b| (b.group, rank(b.kind), b.id));
-    Classification { basins, labels }
+}
+
+/// One attractor from its cells (indices into `aggs`, in order of first member).
+fn periodic_basin(cells: &Cells, totals: &[usize], aggs: &[CellAgg], cl: &[usize]) -> Basin {
+    let first_cell = cl[0];
+    let g = aggs[first_cell].group;
+    let count: usize = cl.iter().map(|&i| aggs[i].count).sum();
+    let (mut sin, mut cos) = (0.0, 0.0);
+    let mut mean = [0.0; COORDS];
+    for &i in cl {
+        let a = &aggs[i];
+        sin += a.sin;
+        cos += a.cos;
+        for k in 0..COORDS {
+            if k != PHASE {
+                mean[k] += a.sum[k];
+            }
+        }
+    }
+    for (k, v) in mean.iter_mut().enumerate() {
+        *v = if k == PHASE {
+            sin.atan2(cos)
+        } else {
+            *v / count as f64
+        };
+    }
+    let mut spread: f64 = 0.0;
+    for k in 0..COORDS {
+        let ext = if k == PHASE {
+            // The farthest member from the circular mean, over each cell's interval of phases:
+            // at an end, or π where the interval holds the mean's antipode (an upper bound within
+            // one cell's width of the farthest member then).
+            let anti = unwrap_phase(mean[PHASE] + PI);
+            cl.iter()
+                .filter(|&&i| aggs[i].lo[k] <= aggs[i].hi[k])
+                .map(|&i| {
+                    let (lo, hi) = (aggs[i].lo[k], aggs[i].hi[k]);
+                    if lo <= anti && anti <= hi {
+                        PI
+                    } else {
+                        phase_dist(aggs[i].phase_lo, mean[PHASE])
+                            .max(phase_dist(aggs[i].phase_hi, mean[PHASE]))
+                    }
+                })
+                .fold(0.0, f64::max)
+                * 2.0
+        } else {
+            let lo = cl
+                .iter()
+                .map(|&i| aggs[i].lo[k])
+                .fold(f64::INFINITY, f64::min);
+            let hi = cl
+                .iter()
+                .map(|&i| aggs[i].hi[k])
+                .fold(f64::NEG_INFINITY, f64::max);
+            if hi >= lo {
+                hi - lo
+            } else {
+                0.0
+            }
+        };
+        spread = spread.max(ext / cells.scale[g][k]);
+    }
+    Basin {
+        group: g,
+        kind: Kind::Periodic,
+        id: 0,
+        count,
+        fraction: count as f64 / totals[g] as f64,
+        mean,
+        spread,
+        first: aggs[first_cell].first,
+    }
+}
+
+/// The clustering's result: every group's basins (periodic attractors first, by id; then the
+/// non-periodic kinds present), and each occupied cell's attractor id, so a third pass can label
+/// rows without holding them.
+#[derive(Clone, Debug)]
+pub struct Clusters {
+    pub basins: Vec<Basin>,
+    cells: Cells,
+    label: HashMap<CellKey, usize>,
+}
+
+impl Clusters {
+    /// The attractor id of an outcome that was added (0 for a non-periodic one).
+    pub fn label(&self, o: &Outcome) -> usize {
+        if o.kind != Kind::Periodic {
+            return 0;
+        }
+        self.label.get(&self.cells.key(o)).copied().unwrap_or(0)
+    }
+}
+
+/// Number of periodic attractors of each of `groups` parameter sets.
+pub fn attractors_per_group(basins: &[Basin], groups: usize) -> Vec<usize> {
+    let mut n = vec![0usize; groups];
+    for b in basins.iter().filter(|b| b.kind == Kind::Periodic) {
+        n[b.group] += 1;
+    }
+    n
+}
+
+/// Trajectories that did not settle on a periodic state (all groups).
+pub fn not_settled(basins: &[Basin]) -> usize {
+    basins
+        .iter()
+        .filter(|b| b.kind != Kind::Periodic)
+        .map(|b| b.count)
+        .sum()
+}
+
+/// Clusters the outcomes of `groups` parameter sets with relative tolerance `tol` (> 0): the
+/// two passes and the labelling over a slice in memory.
+pub fn classify(outcomes: &[Outcome], groups: usize, tol: f64) -> Classification {
+    let mut s = Scales::new(tol);
+    for o in outcomes {
+        s.observe(o);
+    }
+    let mut c = s.finish(groups);
+    for (r, o) in outcomes.iter().enumerate() {
+        c.add(r, o);
+    }
+    let c = c.finish();
+    let labels = outcomes.iter().map(|o| c.label(o)).collect();
+    Classification {
+        basins: c.basins,
+        labels,
+    }
 }
 
 #[cfg(test)]
@@ -385,5 +597,84 @@ mod tests {
             .map(|i| o(0, Kind::Periodic, 1.0, 1.0 + 5e-4 * i as f64, 0.5))
             .collect();
         assert_eq!(classify(&chain, 1, 1e-3).basins.len(), 1);
+    }
+
+    #[test]
+    fn the_cell_aggregates_give_what_the_rows_give() {
+        // Three states in each of two groups, one with its phase lag scattered across ±π, and
+        // every 17th row unsettled; the attractors' counts, first members, means and spreads
+        // against those computed from their member rows directly.
+        let mut seed = 12345u64;
+        let mut r = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let states = [(1.7, 4.4, 0.86), (1.7, 0.53, PI), (1.71, 2.0, -1.0)];
+        let mut v = Vec::new();
+        for i in 0..3000 {
+            let (w, a, lag) = states[(i / 2) % 3];
+            let lag = (lag + 4e-4 * r() + PI).rem_euclid(2.0 * PI) - PI;
+            let kind = if i % 17 == 0 {
+                Kind::Unsettled
+            } else {
+                Kind::Periodic
+            };
+            v.push(o(i % 2, kind, w + 1e-7 * r(), a * (1.0 + 2e-4 * r()), lag));
+        }
+        let c = classify(&v, 2, 1e-3);
+        assert_eq!(c.attractors_per_group(2), vec![3, 3]);
+        for b in c.basins.iter().filter(|b| b.kind == Kind::Periodic) {
+            let rows: Vec<usize> = (0..v.len())
+                .filter(|&r| {
+                    v[r].group == b.group && v[r].kind == Kind::Periodic && c.labels[r] == b.id
+                })
+                .collect();
+            assert_eq!(b.count, rows.len());
+            assert_eq!(b.first, rows[0]);
+            for k in [0, 1] {
+                let mean = rows.iter().map(|&r| v[r].point[k]).sum::<f64>() / rows.len() as f64;
+                assert!((b.mean[k] - mean).abs() <= 1e-13 * mean.abs());
+            }
+            let (s, cs) = rows.iter().fold((0.0, 0.0), |(s, cs), &r| {
+                (s + v[r].point[PHASE].sin(), cs + v[r].point[PHASE].cos())
+            });
+            assert!(phase_dist(b.mean[PHASE], s.atan2(cs)) < 1e-13);
+            // The group's scale of a coordinate: its settled rows' largest |value|.
+            let scale = |k: usize| {
+                (0..v.len())
+                    .filter(|&r| v[r].group == b.group && v[r].kind == Kind::Periodic)
+                    .map(|r| v[r].point[k].abs())
+                    .fold(0.0, f64::max)
+            };
+            let mut spread: f64 = 0.0;
+            for k in [0, 1] {
+                let (lo, hi) = rows
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, z), &r| {
+                        (a.min(v[r].point[k]), z.max(v[r].point[k]))
+                    });
+                spread = spread.max((hi - lo) / scale(k));
+            }
+            let far = rows
+                .iter()
+                .map(|&r| phase_dist(v[r].point[PHASE], b.mean[PHASE]))
+                .fold(0.0, f64::max);
+            spread = spread.max(2.0 * far / PI);
+            assert!(
+                (b.spread - spread).abs() <= 1e-12 * spread,
+                "{} {spread}",
+                b.spread
+            );
+        }
+        // The state across ±π is one attractor, and its mean lag is at ±π.
+        let across = c
+            .basins
+            .iter()
+            .find(|b| b.kind == Kind::Periodic && (b.mean[1] - 0.53).abs() < 0.01)
+            .unwrap();
+        assert!((across.mean[PHASE].abs() - PI).abs() < 1e-4);
+        assert_eq!(c.not_settled(), (0..3000).filter(|i| i % 17 == 0).count());
     }
 }

@@ -5,7 +5,9 @@
 //! over one parameter (PNG + SVG). Bad input: one sentence, exit code 2, no output. No WGSL
 //! twin.
 
-use crate::analysis::attractors::{classify, Classification, Kind, Outcome, COORDS};
+use crate::analysis::attractors::{
+    attractors_per_group, not_settled, Basin, Clusters, Kind, Outcome, Scales, COORDS,
+};
 use crate::app::cli::AttractorArgs;
 use crate::config::range::parse_number;
 use crate::engine::grid::N_INPUTS;
@@ -17,7 +19,7 @@ use crate::output::table::{num, write_table};
 use crate::output::tabular::TableReader;
 use crate::output::AtomicFile;
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Number of parameter columns (`phi0` … `j2`; a group is one combination of them); the other
 /// four inputs are the initial conditions.
@@ -51,41 +53,192 @@ pub fn summary_header() -> Vec<&'static str> {
         .collect()
 }
 
-pub(crate) struct Table {
+/// A sweep file's rows in clustering terms, one pass at a time: the columns found in its header
+/// and its parameter sets as numbered in order of first appearance (the same in every pass).
+pub(crate) struct Rows {
+    flag: &'static str,
+    path: PathBuf,
     /// Column index of each input (`Input::ALL` order), of each point column, and of `status`.
     inputs: [usize; N_INPUTS],
     point: [usize; COORDS],
     status: usize,
+    index: HashMap<Vec<String>, usize>,
+    /// Each group's parameter cells (as written).
+    pub(crate) groups: Vec<Vec<String>>,
+}
+
+/// One row: where it ended (its group set) and its initial conditions x0, v0, x2_0, v2_0 (NaN
+/// where empty; the sweep writes them in the shortest form that reads back exactly, so printing
+/// them again with `{}` gives the same text).
+pub(crate) struct Row {
+    pub(crate) outcome: Outcome,
+    pub(crate) ics: [f64; 4],
+}
+
+impl Rows {
+    /// Opens a sweep CSV or Parquet file and checks its header; `flag` names the file in an
+    /// error (the subcommand's INPUT).
+    pub(crate) fn open(flag: &'static str, path: &Path) -> Result<Rows> {
+        let bad = |why: String| Error::invalid(flag, path.display(), why);
+        let r = TableReader::open(path).map_err(bad)?;
+        let h = r.headers().clone();
+        crate::config::flags::check_header(flag, &path.display().to_string(), h.iter())?;
+        let col = |name: &str| {
+            h.iter().position(|c| c == name).ok_or_else(|| {
+                bad(format!(
+                    "has no '{name}' column; expected a CSV written by duffsweep sweep"
+                ))
+            })
+        };
+        let mut inputs = [0usize; N_INPUTS];
+        for (k, i) in Input::ALL.iter().enumerate() {
+            inputs[k] = col(i.column())?;
+        }
+        let mut point = [0usize; COORDS];
+        for (k, c) in POINT_COLUMNS.iter().enumerate() {
+            point[k] = col(c)?;
+        }
+        Ok(Rows {
+            flag,
+            path: path.to_path_buf(),
+            inputs,
+            point,
+            status: col("status")?,
+            index: HashMap::new(),
+            groups: Vec::new(),
+        })
+    }
+
+    /// Reads the file once, calling `f(row, record, parsed)` for each row in order; returns the
+    /// number of rows (an error where there are none). Memory: the parameter sets, not the rows.
+    pub(crate) fn pass(
+        &mut self,
+        mut f: impl FnMut(usize, &csv::StringRecord, Row) -> Result<()>,
+    ) -> Result<usize> {
+        let (flag, path) = (self.flag, self.path.clone());
+        let bad = |why: String| Error::invalid(flag, path.display(), why);
+        let mut r = TableReader::open(&path).map_err(bad)?;
+        let mut n = 0;
+        for (row, rec) in r.records().enumerate() {
+            let rec = rec.map_err(bad)?;
+            let parsed = self.parse(row, &rec).map_err(bad)?;
+            f(row, &rec, parsed)?;
+            n += 1;
+        }
+        if n == 0 {
+            return Err(bad("has no rows".into()));
+        }
+        Ok(n)
+    }
+
+    fn parse(&mut self, row: usize, rec: &csv::StringRecord) -> std::result::Result<Row, String> {
+        let get = |i: usize| rec.get(i).unwrap_or("");
+        // Input cells are numbers or empty (an input the model lacks).
+        for (k, inp) in Input::ALL.iter().enumerate() {
+            let c = get(self.inputs[k]).trim();
+            if !c.is_empty() && !c.parse::<f64>().is_ok_and(f64::is_finite) {
+                return Err(format!(
+                    "row {}, column {}: '{c}' is not a finite number",
+                    row + 1,
+                    inp.column()
+                ));
+            }
+        }
+        let key: Vec<String> = (0..N_PARAMS)
+            .map(|k| get(self.inputs[k]).to_string())
+            .collect();
+        let group = match self.index.get(&key) {
+            Some(&g) => g,
+            None => {
+                let g = self.groups.len();
+                self.index.insert(key.clone(), g);
+                self.groups.push(key);
+                g
+            }
+        };
+        let st = get(self.status);
+        let kind = Kind::parse(st).ok_or_else(|| {
+            format!(
+                "has status '{st}' at row {}; allowed: ok, unsettled, irregular, subharmonic, chaotic, diverged",
+                row + 1
+            )
+        })?;
+        let mut p = [0.0; COORDS];
+        for k in 0..COORDS {
+            p[k] = cell_num(get(self.point[k]));
+        }
+        if kind == Kind::Periodic && !(p[0].is_finite() && p[1].is_finite() && p[3].is_finite()) {
+            return Err(format!(
+                "has a settled row ({}) without frequency, amplitude and phase_lag",
+                row + 1
+            ));
+        }
+        Ok(Row {
+            outcome: Outcome {
+                group,
+                kind,
+                point: p,
+            },
+            ics: std::array::from_fn(|j| cell_num(get(self.inputs[N_PARAMS + j]))),
+        })
+    }
+}
+
+/// Row `r`'s value of input `k` (`Input::ALL` order): its initial condition, or its parameter
+/// set's value (NaN where empty).
+fn value_of(groups: &[Vec<String>], o: &Outcome, ics: &[f64; 4], k: usize) -> f64 {
+    if k >= N_PARAMS {
+        ics[k - N_PARAMS]
+    } else {
+        cell_num(&groups[o.group][k])
+    }
+}
+
+/// Tracks which initial-condition columns differ between the rows seen.
+#[derive(Default)]
+struct Varying {
+    first: Option<[f64; 4]>,
+    differs: [bool; 4],
+}
+
+impl Varying {
+    fn see(&mut self, ics: &[f64; 4]) {
+        let first = *self.first.get_or_insert(*ics);
+        for j in 0..4 {
+            self.differs[j] |= ics[j].total_cmp(&first[j]).is_ne();
+        }
+    }
+    /// The varying columns as `Input::ALL` indices.
+    fn columns(&self) -> Vec<usize> {
+        (0..4)
+            .filter(|&j| self.differs[j])
+            .map(|j| N_PARAMS + j)
+            .collect()
+    }
+}
+
+/// A sweep file held in memory (for the tools that need every row at once: boundary maps).
+pub(crate) struct Table {
     /// Each group's parameter cells (as written), in order of first appearance.
     pub(crate) groups: Vec<Vec<String>>,
     pub(crate) outcomes: Vec<Outcome>,
-    /// Each row's initial conditions x0, v0, x2_0, v2_0 (NaN where empty; the sweep writes
-    /// them in the shortest form that reads back exactly, so printing them again with `{}`
-    /// gives the same text).
+    /// Each row's initial conditions (as in `Row`).
     pub(crate) ics: Vec<[f64; 4]>,
 }
 
 impl Table {
     /// The initial-condition columns (`Input::ALL` indices) whose values differ between rows.
     pub(crate) fn varying_ics(&self) -> Vec<usize> {
-        (N_PARAMS..N_INPUTS)
-            .filter(|&k| {
-                let first = self.ics[0][k - N_PARAMS];
-                self.ics
-                    .iter()
-                    .any(|ic| ic[k - N_PARAMS].total_cmp(&first).is_ne())
-            })
-            .collect()
+        let mut v = Varying::default();
+        for ic in &self.ics {
+            v.see(ic);
+        }
+        v.columns()
     }
 
-    /// Row `r`'s value of input `k` (`Input::ALL` order): its initial condition, or its
-    /// parameter set's value (NaN where empty).
+    /// Row `r`'s value of input `k` (`Input::ALL` order).
     pub(crate) fn value(&self, r: usize, k: usize) -> f64 {
-        if k >= N_PARAMS {
-            self.ics[r][k - N_PARAMS]
-        } else {
-            cell_num(&self.groups[self.outcomes[r].group][k])
-        }
+        value_of(&self.groups, &self.outcomes[r], &self.ics[r], k)
     }
 }
 
@@ -98,99 +251,20 @@ fn cell_num(s: &str) -> f64 {
     }
 }
 
-/// Reads a sweep CSV; `flag` names the file in an error (the subcommand's INPUT).
+/// Reads a whole sweep file into memory; `flag` names the file in an error.
 pub(crate) fn read(flag: &'static str, path: &Path) -> Result<Table> {
-    let bad = |path: &Path, why: String| Error::invalid(flag, path.display(), why);
-    let mut r = TableReader::open(path).map_err(|e| bad(path, e))?;
-    let h = r.headers().clone();
-    crate::config::flags::check_header(flag, &path.display().to_string(), h.iter())?;
-    let col = |name: &str| {
-        h.iter().position(|c| c == name).ok_or_else(|| {
-            bad(
-                path,
-                format!("has no '{name}' column; expected a CSV written by duffsweep sweep"),
-            )
-        })
-    };
-    let mut inputs = [0usize; N_INPUTS];
-    for (k, i) in Input::ALL.iter().enumerate() {
-        inputs[k] = col(i.column())?;
-    }
-    let mut point = [0usize; COORDS];
-    for (k, c) in POINT_COLUMNS.iter().enumerate() {
-        point[k] = col(c)?;
-    }
-    let status = col("status")?;
-    let mut t = Table {
-        inputs,
-        point,
-        status,
-        groups: Vec::new(),
-        outcomes: Vec::new(),
-        ics: Vec::new(),
-    };
-    let mut index: HashMap<Vec<String>, usize> = HashMap::new();
-    for (row, rec) in r.records().enumerate() {
-        let rec = rec.map_err(|e| bad(path, e))?;
-        let get = |i: usize| rec.get(i).unwrap_or("");
-        // Input cells are numbers or empty (an input the model lacks).
-        for (k, inp) in Input::ALL.iter().enumerate() {
-            let c = get(t.inputs[k]).trim();
-            if !c.is_empty() && !c.parse::<f64>().is_ok_and(f64::is_finite) {
-                return Err(bad(
-                    path,
-                    format!(
-                        "row {}, column {}: '{c}' is not a finite number",
-                        row + 1,
-                        inp.column()
-                    ),
-                ));
-            }
-        }
-        let key: Vec<String> = (0..N_PARAMS)
-            .map(|k| get(t.inputs[k]).to_string())
-            .collect();
-        let n = index.len();
-        let group = *index.entry(key.clone()).or_insert(n);
-        if group == t.groups.len() {
-            t.groups.push(key);
-        }
-        let st = get(t.status);
-        let kind = Kind::parse(st).ok_or_else(|| {
-            bad(
-                path,
-                format!(
-                    "has status '{st}' at row {}; allowed: ok, unsettled, irregular, subharmonic, chaotic, diverged",
-                    row + 1
-                ),
-            )
-        })?;
-        let mut p = [0.0; COORDS];
-        for k in 0..COORDS {
-            p[k] = cell_num(get(t.point[k]));
-        }
-        if kind == Kind::Periodic && !(p[0].is_finite() && p[1].is_finite() && p[3].is_finite()) {
-            return Err(bad(
-                path,
-                format!(
-                    "has a settled row ({}) without frequency, amplitude and phase_lag",
-                    row + 1
-                ),
-            ));
-        }
-        t.outcomes.push(Outcome {
-            group,
-            kind,
-            point: p,
-        });
-        t.ics.push(std::array::from_fn(|j| {
-            cell_num(get(t.inputs[N_PARAMS + j]))
-        }));
-    }
-    if t.outcomes.is_empty() {
-        return Err(bad(path, "has no rows".into()));
-    }
-    Ok(t)
+    let mut rows = Rows::open(flag, path)?;
+    let (mut outcomes, mut ics) = (Vec::new(), Vec::new());
+    rows.pass(|_, _, r| {
+        outcomes.push(r.outcome);
+        ics.push(r.ics);
+        Ok(())
+    })?;
+    Ok(Table {
+        groups: rows.groups,
+        outcomes,
+        ics,
+    })
 }
 
 /// The two map columns: the given ones (input columns), or the two initial conditions that
@@ -297,10 +371,19 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
         map_columns(a)?
     };
     crate::output::meta::check_sidecar("analyze attractors INPUT", &a.input)?;
-    let t = read("analyze attractors INPUT", &a.input)?;
+    // Pass 1: the parameter sets, the scales, the varying initial conditions.
+    let mut rows = Rows::open("analyze attractors INPUT", &a.input)?;
+    let mut scales = Scales::new(tol);
+    let mut varying = Varying::default();
+    let n = rows.pass(|_, _, r| {
+        scales.observe(&r.outcome);
+        varying.see(&r.ics);
+        Ok(())
+    })?;
+    let groups = rows.groups.len();
     if map == Some((usize::MAX, usize::MAX)) {
         // Default map: the varying initial conditions.
-        let varying = t.varying_ics();
+        let varying = varying.columns();
         if varying.len() != 2 {
             let names: Vec<&str> = varying.iter().map(|&k| Input::ALL[k].column()).collect();
             return Err(Error::invalid(
@@ -314,32 +397,67 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
         }
         map = Some((varying[0], varying[1]));
     }
-    let c = classify(&t.outcomes, t.groups.len(), tol);
-    if let (Some(stem), Some((i, j))) = (&a.plot, map) {
-        if t.groups.len() > MAX_PANELS {
+    if let (Some(stem), Some(_)) = (&a.plot, map) {
+        if groups > MAX_PANELS {
             return Err(Error::invalid(
                 "--plot",
                 stem.display(),
                 format!(
-                    "a map draws at most {MAX_PANELS} parameter sets and {} has {}",
+                    "a map draws at most {MAX_PANELS} parameter sets and {} has {groups}",
                     a.input.display(),
-                    t.groups.len()
                 ),
             ));
         }
-        draw_map(&t, &c, (i, j), tol, &a.input, stem)?;
+    }
+    if let (Some(_), Some(k)) = (&a.plot, diagram) {
+        check_diagram(&rows.groups, k, &a.input)?;
+    }
+    // Pass 2: the cells; the initial conditions of each cell's first row.
+    let mut clusterer = scales.finish(groups);
+    let mut first_ics: HashMap<usize, [f64; 4]> = HashMap::new();
+    rows.pass(|i, _, r| {
+        if clusterer.add(i, &r.outcome) {
+            first_ics.insert(i, r.ics);
+        }
+        Ok(())
+    })?;
+    let c = clusterer.finish();
+    if let (Some(stem), Some((i, j))) = (&a.plot, map) {
+        // Pass 3: each row's place on the map and its label (the map's pixels need them all).
+        let mut points = Vec::with_capacity(n);
+        let g = rows.groups.clone();
+        rows.pass(|_, _, r| {
+            let o = r.outcome;
+            points.push(MapPoint {
+                group: o.group,
+                kind: o.kind,
+                label: c.label(&o),
+                x: value_of(&g, &o, &r.ics, i),
+                y: value_of(&g, &o, &r.ics, j),
+            });
+            Ok(())
+        })?;
+        draw_map(
+            &rows.groups,
+            &c.basins,
+            &points,
+            (i, j),
+            tol,
+            &a.input,
+            stem,
+        )?;
     }
     if let (Some(stem), Some(k)) = (&a.plot, diagram) {
-        draw_diagram(&t, &c, k, tol, &a.input, stem)?;
+        draw_diagram(&rows.groups, &c.basins, n, k, tol, &a.input, stem)?;
     }
     if let Some(p) = &a.labels {
-        write_labels(&a.input, &c, p)?;
+        write_labels(&mut rows, &c, p)?;
     }
-    let rows: Vec<Vec<String>> = c
+    let out: Vec<Vec<String>> = c
         .basins
         .iter()
         .map(|b| {
-            let mut r = t.groups[b.group].clone();
+            let mut r = rows.groups[b.group].clone();
             r.push(if b.kind == Kind::Periodic {
                 b.id.to_string()
             } else {
@@ -351,7 +469,7 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
             r.extend(b.mean.iter().map(|&v| num(v)));
             r.push(num(b.spread));
             // The initial conditions of its first member: a start that reaches it.
-            r.extend(t.ics[b.first].iter().map(|&v| {
+            r.extend(first_ics[&b.first].iter().map(|&v| {
                 if v.is_nan() {
                     String::new()
                 } else {
@@ -362,36 +480,36 @@ pub fn run(a: &AttractorArgs) -> Result<()> {
         })
         .collect();
     if !a.quiet {
-        let per_group = c.attractors_per_group(t.groups.len());
-        let unsettled = c.not_settled();
+        let per_group = attractors_per_group(&c.basins, groups);
+        let unsettled = not_settled(&c.basins);
         crate::note!(
-            "duffsweep analyze: {} trajectories, {} parameter sets, {} attractors ({} sets with \
-             several), {unsettled} trajectories not settled",
-            t.outcomes.len(),
-            t.groups.len(),
+            "duffsweep analyze: {n} trajectories, {groups} parameter sets, {} attractors ({} sets \
+             with several), {unsettled} trajectories not settled",
             per_group.iter().sum::<usize>(),
             per_group.iter().filter(|&&n| n > 1).count()
         );
     }
-    write_table(a.output.as_deref(), &summary_header(), &rows)
+    write_table(a.output.as_deref(), &summary_header(), &out)
 }
 
 /// The input file again (CSV or Parquet), each row with its attractor id appended (0 where not
-/// settled), as CSV.
-fn write_labels(input: &Path, c: &Classification, out: &Path) -> Result<()> {
-    let mut r =
-        TableReader::open(input).map_err(|e| Error::invalid("INPUT", input.display(), e))?;
+/// settled), as CSV; streamed.
+fn write_labels(rows: &mut Rows, c: &Clusters, out: &Path) -> Result<()> {
+    let r = TableReader::open(&rows.path)
+        .map_err(|e| Error::invalid("INPUT", rows.path.display(), e))?;
     let mut h = r.headers().clone();
+    drop(r);
     h.push_field("attractor");
     let mut f = AtomicFile::create(out)?;
     {
         let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f.writer()));
         w.write_record(&h)?;
-        for (rec, &l) in r.records().zip(&c.labels) {
-            let mut rec = rec.map_err(|e| Error::invalid("INPUT", input.display(), e))?;
-            rec.push_field(&l.to_string());
+        rows.pass(|_, rec, row| {
+            let mut rec = rec.clone();
+            rec.push_field(&c.label(&row.outcome).to_string());
             w.write_record(&rec)?;
-        }
+            Ok(())
+        })?;
         w.flush().map_err(|e| Error::Io {
             path: out.display().to_string(),
             source: e,
@@ -438,9 +556,19 @@ fn spacing(mut v: Vec<f64>) -> f64 {
     }
 }
 
+/// One row on a basin map.
+struct MapPoint {
+    group: usize,
+    kind: Kind,
+    label: usize,
+    x: f64,
+    y: f64,
+}
+
 fn draw_map(
-    t: &Table,
-    c: &Classification,
+    groups: &[Vec<String>],
+    basins: &[Basin],
+    points: &[MapPoint],
     (i, j): (usize, usize),
     tol: f64,
     input: &Path,
@@ -449,27 +577,19 @@ fn draw_map(
     let (xi, yi) = (Input::ALL[i], Input::ALL[j]);
     // Parameter columns that differ between groups title the panels.
     let differs: Vec<usize> = (0..N_PARAMS)
-        .filter(|&k| t.groups.iter().any(|g| g[k] != t.groups[0][k]))
-        .collect();
-    let xy: Vec<(f64, f64)> = (0..t.outcomes.len())
-        .map(|r| (t.value(r, i), t.value(r, j)))
+        .filter(|&k| groups.iter().any(|g| g[k] != groups[0][k]))
         .collect();
     let mut panels = Vec::new();
-    for (g, key) in t.groups.iter().enumerate() {
-        let rows: Vec<usize> = (0..t.outcomes.len())
-            .filter(|&r| t.outcomes[r].group == g)
-            .collect();
-        let dx = spacing(rows.iter().map(|&r| xy[r].0).collect());
-        let dy = spacing(rows.iter().map(|&r| xy[r].1).collect());
+    for (g, key) in groups.iter().enumerate() {
+        let rows: Vec<&MapPoint> = points.iter().filter(|p| p.group == g).collect();
+        let dx = spacing(rows.iter().map(|p| p.x).collect());
+        let dy = spacing(rows.iter().map(|p| p.y).collect());
         let mut series = Vec::new();
-        for b in c.basins.iter().filter(|b| b.group == g) {
+        for b in basins.iter().filter(|b| b.group == g) {
             let pts: Vec<(f64, f64)> = rows
                 .iter()
-                .filter(|&&r| {
-                    let o = &t.outcomes[r];
-                    o.kind == b.kind && (b.kind != Kind::Periodic || c.labels[r] == b.id)
-                })
-                .map(|&r| xy[r])
+                .filter(|p| p.kind == b.kind && (b.kind != Kind::Periodic || p.label == b.id))
+                .map(|p| (p.x, p.y))
                 .collect();
             let (label, colour) = if b.kind == Kind::Periodic {
                 let mut l = format!("{}: Ω = {:.4}, A = {:.4}", b.id, b.mean[0], b.mean[1]);
@@ -490,11 +610,10 @@ fn draw_map(
             (f64::INFINITY, f64::NEG_INFINITY),
             (f64::INFINITY, f64::NEG_INFINITY),
         );
-        for &r in &rows {
-            let (x, y) = xy[r];
-            if x.is_finite() && y.is_finite() {
-                xs = (xs.0.min(x), xs.1.max(x));
-                ys = (ys.0.min(y), ys.1.max(y));
+        for p in &rows {
+            if p.x.is_finite() && p.y.is_finite() {
+                xs = (xs.0.min(p.x), xs.1.max(p.x));
+                ys = (ys.0.min(p.y), ys.1.max(p.y));
             }
         }
         let title = if differs.is_empty() {
@@ -526,7 +645,7 @@ fn draw_map(
     let cols = panels.len().clamp(1, 2);
     let fig = Figure {
         title: format!("Basins of attraction: {} (tol {tol:e})", file_label(input)),
-        params: params_line(t, &differs),
+        params: params_line(groups, &differs),
         panels,
         cols,
         panel_size: (720, 620),
@@ -534,21 +653,13 @@ fn draw_map(
     render(&fig, stem)
 }
 
-/// The bifurcation diagram: every attractor of every parameter set, its Ω, A (and A2) against
-/// parameter column `k`; black where it is the only one, one colour per rank (1 = the smallest
-/// amplitude) where several coexist.
-fn draw_diagram(
-    t: &Table,
-    c: &Classification,
-    k: usize,
-    tol: f64,
-    input: &Path,
-    stem: &Path,
-) -> Result<()> {
+/// A diagram against parameter column `k` needs a file whose parameter sets differ in `k` only,
+/// and a value of it in each.
+fn check_diagram(groups: &[Vec<String>], k: usize, input: &Path) -> Result<()> {
     let name = Input::ALL[k].column();
     let bad = |why: String| Error::invalid("--diagram", name, why);
     if let Some(other) =
-        (0..N_PARAMS).find(|&j| j != k && t.groups.iter().any(|g| g[j] != t.groups[0][j]))
+        (0..N_PARAMS).find(|&j| j != k && groups.iter().any(|g| g[j] != groups[0][j]))
     {
         return Err(bad(format!(
             "the parameter sets of {} also differ in {}; a diagram needs a sweep of one parameter",
@@ -556,12 +667,28 @@ fn draw_diagram(
             Input::ALL[other].column()
         )));
     }
-    let xs: Vec<f64> = t.groups.iter().map(|g| cell_num(&g[k])).collect();
-    if xs.iter().any(|x| !x.is_finite()) {
+    if groups.iter().any(|g| !cell_num(&g[k]).is_finite()) {
         return Err(bad(format!("is empty in {}", input.display())));
     }
-    let coupled = c.basins.iter().any(|b| b.mean[2].is_finite());
-    let ranks = c.basins.iter().map(|b| b.id).max().unwrap_or(0);
+    Ok(())
+}
+
+/// The bifurcation diagram: every attractor of every parameter set, its Ω, A (and A2) against
+/// parameter column `k`; black where it is the only one, one colour per rank (1 = the smallest
+/// amplitude) where several coexist.
+fn draw_diagram(
+    groups: &[Vec<String>],
+    basins: &[Basin],
+    n_rows: usize,
+    k: usize,
+    tol: f64,
+    input: &Path,
+    stem: &Path,
+) -> Result<()> {
+    let name = Input::ALL[k].column();
+    let xs: Vec<f64> = groups.iter().map(|g| cell_num(&g[k])).collect();
+    let coupled = basins.iter().any(|b| b.mean[2].is_finite());
+    let ranks = basins.iter().map(|b| b.id).max().unwrap_or(0);
     let mut panels = Vec::new();
     let coords: &[(usize, &str)] = if coupled {
         &[(0, "Ω"), (1, "A1"), (2, "A2")]
@@ -570,10 +697,10 @@ fn draw_diagram(
     };
     // Attractors per parameter set: where there is one, black; where several coexist, one
     // colour per rank, so the multistable windows stand out.
-    let per_group = c.attractors_per_group(t.groups.len());
+    let per_group = attractors_per_group(basins, groups.len());
     for &(q, label) in coords {
         let pick = |single: bool, id: usize| -> Vec<(f64, f64)> {
-            c.basins
+            basins
                 .iter()
                 .filter(|b| {
                     b.kind == Kind::Periodic
@@ -615,15 +742,15 @@ fn draw_diagram(
             ..Default::default()
         });
     }
-    let unsettled = c.not_settled();
+    let unsettled = not_settled(basins);
     let fig = Figure {
         title: format!(
             "Attractors against {name}: {} (tol {tol:e}; {} of {} trajectories not settled)",
             file_label(input),
             unsettled,
-            t.outcomes.len()
+            n_rows
         ),
-        params: params_line(t, &[k]),
+        params: params_line(groups, &[k]),
         cols: panels.len(),
         panels,
         panel_size: (560, 480),
@@ -641,10 +768,10 @@ fn file_label(input: &Path) -> String {
 
 /// The figure's parameter line: the parameters every set shares (all but `skip`), as
 /// `name = value`.
-fn params_line(t: &Table, skip: &[usize]) -> String {
+fn params_line(groups: &[Vec<String>], skip: &[usize]) -> String {
     (0..N_PARAMS)
-        .filter(|k| !skip.contains(k) && !t.groups[0][*k].is_empty())
-        .map(|k| format!("{} = {}", Input::ALL[k].column(), short(&t.groups[0][k])))
+        .filter(|k| !skip.contains(k) && !groups[0][*k].is_empty())
+        .map(|k| format!("{} = {}", Input::ALL[k].column(), short(&groups[0][k])))
         .collect::<Vec<_>>()
         .join(", ")
 }
