@@ -325,6 +325,76 @@ fn convergence_times_follow_the_floquet_decay_rate() {
     }
 }
 
+/// The section ring keeps a trajectory's last 1024 crossings. At t-end 9000 (about 2,400
+/// crossings at Ω = 1.7) every start converges (t ≈ 150) within crossings the ring dropped, so
+/// its time was only an upper bound (the first kept crossing's, t ≈ 5200); `basins continue`
+/// reruns such starts, stopped ever earlier, until it finds them. The times must then be those of
+/// a run to t-end 600, which keeps every crossing; on the GPU too, in f32, whose one-period rates
+/// are too noisy at such times for Ω = 1.7 to count as settled: there Ω = 1.4 and 1.5 to t-end
+/// 6000 (about 1,400 crossings).
+#[test]
+fn convergence_times_do_not_depend_on_how_long_the_run_is() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let run = |omegas: &str, t_end: &str, backend: &[&str], out: &str| {
+        let mut a = vec![
+            "basins",
+            "continue",
+            "--param",
+            "omega",
+            "--model",
+            "forced",
+            "--omega",
+            omegas,
+            "--x0=-8,8",
+            "--v0=-16,16",
+            "--sample",
+            "sobol:32",
+            "--t-end",
+            t_end,
+            "--quiet",
+            "--t-basin",
+            "150",
+            "-o",
+            out,
+        ];
+        a.extend(backend);
+        ok(d, &a);
+        csv_table(&std::fs::read_to_string(d.join(out)).unwrap())
+    };
+    let mut cases = vec![(
+        "1.5,1.7",
+        "9000",
+        vec!["--backend", "cpu", "--precision", "f64"],
+    )];
+    if common::gpu_or_skip("convergence_times_do_not_depend_on_how_long_the_run_is").is_some() {
+        cases.push(("1.4,1.5", "6000", vec!["--backend", "gpu"]));
+    }
+    for (omegas, t_end, backend) in cases {
+        let (hs, short) = run(omegas, "600", &backend, "short.csv");
+        let (hl, long) = run(omegas, t_end, &backend, "long.csv");
+        assert_eq!(short.len(), 4, "{backend:?}: {short:?}");
+        assert_eq!(long.len(), 4, "{backend:?}: {long:?}");
+        for (s, l) in short.iter().zip(&long) {
+            assert_eq!(s[hs["kind"]], "periodic");
+            for c in [
+                "t_conv_mean",
+                "t_conv_median",
+                "t_conv_max",
+                "basin_stability_t",
+            ] {
+                let (a, b) = (f(s, &hs, c), f(l, &hl, c));
+                assert!(a < 200.0, "{c} {a}");
+                assert!(
+                    (a - b).abs() <= 1e-9 * a,
+                    "{backend:?} Ω {}: {c} {a} vs {b}",
+                    s[hs["omega_drive"]]
+                );
+            }
+        }
+    }
+}
+
 /// `--shock` kicks a member's final state run on to the drive's phase zero (t-end = 600 is not a
 /// whole number of periods): the exact orbit's state there, which `analyze shock` kicks from
 /// fresh starts, so the two must agree. Along the band the resonant state's shock falls towards

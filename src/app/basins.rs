@@ -15,10 +15,13 @@ use crate::analysis::matching::match_attractors;
 use crate::app::attractors::{outcome, tol_of, PALETTE};
 use crate::app::cli::ContinueArgs;
 use crate::config::range::parse_number;
+use crate::config::MAX_SECTIONS;
 use crate::config::{parameter_named, SweepConfig};
 use crate::engine::backend::{self, Engine, States};
 use crate::engine::grid::{chunk_inputs, Inputs};
-use crate::engine::observables::{convergence_time, Observables};
+use crate::engine::observables::{
+    convergence_time, near_from, section_scale, Observables, SectionPoint,
+};
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
@@ -257,6 +260,8 @@ struct ValueRun {
     obs: Vec<Observables>,
     /// Each trajectory's convergence time (with `--t-basin`; else empty).
     conv: Vec<f64>,
+    /// Box starts whose convergence time stayed an upper bound.
+    conv_bounds: usize,
     inputs: Vec<Inputs>,
     kept: Option<States>,
     seed_states: Option<States>,
@@ -277,6 +282,7 @@ fn run_value(
     let mut inputs = Vec::with_capacity(n_box + seeds.inputs.len());
     let mut kept = None;
     let mut conv = Vec::new();
+    let mut censored = Vec::new();
     let mut start = 0;
     while start < n_box {
         let len = chunk.min(n_box - start);
@@ -286,12 +292,24 @@ fn run_value(
             kept = Some(st.select(&(0..len.min(KEPT_BOX_STATES)).collect::<Vec<_>>()));
         }
         if let Some(tol) = conv_tol {
-            conv.extend(out.sections.iter().map(|sec| convergence_time(sec, tol)));
+            for (k, sec) in out.sections.iter().enumerate() {
+                let t = convergence_time(sec, tol);
+                if sec.len() == MAX_SECTIONS as usize && t == sec[0].t {
+                    censored.push(Censored::of(start + k, sec));
+                }
+                conv.push(t);
+            }
         }
         obs.extend(out.obs);
         inputs.extend(inp);
         start += len;
     }
+    let bounds = match conv_tol {
+        Some(tol) if !censored.is_empty() => {
+            resolve_censored(cfg, engine, &inputs, censored, &mut conv, tol)?
+        }
+        _ => 0,
+    };
     let mut seed_states = None;
     if let Some(prev) = &seeds.states {
         let inp: Vec<Inputs> = seeds
@@ -321,10 +339,99 @@ fn run_value(
     Ok(ValueRun {
         obs,
         conv,
+        conv_bounds: bounds,
         inputs,
         kept,
         seed_states,
     })
+}
+
+/// A box start whose convergence time is only an upper bound: every crossing its ring kept lies
+/// near the last, and the ring dropped the earlier ones.
+struct Censored {
+    row: usize,
+    /// Its last crossing (the attractor's point) and the scale of the points seen so far.
+    target: SectionPoint,
+    scale: [f64; 4],
+    /// The earliest crossing seen: the one a rerun must reproduce.
+    first: SectionPoint,
+}
+
+impl Censored {
+    fn of(row: usize, sec: &[SectionPoint]) -> Censored {
+        Censored {
+            row,
+            target: sec[sec.len() - 1],
+            scale: section_scale(sec),
+            first: sec[0],
+        }
+    }
+}
+
+/// Resolves upper bounds of convergence times: each censored start runs again from t = 0 to
+/// just past its earliest crossing seen (the same start and steps, stopped early: bit for bit the
+/// same trajectory, checked by that crossing coming out identical), so its ring now holds the
+/// crossings before; repeated until the time is found or the start of the run is reached.
+/// Starts are run in chunks of similar stopping times. Returns how many stay upper bounds (a
+/// rerun that did not reproduce the crossing, or whose ring the chunk's later stop overran).
+fn resolve_censored(
+    cfg: &SweepConfig,
+    engine: &mut Engine,
+    inputs: &[Inputs],
+    mut pending: Vec<Censored>,
+    conv: &mut [f64],
+    tol: f64,
+) -> Result<usize> {
+    let chunk = engine.chunk_cap(cfg).max(1);
+    let mut bounds = 0;
+    while !pending.is_empty() {
+        pending.sort_by(|a, b| a.first.t.total_cmp(&b.first.t));
+        let mut next = Vec::new();
+        for part in pending.chunks(chunk) {
+            let last_t = part[part.len() - 1].first.t;
+            let mut c = cfg.clone();
+            c.stop_at = Some(((last_t / cfg.dt).ceil() as u32).saturating_add(2));
+            let inp: Vec<Inputs> = part.iter().map(|p| inputs[p.row]).collect();
+            let st = engine.run_segment(&c, &inp, None)?;
+            let out = backend::observe_states(&c, &st);
+            for (p, ring) in part.iter().zip(&out.sections) {
+                let same = |q: &SectionPoint| {
+                    q.t == p.first.t
+                        && q.x.total_cmp(&p.first.x).is_eq()
+                        && q.v.total_cmp(&p.first.v).is_eq()
+                };
+                let Some(at) = ring.iter().position(same) else {
+                    bounds += 1;
+                    continue;
+                };
+                let full = ring.len() == MAX_SECTIONS as usize;
+                if at == 0 {
+                    // Nothing earlier: the first crossing of the run (else the ring overran).
+                    bounds += usize::from(full);
+                    continue;
+                }
+                let earlier = &ring[..at];
+                let mut scale = p.scale;
+                for (s, e) in scale.iter_mut().zip(section_scale(earlier)) {
+                    *s = s.max(e);
+                }
+                let i = near_from(earlier, &p.target, &scale, tol);
+                if i < earlier.len() {
+                    conv[p.row] = earlier[i].t;
+                }
+                if i == 0 && full {
+                    next.push(Censored {
+                        row: p.row,
+                        target: p.target,
+                        scale,
+                        first: earlier[0],
+                    });
+                }
+            }
+        }
+        pending = next;
+    }
+    Ok(bounds)
 }
 
 /// Seeds for the next value: up to `k` per attractor (`ids[ci]` of cluster ci), its own seeds
@@ -535,6 +642,7 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
         let ValueRun {
             obs,
             conv,
+            conv_bounds,
             inputs,
             kept,
             seed_states,
@@ -547,6 +655,12 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
             p.t_basin.map(|t| t.1),
         )?;
         engine_time += te.elapsed().as_secs_f64();
+        if conv_bounds > 0 && !quiet {
+            crate::note!(
+                "duffsweep basins continue: at {} = {value}, {conv_bounds} convergence times stay upper bounds (their reruns did not reach back to the crossings their rings dropped)",
+                p.param.column()
+            );
+        }
         let outcomes: Vec<Outcome> = obs.iter().map(|o| outcome(cfg.model, o)).collect();
         let c = classify(&outcomes, 1, p.tol);
         let clusters: Vec<&crate::analysis::attractors::Basin> = c
@@ -666,6 +780,7 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
             &ValueRun {
                 obs: Vec::new(),
                 conv: Vec::new(),
+                conv_bounds,
                 inputs,
                 kept,
                 seed_states,

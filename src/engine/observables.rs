@@ -107,12 +107,21 @@ pub struct SectionPoint {
 /// |x2|, |v2| over the points, per coordinate); NaN without points. For a periodic state the last
 /// point is the attractor's, so this is when the trajectory came within `tol` of its attractor and
 /// stayed. A ring that dropped earlier crossings gives the first kept one's time at most: an
-/// upper bound then.
+/// upper bound then (`basins continue` reruns such starts to find the crossings it dropped).
 pub fn convergence_time(sec: &[SectionPoint], tol: f64) -> f64 {
     let Some(last) = sec.last() else {
         return f64::NAN;
     };
-    let coords = |p: &SectionPoint| [p.x, p.v, p.x2, p.v2];
+    sec[near_from(sec, last, &section_scale(sec), tol)].t
+}
+
+fn coords(p: &SectionPoint) -> [f64; 4] {
+    [p.x, p.v, p.x2, p.v2]
+}
+
+/// Each coordinate's largest finite |value| over section points (the scale of
+/// [`convergence_time`]).
+pub fn section_scale(sec: &[SectionPoint]) -> [f64; 4] {
     let mut scale = [0.0f64; 4];
     for p in sec {
         for (s, c) in scale.iter_mut().zip(coords(p)) {
@@ -121,17 +130,20 @@ pub fn convergence_time(sec: &[SectionPoint], tol: f64) -> f64 {
             }
         }
     }
-    let l = coords(last);
+    scale
+}
+
+/// The first index from which every point of `sec` lies within `tol` of `target` (per
+/// coordinate, relative to `scale`; a coordinate that is not finite, or of scale 0, counts as
+/// near); `sec.len()` where the last point does not.
+pub fn near_from(sec: &[SectionPoint], target: &SectionPoint, scale: &[f64; 4], tol: f64) -> usize {
+    let l = coords(target);
     let near = |p: &SectionPoint| {
-        coords(p).iter().zip(&l).zip(&scale).all(|((c, e), s)| {
+        coords(p).iter().zip(&l).zip(scale).all(|((c, e), s)| {
             !(c.is_finite() && e.is_finite()) || *s == 0.0 || (c - e).abs() <= tol * s
         })
     };
-    let first_far = sec.iter().rposition(|p| !near(p));
-    match first_far {
-        None => sec[0].t,
-        Some(k) => sec[(k + 1).min(sec.len() - 1)].t,
-    }
+    sec.iter().rposition(|p| !near(p)).map_or(0, |k| k + 1)
 }
 
 /// Largest period (in section crossings) that `period` reports.
