@@ -7,6 +7,7 @@ pub mod density;
 pub mod meta;
 pub mod paths;
 pub mod plot;
+pub mod sci;
 pub mod table;
 pub mod tabular;
 

@@ -143,7 +143,10 @@ impl TableSink {
                     (Some(x), _) => {
                         cell.clear();
                         let _ = match kind {
-                            ColKind::Float => write!(cell, "{x:.9e}"),
+                            ColKind::Float => {
+                                super::sci::push_sci9(cell, x);
+                                Ok(())
+                            }
                             ColKind::Int => write!(cell, "{}", x as i64),
                             _ => write!(cell, "{x}"),
                         };
