@@ -478,8 +478,10 @@ pub fn run_chunk_states_with<F: Real>(
     cfg: &SweepConfig,
     inputs: &[Inputs],
 ) -> Vec<Traj<F>> {
-    let starts: Vec<Traj<F>> = inputs.iter().map(|i| init_one::<F>(cfg, i)).collect();
-    run_chunk_states_from::<F>(simd, cfg, inputs, &starts)
+    // Each group's starts are made where it runs: no chunk-sized copy of them first.
+    run_groups(simd, cfg, inputs, |_, g| {
+        std::borrow::Cow::Owned(g.iter().map(|i| init_one::<F>(cfg, i)).collect())
+    })
 }
 
 /// Final states of a chunk of trajectories from given start states (`starts[i]` for
@@ -491,22 +493,47 @@ pub fn run_chunk_states_from<F: Real>(
     starts: &[Traj<F>],
 ) -> Vec<Traj<F>> {
     assert_eq!(inputs.len(), starts.len());
+    run_groups(simd, cfg, inputs, |off, g| {
+        std::borrow::Cow::Borrowed(&starts[off..off + g.len()])
+    })
+}
+
+/// The chunk in groups of the lanes loop's width, on all cores; `start_of(offset, group)` gives
+/// a group's start states. The groups' states are joined in order.
+fn run_groups<'a, F: Real>(
+    simd: Simd,
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    start_of: impl Fn(usize, &[Inputs]) -> std::borrow::Cow<'a, [Traj<F>]> + Sync,
+) -> Vec<Traj<F>> {
     let lanes = match (simd, F::WIDTH) {
         (Simd::Base, Width::F32) => LANES_F32,
         (Simd::Base, Width::F64) => LANES_F64,
         (Simd::Avx512, Width::F32) => LANES_F32_AVX512,
         (Simd::Avx512, Width::F64) => LANES_F64_AVX512,
     };
-    inputs
+    let groups: Vec<Vec<Traj<F>>> = inputs
         .par_chunks(lanes)
-        .zip(starts.par_chunks(lanes))
-        .flat_map_iter(|(g, st)| match (simd, F::WIDTH) {
-            (Simd::Base, Width::F32) => run_group_with::<F, LANES_F32>(simd, cfg, g, st),
-            (Simd::Base, Width::F64) => run_group_with::<F, LANES_F64>(simd, cfg, g, st),
-            (Simd::Avx512, Width::F32) => run_group_with::<F, LANES_F32_AVX512>(simd, cfg, g, st),
-            (Simd::Avx512, Width::F64) => run_group_with::<F, LANES_F64_AVX512>(simd, cfg, g, st),
+        .enumerate()
+        .map(|(k, g)| {
+            let st = start_of(k * lanes, g);
+            match (simd, F::WIDTH) {
+                (Simd::Base, Width::F32) => run_group_with::<F, LANES_F32>(simd, cfg, g, &st),
+                (Simd::Base, Width::F64) => run_group_with::<F, LANES_F64>(simd, cfg, g, &st),
+                (Simd::Avx512, Width::F32) => {
+                    run_group_with::<F, LANES_F32_AVX512>(simd, cfg, g, &st)
+                }
+                (Simd::Avx512, Width::F64) => {
+                    run_group_with::<F, LANES_F64_AVX512>(simd, cfg, g, &st)
+                }
+            }
         })
-        .collect()
+        .collect();
+    let mut out = Vec::with_capacity(inputs.len());
+    for g in groups {
+        out.extend(g);
+    }
+    out
 }
 
 /// Observables of a chunk of trajectories, with the best vector instructions this CPU has.
