@@ -346,6 +346,16 @@ fn run_value(
     })
 }
 
+/// Says on stderr how many convergence times at `value` stayed upper bounds (none: nothing).
+fn note_bounds(quiet: bool, param: Input, value: f64, bounds: usize) {
+    if bounds > 0 && !quiet {
+        crate::note!(
+            "duffsweep basins continue: at {} = {value}, {bounds} convergence times stay upper bounds (their reruns did not reach back to the crossings their rings dropped)",
+            param.column()
+        );
+    }
+}
+
 /// A box start whose convergence time is only an upper bound: every crossing its ring kept lies
 /// near the last, and the ring dropped the earlier ones.
 struct Censored {
@@ -655,12 +665,7 @@ pub fn run(a: &ContinueArgs) -> Result<()> {
             p.t_basin.map(|t| t.1),
         )?;
         engine_time += te.elapsed().as_secs_f64();
-        if conv_bounds > 0 && !quiet {
-            crate::note!(
-                "duffsweep basins continue: at {} = {value}, {conv_bounds} convergence times stay upper bounds (their reruns did not reach back to the crossings their rings dropped)",
-                p.param.column()
-            );
-        }
+        note_bounds(quiet, p.param, value, conv_bounds);
         let outcomes: Vec<Outcome> = obs.iter().map(|o| outcome(cfg.model, o)).collect();
         let c = classify(&outcomes, 1, p.tol);
         let clusters: Vec<&crate::analysis::attractors::Basin> = c

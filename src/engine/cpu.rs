@@ -185,23 +185,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     let used = inputs.len();
     // Pad the group with copies of its last trajectory; their results are dropped.
     let mut trajs: Vec<Traj<F>> = (0..L).map(|l| starts[l.min(used - 1)].clone()).collect();
-    let ps: Vec<TrajParams<F>> = (0..L)
-        .map(|l| traj_params::<F>(&inputs[l.min(used - 1)]))
-        .collect();
-    let field =
-        |f: fn(&TrajParams<F>) -> F| lanes_of::<F, L>(&ps.iter().map(f).collect::<Vec<_>>());
-    let pl = TrajParams {
-        phi0: field(|p| p.phi0),
-        f0: field(|p| p.f0),
-        omega_drive: field(|p| p.omega_drive),
-        alpha: field(|p| p.alpha),
-        q_inv: field(|p| p.q_inv),
-        beta: field(|p| p.beta),
-        omega2: field(|p| p.omega2),
-        q2_inv: field(|p| p.q2_inv),
-        j1: field(|p| p.j1),
-        j2: field(|p| p.j2),
-    };
+    let (ps, pl) = lane_params::<F, L>(inputs);
     let hot = |f: fn(&Traj<F>) -> F| -> [F; L] { std::array::from_fn(|l| f(&trajs[l])) };
     let (mut x, mut v, mut x2, mut v2) = (hot(|t| t.x), hot(|t| t.v), hot(|t| t.x2), hot(|t| t.v2));
     let (mut cd, mut sd, mut rc, mut rs) =
@@ -282,14 +266,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         let (rc_old, rs_old) = (rc, rs);
         // Branch-free per-lane bookkeeping in short loops that vectorise: divergence, store,
         // clock, local time.
-        let mut ok = [false; L];
-        for l in 0..L {
-            ok[l] = alive[l]
-                & (m1.x.0[l].abs() <= bound)
-                & (m1.x2.0[l].abs() <= bound)
-                & m1.v.0[l].is_finite()
-                & m1.v2.0[l].is_finite();
-        }
+        let ok = lanes_ok(&alive, &m1, bound);
         alive = ok;
         if tangent {
             for l in 0..L {
@@ -340,13 +317,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             }
         }
         if step >= sim.measure_step {
-            for l in 0..L {
-                peak[l] = if alive[l] {
-                    peak[l].max(x[l].abs())
-                } else {
-                    peak[l]
-                };
-            }
+            track_peak(&mut peak, &alive, &x);
         }
         // The state after the step, as stored (a stopped lane keeps its last state).
         let m_now = Mech {
@@ -379,15 +350,8 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             }
         }
         if hit.iter().fold(false, |a, &h| a | h) {
-            // A lane whose force phase passed the section records it (scalar, as `advance`).
-            for l in (0..L).filter(|&l| hit[l]) {
-                let t = &mut trajs[l];
-                let (l0, l1) = (lane_mech(&m0, l), lane_mech(&m_now, l));
-                (t.cd, t.sd) = (cd[l], sd[l]);
-                record_section(
-                    t, &ps[l], &sim, l0, l1, cd_old[l], sd_old[l], rc_old[l], rs_old[l], step,
-                );
-            }
+            let phasors = [cd, sd, cd_old, sd_old, rc_old, rs_old];
+            record_lane_sections(&mut trajs, &hit, &ps, &sim, (&m0, &m_now), phasors, step);
         }
     }
     for (l, t) in trajs.iter_mut().enumerate() {
@@ -405,6 +369,87 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     }
     trajs.truncate(used);
     trajs
+}
+
+/// Which lanes are still running after the step to `m1`: `ensemble::mech_ok`, lane-wise.
+#[inline(always)]
+fn lanes_ok<F: Real, const L: usize>(
+    alive: &[bool; L],
+    m1: &Mech<Lanes<F, L>>,
+    bound: F,
+) -> [bool; L] {
+    let mut ok = [false; L];
+    for l in 0..L {
+        ok[l] = alive[l]
+            & (m1.x.0[l].abs() <= bound)
+            & (m1.x2.0[l].abs() <= bound)
+            & m1.v.0[l].is_finite()
+            & m1.v2.0[l].is_finite();
+    }
+    ok
+}
+
+/// The running lanes' largest |x| so far.
+#[inline(always)]
+fn track_peak<F: Real, const L: usize>(peak: &mut [F; L], alive: &[bool; L], x: &[F; L]) {
+    for l in 0..L {
+        peak[l] = if alive[l] {
+            peak[l].max(x[l].abs())
+        } else {
+            peak[l]
+        };
+    }
+}
+
+/// Each lane's parameters (a short group padded with its last trajectory's), and the same as
+/// lanes.
+fn lane_params<F: Real, const L: usize>(
+    inputs: &[Inputs],
+) -> (Vec<TrajParams<F>>, TrajParams<Lanes<F, L>>) {
+    let used = inputs.len();
+    let ps: Vec<TrajParams<F>> = (0..L)
+        .map(|l| traj_params::<F>(&inputs[l.min(used - 1)]))
+        .collect();
+    let field =
+        |f: fn(&TrajParams<F>) -> F| lanes_of::<F, L>(&ps.iter().map(f).collect::<Vec<_>>());
+    let pl = TrajParams {
+        phi0: field(|p| p.phi0),
+        f0: field(|p| p.f0),
+        omega_drive: field(|p| p.omega_drive),
+        alpha: field(|p| p.alpha),
+        q_inv: field(|p| p.q_inv),
+        beta: field(|p| p.beta),
+        omega2: field(|p| p.omega2),
+        q2_inv: field(|p| p.q2_inv),
+        j1: field(|p| p.j1),
+        j2: field(|p| p.j2),
+    };
+    (ps, pl)
+}
+
+/// The lanes whose force phase passed the section in this step record it (scalar, as
+/// `advance`): `m` is the state before and after the step, `phasors` the force phasor after it
+/// (cd, sd), before it (cd_old, sd_old) and its rotation before it (rc_old, rs_old). Inlined: as
+/// a call of its own it cost the lanes loop 2–3 % (its spills around the call).
+#[inline(always)]
+fn record_lane_sections<F: Real, const L: usize>(
+    trajs: &mut [Traj<F>],
+    hit: &[bool; L],
+    ps: &[TrajParams<F>],
+    sim: &Sim<F>,
+    m: (&Mech<Lanes<F, L>>, &Mech<Lanes<F, L>>),
+    phasors: [[F; L]; 6],
+    step: u32,
+) {
+    let [cd, sd, cd_old, sd_old, rc_old, rs_old] = phasors;
+    for l in (0..L).filter(|&l| hit[l]) {
+        let t = &mut trajs[l];
+        let (l0, l1) = (lane_mech(m.0, l), lane_mech(m.1, l));
+        (t.cd, t.sd) = (cd[l], sd[l]);
+        record_section(
+            t, &ps[l], sim, l0, l1, cd_old[l], sd_old[l], rc_old[l], rs_old[l], step,
+        );
+    }
 }
 
 /// Lane `l` of a lanes state.
