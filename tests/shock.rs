@@ -174,6 +174,70 @@ fn under_phase_control_the_bisection_matches_the_grid_search_on_the_sphere() {
     }
 }
 
+/// `--refine`: 8 directions and 4 rounds around the best of them find, for both forced states at
+/// Ω = 1.7, a shock no larger than 8 directions alone and no larger than 64 directions give
+/// (within one bisection tolerance); on the sphere (coupled, φ0 = 0.7) 8 directions and 3
+/// rounds beat 8 directions alone by more than the tolerance.
+#[test]
+fn refining_around_the_best_direction_beats_more_directions() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let shocks = |model: &[&str], extra: &[&str]| -> Vec<f64> {
+        let mut a = vec!["analyze", "shock", "--quiet"];
+        a.extend(model);
+        a.extend(extra);
+        let (h, rows) = csv_table(&ok(d, &a));
+        rows.iter().map(|r| f(r, &h, "min_shock")).collect()
+    };
+    let forced = [
+        "--model",
+        "forced",
+        "--omega",
+        "1.7",
+        "--x0=-8:8:8",
+        "--v0=-16:16:8",
+        "--t-end",
+        "600",
+        "--eps",
+        "1e-3",
+    ];
+    let few = shocks(&forced, &["--directions", "8"]);
+    let refined = shocks(&forced, &["--directions", "8", "--refine", "4"]);
+    let many = shocks(&forced, &["--directions", "64"]);
+    eprintln!("forced: 8 {few:?}, 8 + 4 rounds {refined:?}, 64 {many:?}");
+    assert_eq!(refined.len(), 2);
+    for k in 0..2 {
+        assert!(refined[k] <= few[k]);
+        assert!(refined[k] <= many[k] + 1e-3, "{refined:?} vs {many:?}");
+    }
+    let coupled = [
+        "--model",
+        "coupled",
+        "--phi0",
+        "0.7",
+        "--x0",
+        "0,20",
+        "--x2-0=-2500,2500",
+        "--sample",
+        "sobol:64",
+        "--seed",
+        "1",
+        "--t-end",
+        "3000",
+        "--eps",
+        "1e-2",
+        "--directions",
+        "8",
+    ];
+    let few = shocks(&coupled, &[]);
+    let refined = shocks(&coupled, &["--refine", "3"]);
+    eprintln!("coupled: 8 {few:?}, 8 + 3 rounds {refined:?}");
+    assert_eq!(refined.len(), 2);
+    for k in 0..2 {
+        assert!(refined[k] < few[k] - 1e-2, "{refined:?} vs {few:?}");
+    }
+}
+
 #[test]
 fn bad_shock_input_is_one_sentence_exit_2_and_no_output() {
     let dir = tempfile::tempdir().unwrap();
@@ -189,6 +253,7 @@ fn bad_shock_input_is_one_sentence_exit_2_and_no_output() {
             "from 4 to 4096",
         ),
         (vec!["--model", "forced", "--eps", "0"], "0 < eps < 0.1"),
+        (vec!["--model", "forced", "--refine", "1.5"], "from 0 to 20"),
     ] {
         let mut a = vec!["analyze", "shock"];
         a.extend(&args);

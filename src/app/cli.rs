@@ -313,6 +313,10 @@ pub struct ShockArgs {
     /// that leaves (a brute-force search; slower).
     #[arg(long = "grid-step", allow_hyphen_values = true)]
     pub grid_step: Option<String>,
+    /// Rounds of refinement around the best direction found (16 directions each, in a shrinking
+    /// cone), so the shock is not bounded by the sampled directions alone [default: 0].
+    #[arg(long, allow_hyphen_values = true)]
+    pub refine: Option<String>,
 }
 
 #[derive(Args, Debug, Default)]

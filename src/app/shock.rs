@@ -24,7 +24,8 @@
 //! at a time, up to the first that leaves (the brute force the bisection is tested against). The
 //! result is the smallest size over the directions, its direction and the attractor it tips to;
 //! a direction that does not leave within the box's half-diagonal gives nothing. Only kicks along
-//! the D directions are seen, and a tongue of another basin thinner than one sixteenth of the
+//! the D directions are seen (an upper bound on the minimum over all directions), unless
+//! `--refine R` searches R rounds of directions around the best one ([`refined_kick`]); a tongue of another basin thinner than one sixteenth of the
 //! first interval (or than h) can be stepped over. `basins continue --shock D` runs the same
 //! search at every value, from a member's final state run on to phase zero. No WGSL twin.
 
@@ -43,7 +44,7 @@ use crate::output::table::{num, write_table};
 /// Sizes per interval in one round (and per block of the grid search).
 const SIZES: usize = 16;
 
-const HEADER: [&str; 20] = [
+const HEADER: [&str; 21] = [
     "attractor",
     "frequency",
     "amplitude",
@@ -62,6 +63,7 @@ const HEADER: [&str; 20] = [
     "shock_dv2",
     "tips_to",
     "directions",
+    "refine",
     "eps",
     "grid_step",
 ];
@@ -218,6 +220,76 @@ pub(crate) fn smallest_kick(
         .min_by(|p, q| p.0.total_cmp(&q.0)))
 }
 
+/// A shock found: its scaled size, its unit direction, the attractor it ends on.
+pub(crate) type Kick = (f64, [f64; 4], usize);
+
+/// Directions per refinement round.
+const REFINE_DIRS: usize = 16;
+
+/// [`smallest_kick`] over `s`'s directions, then `rounds` rounds of refinement around the best
+/// direction: [`REFINE_DIRS`] directions within an angle ρ of it (a fan in the (x, v) plane; on
+/// S³ tangent offsets of four lengths along Sobol directions), searched up to the best size so
+/// far; the best of them, if smaller, is the new centre, and ρ shrinks (by 4 in the plane, 2 on
+/// S³). ρ starts at the directions' spacing, 2π/D or (2π²/D)^(1/3), so the first round searches
+/// between the sampled directions the minimum fell between.
+pub(crate) fn refined_kick(
+    s: &Search,
+    rounds: usize,
+    home: usize,
+    mut ends: impl FnMut(&[[f64; 4]]) -> Result<Vec<usize>>,
+) -> Result<Option<Kick>> {
+    let Some((mut r, k, mut to)) = smallest_kick(s, home, &mut ends)? else {
+        return Ok(None);
+    };
+    let mut d = s.dirs[k];
+    let four = s.dirs.iter().any(|u| u[2] != 0.0 || u[3] != 0.0);
+    let n = s.dirs.len() as f64;
+    let mut rho = if four {
+        (2.0 * std::f64::consts::PI.powi(2) / n).cbrt()
+    } else {
+        std::f64::consts::TAU / n
+    };
+    for _ in 0..rounds {
+        let dirs = if four {
+            let tangents = directions(REFINE_DIRS, true);
+            tangents
+                .iter()
+                .enumerate()
+                .map(|(j, t)| {
+                    let dot: f64 = (0..4).map(|c| t[c] * d[c]).sum();
+                    let tan: [f64; 4] = std::array::from_fn(|c| t[c] - dot * d[c]);
+                    let len = tan.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300);
+                    let step = rho * ((j % 4) + 1) as f64 / 4.0;
+                    let u: [f64; 4] = std::array::from_fn(|c| d[c] + step * tan[c] / len);
+                    let norm = u.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    u.map(|x| x / norm)
+                })
+                .collect()
+        } else {
+            let th = d[1].atan2(d[0]);
+            (0..REFINE_DIRS)
+                .map(|j| {
+                    let a = th + rho * (2.0 * (j as f64 + 0.5) / REFINE_DIRS as f64 - 1.0);
+                    [a.cos(), a.sin(), 0.0, 0.0]
+                })
+                .collect()
+        };
+        let local = Search {
+            dirs,
+            r_max: r,
+            eps: s.eps,
+            grid_step: s.grid_step,
+        };
+        if let Some((r2, k2, to2)) = smallest_kick(&local, home, &mut ends)? {
+            if r2 < r {
+                (r, d, to) = (r2, local.dirs[k2], to2);
+            }
+        }
+        rho /= if four { 2.0 } else { 4.0 };
+    }
+    Ok(Some((r, d, to)))
+}
+
 /// Kicks of a whole final state: copies of `point`'s trajectory `i` (inputs `input`) with the
 /// scaled kicks (times `scale`) added, run on under `cfg` from there (drive phase and estimator
 /// as they were), each told by the attractor of `att` it ends nearest.
@@ -318,6 +390,16 @@ pub fn run(a: &ShockArgs) -> Result<()> {
             Some(h)
         }
     };
+    let refine = match &a.refine {
+        None => 0,
+        Some(t) => {
+            let r = parse_number("--refine", t)?;
+            if !((0.0..=20.0).contains(&r) && r.fract() == 0.0) {
+                return Err(Error::invalid("--refine", r, "a whole number from 0 to 20"));
+            }
+            r as usize
+        }
+    };
     let mut fb = BoxRun::run(&a.sweep, "analyze shock", true)?;
     let att: Vec<[f64; COORDS]> = fb.basins.iter().map(|b| b.mean).collect();
     let coupled = fb.model == Model::Coupled;
@@ -343,7 +425,7 @@ pub fn run(a: &ShockArgs) -> Result<()> {
                 .map_or(y, |o| [o.y0[0], o.y0[1]]);
             let cap = fb.engine.chunk_cap(&class_cfg);
             let fbr = &mut fb;
-            let shock = smallest_kick(&search, ai, |kicks| {
+            let shock = refined_kick(&search, refine, ai, |kicks| {
                 let ins: Vec<Inputs> = kicks
                     .iter()
                     .map(|k| fbr.inputs_at([y[0] + k[0] * scale[0], y[1] + k[1] * scale[1]]))
@@ -360,7 +442,7 @@ pub fn run(a: &ShockArgs) -> Result<()> {
             let st = at_phase_zero(&mut fb.engine, &class_cfg, &st, 0, start, b.mean[0])?;
             let (y, phase) = st.mechanical()[0];
             let ends = state_kicks(&mut fb.engine, &class_cfg, &st, 0, start, scale, &att);
-            (y, phase, smallest_kick(&search, ai, ends)?)
+            (y, phase, refined_kick(&search, refine, ai, ends)?)
         };
         let mut row = vec![
             b.id.to_string(),
@@ -372,8 +454,7 @@ pub fn run(a: &ShockArgs) -> Result<()> {
         row.extend(y.iter().map(|c| format!("{c}")));
         row.push(num(phase));
         match shock {
-            Some((r, k, to)) => {
-                let d = search.dirs[k];
+            Some((r, d, to)) => {
                 row.push(num(r));
                 row.push(num(d[1].atan2(d[0])));
                 row.extend((0..4).map(|c| num(r * d[c] * scale[c])));
@@ -383,6 +464,7 @@ pub fn run(a: &ShockArgs) -> Result<()> {
         }
         row.extend([
             n_dirs.to_string(),
+            refine.to_string(),
             if grid_step.is_some() {
                 String::new()
             } else {
