@@ -198,6 +198,30 @@ fn bad_continuation_input_is_one_sentence_exit_2_and_no_output() {
             "--seeds",
         ),
         (
+            vec![
+                "--param",
+                "omega",
+                "--omega",
+                "1.5,1.7",
+                "--shock-refine",
+                "2",
+            ],
+            "give --shock D",
+        ),
+        (
+            vec![
+                "--param",
+                "omega",
+                "--omega",
+                "1.5,1.7",
+                "--shock",
+                "8",
+                "--shock-refine",
+                "21",
+            ],
+            "from 0 to 20",
+        ),
+        (
             vec!["--param", "omega", "--omega", "1.5,1.7", "--ramp", "omega"],
             "--ramp",
         ),
@@ -445,6 +469,26 @@ fn the_continued_shock_is_analyze_shocks_and_vanishes_towards_the_fold() {
         let (sc, ss) = (f(m, &hc, "min_shock"), f(r, &hs, "min_shock"));
         eprintln!("A = {a:.4}: continue {sc:.5}, analyze shock {ss:.5}");
         assert!((sc - ss).abs() <= 2e-3, "{sc} vs {ss}");
+    }
+    // Refined (8 directions and 4 rounds) the two agree too, and lie at or below 32 directions'.
+    c.truncate(c.len() - 4);
+    c.extend(["--shock", "8", "--shock-eps", "1e-3", "--shock-refine", "4"]);
+    let (hr, refined) = csv_table(&ok(d, &c));
+    s.extend(["--refine", "4"]);
+    s[5] = "8";
+    let (hsr, shock_r) = csv_table(&ok(d, &s));
+    for (r, r32) in shock_r.iter().zip(&shock) {
+        let a = f(r, &hsr, "amplitude");
+        let m = refined
+            .iter()
+            .find(|q| {
+                f(q, &hr, "omega_drive") == omega && (f(q, &hr, "amplitude") / a - 1.0).abs() < 1e-3
+            })
+            .expect("the attractor is continued");
+        let (sc, ss) = (f(m, &hr, "min_shock"), f(r, &hsr, "min_shock"));
+        eprintln!("A = {a:.4}, refined: continue {sc:.5}, analyze shock {ss:.5}");
+        assert!((sc - ss).abs() <= 2e-3, "{sc} vs {ss}");
+        assert!(ss <= f(r32, &hs, "min_shock") + 1e-3);
     }
     // Towards the upper fold (1.930621) the resonant state's shock falls.
     let c = vec![

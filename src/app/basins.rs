@@ -96,7 +96,7 @@ struct Plan {
     /// `--overlay periodic`.
     overlay: bool,
     /// `--shock D` and `--shock-eps`.
-    shock: Option<(usize, f64)>,
+    shock: Option<(usize, f64, usize)>,
 }
 
 fn plan(a: &ContinueArgs) -> Result<Plan> {
@@ -217,20 +217,31 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
             ))
         }
     };
-    let shock = match (&a.shock, &a.shock_eps) {
-        (None, None) => None,
-        (None, Some(e)) => {
+    let shock = match (&a.shock, &a.shock_eps, &a.shock_refine) {
+        (None, None, None) => None,
+        (None, Some(e), _) => {
             return Err(Error::invalid(
                 "--shock-eps",
                 e,
                 "sets the tolerance of --shock; give --shock D",
             ))
         }
-        (d, e) => Some(crate::app::shock::search_options(
-            ("--shock", d.as_deref()),
-            ("--shock-eps", e.as_deref()),
-            1e-3,
-        )?),
+        (None, None, Some(r)) => {
+            return Err(Error::invalid(
+                "--shock-refine",
+                r,
+                "refines the search of --shock; give --shock D",
+            ))
+        }
+        (d, e, r) => {
+            let (dirs, eps) = crate::app::shock::search_options(
+                ("--shock", d.as_deref()),
+                ("--shock-eps", e.as_deref()),
+                1e-3,
+            )?;
+            let rounds = crate::app::shock::refine_rounds("--shock-refine", r.as_deref())?;
+            Some((dirs, eps, rounds))
+        }
     };
     cfg.values[param as usize].1 = vec![values[0]];
     cfg.quiet = true;
@@ -561,7 +572,7 @@ fn seed_votes(
 fn shocks_at(
     cfg: &SweepConfig,
     engine: &mut Engine,
-    shock: Option<(usize, f64)>,
+    shock: Option<(usize, f64, usize)>,
     points: &[[f64; COORDS]],
     inputs: &[Inputs],
     n_box: usize,
@@ -570,9 +581,9 @@ fn shocks_at(
     ids: &[usize],
 ) -> Result<Vec<Option<(f64, usize)>>> {
     use crate::app::shock::{
-        at_phase_zero, box_radius, directions, scale_of, smallest_kick, state_kicks, Search,
+        at_phase_zero, box_radius, directions, refined_kick, scale_of, state_kicks, Search,
     };
-    let Some((n_dirs, eps)) = shock else {
+    let Some((n_dirs, eps, rounds)) = shock else {
         return Ok(vec![None; ids.len()]);
     };
     let mut kcfg = cfg.clone();
@@ -610,7 +621,7 @@ fn shocks_at(
         };
         let st = at_phase_zero(engine, &kcfg, st, i, inputs[row], w)?;
         let ends = state_kicks(engine, &kcfg, &st, 0, inputs[row], scale, points);
-        out.push(smallest_kick(&search, ci, ends)?.map(|(r, _, to)| (r, ids[to])));
+        out.push(refined_kick(&search, rounds, ci, ends)?.map(|(r, _, to)| (r, ids[to])));
     }
     Ok(out)
 }
@@ -1015,7 +1026,7 @@ fn draw(p: &Plan, rows: &[Row], n_box: usize, stem: &std::path::Path) -> Result<
             ..Default::default()
         },
     ];
-    if let Some((n_dirs, _)) = p.shock {
+    if let Some((n_dirs, _, rounds)) = p.shock {
         // From 0 (where a state meets its saddle), with room above for the legend.
         let top = shocks
             .values()
@@ -1024,7 +1035,11 @@ fn draw(p: &Plan, rows: &[Row], n_box: usize, stem: &std::path::Path) -> Result<
             .fold(0.0, f64::max)
             .max(1e-3);
         panels.push(Panel {
-            title: format!("minimal critical shock ({n_dirs} directions)"),
+            title: if rounds > 0 {
+                format!("minimal critical shock ({n_dirs} directions, {rounds} refinements)")
+            } else {
+                format!("minimal critical shock ({n_dirs} directions)")
+            },
             x_label: name.into(),
             y_label: "shock (scaled by A*)".into(),
             series: shocks

@@ -113,6 +113,10 @@ pub struct ContinueArgs {
     /// Bisection tolerance of `--shock` (scaled units) [default: 1e-3].
     #[arg(long = "shock-eps", allow_hyphen_values = true)]
     pub shock_eps: Option<String>,
+    /// Rounds of refinement of `--shock` around the best direction, as `analyze shock --refine`
+    /// [default: 0].
+    #[arg(long = "shock-refine", allow_hyphen_values = true)]
+    pub shock_refine: Option<String>,
 }
 
 #[derive(Args, Debug, Default)]

@@ -373,6 +373,18 @@ pub(crate) fn search_options(
     Ok((dirs as usize, eps))
 }
 
+/// Rounds of refinement (`flag`'s text): a whole number from 0 to 20, default 0.
+pub(crate) fn refine_rounds(flag: &str, text: Option<&str>) -> Result<usize> {
+    let Some(t) = text else {
+        return Ok(0);
+    };
+    let r = parse_number(flag, t)?;
+    if !((0.0..=20.0).contains(&r) && r.fract() == 0.0) {
+        return Err(Error::invalid(flag, r, "a whole number from 0 to 20"));
+    }
+    Ok(r as usize)
+}
+
 /// Runs `analyze shock`.
 pub fn run(a: &ShockArgs) -> Result<()> {
     let (n_dirs, eps) = search_options(
@@ -390,16 +402,7 @@ pub fn run(a: &ShockArgs) -> Result<()> {
             Some(h)
         }
     };
-    let refine = match &a.refine {
-        None => 0,
-        Some(t) => {
-            let r = parse_number("--refine", t)?;
-            if !((0.0..=20.0).contains(&r) && r.fract() == 0.0) {
-                return Err(Error::invalid("--refine", r, "a whole number from 0 to 20"));
-            }
-            r as usize
-        }
-    };
+    let refine = refine_rounds("--refine", a.refine.as_deref())?;
     let mut fb = BoxRun::run(&a.sweep, "analyze shock", true)?;
     let att: Vec<[f64; COORDS]> = fb.basins.iter().map(|b| b.mean).collect();
     let coupled = fb.model == Model::Coupled;
