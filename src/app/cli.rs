@@ -46,10 +46,10 @@ pub enum Command {
 pub enum BasinsCommand {
     /// Continue attractors and basin fractions along --param (its range, in order), from the box
     /// of starts that the initial-condition ranges (or --sample) give.
-    Continue(ContinueArgs),
+    Continue(Box<ContinueArgs>),
     /// A basin map at full resolution by adaptive refinement of the boundary: coarse nodes
     /// first, then only the squares whose corners differ, halving the spacing down to the grid.
-    Refine(RefineArgs),
+    Refine(Box<RefineArgs>),
 }
 
 #[derive(Args, Debug, Default)]
