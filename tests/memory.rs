@@ -104,7 +104,7 @@ fn analyze_attractors_holds_no_row() {
         let (small, large) = (run("small.csv"), run("large.csv"));
         // 384,000 rows held as before this was streamed: about 35 MB more.
         assert!(
-            large - small < 8 * 1024,
+            large.saturating_sub(small) < 8 * 1024,
             "{extra:?}: peak {large} KB for 384,000 rows against {small} KB for 3,840"
         );
     }

@@ -65,6 +65,8 @@ pub(crate) struct Rows {
     index: HashMap<Vec<String>, usize>,
     /// Each group's parameter cells (as written).
     pub(crate) groups: Vec<Vec<String>>,
+    /// The rows the first pass read: a later pass must read the same.
+    first_pass: Option<usize>,
 }
 
 /// One row: where it ended (its group set) and its initial conditions x0, v0, x2_0, v2_0 (NaN
@@ -106,6 +108,7 @@ impl Rows {
             status: col("status")?,
             index: HashMap::new(),
             groups: Vec::new(),
+            first_pass: None,
         })
     }
 
@@ -128,6 +131,14 @@ impl Rows {
         if n == 0 {
             return Err(bad("has no rows".into()));
         }
+        match self.first_pass {
+            Some(n0) if n0 != n => {
+                return Err(bad(format!(
+                    "changed while being read ({n0} rows, then {n})"
+                )))
+            }
+            _ => self.first_pass = Some(n),
+        }
         Ok(n)
     }
 
@@ -149,6 +160,10 @@ impl Rows {
             .collect();
         let group = match self.index.get(&key) {
             Some(&g) => g,
+            None if self.first_pass.is_some() => return Err(format!(
+                "changed while being read (row {} has a parameter set the first pass did not see)",
+                row + 1
+            )),
             None => {
                 let g = self.groups.len();
                 self.index.insert(key.clone(), g);

@@ -95,7 +95,7 @@ struct Plan {
     t_basin: Option<(f64, f64)>,
     /// `--overlay periodic`.
     overlay: bool,
-    /// `--shock D` and `--shock-eps`.
+    /// `--shock D`, `--shock-eps` and `--shock-refine`.
     shock: Option<(usize, f64, usize)>,
 }
 
@@ -369,6 +369,7 @@ fn note_bounds(quiet: bool, param: Input, value: f64, bounds: usize) {
 
 /// A box start whose convergence time is only an upper bound: every crossing its ring kept lies
 /// near the last, and the ring dropped the earlier ones.
+#[derive(Clone, Copy)]
 struct Censored {
     row: usize,
     /// Its last crossing (the attractor's point) and the scale of the points seen so far.
@@ -376,6 +377,8 @@ struct Censored {
     scale: [f64; 4],
     /// The earliest crossing seen: the one a rerun must reproduce.
     first: SectionPoint,
+    /// Rerun in a chunk of its own: a chunk's later stop overran its ring.
+    alone: bool,
 }
 
 impl Censored {
@@ -385,6 +388,7 @@ impl Censored {
             target: sec[sec.len() - 1],
             scale: section_scale(sec),
             first: sec[0],
+            alone: false,
         }
     }
 }
@@ -393,8 +397,9 @@ impl Censored {
 /// just past its earliest crossing seen (the same start and steps, stopped early: bit for bit the
 /// same trajectory, checked by that crossing coming out identical), so its ring now holds the
 /// crossings before; repeated until the time is found or the start of the run is reached.
-/// Starts are run in chunks of similar stopping times. Returns how many stay upper bounds (a
-/// rerun that did not reproduce the crossing, or whose ring the chunk's later stop overran).
+/// Starts are run in chunks of similar stopping times; one whose crossing the chunk's later stop
+/// pushed out of the ring runs again on its own. Returns how many stay upper bounds (a rerun that
+/// did not reproduce the crossing).
 fn resolve_censored(
     cfg: &SweepConfig,
     engine: &mut Engine,
@@ -406,9 +411,17 @@ fn resolve_censored(
     let chunk = engine.chunk_cap(cfg).max(1);
     let mut bounds = 0;
     while !pending.is_empty() {
-        pending.sort_by(|a, b| a.first.t.total_cmp(&b.first.t));
+        pending.sort_by(|a, b| {
+            (a.alone, a.first.t)
+                .partial_cmp(&(b.alone, b.first.t))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        let shared = pending.iter().filter(|p| !p.alone).count();
+        let parts = pending[..shared]
+            .chunks(chunk)
+            .chain(pending[shared..].chunks(1));
         let mut next = Vec::new();
-        for part in pending.chunks(chunk) {
+        for part in parts {
             let last_t = part[part.len() - 1].first.t;
             let mut c = cfg.clone();
             c.stop_at = Some(((last_t / cfg.dt).ceil() as u32).saturating_add(2));
@@ -421,11 +434,18 @@ fn resolve_censored(
                         && q.x.total_cmp(&p.first.x).is_eq()
                         && q.v.total_cmp(&p.first.v).is_eq()
                 };
-                let Some(at) = ring.iter().position(same) else {
+                let full = ring.len() == MAX_SECTIONS as usize;
+                let at = ring.iter().position(same);
+                if (at.is_none() || at == Some(0)) && full && !p.alone {
+                    // The chunk's later stop may have pushed the crossing out of the ring: once
+                    // more with its own stop.
+                    next.push(Censored { alone: true, ..*p });
+                    continue;
+                }
+                let Some(at) = at else {
                     bounds += 1;
                     continue;
                 };
-                let full = ring.len() == MAX_SECTIONS as usize;
                 if at == 0 {
                     // Nothing earlier: the first crossing of the run (else the ring overran).
                     bounds += usize::from(full);
@@ -446,6 +466,7 @@ fn resolve_censored(
                         target: p.target,
                         scale,
                         first: earlier[0],
+                        alone: false,
                     });
                 }
             }

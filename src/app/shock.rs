@@ -227,8 +227,9 @@ pub(crate) type Kick = (f64, [f64; 4], usize);
 const REFINE_DIRS: usize = 16;
 
 /// [`smallest_kick`] over `s`'s directions, then `rounds` rounds of refinement around the best
-/// direction: [`REFINE_DIRS`] directions within an angle ρ of it (a fan in the (x, v) plane; on
-/// S³ tangent offsets of four lengths along Sobol directions), searched up to the best size so
+/// direction: [`REFINE_DIRS`] directions near it (a fan within an angle ρ in the (x, v) plane; on
+/// S³ tangent offsets of lengths ρ/4 … ρ along Sobol directions, turning by up to atan ρ),
+/// searched up to the best size so
 /// far; the best of them, if smaller, is the new centre, and ρ shrinks (by 4 in the plane, 2 on
 /// S³). ρ starts at the directions' spacing, 2π/D or (2π²/D)^(1/3), so the first round searches
 /// between the sampled directions the minimum fell between.

@@ -1,8 +1,9 @@
 //! Ten significant digits in scientific notation, the text of a CSV's float column: exactly what
 //! `format!("{x:.9e}")` writes, in about half the time (45–70 ns a value against 90–150 ns on the
-//! 2-core EPYC). One product with an exact power of ten (error below 1.2e-6 of the last digit)
-//! decides the rounding; where the value lies within 1e-5 of a tie, or its power of ten is not
-//! exact in f64 (outside about 1e-13 … 1e22), it leaves the value to `std`'s exact algorithm.
+//! 2-core EPYC). One product with (or quotient by) an exact power of ten, a single rounding
+//! (error below 1.2e-6 of the last digit), decides the rounding; where the value lies within 1e-5
+//! of a tie, or the power it needs is not exact in f64 (decimal exponents outside −13 … 31), it
+//! leaves the value to `std`'s exact algorithm.
 //! No WGSL twin.
 
 use std::fmt::Write as _;
