@@ -458,15 +458,19 @@ fn the_continued_shock_is_analyze_shocks_and_vanishes_towards_the_fold() {
     s.extend(common);
     let (hs, shock) = csv_table(&ok(d, &s));
     assert_eq!(shock.len(), 2);
-    for r in &shock {
-        let a = f(r, &hs, "amplitude");
-        let m = cont
+    // The continued row of the attractor with amplitude `a` at Ω, and its shock.
+    let continued = |rows: &[Vec<String>], h: &std::collections::HashMap<String, usize>, a: f64| {
+        let m = rows
             .iter()
             .find(|q| {
-                f(q, &hc, "omega_drive") == omega && (f(q, &hc, "amplitude") / a - 1.0).abs() < 1e-3
+                f(q, h, "omega_drive") == omega && (f(q, h, "amplitude") / a - 1.0).abs() < 1e-3
             })
             .expect("the attractor is continued");
-        let (sc, ss) = (f(m, &hc, "min_shock"), f(r, &hs, "min_shock"));
+        f(m, h, "min_shock")
+    };
+    for r in &shock {
+        let a = f(r, &hs, "amplitude");
+        let (sc, ss) = (continued(&cont, &hc, a), f(r, &hs, "min_shock"));
         eprintln!("A = {a:.4}: continue {sc:.5}, analyze shock {ss:.5}");
         assert!((sc - ss).abs() <= 2e-3, "{sc} vs {ss}");
     }
@@ -479,13 +483,7 @@ fn the_continued_shock_is_analyze_shocks_and_vanishes_towards_the_fold() {
     let (hsr, shock_r) = csv_table(&ok(d, &s));
     for (r, r32) in shock_r.iter().zip(&shock) {
         let a = f(r, &hsr, "amplitude");
-        let m = refined
-            .iter()
-            .find(|q| {
-                f(q, &hr, "omega_drive") == omega && (f(q, &hr, "amplitude") / a - 1.0).abs() < 1e-3
-            })
-            .expect("the attractor is continued");
-        let (sc, ss) = (f(m, &hr, "min_shock"), f(r, &hsr, "min_shock"));
+        let (sc, ss) = (continued(&refined, &hr, a), f(r, &hsr, "min_shock"));
         eprintln!("A = {a:.4}, refined: continue {sc:.5}, analyze shock {ss:.5}");
         assert!((sc - ss).abs() <= 2e-3, "{sc} vs {ss}");
         assert!(ss <= f(r32, &hs, "min_shock") + 1e-3);

@@ -158,12 +158,12 @@ impl Rows {
         let key: Vec<String> = (0..N_PARAMS)
             .map(|k| get(self.inputs[k]).to_string())
             .collect();
+        if self.first_pass.is_some() && !self.index.contains_key(&key) {
+            let why = "has a parameter set the first pass did not see";
+            return Err(format!("changed while being read (row {} {why})", row + 1));
+        }
         let group = match self.index.get(&key) {
             Some(&g) => g,
-            None if self.first_pass.is_some() => return Err(format!(
-                "changed while being read (row {} has a parameter set the first pass did not see)",
-                row + 1
-            )),
             None => {
                 let g = self.groups.len();
                 self.index.insert(key.clone(), g);
