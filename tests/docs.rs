@@ -36,6 +36,12 @@ const SCALE: &[(&str, &str, &str, &str)] = &[
     ),
     (
         "docs/basins-and-diagrams.md",
+        "--pairs 2 --periods 1000 --edge-tol 1e-9 -o edge-coupled.csv",
+        "--pairs 2 --periods 40 -o edge-coupled.csv",
+        "the coupled edge tracking takes 12 s; 40 periods run the same command",
+    ),
+    (
+        "docs/basins-and-diagrams.md",
         "--omega 1:2.2:121 --x0=-8:8:24 --v0=-16:16:24",
         "--omega 1:2.2:25 --x0=-8:8:8 --v0=-16:16:8",
         "the 121 x 576 diagram takes 16 s; 25 x 64 runs the same commands",

@@ -14,23 +14,6 @@ use common::{csv_table, run_ok as ok};
 
 use common::cell as f;
 
-/// The coupled model at φ0 = 0.7 (plateau and island) and its box of starts.
-const COUPLED_07: [&str; 13] = [
-    "--model",
-    "coupled",
-    "--phi0",
-    "0.7",
-    "--x0",
-    "0,20",
-    "--x2-0=-2500,2500",
-    "--sample",
-    "sobol:64",
-    "--seed",
-    "1",
-    "--t-end",
-    "3000",
-];
-
 #[test]
 fn the_minimal_critical_shock_matches_a_brute_force_search() {
     let dir = tempfile::tempdir().unwrap();
@@ -126,7 +109,7 @@ fn under_phase_control_the_bisection_matches_the_grid_search_on_the_sphere() {
     let (eps, step) = (1e-2, 5e-3);
     let run = |search: &[&str]| {
         let mut a = vec!["analyze", "shock", "--quiet", "--directions", "8"];
-        a.extend(COUPLED_07);
+        a.extend(common::COUPLED_07);
         a.extend(search);
         csv_table(&ok(d, &a))
     };
@@ -209,7 +192,7 @@ fn refining_around_the_best_direction_beats_more_directions() {
         assert!(refined[k] <= few[k]);
         assert!(refined[k] <= many[k] + 1e-3, "{refined:?} vs {many:?}");
     }
-    let mut coupled = COUPLED_07.to_vec();
+    let mut coupled = common::COUPLED_07.to_vec();
     coupled.extend(["--eps", "1e-2", "--directions", "8"]);
     let few = shocks(&coupled, &[]);
     let refined = shocks(&coupled, &["--refine", "3"]);

@@ -439,17 +439,25 @@ impl OrbitParams {
         let gz = self.extra_guess(e)?;
         solve_at(&|z: &DVector<f64>| self.eval(z), &gz, 1e-12).filter(|z| self.accept(z))
     }
-    /// Forced: the period-`multiple` orbit the shooting converges to from the state `y0` at the
-    /// drive's phase zero, at drive frequency `omega` (no integration first: `y0` is taken as a
-    /// point near the orbit, e.g. an edge state next to a saddle); None when it does not converge.
-    pub fn polish(&self, omega: f64, y0: [f64; 4]) -> Option<Orbit> {
-        if self.model != OrbitModel::Forced {
-            return None;
-        }
-        let gz = DVector::from_vec(vec![omega, y0[0], y0[1]]);
-        solve_at(&|z: &DVector<f64>| self.eval(z), &gz, 1e-12)
-            .filter(|z| self.accept(z))
-            .map(|z| self.orbit(&z))
+    /// The orbit the shooting converges to from the state `y0` at the force's phase zero, with
+    /// no integration first (`y0` is taken as a point near the orbit, e.g. an edge state next to
+    /// a saddle): forced, the period-`multiple` orbit at drive frequency `param` (`omega` is not
+    /// used); under phase control, the orbit at phase shift `param`, `omega` the guess of its
+    /// frequency. None when it does not converge (or, under phase control, converges onto the
+    /// spurious lag φ0 + π).
+    pub fn polish(&self, param: f64, omega: f64, y0: [f64; 4]) -> Option<Orbit> {
+        let gz = match self.model {
+            OrbitModel::Forced => vec![param, y0[0], y0[1]],
+            OrbitModel::SelfSustained => vec![param, y0[0], y0[1], omega],
+            OrbitModel::Coupled => vec![param, y0[0], y0[1], y0[2], y0[3], omega],
+        };
+        solve_at(
+            &|z: &DVector<f64>| self.eval(z),
+            &DVector::from_vec(gz),
+            1e-12,
+        )
+        .filter(|z| self.accept(z))
+        .map(|z| self.orbit(&z))
     }
     /// The shooting's starting point for an extra seed.
     fn extra_guess(&self, e: &ExtraSeed) -> Option<DVector<f64>> {

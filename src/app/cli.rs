@@ -228,9 +228,10 @@ pub enum AnalyzeCommand {
     /// Basin entropy, boundary basin entropy and the uncertainty exponent of a grid sweep's
     /// basin map (over the two initial conditions that vary), one row per parameter set.
     Boundary(BoundaryArgs),
-    /// The saddle between two basins of the forced model, by edge tracking on many pairs of
-    /// starts at once (sweep's flags: one parameter set, a box of starts), polished into its
-    /// exact periodic orbit with its Floquet multipliers.
+    /// The saddle between two basins, by edge tracking on many pairs of starts at once (sweep's
+    /// flags: one parameter set, a box of starts; under phase control in the loop's whole
+    /// state, estimator included), polished into its exact periodic orbit with its Floquet
+    /// multipliers (the closed loop's, under phase control).
     #[command(
         mut_arg("backend", |a| a.hide(true)),
         mut_arg("precision", |a| a.hide(true)),
@@ -330,14 +331,17 @@ pub struct EdgeArgs {
     /// Pairs of starts tracked at once [default: 8].
     #[arg(long)]
     pub pairs: Option<String>,
-    /// A pair is bisected until its ends are this close (relative to the attractors' A and ΩA)
-    /// [default: 1e-9].
+    /// A pair is bisected until its ends are this close (relative to the attractors' A and ΩA,
+    /// and A2 and ΩA2 coupled) [default: 1e-9].
     #[arg(long, allow_hyphen_values = true)]
     pub eps: Option<String>,
-    /// The edge state has settled when it moves less than this in one period [default: 1e-8].
+    /// The edge state has settled when it moves less than this in one period (scaled as --eps;
+    /// under phase control, the relative change of its estimator's Ω̂ and fitted A)
+    /// [default: 1e-8].
     #[arg(long = "edge-tol", allow_hyphen_values = true)]
     pub edge_tol: Option<String>,
-    /// Most drive periods followed [default: 200].
+    /// Most periods followed (drive periods, or under phase control periods of the attractor of
+    /// larger A) [default: 200].
     #[arg(long)]
     pub periods: Option<String>,
 }

@@ -1,5 +1,4 @@
-//! `duffsweep analyze edge`: the saddle on the boundary between two basins of the forced model,
-//! by edge tracking (Skufca, Yorke and Eckhardt, PRL 96, 174101 (2006); Attractors.jl's
+//! `duffsweep analyze edge`: the saddle on the boundary between two basins, by edge tracking (Skufca, Yorke and Eckhardt, PRL 96, 174101 (2006); Attractors.jl's
 //! `edgetracking`), on many pairs at once, and its exact periodic orbit. The box of starts (the
 //! initial-condition grid or `--sample`) runs once to find two attractors and pairs of starts
 //! reaching each; then, for every pair together on the ensemble, in f64:
@@ -13,11 +12,12 @@
 //! The midpoint (the edge state) then follows the boundary onto the saddle. Once it moves less
 //! than `--edge-tol` in one period (or after `--periods` steps) it is handed to the shooting of
 //! `analyze periodic` (`OrbitParams::polish`), which polishes it into the saddle's periodic orbit
-//! and reports its Floquet multipliers. Forced model only: under phase control the state includes
-//! the estimator's, which a pair of mechanical starts does not bisect. No WGSL twin.
+//! and reports its Floquet multipliers. That is the forced model's tracking; under phase control
+//! the state includes the estimator's, and the pairs are whole kernel states
+//! (`app::edge_phase`). Both write the rows here. No WGSL twin.
 
 use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
-use crate::analysis::periodic::{OrbitModel, OrbitParams};
+use crate::analysis::periodic::{Orbit, OrbitModel, OrbitParams};
 use crate::app::attractors::outcome;
 use crate::app::cli::EdgeArgs;
 use crate::config::range::parse_number;
@@ -31,7 +31,7 @@ use crate::output::table::{num, write_table};
 /// Points per segment in one bisection round (the segment shrinks by SECTIONS − 1 per round).
 const SECTIONS: usize = 16;
 
-const HEADER: [&str; 14] = [
+const HEADER: [&str; 17] = [
     "pair",
     "x0",
     "v0",
@@ -39,8 +39,11 @@ const HEADER: [&str; 14] = [
     "v2_0",
     "edge_x0",
     "edge_v0",
+    "edge_x2_0",
+    "edge_v2_0",
     "frequency",
     "amplitude",
+    "amplitude2",
     "phase_lag",
     "floquet_max",
     "unstable_multipliers",
@@ -97,7 +100,50 @@ fn sides(
     Ok(ends)
 }
 
-/// Bisects every pair (in place) until its ends are closer than `eps` (scaled distance).
+/// Bisects every pair in place until `dist` of its ends is below `eps`: [`SECTIONS`] points
+/// `lerp(a, b, t)` along every open segment run at once (`sides` tells each one's attractor),
+/// each segment shrinking to the first two neighbours whose sides differ. Returns, per pair,
+/// whether it still straddles the boundary (false: no two neighbours differed, and the pair is
+/// left as it was).
+pub(crate) fn bisect_by<P: Clone>(
+    pairs: &mut [(P, P)],
+    eps: f64,
+    dist: impl Fn(&P, &P) -> f64,
+    lerp: impl Fn(&P, &P, f64) -> P,
+    mut sides: impl FnMut(&[P]) -> Result<Vec<usize>>,
+) -> Result<Vec<bool>> {
+    let mut straddles = vec![true; pairs.len()];
+    for _ in 0..64 {
+        let open: Vec<usize> = (0..pairs.len())
+            .filter(|&k| straddles[k] && dist(&pairs[k].0, &pairs[k].1) >= eps)
+            .collect();
+        if open.is_empty() {
+            break;
+        }
+        let mut pts = Vec::with_capacity(open.len() * SECTIONS);
+        for &k in &open {
+            let (a, b) = &pairs[k];
+            for m in 0..SECTIONS {
+                pts.push(lerp(a, b, m as f64 / (SECTIONS - 1) as f64));
+            }
+        }
+        let s = sides(&pts)?;
+        for (n, &k) in open.iter().enumerate() {
+            let seg = &s[n * SECTIONS..(n + 1) * SECTIONS];
+            // The first change of side along the segment (the ends are on opposite sides).
+            match (0..SECTIONS - 1).find(|&m| seg[m] != seg[m + 1]) {
+                Some(m) => {
+                    let at = n * SECTIONS + m;
+                    pairs[k] = (pts[at].clone(), pts[at + 1].clone());
+                }
+                None => straddles[k] = false,
+            }
+        }
+    }
+    Ok(straddles)
+}
+
+/// Bisects every forced pair (in place) until its ends are closer than `eps` (scaled distance).
 fn bisect(
     cfg: &SweepConfig,
     engine: &mut Engine,
@@ -107,34 +153,14 @@ fn bisect(
     scale: [f64; 2],
     eps: f64,
 ) -> Result<()> {
-    let dist = |p: &Pair| {
-        (((p.0[0] - p.1[0]) / scale[0]).powi(2) + ((p.0[1] - p.1[1]) / scale[1]).powi(2)).sqrt()
+    let dist = |a: &[f64; 2], b: &[f64; 2]| {
+        (((a[0] - b[0]) / scale[0]).powi(2) + ((a[1] - b[1]) / scale[1]).powi(2)).sqrt()
     };
-    for _ in 0..64 {
-        let open: Vec<usize> = (0..pairs.len())
-            .filter(|&k| dist(&pairs[k]) >= eps)
-            .collect();
-        if open.is_empty() {
-            return Ok(());
-        }
-        let mut starts = Vec::with_capacity(open.len() * SECTIONS);
-        for &k in &open {
-            let (a, b) = pairs[k];
-            for m in 0..SECTIONS {
-                let t = m as f64 / (SECTIONS - 1) as f64;
-                starts.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
-            }
-        }
-        let s = sides(cfg, engine, base, &starts, att)?;
-        for (n, &k) in open.iter().enumerate() {
-            let seg = &s[n * SECTIONS..(n + 1) * SECTIONS];
-            let pts = &starts[n * SECTIONS..(n + 1) * SECTIONS];
-            // The first change of side along the segment (the ends are on opposite sides).
-            if let Some(m) = (0..SECTIONS - 1).find(|&m| seg[m] != seg[m + 1]) {
-                pairs[k] = (pts[m], pts[m + 1]);
-            }
-        }
-    }
+    let lerp =
+        |a: &[f64; 2], b: &[f64; 2], t: f64| [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+    bisect_by(pairs, eps, dist, lerp, |pts| {
+        sides(cfg, engine, base, pts, att)
+    })?;
     Ok(())
 }
 
@@ -328,14 +354,96 @@ impl BoxRun {
     }
 }
 
+/// One pair's result: the edge state at the force's phase zero, the orbit the shooting polished
+/// it into (None: no convergence), the orbit's largest multiplier modulus and how many lie
+/// outside the unit circle, and the periods followed.
+pub(crate) struct Found {
+    pub edge: [f64; 4],
+    pub orbit: Option<Orbit>,
+    pub stability: Option<(f64, usize)>,
+    pub periods: usize,
+}
+
+/// Scaled distance between two mechanical states (components of scale 0 left out).
+pub(crate) fn scaled_dist(a: &[f64; 4], b: &[f64; 4], scale: &[f64; 4]) -> f64 {
+    (0..4)
+        .filter(|&c| scale[c] > 0.0)
+        .map(|c| ((a[c] - b[c]) / scale[c]).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
 /// Runs `analyze edge`.
 pub fn run(a: &EdgeArgs) -> Result<()> {
     let (pairs_n, eps, edge_tol, periods) = options(a)?;
-    let mut fb = BoxRun::run(&a.sweep, "analyze edge", false)?;
+    let mut fb = BoxRun::run(&a.sweep, "analyze edge", true)?;
+    let att = [fb.basins[0].mean, fb.basins[1].mean];
+    let coupled = fb.model == Model::Coupled;
+    let (scale, _) = crate::app::shock::scale_of(&att, fb.omega, coupled);
+    let opts = (pairs_n as usize, eps, edge_tol, periods as usize);
+    let found = if fb.model == Model::Forced {
+        track_forced(&mut fb, opts)?
+    } else {
+        crate::app::edge_phase::track(&mut fb, opts, scale)?
+    };
+    let opt = |v: Option<f64>| v.map_or(String::new(), num);
+    let rows: Vec<Vec<String>> = found
+        .iter()
+        .enumerate()
+        .map(|(j, f)| {
+            let y = f.orbit.as_ref().map_or(f.edge, |o| o.y0);
+            let mut r = vec![j.to_string()];
+            let second = |v: &[f64; 4], r: &mut Vec<String>| {
+                r.extend([format!("{}", v[0]), format!("{}", v[1])]);
+                if coupled {
+                    r.extend([format!("{}", v[2]), format!("{}", v[3])]);
+                } else {
+                    r.extend([String::new(), String::new()]);
+                }
+            };
+            second(&y, &mut r);
+            second(&f.edge, &mut r);
+            match &f.orbit {
+                Some(o) => r.extend([
+                    num(o.frequency),
+                    num(o.amplitude),
+                    opt(o.amplitude2.filter(|_| coupled)),
+                    num(o.phase_lag),
+                ]),
+                None => r.extend(std::iter::repeat_n(String::new(), 4)),
+            }
+            match f.stability {
+                Some((m, n)) => r.extend([num(m), n.to_string()]),
+                None => r.extend([String::new(), String::new()]),
+            }
+            r.push(opt(f
+                .orbit
+                .as_ref()
+                .map(|o| scaled_dist(&o.y0, &f.edge, &scale))));
+            r.push(f.periods.to_string());
+            r
+        })
+        .collect();
+    if !a.sweep.quiet {
+        crate::note!(
+            "duffsweep analyze edge: {} pairs between the attractors A = {:.5} and A = {:.5}, {} periods at most",
+            rows.len(),
+            att[0][1],
+            att[1][1],
+            periods
+        );
+    }
+    write_table(a.sweep.output.as_deref(), &HEADER, &rows)
+}
+
+/// Forced edge tracking: pairs of (x, v) at the drive's phase zero, stepped one drive period
+/// and bisected again, every period; `opts` = (pairs, eps, edge-tol, periods).
+fn track_forced(fb: &mut BoxRun, opts: (usize, f64, f64, usize)) -> Result<Vec<Found>> {
+    let (pairs_n, eps, edge_tol, periods) = opts;
     let basins = &fb.basins;
     let att = [basins[0].mean, basins[1].mean];
     let (m0, m1) = (fb.members(basins[0].id), fb.members(basins[1].id));
-    let k = (pairs_n as usize).min(m0.len()).min(m1.len());
+    let k = pairs_n.min(m0.len()).min(m1.len());
     // Pairs spread over both members' lists.
     let mut pairs: Vec<Pair> = (0..k)
         .map(|j| {
@@ -348,13 +456,14 @@ pub fn run(a: &EdgeArgs) -> Result<()> {
     let omega = fb.omega;
     let base = fb.inputs[0];
     let (class_cfg, step_cfg) = (fb.class_cfg.clone(), fb.step_cfg.clone());
+    let op = fb.orbit_params();
     let engine = &mut fb.engine;
     let scale = [att[0][1].max(att[1][1]), omega * att[0][1].max(att[1][1])];
     let mid = |p: &Pair| [(p.0[0] + p.1[0]) / 2.0, (p.0[1] + p.1[1]) / 2.0];
     bisect(&class_cfg, engine, &base, &mut pairs, &att, scale, eps)?;
     let mut moved = vec![f64::INFINITY; pairs.len()];
     let mut done = vec![0usize; pairs.len()];
-    for it in 1..=periods as usize {
+    for it in 1..=periods {
         let open: Vec<usize> = (0..pairs.len()).filter(|&j| moved[j] >= edge_tol).collect();
         if open.is_empty() {
             break;
@@ -391,54 +500,24 @@ pub fn run(a: &EdgeArgs) -> Result<()> {
             done[j] = it;
         }
     }
-    // Polish each edge state into the saddle's orbit.
-    let op = fb.orbit_params();
-    let rows: Vec<Vec<String>> = pairs
+    // Polish each edge state into the saddle's orbit; its multipliers are the monodromy's.
+    Ok(pairs
         .iter()
-        .enumerate()
-        .map(|(j, p)| {
+        .zip(done)
+        .map(|(p, periods)| {
             let e = mid(p);
-            let orbit = op.polish(omega, [e[0], e[1], 0.0, 0.0]);
-            let y = orbit.as_ref().map_or(e, |o| [o.y0[0], o.y0[1]]);
-            let mut r = vec![
-                j.to_string(),
-                format!("{}", y[0]),
-                format!("{}", y[1]),
-                String::new(),
-                String::new(),
-                format!("{}", e[0]),
-                format!("{}", e[1]),
-            ];
-            match orbit {
-                Some(o) => {
-                    let fm = o.floquet.iter().map(|m| m.norm()).fold(0.0, f64::max);
-                    let unstable = o.floquet.iter().filter(|m| m.norm() > 1.0).count();
-                    let d = (((o.y0[0] - e[0]) / scale[0]).powi(2)
-                        + ((o.y0[1] - e[1]) / scale[1]).powi(2))
-                    .sqrt();
-                    r.extend([
-                        num(o.frequency),
-                        num(o.amplitude),
-                        num(o.phase_lag),
-                        num(fm),
-                        unstable.to_string(),
-                        num(d),
-                    ]);
-                }
-                None => r.extend(std::iter::repeat_n(String::new(), 6)),
+            let edge = [e[0], e[1], 0.0, 0.0];
+            let orbit = op.polish(omega, omega, edge);
+            let stability = orbit.as_ref().map(|o| {
+                let fm = o.floquet.iter().map(|m| m.norm()).fold(0.0, f64::max);
+                (fm, o.floquet.iter().filter(|m| m.norm() > 1.0).count())
+            });
+            Found {
+                edge,
+                orbit,
+                stability,
+                periods,
             }
-            r.push(done[j].to_string());
-            r
         })
-        .collect();
-    if !a.sweep.quiet {
-        crate::note!(
-            "duffsweep analyze edge: {} pairs between the attractors A = {:.5} and A = {:.5}, {} periods at most",
-            pairs.len(),
-            att[0][1],
-            att[1][1],
-            periods
-        );
-    }
-    write_table(a.sweep.output.as_deref(), &HEADER, &rows)
+        .collect())
 }

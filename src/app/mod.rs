@@ -11,6 +11,7 @@ pub mod checkpoint;
 pub mod cli;
 pub mod diagram;
 pub mod edge;
+pub mod edge_phase;
 pub mod info;
 pub mod merge;
 pub mod refine;

@@ -425,7 +425,7 @@ pub fn run(a: &ShockArgs) -> Result<()> {
         let (y, phase, shock) = if fb.model == Model::Forced {
             let y = st.positions()[0];
             let y = op
-                .polish(omega, [y[0], y[1], 0.0, 0.0])
+                .polish(omega, omega, [y[0], y[1], 0.0, 0.0])
                 .map_or(y, |o| [o.y0[0], o.y0[1]]);
             let cap = fb.engine.chunk_cap(&class_cfg);
             let fbr = &mut fb;

@@ -205,3 +205,21 @@ pub fn assert_bad(dir: &Path, args: &[&str], needle: &str, outputs: &[&str]) {
 pub fn cell(row: &[String], h: &std::collections::HashMap<String, usize>, c: &str) -> f64 {
     row[h[c]].parse().unwrap_or(f64::NAN)
 }
+
+/// The coupled model at φ0 = 0.7 (plateau and island) and its box of starts (tests/shock.rs,
+/// tests/edge.rs).
+pub const COUPLED_07: [&str; 13] = [
+    "--model",
+    "coupled",
+    "--phi0",
+    "0.7",
+    "--x0",
+    "0,20",
+    "--x2-0=-2500,2500",
+    "--sample",
+    "sobol:64",
+    "--seed",
+    "1",
+    "--t-end",
+    "3000",
+];
