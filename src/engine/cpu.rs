@@ -5,7 +5,10 @@
 //! (`stepper::step_mech`, arithmetic only) and the phase fit's per-step sums
 //! (`phase_fit::slot_step`) run on [`Lanes`], which the compiler vectorises, and a lane whose
 //! step crosses a slot boundary (or starts the forced model's fit) runs the scalar
-//! `ensemble::sample_clock` on its own `Traj`. Every lane does exactly the arithmetic of `ensemble::advance` (the divergence test
+//! `ensemble::sample_clock` on its own `Traj`. The steps before any lane's fit, the
+//! measurement or the sections begin (the forced model's transient), without a tangent, run in a
+//! loop of their own that does only the mechanics (`quiet_steps`). Every lane does exactly the
+//! arithmetic of `ensemble::advance` (the divergence test
 //! is `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for
 //! bit (tested in tests/gpu_twin.rs).
 //!
@@ -29,6 +32,27 @@ use crate::layout::{
     METHOD_RK4, MODEL_COUPLED, MODEL_FORCED, NFIT, STATUS_DIVERGED, STATUS_RUNNING,
 };
 use rayon::prelude::*;
+
+/// Stores a step's new state (`m1`, the phasor `cd1`, `sd1`) into the group's arrays on the
+/// running lanes `ok`; a stopped lane keeps its last state. A macro, not a function: taking the
+/// arrays by reference through a call (even inlined) cost the lanes loop 7–30 %.
+macro_rules! store_running {
+    ($ok:ident, $m1:ident, $cd1:ident, $sd1:ident => $x:ident, $v:ident, $x2:ident, $v2:ident, $cd:ident, $sd:ident) => {
+        if $ok.iter().fold(true, |a, &o| a & o) {
+            // The common case: every lane is running; plain copies vectorise.
+            ($x, $v, $x2, $v2) = ($m1.x.0, $m1.v.0, $m1.x2.0, $m1.v2.0);
+            ($cd, $sd) = ($cd1.0, $sd1.0);
+        } else {
+            for l in 0..$ok.len() {
+                if $ok[l] {
+                    ($x[l], $v[l], $x2[l], $v2[l]) =
+                        ($m1.x.0[l], $m1.v.0[l], $m1.x2.0[l], $m1.v2.0[l]);
+                    ($cd[l], $sd[l]) = ($cd1.0[l], $sd1.0[l]);
+                }
+            }
+        }
+    };
+}
 
 /// Lanes per group on the AVX2 path: 16 (f32) or 8 (f64), two AVX2 registers' worth. Measured
 /// on the 2-core EPYC (whole forced `sweep`, 65,536 × 20,000 steps): f32 with 16 lanes 3.4–3.6 s,
@@ -225,7 +249,20 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     let from = trajs[0].steps_done;
     debug_assert!(trajs.iter().all(|t| t.steps_done == from));
     let to = cfg.stop_at.unwrap_or(sim.total_steps).min(sim.total_steps);
-    for step in from..to {
+    // Steps before any fit, measurement or section, with no tangent: mechanics alone.
+    let quiet_to = quiet_end(&sim, &fit_from, from, to);
+    let (mut h, span) = ((x, v, x2, v2, cd, sd), from..quiet_to);
+    quiet_steps(
+        &pl,
+        (coupled, rk4, dtl, bound),
+        (rc, rs),
+        span,
+        &mut h,
+        &mut alive,
+        &mut nloc,
+    );
+    (x, v, x2, v2, cd, sd) = h;
+    for step in quiet_to..to {
         if tangent && lyap_due(&sim, step) {
             renorm_lanes(&mut trajs, &mut d, &alive, &sim, step);
         }
@@ -262,10 +299,8 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         } else {
             d
         };
-        let (cd_old, sd_old, u_old) = (cd, sd, u);
-        let (rc_old, rs_old) = (rc, rs);
-        // Branch-free per-lane bookkeeping in short loops that vectorise: divergence, store,
-        // clock, local time.
+        let (cd_old, sd_old, u_old, rc_old, rs_old) = (cd, sd, u, rc, rs);
+        // Branch-free per-lane bookkeeping (divergence, store, clock, local time) that vectorises.
         let ok = lanes_ok(&alive, &m1, bound);
         alive = ok;
         if tangent {
@@ -275,18 +310,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
                 }
             }
         }
-        if ok.iter().fold(true, |a, &o| a & o) {
-            // The common case: every lane is running; plain copies vectorise.
-            (x, v, x2, v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
-            (cd, sd) = (cd1.0, sd1.0);
-        } else {
-            for l in 0..L {
-                if ok[l] {
-                    (x[l], v[l], x2[l], v2[l]) = (m1.x.0[l], m1.v.0[l], m1.x2.0[l], m1.v2.0[l]);
-                    (cd[l], sd[l]) = (cd1.0[l], sd1.0[l]);
-                }
-            }
-        }
+        store_running!(ok, m1, cd1, sd1 => x, v, x2, v2, cd, sd);
         let mut crossing = [false; L];
         let mut free_fit = [false; L];
         for l in 0..L {
@@ -343,15 +367,9 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
                 get_lane(&mut acc, t, l);
             }
         }
-        let mut hit = [false; L];
         if sections && step >= sim.sec_from {
-            for l in 0..L {
-                hit[l] = ok[l] & section_crosses(&sim, cd_old[l], sd_old[l], cd[l], sd[l]);
-            }
-        }
-        if hit.iter().fold(false, |a, &h| a | h) {
             let phasors = [cd, sd, cd_old, sd_old, rc_old, rs_old];
-            record_lane_sections(&mut trajs, &hit, &ps, &sim, (&m0, &m_now), phasors, step);
+            record_lane_sections(&mut trajs, &ok, &ps, &sim, (&m0, &m_now), phasors, step);
         }
     }
     for (l, t) in trajs.iter_mut().enumerate() {
@@ -369,6 +387,72 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     }
     trajs.truncate(used);
     trajs
+}
+
+/// Where a group's quiet steps (`quiet_steps`) end: at the first step of any lane's fit, of the
+/// measurement or of the sections, within `from..to`; at `from` with a tangent.
+fn quiet_end<F: Real, const L: usize>(
+    sim: &Sim<F>,
+    fit_from: &[u32; L],
+    from: u32,
+    to: u32,
+) -> u32 {
+    if sim.lyap != 0 {
+        return from;
+    }
+    let fit = fit_from.iter().copied().min().unwrap_or(0);
+    let sec = if sim.sec_k > 0 {
+        sim.sec_from
+    } else {
+        u32::MAX
+    };
+    to.min(fit).min(sim.measure_step).min(sec).max(from)
+}
+
+/// A group's (x, v, x2, v2, cd, sd) on its lanes.
+type Hot<F, const L: usize> = ([F; L], [F; L], [F; L], [F; L], [F; L], [F; L]);
+
+/// The steps `steps` of a group before anything but the mechanics runs (see `run_group_as`):
+/// exactly its arithmetic there (`step_mech`, `lanes_ok`, the stores of the running lanes, the
+/// local time), so the same bits, in a loop that keeps nothing else live.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn quiet_steps<F: Real, const L: usize>(
+    pl: &TrajParams<Lanes<F, L>>,
+    (coupled, rk4, dtl, bound): (bool, bool, Lanes<F, L>, F),
+    (rc, rs): ([F; L], [F; L]),
+    steps: std::ops::Range<u32>,
+    hot: &mut Hot<F, L>,
+    alive: &mut [bool; L],
+    nloc: &mut [u32; L],
+) {
+    let (mut x, mut v, mut x2, mut v2, mut cd, mut sd) = *hot;
+    for _ in steps {
+        let m0 = Mech {
+            x: Lanes(x),
+            v: Lanes(v),
+            x2: Lanes(x2),
+            v2: Lanes(v2),
+        };
+        let (m1, cd1, sd1) = step_mech(
+            pl,
+            coupled,
+            rk4,
+            dtl,
+            m0,
+            Lanes(cd),
+            Lanes(sd),
+            Lanes(rc),
+            Lanes(rs),
+        );
+        let ok = lanes_ok(alive, &m1, bound);
+        *alive = ok;
+        store_running!(ok, m1, cd1, sd1 => x, v, x2, v2, cd, sd);
+        for l in 0..L {
+            nloc[l] += ok[l] as u32;
+        }
+    }
+    *hot = (x, v, x2, v2, cd, sd);
 }
 
 /// Which lanes are still running after the step to `m1`: `ensemble::mech_ok`, lane-wise.
@@ -427,14 +511,14 @@ fn lane_params<F: Real, const L: usize>(
     (ps, pl)
 }
 
-/// The lanes whose force phase passed the section in this step record it (scalar, as
-/// `advance`): `m` is the state before and after the step, `phasors` the force phasor after it
+/// The running lanes (`ok`) whose force phase passed the section in this step record it
+/// (scalar, as `advance`): `m` is the state before and after the step, `phasors` the force phasor after it
 /// (cd, sd), before it (cd_old, sd_old) and its rotation before it (rc_old, rs_old). Inlined: as
 /// a call of its own it cost the lanes loop 2–3 % (its spills around the call).
 #[inline(always)]
 fn record_lane_sections<F: Real, const L: usize>(
     trajs: &mut [Traj<F>],
-    hit: &[bool; L],
+    ok: &[bool; L],
     ps: &[TrajParams<F>],
     sim: &Sim<F>,
     m: (&Mech<Lanes<F, L>>, &Mech<Lanes<F, L>>),
@@ -442,6 +526,13 @@ fn record_lane_sections<F: Real, const L: usize>(
     step: u32,
 ) {
     let [cd, sd, cd_old, sd_old, rc_old, rs_old] = phasors;
+    let mut hit = [false; L];
+    for l in 0..L {
+        hit[l] = ok[l] & section_crosses(sim, cd_old[l], sd_old[l], cd[l], sd[l]);
+    }
+    if !hit.iter().fold(false, |a, &h| a | h) {
+        return;
+    }
     for l in (0..L).filter(|&l| hit[l]) {
         let t = &mut trajs[l];
         let (l0, l1) = (lane_mech(m.0, l), lane_mech(m.1, l));
