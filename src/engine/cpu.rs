@@ -249,10 +249,11 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     let from = trajs[0].steps_done;
     debug_assert!(trajs.iter().all(|t| t.steps_done == from));
     let to = cfg.stop_at.unwrap_or(sim.total_steps).min(sim.total_steps);
-    // Steps before any fit, measurement or section, with no tangent: mechanics alone.
+    // Steps before any fit or measurement, with no tangent: mechanics (and sections) alone.
     let quiet_to = quiet_end(&sim, &fit_from, from, to);
     let (mut h, span) = ((x, v, x2, v2, cd, sd), from..quiet_to);
-    quiet_steps(
+    let rec = (&mut trajs[..], &ps[..], &sim);
+    run_quiet(
         &pl,
         (coupled, rk4, dtl, bound),
         (rc, rs),
@@ -260,6 +261,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         &mut h,
         &mut alive,
         &mut nloc,
+        rec,
     );
     (x, v, x2, v2, cd, sd) = h;
     for step in quiet_to..to {
@@ -389,8 +391,8 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     trajs
 }
 
-/// Where a group's quiet steps (`quiet_steps`) end: at the first step of any lane's fit, of the
-/// measurement or of the sections, within `from..to`; at `from` with a tangent.
+/// Where a group's quiet steps (`quiet_steps`) end: at the first step of any lane's fit or of
+/// the measurement, within `from..to`; at `from` with a tangent.
 fn quiet_end<F: Real, const L: usize>(
     sim: &Sim<F>,
     fit_from: &[u32; L],
@@ -401,23 +403,46 @@ fn quiet_end<F: Real, const L: usize>(
         return from;
     }
     let fit = fit_from.iter().copied().min().unwrap_or(0);
-    let sec = if sim.sec_k > 0 {
-        sim.sec_from
+    to.min(fit).min(sim.measure_step).max(from)
+}
+
+/// What recording sections in the quiet steps needs: the group's states, each lane's
+/// parameters, the run's settings.
+type Rec<'a, F> = (&'a mut [Traj<F>], &'a [TrajParams<F>], &'a Sim<F>);
+
+/// The quiet steps `span` of a group: those before `sim.sec_from` (all, without sections)
+/// without recording, the rest recording the sections.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn run_quiet<F: Real, const L: usize>(
+    pl: &TrajParams<Lanes<F, L>>,
+    k: (bool, bool, Lanes<F, L>, F),
+    rot: ([F; L], [F; L]),
+    span: std::ops::Range<u32>,
+    hot: &mut Hot<F, L>,
+    alive: &mut [bool; L],
+    nloc: &mut [u32; L],
+    mut rec: Rec<F>,
+) {
+    let split = if rec.2.sec_k > 0 {
+        rec.2.sec_from.clamp(span.start, span.end)
     } else {
-        u32::MAX
+        span.end
     };
-    to.min(fit).min(sim.measure_step).min(sec).max(from)
+    quiet_steps::<F, L, false>(pl, k, rot, span.start..split, hot, alive, nloc, &mut rec);
+    quiet_steps::<F, L, true>(pl, k, rot, split..span.end, hot, alive, nloc, &mut rec);
 }
 
 /// A group's (x, v, x2, v2, cd, sd) on its lanes.
 type Hot<F, const L: usize> = ([F; L], [F; L], [F; L], [F; L], [F; L], [F; L]);
 
-/// The steps `steps` of a group before anything but the mechanics runs (see `run_group_as`):
-/// exactly its arithmetic there (`step_mech`, `lanes_ok`, the stores of the running lanes, the
-/// local time), so the same bits, in a loop that keeps nothing else live.
+/// The steps `steps` of a group before anything but the mechanics (and, with `SEC`, the
+/// sections) runs (see `run_group_as`): exactly its arithmetic there (`step_mech`, `lanes_ok`,
+/// the stores of the running lanes, the local time, the sections), so the same bits, in a loop
+/// that keeps nothing else live.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn quiet_steps<F: Real, const L: usize>(
+fn quiet_steps<F: Real, const L: usize, const SEC: bool>(
     pl: &TrajParams<Lanes<F, L>>,
     (coupled, rk4, dtl, bound): (bool, bool, Lanes<F, L>, F),
     (rc, rs): ([F; L], [F; L]),
@@ -425,9 +450,10 @@ fn quiet_steps<F: Real, const L: usize>(
     hot: &mut Hot<F, L>,
     alive: &mut [bool; L],
     nloc: &mut [u32; L],
+    rec: &mut Rec<F>,
 ) {
     let (mut x, mut v, mut x2, mut v2, mut cd, mut sd) = *hot;
-    for _ in steps {
+    for step in steps {
         let m0 = Mech {
             x: Lanes(x),
             v: Lanes(v),
@@ -447,9 +473,20 @@ fn quiet_steps<F: Real, const L: usize>(
         );
         let ok = lanes_ok(alive, &m1, bound);
         *alive = ok;
+        let (cd_old, sd_old) = (cd, sd);
         store_running!(ok, m1, cd1, sd1 => x, v, x2, v2, cd, sd);
         for l in 0..L {
             nloc[l] += ok[l] as u32;
+        }
+        if SEC {
+            let m_now = Mech {
+                x: Lanes(x),
+                v: Lanes(v),
+                x2: Lanes(x2),
+                v2: Lanes(v2),
+            };
+            let phasors = [cd, sd, cd_old, sd_old, rc, rs];
+            record_lane_sections(rec.0, &ok, rec.1, rec.2, (&m0, &m_now), phasors, step);
         }
     }
     *hot = (x, v, x2, v2, cd, sd);
