@@ -27,20 +27,11 @@ fn the_edge_state_is_the_saddle_orbit() {
     let (he, edges) = csv_table(&ok(
         d,
         &[
-            "analyze",
-            "edge",
-            "--model",
-            "forced",
-            "--omega",
-            "1.7",
-            "--x0=-8:8:8",
-            "--v0=-16:16:8",
-            "--t-end",
-            "600",
-            "--pairs",
-            "4",
-            "--quiet",
-        ],
+            &["analyze", "edge"][..],
+            &common::FORCED_17,
+            &["--pairs", "4", "--quiet"],
+        ]
+        .concat(),
     ));
     assert_eq!(edges.len(), 4);
     for r in &edges {

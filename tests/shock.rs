@@ -171,18 +171,7 @@ fn refining_around_the_best_direction_beats_more_directions() {
         let (h, rows) = csv_table(&ok(d, &a));
         rows.iter().map(|r| f(r, &h, "min_shock")).collect()
     };
-    let forced = [
-        "--model",
-        "forced",
-        "--omega",
-        "1.7",
-        "--x0=-8:8:8",
-        "--v0=-16:16:8",
-        "--t-end",
-        "600",
-        "--eps",
-        "1e-3",
-    ];
+    let forced = [&common::FORCED_17[..], &["--eps", "1e-3"]].concat();
     let few = shocks(&forced, &["--directions", "8"]);
     let refined = shocks(&forced, &["--directions", "8", "--refine", "4"]);
     let many = shocks(&forced, &["--directions", "64"]);

@@ -70,6 +70,27 @@ pub(crate) fn nearest(o: &crate::engine::observables::Observables, att: &[[f64; 
         .unwrap_or(0)
 }
 
+/// Runs `inputs` (fresh starts) for `cfg`'s t-end, in chunks the engine takes, and returns the
+/// attractor of `att` each one ends nearest.
+pub(crate) fn sides_of(
+    engine: &mut Engine,
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    att: &[[f64; COORDS]],
+) -> Result<Vec<usize>> {
+    let mut ends = Vec::with_capacity(inputs.len());
+    for part in inputs.chunks(engine.chunk_cap(cfg)) {
+        ends.extend(
+            engine
+                .run_chunk(cfg, part)?
+                .obs
+                .iter()
+                .map(|o| nearest(o, att)),
+        );
+    }
+    Ok(ends)
+}
+
 /// Runs the starts (x, v) from phase zero for `cfg`'s t-end and returns each one's side.
 fn sides(
     cfg: &SweepConfig,
@@ -87,17 +108,7 @@ fn sides(
             i
         })
         .collect();
-    let mut ends = Vec::with_capacity(inputs.len());
-    for part in inputs.chunks(engine.chunk_cap(cfg)) {
-        ends.extend(
-            engine
-                .run_chunk(cfg, part)?
-                .obs
-                .iter()
-                .map(|o| nearest(o, att)),
-        );
-    }
-    Ok(ends)
+    sides_of(engine, cfg, &inputs, att)
 }
 
 /// Bisects every pair in place until `dist` of its ends is below `eps`: [`SECTIONS`] points

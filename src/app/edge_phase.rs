@@ -27,7 +27,7 @@
 //!
 //! No WGSL twin (host-side; the runs are the engine's, on either backend).
 
-use super::edge::{bisect_by, nearest, orbit_params_of, BoxRun, Found};
+use super::edge::{bisect_by, nearest, orbit_params_of, sides_of, BoxRun, Found};
 use crate::analysis::attractors::COORDS;
 use crate::config::SweepConfig;
 use crate::engine::backend::{Engine, States};
@@ -215,17 +215,7 @@ pub(crate) fn track(
     let lerp4 = |a: &[f64; 4], b: &[f64; 4], t: f64| [0, 1, 2, 3].map(|c| a[c] + t * (b[c] - a[c]));
     bisect_by(&mut starts, eps, dist, lerp4, |pts| {
         let ins: Vec<Inputs> = pts.iter().map(with).collect();
-        let mut out = Vec::with_capacity(ins.len());
-        for part in ins.chunks(engine.chunk_cap(&class_cfg)) {
-            out.extend(
-                engine
-                    .run_chunk(&class_cfg, part)?
-                    .obs
-                    .iter()
-                    .map(|o| nearest(o, &att)),
-            );
-        }
-        Ok(out)
+        sides_of(engine, &class_cfg, &ins, &att)
     })?;
     // 2. Their first period, from t = 0, makes them whole states.
     let ins: Vec<Inputs> = starts

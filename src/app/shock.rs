@@ -31,7 +31,7 @@
 
 use crate::analysis::attractors::COORDS;
 use crate::app::cli::ShockArgs;
-use crate::app::edge::{nearest, BoxRun};
+use crate::app::edge::{nearest, sides_of, BoxRun};
 use crate::config::range::parse_number;
 use crate::config::sample::sobol_bits;
 use crate::config::SweepConfig;
@@ -427,19 +427,13 @@ pub fn run(a: &ShockArgs) -> Result<()> {
             let y = op
                 .polish(omega, omega, [y[0], y[1], 0.0, 0.0])
                 .map_or(y, |o| [o.y0[0], o.y0[1]]);
-            let cap = fb.engine.chunk_cap(&class_cfg);
             let fbr = &mut fb;
             let shock = refined_kick(&search, refine, ai, |kicks| {
                 let ins: Vec<Inputs> = kicks
                     .iter()
                     .map(|k| fbr.inputs_at([y[0] + k[0] * scale[0], y[1] + k[1] * scale[1]]))
                     .collect();
-                let mut ends = Vec::with_capacity(ins.len());
-                for part in ins.chunks(cap) {
-                    let o = fbr.engine.run_chunk(&class_cfg, part)?.obs;
-                    ends.extend(o.iter().map(|o| nearest(o, &att)));
-                }
-                Ok(ends)
+                sides_of(&mut fbr.engine, &class_cfg, &ins, &att)
             })?;
             ([y[0], y[1], 0.0, 0.0], 0.0, shock)
         } else {

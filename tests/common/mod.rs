@@ -223,3 +223,16 @@ pub const COUPLED_07: [&str; 13] = [
     "--t-end",
     "3000",
 ];
+
+/// The forced model at Ω = 1.7 (the bistable band) and its 8 × 8 box of starts
+/// (tests/shock.rs, tests/edge.rs).
+pub const FORCED_17: [&str; 8] = [
+    "--model",
+    "forced",
+    "--omega",
+    "1.7",
+    "--x0=-8:8:8",
+    "--v0=-16:16:8",
+    "--t-end",
+    "600",
+];
