@@ -287,6 +287,71 @@ fn one_diverging_trajectory_does_not_spoil_the_others() {
 }
 
 #[test]
+fn lanes_diverging_inside_a_quiet_block_stop_where_the_scalar_twin_stops() {
+    // Softening starts near the barrier escape at many different steps of the transient, inside
+    // the lanes loop's blocks of quiet steps (which test for divergence once per block and take
+    // a failing block again step by step): each lane still stops at the scalar twin's last state.
+    let cfg = config(
+        Model::Forced,
+        &[
+            (Input::OmegaDrive, "1.2"),
+            (Input::Beta, "-1"),
+            (Input::F0, "0.2"),
+            (Input::X0, "0.6:1.2:32"),
+        ],
+        0.01,
+        200.0,
+        40.0,
+    );
+    let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let one: Vec<_> = inputs
+        .iter()
+        .map(|i| cpu::run_one::<f32>(&cfg, i))
+        .collect();
+    // Where the diverged ones stopped (their local time counts the steps they took).
+    let stops: std::collections::BTreeSet<u32> = one
+        .iter()
+        .filter(|t| t.status == duffsweep::layout::STATUS_DIVERGED)
+        .map(|t| t.nloc)
+        .collect();
+    assert!(
+        stops.len() >= 5,
+        "too few distinct divergence steps: {stops:?}"
+    );
+    assert!(
+        stops.iter().any(|&s| s > 200),
+        "none diverges after the first blocks: {stops:?}"
+    );
+    assert!(one
+        .iter()
+        .any(|t| t.status != duffsweep::layout::STATUS_DIVERGED));
+    for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
+        if !simd.available() {
+            continue;
+        }
+        let l32 = cpu::run_chunk_states_with::<f32>(simd, &cfg, &inputs);
+        let l64 = cpu::run_chunk_states_with::<f64>(simd, &cfg, &inputs);
+        for (i, inp) in inputs.iter().enumerate() {
+            assert_eq!(
+                l32[i].floats(),
+                one[i].floats(),
+                "{} f32 lane {i}",
+                simd.name()
+            );
+            assert_eq!(l32[i].ints(), one[i].ints(), "{} f32 lane {i}", simd.name());
+            let s64 = cpu::run_one::<f64>(&cfg, inp);
+            assert_eq!(
+                l64[i].floats(),
+                s64.floats(),
+                "{} f64 lane {i}",
+                simd.name()
+            );
+            assert_eq!(l64[i].ints(), s64.ints(), "{} f64 lane {i}", simd.name());
+        }
+    }
+}
+
+#[test]
 fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
     // Both compilations of the lanes loop: the build's own (AVX2) and AVX-512 where the CPU has it.
     let levels: Vec<cpu::Simd> = [cpu::Simd::Base, cpu::Simd::Avx512]

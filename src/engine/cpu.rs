@@ -7,7 +7,10 @@
 //! step crosses a slot boundary (or starts the forced model's fit) runs the scalar
 //! `ensemble::sample_clock` on its own `Traj`. The steps before any lane's fit, the
 //! measurement or the sections begin (the forced model's transient), without a tangent, run in a
-//! loop of their own that does only the mechanics (`quiet_steps`). Every lane does exactly the
+//! loop of their own that does only the mechanics (`quiet_steps`), in blocks that test for
+//! divergence once at their end and are taken again step by step when a lane failed
+//! (`quiet_blocks`). Where every lane runs and fits, the fit's sums and the peak take no
+//! per-lane select. Every lane does exactly the
 //! arithmetic of `ensemble::advance` (the divergence test
 //! is `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for
 //! bit (tested in tests/gpu_twin.rs).
@@ -315,8 +318,10 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         store_running!(ok, m1, cd1, sd1 => x, v, x2, v2, cd, sd);
         let mut crossing = [false; L];
         let mut free_fit = [false; L];
+        let mut all_fit = true;
         for l in 0..L {
             let fitting = ok[l] & (step >= fit_from[l]);
+            all_fit &= fitting;
             let un = u[l] + w[l] * dt * per_2pi;
             // A boundary, or the forced model's first fitted step: the scalar sample clock.
             let special = (un >= one) | (forced & (step == fit_from[l]));
@@ -326,7 +331,14 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             nloc[l] += ok[l] as u32;
         }
         let cross = crossing.iter().fold(false, |a, &c| a | c);
-        if free_fit.iter().fold(false, |a, &c| a | c) {
+        // The accumulators before this step's `slot_step`: what a crossing lane's scalar sample
+        // clock starts from.
+        let acc0 = acc;
+        if all_fit {
+            // Every lane fits (the common case): `slot_step` on all of them, no blend; the
+            // crossing lanes' own values are replaced by their sample clock below.
+            acc = slot_step(acc, coupled, Lanes(cd), Lanes(sd), m1);
+        } else if free_fit.iter().fold(false, |a, &c| a | c) {
             // The fit's work on the lanes whose step crosses no slot boundary (`slot_step`),
             // blended in lane by lane.
             let a = slot_step(acc, coupled, Lanes(cd), Lanes(sd), m1);
@@ -362,7 +374,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
                 let (l0, l1) = (lane_mech(&m0, l), lane_mech(&m_now, l));
                 (t.cd, t.sd, t.rc, t.rs) = (cd[l], sd[l], rc[l], rs[l]);
                 (t.u, t.omega_hat, t.nloc) = (u_old[l], w[l], nloc[l] - 1);
-                set_lane(&mut *t, &acc, l);
+                set_lane(&mut *t, &acc0, l);
                 sample_clock(t, &ps[l], &sim, l0, l1, cd_old[l], sd_old[l], step);
                 (cd[l], sd[l], rc[l], rs[l]) = (t.cd, t.sd, t.rc, t.rs);
                 (u[l], w[l], nloc[l]) = (t.u, t.omega_hat, t.nloc + 1);
@@ -429,8 +441,94 @@ fn run_quiet<F: Real, const L: usize>(
     } else {
         span.end
     };
-    quiet_steps::<F, L, false>(pl, k, rot, span.start..split, hot, alive, nloc, &mut rec);
+    quiet_blocks::<F, L>(pl, k, rot, span.start..split, hot, alive, nloc, &mut rec);
     quiet_steps::<F, L, true>(pl, k, rot, split..span.end, hot, alive, nloc, &mut rec);
+}
+
+/// Steps per block of `quiet_blocks`.
+const QUIET_BLOCK: u32 = 64;
+
+/// The quiet steps `steps` without sections, in blocks of `QUIET_BLOCK` steps that test for
+/// divergence once, at their end: while every lane runs, a block takes the steps with nothing
+/// but `step_mech` and each lane's largest |x| (and |x2|); it stands if every lane passes
+/// `lanes_ok` at every step, which is exactly when those largest values are within the bound
+/// and the final state is finite (a non-finite state stays non-finite: NaN and ∞ propagate
+/// through the step). Otherwise the block is taken again from its start by `quiet_steps`, step
+/// by step, so a diverging lane still stops at its last state that passes, and the bits are
+/// those of `quiet_steps` either way.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn quiet_blocks<F: Real, const L: usize>(
+    pl: &TrajParams<Lanes<F, L>>,
+    (coupled, rk4, dtl, bound): (bool, bool, Lanes<F, L>, F),
+    (rc, rs): ([F; L], [F; L]),
+    steps: std::ops::Range<u32>,
+    hot: &mut Hot<F, L>,
+    alive: &mut [bool; L],
+    nloc: &mut [u32; L],
+    rec: &mut Rec<F>,
+) {
+    let k = (coupled, rk4, dtl, bound);
+    let zero = F::from_f64(0.0);
+    let mut at = steps.start;
+    while at < steps.end {
+        let n = (steps.end - at).min(QUIET_BLOCK);
+        if alive.iter().all(|&a| a) {
+            let (mut x, mut v, mut x2, mut v2, mut cd, mut sd) = *hot;
+            let (mut hx, mut hx2) = ([zero; L], [zero; L]);
+            for _ in 0..n {
+                let m0 = Mech {
+                    x: Lanes(x),
+                    v: Lanes(v),
+                    x2: Lanes(x2),
+                    v2: Lanes(v2),
+                };
+                let (m1, cd1, sd1) = step_mech(
+                    pl,
+                    coupled,
+                    rk4,
+                    dtl,
+                    m0,
+                    Lanes(cd),
+                    Lanes(sd),
+                    Lanes(rc),
+                    Lanes(rs),
+                );
+                (x, v, x2, v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
+                (cd, sd) = (cd1.0, sd1.0);
+                for l in 0..L {
+                    let a = x[l].abs();
+                    hx[l] = if a > hx[l] { a } else { hx[l] };
+                }
+                if coupled {
+                    for l in 0..L {
+                        let a = x2[l].abs();
+                        hx2[l] = if a > hx2[l] { a } else { hx2[l] };
+                    }
+                }
+            }
+            let mut ok = true;
+            for l in 0..L {
+                ok &= (hx[l] <= bound)
+                    & (hx2[l] <= bound)
+                    & (x2[l].abs() <= bound)
+                    & x[l].is_finite()
+                    & v[l].is_finite()
+                    & x2[l].is_finite()
+                    & v2[l].is_finite();
+            }
+            if ok {
+                *hot = (x, v, x2, v2, cd, sd);
+                for c in nloc.iter_mut() {
+                    *c += n;
+                }
+                at += n;
+                continue;
+            }
+        }
+        quiet_steps::<F, L, false>(pl, k, (rc, rs), at..at + n, hot, alive, nloc, rec);
+        at += n;
+    }
 }
 
 /// A group's (x, v, x2, v2, cd, sd) on its lanes.
@@ -513,6 +611,13 @@ fn lanes_ok<F: Real, const L: usize>(
 /// The running lanes' largest |x| so far.
 #[inline(always)]
 fn track_peak<F: Real, const L: usize>(peak: &mut [F; L], alive: &[bool; L], x: &[F; L]) {
+    if alive.iter().fold(true, |a, &o| a & o) {
+        // Every lane running: no select, so the maxima vectorise.
+        for l in 0..L {
+            peak[l] = peak[l].max(x[l].abs());
+        }
+        return;
+    }
     for l in 0..L {
         peak[l] = if alive[l] {
             peak[l].max(x[l].abs())
