@@ -217,7 +217,9 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     let (mut x, mut v, mut x2, mut v2) = (hot(|t| t.x), hot(|t| t.v), hot(|t| t.x2), hot(|t| t.v2));
     let (mut cd, mut sd, mut rc, mut rs) =
         (hot(|t| t.cd), hot(|t| t.sd), hot(|t| t.rc), hot(|t| t.rs));
-    let (mut u, mut w, mut peak) = (hot(|t| t.u), hot(|t| t.omega_hat), hot(|t| t.peak));
+    let (mut u, mut w) = (hot(|t| t.u), hot(|t| t.omega_hat));
+    // The peak in two buffers, read from one and written to the other (see `track_peak`).
+    let (mut peak, mut pk) = ([hot(|t| t.peak); 2], 0);
     let mut acc = SlotAcc {
         gc: Lanes(hot(|t| t.gc)),
         gs: Lanes(hot(|t| t.gs)),
@@ -240,6 +242,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     // du = Ω̂·dt·N/2π, evaluated in the order of `sample_clock`.
     let per_2pi = F::from_f64(NFIT as f64) / F::from_f64(TWO_PI);
     let one = F::from_f64(1.0);
+    let zero = F::from_f64(0.0);
     let bound = sim.diverge_bound;
     let tangent = sim.lyap != 0;
     let mut d = Mech {
@@ -322,12 +325,16 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         for l in 0..L {
             let fitting = ok[l] & (step >= fit_from[l]);
             all_fit &= fitting;
-            let un = u[l] + w[l] * dt * per_2pi;
+            let du = w[l] * dt * per_2pi;
+            let un = u[l] + du;
             // A boundary, or the forced model's first fitted step: the scalar sample clock.
             let special = (un >= one) | (forced & (step == fit_from[l]));
             crossing[l] = fitting & special;
             free_fit[l] = fitting & !special;
-            u[l] = if fitting { un } else { u[l] };
+            // u + 0 is u (the clock is never −0): selecting the increment, not the stored
+            // value, keeps the store plain (a select of the value it overwrites compiles to
+            // a masked store, slow on AMD).
+            u[l] += if fitting { du } else { zero };
             nloc[l] += ok[l] as u32;
         }
         let cross = crossing.iter().fold(false, |a, &c| a | c);
@@ -355,7 +362,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             }
         }
         if step >= sim.measure_step {
-            track_peak(&mut peak, &alive, &x);
+            pk = track_peak(&mut peak, pk, &alive, &x);
         }
         // The state after the step, as stored (a stopped lane keeps its last state).
         let m_now = Mech {
@@ -391,7 +398,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         let dl = lane_mech(&d, l);
         (t.tx, t.tv, t.tx2, t.tv2) = (dl.x, dl.v, dl.x2, dl.v2);
         (t.cd, t.sd, t.rc, t.rs) = (cd[l], sd[l], rc[l], rs[l]);
-        (t.u, t.omega_hat, t.peak, t.nloc) = (u[l], w[l], peak[l], nloc[l]);
+        (t.u, t.omega_hat, t.peak, t.nloc) = (u[l], w[l], peak[pk][l], nloc[l]);
         set_lane(t, &acc, l);
         if !alive[l] {
             t.status = STATUS_DIVERGED;
@@ -608,23 +615,22 @@ fn lanes_ok<F: Real, const L: usize>(
     ok
 }
 
-/// The running lanes' largest |x| so far.
+/// The running lanes' largest |x| so far: read from `peak[from]`, written to the other buffer,
+/// whose index it returns. Two buffers, because a select of the very value a store overwrites
+/// (`p = if a > p { a } else { p }`) compiles to a masked store, slow on AMD.
 #[inline(always)]
-fn track_peak<F: Real, const L: usize>(peak: &mut [F; L], alive: &[bool; L], x: &[F; L]) {
-    if alive.iter().fold(true, |a, &o| a & o) {
-        // Every lane running: no select, so the maxima vectorise.
-        for l in 0..L {
-            peak[l] = peak[l].max(x[l].abs());
-        }
-        return;
-    }
+fn track_peak<F: Real, const L: usize>(
+    peak: &mut [[F; L]; 2],
+    from: usize,
+    alive: &[bool; L],
+    x: &[F; L],
+) -> usize {
+    let to = from ^ 1;
     for l in 0..L {
-        peak[l] = if alive[l] {
-            peak[l].max(x[l].abs())
-        } else {
-            peak[l]
-        };
+        let p = peak[from][l];
+        peak[to][l] = if alive[l] { p.max(x[l].abs()) } else { p };
     }
+    to
 }
 
 /// Each lane's parameters (a short group padded with its last trajectory's), and the same as
