@@ -108,6 +108,10 @@ fn the_report_has_every_table_with_finite_numbers() {
         let (lo, hi) = host(whole);
         assert!(f(k) >= lo - 0.01 && f(k) <= hi + 0.01, "{k}: {r:?}");
     }
+    // The writer alone, measured directly: a positive cost per row, both formats.
+    for k in [11, 12] {
+        assert!(f(k) > 0.0 && f(k).is_finite(), "{k}: {r:?}");
+    }
     for (k, whole) in [(9, csv), (10, pq)] {
         let (lo, hi) = ((whole - e) / (engine + e), (whole + e) / (engine - e));
         assert!(f(k) >= lo - 0.001 && f(k) <= hi + 0.001, "{k}: {r:?}");

@@ -5,12 +5,14 @@
 //! of results/bench.md.
 
 use crate::app::cli::BenchArgs;
+use crate::app::rows::SweepSink;
 use crate::config::builder::short_sweep;
 use crate::config::BackendChoice;
 use crate::engine::bench::{
     fma_peak, measure, measure_all, measure_pairs, BenchRow, PairRow, FORCED_RK4_FLOPS,
 };
 use crate::error::Result;
+use crate::output::tabular::TableFormat;
 use crate::output::AtomicFile;
 use std::io::Write;
 use std::time::Instant;
@@ -25,6 +27,9 @@ pub struct ShortRow {
     pub engine_s: f64,
     pub csv_s: f64,
     pub parquet_s: f64,
+    /// The writer alone, µs per row (`writer_us`): CSV, Parquet.
+    pub writer_csv_us: f64,
+    pub writer_parquet_us: f64,
 }
 
 impl ShortRow {
@@ -54,6 +59,9 @@ fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
     };
     measure(&mut engine, &cfg)?;
     let engine_s = t0.elapsed().as_secs_f64();
+    // One chunk's rows, for the writer alone.
+    let inputs = crate::engine::grid::chunk_inputs(&cfg, 0, n.min(WRITER_CHUNK));
+    let obs = engine.run_chunk(&cfg, &inputs)?.obs;
     drop(engine);
     let dir = tempfile::tempdir().map_err(io)?;
     let whole = |name: &str| -> Result<f64> {
@@ -72,6 +80,15 @@ fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
     };
     let csv_s = whole("short.csv")?;
     let parquet_s = whole("short.parquet")?;
+    let writer = |format: TableFormat, name: &str| -> Result<f64> {
+        let mut us: Vec<f64> = (0..3)
+            .map(|_| writer_us(&cfg, &inputs, &obs, format, &dir.path().join(name), n))
+            .collect::<Result<_>>()?;
+        us.sort_by(f64::total_cmp);
+        Ok(us[1])
+    };
+    let writer_csv_us = writer(TableFormat::Csv, "writer.csv")?;
+    let writer_parquet_us = writer(TableFormat::Parquet, "writer.parquet")?;
     let row = ShortRow {
         backend: if backend == BackendChoice::Gpu {
             "gpu"
@@ -84,6 +101,8 @@ fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
         engine_s,
         csv_s,
         parquet_s,
+        writer_csv_us,
+        writer_parquet_us,
     };
     crate::note!(
         "{} short case: engine {:.2} s, with CSV {:.2} s, with Parquet {:.2} s",
@@ -93,6 +112,39 @@ fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
         parquet_s
     );
     Ok(Some(row))
+}
+
+/// Rows per chunk the writer's measurement writes again and again (the CPU backend's chunk).
+const WRITER_CHUNK: usize = 65_536;
+
+/// The writer alone: the rows `inputs`, `obs` written through the sweep's own sink
+/// (`SweepSink`) to `path` again and again until `total` rows, then finished (the file's hash
+/// and its move into place); µs per row on this one thread. It is what the host does per
+/// trajectory beyond the engine, without the engine's noise around it.
+fn writer_us(
+    cfg: &crate::config::SweepConfig,
+    inputs: &[crate::engine::grid::Inputs],
+    obs: &[crate::engine::observables::Observables],
+    format: TableFormat,
+    path: &std::path::Path,
+    total: usize,
+) -> Result<f64> {
+    let t0 = Instant::now();
+    // Its own group, as `short_case`'s whole runs: the file is in place before the clock stops.
+    crate::output::all_or_nothing(|| -> Result<()> {
+        let mut sink = SweepSink::new(cfg.model, format, Some(path), None)?;
+        let mut done = 0;
+        while done < total {
+            let k = (total - done).min(inputs.len());
+            sink.write_rows(&inputs[..k], &obs[..k])?;
+            done += k;
+        }
+        sink.finish(&[])?;
+        Ok(())
+    })?;
+    let us = t0.elapsed().as_secs_f64() / total as f64 * 1e6;
+    let _ = std::fs::remove_file(path);
+    Ok(us)
 }
 
 /// `duffsweep bench`.
@@ -198,13 +250,19 @@ fn short_table(short: &[ShortRow]) -> String {
          --seed 0`), dt = 0.01, t-end 20, t-measure 13: 2,000 steps each (`config::builder::short_sweep`). \
          *engine*: set-up, integration with the phase fit, readback and observables, the rows \
          dropped; *CSV*, *Parquet*: the whole `sweep` writing them to a file (and its sidecar), \
-         each timed from the backend's selection on. *host* = (whole − engine) / N.\n\n",
+         each timed from the backend's selection on. *host* = (whole − engine) / N: a difference \
+         of two whole runs, so it carries their noise (on a shared 2-core machine ±0.5 µs). \
+         *writer*: the writer alone, measured directly: the rows of one chunk (its inputs and \
+         observables, up to 65,536) written through the sweep's own sink again and again to N \
+         rows, the file finished (hashed, moved into place), on one thread; the median of three. \
+         On the CPU backend the writer runs on a thread of its own beside the integration, so on \
+         a machine whose cores the integration fills it costs about its own time.\n\n",
     );
-    md.push_str("| backend | device | trajectories | steps | engine s | CSV s | Parquet s | host µs/traj, CSV | host µs/traj, Parquet | CSV / engine | Parquet / engine |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| backend | device | trajectories | steps | engine s | CSV s | Parquet s | host µs/traj, CSV | host µs/traj, Parquet | CSV / engine | Parquet / engine | writer µs/row, CSV | writer µs/row, Parquet |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in short {
         md.push_str(&format!(
-            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} | {:.3} | {:.3} |\n",
+            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
             r.backend,
             r.device,
             r.trajectories,
@@ -215,7 +273,9 @@ fn short_table(short: &[ShortRow]) -> String {
             r.host_us(r.csv_s),
             r.host_us(r.parquet_s),
             r.csv_s / r.engine_s,
-            r.parquet_s / r.engine_s
+            r.parquet_s / r.engine_s,
+            r.writer_csv_us,
+            r.writer_parquet_us
         ));
     }
     md

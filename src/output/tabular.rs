@@ -16,6 +16,7 @@ use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, Int64Type};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use parquet::file::writer::SerializedFileWriter;
+use parquet::schema::types::ColumnPath;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -93,6 +94,8 @@ enum Sink {
         cells: Vec<String>,
         /// Per column, the value (bits) whose text `cells` holds, for inputs.
         last: Vec<Option<u64>>,
+        /// Per column, whether it is text (the only cells that may need quotes).
+        text: Vec<bool>,
     },
     Parquet(Box<ParquetSink>),
 }
@@ -106,6 +109,7 @@ impl TableSink {
                 csv: CsvSink::new(&columns.iter().map(|c| c.name).collect::<Vec<_>>(), path)?,
                 cells: vec![String::with_capacity(24); columns.len()],
                 last: vec![None; columns.len()],
+                text: columns.iter().map(|c| c.kind == ColKind::Text).collect(),
             },
             (TableFormat::Parquet, Some(p)) => {
                 Sink::Parquet(Box::new(ParquetSink::new(columns, p)?))
@@ -215,7 +219,9 @@ impl TableSink {
         debug_assert_eq!(self.col, self.kinds.len(), "one cell per column");
         self.col = 0;
         match &mut self.inner {
-            Sink::Csv { csv, cells, .. } => csv.write_record(cells.iter()),
+            Sink::Csv {
+                csv, cells, text, ..
+            } => csv.write_cells(cells, text),
             Sink::Parquet(p) => p.end_row(),
         }
     }
@@ -275,12 +281,17 @@ impl ParquetSink {
         schema.push('}');
         let schema =
             parquet::schema::parser::parse_message_type(&schema).map_err(|e| pq_err(path, e))?;
-        let props = WriterProperties::builder()
+        let mut props = WriterProperties::builder()
             .set_compression(Compression::ZSTD(
                 ZstdLevel::try_new(3).map_err(|e| pq_err(path, e))?,
             ))
-            .set_created_by(format!("duffsweep {}", env!("CARGO_PKG_VERSION")))
-            .build();
+            .set_created_by(format!("duffsweep {}", env!("CARGO_PKG_VERSION")));
+        // Measured values are all different: a dictionary of them only costs (hashing every
+        // value, then falling back to plain pages). Inputs, counts and text repeat, and keep it.
+        for c in columns.iter().filter(|c| c.kind == ColKind::Float) {
+            props = props.set_column_dictionary_enabled(ColumnPath::from(c.name), false);
+        }
+        let props = props.build();
         let mut file = AtomicFile::create(path)?;
         let clone = file.writer().try_clone().map_err(|e| Error::Io {
             path: path.display().to_string(),
