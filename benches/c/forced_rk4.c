@@ -5,16 +5,17 @@
  * (linspace), f0 = 1, Q⁻¹ = 0.1, α = 1, β = 0.4/3 (β̃ = 0.1), from x = 1, v = 0, RK4 with
  * dt = 0.01 for S steps, the drive's phasor rotated by (cos Ωdt/2, sin Ωdt/2) at the stages and
  * re-normalised once a step exactly as `kernels::stepper::step_mech` does (101 flops a step), and
- * the peak |x| over the last max(S·dt/4, 60) time units. What the loop leaves out that the
- * kernel does: the divergence test, the phase fit and its observables, the rows.
+ * the peak |x| over the last max(S·dt/4, 60) time units (or T_MEASURE). What the loop leaves out
+ * that the kernel does: the divergence test, the phase fit and its observables, the rows.
  *
  * How it is written to be fast: GCC vector types of 8 floats (one AVX2 register), two groups
  * interleaved in every step (16 lanes, so two independent dependency chains hide latency), FMA
  * contraction (-ffp-contract=fast), OpenMP over blocks of 16 trajectories.
  *
- * Output (stdout, one line): trajectories, steps, seconds, trajectory-steps/s, and a checksum,
- * the sum of the peaks; with a third argument K, also the peaks of every K-th trajectory, one
- * per line, to compare with the sweep's `peak` column.
+ * Usage: forced_rk4 N STEPS [K [T_MEASURE]]. Output (stdout, one line): trajectories, steps,
+ * seconds, trajectory-steps/s, and a checksum, the sum of the peaks; with K > 0, also the peaks
+ * of every K-th trajectory, one per line, to compare with the sweep's `peak` column. T_MEASURE
+ * replaces the peak's window max(STEPS·dt/4, 60).
  */
 #include <math.h>
 #include <omp.h>
@@ -40,13 +41,14 @@ int main(int argc, char **argv) {
     long n = argc > 1 ? atol(argv[1]) : 65536;
     long steps = argc > 2 ? atol(argv[2]) : 20000;
     long every = argc > 3 ? atol(argv[3]) : 0;
+    double t_meas_arg = argc > 4 ? atof(argv[4]) : 0.0;
     if (n < LANES || n % LANES != 0 || steps < 1) {
         fprintf(stderr, "usage: forced_rk4 N STEPS [K]: N a multiple of %d\n", LANES);
         return 2;
     }
     const float dt = 0.01f, half = dt * 0.5f, w6 = dt * (1.0f / 6.0f);
     const v8 f0 = splat(1.0f), q = splat(0.1f), al = splat(1.0f), be = splat((float)(0.4 / 3.0));
-    double t_end = steps * 0.01, t_meas = fmax(t_end / 4.0, 60.0);
+    double t_end = steps * 0.01, t_meas = t_meas_arg > 0.0 ? t_meas_arg : fmax(t_end / 4.0, 60.0);
     if (t_meas > t_end) t_meas = t_end;
     long measure_step = (long)llround((t_end - t_meas) / 0.01);
     float *peaks = malloc(sizeof(float) * n);
