@@ -606,3 +606,131 @@ fn gpu_f32_is_as_close_to_the_exact_orbits_as_the_cpu_twin() {
         );
     }
 }
+
+#[test]
+fn gpu_pipelined_chunks_equal_the_chunks_run_one_by_one() {
+    // A sweep's chunks through the device thread (the next prepared while one integrates, the
+    // last finished meanwhile) come back in order, each with its own inputs, in exactly the
+    // states that `run` gives the same chunk on its own.
+    let Some(mut gpu) = gpu_or_skip("gpu_pipelined_chunks") else {
+        return;
+    };
+    let cfg = config(
+        Model::SelfSustained,
+        &[(Input::Phi0, "0.1pi:0.9pi:50"), (Input::X0, "0,3")],
+        0.01,
+        40.0,
+        30.0,
+    );
+    let n = cfg.n_trajectories();
+    let chunk = 23;
+    let chunks: Vec<_> = (0..n)
+        .step_by(chunk)
+        .map(|s| chunk_inputs(&cfg, s, chunk.min(n - s)))
+        .collect();
+    let mut got = Vec::new();
+    gpu.run_pipelined::<f32>(&cfg, chunks.clone(), |inputs, st| {
+        got.push((inputs, st));
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(got.len(), chunks.len());
+    for ((inputs, st), want_inputs) in got.iter().zip(&chunks) {
+        // (Debug text: an input left unset is NaN, which == would call unequal.)
+        assert_eq!(format!("{inputs:?}"), format!("{want_inputs:?}"));
+        let alone = gpu.run(&cfg, inputs).unwrap();
+        assert_eq!(st.len(), alone.len());
+        for (a, b) in st.iter().zip(&alone) {
+            assert_eq!(a.ints(), b.ints());
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.floats()), bits(&b.floats()));
+            assert_eq!(bits(&a.ring), bits(&b.ring));
+        }
+    }
+}
+
+#[test]
+fn gpu_pipeline_stops_at_the_first_error_of_its_host_side() {
+    // An error while a chunk is finished (a full disk, say) ends the run with that error; the
+    // device thread stops after its chunk and no later chunk is handed on.
+    let Some(mut gpu) = gpu_or_skip("gpu_pipeline_stops") else {
+        return;
+    };
+    let cfg = config(
+        Model::Forced,
+        &[(Input::OmegaDrive, "1.5:2.4:40")],
+        0.01,
+        20.0,
+        17.0,
+    );
+    let chunks: Vec<_> = (0..5).map(|k| chunk_inputs(&cfg, 8 * k, 8)).collect();
+    let mut seen = 0;
+    let r = gpu.run_pipelined::<f32>(&cfg, chunks, |_, _| {
+        seen += 1;
+        if seen == 2 {
+            Err(duffsweep::error::Error::Io {
+                path: "rows".into(),
+                source: std::io::Error::other("disk full"),
+            })
+        } else {
+            Ok(())
+        }
+    });
+    assert!(r.unwrap_err().to_string().contains("disk full"));
+    assert_eq!(seen, 2);
+}
+
+#[test]
+fn a_pipelined_gpu_sweep_writes_the_rows_of_its_unpipelined_shards() {
+    // 270,000 trajectories: `sweep --backend gpu` cuts them into three chunks run through the
+    // device thread; each of two shards (135,000, under 2·2¹⁷) runs as one chunk without it.
+    // Merged, the shards give the whole sweep's file byte for byte.
+    if gpu_or_skip("a_pipelined_gpu_sweep").is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "--quiet",
+            "--backend",
+            "gpu",
+            "--model",
+            "forced",
+            "--omega",
+            "10",
+            "--x0",
+            "-1:1:600",
+            "--v0",
+            "-1:1:450",
+            "--t-end",
+            "2.6",
+            "--t-measure",
+            "2.55",
+        ];
+        args.extend_from_slice(extra);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+            .args(&args)
+            .current_dir(d)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    run(&["-o", "whole.csv"]);
+    run(&["--shard", "0/2", "-o", "s0.csv"]);
+    run(&["--shard", "1/2", "-o", "s1.csv"]);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .args(["merge", "s0.csv", "s1.csv", "-o", "merged.csv"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let whole = std::fs::read(d.join("whole.csv")).unwrap();
+    assert_eq!(whole.iter().filter(|&&b| b == b'\n').count(), 270_001);
+    assert!(whole == std::fs::read(d.join("merged.csv")).unwrap());
+}

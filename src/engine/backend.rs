@@ -10,7 +10,7 @@ use crate::config::builder::bench_sweep;
 use crate::config::{BackendChoice, Precision, SweepConfig};
 use crate::engine::cpu::Simd;
 use crate::engine::gpu::{self, GpuEnsemble};
-use crate::engine::grid::Inputs;
+use crate::engine::grid::{chunk_inputs, Inputs};
 use crate::engine::observables::{section_points, Observables, SectionPoint};
 use crate::error::{Error, Result};
 use crate::kernels::ensemble::Traj;
@@ -407,6 +407,24 @@ fn ramp_step<F: StateFloat>(
     Ok((observe_chunk(cfg, &st), F::wrap(st)))
 }
 
+/// A GPU sweep's chunks: about this many, so that host and device work overlap
+/// ([`Engine::sweep_chunk_len`]).
+pub const PIPELINE_CHUNKS: usize = 8;
+/// None smaller than this (2¹⁷: about what fills a large GPU).
+pub const PIPELINE_MIN_CHUNK: usize = 1 << 17;
+
+/// The GPU's chunk for a sweep of `n` trajectories whose chunks may hold `whole`
+/// ([`Engine::sweep_chunk_len`]).
+pub fn pipeline_chunk(n: usize, whole: usize) -> usize {
+    if n > 2 * PIPELINE_MIN_CHUNK {
+        n.div_ceil(PIPELINE_CHUNKS)
+            .max(PIPELINE_MIN_CHUNK)
+            .min(whole)
+    } else {
+        whole
+    }
+}
+
 /// Most bytes the sections of one chunk take on the host, CPU backend: with K sections a
 /// trajectory holds its ring, K·(5 floats + a u32), and its points as handed to the sink,
 /// K·40 bytes: 64 KiB at K = 1024 in f32, so a chunk then has at most 1,024 trajectories.
@@ -495,6 +513,54 @@ impl Engine {
         }
     }
 
+    /// Rows `rows` of `cfg`'s sweep in chunks of `chunk`, each chunk's inputs and output handed
+    /// to `done` in row order. On the GPU the host's work on a chunk (set-up, observables, the
+    /// rows) overlaps the device's on the next ([`GpuEnsemble::run_pipelined`]); on the CPU the
+    /// chunks run one after another (the rows' writer has a thread of its own).
+    pub fn run_chunks(
+        &mut self,
+        cfg: &SweepConfig,
+        rows: std::ops::Range<usize>,
+        chunk: usize,
+        mut done: impl FnMut(&[Inputs], ChunkOut) -> Result<()>,
+    ) -> Result<()> {
+        let chunk = chunk.max(1);
+        let end = rows.end;
+        let chunks = rows
+            .step_by(chunk)
+            .map(move |start| chunk_inputs(cfg, start, chunk.min(end - start)));
+        match self {
+            Engine::Gpu(g) => match g.precision {
+                Precision::F32 => g.run_pipelined::<f32>(cfg, chunks, |inputs, st| {
+                    done(&inputs, observe_chunk(cfg, &st))
+                }),
+                Precision::F64 => g.run_pipelined::<f64>(cfg, chunks, |inputs, st| {
+                    done(&inputs, observe_chunk(cfg, &st))
+                }),
+            },
+            _ => {
+                for inputs in chunks {
+                    let out = self.run_chunk(cfg, &inputs)?;
+                    done(&inputs, out)?;
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Trajectories per chunk of a sweep run by [`Engine::run_chunks`]: [`Engine::chunk_len`],
+    /// except that on the GPU a sweep of more than `2 · PIPELINE_MIN_CHUNK` trajectories is cut
+    /// into about `PIPELINE_CHUNKS` chunks (of at least `PIPELINE_MIN_CHUNK`), so that the host's
+    /// work on one overlaps the device's on another (without, one chunk of up to 2²⁰ would leave
+    /// the device idle while the host sets it up and observes it).
+    pub fn sweep_chunk_len(&self, cfg: &SweepConfig) -> usize {
+        let whole = self.chunk_len(cfg);
+        match self {
+            Engine::Gpu(_) => pipeline_chunk(cfg.n_trajectories(), whole),
+            _ => whole,
+        }
+    }
+
     /// Runs one chunk of trajectories and returns their observables (and sections).
     pub fn run_chunk(&mut self, cfg: &SweepConfig, inputs: &[Inputs]) -> Result<ChunkOut> {
         use crate::engine::cpu::run_chunk_states_with;
@@ -510,5 +576,24 @@ impl Engine {
                 Precision::F64 => observe_chunk(cfg, &g.run_f64(cfg, inputs)?),
             },
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_large_gpu_sweep_is_cut_into_chunks_that_overlap() {
+        // Small sweeps keep one chunk; from 2·2¹⁷ on, about eight of at least 2¹⁷; never more
+        // than the device's chunk.
+        assert_eq!(pipeline_chunk(1000, 1 << 20), 1 << 20);
+        assert_eq!(pipeline_chunk(2 * PIPELINE_MIN_CHUNK, 1 << 20), 1 << 20);
+        assert_eq!(pipeline_chunk(1_000_000, 1 << 20), PIPELINE_MIN_CHUNK);
+        assert_eq!(pipeline_chunk(8_000_000, 1 << 20), 1_000_000);
+        assert_eq!(pipeline_chunk(80_000_000, 1 << 20), 1 << 20);
+        assert_eq!(pipeline_chunk(1_000_000, 4096), 4096);
+        let n: usize = 8_000_000;
+        assert!(n.div_ceil(pipeline_chunk(n, 1 << 20)) == PIPELINE_CHUNKS);
     }
 }

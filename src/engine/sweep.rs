@@ -18,7 +18,6 @@ pub fn run_sweep(
 ) -> Result<()> {
     let rows = cfg.row_range();
     let n = rows.len();
-    let chunk = engine.chunk_len(cfg);
     let show = !cfg.quiet && std::io::stderr().is_terminal();
     let bar = if show {
         let b = ProgressBar::with_draw_target(Some(n as u64), ProgressDrawTarget::stderr());
@@ -34,15 +33,14 @@ pub fn run_sweep(
         return run_ramp(cfg, engine, sink, bar);
     }
     // Rows are numbered as in the whole sweep; a shard runs its block of them.
-    let mut start = rows.start;
-    while start < rows.end {
-        let len = chunk.min(rows.end - start);
-        let inputs = chunk_inputs(cfg, start, len);
-        let out = engine.run_chunk(cfg, &inputs)?;
-        sink(&inputs, &out.obs, &out.sections)?;
-        start += len;
-        bar.set_position((start - rows.start) as u64);
-    }
+    let chunk = engine.sweep_chunk_len(cfg);
+    let mut done_rows = 0;
+    engine.run_chunks(cfg, rows, chunk, |inputs, out| {
+        sink(inputs, &out.obs, &out.sections)?;
+        done_rows += inputs.len();
+        bar.set_position(done_rows as u64);
+        Ok(())
+    })?;
     bar.finish_and_clear();
     Ok(())
 }

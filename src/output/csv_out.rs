@@ -199,7 +199,9 @@ mod tests {
 
     /// The records' bytes as `csv::Writer` writes them with its defaults.
     fn by_csv_crate(records: &[Vec<&str>]) -> Vec<u8> {
-        let mut w = csv::WriterBuilder::new().flexible(true).from_writer(Vec::new());
+        let mut w = csv::WriterBuilder::new()
+            .flexible(true)
+            .from_writer(Vec::new());
         for r in records {
             w.write_record(r).unwrap();
         }

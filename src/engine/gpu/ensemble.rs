@@ -1,7 +1,9 @@
 //! The ensemble kernel on the GPU: pipeline (created once, inside an error scope), SoA buffers,
 //! bind group and staging buffer created once per run and reused by every chunk, many short
 //! dispatches with the state kept on the GPU between them, and readback through the staging
-//! buffer. A chunk runs in named steps: pack, upload, dispatch, read back, unpack.
+//! buffer. A chunk runs in named steps: pack, upload, dispatch, read back, unpack; a sweep's
+//! chunks run through `run_pipelined`, whose thread drives the device while the host prepares
+//! the next chunk and finishes the last.
 //!
 //! Dispatch length adapts: each dispatch's wall time is measured and the next one's step count
 //! is scaled towards `TARGET_DISPATCH_S` on a hardware GPU, so no dispatch comes near a driver
@@ -242,58 +244,81 @@ impl GpuEnsemble {
         })
     }
 
-    /// One chunk, in named steps: check, pack the start states, upload them into the run's
-    /// buffers (created once, grown for a larger chunk), dispatch until the last step, read back
-    /// through the staging buffer and unpack.
+    /// One chunk, in named steps: the host's set-up ([`prepare`]: start states, packed), the
+    /// device's work ([`GpuEnsemble::integrate`]: upload, dispatches, readback) and the host's
+    /// again ([`finish`]: unpack, check).
     fn run_as<F: Real + bytemuck::Pod>(
         &mut self,
         cfg: &SweepConfig,
         inputs: &[Inputs],
         starts: Option<Vec<Traj<F>>>,
     ) -> Result<Vec<Traj<F>>> {
-        let n = inputs.len();
-        let sim = sim_for::<F>(cfg);
-        self.check_chunk::<F>(n, sim.sec_k)?;
-        let mut trajs: Vec<Traj<F>> = match starts {
-            Some(s) if s.len() == n => s,
-            Some(s) => {
-                return Err(gpu_err(
-                    "run",
-                    format!("{} start states for {n} trajectories", s.len()),
-                ))
+        let (trajs, job) = prepare(cfg, inputs, starts)?;
+        let total = job.total;
+        let back = self.integrate(job)?;
+        finish(trajs, &back, total)
+    }
+
+    /// Runs chunk after chunk, handing each one's inputs and final states to `done` in the
+    /// order of `chunks`, with the host's work overlapped with the device's: a thread of its own
+    /// drives the device (upload, dispatches, readback) while this one prepares the next chunk
+    /// and finishes the last one (unpacks it and runs `done`: observables, rows). One chunk is
+    /// integrated while the next waits ready, so the device waits for the host only when the
+    /// host's work on a chunk takes longer than the device's. The same states, bit for bit, as
+    /// [`GpuEnsemble::run`] on each chunk (tested). At most four chunks are held at once (the
+    /// one being finished, the one integrated, the one waiting and its packed copy). The first
+    /// error ends the run: the device thread stops after its current chunk.
+    pub fn run_pipelined<F: Real + bytemuck::Pod + Send>(
+        &mut self,
+        cfg: &SweepConfig,
+        chunks: impl IntoIterator<Item = Vec<Inputs>>,
+        mut done: impl FnMut(Vec<Inputs>, Vec<Traj<F>>) -> Result<()>,
+    ) -> Result<()> {
+        let mut chunks = chunks.into_iter();
+        let gpu = &mut *self;
+        std::thread::scope(|scope| {
+            let (job_tx, job_rx) = std::sync::mpsc::sync_channel::<GpuJob<F>>(1);
+            let (back_tx, back_rx) = std::sync::mpsc::sync_channel::<Result<Packed<F>>>(1);
+            scope.spawn(move || {
+                for job in job_rx {
+                    let back = gpu.integrate(job);
+                    let failed = back.is_err();
+                    if back_tx.send(back).is_err() || failed {
+                        break;
+                    }
+                }
+            });
+            let stopped = || gpu_err("the device thread", "it stopped before its chunk was done");
+            let mut send = |inputs: Vec<Inputs>| -> Result<(Vec<Inputs>, Vec<Traj<F>>, u32)> {
+                let (trajs, job) = prepare::<F>(cfg, &inputs, None)?;
+                let total = job.total;
+                job_tx.send(job).map_err(|_| stopped())?;
+                Ok((inputs, trajs, total))
+            };
+            let mut next = chunks.next().map(&mut send).transpose()?;
+            while let Some((inputs, trajs, total)) = next.take() {
+                // The chunk after this one waits ready while this one is integrated.
+                next = chunks.next().map(&mut send).transpose()?;
+                let back = back_rx.recv().map_err(|_| stopped())??;
+                let trajs = finish(trajs, &back, total)?;
+                drop(back);
+                done(inputs, trajs)?;
             }
-            None => inputs.iter().map(|inp| init_one::<F>(cfg, inp)).collect(),
-        };
+            Ok(())
+        })
+    }
+
+    /// The device's part of a chunk: check it, upload it into the run's buffers (created once,
+    /// grown for a larger chunk), dispatch until its last step and read it back through the
+    /// staging buffer.
+    fn integrate<F: Real + bytemuck::Pod>(&mut self, job: GpuJob<F>) -> Result<Packed<F>> {
+        let n = job.packed.n;
+        self.check_chunk::<F>(n, job.sim.sec_k)?;
         // The packed copy is dropped once wgpu holds the upload.
-        self.upload(&pack(inputs, &trajs), sim.sec_k)?;
-        // Until every trajectory's fit starts (and sections are recorded), dispatches run the
-        // integration-only entry point; not at all with a tangent, which `main` renormalises.
-        let fit_from = trajs.iter().map(|t| t.fit_from).min().unwrap_or(0);
-        let plain_until = if sim.lyap != 0 {
-            0
-        } else {
-            fit_from.min(sim.sec_from)
-        };
-        // From where the starts are (0, or a segment's end) to the end or `cfg.stop_at`.
-        let from = trajs.iter().map(|t| t.steps_done).min().unwrap_or(0);
-        let total = cfg
-            .stop_at
-            .unwrap_or(sim.total_steps)
-            .min(sim.total_steps)
-            .max(from);
-        self.dispatch(&sim, n, plain_until, from, total)?;
-        let back = self.read_back::<F>(n, sim.sec_k)?;
-        unpack(&mut trajs, &back);
-        if let Some(t) = trajs.iter().find(|t| t.steps_done != total) {
-            return Err(gpu_err(
-                "the ensemble kernel",
-                format!(
-                    "a trajectory took {} of {} steps: the device cut a dispatch short",
-                    t.steps_done, total
-                ),
-            ));
-        }
-        Ok(trajs)
+        self.upload(&job.packed, job.sim.sec_k)?;
+        drop(job.packed);
+        self.dispatch(&job.sim, n, job.plain_until, job.from, job.total)?;
+        self.read_back::<F>(n, job.sim.sec_k)
     }
 
     /// A chunk must be in the kernel's precision and within [`GpuEnsemble::max_chunk`].
@@ -531,6 +556,80 @@ impl GpuEnsemble {
         staging.unmap();
         Ok(out)
     }
+}
+
+/// A chunk made ready for the device by the host: its parameters and start states packed, and
+/// the steps to run.
+struct GpuJob<F> {
+    sim: Sim<F>,
+    packed: Packed<F>,
+    /// Dispatches before this step run the integration-only entry point.
+    plain_until: u32,
+    from: u32,
+    total: u32,
+}
+
+/// The host's set-up of a chunk: its start states (`starts`, a ramp's continuation, or fresh
+/// ones) and their packed copy.
+fn prepare<F: Real>(
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    starts: Option<Vec<Traj<F>>>,
+) -> Result<(Vec<Traj<F>>, GpuJob<F>)> {
+    let n = inputs.len();
+    let sim = sim_for::<F>(cfg);
+    let trajs: Vec<Traj<F>> = match starts {
+        Some(s) if s.len() == n => s,
+        Some(s) => {
+            return Err(gpu_err(
+                "run",
+                format!("{} start states for {n} trajectories", s.len()),
+            ))
+        }
+        None => inputs.iter().map(|inp| init_one::<F>(cfg, inp)).collect(),
+    };
+    let packed = pack(inputs, &trajs);
+    // Until every trajectory's fit starts (and sections are recorded), dispatches run the
+    // integration-only entry point; not at all with a tangent, which `main` renormalises.
+    let fit_from = trajs.iter().map(|t| t.fit_from).min().unwrap_or(0);
+    let plain_until = if sim.lyap != 0 {
+        0
+    } else {
+        fit_from.min(sim.sec_from)
+    };
+    // From where the starts are (0, or a segment's end) to the end or `cfg.stop_at`.
+    let from = trajs.iter().map(|t| t.steps_done).min().unwrap_or(0);
+    let total = cfg
+        .stop_at
+        .unwrap_or(sim.total_steps)
+        .min(sim.total_steps)
+        .max(from);
+    Ok((
+        trajs,
+        GpuJob {
+            sim,
+            packed,
+            plain_until,
+            from,
+            total,
+        },
+    ))
+}
+
+/// The host's end of a chunk: the read-back states unpacked into its trajectories, each of
+/// which must have reached step `total`.
+fn finish<F: Real>(mut trajs: Vec<Traj<F>>, back: &Packed<F>, total: u32) -> Result<Vec<Traj<F>>> {
+    unpack(&mut trajs, back);
+    if let Some(t) = trajs.iter().find(|t| t.steps_done != total) {
+        return Err(gpu_err(
+            "the ensemble kernel",
+            format!(
+                "a trajectory took {} of {} steps: the device cut a dispatch short",
+                t.steps_done, total
+            ),
+        ));
+    }
+    Ok(trajs)
 }
 
 /// A chunk in the kernel's structure-of-arrays layout: field `k` of trajectory `i` at
