@@ -361,6 +361,7 @@ fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: M
     let one: real = 1.0;
     let h = w * dt;
     if sim.model == MODEL_FORCED && step == (*t).fit_from {
+        (*t).nloc = 0u;
         (*t).gc = cd0;
         (*t).gs = sd0;
         let e = run_end(m0.x, m0.v, cd0, sd0, w, h);

@@ -734,3 +734,32 @@ fn a_pipelined_gpu_sweep_writes_the_rows_of_its_unpipelined_shards() {
     assert_eq!(whole.iter().filter(|&&b| b == b'\n').count(), 270_001);
     assert!(whole == std::fs::read(d.join("merged.csv")).unwrap());
 }
+
+/// The WGSL counts the forced fit's boundary times from its first step, as the twin does: after
+/// a transient of 6·10⁵ steps the GPU's one-period rates are as quiet as the CPU f32 twin's
+/// (`tests/physics.rs`), every row `ok` with a frequency spread below 1e-5.
+#[test]
+fn gpu_forced_rates_do_not_carry_the_rounding_of_a_long_transient() {
+    let Some(mut gpu) = gpu_or_skip("gpu_forced_rates_do_not_carry_the_rounding") else {
+        return;
+    };
+    let cfg = config(
+        Model::Forced,
+        &[
+            (Input::OmegaDrive, "1.7"),
+            (Input::X0, "-8,8"),
+            (Input::V0, "-16,16"),
+        ],
+        0.01,
+        6000.0,
+        100.0,
+    );
+    let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let g = gpu.run_observe(&cfg, &inputs).unwrap();
+    let c = cpu::run_chunk::<f32>(&cfg, &inputs);
+    for (o, c) in g.iter().zip(&c) {
+        assert_eq!(o.status, Status::Ok, "GPU {o:?}");
+        assert!(o.freq_spread < 1e-5, "GPU {o:?}, CPU twin {c:?}");
+        assert!(c.freq_spread < 1e-5, "CPU twin {c:?}");
+    }
+}

@@ -525,3 +525,32 @@ fn settle_estimate_tells_a_slow_drift_from_a_settled_state() {
         }
     }
 }
+
+/// The forced model's fit starts two drive periods before the measurement, after the whole
+/// transient; its boundary times are counted from that step, so in f32 the one-period rates'
+/// noise does not grow with the transient's length. Forced Ω = 1.7 (both attractors of the
+/// Fig. 2 comparison case), 16 starts, CPU f32: at t-end 600, 6000 and 20,000 (up to 1.5·10⁶
+/// steps of transient) every row settles with a frequency spread below 1e-5 (about 2e-6
+/// measured; counting from step 0, the spread grew with t-end, to 3e-4 at 6000, and no row
+/// was `ok`) and its frequency is the drive's to 1e-6.
+#[test]
+fn forced_f32_rates_do_not_carry_the_rounding_of_a_long_transient() {
+    use duffsweep::config::Precision;
+    for t_end in [600.0, 6000.0, 20000.0] {
+        let cfg = SweepBuilder::new(Model::Forced)
+            .value(Input::OmegaDrive, 1.7)
+            .values(Input::X0, [-8.0, -8.0 / 3.0, 8.0 / 3.0, 8.0])
+            .values(Input::V0, [-16.0, -16.0 / 3.0, 16.0 / 3.0, 16.0])
+            .precision(Precision::F32)
+            .t_end(t_end)
+            .build()
+            .unwrap();
+        let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+        for o in cpu::run_chunk::<f32>(&cfg, &inputs) {
+            let what = format!("t-end {t_end}: {o:?}");
+            assert_eq!(o.status, Status::Ok, "{what}");
+            assert!(o.freq_spread < 1e-5, "{what}");
+            assert!((o.frequency / 1.7 - 1.0).abs() < 1e-6, "{what}");
+        }
+    }
+}

@@ -241,9 +241,10 @@ fn overlap<F: Real>(lo1: F, hi1: F, lo2: F, hi2: F) -> f64 {
 /// The floor of the one-period frequency's relative spread of a settled trajectory in f32: the
 /// frequency test of status `ok` is against the larger of `--settle-tol` and this. Measured
 /// (`sweep --model forced --omega 1.5:3:31 --x0 0.5,6 --t-end 2000`, CPU f32, every row settled
-/// in f64 to 1e-10): 0.9e-4 median, 1.3e-4 at most for the forced model, whose fitted
-/// frequency carries no transient (it is the drive's); self-sustained and coupled Fig. 2 and
-/// Fig. 4 sets: 5e-5 at most. The amplitude spread, which a transient does show, is tested
+/// in f64 to 1e-10): 1.6e-6 median, 2.2e-6 at most for the forced model, whose fitted
+/// frequency carries no transient (it is the drive's; the same at any t-end, the fit's times
+/// being counted from its first step); self-sustained and coupled Fig. 2 and Fig. 4 sets: 5e-5
+/// at most, which sets the floor. The amplitude spread, which a transient does show, is tested
 /// against `--settle-tol` alone (its f32 floor is about 1e-5). In f64 the floors are below 1e-9.
 pub const F32_FREQ_SPREAD_FLOOR: f64 = 3e-4;
 

@@ -128,8 +128,8 @@ pub struct Traj<F> {
     pub nmeas: u32,
     /// Steps taken (the GPU's readback is checked against the run's total).
     pub steps_done: u32,
-    /// Steps since the local time origin (re-based every two periods of samples): local time is
-    /// `nloc · dt`, one rounding, never a running f32 sum of dt.
+    /// Steps since the local time origin (the fit's first step, re-based every two periods of
+    /// samples): local time is `nloc · dt`, one rounding, never a running f32 sum of dt.
     pub nloc: u32,
     /// First step of the sample clock: 0, except for the forced model, whose drive does not
     /// need the fit: there it starts two drive periods before the measurement (one to fill the ring, the rest
@@ -287,6 +287,9 @@ pub fn sample_clock<F: Real>(
     let h = w * dt;
     if sim.model == MODEL_FORCED && step == t.fit_from {
         // The fit starts here, at θ' = 0 (u = 0): g from the drive's phasor, and the run's start.
+        // The local time origin moves to this step: its boundary times would otherwise carry
+        // the rounding of the whole transient's length (in f32, 5e-4 after 4·10⁵ steps).
+        t.nloc = 0;
         (t.gc, t.gs) = (cd0, sd0);
         (t.kxc, t.kxs) = run_end(m0.x, m0.v, cd0, sd0, w, h);
         if coupled {
