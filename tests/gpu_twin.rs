@@ -308,7 +308,8 @@ fn lanes_diverging_inside_a_quiet_block_stop_where_the_scalar_twin_stops() {
         .iter()
         .map(|i| cpu::run_one::<f32>(&cfg, i))
         .collect();
-    // Where the diverged ones stopped (their local time counts the steps they took).
+    // Where the diverged ones stopped (escaping in the transient, before the fit starts and
+    // moves the local time origin, their local time counts the steps they took).
     let stops: std::collections::BTreeSet<u32> = one
         .iter()
         .filter(|t| t.status == duffsweep::layout::STATUS_DIVERGED)
