@@ -274,12 +274,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         if tangent && lyap_due(&sim, step) {
             renorm_lanes(&mut trajs, &mut d, &alive, &sim, step);
         }
-        let m0 = Mech {
-            x: Lanes(x),
-            v: Lanes(v),
-            x2: Lanes(x2),
-            v2: Lanes(v2),
-        };
+        let m0 = lanes_mech(x, v, x2, v2);
         let (m1, cd1, sd1) = step_mech(
             &pl,
             coupled,
@@ -365,12 +360,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             pk = track_peak(&mut peak, pk, &alive, &x);
         }
         // The state after the step, as stored (a stopped lane keeps its last state).
-        let m_now = Mech {
-            x: Lanes(x),
-            v: Lanes(v),
-            x2: Lanes(x2),
-            v2: Lanes(v2),
-        };
+        let m_now = lanes_mech(x, v, x2, v2);
         if cross {
             // Lanes whose clock crossed a slot boundary run the scalar sample clock.
             for l in 0..L {
@@ -484,12 +474,7 @@ fn quiet_blocks<F: Real, const L: usize>(
             let (mut x, mut v, mut x2, mut v2, mut cd, mut sd) = *hot;
             let (mut hx, mut hx2) = ([zero; L], [zero; L]);
             for _ in 0..n {
-                let m0 = Mech {
-                    x: Lanes(x),
-                    v: Lanes(v),
-                    x2: Lanes(x2),
-                    v2: Lanes(v2),
-                };
+                let m0 = lanes_mech(x, v, x2, v2);
                 let (m1, cd1, sd1) = step_mech(
                     pl,
                     coupled,
@@ -503,15 +488,9 @@ fn quiet_blocks<F: Real, const L: usize>(
                 );
                 (x, v, x2, v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
                 (cd, sd) = (cd1.0, sd1.0);
-                for l in 0..L {
-                    let a = x[l].abs();
-                    hx[l] = if a > hx[l] { a } else { hx[l] };
-                }
+                max_abs(&mut hx, &x);
                 if coupled {
-                    for l in 0..L {
-                        let a = x2[l].abs();
-                        hx2[l] = if a > hx2[l] { a } else { hx2[l] };
-                    }
+                    max_abs(&mut hx2, &x2);
                 }
             }
             let mut ok = true;
@@ -538,6 +517,15 @@ fn quiet_blocks<F: Real, const L: usize>(
     }
 }
 
+/// Each lane's largest |x| so far, `h`, with `x`.
+#[inline(always)]
+fn max_abs<F: Real, const L: usize>(h: &mut [F; L], x: &[F; L]) {
+    for l in 0..L {
+        let a = x[l].abs();
+        h[l] = if a > h[l] { a } else { h[l] };
+    }
+}
+
 /// A group's (x, v, x2, v2, cd, sd) on its lanes.
 type Hot<F, const L: usize> = ([F; L], [F; L], [F; L], [F; L], [F; L], [F; L]);
 
@@ -559,12 +547,7 @@ fn quiet_steps<F: Real, const L: usize, const SEC: bool>(
 ) {
     let (mut x, mut v, mut x2, mut v2, mut cd, mut sd) = *hot;
     for step in steps {
-        let m0 = Mech {
-            x: Lanes(x),
-            v: Lanes(v),
-            x2: Lanes(x2),
-            v2: Lanes(v2),
-        };
+        let m0 = lanes_mech(x, v, x2, v2);
         let (m1, cd1, sd1) = step_mech(
             pl,
             coupled,
@@ -584,12 +567,7 @@ fn quiet_steps<F: Real, const L: usize, const SEC: bool>(
             nloc[l] += ok[l] as u32;
         }
         if SEC {
-            let m_now = Mech {
-                x: Lanes(x),
-                v: Lanes(v),
-                x2: Lanes(x2),
-                v2: Lanes(v2),
-            };
+            let m_now = lanes_mech(x, v, x2, v2);
             let phasors = [cd, sd, cd_old, sd_old, rc, rs];
             record_lane_sections(rec.0, &ok, rec.1, rec.2, (&m0, &m_now), phasors, step);
         }
@@ -688,6 +666,22 @@ fn record_lane_sections<F: Real, const L: usize>(
         record_section(
             t, &ps[l], sim, l0, l1, cd_old[l], sd_old[l], rc_old[l], rs_old[l], step,
         );
+    }
+}
+
+/// A lanes state from its four arrays.
+#[inline(always)]
+fn lanes_mech<F: Real, const L: usize>(
+    x: [F; L],
+    v: [F; L],
+    x2: [F; L],
+    v2: [F; L],
+) -> Mech<Lanes<F, L>> {
+    Mech {
+        x: Lanes(x),
+        v: Lanes(v),
+        x2: Lanes(x2),
+        v2: Lanes(v2),
     }
 }
 

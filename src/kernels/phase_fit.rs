@@ -36,8 +36,8 @@
 //!
 //! f32 safety: phases are a slot index plus a fraction and are wrapped; never Ω̂·t. Boundary
 //! times are `(nloc + s)·dt` in a local frame whose origin is the fit's first step and moves to
-//! the current step every 2·NFIT slots; entries of the time ring written before the move are read back minus `prev_off`
-//! (the move's length), so no loop re-bases them. The force phasor the free steps integrate
+//! the current step every 2·NFIT slots; entries of the time ring written before the move are
+//! read back minus `prev_off` (the move's length), so no loop re-bases them. The force phasor the free steps integrate
 //! against is re-normalised every step, and g is set afresh at every boundary.
 //!
 //! Memory per trajectory: `layout::RING_LEN` = 8·NFIT floats, independent of dt and Ω̂.
