@@ -2,7 +2,7 @@
 //! (at several moments, and again while resuming) and resumed writes the uninterrupted run's
 //! rows byte for byte, on the CPU (several chunks, so finished rows and a chunk in flight are
 //! both in the checkpoint) and on the GPU backend; SIGTERM saves and exits 143 with no output;
-//! the checkpoint is gone after success; a checkpoint of another sweep, and the combinations a
+//! the checkpoint is gone after success; a checkpoint of another sweep or another build, and the combinations a
 //! checkpoint cannot hold, are bad input (exit 2, no output).
 
 mod common;
@@ -220,6 +220,24 @@ fn bad_checkpoint_input_is_refused_with_no_output() {
         d,
         &s(&args(&other, &["-o", "r.csv", "--resume", "ck"])),
         "another sweep",
+        &["r.csv"],
+    );
+    // The same sweep's checkpoint from another build (its header's build id changed).
+    let bytes = std::fs::read(d.join("ck")).unwrap();
+    let key = b"\"build\":\"";
+    let at = bytes
+        .windows(key.len())
+        .position(|w| w == key)
+        .expect("a build id in the header")
+        + key.len();
+    let mut other = bytes.clone();
+    other[at..at + 16].copy_from_slice(b"00000000deadbeef");
+    assert_ne!(other, bytes);
+    std::fs::write(d.join("ck"), other).unwrap();
+    assert_bad(
+        d,
+        &s(&args(CPU_SWEEP, &["-o", "r.csv", "--resume", "ck"])),
+        "was written by build 00000000deadbeef",
         &["r.csv"],
     );
     // Another shard of the same sweep.

@@ -1,7 +1,7 @@
 //! `sweep --shard I/N` and `duffsweep merge` through the binary: N shards merged equal the
 //! whole sweep byte for byte (CPU, and with --shard-from-env under Slurm's variables); a missing
 //! shard is named with a command that reruns it (and running that command completes the set);
-//! a duplicate shard, a shard of another sweep and a shard CSV that does not match its sidecar
+//! a duplicate shard, a shard of another sweep or of another build and a shard CSV that does not match its sidecar
 //! are refused (exit 2, no output).
 
 use std::path::Path;
@@ -161,6 +161,31 @@ fn wrong_sets_of_shards_are_refused() {
         assert!(e.contains(want), "{files:?}: {e}");
         assert!(!d.join("m.csv").exists());
     }
+    // A shard written by another build (its sidecar's build id changed): refused, with the
+    // command that reruns it; the sidecar records the build `--version` names.
+    let side = std::fs::read_to_string(d.join("a1.csv.json")).unwrap();
+    let meta: serde_json::Value = serde_json::from_str(&side).unwrap();
+    let build = meta["build"].as_str().unwrap().to_string();
+    let version = Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .arg("--version")
+        .output()
+        .unwrap();
+    let version = String::from_utf8_lossy(&version.stdout).to_string();
+    assert!(
+        build.len() == 16 && version.contains(&format!("(build {build})")),
+        "{build} {version}"
+    );
+    std::fs::copy(d.join("a1.csv"), d.join("e1.csv")).unwrap();
+    let other_build = side.replace(&build, "00000000deadbeef");
+    assert_ne!(other_build, side);
+    std::fs::write(d.join("e1.csv.json"), other_build).unwrap();
+    let (c, e) = duffsweep(d, &["merge", "a0.csv", "e1.csv", "-o", "m.csv"], &[]);
+    assert_eq!(c, 2, "{e}");
+    assert!(
+        e.contains("2 builds") && e.contains("rerun shard(s) 1 with build"),
+        "{e}"
+    );
+    assert!(!d.join("m.csv").exists());
     // A shard CSV edited after the run no longer matches its sidecar.
     let mut t = std::fs::read_to_string(d.join("a1.csv")).unwrap();
     t.push_str("99,,1,2,0.1,0.1,,,,,0,0,,,1,1,1,1,,0,0,ok\n");

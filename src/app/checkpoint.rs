@@ -3,10 +3,10 @@
 //! - `FILE.rows`, append-only: the observables of every finished row, in row order, 78 bytes
 //!   each ([`encode`]);
 //! - `FILE`, replaced atomically at each checkpoint: a versioned header (magic, version, a JSON
-//!   line with the sweep's rows hash, the engine, the finished rows and how many bytes of
+//!   line with the sweep's rows hash, the build, the engine, the finished rows and how many bytes of
 //!   `FILE.rows` hold them) and the full kernel state (rings included) of the chunk in flight.
 //!
-//! A resumed run reads both, checks that they belong to this sweep on this engine, hands the
+//! A resumed run reads both, checks that they belong to this sweep, this build and this engine, hands the
 //! finished rows to the writers again and continues the chunk in flight from its states: the
 //! rows come out as the uninterrupted run's, byte for byte.
 
@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 const MAGIC: &[u8; 8] = b"DUFFCKPT";
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
 /// Bytes of one row in `FILE.rows`.
 pub const ROW_BYTES: usize = 8 * 8 + 1 + 4 + 1 + 8;
 
@@ -31,6 +31,9 @@ pub const ROW_BYTES: usize = 8 * 8 + 1 + 4 + 1 + 8;
 #[derive(Serialize, Deserialize, Debug)]
 struct Header {
     rows_hash: String,
+    /// The build that wrote it (`output::meta::BUILD_ID`): another build's kernels would continue
+    /// the states with other arithmetic.
+    build: String,
     /// The backend and precision that integrated it (a resumed run must use the same).
     engine: String,
     precision: String,
@@ -221,6 +224,7 @@ impl Checkpoint {
         let states = p.states.as_ref().map(States::to_bytes).unwrap_or_default();
         let h = Header {
             rows_hash: self.rows_hash.clone(),
+            build: crate::output::meta::BUILD_ID.to_string(),
             engine: self.engine.clone(),
             precision: format!("{:?}", self.precision).to_lowercase(),
             next_row: p.next_row,
@@ -278,6 +282,13 @@ fn read(cfg: &SweepConfig, path: &Path, rows_hash: &str, engine: &str) -> Result
         return Err(bad(format!(
             "was written by another sweep (rows hash {}, this one {rows_hash}): resume it with the command that wrote it",
             h.rows_hash
+        )));
+    }
+    if h.build != crate::output::meta::BUILD_ID {
+        return Err(bad(format!(
+            "was written by build {} of duffsweep, this is build {} (the kernels may differ in their last digits): resume it with the binary that wrote it, or run the sweep again without --resume",
+            h.build,
+            crate::output::meta::BUILD_ID
         )));
     }
     let precision = format!("{:?}", cfg.precision).to_lowercase();

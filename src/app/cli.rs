@@ -9,7 +9,7 @@ use std::path::PathBuf;
 #[derive(Parser, Debug)]
 #[command(
     name = "duffsweep",
-    version,
+    version = concat!(env!("CARGO_PKG_VERSION"), " (build ", env!("DUFFSWEEP_BUILD"), ")"),
     about = "Ensembles of self-sustained and forced Duffing oscillators on the GPU or CPU"
 )]
 pub struct Cli {

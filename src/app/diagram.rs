@@ -187,6 +187,7 @@ fn y_range(s: &str) -> Result<(f64, f64)> {
 struct DiagramMeta<'a> {
     program: &'static str,
     version: &'static str,
+    build: &'static str,
     command: Vec<String>,
     config: &'a SweepConfig,
     param: &'static str,
@@ -836,6 +837,7 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
     let meta = DiagramMeta {
         program: "duffsweep",
         version: env!("CARGO_PKG_VERSION"),
+        build: crate::output::meta::BUILD_ID,
         command: std::env::args().collect(),
         config: cfg,
         param: param.column(),

@@ -1,7 +1,7 @@
 //! `duffsweep merge`: the shards of one sweep (`sweep --shard I/N`, e.g. the tasks of a Slurm
 //! job array) joined into the CSV the whole sweep would have written, byte for byte. Every shard
-//! must be there exactly once, with the same rows hash (the same sweep) and its CSV as its
-//! sidecar describes it; otherwise the missing shards and the command that reruns them are
+//! must be there exactly once, with the same rows hash (the same sweep), written by the same
+//! build (`output::meta::BUILD_ID`) and with its CSV as its sidecar describes it; otherwise the missing shards and the command that reruns them are
 //! named (bad input, exit 2, no output).
 
 use crate::app::cli::MergeArgs;
@@ -20,6 +20,8 @@ struct Part {
     rows: usize,
     total_rows: usize,
     rows_hash: String,
+    /// The build that wrote it (`output::meta::BUILD_ID`; "unrecorded" before builds were).
+    build: String,
     command: Vec<String>,
 }
 
@@ -95,6 +97,7 @@ fn read_part(csv: &Path) -> Result<Part> {
         rows: num("rows")?,
         total_rows: num("total_rows")?,
         rows_hash: s["rows_hash"].as_str().unwrap_or("").to_string(),
+        build: v["build"].as_str().unwrap_or("unrecorded").to_string(),
         command: s["command"]
             .as_array()
             .map(|a| {
@@ -178,6 +181,58 @@ fn rerun(command: &[String], index: usize, missing: &[usize], count: usize) -> S
     )
 }
 
+/// Every shard from one build: the kernels of two builds may differ in their rows' last digits,
+/// and a merge of both would equal neither build's whole sweep. Otherwise the shards outside the
+/// largest group (of the first shard's build, on a tie) are named with the command that reruns
+/// them.
+fn one_build(parts: &[Part], count: usize) -> Result<()> {
+    let mut builds: Vec<(&str, Vec<usize>)> = Vec::new();
+    for p in parts {
+        match builds.iter_mut().find(|(b, _)| *b == p.build) {
+            Some((_, v)) => v.push(p.index),
+            None => builds.push((&p.build, vec![p.index])),
+        }
+    }
+    if builds.len() < 2 {
+        return Ok(());
+    }
+    let keep = (0..builds.len())
+        .max_by_key(|&i| (builds[i].1.len(), std::cmp::Reverse(i)))
+        .unwrap_or(0);
+    let list = |v: &[usize]| {
+        v.iter()
+            .map(|i| i.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let groups: Vec<String> = builds
+        .iter()
+        .map(|(b, v)| format!("shard(s) {} by build {b}", list(v)))
+        .collect();
+    let mut redo: Vec<usize> = builds
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != keep)
+        .flat_map(|(_, (_, v))| v.iter().copied())
+        .collect();
+    redo.sort();
+    let model = parts
+        .iter()
+        .find(|p| p.build == builds[keep].0)
+        .unwrap_or(&parts[0]);
+    Err(bad(
+        "the shards",
+        format!(
+            "were written by {} builds, {} (the rows of two builds may differ in their last digits); rerun shard(s) {} with build {} (`duffsweep --version` names a binary's build): {}",
+            builds.len(),
+            groups.join(", "),
+            list(&redo),
+            builds[keep].0,
+            rerun(&model.command, model.index, &redo, count)
+        ),
+    ))
+}
+
 /// `duffsweep merge`.
 pub fn run(a: &MergeArgs) -> Result<()> {
     let files = shard_files(&a.inputs)?;
@@ -223,6 +278,7 @@ pub fn run(a: &MergeArgs) -> Result<()> {
             ));
         }
     }
+    one_build(&parts, count)?;
     let missing: Vec<usize> = (0..count)
         .filter(|i| !parts.iter().any(|p| p.index == *i))
         .collect();

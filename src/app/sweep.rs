@@ -23,6 +23,8 @@ use std::time::Instant;
 pub struct RunMeta<'a> {
     pub program: &'static str,
     pub version: &'static str,
+    /// The build's id (`output::meta::BUILD_ID`): `merge` joins only shards of one build.
+    pub build: &'static str,
     pub config: &'a SweepConfig,
     pub n_trajectories: usize,
     pub total_steps: u32,
@@ -289,6 +291,7 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
     let mut meta = RunMeta {
         program: "duffsweep",
         version: env!("CARGO_PKG_VERSION"),
+        build: crate::output::meta::BUILD_ID,
         config: &cfg,
         n_trajectories: cfg.row_range().len(),
         total_steps: cfg.total_steps(),

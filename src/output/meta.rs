@@ -1,11 +1,16 @@
 //! JSON files written atomically: the metadata sidecar of a run (which the app assembles: its
-//! configuration, device, precision, method, version and wall time) and other JSON reports.
+//! configuration, device, precision, method, version, build and wall time) and other JSON
+//! reports.
 
 use super::AtomicFile;
 use crate::error::{Error, Result};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+/// This build's id: a hash of the sources under `src/` and `shaders/` and of `Cargo.lock`
+/// (`build.rs`). Sidecars and checkpoints record it; `merge` and `--resume` refuse to mix builds.
+pub const BUILD_ID: &str = env!("DUFFSWEEP_BUILD");
 
 /// The sidecar of a CSV: `FILE.csv.json` beside it.
 pub fn sidecar_path(csv: &Path) -> PathBuf {

@@ -298,6 +298,7 @@ pub fn run(o: &Opts) -> Result<Report> {
     let meta = serde_json::json!({
         "program": "duffsweep",
         "version": env!("CARGO_PKG_VERSION"),
+        "build": crate::output::meta::BUILD_ID,
         "figures": figures,
         "cpu_threads": rayon::current_num_threads(),
     });
