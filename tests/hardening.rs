@@ -639,6 +639,40 @@ fn a_sidecar_of_another_run_is_detected() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("sidecar"), "{err}");
     assert!(!d.join("t.csv").exists());
+    // The print is XXH64, as xxhsum computes it (where xxhsum is installed: .ci/run installs it).
+    let side = |f: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(f)).unwrap()).unwrap()
+    };
+    let b = side("b.csv.json");
+    let print = b["csv"]["xxh64"].as_str().unwrap().to_string();
+    match Command::new("xxhsum")
+        .args(["-H64", "b.csv"])
+        .current_dir(d)
+        .output()
+    {
+        Ok(o) if o.status.success() => {
+            let out = String::from_utf8_lossy(&o.stdout);
+            assert_eq!(out.split_whitespace().next(), Some(print.as_str()), "{out}");
+        }
+        _ => eprintln!("xxhsum not found: the XXH64 print is checked by the unit test only"),
+    }
+    // A sidecar from before XXH64 names its CSV by FNV-1a, which is still checked.
+    let csv = std::fs::read(d.join("a.csv")).unwrap();
+    let fnv = csv.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &x| {
+        (h ^ x as u64).wrapping_mul(0x100_0000_01b3)
+    });
+    for (hash, want) in [(format!("{fnv:016x}"), 0), ("0123456789abcdef".into(), 2)] {
+        let mut old = b.clone();
+        old["csv"] = serde_json::json!({ "bytes": csv.len(), "fnv1a64": hash });
+        std::fs::write(d.join("a.csv.json"), old.to_string()).unwrap();
+        let (code, err) = run_in(
+            d,
+            &["analyze", "attractors", "a.csv", "--quiet", "-o", "u.csv"],
+            Duration::from_secs(30),
+        );
+        assert_eq!(code, want, "{err}");
+        let _ = std::fs::remove_file(d.join("u.csv"));
+    }
 }
 
 #[test]

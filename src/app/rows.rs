@@ -130,8 +130,8 @@ impl SweepSink {
     }
 
     /// Flushes and, for a file, moves it into place (`meta` into a Parquet file's footer).
-    /// Returns the file's size in bytes and its FNV-1a hash, for the sidecar.
-    pub fn finish(self, meta: &[(&str, String)]) -> Result<(u64, crate::output::csv_out::Fnv1a)> {
+    /// Returns the file's size in bytes and its XXH64, for the sidecar.
+    pub fn finish(self, meta: &[(&str, String)]) -> Result<(u64, u64)> {
         self.out.finish(meta)
     }
 }
@@ -172,7 +172,7 @@ impl SectionSink {
     }
 
     /// Flushes and moves the file into place.
-    pub fn finish(self, meta: &[(&str, String)]) -> Result<(u64, crate::output::csv_out::Fnv1a)> {
+    pub fn finish(self, meta: &[(&str, String)]) -> Result<(u64, u64)> {
         self.out.finish(meta)
     }
 }

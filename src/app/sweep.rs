@@ -41,7 +41,7 @@ pub struct RunMeta<'a> {
     /// same for every shard of one sweep) and the command that ran it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shard: Option<ShardMeta>,
-    /// The rows' file (CSV or Parquet) this sidecar describes: its size and FNV-1a hash, so a
+    /// The rows' file (CSV or Parquet) this sidecar describes: its size and XXH64 hash, so a
     /// file and a sidecar of two different runs (two runs racing to the same `-o`) are told
     /// apart (`analyze` checks it). Absent from the copy in a Parquet file's own metadata.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -72,7 +72,8 @@ pub struct ShardMeta {
 #[derive(Serialize)]
 pub struct CsvPrint {
     pub bytes: u64,
-    pub fnv1a64: String,
+    /// XXH64 of the file (`xxhsum -H64` prints it); sidecars before it held `fnv1a64`.
+    pub xxh64: String,
 }
 
 /// A hash of what a sweep's rows are (its configuration without the output paths, the shard
@@ -327,13 +328,13 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
         let (bytes, hash) = s.finish(&embedded(&meta))?;
         meta.sections_csv = Some(CsvPrint {
             bytes,
-            fnv1a64: format!("{:016x}", hash.0),
+            xxh64: format!("{hash:016x}"),
         });
     }
     let (bytes, hash) = sink.finish(&embedded(&meta))?;
     meta.csv = Some(CsvPrint {
         bytes,
-        fnv1a64: format!("{:016x}", hash.0),
+        xxh64: format!("{hash:016x}"),
     });
     if let Some(mp) = meta_path {
         write_json(&mp, &meta)?;

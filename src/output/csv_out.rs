@@ -6,7 +6,9 @@ use crate::error::{Error, Result};
 use std::io::Write;
 use std::path::Path;
 
-/// FNV-1a, 64 bits, of a byte stream: the fingerprint by which a sidecar names its CSV.
+/// FNV-1a, 64 bits, of a byte stream: the rows hash of a sweep's configuration
+/// (`app::sweep::rows_hash`), and the file print of sidecars written before [`Xxh64`] (still
+/// checked).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Fnv1a(pub u64);
 
@@ -22,19 +24,140 @@ impl Fnv1a {
             self.0 = (self.0 ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
         }
     }
-    /// The hash of a whole file.
-    pub fn of_file(path: &Path) -> std::io::Result<(u64, Fnv1a)> {
-        use std::io::Read;
-        let mut f = std::io::BufReader::new(std::fs::File::open(path)?);
-        let (mut h, mut n, mut buf) = (Fnv1a::default(), 0u64, vec![0u8; 1 << 16]);
-        loop {
-            let k = f.read(&mut buf)?;
-            if k == 0 {
-                return Ok((n, h));
-            }
-            h.update(&buf[..k]);
-            n += k as u64;
+}
+
+/// XXH64 (seed 0) of a byte stream, fed in pieces of any length: the fingerprint by which a
+/// sidecar names its rows' file (`xxhsum -H64 FILE` prints the same digest). It replaced
+/// FNV-1a there, whose one multiply per byte in a chain cost a sweep's writer about 1.6 ns a
+/// byte (a quarter of a microsecond per CSV row); this one takes 8 bytes a multiply on four
+/// independent lanes.
+#[derive(Clone, Debug)]
+pub struct Xxh64 {
+    acc: [u64; 4],
+    /// Bytes not yet in a 32-byte stripe.
+    buf: [u8; 32],
+    nbuf: usize,
+    total: u64,
+}
+
+const P1: u64 = 0x9E37_79B1_85EB_CA87;
+const P2: u64 = 0xC2B2_AE3D_27D4_EB4F;
+const P3: u64 = 0x1656_67B1_9E37_79F9;
+const P4: u64 = 0x85EB_CA77_C2B2_AE63;
+const P5: u64 = 0x27D4_EB2F_1656_67C5;
+
+#[inline(always)]
+fn xxh_round(acc: u64, lane: u64) -> u64 {
+    acc.wrapping_add(lane.wrapping_mul(P2))
+        .rotate_left(31)
+        .wrapping_mul(P1)
+}
+
+#[inline(always)]
+fn le64(b: &[u8]) -> u64 {
+    u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]])
+}
+
+impl Default for Xxh64 {
+    fn default() -> Self {
+        Xxh64 {
+            acc: [P1.wrapping_add(P2), P2, 0, 0u64.wrapping_sub(P1)],
+            buf: [0; 32],
+            nbuf: 0,
+            total: 0,
         }
+    }
+}
+
+impl Xxh64 {
+    #[inline(always)]
+    fn stripe(acc: &mut [u64; 4], s: &[u8]) {
+        for (i, a) in acc.iter_mut().enumerate() {
+            *a = xxh_round(*a, le64(&s[8 * i..]));
+        }
+    }
+
+    pub fn update(&mut self, mut bytes: &[u8]) {
+        self.total += bytes.len() as u64;
+        if self.nbuf > 0 {
+            let k = (32 - self.nbuf).min(bytes.len());
+            self.buf[self.nbuf..self.nbuf + k].copy_from_slice(&bytes[..k]);
+            self.nbuf += k;
+            bytes = &bytes[k..];
+            if self.nbuf < 32 {
+                return;
+            }
+            let b = self.buf;
+            Self::stripe(&mut self.acc, &b);
+            self.nbuf = 0;
+        }
+        let mut chunks = bytes.chunks_exact(32);
+        for s in &mut chunks {
+            Self::stripe(&mut self.acc, s);
+        }
+        let rest = chunks.remainder();
+        self.buf[..rest.len()].copy_from_slice(rest);
+        self.nbuf = rest.len();
+    }
+
+    /// The digest of what was fed so far.
+    pub fn digest(&self) -> u64 {
+        let a = &self.acc;
+        let mut h = if self.total >= 32 {
+            let mut h = a[0]
+                .rotate_left(1)
+                .wrapping_add(a[1].rotate_left(7))
+                .wrapping_add(a[2].rotate_left(12))
+                .wrapping_add(a[3].rotate_left(18));
+            for &v in a {
+                h = (h ^ xxh_round(0, v)).wrapping_mul(P1).wrapping_add(P4);
+            }
+            h
+        } else {
+            P5
+        };
+        h = h.wrapping_add(self.total);
+        let mut rest = &self.buf[..self.nbuf];
+        while rest.len() >= 8 {
+            h ^= xxh_round(0, le64(rest));
+            h = h.rotate_left(27).wrapping_mul(P1).wrapping_add(P4);
+            rest = &rest[8..];
+        }
+        if rest.len() >= 4 {
+            let w = u32::from_le_bytes([rest[0], rest[1], rest[2], rest[3]]) as u64;
+            h ^= w.wrapping_mul(P1);
+            h = h.rotate_left(23).wrapping_mul(P2).wrapping_add(P3);
+            rest = &rest[4..];
+        }
+        for &b in rest {
+            h ^= (b as u64).wrapping_mul(P5);
+            h = h.rotate_left(11).wrapping_mul(P1);
+        }
+        h ^= h >> 33;
+        h = h.wrapping_mul(P2);
+        h ^= h >> 29;
+        h = h.wrapping_mul(P3);
+        h ^ (h >> 32)
+    }
+}
+
+/// The size and a hash of a whole file, read in 64 KiB pieces: `update` is fed each piece
+/// (one of [`Fnv1a`] or [`Xxh64`]).
+pub fn file_print<H>(
+    path: &Path,
+    mut h: H,
+    update: impl Fn(&mut H, &[u8]),
+) -> std::io::Result<(u64, H)> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(path)?;
+    let (mut n, mut buf) = (0u64, vec![0u8; 1 << 16]);
+    loop {
+        let k = f.read(&mut buf)?;
+        if k == 0 {
+            return Ok((n, h));
+        }
+        update(&mut h, &buf[..k]);
+        n += k as u64;
     }
 }
 
@@ -42,7 +165,7 @@ impl Fnv1a {
 pub(crate) struct Hashing<W> {
     pub(crate) inner: W,
     pub(crate) n: u64,
-    pub(crate) h: Fnv1a,
+    pub(crate) h: Xxh64,
 }
 
 impl<W: Write> Write for Hashing<W> {
@@ -115,7 +238,7 @@ impl CsvSink {
         let out = Hashing {
             inner: boxed,
             n: 0,
-            h: Fnv1a::default(),
+            h: Xxh64::default(),
         };
         let mut sink = CsvSink {
             out,
@@ -177,14 +300,14 @@ impl CsvSink {
         Ok(())
     }
 
-    /// Flushes and, for a file, moves it into place; returns the bytes written and their hash.
-    pub fn finish(self) -> Result<(u64, Fnv1a)> {
+    /// Flushes and, for a file, moves it into place; returns the bytes written and their XXH64.
+    pub fn finish(self) -> Result<(u64, u64)> {
         let CsvSink {
             mut out, buf, file, ..
         } = self;
         out.write_all(&buf).map_err(io_err)?;
         out.flush().map_err(io_err)?;
-        let print = (out.n, out.h);
+        let print = (out.n, out.h.digest());
         drop(out);
         if let Some(f) = file {
             f.commit()?;
@@ -195,6 +318,47 @@ impl CsvSink {
 
 #[cfg(test)]
 mod tests {
+    /// XXH64 against `xxhsum -H64` (xxHash 0.8.1) on the bytes (7i + 3) mod 251: every length
+    /// class of the tail (bytes, a 4-byte word, 8-byte words) below and above one 32-byte
+    /// stripe, and fed in uneven pieces.
+    #[test]
+    fn xxh64_matches_xxhsum() {
+        let data = |n: usize| -> Vec<u8> { (0..n).map(|i| ((i * 7 + 3) % 251) as u8).collect() };
+        let whole = |b: &[u8]| {
+            let mut h = super::Xxh64::default();
+            h.update(b);
+            h.digest()
+        };
+        assert_eq!(whole(b""), 0xef46_db37_51d8_e999);
+        assert_eq!(whole(b"abc"), 0x44bc_2cf5_ad77_0999);
+        for (n, want) in [
+            (3, 0x31d2_363f_52e5_64c9u64),
+            (7, 0x9a7b_1499_59ce_60d8),
+            (8, 0xdab9_9d95_c6f9_0092),
+            (12, 0xd52e_4078_33af_5133),
+            (31, 0xa2aa_5f33_cc4a_6119),
+            (32, 0x23c3_c17e_f790_fd97),
+            (33, 0x50a7_cfc7_ba58_8784),
+            (100, 0x778e_26df_8290_f456),
+            (1000, 0x021f_7a74_2408_5ea4),
+            (1 << 20, 0x56cc_6397_a0a3_5d33),
+        ] {
+            let b = data(n);
+            assert_eq!(whole(&b), want, "{n} bytes");
+            let mut h = super::Xxh64::default();
+            let mut rest = &b[..];
+            for k in [1usize, 5, 31, 2, 64, 33].iter().cycle() {
+                if rest.is_empty() {
+                    break;
+                }
+                let k = (*k).min(rest.len());
+                h.update(&rest[..k]);
+                rest = &rest[k..];
+            }
+            assert_eq!(h.digest(), want, "{n} bytes in pieces");
+        }
+    }
+
     use super::CsvSink;
 
     /// The records' bytes as `csv::Writer` writes them with its defaults.
@@ -231,9 +395,9 @@ mod tests {
         let bytes = std::fs::read(&path).unwrap();
         assert_eq!(bytes, by_csv_crate(&records));
         assert_eq!(n, bytes.len() as u64);
-        let mut want = super::Fnv1a::default();
+        let mut want = super::Xxh64::default();
         want.update(&bytes);
-        assert_eq!(h, want);
+        assert_eq!(h, want.digest());
     }
 
     #[test]

@@ -46,17 +46,25 @@ pub fn check_sidecar(flag: &str, csv: &Path) -> Result<()> {
     let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
         return Ok(());
     };
-    let (Some(bytes), Some(hash)) = (
-        v["csv"]["bytes"].as_u64(),
-        v["csv"]["fnv1a64"].as_str().map(str::to_string),
-    ) else {
+    use super::csv_out::{file_print, Fnv1a, Xxh64};
+    let Some(bytes) = v["csv"]["bytes"].as_u64() else {
         return Ok(());
     };
-    let (n, h) = super::csv_out::Fnv1a::of_file(csv).map_err(|e| Error::Io {
+    let io = |e| Error::Io {
         path: csv.display().to_string(),
         source: e,
-    })?;
-    if n != bytes || format!("{:016x}", h.0) != hash {
+    };
+    // XXH64 since it replaced FNV-1a; an older sidecar's FNV-1a is still checked.
+    let (n, got, want) = if let Some(w) = v["csv"]["xxh64"].as_str() {
+        let (n, h) = file_print(csv, Xxh64::default(), Xxh64::update).map_err(io)?;
+        (n, h.digest(), w)
+    } else if let Some(w) = v["csv"]["fnv1a64"].as_str() {
+        let (n, h) = file_print(csv, Fnv1a::default(), Fnv1a::update).map_err(io)?;
+        (n, h.0, w)
+    } else {
+        return Ok(());
+    };
+    if n != bytes || format!("{got:016x}") != want {
         return Err(Error::invalid(
             flag,
             csv.display(),

@@ -8,7 +8,7 @@
 //! prints its column ([`ColKind`]); empty in CSV is null in Parquet. Parquet keeps the full
 //! binary value where the CSV prints 10 significant digits.
 
-use super::csv_out::{CsvSink, Fnv1a};
+use super::csv_out::{CsvSink, Xxh64};
 use super::AtomicFile;
 use crate::error::{Error, Result};
 use parquet::basic::{Compression, ZstdLevel};
@@ -226,9 +226,9 @@ impl TableSink {
         }
     }
 
-    /// Flushes and, for a file, moves it into place; returns the bytes written and their hash.
+    /// Flushes and, for a file, moves it into place; returns the bytes written and their XXH64.
     /// `meta` (key, value) pairs go into a Parquet file's key-value metadata (CSV has none).
-    pub fn finish(self, meta: &[(&str, String)]) -> Result<(u64, Fnv1a)> {
+    pub fn finish(self, meta: &[(&str, String)]) -> Result<(u64, u64)> {
         match self.inner {
             Sink::Csv { csv, .. } => csv.finish(),
             Sink::Parquet(p) => p.finish(meta),
@@ -244,7 +244,9 @@ type Hashing = super::csv_out::Hashing<std::io::BufWriter<std::fs::File>>;
 enum Buf {
     Num(Vec<f64>, Vec<i16>),
     Int(Vec<i64>, Vec<i16>),
-    Text(Vec<ByteArray>, Vec<i16>),
+    /// Text cells, and the last one: a repeated text (a status) is a shared copy of it, not a
+    /// new allocation per row.
+    Text(Vec<ByteArray>, Vec<i16>, Option<ByteArray>),
 }
 
 /// A Parquet file written row group by row group.
@@ -300,7 +302,7 @@ impl ParquetSink {
         let sink = Hashing {
             inner: std::io::BufWriter::with_capacity(1 << 20, clone),
             n: 0,
-            h: Fnv1a::default(),
+            h: Xxh64::default(),
         };
         let w = SerializedFileWriter::new(sink, Arc::new(schema), Arc::new(props))
             .map_err(|e| pq_err(path, e))?;
@@ -309,7 +311,7 @@ impl ParquetSink {
             .map(|c| match c.kind {
                 ColKind::Int => Buf::Int(Vec::new(), Vec::new()),
                 ColKind::Exact | ColKind::Float => Buf::Num(Vec::new(), Vec::new()),
-                ColKind::Text => Buf::Text(Vec::new(), Vec::new()),
+                ColKind::Text => Buf::Text(Vec::new(), Vec::new(), None),
             })
             .collect();
         Ok(ParquetSink {
@@ -335,9 +337,15 @@ impl ParquetSink {
     }
 
     fn push_text(&mut self, col: usize, v: Option<&str>) {
-        if let Buf::Text(vals, def) = &mut self.bufs[col] {
+        if let Buf::Text(vals, def, last) = &mut self.bufs[col] {
             def.push(v.is_some() as i16);
-            vals.extend(v.map(ByteArray::from));
+            if let Some(t) = v {
+                let b = match last {
+                    Some(l) if l.data() == t.as_bytes() => l.clone(),
+                    _ => last.insert(ByteArray::from(t)).clone(),
+                };
+                vals.push(b);
+            }
         }
     }
 
@@ -377,7 +385,7 @@ impl ParquetSink {
                     v.clear();
                     d.clear();
                 }
-                Buf::Text(v, d) => {
+                Buf::Text(v, d, _) => {
                     c.typed::<ByteArrayType>()
                         .write_batch(v, Some(d), None)
                         .map_err(e)?;
@@ -392,7 +400,7 @@ impl ParquetSink {
         Ok(())
     }
 
-    fn finish(mut self, meta: &[(&str, String)]) -> Result<(u64, Fnv1a)> {
+    fn finish(mut self, meta: &[(&str, String)]) -> Result<(u64, u64)> {
         self.flush_group()?;
         let path = self.file.path().to_path_buf();
         for (k, v) in meta {
@@ -404,7 +412,7 @@ impl ParquetSink {
             path: path.display().to_string(),
             source: e,
         })?;
-        let print = (sink.n, sink.h);
+        let print = (sink.n, sink.h.digest());
         drop(sink);
         self.file.commit()?;
         Ok(print)
