@@ -220,11 +220,12 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
     let first = cfg.row_range().start;
     let (sink, sec_sink, counts) = std::thread::scope(|scope| -> anyhow::Result<_> {
         let writer = scope.spawn(move || -> crate::error::Result<_> {
-            let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+            // Keyed by the status's static name: no allocation per row.
+            let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
             let mut next_row = first;
             for (inputs, obs, sections) in rx {
                 for o in &obs {
-                    *counts.entry(o.status.as_str().to_string()).or_default() += 1;
+                    *counts.entry(o.status.as_str()).or_default() += 1;
                 }
                 if let Some(s) = &mut sec_sink {
                     s.write_chunk(next_row, &sections)?;
@@ -302,7 +303,10 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
         device: &dev,
         wall_time_s: t0.elapsed().as_secs_f64(),
         row_order: "Cartesian product in CSV column order: phi0 varies slowest, v2_0 fastest",
-        status_counts: counts,
+        status_counts: counts
+            .into_iter()
+            .map(|(k, n)| (k.to_string(), n))
+            .collect(),
         run_id: run_id(),
         shard: cfg.shard.map(|s| ShardMeta {
             index: s.index,
