@@ -1,5 +1,6 @@
-//! The build id: an FNV-1a hash of the sources that make the numbers (every file under `src/`
-//! and `shaders/`, and `Cargo.lock`), as `DUFFSWEEP_BUILD` (16 hex digits) for
+//! The build id: an FNV-1a hash of the sources that make the numbers (the `.rs` and `.wgsl`
+//! files under `src/` and `shaders/`, `Cargo.toml`, `Cargo.lock`, this file) and of the
+//! compiler's `rustc -vV`, as `DUFFSWEEP_BUILD` (16 hex digits) for
 //! `output::meta::BUILD_ID`. Sidecars and checkpoints record it, so `merge` and `--resume` can
 //! refuse to join rows or continue states of two builds whose kernels may differ in their last
 //! digits. Any change under `src/` or `shaders/` changes it (a comment too): it errs towards
@@ -15,7 +16,8 @@ fn files(dir: &Path, out: &mut Vec<PathBuf>) {
         let p = e.path();
         if p.is_dir() {
             files(&p, out);
-        } else {
+        } else if p.extension().is_some_and(|x| x == "rs" || x == "wgsl") {
+            // Sources only: an editor's backup or swap file beside them changes nothing.
             out.push(p);
         }
     }
@@ -28,8 +30,10 @@ fn main() {
         println!("cargo:rerun-if-changed={d}");
         files(&root.join(d), &mut list);
     }
-    println!("cargo:rerun-if-changed=Cargo.lock");
-    list.push(root.join("Cargo.lock"));
+    for f in ["Cargo.toml", "Cargo.lock", "build.rs"] {
+        println!("cargo:rerun-if-changed={f}");
+        list.push(root.join(f));
+    }
     let mut rel: Vec<(String, PathBuf)> = list
         .into_iter()
         .map(|p| {
@@ -46,10 +50,16 @@ fn main() {
         }
     };
     for (name, p) in &rel {
+        let text = std::fs::read(p)
+            .unwrap_or_else(|e| panic!("build.rs: cannot read {} ({e})", p.display()));
         add(name.as_bytes());
         add(&[0]);
-        add(&std::fs::read(p).unwrap_or_default());
+        add(&text);
         add(&[0]);
+    }
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+    if let Ok(o) = std::process::Command::new(rustc).arg("-vV").output() {
+        add(&o.stdout);
     }
     println!("cargo:rustc-env=DUFFSWEEP_BUILD={h:016x}");
 }

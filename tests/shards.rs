@@ -35,6 +35,23 @@ const SWEEP: &[&str] = &[
     "300",
 ];
 
+/// Runs a printed command line in bash, with this build's duffsweep first on PATH.
+fn run_shell(dir: &Path, cmd: &str) {
+    let bin = Path::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .parent()
+        .unwrap()
+        .display()
+        .to_string();
+    let path = format!("{bin}:{}", std::env::var("PATH").unwrap_or_default());
+    let st = Command::new("bash")
+        .args(["-c", cmd])
+        .current_dir(dir)
+        .env("PATH", path)
+        .status()
+        .unwrap();
+    assert!(st.success(), "{cmd}");
+}
+
 fn with<'a>(extra: &[&'a str]) -> Vec<&'a str> {
     SWEEP.iter().copied().chain(extra.iter().copied()).collect()
 }
@@ -112,19 +129,7 @@ fn a_missing_shard_is_named_with_the_command_that_reruns_it() {
         .unwrap()
         .trim()
         .to_string();
-    let bin = Path::new(env!("CARGO_BIN_EXE_duffsweep"))
-        .parent()
-        .unwrap()
-        .display()
-        .to_string();
-    let path = format!("{bin}:{}", std::env::var("PATH").unwrap_or_default());
-    let st = Command::new("bash")
-        .args(["-c", &cmd])
-        .current_dir(d)
-        .env("PATH", path)
-        .status()
-        .unwrap();
-    assert!(st.success(), "{cmd}");
+    run_shell(d, &cmd);
     let (c, e) = duffsweep(d, &["merge", ".", "-o", "merged.csv"], &[]);
     assert_eq!(c, 0, "{e}");
     assert_eq!(duffsweep(d, &with(&["-o", "whole.csv"]), &[]).0, 0);
@@ -161,31 +166,51 @@ fn wrong_sets_of_shards_are_refused() {
         assert!(e.contains(want), "{files:?}: {e}");
         assert!(!d.join("m.csv").exists());
     }
-    // A shard written by another build (its sidecar's build id changed): refused, with the
-    // command that reruns it; the sidecar records the build `--version` names.
-    let side = std::fs::read_to_string(d.join("a1.csv.json")).unwrap();
-    let meta: serde_json::Value = serde_json::from_str(&side).unwrap();
-    let build = meta["build"].as_str().unwrap().to_string();
+    // Shards written by two builds (one sidecar's build id changed): refused, naming the larger
+    // group's build and the command that reruns the others and the missing ones; the sidecar
+    // records the build `--version` names. Shards 0, 1, 3 of 4: shard 0 "by another build".
     let version = Command::new(env!("CARGO_BIN_EXE_duffsweep"))
         .arg("--version")
         .output()
         .unwrap();
     let version = String::from_utf8_lossy(&version.stdout).to_string();
+    for i in [0, 1, 3] {
+        let (s, o) = (format!("{i}/4"), format!("q-{i}.csv"));
+        assert_eq!(duffsweep(d, &with(&["--shard", &s, "-o", &o]), &[]).0, 0);
+    }
+    let side = std::fs::read_to_string(d.join("q-0.csv.json")).unwrap();
+    let meta: serde_json::Value = serde_json::from_str(&side).unwrap();
+    let build = meta["build"].as_str().unwrap().to_string();
     assert!(
         build.len() == 16 && version.contains(&format!("(build {build})")),
         "{build} {version}"
     );
-    std::fs::copy(d.join("a1.csv"), d.join("e1.csv")).unwrap();
     let other_build = side.replace(&build, "00000000deadbeef");
     assert_ne!(other_build, side);
-    std::fs::write(d.join("e1.csv.json"), other_build).unwrap();
-    let (c, e) = duffsweep(d, &["merge", "a0.csv", "e1.csv", "-o", "m.csv"], &[]);
+    std::fs::write(d.join("q-0.csv.json"), other_build).unwrap();
+    let q = ["merge", "q-0.csv", "q-1.csv", "q-3.csv", "-o", "m.csv"];
+    let (c, e) = duffsweep(d, &q, &[]);
     assert_eq!(c, 2, "{e}");
     assert!(
-        e.contains("2 builds") && e.contains("rerun shard(s) 1 with build"),
+        e.contains("shard(s) 0 by build 00000000deadbeef; shard(s) 1, 3 by build")
+            && e.contains(&format!("rerun shard(s) 0, 2 with build {build}"))
+            && e.contains("for i in 0 2; do duffsweep sweep")
+            && e.contains("-o \"q-$i.csv\""),
         "{e}"
     );
     assert!(!d.join("m.csv").exists());
+    // Running that command completes the set, and the merge goes through.
+    let cmd = e.split(": for i in ").nth(1).unwrap().trim();
+    run_shell(d, &format!("for i in {cmd}"));
+    let (c, e) = duffsweep(
+        d,
+        &[
+            "merge", "q-0.csv", "q-1.csv", "q-2.csv", "q-3.csv", "-o", "m.csv",
+        ],
+        &[],
+    );
+    assert_eq!(c, 0, "{e}");
+    std::fs::remove_file(d.join("m.csv")).unwrap();
     // A shard CSV edited after the run no longer matches its sidecar.
     let mut t = std::fs::read_to_string(d.join("a1.csv")).unwrap();
     t.push_str("99,,1,2,0.1,0.1,,,,,0,0,,,1,1,1,1,,0,0,ok\n");

@@ -97,7 +97,7 @@ fn read_part(csv: &Path) -> Result<Part> {
         rows: num("rows")?,
         total_rows: num("total_rows")?,
         rows_hash: s["rows_hash"].as_str().unwrap_or("").to_string(),
-        build: v["build"].as_str().unwrap_or("unrecorded").to_string(),
+        build: v["build"].as_str().unwrap_or(UNRECORDED).to_string(),
         command: s["command"]
             .as_array()
             .map(|a| {
@@ -159,16 +159,21 @@ fn rerun(command: &[String], index: usize, missing: &[usize], count: usize) -> S
             words.push(per_shard_path(w, index));
             continue;
         }
-        if w == "-o" || w == "--output" || w == "--meta" {
+        if ["-o", "--output", "--meta", "--checkpoint", "--sections-out"].contains(&w.as_str()) {
             path_next = true;
             words.push(w.clone());
             continue;
         }
-        if w == "--shard" || w == "--shard-count" {
+        // A resumed shard's checkpoint is gone (or another shard's): the rerun starts afresh.
+        if w == "--shard" || w == "--shard-count" || w == "--resume" {
             skip = true;
             continue;
         }
-        if w.starts_with("--shard=") || w.starts_with("--shard-count=") || w == "--shard-from-env" {
+        if ["--shard=", "--shard-count=", "--resume="]
+            .iter()
+            .any(|p| w.starts_with(p))
+            || w == "--shard-from-env"
+        {
             continue;
         }
         words.push(shell_word(w));
@@ -183,9 +188,10 @@ fn rerun(command: &[String], index: usize, missing: &[usize], count: usize) -> S
 
 /// Every shard from one build: the kernels of two builds may differ in their rows' last digits,
 /// and a merge of both would equal neither build's whole sweep. Otherwise the shards outside the
-/// largest group (of the first shard's build, on a tie) are named with the command that reruns
-/// them.
-fn one_build(parts: &[Part], count: usize) -> Result<()> {
+/// largest group of a recorded build (on a tie, the group with the lowest shard), and the
+/// `missing` ones, are named with the one command that reruns them. Shards from before build
+/// ids ("unrecorded") are never the group kept: their build cannot be named.
+fn one_build(parts: &[Part], count: usize, missing: &[usize]) -> Result<()> {
     let mut builds: Vec<(&str, Vec<usize>)> = Vec::new();
     for p in parts {
         match builds.iter_mut().find(|(b, _)| *b == p.build) {
@@ -197,6 +203,7 @@ fn one_build(parts: &[Part], count: usize) -> Result<()> {
         return Ok(());
     }
     let keep = (0..builds.len())
+        .filter(|&i| builds[i].0 != UNRECORDED)
         .max_by_key(|&i| (builds[i].1.len(), std::cmp::Reverse(i)))
         .unwrap_or(0);
     let list = |v: &[usize]| {
@@ -214,6 +221,7 @@ fn one_build(parts: &[Part], count: usize) -> Result<()> {
         .enumerate()
         .filter(|(i, _)| *i != keep)
         .flat_map(|(_, (_, v))| v.iter().copied())
+        .chain(missing.iter().copied())
         .collect();
     redo.sort();
     let model = parts
@@ -223,15 +231,18 @@ fn one_build(parts: &[Part], count: usize) -> Result<()> {
     Err(bad(
         "the shards",
         format!(
-            "were written by {} builds, {} (the rows of two builds may differ in their last digits); rerun shard(s) {} with build {} (`duffsweep --version` names a binary's build): {}",
+            "were written by {} builds ({}; the rows of two builds may differ in their last digits); rerun shard(s) {} with build {} (`duffsweep --version` names a binary's build): {}",
             builds.len(),
-            groups.join(", "),
+            groups.join("; "),
             list(&redo),
             builds[keep].0,
             rerun(&model.command, model.index, &redo, count)
         ),
     ))
 }
+
+/// The build of a shard whose sidecar records none (written before build ids).
+const UNRECORDED: &str = "unrecorded";
 
 /// `duffsweep merge`.
 pub fn run(a: &MergeArgs) -> Result<()> {
@@ -278,10 +289,10 @@ pub fn run(a: &MergeArgs) -> Result<()> {
             ));
         }
     }
-    one_build(&parts, count)?;
     let missing: Vec<usize> = (0..count)
         .filter(|i| !parts.iter().any(|p| p.index == *i))
         .collect();
+    one_build(&parts, count, &missing)?;
     if !missing.is_empty() {
         return Err(bad(
             a.inputs
@@ -381,4 +392,47 @@ pub fn run(a: &MergeArgs) -> Result<()> {
     }
     sink.expect("at least one shard").finish(&[])?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rerun;
+
+    /// The rerun command makes every output path a shard's own (`-o`, `--meta`,
+    /// `--checkpoint`, `--sections-out`), drops the shard and a resume, and quotes what needs it.
+    #[test]
+    fn the_rerun_command_gives_each_shard_its_own_paths() {
+        let cmd: Vec<String> = [
+            "duffsweep",
+            "sweep",
+            "--phi0",
+            "0.5 0.6",
+            "--shard",
+            "1/4",
+            "-o",
+            "out/part-1.csv",
+            "--sections",
+            "8",
+            "--sections-out",
+            "sec-1.csv",
+            "--resume",
+            "ck-1",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        assert_eq!(
+            rerun(&cmd, 1, &[0, 2], 4),
+            "for i in 0 2; do duffsweep sweep --phi0 '0.5 0.6' -o \"out/part-$i.csv\" --sections 8 \
+             --sections-out \"sec-$i.csv\" --shard $i/4; done"
+        );
+        let ck: Vec<String> = ["duffsweep", "sweep", "--checkpoint", "c.ck", "--shard=2/3"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        assert_eq!(
+            rerun(&ck, 2, &[1], 3),
+            "for i in 1; do duffsweep sweep --checkpoint \"c.$i.ck\" --shard $i/3; done"
+        );
+    }
 }

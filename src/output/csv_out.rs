@@ -29,7 +29,7 @@ impl Fnv1a {
 /// XXH64 (seed 0) of a byte stream, fed in pieces of any length: the fingerprint by which a
 /// sidecar names its rows' file (`xxhsum -H64 FILE` prints the same digest). It replaced
 /// FNV-1a there, whose one multiply per byte in a chain cost a sweep's writer about 1.6 ns a
-/// byte (a quarter of a microsecond per CSV row); this one takes 8 bytes a multiply on four
+/// byte (a quarter of a microsecond per CSV row); this one takes 8 bytes per round on four
 /// independent lanes.
 #[derive(Clone, Debug)]
 pub struct Xxh64 {

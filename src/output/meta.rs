@@ -8,8 +8,8 @@ use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// This build's id: a hash of the sources under `src/` and `shaders/` and of `Cargo.lock`
-/// (`build.rs`). Sidecars and checkpoints record it; `merge` and `--resume` refuse to mix builds.
+/// This build's id: a hash of the sources (`.rs`, `.wgsl`, `Cargo.toml`, `Cargo.lock`) and of
+/// the compiler's version (`build.rs`). Sidecars and checkpoints record it; `merge` and `--resume` refuse to mix builds.
 pub const BUILD_ID: &str = env!("DUFFSWEEP_BUILD");
 
 /// The sidecar of a CSV: `FILE.csv.json` beside it.
