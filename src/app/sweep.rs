@@ -34,7 +34,7 @@ pub struct RunMeta<'a> {
     pub device: &'a DeviceInfo,
     pub wall_time_s: f64,
     pub row_order: &'static str,
-    pub status_counts: std::collections::BTreeMap<String, usize>,
+    pub status_counts: std::collections::BTreeMap<&'static str, usize>,
     /// This run's id (time and process), unique per run.
     pub run_id: String,
     /// With `--shard`: its block, the whole sweep's size, the hash of what its rows are (the
@@ -74,6 +74,16 @@ pub struct CsvPrint {
     pub bytes: u64,
     /// XXH64 of the file (`xxhsum -H64` prints it); sidecars before it held `fnv1a64`.
     pub xxh64: String,
+}
+
+impl CsvPrint {
+    /// From a sink's `finish`: the bytes written and their XXH64.
+    fn of((bytes, hash): (u64, u64)) -> CsvPrint {
+        CsvPrint {
+            bytes,
+            xxh64: format!("{hash:016x}"),
+        }
+    }
 }
 
 /// A hash of what a sweep's rows are (its configuration without the output paths, the shard
@@ -303,10 +313,7 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
         device: &dev,
         wall_time_s: t0.elapsed().as_secs_f64(),
         row_order: "Cartesian product in CSV column order: phi0 varies slowest, v2_0 fastest",
-        status_counts: counts
-            .into_iter()
-            .map(|(k, n)| (k.to_string(), n))
-            .collect(),
+        status_counts: counts,
         run_id: run_id(),
         shard: cfg.shard.map(|s| ShardMeta {
             index: s.index,
@@ -329,17 +336,9 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
         )]
     };
     if let Some(s) = sec_sink {
-        let (bytes, hash) = s.finish(&embedded(&meta))?;
-        meta.sections_csv = Some(CsvPrint {
-            bytes,
-            xxh64: format!("{hash:016x}"),
-        });
+        meta.sections_csv = Some(CsvPrint::of(s.finish(&embedded(&meta))?));
     }
-    let (bytes, hash) = sink.finish(&embedded(&meta))?;
-    meta.csv = Some(CsvPrint {
-        bytes,
-        xxh64: format!("{hash:016x}"),
-    });
+    meta.csv = Some(CsvPrint::of(sink.finish(&embedded(&meta))?));
     if let Some(mp) = meta_path {
         write_json(&mp, &meta)?;
     }
