@@ -1,12 +1,18 @@
 //! Criterion benchmark of trajectory-steps per second; the bodies are the library's
-//! (`duffsweep::engine::bench`), which `duffsweep bench` also runs for results/bench.md.
+//! (`duffsweep::engine::bench`), which `duffsweep bench` also runs for results/bench.md; and
+//! the writer alone: one chunk of the short case's rows through the sweep's own sink
+//! (`app::rows::SweepSink`), CSV and Parquet, rows per second.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use duffsweep::app::rows::SweepSink;
+use duffsweep::config::builder::short_sweep;
 use duffsweep::config::Precision;
 use duffsweep::engine::backend::Engine;
 use duffsweep::engine::bench::{bench_config, measure};
 use duffsweep::engine::cpu::Simd;
+use duffsweep::engine::grid::chunk_inputs;
 use duffsweep::models::Model;
+use duffsweep::output::tabular::TableFormat;
 
 fn cpu(c: &mut Criterion) {
     let (n, steps) = (4096, 6000);
@@ -32,5 +38,29 @@ fn cpu(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, cpu);
+fn writer(c: &mut Criterion) {
+    // One CPU chunk of the short case (`duffsweep bench`'s host-cost row): real rows.
+    let n = 65_536;
+    let cfg = short_sweep(n).build().expect("short config");
+    let inputs = chunk_inputs(&cfg, 0, n);
+    let mut e = Engine::Cpu(Precision::F32, Simd::detect());
+    let obs = e.run_chunk(&cfg, &inputs).expect("run").obs;
+    let dir = tempfile::tempdir().expect("temporary folder");
+    let mut g = c.benchmark_group("writer");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(n as u64));
+    for format in [TableFormat::Csv, TableFormat::Parquet] {
+        let path = dir.path().join(format!("rows.{}", format.extension()));
+        g.bench_function(format.extension(), |b| {
+            b.iter(|| {
+                let mut sink = SweepSink::new(cfg.model, format, Some(&path), None).expect("open");
+                sink.write_rows(&inputs, &obs).expect("rows");
+                sink.finish(&[]).expect("finish")
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, cpu, writer);
 criterion_main!(benches);

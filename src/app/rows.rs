@@ -70,6 +70,32 @@ pub fn columns<'a>(names: &[&'a str]) -> Vec<Column<'a>> {
         .collect()
 }
 
+/// Rows per Parquet batch: their inputs and observables (about 230 bytes a row) stay in the
+/// core's L2 cache while each of the ~26 columns reads them; whole chunks read column by column
+/// would stream ~15 MB from memory per column.
+const BATCH: usize = 1024;
+
+/// The observable columns from `frequency` to `settle_estimate`: empty for a diverged
+/// trajectory, `amplitude2` only for the coupled model.
+const MEASURED: usize = 8;
+
+/// A row's cells of the [`MEASURED`] columns.
+#[inline(always)]
+fn measured(model: Model, o: &Observables) -> [Option<f64>; MEASURED] {
+    let m = o.status != Status::Diverged;
+    let m2 = m && model == Model::Coupled;
+    [
+        m.then_some(o.frequency),
+        m.then_some(o.amplitude),
+        m.then_some(o.peak),
+        m.then_some(o.phase_lag),
+        m2.then_some(o.amplitude2),
+        m.then_some(o.freq_spread),
+        m.then_some(o.amp_spread),
+        m.then_some(o.settle_estimate),
+    ]
+}
+
 /// A sweep's rows (CSV or Parquet): the header, then one row per trajectory, streamed.
 pub struct SweepSink {
     model: Model,
@@ -98,8 +124,12 @@ impl SweepSink {
         })
     }
 
-    /// Writes one row per trajectory.
+    /// Writes one row per trajectory: row by row for CSV, column by column (in batches that
+    /// end where the row groups do) for Parquet.
     pub fn write_rows(&mut self, inputs: &[Inputs], obs: &[Observables]) -> Result<()> {
+        if self.out.room().is_some() {
+            return self.write_columns(inputs, obs);
+        }
         let out = &mut self.out;
         for (inp, o) in inputs.iter().zip(obs) {
             if let Some(r) = &mut self.row {
@@ -109,22 +139,44 @@ impl SweepSink {
             for (k, i) in Input::ALL.iter().enumerate() {
                 out.num(self.model.uses(*i).then_some(inp[k]));
             }
-            let m = (o.status != Status::Diverged).then_some(());
-            out.num(m.map(|_| o.frequency));
-            out.num(m.map(|_| o.amplitude));
-            out.num(m.map(|_| o.peak));
-            out.num(m.map(|_| o.phase_lag));
-            out.num(
-                m.filter(|_| self.model == Model::Coupled)
-                    .map(|_| o.amplitude2),
-            );
-            out.num(m.map(|_| o.freq_spread));
-            out.num(m.map(|_| o.amp_spread));
-            out.num(m.map(|_| o.settle_estimate));
+            for v in measured(self.model, o) {
+                out.num(v);
+            }
             out.int(o.period.map(|p| p as i64));
             out.num(o.lyapunov);
             out.text(Some(o.status.as_str()));
             out.end_row()?;
+        }
+        Ok(())
+    }
+
+    /// [`SweepSink::write_rows`] for Parquet: the same cells, a column at a time, [`BATCH`]
+    /// rows at a time.
+    fn write_columns(&mut self, inputs: &[Inputs], obs: &[Observables]) -> Result<()> {
+        let (model, n) = (self.model, inputs.len().min(obs.len()));
+        let mut done = 0;
+        while done < n {
+            let k = self.out.room().unwrap_or(n).min(n - done).min(BATCH);
+            let (inp, o) = (&inputs[done..done + k], &obs[done..done + k]);
+            let Some(mut b) = self.out.batch(k) else {
+                break;
+            };
+            if let Some(r) = &mut self.row {
+                b.int((*r..*r + k).map(|r| Some(r as i64)));
+                *r += k;
+            }
+            for (j, i) in Input::ALL.iter().enumerate() {
+                let uses = model.uses(*i);
+                b.num(inp.iter().map(|x| uses.then_some(x[j])));
+            }
+            for j in 0..MEASURED {
+                b.num(o.iter().map(|o| measured(model, o)[j]));
+            }
+            b.int(o.iter().map(|o| o.period.map(|p| p as i64)));
+            b.num(o.iter().map(|o| o.lyapunov));
+            b.text(o.iter().map(|o| Some(o.status.as_str())));
+            b.end()?;
+            done += k;
         }
         Ok(())
     }

@@ -1,7 +1,8 @@
 //! Row tables in either format: CSV (text, the default) or Parquet (typed columns, ZSTD
 //! pages, streamed by row groups through the `parquet` crate of arrow-rs). A writer is told each
-//! column's name and kind once; the rows are then pushed cell by cell, whatever the format. A
-//! reader hands back the header and the rows as text cells from either format, so every command
+//! column's name and kind once; the rows are then pushed cell by cell, whatever the format, or,
+//! for Parquet, a batch of rows column by column ([`TableSink::batch`]: one tight loop per
+//! column instead of a dispatch per cell; the same file, byte for byte). A reader hands back the header and the rows as text cells from either format, so every command
 //! that reads a sweep's rows reads both.
 //!
 //! The two formats carry the same cells: a CSV cell is the Parquet value printed as the CSV
@@ -76,6 +77,9 @@ pub struct Column<'a> {
 
 /// Rows per Parquet row group: ~13 MB of buffered cells for a sweep's 26 columns.
 const ROW_GROUP: usize = 1 << 16;
+
+/// The largest dictionary page of a Parquet column chunk, in bytes (8,192 doubles).
+const DICTIONARY_LIMIT: usize = 64 * 1024;
 
 /// A table streamed to a file (atomically: it appears only when finished) or, CSV only, to
 /// stdout.
@@ -226,6 +230,28 @@ impl TableSink {
         }
     }
 
+    /// For Parquet, a batch of `n` rows to be filled column by column, `n` at most
+    /// [`TableSink::room`]; None for CSV, which goes row by row. Call between rows.
+    pub fn batch(&mut self, n: usize) -> Option<ColumnBatch<'_>> {
+        debug_assert_eq!(self.col, 0, "a batch starts between rows");
+        match &mut self.inner {
+            Sink::Parquet(p) => {
+                debug_assert!(n <= ROW_GROUP - p.rows);
+                Some(ColumnBatch { p, col: 0, n })
+            }
+            Sink::Csv { .. } => None,
+        }
+    }
+
+    /// The rows the current Parquet row group still takes (a batch fills at most these, so
+    /// row groups close where cell-by-cell rows would close them); None for CSV.
+    pub fn room(&self) -> Option<usize> {
+        match &self.inner {
+            Sink::Parquet(p) => Some(ROW_GROUP - p.rows),
+            Sink::Csv { .. } => None,
+        }
+    }
+
     /// Flushes and, for a file, moves it into place; returns the bytes written and their XXH64.
     /// `meta` (key, value) pairs go into a Parquet file's key-value metadata (CSV has none).
     pub fn finish(self, meta: &[(&str, String)]) -> Result<(u64, u64)> {
@@ -233,6 +259,97 @@ impl TableSink {
             Sink::Csv { csv, .. } => csv.finish(),
             Sink::Parquet(p) => p.finish(meta),
         }
+    }
+}
+
+/// A batch of rows of a Parquet table, given column by column in the columns' order, each
+/// column's values for all the batch's rows at once ([`TableSink::batch`]); the cells are the
+/// ones [`TableSink::num`], [`TableSink::int`] and [`TableSink::text`] would store.
+pub struct ColumnBatch<'a> {
+    p: &'a mut ParquetSink,
+    col: usize,
+    n: usize,
+}
+
+impl ColumnBatch<'_> {
+    /// The next column: numbers (None, or not finite: null).
+    pub fn num(&mut self, vals: impl Iterator<Item = Option<f64>>) {
+        let vals = vals.take(self.n).map(|v| v.filter(|x| x.is_finite()));
+        match &mut self.p.bufs[self.col] {
+            Buf::Num(out, def) => fill(out, def, self.n, vals),
+            Buf::Int(out, def) => fill(out, def, self.n, vals.map(|v| v.map(|x| x as i64))),
+            Buf::Text(..) => debug_assert!(false, "a number in a text column"),
+        }
+        self.col += 1;
+    }
+
+    /// The next column: whole numbers.
+    pub fn int(&mut self, vals: impl Iterator<Item = Option<i64>>) {
+        if let Buf::Int(out, def) = &mut self.p.bufs[self.col] {
+            fill(out, def, self.n, vals.take(self.n));
+        }
+        self.col += 1;
+    }
+
+    /// The next column: text (None: null).
+    pub fn text<'s>(&mut self, vals: impl Iterator<Item = Option<&'s str>>) {
+        if let Buf::Text(out, def, last) = &mut self.p.bufs[self.col] {
+            def.reserve(self.n);
+            for v in vals.take(self.n) {
+                def.push(v.is_some() as i16);
+                if let Some(t) = v {
+                    out.push(shared_text(last, t));
+                }
+            }
+        }
+        self.col += 1;
+    }
+
+    /// Ends the batch (after one column per table column), closing the row group when full.
+    pub fn end(self) -> Result<()> {
+        debug_assert_eq!(self.col, self.p.bufs.len(), "one column per table column");
+        self.p.rows += self.n;
+        if self.p.rows == ROW_GROUP {
+            self.p.flush_group()?;
+        }
+        Ok(())
+    }
+}
+
+/// Appends at most `n` cells to a column buffer: the values, and a definition level per cell.
+/// Written without a branch per cell: every cell stores a value slot, and only a value's slot
+/// is kept (the next cell's overwrites a null's).
+#[inline(always)]
+fn fill<T: Copy + Default>(
+    out: &mut Vec<T>,
+    def: &mut Vec<i16>,
+    n: usize,
+    vals: impl Iterator<Item = Option<T>>,
+) {
+    let (d0, v0) = (def.len(), out.len());
+    def.resize(d0 + n, 0);
+    out.resize(v0 + n, T::default());
+    let (d, o) = (&mut def[d0..], &mut out[v0..]);
+    let (mut i, mut w) = (0, 0);
+    for v in vals.take(n) {
+        let (set, x) = match v {
+            Some(x) => (1, x),
+            None => (0, T::default()),
+        };
+        d[i] = set;
+        o[w] = x;
+        (i, w) = (i + 1, w + set as usize);
+    }
+    def.truncate(d0 + i);
+    out.truncate(v0 + w);
+}
+
+/// The text cell `t` as a Parquet value: a shared copy of the column's last one when it repeats
+/// (a status), not a new allocation per row.
+fn shared_text(last: &mut Option<ByteArray>, t: &str) -> ByteArray {
+    match last {
+        Some(l) if l.data() == t.as_bytes() => l.clone(),
+        _ => last.insert(ByteArray::from(t)).clone(),
     }
 }
 
@@ -289,7 +406,10 @@ impl ParquetSink {
             ))
             .set_created_by(format!("duffsweep {}", env!("CARGO_PKG_VERSION")));
         // Measured values are all different: a dictionary of them only costs (hashing every
-        // value, then falling back to plain pages). Inputs, counts and text repeat, and keep it.
+        // value, then falling back to plain pages). Inputs, counts and text repeat, and keep it,
+        // up to 8,192 distinct values a row group: a sampled or finely gridded input (all
+        // distinct) falls back to plain pages there instead of hashing every row.
+        props = props.set_dictionary_page_size_limit(DICTIONARY_LIMIT);
         for c in columns.iter().filter(|c| c.kind == ColKind::Float) {
             props = props.set_column_dictionary_enabled(ColumnPath::from(c.name), false);
         }
@@ -340,11 +460,7 @@ impl ParquetSink {
         if let Buf::Text(vals, def, last) = &mut self.bufs[col] {
             def.push(v.is_some() as i16);
             if let Some(t) = v {
-                let b = match last {
-                    Some(l) if l.data() == t.as_bytes() => l.clone(),
-                    _ => last.insert(ByteArray::from(t)).clone(),
-                };
-                vals.push(b);
+                vals.push(shared_text(last, t));
             }
         }
     }
@@ -653,5 +769,91 @@ impl TableReader {
             })),
             Reader::Parquet(p) => Box::new(std::iter::from_fn(move || p.next_row())),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Row `r`'s cells: every kind, nulls, non-finite numbers (null too), repeated text.
+    fn cells(r: usize) -> (Option<i64>, Option<f64>, Option<f64>, Option<&'static str>) {
+        let x = (r as f64 * 0.618_033_988_75).fract() - 0.5;
+        let f = match r % 97 {
+            0 => None,
+            1 => Some(f64::NAN),
+            2 => Some(f64::INFINITY),
+            _ => Some(x * 1e3),
+        };
+        let t = match r % 89 {
+            0 => None,
+            k if k < 40 => Some("ok"),
+            _ => Some("unsettled"),
+        };
+        (
+            (!r.is_multiple_of(31)).then_some(r as i64),
+            Some((r / 7) as f64),
+            f,
+            t,
+        )
+    }
+
+    const COLUMNS: [Column; 4] = [
+        Column {
+            name: "row",
+            kind: ColKind::Int,
+        },
+        Column {
+            name: "x0",
+            kind: ColKind::Exact,
+        },
+        Column {
+            name: "peak",
+            kind: ColKind::Float,
+        },
+        Column {
+            name: "status",
+            kind: ColKind::Text,
+        },
+    ];
+
+    /// Batches of uneven sizes, cut where the row groups end, write the very file that the
+    /// same cells pushed one by one write (three row groups, the last one short).
+    #[test]
+    fn batches_write_the_file_cells_write() {
+        let n = 2 * ROW_GROUP + 12_345;
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a.parquet"), dir.path().join("b.parquet"));
+        let mut s = TableSink::new(TableFormat::Parquet, &COLUMNS, Some(&a)).unwrap();
+        for r in 0..n {
+            let (i, e, f, t) = cells(r);
+            s.int(i);
+            s.num(e);
+            s.num(f);
+            s.text(t);
+            s.end_row().unwrap();
+        }
+        let pa = s.finish(&[("k", "v".into())]).unwrap();
+        let mut s = TableSink::new(TableFormat::Parquet, &COLUMNS, Some(&b)).unwrap();
+        let (mut done, mut size) = (0, 1);
+        while done < n {
+            let k = s.room().unwrap().min(size).min(n - done);
+            let rows = done..done + k;
+            let mut c = s.batch(k).unwrap();
+            c.int(rows.clone().map(|r| cells(r).0));
+            c.num(rows.clone().map(|r| cells(r).1));
+            c.num(rows.clone().map(|r| cells(r).2));
+            c.text(rows.map(|r| cells(r).3));
+            c.end().unwrap();
+            done += k;
+            size = size * 7 + 3;
+        }
+        let pb = s.finish(&[("k", "v".into())]).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        assert_eq!(pa, pb);
+        // CSV takes no batches.
+        let c = dir.path().join("c.csv");
+        let mut s = TableSink::new(TableFormat::Csv, &COLUMNS, Some(&c)).unwrap();
+        assert!(s.room().is_none() && s.batch(1).is_none());
     }
 }
