@@ -128,8 +128,14 @@ impl SweepSink {
     /// end where the row groups do) for Parquet.
     pub fn write_rows(&mut self, inputs: &[Inputs], obs: &[Observables]) -> Result<()> {
         if self.out.room().is_some() {
-            return self.write_columns(inputs, obs);
+            self.write_columns(inputs, obs)
+        } else {
+            self.write_cells(inputs, obs)
         }
+    }
+
+    /// [`SweepSink::write_rows`] cell by cell, row by row (CSV).
+    fn write_cells(&mut self, inputs: &[Inputs], obs: &[Observables]) -> Result<()> {
         let out = &mut self.out;
         for (inp, o) in inputs.iter().zip(obs) {
             if let Some(r) = &mut self.row {
@@ -205,8 +211,18 @@ impl SectionSink {
         })
     }
 
-    /// Writes the crossings of a chunk whose first row is `first_row`.
+    /// Writes the crossings of a chunk whose first row is `first_row`: row by row for CSV,
+    /// column by column for Parquet (as [`SweepSink::write_rows`]).
     pub fn write_chunk(&mut self, first_row: usize, sections: &[Vec<SectionPoint>]) -> Result<()> {
+        if self.out.room().is_some() {
+            self.write_columns(first_row, sections)
+        } else {
+            self.write_cells(first_row, sections)
+        }
+    }
+
+    /// [`SectionSink::write_chunk`] cell by cell.
+    fn write_cells(&mut self, first_row: usize, sections: &[Vec<SectionPoint>]) -> Result<()> {
         let out = &mut self.out;
         for (r, pts) in sections.iter().enumerate() {
             for (k, p) in pts.iter().enumerate() {
@@ -223,8 +239,161 @@ impl SectionSink {
         Ok(())
     }
 
+    /// [`SectionSink::write_chunk`] a column at a time, in batches of at most [`BATCH`]
+    /// crossings that end where the row groups do; a batch may span trajectories.
+    fn write_columns(&mut self, first_row: usize, sections: &[Vec<SectionPoint>]) -> Result<()> {
+        let coupled = self.coupled;
+        // The batch's first crossing: point `k` of trajectory `r`.
+        let (mut r, mut k) = (0, 0);
+        while r < sections.len() {
+            let room = self.out.room().unwrap_or(BATCH).min(BATCH);
+            // Where the batch ends, and its length.
+            let (mut r1, mut k1, mut n) = (r, k, 0);
+            while r1 < sections.len() && n < room {
+                let take = (sections[r1].len() - k1).min(room - n);
+                (n, k1) = (n + take, k1 + take);
+                if k1 == sections[r1].len() {
+                    (r1, k1) = (r1 + 1, 0);
+                }
+            }
+            if n > 0 {
+                // The batch's crossings in order: (trajectory, index, point).
+                let pts = || {
+                    sections[r..=r1.min(sections.len() - 1)]
+                        .iter()
+                        .enumerate()
+                        .flat_map(move |(i, p)| {
+                            let from = if i == 0 { k } else { 0 };
+                            p[from..]
+                                .iter()
+                                .enumerate()
+                                .map(move |(j, pt)| (r + i, from + j, pt))
+                        })
+                        .take(n)
+                };
+                let Some(mut b) = self.out.batch(n) else {
+                    break;
+                };
+                b.int(pts().map(|(i, _, _)| Some((first_row + i) as i64)));
+                b.int(pts().map(|(_, j, _)| Some(j as i64)));
+                b.num(pts().map(|(_, _, p)| Some(p.t)));
+                b.num(pts().map(|(_, _, p)| Some(p.x)));
+                b.num(pts().map(|(_, _, p)| Some(p.v)));
+                b.num(pts().map(|(_, _, p)| coupled.then_some(p.x2)));
+                b.num(pts().map(|(_, _, p)| coupled.then_some(p.v2)));
+                b.end()?;
+            }
+            (r, k) = (r1, k1);
+        }
+        Ok(())
+    }
+
     /// Flushes and moves the file into place.
     pub fn finish(self, meta: &[(&str, String)]) -> Result<(u64, u64)> {
         self.out.finish(meta)
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obs(r: usize) -> Observables {
+        let x = (r as f64 * 0.754_877_666).fract();
+        let status = match r % 13 {
+            0 => Status::Diverged,
+            1 => Status::Unsettled,
+            _ => Status::Ok,
+        };
+        Observables {
+            frequency: 1.0 + x,
+            amplitude: 2.0 * x,
+            peak: if r.is_multiple_of(17) {
+                f64::NAN
+            } else {
+                3.0 * x
+            },
+            phase_lag: -x,
+            amplitude2: x * x,
+            freq_spread: 1e-9 * x,
+            amp_spread: 1e-7 * x,
+            settle_estimate: x / 3.0,
+            status,
+            period: (r.is_multiple_of(5)).then_some((r % 4) as u32 + 1),
+            lyapunov: (r.is_multiple_of(3)).then_some(-x),
+        }
+    }
+
+    /// The Parquet batches write the very file the cells write: a coupled sweep with a `row`
+    /// column, nulls of every origin, in chunks of uneven sizes over two row groups.
+    #[test]
+    fn sweep_batches_write_the_file_cells_write() {
+        let dir = tempfile::tempdir().unwrap();
+        let n = 70_001;
+        let inputs: Vec<Inputs> = (0..n)
+            .map(|r| std::array::from_fn(|k| (r * 31 + k) as f64 * 0.001))
+            .collect();
+        let o: Vec<Observables> = (0..n).map(obs).collect();
+        let mut files = vec![];
+        for batched in [false, true] {
+            let path = dir.path().join(format!("s{batched}.parquet"));
+            let mut s =
+                SweepSink::new(Model::Coupled, TableFormat::Parquet, Some(&path), Some(5)).unwrap();
+            for (a, b) in [(0, 3), (3, 40_000), (40_000, 40_000), (40_000, n)] {
+                if batched {
+                    s.write_columns(&inputs[a..b], &o[a..b]).unwrap();
+                } else {
+                    s.write_cells(&inputs[a..b], &o[a..b]).unwrap();
+                }
+            }
+            s.finish(&[]).unwrap();
+            files.push(std::fs::read(&path).unwrap());
+        }
+        assert_eq!(files[0], files[1]);
+    }
+
+    /// Likewise for the sections file: trajectories with no, one and many crossings, batches
+    /// spanning trajectories and row groups.
+    #[test]
+    fn section_batches_write_the_file_cells_write() {
+        let dir = tempfile::tempdir().unwrap();
+        let chunk: Vec<Vec<SectionPoint>> = (0..600)
+            .map(|r| {
+                (0..(r * 7) % 300)
+                    .map(|k| {
+                        let x = (r * 1000 + k) as f64;
+                        SectionPoint {
+                            t: x,
+                            x: -x,
+                            v: x * 0.5,
+                            x2: x * 0.25,
+                            v2: 1.0 / (x + 1.0),
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let total: usize = chunk.iter().map(Vec::len).sum();
+        assert!(total > ROW_GROUP_ROWS, "{total}");
+        for model in [Model::Forced, Model::Coupled] {
+            let mut files = vec![];
+            for batched in [false, true] {
+                let path = dir.path().join(format!("x{batched}.parquet"));
+                let mut s = SectionSink::new(model, TableFormat::Parquet, &path).unwrap();
+                for (first, part) in [(0, &chunk[..250]), (250, &chunk[250..])] {
+                    if batched {
+                        s.write_columns(first, part).unwrap();
+                    } else {
+                        s.write_cells(first, part).unwrap();
+                    }
+                }
+                s.finish(&[]).unwrap();
+                files.push(std::fs::read(&path).unwrap());
+            }
+            assert_eq!(files[0], files[1], "{model:?}");
+        }
+    }
+
+    /// Rows in a Parquet row group (`output::tabular`'s).
+    const ROW_GROUP_ROWS: usize = 1 << 16;
 }

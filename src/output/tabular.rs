@@ -309,6 +309,12 @@ impl ColumnBatch<'_> {
     pub fn end(self) -> Result<()> {
         debug_assert_eq!(self.col, self.p.bufs.len(), "one column per table column");
         self.p.rows += self.n;
+        debug_assert!(
+            self.p.bufs.iter().all(|b| match b {
+                Buf::Num(_, d) | Buf::Int(_, d) | Buf::Text(_, d, _) => d.len() == self.p.rows,
+            }),
+            "n cells in every column"
+        );
         if self.p.rows == ROW_GROUP {
             self.p.flush_group()?;
         }
