@@ -532,8 +532,8 @@ fn a_ramp_on_the_gpu_matches_the_cpu_twin() {
         let mut c = duffsweep::engine::backend::Engine::Cpu(cfg.precision, cpu::Simd::detect());
         let run = |e: &mut duffsweep::engine::backend::Engine| {
             let mut out = Vec::new();
-            duffsweep::engine::sweep::run_sweep(&cfg, e, |_, o, _| {
-                out.extend_from_slice(o);
+            duffsweep::engine::sweep::run_sweep(&cfg, e, |(_, o, _)| {
+                out.extend(o);
                 Ok(())
             })
             .unwrap();

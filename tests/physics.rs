@@ -338,8 +338,8 @@ fn ramp_config(omega: &[f64], down: bool) -> SweepConfig {
 fn run_all(cfg: &SweepConfig) -> Vec<duffsweep::engine::observables::Observables> {
     let mut e = duffsweep::engine::backend::Engine::Cpu(cfg.precision, cpu::Simd::detect());
     let mut out = Vec::new();
-    duffsweep::engine::sweep::run_sweep(cfg, &mut e, |_, o, _| {
-        out.extend_from_slice(o);
+    duffsweep::engine::sweep::run_sweep(cfg, &mut e, |(_, o, _)| {
+        out.extend(o);
         Ok(())
     })
     .unwrap();

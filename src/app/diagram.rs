@@ -695,8 +695,8 @@ fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named
             lyap_y: lyap_shared,
             lyap_hist: None,
         };
-        run_sweep(&c, engine, |inputs, obs, sec| {
-            acc.chunk(inputs, obs, sec);
+        run_sweep(&c, engine, |(inputs, obs, sec)| {
+            acc.chunk(&inputs, &obs, &sec);
             Ok(())
         })?;
         let h = acc

@@ -6,9 +6,7 @@ use crate::app::checkpoint::Checkpoint;
 use crate::config::{SweepConfig, SweepInputs};
 use crate::engine::backend::{self, Engine};
 use crate::engine::device::DeviceInfo;
-use crate::engine::grid::Inputs;
-use crate::engine::observables::{Observables, SectionPoint};
-use crate::engine::sweep::{run_sweep, run_sweep_segmented};
+use crate::engine::sweep::{run_sweep, run_sweep_segmented, Chunk};
 use crate::output::meta::{sidecar_path, write_json};
 use crate::output::paths::check_outputs;
 use crate::output::tabular::TableFormat;
@@ -225,7 +223,6 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
             Some((ck, resumed))
         }
     };
-    type Chunk = (Vec<Inputs>, Vec<Observables>, Vec<Vec<SectionPoint>>);
     let (tx, rx) = std::sync::mpsc::sync_channel::<Chunk>(1);
     let first = cfg.row_range().start;
     let (sink, sec_sink, counts) = std::thread::scope(|scope| -> anyhow::Result<_> {
@@ -245,12 +242,12 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
             }
             Ok((sink, sec_sink, counts))
         });
-        let send = |inputs: &[Inputs], obs: &[Observables], sections: &[Vec<SectionPoint>]| {
-            tx.send((inputs.to_vec(), obs.to_vec(), sections.to_vec()))
-                .map_err(|_| crate::error::Error::Io {
-                    path: "the rows' writer".into(),
-                    source: std::io::Error::other("stopped"),
-                })
+        // The chunk moves to the writer thread as it is: no copy.
+        let send = |chunk: Chunk| {
+            tx.send(chunk).map_err(|_| crate::error::Error::Io {
+                path: "the rows' writer".into(),
+                source: std::io::Error::other("stopped"),
+            })
         };
         let ran = match checkpoint.as_mut() {
             None => run_sweep(&cfg, &mut engine, send),
@@ -262,7 +259,7 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
                         let mut at = cfg.row_range().start;
                         for obs in r.rows.chunks(chunk) {
                             let inputs = crate::engine::grid::chunk_inputs(&cfg, at, obs.len());
-                            send(&inputs, obs, &vec![Vec::new(); obs.len()])?;
+                            send((inputs, obs.to_vec(), vec![Vec::new(); obs.len()]))?;
                             at += obs.len();
                         }
                         r.progress
@@ -279,9 +276,9 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
                     &mut engine,
                     progress,
                     seg,
-                    |inputs, obs, sections| {
-                        ck.borrow_mut().log_rows(obs)?;
-                        send(inputs, obs, sections)
+                    |chunk| {
+                        ck.borrow_mut().log_rows(&chunk.1)?;
+                        send(chunk)
                     },
                     |p| ck.borrow_mut().at_segment(p),
                 )

@@ -522,7 +522,7 @@ impl Engine {
         cfg: &SweepConfig,
         rows: std::ops::Range<usize>,
         chunk: usize,
-        mut done: impl FnMut(&[Inputs], ChunkOut) -> Result<()>,
+        mut done: impl FnMut(Vec<Inputs>, ChunkOut) -> Result<()>,
     ) -> Result<()> {
         let chunk = chunk.max(1);
         let end = rows.end;
@@ -532,16 +532,18 @@ impl Engine {
         match self {
             Engine::Gpu(g) => match g.precision {
                 Precision::F32 => g.run_pipelined::<f32>(cfg, chunks, |inputs, st| {
-                    done(&inputs, observe_chunk(cfg, &st))
+                    let out = observe_chunk(cfg, &st);
+                    done(inputs, out)
                 }),
                 Precision::F64 => g.run_pipelined::<f64>(cfg, chunks, |inputs, st| {
-                    done(&inputs, observe_chunk(cfg, &st))
+                    let out = observe_chunk(cfg, &st);
+                    done(inputs, out)
                 }),
             },
             _ => {
                 for inputs in chunks {
                     let out = self.run_chunk(cfg, &inputs)?;
-                    done(&inputs, out)?;
+                    done(inputs, out)?;
                 }
                 Ok(())
             }

@@ -157,7 +157,7 @@ fn fma_chains_avx512(iters: usize, seed: f32) -> f32 {
 /// Trajectory-steps per second of one run of `engine` over `cfg`, and the seconds it took.
 pub fn measure(engine: &mut Engine, cfg: &SweepConfig) -> Result<(f64, f64)> {
     let t0 = Instant::now();
-    crate::engine::sweep::run_sweep(cfg, engine, |_, obs, _| {
+    crate::engine::sweep::run_sweep(cfg, engine, |(_, obs, _)| {
         std::hint::black_box(obs);
         Ok(())
     })?;

@@ -9,12 +9,16 @@ use crate::error::Result;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 
+/// A finished chunk as a sink gets it, to keep (no copy): its inputs, observables and section
+/// points, one per trajectory, in row order.
+pub type Chunk = (Vec<Inputs>, Vec<Observables>, Vec<Vec<SectionPoint>>);
+
 /// Runs the whole sweep chunk by chunk, handing each finished chunk (in row order) to `sink`:
 /// its inputs, observables and (with `--sections`, else empty lists) section crossings.
 pub fn run_sweep(
     cfg: &SweepConfig,
     engine: &mut Engine,
-    mut sink: impl FnMut(&[Inputs], &[Observables], &[Vec<SectionPoint>]) -> Result<()>,
+    mut sink: impl FnMut(Chunk) -> Result<()>,
 ) -> Result<()> {
     let rows = cfg.row_range();
     let n = rows.len();
@@ -36,8 +40,8 @@ pub fn run_sweep(
     let chunk = engine.sweep_chunk_len(cfg);
     let mut done_rows = 0;
     engine.run_chunks(cfg, rows, chunk, |inputs, out| {
-        sink(inputs, &out.obs, &out.sections)?;
         done_rows += inputs.len();
+        sink((inputs, out.obs, out.sections))?;
         bar.set_position(done_rows as u64);
         Ok(())
     })?;
@@ -52,7 +56,7 @@ pub fn run_sweep(
 fn run_ramp(
     cfg: &SweepConfig,
     engine: &mut Engine,
-    mut sink: impl FnMut(&[Inputs], &[Observables], &[Vec<SectionPoint>]) -> Result<()>,
+    mut sink: impl FnMut(Chunk) -> Result<()>,
     bar: ProgressBar,
 ) -> Result<()> {
     let Some(ramp) = cfg.ramp else {
@@ -110,7 +114,7 @@ fn run_ramp(
             .collect();
         let sec: Vec<Vec<SectionPoint>> =
             all_sec[s..s + len].iter_mut().map(std::mem::take).collect();
-        sink(&inputs, &obs, &sec)?;
+        sink((inputs, obs, sec))?;
         s += len;
     }
     Ok(())
@@ -134,7 +138,7 @@ pub fn run_sweep_segmented(
     engine: &mut Engine,
     resume: Progress,
     segment_s: f64,
-    mut sink: impl FnMut(&[Inputs], &[Observables], &[Vec<SectionPoint>]) -> Result<()>,
+    mut sink: impl FnMut(Chunk) -> Result<()>,
     mut at_segment: impl FnMut(&Progress) -> Result<()>,
 ) -> Result<()> {
     let rows = cfg.row_range();
@@ -173,7 +177,7 @@ pub fn run_sweep_segmented(
         }
         let done = states.take().expect("a chunk's segments ran");
         let out = super::backend::observe_states(cfg, &done);
-        sink(&inputs, &out.obs, &out.sections)?;
+        sink((inputs, out.obs, out.sections))?;
         start += len;
         at_segment(&Progress {
             next_row: start,

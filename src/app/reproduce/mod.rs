@@ -185,11 +185,13 @@ impl Ensemble {
         }
         let engine = self.engine.as_mut().unwrap();
         let mut out = Vec::with_capacity(cfg.n_trajectories());
-        run_sweep(&cfg, engine, |inputs, obs, _| {
-            out.extend(inputs.iter().zip(obs).map(|(i, o)| Dot {
-                inputs: *i,
-                obs: *o,
-            }));
+        run_sweep(&cfg, engine, |(inputs, obs, _)| {
+            out.extend(
+                inputs
+                    .into_iter()
+                    .zip(obs)
+                    .map(|(inputs, obs)| Dot { inputs, obs }),
+            );
             Ok(())
         })?;
         Ok(out)
