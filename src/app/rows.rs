@@ -374,7 +374,7 @@ mod tests {
             })
             .collect();
         let total: usize = chunk.iter().map(Vec::len).sum();
-        assert!(total > ROW_GROUP_ROWS, "{total}");
+        assert!(total > crate::output::tabular::ROW_GROUP, "{total}");
         for model in [Model::Forced, Model::Coupled] {
             let mut files = vec![];
             for batched in [false, true] {
@@ -393,7 +393,4 @@ mod tests {
             assert_eq!(files[0], files[1], "{model:?}");
         }
     }
-
-    /// Rows in a Parquet row group (`output::tabular`'s).
-    const ROW_GROUP_ROWS: usize = 1 << 16;
 }

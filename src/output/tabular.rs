@@ -2,8 +2,9 @@
 //! pages, streamed by row groups through the `parquet` crate of arrow-rs). A writer is told each
 //! column's name and kind once; the rows are then pushed cell by cell, whatever the format, or,
 //! for Parquet, a batch of rows column by column ([`TableSink::batch`]: one tight loop per
-//! column instead of a dispatch per cell; the same file, byte for byte). A reader hands back the header and the rows as text cells from either format, so every command
-//! that reads a sweep's rows reads both.
+//! column instead of a dispatch per cell; the same file, byte for byte). A reader hands back
+//! the header and the rows as text cells from either format, so every command that reads a
+//! sweep's rows reads both.
 //!
 //! The two formats carry the same cells: a CSV cell is the Parquet value printed as the CSV
 //! prints its column ([`ColKind`]); empty in CSV is null in Parquet. Parquet keeps the full
@@ -76,7 +77,7 @@ pub struct Column<'a> {
 }
 
 /// Rows per Parquet row group: ~13 MB of buffered cells for a sweep's 26 columns.
-const ROW_GROUP: usize = 1 << 16;
+pub const ROW_GROUP: usize = 1 << 16;
 
 /// The largest dictionary page of a Parquet column chunk, in bytes (8,192 doubles).
 const DICTIONARY_LIMIT: usize = 64 * 1024;
