@@ -36,10 +36,10 @@ fn slot_step(k: vec4<real>, coupled: bool, cd1: real, sd1: real, m1: Mech) -> ve
     var k2c = k.z;
     var k2s = k.w;
     if coupled {
-        k2c += m1.x2 * cd1;
-        k2s += m1.x2 * sd1;
+        k2c = fma(m1.x2, cd1, k2c);
+        k2s = fma(m1.x2, sd1, k2s);
     }
-    return vec4<real>(k.x + m1.x * cd1, k.y + m1.x * sd1, k2c, k2s);
+    return vec4<real>(fma(m1.x, cd1, k.x), fma(m1.x, sd1, k.y), k2c, k2s);
 }
 
 fn run_end(y: real, dy: real, cd: real, sd: real, w: real, h: real) -> vec2<real> {

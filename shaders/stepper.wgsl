@@ -1,6 +1,6 @@
 // stepper.wgsl, Rust twin: src/kernels/stepper.rs
 // one RK4 or RK2 (midpoint) step with the rotating force phasor.
-// (tableaux there).
+// (tableaux there). Products that meet a sum are fused as in the twin.
 
 struct Mech {
     x: real,
@@ -10,13 +10,13 @@ struct Mech {
 }
 
 fn rotate(cd: real, sd: real, rc: real, rs: real) -> vec2<real> {
-    return vec2<real>(cd * rc - sd * rs, sd * rc + cd * rs);
+    return vec2<real>(fma(cd, rc, -(sd * rs)), fma(sd, rc, cd * rs));
 }
 
 fn advance_phasor(cd: real, sd: real, rc: real, rs: real) -> vec2<real> {
     let h = rotate(cd, sd, rc, rs);
     let o = rotate(h.x, h.y, rc, rs);
-    let g = (3.0 - (o.x * o.x + o.y * o.y)) * 0.5;
+    let g = fma(fma(o.x, o.x, o.y * o.y), -0.5, 1.5);
     return vec2<real>(o.x * g, o.y * g);
 }
 
@@ -33,10 +33,10 @@ fn axpy(coupled: bool, m: Mech, h: real, k: Mech) -> Mech {
     var x2 = m.x2;
     var v2 = m.v2;
     if coupled {
-        x2 = m.x2 + h * k.x2;
-        v2 = m.v2 + h * k.v2;
+        x2 = fma(h, k.x2, m.x2);
+        v2 = fma(h, k.v2, m.v2);
     }
-    return Mech(m.x + h * k.x, m.v + h * k.v, x2, v2);
+    return Mech(fma(h, k.x, m.x), fma(h, k.v, m.v), x2, v2);
 }
 
 fn rk4_combine(coupled: bool, m: Mech, w: real, k1: Mech, k2: Mech, k3: Mech, k4: Mech) -> Mech {
@@ -44,12 +44,12 @@ fn rk4_combine(coupled: bool, m: Mech, w: real, k1: Mech, k2: Mech, k3: Mech, k4
     var x2 = m.x2;
     var v2 = m.v2;
     if coupled {
-        x2 = m.x2 + w * (k1.x2 + two * (k2.x2 + k3.x2) + k4.x2);
-        v2 = m.v2 + w * (k1.v2 + two * (k2.v2 + k3.v2) + k4.v2);
+        x2 = fma(w, fma(two, k2.x2 + k3.x2, k1.x2) + k4.x2, m.x2);
+        v2 = fma(w, fma(two, k2.v2 + k3.v2, k1.v2) + k4.v2, m.v2);
     }
     return Mech(
-        m.x + w * (k1.x + two * (k2.x + k3.x) + k4.x),
-        m.v + w * (k1.v + two * (k2.v + k3.v) + k4.v),
+        fma(w, fma(two, k2.x + k3.x, k1.x) + k4.x, m.x),
+        fma(w, fma(two, k2.v + k3.v, k1.v) + k4.v, m.v),
         x2,
         v2,
     );

@@ -126,7 +126,7 @@ fn the_report_has_every_table_with_finite_numbers() {
             // (or a peak-measuring) error.
             assert!(frac > 0.0 && frac < 1.0, "{row:?}");
         }
-        assert!(md.contains("101 floating-point operations"), "{md}");
+        assert!(md.contains("97 floating-point operations"), "{md}");
     }
     // Only the report is left.
     let left: Vec<_> = std::fs::read_dir(d)

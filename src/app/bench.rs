@@ -292,8 +292,8 @@ fn peak_table(rows: &[BenchRow], peak: Option<(f64, &'static str)>) -> String {
          (`engine::bench::FORCED_RK4_FLOPS`, counted from `kernels::stepper::step_mech`; the phase \
          fit adds 7 per step inside the measuring window, and its slot boundaries more, not counted). \
          This CPU's measured peak ({what}, all threads, an FMA counted as 2): {:.1} Gflop/s. \
-         The kernel has no FMA (Rust does not contract a·b + c), so that peak is twice what its \
-         separate multiplications and additions could reach.\n\n\
+         The kernel fuses its products into sums where the algorithm has them (`Num::fma`): 36 FMAs, 72 of \
+         its {FORCED_RK4_FLOPS} flops.\n\n\
          | device | trajectory-steps/s | Gflop/s | fraction of the FMA peak |\n|---|---|---|---|\n",
         peak / 1e9
     );

@@ -57,10 +57,11 @@ pub fn phase_control_pair(n: usize, steps: u32) -> Result<Vec<(&'static str, Swe
 }
 
 /// Floating-point operations of one forced RK4 step as the kernel writes it
-/// (`kernels::stepper::step_mech`, not coupled): the force phasor's half and full rotations (6 + 6),
-/// four evaluations of `accel1` (11 each: 7 multiplications, 4 additions), three `axpy` (4 each),
-/// the RK4 combination (12, and 2 for dt/2 and dt/6), and `advance_phasor` (19).
-pub const FORCED_RK4_FLOPS: u32 = 6 + 6 + 4 * 11 + 3 * 4 + 12 + 2 + 19;
+/// (`kernels::stepper::step_mech`, not coupled; an FMA counts 2): the force phasor's half and
+/// full rotations (6 + 6), four evaluations of `accel1` (10 each: 4 FMAs, 2 multiplications),
+/// three `axpy` (4 each: 2 FMAs), the RK4 combination (12, and 2 for dt/2 and dt/6), and
+/// `advance_phasor` (19).
+pub const FORCED_RK4_FLOPS: u32 = 6 + 6 + 4 * 10 + 3 * 4 + 12 + 2 + 19;
 
 /// The measured FMA peak of this CPU, in flop/s (an FMA counts 2), on all threads: 12
 /// independent chains of FMAs on the widest vectors the CPU has (AVX-512: 16 f32 lanes, AVX2 +

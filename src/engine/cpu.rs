@@ -17,8 +17,9 @@
 //!
 //! The build targets x86-64-v3 (AVX2, `.cargo/config.toml`); where the CPU also has AVX-512 the
 //! same lanes loop, compiled a second time with AVX-512 enabled and on twice as many lanes, is
-//! chosen at run time ([`Simd`]). Vector width changes no arithmetic (Rust does not contract
-//! a·b + c into FMA), so both paths give the same bits.
+//! chosen at run time ([`Simd`]). Vector width changes no arithmetic (the kernels' fused steps
+//! are `mul_add`, one FMA on every lane, and Rust contracts nothing else), so both paths give
+//! the same bits.
 
 use super::setup::{init_one, sim_for};
 use crate::config::SweepConfig;

@@ -151,6 +151,18 @@ impl<const N: usize> Num for Dual<N> {
     fn cst(v: f64) -> Self {
         Dual::cst(v)
     }
+    /// The value fused as the kernels fuse it; the derivative b·δa + a·δb + δc.
+    #[inline(always)]
+    fn fma(self, b: Self, c: Self) -> Self {
+        let mut d = c.d;
+        for (i, di) in d.iter_mut().enumerate() {
+            *di += self.d[i] * b.v + self.v * b.d[i];
+        }
+        Dual {
+            v: self.v.mul_add(b.v, c.v),
+            d,
+        }
+    }
 }
 
 impl<const N: usize> PartialOrd for Dual<N> {

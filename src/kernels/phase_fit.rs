@@ -155,19 +155,19 @@ pub struct SlotAcc<F> {
 }
 
 /// The fit's work on a whole step that crosses no slot boundary: f = x e^{iψ} at the step's end
-/// (state `m1`, force phasor `(cd1, sd1)`) added to K. x2 only if `coupled`.
+/// (state `m1`, force phasor `(cd1, sd1)`) added to K (fused). x2 only if `coupled`.
 #[inline(always)]
 pub fn slot_step<F: Num>(a: SlotAcc<F>, coupled: bool, cd1: F, sd1: F, m1: Mech<F>) -> SlotAcc<F> {
     let (mut k2c, mut k2s) = (a.k2c, a.k2s);
     if coupled {
-        k2c += m1.x2 * cd1;
-        k2s += m1.x2 * sd1;
+        k2c = m1.x2.fma(cd1, k2c);
+        k2s = m1.x2.fma(sd1, k2s);
     }
     SlotAcc {
         gc: a.gc,
         gs: a.gs,
-        kxc: a.kxc + m1.x * cd1,
-        kxs: a.kxs + m1.x * sd1,
+        kxc: m1.x.fma(cd1, a.kxc),
+        kxs: m1.x.fma(sd1, a.kxs),
         k2c,
         k2s,
     }

@@ -27,6 +27,9 @@ pub trait Num:
 {
     /// The constant `v` in this type (every lane, for `Lanes`).
     fn cst(v: f64) -> Self;
+    /// self·b + c with one rounding (WGSL `fma`; `mul_add`, one instruction on the x86-64-v3
+    /// build, libm's exact `fmaf`/`fma` on a CPU without FMA).
+    fn fma(self, b: Self, c: Self) -> Self;
 }
 
 /// Which float a [`Real`] is, for the paths that differ by precision (lane counts, which
@@ -85,6 +88,10 @@ macro_rules! impl_real {
             #[inline(always)]
             fn cst(v: f64) -> Self {
                 v as $t
+            }
+            #[inline(always)]
+            fn fma(self, b: Self, c: Self) -> Self {
+                <$t>::mul_add(self, b, c)
             }
         }
         impl Real for $t {
@@ -196,5 +203,13 @@ impl<T: Real, const L: usize> Num for Lanes<T, L> {
     #[inline(always)]
     fn cst(v: f64) -> Self {
         Lanes([T::from_f64(v); L])
+    }
+    #[inline(always)]
+    fn fma(self, b: Self, c: Self) -> Self {
+        let mut r = self.0;
+        for l in 0..L {
+            r[l] = self.0[l].fma(b.0[l], c.0[l]);
+        }
+        Lanes(r)
     }
 }

@@ -5,6 +5,9 @@
 //! rotating the phasor (cd, sd) = (cos ψ, sin ψ) by (rc, rs) = (cos ωdt/2, sin ωdt/2): no `cos`
 //! on the hot path.
 //!
+//! Products that meet a sum are fused (`Num::fma`, WGSL `fma`), in the same order in both twins:
+//! the rotations, the `axpy` updates and RK4's weighted sum.
+//!
 //! RK4 (classical, order 4):          RK2 (explicit midpoint, order 2):
 //! ```text
 //!   0  |                              0   |
@@ -30,7 +33,7 @@ pub struct Mech<F> {
 /// Rotates the phasor (cd, sd) by the angle whose (cos, sin) is (rc, rs).
 #[inline(always)]
 pub fn rotate<F: Num>(cd: F, sd: F, rc: F, rs: F) -> (F, F) {
-    (cd * rc - sd * rs, sd * rc + cd * rs)
+    (cd.fma(rc, -(sd * rs)), sd.fma(rc, cd * rs))
 }
 
 /// The phasor a full step later, re-normalised to unit length by one Newton step.
@@ -38,7 +41,8 @@ pub fn rotate<F: Num>(cd: F, sd: F, rc: F, rs: F) -> (F, F) {
 pub fn advance_phasor<F: Num>(cd: F, sd: F, rc: F, rs: F) -> (F, F) {
     let (ch, sh) = rotate(cd, sd, rc, rs);
     let (c1, s1) = rotate(ch, sh, rc, rs);
-    let g = (c::<F>(3.0) - (c1 * c1 + s1 * s1)) * c::<F>(0.5);
+    // (3 − |p|²)/2 as 1.5 − |p|²/2 in one fused step: the same bits, halving being exact.
+    let g = c1.fma(c1, s1 * s1).fma(c::<F>(-0.5), c::<F>(1.5));
     (c1 * g, s1 * g)
 }
 
@@ -59,25 +63,26 @@ pub fn deriv<F: Num>(p: &TrajParams<F>, coupled: bool, m: Mech<F>, dc: F) -> Mec
     }
 }
 
-/// m + h·k, componentwise; without the linear mode (x2 ≡ v2 ≡ 0 there) x2 and v2 are carried
+/// m + h·k (fused), componentwise; without the linear mode (x2 ≡ v2 ≡ 0 there) x2 and v2 are carried
 /// unchanged, which is the same value without the arithmetic.
 #[inline(always)]
 pub fn axpy<F: Num>(coupled: bool, m: Mech<F>, h: F, k: Mech<F>) -> Mech<F> {
     let (x2, v2) = if coupled {
-        (m.x2 + h * k.x2, m.v2 + h * k.v2)
+        (h.fma(k.x2, m.x2), h.fma(k.v2, m.v2))
     } else {
         (m.x2, m.v2)
     };
     Mech {
-        x: m.x + h * k.x,
-        v: m.v + h * k.v,
+        x: h.fma(k.x, m.x),
+        v: h.fma(k.v, m.v),
         x2,
         v2,
     }
 }
 
-/// RK4's weighted sum m + w·(k1 + 2(k2 + k3) + k4), w = dt/6, componentwise; without the
-/// linear mode x2 and v2 are carried unchanged.
+/// RK4's weighted sum m + w·(k1 + 2(k2 + k3) + k4), w = dt/6, componentwise (k1 + 2s fused is
+/// the same value, 2s being exact; k4, the last to be ready, added last); without the linear
+/// mode x2 and v2 are carried unchanged.
 #[inline(always)]
 pub fn rk4_combine<F: Num>(
     coupled: bool,
@@ -91,15 +96,15 @@ pub fn rk4_combine<F: Num>(
     let two = c::<F>(2.0);
     let (x2, v2) = if coupled {
         (
-            m.x2 + w * (k1.x2 + two * (k2.x2 + k3.x2) + k4.x2),
-            m.v2 + w * (k1.v2 + two * (k2.v2 + k3.v2) + k4.v2),
+            w.fma(two.fma(k2.x2 + k3.x2, k1.x2) + k4.x2, m.x2),
+            w.fma(two.fma(k2.v2 + k3.v2, k1.v2) + k4.v2, m.v2),
         )
     } else {
         (m.x2, m.v2)
     };
     Mech {
-        x: m.x + w * (k1.x + two * (k2.x + k3.x) + k4.x),
-        v: m.v + w * (k1.v + two * (k2.v + k3.v) + k4.v),
+        x: w.fma(two.fma(k2.x + k3.x, k1.x) + k4.x, m.x),
+        v: w.fma(two.fma(k2.v + k3.v, k1.v) + k4.v, m.v),
         x2,
         v2,
     }
