@@ -1,7 +1,7 @@
 //! Fig. 2 (Q⁻¹ = 0.1, β̃ = 0.1, f0 = 1): Ω and A against φ0 and the resonance curve A(Ω).
 //! Solid: harmonic balance (algeb); dotted: multiple-scales stationary points (sfinss); red:
 //! the exact phase-controlled periodic orbits; open dots: the ensemble (self-sustained model,
-//! the `sweep` defaults, x0 = 1) at φ0 = 0.01π … 0.99π.
+//! the `sweep` defaults but t-end 12000, x0 = 1) at φ0 = 0.01π … 0.99π.
 
 use super::{csv, rel, sci, Check, Dot, Ensemble, Opts};
 use crate::analysis::hb::{self, PhaseParams};
@@ -23,6 +23,10 @@ const GREEN: (u8, u8, u8) = (20, 140, 60);
 const F0: f64 = 1.0;
 const Q_INV: f64 = 0.1;
 const BETA_TILDE: f64 = 0.1;
+/// The dots' t-end: the `sweep` default, 10000, leaves φ0 = 0.01π (relaxation time ~1,200)
+/// 5.8e-5 from its orbit, where f32's `settle_estimate`, good to a factor 2–3 there, can call it
+/// `unsettled` (it does: 1.1e-4); at 12000 its estimate is 1.2e-5.
+const T_END: f64 = 12000.0;
 
 /// Fig. 2 in named steps: the theory's curves, the ensemble, their comparison, the checks, the
 /// figure.
@@ -33,9 +37,10 @@ pub fn run(o: &Opts, ens: &mut Ensemble) -> Result<Vec<Check>> {
         (1..=99).map(|k| k as f64 * 0.01 * PI).collect()
     };
     let c = curves(o, &grid)?;
-    let dots = ens.run(
+    let dots = ens.run_to(
         Model::SelfSustained,
         &[(Input::Phi0, grid.clone()), (Input::X0, vec![1.0])],
+        T_END,
     )?;
     let m = compare(o, &c, &dots)?;
     let checks = checks(&m, dots.len());

@@ -141,6 +141,16 @@ impl Ensemble {
         let cfg = self.config(model, ranges)?;
         self.run_cfg(cfg)
     }
+    /// As [`Ensemble::run`], to `t_end` instead of the model's default.
+    pub fn run_to(
+        &mut self,
+        model: Model,
+        ranges: &[(Input, Vec<f64>)],
+        t_end: f64,
+    ) -> Result<Vec<Dot>> {
+        let cfg = self.config_to(model, ranges, Some(t_end))?;
+        self.run_cfg(cfg)
+    }
     /// One trajectory started on a periodic orbit of frequency `omega` whose state at the
     /// force's phase zero `ranges` gives (as `sweep --points` of an `analyze periodic` file).
     pub fn run_on_orbit(
@@ -160,14 +170,26 @@ impl Ensemble {
         self.run_cfg(cfg)
     }
     fn config(&self, model: Model, ranges: &[(Input, Vec<f64>)]) -> Result<SweepConfig> {
-        ranges
+        self.config_to(model, ranges, None)
+    }
+    fn config_to(
+        &self,
+        model: Model,
+        ranges: &[(Input, Vec<f64>)],
+        t_end: Option<f64>,
+    ) -> Result<SweepConfig> {
+        let b = ranges
             .iter()
             .fold(SweepBuilder::new(model), |b, (i, v)| {
                 b.values(*i, v.clone())
             })
             .precision(self.precision)
-            .backend(self.backend)
-            .build()
+            .backend(self.backend);
+        match t_end {
+            Some(t) => b.t_end(t),
+            None => b,
+        }
+        .build()
     }
     fn run_cfg(&mut self, cfg: SweepConfig) -> Result<Vec<Dot>> {
         if self.engine.is_none() {
