@@ -25,13 +25,12 @@ fn accel2(p: TrajParams, x1: real, x2: real, v2: real) -> real {
     return fma(p.omega2 * p.omega2, fma(p.j2, x1, -x2), -(p.omega2 * p.q2_inv) * v2);
 }
 
-// linearisation of accel1 (the force a given function of time)
+// linearisation of accel1 (the force a given function of time); unfused, as in the twin
 fn daccel1(p: TrajParams, x: real, dx: real, dv: real, dx2: real) -> real {
-    let k = fma(3.0 * p.beta, x * x, p.alpha);
-    return fma(-k, dx, fma(-p.q_inv, dv, p.j1 * dx2));
+    return -(p.q_inv * dv) - (p.alpha + 3.0 * p.beta * x * x) * dx + p.j1 * dx2;
 }
 
 // linearisation of accel2
 fn daccel2(p: TrajParams, dx1: real, dx2: real, dv2: real) -> real {
-    return fma(p.omega2 * p.omega2, fma(p.j2, dx1, -dx2), -(p.omega2 * p.q2_inv) * dv2);
+    return p.omega2 * p.omega2 * (p.j2 * dx1 - dx2) - p.omega2 * p.q2_inv * dv2;
 }

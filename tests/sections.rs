@@ -353,10 +353,9 @@ fn a_chaotic_case_has_the_same_section_distribution_on_the_gpu() {
         xs(&cpu::run_chunk_states::<f32>(&cfg, &inputs)),
     );
     assert_eq!((a.len(), b.len()), (32 * 256, 32 * 256));
-    // On lavapipe the forced kernel's arithmetic is the twin's to the bit (no contraction into
-    // FMA, no transcendental on its path), so the points agree and the distance is 0; on a GPU
-    // that contracts, chaos parts them within a few hundred periods and the distributions are
-    // what is compared.
+    // Wherever the GPU's arithmetic differs from the twin's by a rounding (lavapipe's `fma`
+    // does: most points end up apart), chaos parts the trajectories within a few hundred
+    // periods and the distributions are what is compared.
     let apart = a
         .iter()
         .zip(&b)

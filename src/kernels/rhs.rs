@@ -6,7 +6,9 @@
 //!
 //! For the forced and self-sustained models J1 = 0 and x2 stays 0, so `accel1` serves all three.
 //!
-//! Products that meet a sum are fused (`Num::fma`, WGSL `fma`), in the same order in both twins.
+//! Products that meet a sum are fused (`Num::fma`, WGSL `fma`), in the same order in both twins,
+//! in the accelerations; the linearisations (`daccel1`, `daccel2`) are not: fused, they cost the
+//! CPU lanes loop with a tangent its vectorisation (`--lyapunov` about 2.5× slower than unfused).
 
 use super::real::Num;
 
@@ -44,12 +46,11 @@ pub fn accel2<F: Num>(p: &TrajParams<F>, x1: F, x2: F, v2: F) -> F {
 #[inline(always)]
 pub fn daccel1<F: Num>(p: &TrajParams<F>, x: F, dx: F, dv: F, dx2: F) -> F {
     let three = super::real::c::<F>(3.0);
-    let k = (three * p.beta).fma(x * x, p.alpha);
-    (-k).fma(dx, (-p.q_inv).fma(dv, p.j1 * dx2))
+    -(p.q_inv * dv) - (p.alpha + three * p.beta * x * x) * dx + p.j1 * dx2
 }
 
 /// The linearisation of `accel2`: δẍ2 = ω2² (J2 δx1 − δx2) − ω2 Q2⁻¹ δv2.
 #[inline(always)]
 pub fn daccel2<F: Num>(p: &TrajParams<F>, dx1: F, dx2: F, dv2: F) -> F {
-    (p.omega2 * p.omega2).fma(p.j2.fma(dx1, -dx2), -(p.omega2 * p.q2_inv) * dv2)
+    p.omega2 * p.omega2 * (p.j2 * dx1 - dx2) - p.omega2 * p.q2_inv * dv2
 }
