@@ -16,7 +16,7 @@
 //! bit (tested in tests/gpu_twin.rs).
 //!
 //! The build targets x86-64-v3 (AVX2, `.cargo/config.toml`); where the CPU also has AVX-512 the
-//! same lanes loop, compiled a second time with AVX-512 enabled and on twice as many lanes, is
+//! same lanes loop, compiled a second time with AVX-512 enabled (f32 on 16 lanes, f64 on 16), is
 //! chosen at run time ([`Simd`]). Vector width changes no arithmetic (the kernels' fused steps
 //! are `mul_add`, one FMA on every lane, and Rust contracts nothing else), so both paths give
 //! the same bits.
@@ -60,11 +60,16 @@ macro_rules! store_running {
 
 /// Lanes per group on the AVX2 path: 16 (f32) or 8 (f64), two AVX2 registers' worth. Measured
 /// on the 2-core EPYC (whole forced `sweep`, 65,536 × 20,000 steps): f32 with 16 lanes 3.4–3.6 s,
-/// with 32 lanes 3.8–3.9 s; f64 with 8 lanes 5.8 s, with 16 lanes 8.0 s.
+/// with 32 lanes 3.8–3.9 s before the kernels fused their multiply-adds and 11–12 s after (the
+/// compiler no longer vectorises 32-element groups with `mul_add` in them), with 24 lanes 8–10 s;
+/// f64 with 8 lanes 5.8 s, with 16 lanes 8.0 s.
 pub const LANES_F32: usize = 16;
 pub const LANES_F64: usize = 8;
-/// Lanes per group on the AVX-512 path: two AVX-512 registers' worth.
-pub const LANES_F32_AVX512: usize = 32;
+/// Lanes per group on the AVX-512 path: f32 one AVX-512 register's worth (32, two registers, was
+/// faster before FMA, but 32-element groups with `mul_add` are no longer vectorised: the loop's
+/// disassembly had 3.4× the scalar arithmetic and 2.3× the stack traffic of the AVX2 loop's), f64
+/// two registers' worth.
+pub const LANES_F32_AVX512: usize = 16;
 pub const LANES_F64_AVX512: usize = 16;
 
 /// The vector instruction set the lanes loop runs with.
