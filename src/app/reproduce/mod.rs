@@ -138,7 +138,7 @@ impl Ensemble {
     }
     /// Runs the Cartesian product of `ranges` (other inputs and the times at the model's defaults).
     pub fn run(&mut self, model: Model, ranges: &[(Input, Vec<f64>)]) -> Result<Vec<Dot>> {
-        let cfg = self.config(model, ranges)?;
+        let cfg = self.config(model, ranges, None)?;
         self.run_cfg(cfg)
     }
     /// As [`Ensemble::run`], to `t_end` instead of the model's default.
@@ -148,7 +148,7 @@ impl Ensemble {
         ranges: &[(Input, Vec<f64>)],
         t_end: f64,
     ) -> Result<Vec<Dot>> {
-        let cfg = self.config_to(model, ranges, Some(t_end))?;
+        let cfg = self.config(model, ranges, Some(t_end))?;
         self.run_cfg(cfg)
     }
     /// One trajectory started on a periodic orbit of frequency `omega` whose state at the
@@ -159,7 +159,7 @@ impl Ensemble {
         ranges: &[(Input, Vec<f64>)],
         omega: f64,
     ) -> Result<Vec<Dot>> {
-        let mut cfg = self.config(model, ranges)?;
+        let mut cfg = self.config(model, ranges, None)?;
         cfg.points = Some(crate::config::Points {
             file: "(analyze periodic orbit)".into(),
             columns: Vec::new(),
@@ -169,10 +169,8 @@ impl Ensemble {
         });
         self.run_cfg(cfg)
     }
-    fn config(&self, model: Model, ranges: &[(Input, Vec<f64>)]) -> Result<SweepConfig> {
-        self.config_to(model, ranges, None)
-    }
-    fn config_to(
+    /// The Cartesian product of `ranges`, to `t_end` or the model's default.
+    fn config(
         &self,
         model: Model,
         ranges: &[(Input, Vec<f64>)],
