@@ -13,7 +13,7 @@
 use super::csv_out::{CsvSink, Xxh64};
 use super::AtomicFile;
 use crate::error::{Error, Result};
-use parquet::basic::{Compression, ZstdLevel};
+use parquet::basic::{Compression, Encoding, ZstdLevel};
 use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, Int64Type};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
@@ -409,16 +409,24 @@ impl ParquetSink {
             parquet::schema::parser::parse_message_type(&schema).map_err(|e| pq_err(path, e))?;
         let mut props = WriterProperties::builder()
             .set_compression(Compression::ZSTD(
-                ZstdLevel::try_new(3).map_err(|e| pq_err(path, e))?,
+                ZstdLevel::try_new(1).map_err(|e| pq_err(path, e))?,
             ))
             .set_created_by(format!("duffsweep {}", env!("CARGO_PKG_VERSION")));
         // Measured values are all different: a dictionary of them only costs (hashing every
         // value, then falling back to plain pages). Inputs, counts and text repeat, and keep it,
         // up to 8,192 distinct values a row group: a sampled or finely gridded input (all
-        // distinct) falls back to plain pages there instead of hashing every row.
+        // distinct) falls back to plain pages there instead of hashing every row. Numbers that
+        // are not in a dictionary go byte-stream-split (byte k of every value together): ZSTD
+        // finds the shared exponent and leading mantissa bytes there, and runs faster on it.
         props = props.set_dictionary_page_size_limit(DICTIONARY_LIMIT);
-        for c in columns.iter().filter(|c| c.kind == ColKind::Float) {
-            props = props.set_column_dictionary_enabled(ColumnPath::from(c.name), false);
+        for c in columns.iter() {
+            let path = ColumnPath::from(c.name);
+            if c.kind == ColKind::Float {
+                props = props.set_column_dictionary_enabled(path.clone(), false);
+            }
+            if matches!(c.kind, ColKind::Float | ColKind::Exact) {
+                props = props.set_column_encoding(path, Encoding::BYTE_STREAM_SPLIT);
+            }
         }
         let props = props.build();
         let mut file = AtomicFile::create(path)?;
