@@ -233,3 +233,89 @@ fn wrong_sets_of_shards_are_refused() {
     assert_eq!(c, 2, "{e}");
     assert!(!d.join("z.csv").exists());
 }
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn the_merged_file_gets_the_whole_sweeps_sidecar_in_place_of_a_stale_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    assert_eq!(duffsweep(d, &with(&["-o", "whole.csv"]), &[]).0, 0);
+    for i in 0..4 {
+        let (s, o) = (format!("{i}/4"), format!("part-{i}.csv"));
+        assert_eq!(duffsweep(d, &with(&["--shard", &s, "-o", &o]), &[]).0, 0);
+    }
+    // merged.csv and its sidecar from an earlier, other sweep.
+    let other = ["sweep", "--quiet", "--backend", "cpu", "-o", "merged.csv"];
+    assert_eq!(duffsweep(d, &other, &[]).0, 0);
+    let parts = ["part-0.csv", "part-1.csv", "part-2.csv", "part-3.csv"];
+    let mut args = vec!["merge"];
+    args.extend(parts);
+    args.extend(["-o", "merged.csv"]);
+    let (c, e) = duffsweep(d, &args, &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(
+        std::fs::read(d.join("merged.csv")).unwrap(),
+        std::fs::read(d.join("whole.csv")).unwrap()
+    );
+    let (whole, merged) = (
+        json(&d.join("whole.csv.json")),
+        json(&d.join("merged.csv.json")),
+    );
+    assert!(merged.get("shard").is_none(), "{merged}");
+    assert_eq!(merged["n_trajectories"], 33);
+    assert_eq!(merged["status_counts"], whole["status_counts"]);
+    assert_eq!(merged["build"], whole["build"]);
+    assert_eq!(merged["device"], whole["device"]);
+    let bytes = std::fs::metadata(d.join("merged.csv")).unwrap().len();
+    assert_eq!(merged["csv"]["bytes"], bytes);
+    assert_eq!(merged["csv"]["xxh64"], whole["csv"]["xxh64"]);
+    let config = |v: &serde_json::Value| {
+        let mut c = v["config"].clone();
+        c.as_object_mut().unwrap().remove("output");
+        c
+    };
+    assert_eq!(config(&merged), config(&whole));
+    assert_eq!(merged["config"]["output"], "merged.csv");
+    let shards = merged["merged"]["shards"].as_array().unwrap();
+    assert_eq!(shards.len(), 4);
+    assert_eq!(shards[3]["first_row"], 24);
+    assert_eq!(shards[3]["rows"], 9);
+    // Commands that check a file against its sidecar take the merged file.
+    let an = ["analyze", "attractors", "merged.csv", "-o", "att.csv"];
+    let (c, e) = duffsweep(d, &an, &[]);
+    assert_eq!(c, 0, "{e}");
+    // The merged file is no shard: the folder merges again without it.
+    let (c, e) = duffsweep(d, &["merge", ".", "-o", "again.csv"], &[]);
+    assert_eq!(c, 0, "{e}");
+    // Parquet: the sidecar, and its copy in the file's own metadata.
+    let mut args = vec!["merge"];
+    args.extend(parts);
+    args.extend(["-o", "merged.parquet"]);
+    let (c, e) = duffsweep(d, &args, &[]);
+    assert_eq!(c, 0, "{e}");
+    let pq = json(&d.join("merged.parquet.json"));
+    assert_eq!(pq["config"]["format"], "parquet");
+    assert_eq!(
+        pq["csv"]["bytes"],
+        std::fs::metadata(d.join("merged.parquet")).unwrap().len()
+    );
+    let an = ["analyze", "attractors", "merged.parquet", "-o", "att2.csv"];
+    let (c, e) = duffsweep(d, &an, &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(
+        std::fs::read(d.join("att.csv")).unwrap(),
+        std::fs::read(d.join("att2.csv")).unwrap()
+    );
+    // The output may not be a shard (nor a shard's sidecar): refused, the shard untouched.
+    let before = std::fs::read(d.join("part-0.csv")).unwrap();
+    let mut args = vec!["merge"];
+    args.extend(parts);
+    args.extend(["-o", "part-0.csv"]);
+    let (c, e) = duffsweep(d, &args, &[]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("--output") && e.contains("part-0.csv"), "{e}");
+    assert_eq!(std::fs::read(d.join("part-0.csv")).unwrap(), before);
+}

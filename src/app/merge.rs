@@ -1,8 +1,9 @@
 //! `duffsweep merge`: the shards of one sweep (`sweep --shard I/N`, e.g. the tasks of a Slurm
-//! job array) joined into the CSV the whole sweep would have written, byte for byte. Every shard
-//! must be there exactly once, with the same rows hash (the same sweep), written by the same
-//! build (`output::meta::BUILD_ID`) and with its CSV as its sidecar describes it; otherwise the missing shards and the command that reruns them are
-//! named (bad input, exit 2, no output).
+//! job array) joined into the CSV the whole sweep would have written, byte for byte, or into
+//! Parquet, with the whole sweep's sidecar. Every shard must be there exactly once, with the
+//! same rows hash (the same sweep), written by the same build (`output::meta::BUILD_ID`) and
+//! with its file as its sidecar describes it; otherwise the missing shards and the command that
+//! reruns them are named (bad input, exit 2, no output).
 
 use crate::app::cli::MergeArgs;
 use crate::app::rows::columns;
@@ -23,6 +24,8 @@ struct Part {
     /// The build that wrote it (`output::meta::BUILD_ID`; "unrecorded" before builds were).
     build: String,
     command: Vec<String>,
+    /// Its whole sidecar, for the merged file's.
+    meta: serde_json::Value,
 }
 
 fn bad(what: impl ToString, why: impl ToString) -> Error {
@@ -106,7 +109,87 @@ fn read_part(csv: &Path) -> Result<Part> {
                     .collect()
             })
             .unwrap_or_default(),
+        meta: v.clone(),
     })
+}
+
+/// The merged file's sidecar: the first shard's, made the whole sweep's. No `shard` (so a
+/// folder merged again does not take the merged file for a shard); the configuration's output
+/// and format the merged file's; the rows and status counts of all shards; a new run id; the
+/// device where every shard names the same one; and under `merged` each shard's file, print,
+/// device and wall time, and the merge's own wall time. `print` is the merged file's size and
+/// XXH64 (`None` for the copy in a Parquet file's own metadata).
+fn merged_meta(
+    parts: &[Part],
+    out: &Path,
+    format: TableFormat,
+    wall_s: f64,
+    print: Option<(u64, u64)>,
+) -> serde_json::Value {
+    use serde_json::{json, Value};
+    let mut m = parts[0].meta.clone();
+    let total: usize = parts.iter().map(|p| p.rows).sum();
+    let mut counts = serde_json::Map::new();
+    for p in parts {
+        if let Some(c) = p.meta["status_counts"].as_object() {
+            for (k, n) in c {
+                let sum = counts.get(k).and_then(Value::as_u64).unwrap_or(0);
+                counts.insert(k.clone(), json!(sum + n.as_u64().unwrap_or(0)));
+            }
+        }
+    }
+    let same_device = parts
+        .iter()
+        .all(|p| p.meta["device"] == parts[0].meta["device"]);
+    let shards: Vec<Value> = parts
+        .iter()
+        .map(|p| {
+            json!({
+                "index": p.index,
+                "file": p.csv.display().to_string(),
+                "first_row": p.first_row,
+                "rows": p.rows,
+                "csv": p.meta["csv"],
+                "device": p.meta["device"],
+                "wall_time_s": p.meta["wall_time_s"],
+                "run_id": p.meta["run_id"],
+            })
+        })
+        .collect();
+    if let Some(o) = m.as_object_mut() {
+        for k in [
+            "shard",
+            "csv",
+            "sections_file",
+            "sections_csv",
+            "wall_time_s",
+        ] {
+            o.remove(k);
+        }
+        if let Some(c) = o.get_mut("config").and_then(Value::as_object_mut) {
+            c.insert("shard".into(), Value::Null);
+            c.insert("meta".into(), Value::Null);
+            c.insert("output".into(), json!(out.display().to_string()));
+            c.insert("format".into(), json!(format.extension()));
+        }
+        o.insert("n_trajectories".into(), json!(total));
+        o.insert("status_counts".into(), Value::Object(counts));
+        o.insert("run_id".into(), json!(crate::app::sweep::run_id()));
+        if !same_device {
+            o.remove("device");
+        }
+        o.insert(
+            "merged".into(),
+            json!({ "shards": shards, "merge_wall_time_s": wall_s }),
+        );
+        if let Some((bytes, h)) = print {
+            o.insert(
+                "csv".into(),
+                json!({ "bytes": bytes, "xxh64": format!("{h:016x}") }),
+            );
+        }
+    }
+    m
 }
 
 /// A shell word, quoted where it needs it.
@@ -246,7 +329,22 @@ const UNRECORDED: &str = "unrecorded";
 
 /// `duffsweep merge`.
 pub fn run(a: &MergeArgs) -> Result<()> {
+    let t0 = std::time::Instant::now();
     let files = shard_files(&a.inputs)?;
+    // The merged file and its sidecar must be neither a shard nor a shard's sidecar.
+    if let Some(out) = a.output.as_deref() {
+        let sides: Vec<PathBuf> = files.iter().map(|f| sidecar(f)).collect();
+        let ins: Vec<(&str, &Path)> = files
+            .iter()
+            .chain(&sides)
+            .map(|f| ("merge", f.as_path()))
+            .collect();
+        let out_side = sidecar(out);
+        crate::output::paths::check_outputs(
+            &[("--output", out), ("--output's sidecar", &out_side)],
+            &ins,
+        )?;
+    }
     let mut parts: Vec<Part> = files.iter().map(|f| read_part(f)).collect::<Result<_>>()?;
     parts.sort_by_key(|p| p.index);
     let first = &parts[0];
@@ -390,8 +488,18 @@ pub fn run(a: &MergeArgs) -> Result<()> {
             format!("hold {next_row} rows of the sweep's {total}"),
         ));
     }
-    sink.expect("at least one shard").finish(&[])?;
-    Ok(())
+    let sink = sink.expect("at least one shard");
+    let Some(out) = a.output.as_deref() else {
+        sink.finish(&[])?;
+        return Ok(());
+    };
+    // As a sweep's: the sidecar's copy in a Parquet file's own metadata, then the sidecar.
+    let wall = || t0.elapsed().as_secs_f64();
+    let embedded = merged_meta(&parts, out, format, wall(), None);
+    let embedded = serde_json::to_string(&embedded).unwrap_or_default();
+    let print = sink.finish(&[(crate::app::sweep::PARQUET_META_KEY, embedded)])?;
+    let meta = merged_meta(&parts, out, format, wall(), Some(print));
+    crate::output::meta::write_json(&sidecar(out), &meta)
 }
 
 #[cfg(test)]
