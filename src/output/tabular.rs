@@ -306,17 +306,27 @@ impl ColumnBatch<'_> {
         self.col += 1;
     }
 
-    /// Ends the batch (after one column per table column), closing the row group when full.
+    /// Ends the batch (after one column per table column), closing the row group when full. A
+    /// batch that did not give every column its `n` cells (a writer's bug) is an error here,
+    /// before it could misalign the file's columns.
     pub fn end(self) -> Result<()> {
-        debug_assert_eq!(self.col, self.p.bufs.len(), "one column per table column");
         self.p.rows += self.n;
-        debug_assert!(
-            self.p.bufs.iter().all(|b| match b {
-                Buf::Num(_, d) | Buf::Int(_, d) | Buf::Text(_, d, _) => d.len() == self.p.rows,
-            }),
-            "n cells in every column"
-        );
-        if self.p.rows == ROW_GROUP {
+        let rows = self.p.rows;
+        let full = self.p.bufs.iter().all(|b| match b {
+            Buf::Num(_, d) | Buf::Int(_, d) | Buf::Text(_, d, _) => d.len() == rows,
+        });
+        if self.col != self.p.bufs.len() || !full {
+            return Err(pq_err(
+                self.p.file.path(),
+                format!(
+                    "a batch of {} rows filled {} of the table's {} columns, or not each with all its rows",
+                    self.n,
+                    self.col,
+                    self.p.bufs.len()
+                ),
+            ));
+        }
+        if rows == ROW_GROUP {
             self.p.flush_group()?;
         }
         Ok(())
@@ -870,5 +880,27 @@ mod tests {
         let c = dir.path().join("c.csv");
         let mut s = TableSink::new(TableFormat::Csv, &COLUMNS, Some(&c)).unwrap();
         assert!(s.room().is_none() && s.batch(1).is_none());
+    }
+
+    #[test]
+    fn a_batch_that_skips_a_column_or_rows_is_an_error_and_leaves_no_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("a.parquet");
+        let mut s = TableSink::new(TableFormat::Parquet, &COLUMNS, Some(&a)).unwrap();
+        let mut c = s.batch(3).unwrap();
+        c.int((0..3).map(|r| cells(r).0));
+        c.num((0..3).map(|r| cells(r).1));
+        c.text((0..3).map(|r| cells(r).3));
+        let e = c.end().unwrap_err().to_string();
+        assert!(e.contains("filled 3 of the table's 4 columns"), "{e}");
+        let mut s = TableSink::new(TableFormat::Parquet, &COLUMNS, Some(&a)).unwrap();
+        let mut c = s.batch(3).unwrap();
+        c.int((0..3).map(|r| cells(r).0));
+        c.num((0..2).map(|r| cells(r).1));
+        c.num((0..3).map(|r| cells(r).2));
+        c.text((0..3).map(|r| cells(r).3));
+        assert!(c.end().is_err());
+        drop(s);
+        assert!(!a.exists());
     }
 }
