@@ -353,6 +353,73 @@ fn lanes_diverging_inside_a_quiet_block_stop_where_the_scalar_twin_stops() {
 }
 
 #[test]
+fn lanes_recording_sections_in_the_quiet_steps_equal_the_scalar_twin() {
+    // Sections from t = 0 without a tangent: the transient runs in the lanes loop's quiet steps
+    // (`cpu::quiet_steps` with the sections), which the other cases, all with a tangent, never
+    // reach; with softening (β < 0), lanes also diverge there. Every crossing and every final
+    // state equals the scalar twin's, bit for bit.
+    let mut soft = config(
+        Model::Forced,
+        &[
+            (Input::OmegaDrive, "1.2"),
+            (Input::Beta, "-1"),
+            (Input::F0, "0.2"),
+            (Input::X0, "0.6:1.2:32"),
+        ],
+        0.01,
+        200.0,
+        40.0,
+    );
+    let mut hard = config(
+        Model::Forced,
+        &[(Input::OmegaDrive, "0.5:3.5:40"), (Input::X0, "0.5,3")],
+        0.01,
+        200.0,
+        60.0,
+    );
+    for c in [&mut soft, &mut hard] {
+        c.sections = Some(duffsweep::config::Sections {
+            k: 256,
+            phase: 0.3,
+            t_transient: 0.0,
+        });
+    }
+    for (name, cfg) in [("softening", soft), ("hardening", hard)] {
+        let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+        for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
+            if !simd.available() {
+                continue;
+            }
+            let l32 = cpu::run_chunk_states_with::<f32>(simd, &cfg, &inputs);
+            let l64 = cpu::run_chunk_states_with::<f64>(simd, &cfg, &inputs);
+            for (i, inp) in inputs.iter().enumerate() {
+                let label = format!("{name} {} trajectory {i}", simd.name());
+                let s32 = cpu::run_one::<f32>(&cfg, inp);
+                let s64 = cpu::run_one::<f64>(&cfg, inp);
+                assert!(s32.sec_n > 0, "{label}: no section recorded");
+                assert_eq!(l32[i].floats(), s32.floats(), "{label} f32");
+                assert_eq!(l32[i].ints(), s32.ints(), "{label} f32");
+                assert_eq!(l32[i].sec, s32.sec, "{label} f32 sections");
+                assert_eq!(l32[i].sec_step, s32.sec_step, "{label} f32 sections");
+                assert_eq!(l64[i].floats(), s64.floats(), "{label} f64");
+                assert_eq!(l64[i].ints(), s64.ints(), "{label} f64");
+                assert_eq!(l64[i].sec, s64.sec, "{label} f64 sections");
+                assert_eq!(l64[i].sec_step, s64.sec_step, "{label} f64 sections");
+            }
+        }
+        // Some lanes of the softening case diverge, some run to the end.
+        if name == "softening" {
+            let l32 = cpu::run_chunk_states_with::<f32>(cpu::Simd::Base, &cfg, &inputs);
+            let diverged = l32
+                .iter()
+                .filter(|t| t.status == duffsweep::layout::STATUS_DIVERGED)
+                .count();
+            assert!(diverged > 0 && diverged < l32.len(), "{diverged} diverged");
+        }
+    }
+}
+
+#[test]
 fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
     // Both compilations of the lanes loop: the build's own (AVX2) and AVX-512 where the CPU has it.
     let levels: Vec<cpu::Simd> = [cpu::Simd::Base, cpu::Simd::Avx512]
