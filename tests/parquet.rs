@@ -174,6 +174,21 @@ fn several_row_groups_stream_and_read_back() {
         "{:?}",
         col.compression()
     );
+    // Numbers outside a dictionary are byte-stream-split: a measured column (no dictionary)
+    // and a sampled input (all distinct: its dictionary falls back).
+    use parquet::basic::Encoding;
+    for name in ["frequency", "x0"] {
+        let c = m.row_group(0).columns().iter();
+        let c = c
+            .clone()
+            .find(|c| c.column_path().string() == name)
+            .unwrap();
+        let enc: Vec<Encoding> = c.encodings().collect();
+        assert!(
+            enc.contains(&Encoding::BYTE_STREAM_SPLIT),
+            "{name}: {enc:?}"
+        );
+    }
 }
 
 /// Independent of our reader: pyarrow reads the file, its types and values, where Python has it.

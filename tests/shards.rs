@@ -302,6 +302,16 @@ fn the_merged_file_gets_the_whole_sweeps_sidecar_in_place_of_a_stale_one() {
         pq["csv"]["bytes"],
         std::fs::metadata(d.join("merged.parquet")).unwrap().len()
     );
+    // The footer's copy is the sidecar but for the file's own print.
+    let footer = duffsweep::output::tabular::TableReader::parquet_meta(
+        &d.join("merged.parquet"),
+        "duffsweep.meta",
+    )
+    .unwrap();
+    let footer: serde_json::Value = serde_json::from_str(&footer).unwrap();
+    let mut side = pq.clone();
+    side.as_object_mut().unwrap().remove("csv");
+    assert_eq!(footer, side);
     let an = ["analyze", "attractors", "merged.parquet", "-o", "att2.csv"];
     let (c, e) = duffsweep(d, &an, &[]);
     assert_eq!(c, 0, "{e}");
@@ -318,4 +328,36 @@ fn the_merged_file_gets_the_whole_sweeps_sidecar_in_place_of_a_stale_one() {
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("--output") && e.contains("part-0.csv"), "{e}");
     assert_eq!(std::fs::read(d.join("part-0.csv")).unwrap(), before);
+    let side_before = std::fs::read(d.join("part-0.csv.json")).unwrap();
+    for out in ["part-0.csv", "part-0.csv.json"] {
+        // Shards found in a folder, and a shard's sidecar, are inputs too.
+        let (c, e) = duffsweep(d, &["merge", ".", "-o", out], &[]);
+        assert_eq!(c, 2, "{out}: {e}");
+        assert!(e.contains("--output") && e.contains(out), "{e}");
+        assert_eq!(std::fs::read(d.join("part-0.csv")).unwrap(), before);
+        assert_eq!(
+            std::fs::read(d.join("part-0.csv.json")).unwrap(),
+            side_before
+        );
+    }
+    // Sections are not merged: the merged sidecar names each shard's sections file instead.
+    for i in 0..2 {
+        let (s, o) = (format!("{i}/2"), format!("sec/s-{i}.csv"));
+        std::fs::create_dir_all(d.join("sec")).unwrap();
+        let args = with(&["--sections", "4", "--shard", &s, "-o", &o]);
+        assert_eq!(duffsweep(d, &args, &[]).0, 0);
+    }
+    let (c, e) = duffsweep(d, &["merge", "sec", "-o", "sec.csv"], &[]);
+    assert_eq!(c, 0, "{e}");
+    let m = json(&d.join("sec.csv.json"));
+    assert!(m["config"]["sections_out"].is_null(), "{m}");
+    assert!(m.get("sections_file").is_none(), "{m}");
+    assert_eq!(
+        m["merged"]["shards"][1]["sections_file"],
+        "sec/s-1.sections.csv"
+    );
+    assert!(
+        m["merged"]["shards"][1]["sections_csv"]["bytes"].is_u64(),
+        "{m}"
+    );
 }

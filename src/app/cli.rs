@@ -153,7 +153,8 @@ pub struct MergeArgs {
     /// The shards' files (CSV or Parquet), or folders holding them (with their .json sidecars).
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
-    /// Output file (default: stdout, CSV); .parquet writes Parquet.
+    /// Output file (default: stdout, CSV), with the whole sweep's sidecar OUTPUT.json beside it;
+    /// .parquet writes Parquet.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// The output's format [default: by -o's extension].

@@ -117,15 +117,10 @@ fn read_part(csv: &Path) -> Result<Part> {
 /// folder merged again does not take the merged file for a shard); the configuration's output
 /// and format the merged file's; the rows and status counts of all shards; a new run id; the
 /// device where every shard names the same one; and under `merged` each shard's file, print,
-/// device and wall time, and the merge's own wall time. `print` is the merged file's size and
-/// XXH64 (`None` for the copy in a Parquet file's own metadata).
-fn merged_meta(
-    parts: &[Part],
-    out: &Path,
-    format: TableFormat,
-    wall_s: f64,
-    print: Option<(u64, u64)>,
-) -> serde_json::Value {
+/// device, wall time and sections file, and the merge's own wall time (its sections are not
+/// merged: `config.sections_out` is null). Without the merged file's print (`csv`), added
+/// where it is known: the copy in a Parquet file's own metadata has none.
+fn merged_meta(parts: &[Part], out: &Path, format: TableFormat, wall_s: f64) -> serde_json::Value {
     use serde_json::{json, Value};
     let mut m = parts[0].meta.clone();
     let total: usize = parts.iter().map(|p| p.rows).sum();
@@ -153,6 +148,8 @@ fn merged_meta(
                 "device": p.meta["device"],
                 "wall_time_s": p.meta["wall_time_s"],
                 "run_id": p.meta["run_id"],
+                "sections_file": p.meta["sections_file"],
+                "sections_csv": p.meta["sections_csv"],
             })
         })
         .collect();
@@ -169,6 +166,7 @@ fn merged_meta(
         if let Some(c) = o.get_mut("config").and_then(Value::as_object_mut) {
             c.insert("shard".into(), Value::Null);
             c.insert("meta".into(), Value::Null);
+            c.insert("sections_out".into(), Value::Null);
             c.insert("output".into(), json!(out.display().to_string()));
             c.insert("format".into(), json!(format.extension()));
         }
@@ -182,12 +180,6 @@ fn merged_meta(
             "merged".into(),
             json!({ "shards": shards, "merge_wall_time_s": wall_s }),
         );
-        if let Some((bytes, h)) = print {
-            o.insert(
-                "csv".into(),
-                json!({ "bytes": bytes, "xxh64": format!("{h:016x}") }),
-            );
-        }
     }
     m
 }
@@ -494,11 +486,13 @@ pub fn run(a: &MergeArgs) -> Result<()> {
         return Ok(());
     };
     // As a sweep's: the sidecar's copy in a Parquet file's own metadata, then the sidecar.
-    let wall = || t0.elapsed().as_secs_f64();
-    let embedded = merged_meta(&parts, out, format, wall(), None);
-    let embedded = serde_json::to_string(&embedded).unwrap_or_default();
-    let print = sink.finish(&[(crate::app::sweep::PARQUET_META_KEY, embedded)])?;
-    let meta = merged_meta(&parts, out, format, wall(), Some(print));
+    let mut meta = merged_meta(&parts, out, format, t0.elapsed().as_secs_f64());
+    let embedded = serde_json::to_string(&meta).unwrap_or_default();
+    let (bytes, h) = sink.finish(&[(crate::app::sweep::PARQUET_META_KEY, embedded)])?;
+    if let Some(o) = meta.as_object_mut() {
+        let print = serde_json::json!({ "bytes": bytes, "xxh64": format!("{h:016x}") });
+        o.insert("csv".into(), print);
+    }
     crate::output::meta::write_json(&sidecar(out), &meta)
 }
 

@@ -423,11 +423,11 @@ impl ParquetSink {
             ))
             .set_created_by(format!("duffsweep {}", env!("CARGO_PKG_VERSION")));
         // Measured values are all different: a dictionary of them only costs (hashing every
-        // value, then falling back to plain pages). Inputs, counts and text repeat, and keep it,
-        // up to 8,192 distinct values a row group: a sampled or finely gridded input (all
-        // distinct) falls back to plain pages there instead of hashing every row. Numbers that
-        // are not in a dictionary go byte-stream-split (byte k of every value together): ZSTD
-        // finds the shared exponent and leading mantissa bytes there, and runs faster on it.
+        // value, then falling back). Inputs, counts and text repeat, and keep it, up to 8,192
+        // distinct values a row group: a sampled or finely gridded input (all distinct) falls
+        // back there instead of hashing every row. Numbers that are not in a dictionary go
+        // byte-stream-split (byte k of every value together): ZSTD finds the shared exponent
+        // and leading mantissa bytes there, and runs faster on it.
         props = props.set_dictionary_page_size_limit(DICTIONARY_LIMIT);
         for c in columns.iter() {
             let path = ColumnPath::from(c.name);
