@@ -286,12 +286,42 @@ fn one_diverging_trajectory_does_not_spoil_the_others() {
     }
 }
 
-#[test]
-fn lanes_diverging_inside_a_quiet_block_stop_where_the_scalar_twin_stops() {
-    // Softening starts near the barrier escape at many different steps of the transient, inside
-    // the lanes loop's blocks of quiet steps (which test for divergence once per block and take
-    // a failing block again step by step): each lane still stops at the scalar twin's last state.
-    let cfg = config(
+/// Every chunk of `cfg` through both compilations of the lanes loop (the build's own, AVX2, and
+/// AVX-512 where the CPU has it) equals the scalar twin bit for bit, f32 and f64: the state,
+/// the counters, the fit's ring and the sections.
+fn assert_lanes_equal_the_scalar_twin(name: &str, cfg: &SweepConfig) {
+    let inputs = chunk_inputs(cfg, 0, cfg.n_trajectories());
+    for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
+        if !simd.available() {
+            eprintln!(
+                "{name}: {} not available on this CPU, not tested",
+                simd.name()
+            );
+            continue;
+        }
+        let l32 = cpu::run_chunk_states_with::<f32>(simd, cfg, &inputs);
+        let l64 = cpu::run_chunk_states_with::<f64>(simd, cfg, &inputs);
+        for (i, inp) in inputs.iter().enumerate() {
+            let label = format!("{name} ({}) trajectory {i}", simd.name());
+            let (s32, s64) = (cpu::run_one::<f32>(cfg, inp), cpu::run_one::<f64>(cfg, inp));
+            assert_eq!(l32[i].floats(), s32.floats(), "{label} f32");
+            assert_eq!(l32[i].ints(), s32.ints(), "{label} f32");
+            assert_eq!(l32[i].ring, s32.ring, "{label} f32");
+            assert_eq!(l32[i].sec, s32.sec, "{label} f32 sections");
+            assert_eq!(l32[i].sec_step, s32.sec_step, "{label} f32 sections");
+            assert_eq!(l64[i].floats(), s64.floats(), "{label} f64");
+            assert_eq!(l64[i].ints(), s64.ints(), "{label} f64");
+            assert_eq!(l64[i].ring, s64.ring, "{label} f64");
+            assert_eq!(l64[i].sec, s64.sec, "{label} f64 sections");
+            assert_eq!(l64[i].sec_step, s64.sec_step, "{label} f64 sections");
+        }
+    }
+}
+
+/// A softening forced oscillator started near its barrier: many starts escape (diverge) at
+/// different steps of the transient, the others stay in the well.
+fn softening_escapes() -> SweepConfig {
+    config(
         Model::Forced,
         &[
             (Input::OmegaDrive, "1.2"),
@@ -302,7 +332,15 @@ fn lanes_diverging_inside_a_quiet_block_stop_where_the_scalar_twin_stops() {
         0.01,
         200.0,
         40.0,
-    );
+    )
+}
+
+#[test]
+fn lanes_diverging_inside_a_quiet_block_stop_where_the_scalar_twin_stops() {
+    // Softening starts near the barrier escape at many different steps of the transient, inside
+    // the lanes loop's blocks of quiet steps (which test for divergence once per block and take
+    // a failing block again step by step): each lane still stops at the scalar twin's last state.
+    let cfg = softening_escapes();
     let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
     let one: Vec<_> = inputs
         .iter()
@@ -326,30 +364,7 @@ fn lanes_diverging_inside_a_quiet_block_stop_where_the_scalar_twin_stops() {
     assert!(one
         .iter()
         .any(|t| t.status != duffsweep::layout::STATUS_DIVERGED));
-    for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
-        if !simd.available() {
-            continue;
-        }
-        let l32 = cpu::run_chunk_states_with::<f32>(simd, &cfg, &inputs);
-        let l64 = cpu::run_chunk_states_with::<f64>(simd, &cfg, &inputs);
-        for (i, inp) in inputs.iter().enumerate() {
-            assert_eq!(
-                l32[i].floats(),
-                one[i].floats(),
-                "{} f32 lane {i}",
-                simd.name()
-            );
-            assert_eq!(l32[i].ints(), one[i].ints(), "{} f32 lane {i}", simd.name());
-            let s64 = cpu::run_one::<f64>(&cfg, inp);
-            assert_eq!(
-                l64[i].floats(),
-                s64.floats(),
-                "{} f64 lane {i}",
-                simd.name()
-            );
-            assert_eq!(l64[i].ints(), s64.ints(), "{} f64 lane {i}", simd.name());
-        }
-    }
+    assert_lanes_equal_the_scalar_twin("softening", &cfg);
 }
 
 #[test]
@@ -358,18 +373,7 @@ fn lanes_recording_sections_in_the_quiet_steps_equal_the_scalar_twin() {
     // (`cpu::quiet_steps` with the sections), which the other cases, all with a tangent, never
     // reach; with softening (β < 0), lanes also diverge there. Every crossing and every final
     // state equals the scalar twin's, bit for bit.
-    let mut soft = config(
-        Model::Forced,
-        &[
-            (Input::OmegaDrive, "1.2"),
-            (Input::Beta, "-1"),
-            (Input::F0, "0.2"),
-            (Input::X0, "0.6:1.2:32"),
-        ],
-        0.01,
-        200.0,
-        40.0,
-    );
+    let mut soft = softening_escapes();
     let mut hard = config(
         Model::Forced,
         &[(Input::OmegaDrive, "0.5:3.5:40"), (Input::X0, "0.5,3")],
@@ -386,83 +390,35 @@ fn lanes_recording_sections_in_the_quiet_steps_equal_the_scalar_twin() {
     }
     for (name, cfg) in [("softening", soft), ("hardening", hard)] {
         let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
-        for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
-            if !simd.available() {
-                continue;
-            }
-            let l32 = cpu::run_chunk_states_with::<f32>(simd, &cfg, &inputs);
-            let l64 = cpu::run_chunk_states_with::<f64>(simd, &cfg, &inputs);
-            for (i, inp) in inputs.iter().enumerate() {
-                let label = format!("{name} {} trajectory {i}", simd.name());
-                let s32 = cpu::run_one::<f32>(&cfg, inp);
-                let s64 = cpu::run_one::<f64>(&cfg, inp);
-                assert!(s32.sec_n > 0, "{label}: no section recorded");
-                assert_eq!(l32[i].floats(), s32.floats(), "{label} f32");
-                assert_eq!(l32[i].ints(), s32.ints(), "{label} f32");
-                assert_eq!(l32[i].sec, s32.sec, "{label} f32 sections");
-                assert_eq!(l32[i].sec_step, s32.sec_step, "{label} f32 sections");
-                assert_eq!(l64[i].floats(), s64.floats(), "{label} f64");
-                assert_eq!(l64[i].ints(), s64.ints(), "{label} f64");
-                assert_eq!(l64[i].sec, s64.sec, "{label} f64 sections");
-                assert_eq!(l64[i].sec_step, s64.sec_step, "{label} f64 sections");
-            }
-        }
+        let one: Vec<_> = inputs
+            .iter()
+            .map(|i| cpu::run_one::<f32>(&cfg, i))
+            .collect();
+        assert!(
+            one.iter().all(|t| t.sec_n > 0),
+            "{name}: a trajectory recorded no section"
+        );
         // Some lanes of the softening case diverge, some run to the end.
         if name == "softening" {
-            let l32 = cpu::run_chunk_states_with::<f32>(cpu::Simd::Base, &cfg, &inputs);
-            let diverged = l32
+            let diverged = one
                 .iter()
                 .filter(|t| t.status == duffsweep::layout::STATUS_DIVERGED)
                 .count();
-            assert!(diverged > 0 && diverged < l32.len(), "{diverged} diverged");
+            assert!(diverged > 0 && diverged < one.len(), "{diverged} diverged");
         }
+        assert_lanes_equal_the_scalar_twin(name, &cfg);
     }
 }
 
 #[test]
 fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
-    // Both compilations of the lanes loop: the build's own (AVX2) and AVX-512 where the CPU has it.
-    let levels: Vec<cpu::Simd> = [cpu::Simd::Base, cpu::Simd::Avx512]
-        .into_iter()
-        .filter(|s| {
-            let ok = s.available();
-            if !ok {
-                eprintln!(
-                    "cpu_lanes: {} not available on this CPU, not tested",
-                    s.name()
-                );
-            }
-            ok
-        })
-        .collect();
     for (name, cfg) in cases() {
         let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
-        for &simd in &levels {
-            let name = format!("{name} ({})", simd.name());
-            let lanes32 = cpu::run_chunk_states_with::<f32>(simd, &cfg, &inputs);
-            let lanes64 = cpu::run_chunk_states_with::<f64>(simd, &cfg, &inputs);
-            for (i, inp) in inputs.iter().enumerate() {
-                let s32 = cpu::run_one::<f32>(&cfg, inp);
-                let s64 = cpu::run_one::<f64>(&cfg, inp);
-                assert_eq!(
-                    lanes32[i].floats(),
-                    s32.floats(),
-                    "{name} f32 trajectory {i}"
-                );
-                assert_eq!(lanes32[i].ints(), s32.ints(), "{name} f32 trajectory {i}");
-                assert_eq!(lanes32[i].ring, s32.ring, "{name} f32 trajectory {i}");
-                assert_eq!(lanes32[i].sec, s32.sec, "{name} f32 sections {i}");
-                assert_eq!(lanes32[i].sec_step, s32.sec_step, "{name} f32 sections {i}");
-                assert!(s32.sec_n > 0, "{name}: trajectory {i} recorded no section");
-                assert_eq!(lanes64[i].sec, s64.sec, "{name} f64 sections {i}");
-                assert_eq!(
-                    lanes64[i].floats(),
-                    s64.floats(),
-                    "{name} f64 trajectory {i}"
-                );
-                assert_eq!(lanes64[i].ints(), s64.ints(), "{name} f64 trajectory {i}");
-            }
+        for (i, inp) in inputs.iter().enumerate() {
+            let s32 = cpu::run_one::<f32>(&cfg, inp);
+            assert!(s32.sec_n > 0, "{name}: trajectory {i} recorded no section");
         }
+        assert_lanes_equal_the_scalar_twin(name, &cfg);
     }
 }
 
