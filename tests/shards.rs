@@ -2,7 +2,7 @@
 //! whole sweep byte for byte (CPU, and with --shard-from-env under Slurm's variables); a missing
 //! shard is named with a command that reruns it (and running that command completes the set);
 //! a duplicate shard, a shard of another sweep or of another build and a shard CSV that does not match its sidecar
-//! are refused (exit 2, no output).
+//! are refused (exit 2, no output); the shards' sections files merge into the whole sweep's.
 
 use std::path::Path;
 use std::process::Command;
@@ -340,24 +340,122 @@ fn the_merged_file_gets_the_whole_sweeps_sidecar_in_place_of_a_stale_one() {
             side_before
         );
     }
-    // Sections are not merged: the merged sidecar names each shard's sections file instead.
-    for i in 0..2 {
-        let (s, o) = (format!("{i}/2"), format!("sec/s-{i}.csv"));
-        std::fs::create_dir_all(d.join("sec")).unwrap();
-        let args = with(&["--sections", "4", "--shard", &s, "-o", &o]);
-        assert_eq!(duffsweep(d, &args, &[]).0, 0);
+}
+
+/// The cells of a CSV or Parquet file, as `merge` reads them.
+fn cells(path: &Path) -> Vec<Vec<String>> {
+    let mut r = duffsweep::output::tabular::TableReader::open(path).unwrap();
+    let mut v = vec![r.headers().iter().map(str::to_string).collect()];
+    for rec in r.records() {
+        v.push(rec.unwrap().iter().map(str::to_string).collect());
     }
-    let (c, e) = duffsweep(d, &["merge", "sec", "-o", "sec.csv"], &[]);
-    assert_eq!(c, 0, "{e}");
-    let m = json(&d.join("sec.csv.json"));
-    assert!(m["config"]["sections_out"].is_null(), "{m}");
-    assert!(m.get("sections_file").is_none(), "{m}");
+    v
+}
+
+#[test]
+fn the_shards_sections_files_merge_into_the_whole_sweeps() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sec = ["--sections", "4"];
     assert_eq!(
-        m["merged"]["shards"][1]["sections_file"],
-        "sec/s-1.sections.csv"
+        duffsweep(d, &with(&[&sec[..], &["-o", "whole.csv"]].concat()), &[]).0,
+        0
     );
-    assert!(
-        m["merged"]["shards"][1]["sections_csv"]["bytes"].is_u64(),
-        "{m}"
+    // Three shards, one of them Parquet (its sections file too).
+    std::fs::create_dir(d.join("parts")).unwrap();
+    for (i, ext) in [(0, "csv"), (1, "parquet"), (2, "csv")] {
+        let (s, o) = (format!("{i}/3"), format!("parts/part-{i}.{ext}"));
+        let (c, e) = duffsweep(
+            d,
+            &with(&[&sec[..], &["--shard", &s, "-o", &o]].concat()),
+            &[],
+        );
+        assert_eq!(c, 0, "{e}");
+    }
+    assert!(d.join("parts/part-1.sections.parquet").exists());
+    let (c, e) = duffsweep(d, &["merge", "parts", "-o", "merged.csv"], &[]);
+    assert_eq!(c, 0, "{e}");
+    let read = |f: &str| std::fs::read(d.join(f)).unwrap();
+    assert_eq!(read("merged.csv"), read("whole.csv"));
+    assert_eq!(read("merged.sections.csv"), read("whole.sections.csv"));
+    let (whole, merged) = (
+        json(&d.join("whole.csv.json")),
+        json(&d.join("merged.csv.json")),
     );
+    assert_eq!(merged["sections_file"], "merged.sections.csv");
+    assert_eq!(merged["sections_csv"], whole["sections_csv"]);
+    assert!(merged["config"]["sections_out"].is_null(), "{merged}");
+    assert_eq!(merged["config"]["sections"], whole["config"]["sections"]);
+    assert_eq!(
+        merged["merged"]["shards"][1]["sections_file"],
+        "parts/part-1.sections.parquet"
+    );
+    // Moved with their shards, the sections files are found beside them.
+    std::fs::rename(d.join("parts"), d.join("moved")).unwrap();
+    let args = [
+        "merge",
+        "moved",
+        "-o",
+        "again.parquet",
+        "--sections-out",
+        "again-sec.csv",
+    ];
+    let (c, e) = duffsweep(d, &args, &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(read("again-sec.csv"), read("whole.sections.csv"));
+    let again = json(&d.join("again.parquet.json"));
+    assert_eq!(again["config"]["sections_out"], "again-sec.csv");
+    assert_eq!(
+        again["merged"]["shards"][2]["sections_file"],
+        "moved/part-2.sections.csv"
+    );
+    // Parquet shards merged into Parquet: the whole Parquet sweep's sections, value for value.
+    let whole_pq = [&sec[..], &["-o", "whole.parquet"]].concat();
+    assert_eq!(duffsweep(d, &with(&whole_pq), &[]).0, 0);
+    std::fs::create_dir(d.join("pq")).unwrap();
+    for i in 0..3 {
+        let (s, o) = (format!("{i}/3"), format!("pq/part-{i}.parquet"));
+        let (c, e) = duffsweep(
+            d,
+            &with(&[&sec[..], &["--shard", &s, "-o", &o]].concat()),
+            &[],
+        );
+        assert_eq!(c, 0, "{e}");
+    }
+    let (c, e) = duffsweep(d, &["merge", "pq", "-o", "pq.parquet"], &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(
+        cells(&d.join("pq.sections.parquet")),
+        cells(&d.join("whole.sections.parquet"))
+    );
+    // A shard's sections file that is not the one its sidecar describes: refused, nothing
+    // written, and the command that reruns the shard named.
+    let stale = d.join("moved/part-2.sections.csv");
+    let mut t = std::fs::read_to_string(&stale).unwrap();
+    t.push_str("32,4,1,1,1,,\n");
+    std::fs::write(&stale, t).unwrap();
+    let (c, e) = duffsweep(d, &["merge", "moved", "-o", "bad.csv"], &[]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("part-2") && e.contains("--shard $i/3"), "{e}");
+    for f in ["bad.csv", "bad.csv.json", "bad.sections.csv"] {
+        assert!(!d.join(f).exists(), "{f}");
+    }
+    // --sections-out for shards without sections is bad input.
+    std::fs::create_dir(d.join("plain")).unwrap();
+    for i in 0..2 {
+        let (s, o) = (format!("{i}/2"), format!("plain/p-{i}.csv"));
+        assert_eq!(duffsweep(d, &with(&["--shard", &s, "-o", &o]), &[]).0, 0);
+    }
+    let args = [
+        "merge",
+        "plain",
+        "-o",
+        "p.csv",
+        "--sections-out",
+        "p-sec.csv",
+    ];
+    let (c, e) = duffsweep(d, &args, &[]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("--sections-out"), "{e}");
+    assert!(!d.join("p.csv").exists());
 }

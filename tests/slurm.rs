@@ -1,7 +1,8 @@
 //! A sweep as a real Slurm job array: the test starts a single-node Slurm cluster on this
 //! machine (munged as user munge, slurmctld and slurmd as root, a generated slurm.conf on ports
 //! of its own), submits `scripts/slurm/sweep-array.sh` with 4 shards, waits for its merge job,
-//! checks that the merged CSV equals the whole sweep run here byte for byte, and stops the
+//! checks that the merged CSV and sections file (`--sections 4`) equal the whole sweep's run
+//! here byte for byte, and stops the
 //! daemons it started. It skips, saying why, where Slurm or munge is not installed or the test
 //! does not run as root (`.ci/run` installs `slurm-wlm` and `munge`, so CI runs it).
 
@@ -168,6 +169,8 @@ fn a_sweep_as_a_slurm_job_array_merges_into_the_whole_sweep() {
         "0,3,6",
         "--t-end",
         "300",
+        "--sections",
+        "4",
     ];
     let st = Command::new("bash")
         .arg(&script)
@@ -196,6 +199,10 @@ fn a_sweep_as_a_slurm_job_array_merges_into_the_whole_sweep() {
     let merged =
         std::fs::read(d.join("atlas/sweep.csv")).expect("the merge job wrote atlas/sweep.csv");
     assert_eq!(merged, std::fs::read(d.join("whole.csv")).unwrap());
+    assert_eq!(
+        std::fs::read(d.join("atlas/sweep.sections.csv")).expect("the merged sections"),
+        std::fs::read(d.join("whole.sections.csv")).unwrap()
+    );
     for k in 0..4 {
         assert!(d.join(format!("atlas/part-{k}.csv")).exists());
     }

@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # A duffsweep sweep as a Slurm job array: task k of the array runs shard k of the rows, and a
 # second job, started once every task has succeeded, merges the shards into the CSV the whole
-# sweep would have written.
+# sweep would have written (and, with --sections, their sections files into its sections file).
 #
 #   scripts/slurm/sweep-array.sh N OUTDIR -- SWEEP-FLAGS...
 #
 # e.g. scripts/slurm/sweep-array.sh 16 atlas -- --model forced --omega 1:2.2:121 --x0=-8:8:64 --v0=-16:16:64 --t-end 600
-# writes atlas/part-0.csv … atlas/part-15.csv (with their sidecars) and atlas/sweep.csv.
+# writes atlas/part-0.csv … atlas/part-15.csv (with their sidecars) and atlas/sweep.csv
+# (with --sections also atlas/part-K.sections.csv and atlas/sweep.sections.csv).
 # Extra sbatch options (partition, time, account) go in SBATCH_OPTS; with SBATCH_WAIT=1 the
 # script returns only when the merge job has ended (its exit status).
 set -euo pipefail

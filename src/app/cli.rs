@@ -160,6 +160,11 @@ pub struct MergeArgs {
     /// The output's format [default: by -o's extension].
     #[arg(long, value_enum)]
     pub format: Option<TableFormat>,
+    /// Where the shards' sections files (sweeps with --sections) are joined [default: OUTPUT
+    /// with .sections.csv, or .sections.parquet for Parquet; with the rows on stdout, not joined
+    /// unless given]. Its extension picks its format, else the rows'.
+    #[arg(long)]
+    pub sections_out: Option<PathBuf>,
 }
 
 /// Which figures.

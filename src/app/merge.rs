@@ -1,12 +1,13 @@
 //! `duffsweep merge`: the shards of one sweep (`sweep --shard I/N`, e.g. the tasks of a Slurm
 //! job array) joined into the CSV the whole sweep would have written, byte for byte, or into
-//! Parquet, with the whole sweep's sidecar. Every shard must be there exactly once, with the
+//! Parquet, with the whole sweep's sidecar; their sections files (`--sections`) likewise into
+//! the whole sweep's sections file. Every shard must be there exactly once, with the
 //! same rows hash (the same sweep), written by the same build (`output::meta::BUILD_ID`) and
-//! with its file as its sidecar describes it; otherwise the missing shards and the command that
-//! reruns them are named (bad input, exit 2, no output).
+//! with its files as its sidecar describes them; otherwise the missing shards and the command
+//! that reruns them are named (bad input, exit 2, no output).
 
 use crate::app::cli::MergeArgs;
-use crate::app::rows::columns;
+use crate::app::rows::{columns, SECTION_COLUMNS};
 use crate::error::{Error, Result};
 use crate::output::meta::sidecar_path as sidecar;
 use crate::output::tabular::{TableFormat, TableReader, TableSink};
@@ -116,11 +117,18 @@ fn read_part(csv: &Path) -> Result<Part> {
 /// The merged file's sidecar: the first shard's, made the whole sweep's. No `shard` (so a
 /// folder merged again does not take the merged file for a shard); the configuration's output
 /// and format the merged file's; the rows and status counts of all shards; a new run id; the
-/// device where every shard names the same one; and under `merged` each shard's file, print,
-/// device, wall time and sections file, and the merge's own wall time (its sections are not
-/// merged: `config.sections_out` is null). Without the merged file's print (`csv`), added
-/// where it is known: the copy in a Parquet file's own metadata has none.
-fn merged_meta(parts: &[Part], out: &Path, format: TableFormat, wall_s: f64) -> serde_json::Value {
+/// device where every shard names the same one; the merged sections file, where `sections`
+/// joined them (`config.sections_out` the `--sections-out` given, as a sweep's); and under
+/// `merged` each shard's file, print, device, wall time and sections file, and the merge's own
+/// wall time. Without the merged files' prints (`csv`, `sections_csv`), added where they are
+/// known: the copy in a Parquet file's own metadata has none.
+fn merged_meta(
+    parts: &[Part],
+    out: &Path,
+    format: TableFormat,
+    sections: Option<&Sections>,
+    wall_s: f64,
+) -> serde_json::Value {
     use serde_json::{json, Value};
     let mut m = parts[0].meta.clone();
     let total: usize = parts.iter().map(|p| p.rows).sum();
@@ -138,7 +146,13 @@ fn merged_meta(parts: &[Part], out: &Path, format: TableFormat, wall_s: f64) -> 
         .all(|p| p.meta["device"] == parts[0].meta["device"]);
     let shards: Vec<Value> = parts
         .iter()
-        .map(|p| {
+        .enumerate()
+        .map(|(i, p)| {
+            // The sections file where it was found (it may have moved with its shard).
+            let sections_file = match sections {
+                Some(s) => json!(s.inputs[i].display().to_string()),
+                None => p.meta["sections_file"].clone(),
+            };
             json!({
                 "index": p.index,
                 "file": p.csv.display().to_string(),
@@ -148,7 +162,7 @@ fn merged_meta(parts: &[Part], out: &Path, format: TableFormat, wall_s: f64) -> 
                 "device": p.meta["device"],
                 "wall_time_s": p.meta["wall_time_s"],
                 "run_id": p.meta["run_id"],
-                "sections_file": p.meta["sections_file"],
+                "sections_file": sections_file,
                 "sections_csv": p.meta["sections_csv"],
             })
         })
@@ -166,9 +180,13 @@ fn merged_meta(parts: &[Part], out: &Path, format: TableFormat, wall_s: f64) -> 
         if let Some(c) = o.get_mut("config").and_then(Value::as_object_mut) {
             c.insert("shard".into(), Value::Null);
             c.insert("meta".into(), Value::Null);
-            c.insert("sections_out".into(), Value::Null);
+            let given = sections.and_then(|s| s.given.then(|| s.out.display().to_string()));
+            c.insert("sections_out".into(), json!(given));
             c.insert("output".into(), json!(out.display().to_string()));
             c.insert("format".into(), json!(format.extension()));
+        }
+        if let Some(s) = sections {
+            o.insert("sections_file".into(), json!(s.out.display().to_string()));
         }
         o.insert("n_trajectories".into(), json!(total));
         o.insert("status_counts".into(), Value::Object(counts));
@@ -182,6 +200,142 @@ fn merged_meta(parts: &[Part], out: &Path, format: TableFormat, wall_s: f64) -> 
         );
     }
     m
+}
+
+/// The shards' sections files and where they are joined.
+struct Sections {
+    /// The merged sections file, and whether `--sections-out` named it.
+    out: PathBuf,
+    given: bool,
+    format: TableFormat,
+    /// Each shard's sections file, in the order of the shards.
+    inputs: Vec<PathBuf>,
+}
+
+/// Where the shards' sections files are joined, and where each one is: none if the shards
+/// recorded no sections, or the rows go to stdout and `--sections-out` is not given. A shard's
+/// sections file is taken where its sidecar names it, or, if the shards were moved, beside the
+/// shard under the same name; either way it must be the file its sidecar's print describes.
+fn plan_sections(a: &MergeArgs, parts: &[Part], format: TableFormat) -> Result<Option<Sections>> {
+    let recorded: Vec<Option<&str>> = parts
+        .iter()
+        .map(|p| p.meta["sections_file"].as_str())
+        .collect();
+    let with = parts.iter().zip(&recorded).find(|(_, r)| r.is_some());
+    let without = parts.iter().zip(&recorded).find(|(_, r)| r.is_none());
+    let Some((with, _)) = with else {
+        return match &a.sections_out {
+            Some(p) => Err(Error::invalid(
+                "--sections-out",
+                p.display(),
+                "needs shards written with --sections (these record no sections file)",
+            )),
+            None => Ok(None),
+        };
+    };
+    if let Some((without, _)) = without {
+        return Err(bad(
+            without.csv.display(),
+            format!(
+                "records no sections file, but {} does: the shards are of two sweeps",
+                with.csv.display()
+            ),
+        ));
+    }
+    let (out, given) = match (&a.sections_out, &a.output) {
+        (Some(p), _) => (p.clone(), true),
+        (None, Some(o)) => (crate::app::sweep::default_sections_path(o, format), false),
+        (None, None) => {
+            crate::note!(
+                "duffsweep: the shards' sections files were not joined (the rows go to stdout); give --sections-out FILE to join them"
+            );
+            return Ok(None);
+        }
+    };
+    let format = match &a.sections_out {
+        Some(p) => TableFormat::of_path(p),
+        None => format,
+    };
+    let mut inputs = Vec::new();
+    for (p, r) in parts.iter().zip(&recorded) {
+        let named = PathBuf::from(r.unwrap_or_default());
+        let beside = match (p.csv.parent(), named.file_name()) {
+            (Some(d), Some(n)) => d.join(n),
+            _ => named.clone(),
+        };
+        let print = &p.meta["sections_csv"];
+        let found = [&named, &beside].into_iter().find(|f| {
+            f.is_file() && crate::output::meta::matches_print(f, print).ok() != Some(Some(false))
+        });
+        let Some(f) = found else {
+            let looked = if beside == named {
+                named.display().to_string()
+            } else {
+                format!("{} and {}", named.display(), beside.display())
+            };
+            return Err(bad(
+                p.csv.display(),
+                format!(
+                    "has no sections file as its sidecar describes it (looked for {looked}: missing, or written by another run); rerun the shard with: {}",
+                    rerun(&p.command, p.index, &[p.index], p.count)
+                ),
+            ));
+        };
+        inputs.push(f.clone());
+    }
+    Ok(Some(Sections {
+        out,
+        given,
+        format,
+        inputs,
+    }))
+}
+
+/// Joins the shards' sections files in the order of the shards into `sink`: each one's header
+/// must be the sections file's, and its rows lie in its shard's block, in order.
+fn join_sections(s: &Sections, parts: &[Part], sink: &mut TableSink) -> Result<()> {
+    for (p, f) in parts.iter().zip(&s.inputs) {
+        let mut r = TableReader::open(f).map_err(|e| bad(f.display(), e))?;
+        if !r.headers().iter().eq(SECTION_COLUMNS) {
+            return Err(bad(
+                f.display(),
+                format!(
+                    "is not a sections file (its columns are not {})",
+                    SECTION_COLUMNS.join(",")
+                ),
+            ));
+        }
+        let block = p.first_row..p.first_row + p.rows;
+        let mut last = p.first_row;
+        for rec in r.records() {
+            let rec = rec.map_err(|e| bad(f.display(), e))?;
+            let row: Option<usize> = rec.get(0).and_then(|x| x.parse().ok());
+            match row {
+                Some(n) if block.contains(&n) && n >= last => last = n,
+                _ => {
+                    return Err(bad(
+                        f.display(),
+                        format!(
+                            "has row {:?} out of order or outside its shard's rows {}…{}",
+                            rec.get(0).unwrap_or(""),
+                            block.start,
+                            block.end.saturating_sub(1)
+                        ),
+                    ))
+                }
+            }
+            for (k, cell) in rec.iter().enumerate() {
+                sink.cell(cell).map_err(|e| {
+                    bad(
+                        f.display(),
+                        format!("row {last}, column {}: {e}", SECTION_COLUMNS[k]),
+                    )
+                })?;
+            }
+            sink.end_row()?;
+        }
+    }
+    Ok(())
 }
 
 /// A shell word, quoted where it needs it.
@@ -402,6 +556,22 @@ pub fn run(a: &MergeArgs) -> Result<()> {
         ));
     }
     let format = TableFormat::resolve(a.format, a.output.as_deref());
+    let sections = plan_sections(a, &parts, format)?;
+    if let Some(s) = &sections {
+        // The merged sections file must be none of the inputs and no other output.
+        let mut ins: Vec<PathBuf> = files.iter().map(|f| sidecar(f)).collect();
+        ins.extend(files.iter().cloned());
+        ins.extend(s.inputs.iter().cloned());
+        let ins: Vec<(&str, &Path)> = ins.iter().map(|f| ("merge", f.as_path())).collect();
+        let mut outs: Vec<(&str, PathBuf)> = Vec::new();
+        if let Some(o) = a.output.as_deref() {
+            outs.push(("--output", o.to_path_buf()));
+            outs.push(("--output's sidecar", sidecar(o)));
+        }
+        outs.push(("--sections-out", s.out.clone()));
+        let outs: Vec<(&str, &Path)> = outs.iter().map(|(f, p)| (*f, p.as_path())).collect();
+        crate::output::paths::check_outputs(&outs, &ins)?;
+    }
     let mut sink: Option<TableSink> = None;
     let mut first_header: Option<csv::StringRecord> = None;
     let mut next_row = 0usize;
@@ -481,17 +651,37 @@ pub fn run(a: &MergeArgs) -> Result<()> {
         ));
     }
     let sink = sink.expect("at least one shard");
+    let sec_sink = match &sections {
+        Some(s) => {
+            let mut k = TableSink::new(s.format, &columns(&SECTION_COLUMNS), Some(&s.out))?;
+            join_sections(s, &parts, &mut k)?;
+            Some(k)
+        }
+        None => None,
+    };
+    let print = |(bytes, h): (u64, u64)| serde_json::json!({ "bytes": bytes, "xxh64": format!("{h:016x}") });
     let Some(out) = a.output.as_deref() else {
         sink.finish(&[])?;
+        if let Some(k) = sec_sink {
+            k.finish(&[])?;
+        }
         return Ok(());
     };
     // As a sweep's: the sidecar's copy in a Parquet file's own metadata, then the sidecar.
-    let mut meta = merged_meta(&parts, out, format, t0.elapsed().as_secs_f64());
+    let wall = t0.elapsed().as_secs_f64();
+    let mut meta = merged_meta(&parts, out, format, sections.as_ref(), wall);
     let embedded = serde_json::to_string(&meta).unwrap_or_default();
-    let (bytes, h) = sink.finish(&[(crate::app::sweep::PARQUET_META_KEY, embedded)])?;
+    let key = crate::app::sweep::PARQUET_META_KEY;
+    let sec_print = match sec_sink {
+        Some(k) => Some(print(k.finish(&[(key, embedded.clone())])?)),
+        None => None,
+    };
+    let rows_print = print(sink.finish(&[(key, embedded)])?);
     if let Some(o) = meta.as_object_mut() {
-        let print = serde_json::json!({ "bytes": bytes, "xxh64": format!("{h:016x}") });
-        o.insert("csv".into(), print);
+        if let Some(p) = sec_print {
+            o.insert("sections_csv".into(), p);
+        }
+        o.insert("csv".into(), rows_print);
     }
     crate::output::meta::write_json(&sidecar(out), &meta)
 }

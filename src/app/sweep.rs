@@ -127,22 +127,29 @@ pub fn sections_path(
         )),
         (None, None, _) => Ok(None),
         (Some(_), Some(p), _) => Ok(Some(p.to_path_buf())),
-        (Some(_), None, Some(o)) => {
-            let ext = cfg.format.extension();
-            let mut s = o.as_os_str().to_owned();
-            s.push(format!(".sections.{ext}"));
-            let full = PathBuf::from(s);
-            // FILE.csv → FILE.sections.csv, FILE.parquet → FILE.sections.parquet
-            Ok(Some(match o.extension().and_then(|e| e.to_str()) {
-                Some(e) if e == ext => o.with_extension(format!("sections.{ext}")),
-                _ => full,
-            }))
-        }
+        (Some(_), None, Some(o)) => Ok(Some(default_sections_path(o, cfg.format))),
         (Some(s), None, None) => Err(Error::invalid(
             "--sections",
             s.k,
             "writes a sections file: give -o FILE (it goes to FILE.sections.csv) or --sections-out FILE",
         )),
+    }
+}
+
+/// The sections file beside rows written to `output` in `format`: FILE.csv → FILE.sections.csv,
+/// FILE.parquet → FILE.sections.parquet, any other name gets `.sections.csv` (`.parquet`) added.
+pub fn default_sections_path(
+    output: &Path,
+    format: crate::output::tabular::TableFormat,
+) -> PathBuf {
+    let ext = format.extension();
+    match output.extension().and_then(|e| e.to_str()) {
+        Some(e) if e == ext => output.with_extension(format!("sections.{ext}")),
+        _ => {
+            let mut s = output.as_os_str().to_owned();
+            s.push(format!(".sections.{ext}"));
+            PathBuf::from(s)
+        }
     }
 }
 

@@ -46,25 +46,11 @@ pub fn check_sidecar(flag: &str, csv: &Path) -> Result<()> {
     let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
         return Ok(());
     };
-    use super::csv_out::{file_print, Fnv1a, Xxh64};
-    let Some(bytes) = v["csv"]["bytes"].as_u64() else {
-        return Ok(());
-    };
-    let io = |e| Error::Io {
+    let matches = matches_print(csv, &v["csv"]).map_err(|e| Error::Io {
         path: csv.display().to_string(),
         source: e,
-    };
-    // XXH64 since it replaced FNV-1a; an older sidecar's FNV-1a is still checked.
-    let (n, got, want) = if let Some(w) = v["csv"]["xxh64"].as_str() {
-        let (n, h) = file_print(csv, Xxh64::default(), Xxh64::update).map_err(io)?;
-        (n, h.digest(), w)
-    } else if let Some(w) = v["csv"]["fnv1a64"].as_str() {
-        let (n, h) = file_print(csv, Fnv1a::default(), Fnv1a::update).map_err(io)?;
-        (n, h.0, w)
-    } else {
-        return Ok(());
-    };
-    if n != bytes || format!("{got:016x}") != want {
+    })?;
+    if matches == Some(false) {
         return Err(Error::invalid(
             flag,
             csv.display(),
@@ -77,4 +63,24 @@ pub fn check_sidecar(flag: &str, csv: &Path) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// Whether the file at `path` is the one a sidecar's print (`{"bytes", "xxh64"}`, or an older
+/// sidecar's `"fnv1a64"`) describes; None where the print records neither hash.
+pub fn matches_print(path: &Path, print: &serde_json::Value) -> std::io::Result<Option<bool>> {
+    use super::csv_out::{file_print, Fnv1a, Xxh64};
+    let Some(bytes) = print["bytes"].as_u64() else {
+        return Ok(None);
+    };
+    // XXH64 since it replaced FNV-1a; an older sidecar's FNV-1a is still checked.
+    let (n, got, want) = if let Some(w) = print["xxh64"].as_str() {
+        let (n, h) = file_print(path, Xxh64::default(), Xxh64::update)?;
+        (n, h.digest(), w)
+    } else if let Some(w) = print["fnv1a64"].as_str() {
+        let (n, h) = file_print(path, Fnv1a::default(), Fnv1a::update)?;
+        (n, h.0, w)
+    } else {
+        return Ok(None);
+    };
+    Ok(Some(n == bytes && format!("{got:016x}") == want))
 }
