@@ -501,3 +501,127 @@ fn overlay_input_is_checked() {
         "--overlay",
     );
 }
+
+/// The output of `args` run in `dir`: exit code and stderr.
+fn code(dir: &Path, args: &[&str]) -> (i32, String) {
+    let o = run(dir, args);
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn a_diagram_from_a_merged_sweep_is_the_diagram_of_the_run() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let flags = "--model forced --omega 1:2.2:13 --x0 0,4 --t-end 300 --sections 8 --lyapunov --backend cpu --quiet";
+    let draw = ["--param", "omega_drive", "--bins", "200,120"];
+    let diagram = |extra: &[&'static str]| {
+        let mut a = vec!["diagram"];
+        a.extend(flags.split(' '));
+        a.extend(draw);
+        a.extend(extra);
+        ok(p, &a);
+    };
+    diagram(&["-o", "direct.png", "--counts", "direct.csv"]);
+    let y = ["--y-range", "-2:4"];
+    diagram(&[&y[..], &["-o", "direct-y.png", "--counts", "direct-y.csv"]].concat());
+    // The same sweep in three Parquet shards, merged into Parquet (every bit kept) and CSV.
+    std::fs::create_dir(p.join("parts")).unwrap();
+    for i in 0..3 {
+        let (s, o) = (format!("{i}/3"), format!("parts/part-{i}.parquet"));
+        let mut a = vec!["sweep"];
+        a.extend(flags.split(' '));
+        a.extend(["--shard", &s, "-o", &o]);
+        ok(p, &a);
+    }
+    ok(p, &["merge", "parts", "-o", "merged.parquet"]);
+    ok(p, &["merge", "parts", "-o", "merged.csv"]);
+    let from = |file: &'static str, extra: &[&'static str]| {
+        let mut a = vec!["diagram", "--from", file, "--quiet"];
+        a.extend(draw);
+        a.extend(extra);
+        ok(p, &a);
+    };
+    from(
+        "merged.parquet",
+        &["-o", "from.png", "--counts", "from.csv"],
+    );
+    from(
+        "merged.csv",
+        &[&y[..], &["-o", "from-y.png", "--counts", "from-y.csv"]].concat(),
+    );
+    let read = |f: &str| std::fs::read(p.join(f)).unwrap();
+    // The same points in the same bins (the automatic y ranges included), the same picture;
+    // from CSV (ten digits, which move an automatic range's last digits) the same section
+    // points' bins with the y range given.
+    assert_eq!(read("from.csv"), read("direct.csv"));
+    assert_eq!(read("from.png"), read("direct.png"));
+    let main_bins = |f: &str| {
+        let t = String::from_utf8(read(f)).unwrap();
+        t.lines()
+            .filter(|l| l.starts_with("all,"))
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        main_bins("from-y.csv").len(),
+        main_bins("direct-y.csv").len()
+    );
+    assert!(!main_bins("direct-y.csv").is_empty());
+    assert_eq!(main_bins("from-y.csv"), main_bins("direct-y.csv"));
+    let meta: serde_json::Value = serde_json::from_slice(&read("from-y.png.json")).unwrap();
+    assert_eq!(meta["from"]["file"], "merged.csv");
+    assert_eq!(meta["from"]["sections_file"], "merged.sections.csv");
+    assert_eq!(meta["layers"][0]["points"], 13 * 2 * 8);
+    assert_eq!(meta["layers"][1]["points"], 13 * 2);
+    assert_eq!(meta["config"]["model"], "forced");
+    // One point per row for an observable.
+    let mut amp = vec!["diagram", "--from", "merged.csv", "--var", "amplitude"];
+    amp.extend(draw);
+    amp.extend(["-o", "amp.png"]);
+    ok(p, &amp);
+    let meta: serde_json::Value = serde_json::from_slice(&read("amp.png.json")).unwrap();
+    assert_eq!(meta["layers"][0]["points"], 13 * 2);
+    assert!(meta["from"]["sections_file"].is_null(), "{meta}");
+    // Bad input: exit 2, naming the flag or the file, and no file written.
+    let refused = |extra: &[&str], what: &str| {
+        let before = files(p);
+        let mut a = vec!["diagram", "--param", "omega_drive", "-o", "bad.png"];
+        a.extend(extra);
+        let (c, e) = code(p, &a);
+        assert_eq!(c, 2, "{extra:?}: {e}");
+        assert!(e.contains(what), "{extra:?}: {e}");
+        assert_eq!(e.trim().lines().count(), 1, "{e}");
+        assert_eq!(files(p), before, "{extra:?}");
+    };
+    refused(&["--from", "merged.csv", "--dt", "0.02"], "--dt");
+    refused(&["--from", "merged.csv", "--overlay", "hb"], "--overlay");
+    refused(&["--from", "parts/part-0.parquet"], "shard");
+    refused(&["--from", "nothing.csv"], "--from");
+    refused(&["--from", "merged.csv", "--var", "x2"], "--var");
+    // Rows without sections, and a sections file that is not the one the sidecar describes.
+    ok(
+        p,
+        &[
+            "sweep",
+            "--model",
+            "forced",
+            "--omega",
+            "1:2:5",
+            "--t-end",
+            "300",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "-o",
+            "plain.csv",
+        ],
+    );
+    refused(&["--from", "plain.csv"], "--sections");
+    let mut t = std::fs::read_to_string(p.join("merged.sections.csv")).unwrap();
+    t.push_str("25,8,1,1,1,,\n");
+    std::fs::write(p.join("merged.sections.csv"), t).unwrap();
+    refused(&["--from", "merged.csv"], "sections file");
+}

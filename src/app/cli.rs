@@ -146,6 +146,11 @@ pub struct DiagramArgs {
     /// against --param omega, with --var x, v, amplitude or frequency.
     #[arg(long, value_name = "hb|periodic")]
     pub overlay: Option<String>,
+    /// Draw the rows already in FILE (a sweep's or merge's CSV or Parquet, with its .json
+    /// sidecar; section points from the sections file it names) instead of running a sweep:
+    /// give no sweep flags but -o and --quiet.
+    #[arg(long, value_name = "FILE")]
+    pub from: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]

@@ -44,7 +44,7 @@ impl Var {
         ("frequency", Var::Frequency),
     ];
 
-    fn parse(s: &str) -> Result<Var> {
+    pub(super) fn parse(s: &str) -> Result<Var> {
         Var::ALL
             .iter()
             .find(|(n, _)| *n == s.trim())
@@ -58,11 +58,11 @@ impl Var {
             })
     }
 
-    fn sections(self) -> bool {
+    pub(super) fn sections(self) -> bool {
         matches!(self, Var::X | Var::V | Var::X2 | Var::V2)
     }
 
-    fn name(self) -> &'static str {
+    pub(super) fn name(self) -> &'static str {
         Var::ALL
             .iter()
             .find(|(_, v)| *v == self)
@@ -111,7 +111,7 @@ fn phase_text(psi: f64) -> String {
 }
 
 /// The parameter's symbol, in the paper's notation.
-fn symbol(i: Input) -> &'static str {
+pub(super) fn symbol(i: Input) -> &'static str {
     match i {
         Input::Phi0 => "φ0",
         Input::F0 => "f0",
@@ -131,7 +131,7 @@ fn symbol(i: Input) -> &'static str {
 }
 
 /// The input `--param` names (its column or its flag's name).
-fn param_input(s: &str) -> Result<Input> {
+pub(super) fn param_input(s: &str) -> Result<Input> {
     let want = s.trim().trim_start_matches("--").replace('-', "_");
     Input::ALL
         .into_iter()
@@ -149,7 +149,7 @@ fn param_input(s: &str) -> Result<Input> {
 }
 
 /// `--bins NX,NY`.
-fn bins(s: &str) -> Result<(usize, usize)> {
+pub(super) fn bins(s: &str) -> Result<(usize, usize)> {
     let bad = || {
         Error::invalid(
             "--bins",
@@ -170,7 +170,7 @@ fn bins(s: &str) -> Result<(usize, usize)> {
 }
 
 /// `--y-range LO:HI`.
-fn y_range(s: &str) -> Result<(f64, f64)> {
+pub(super) fn y_range(s: &str) -> Result<(f64, f64)> {
     let bad = || Error::invalid("--y-range", s, "must be LO:HI with finite LO < HI");
     let (a, b) = s.split_once(':').ok_or_else(bad)?;
     let lo = crate::config::range::parse_number("--y-range", a).map_err(|_| bad())?;
@@ -182,14 +182,17 @@ fn y_range(s: &str) -> Result<(f64, f64)> {
     }
 }
 
-/// The sidecar of a diagram.
+/// The sidecar of a diagram: `config` and `device` the run's, or with `--from` those of the
+/// file's sidecar, and `from` that file (its path and print).
 #[derive(Serialize)]
-struct DiagramMeta<'a> {
+struct DiagramMeta<'a, C, D> {
     program: &'static str,
     version: &'static str,
     build: &'static str,
     command: Vec<String>,
-    config: &'a SweepConfig,
+    config: &'a C,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    from: Option<serde_json::Value>,
     param: &'static str,
     var: Var,
     bins: (usize, usize),
@@ -198,7 +201,7 @@ struct DiagramMeta<'a> {
     /// Per layer (`up`/`down` with a ramp, else `all`): points counted and those outside the
     /// y range (or not finite).
     layers: Vec<LayerMeta>,
-    device: &'a crate::engine::device::DeviceInfo,
+    device: &'a D,
     wall_time_s: f64,
     counts_file: Option<PathBuf>,
     /// `--overlay`: the theory drawn and its polylines (stable and unstable runs of branches).
@@ -207,7 +210,7 @@ struct DiagramMeta<'a> {
 }
 
 #[derive(Serialize)]
-struct OverlayMeta {
+pub(super) struct OverlayMeta {
     theory: &'static str,
     stable_runs: usize,
     unstable_runs: usize,
@@ -441,24 +444,24 @@ pub const DEFAULT_SECTIONS: &str = "64";
 /// doubles towards later points outside, and is cut to the occupied rows at the end).
 const Y_PAD: f64 = 0.25;
 /// Margin kept around the occupied rows when an automatic range is cut.
-const CROP_PAD: f64 = 0.03;
+pub(super) const CROP_PAD: f64 = 0.03;
 
 /// Accumulates one sweep's points into a histogram whose y range, unless given, starts as the
 /// first chunk's span (padded) and doubles towards any later point outside it.
-struct Accumulator {
-    var: Var,
-    param: usize,
-    bins: (usize, usize),
-    x: (f64, f64),
-    y: Option<(f64, f64)>,
+pub(super) struct Accumulator {
+    pub(super) var: Var,
+    pub(super) param: usize,
+    pub(super) bins: (usize, usize),
+    pub(super) x: (f64, f64),
+    pub(super) y: Option<(f64, f64)>,
     /// `--y-range` given: points outside it are counted as outside, else the range grows.
-    y_fixed: bool,
-    hist: Option<Histogram>,
+    pub(super) y_fixed: bool,
+    pub(super) hist: Option<Histogram>,
     /// With `--lyapunov`: each row's exponent against the parameter (rows `LYAP_ROWS`), its
     /// range from the first chunk unless shared from an earlier pass.
-    lyap: bool,
-    lyap_y: Option<(f64, f64)>,
-    lyap_hist: Option<Histogram>,
+    pub(super) lyap: bool,
+    pub(super) lyap_y: Option<(f64, f64)>,
+    pub(super) lyap_hist: Option<Histogram>,
 }
 
 /// Rows of the Lyapunov panel's histogram.
@@ -485,6 +488,18 @@ impl Accumulator {
 
     fn chunk(&mut self, inputs: &[Inputs], obs: &[Observables], sec: &[Vec<SectionPoint>]) {
         let pts = self.points(inputs, obs, sec);
+        let lyap = self.lyap.then(|| {
+            inputs
+                .iter()
+                .zip(obs)
+                .map(|(inp, o)| (inp[self.param], o.lyapunov.unwrap_or(f64::NAN)))
+                .collect()
+        });
+        self.add(pts, lyap);
+    }
+
+    /// One chunk's (parameter, y) points, and with `--lyapunov` its rows' (parameter, λ).
+    pub(super) fn add(&mut self, pts: Vec<(f64, f64)>, lyap: Option<Vec<(f64, f64)>>) {
         if self.hist.is_none() {
             let y = self.y.unwrap_or_else(|| auto_range(&pts));
             self.y = Some(y);
@@ -498,12 +513,7 @@ impl Accumulator {
                 h.add_growing(x, y);
             }
         }
-        if self.lyap {
-            let lp: Vec<(f64, f64)> = inputs
-                .iter()
-                .zip(obs)
-                .map(|(inp, o)| (inp[self.param], o.lyapunov.unwrap_or(f64::NAN)))
-                .collect();
+        if let Some(lp) = lyap {
             if self.lyap_hist.is_none() {
                 let y = self.lyap_y.unwrap_or_else(|| auto_range(&lp));
                 self.lyap_y = Some(y);
@@ -538,7 +548,7 @@ fn auto_range(pts: &[(f64, f64)]) -> (f64, f64) {
 }
 
 /// A layer's name, histogram and colour.
-type Named = (String, Histogram, (u8, u8, u8));
+pub(super) type Named = (String, Histogram, (u8, u8, u8));
 
 /// A validated `duffsweep diagram` command line.
 struct Request {
@@ -553,8 +563,8 @@ struct Request {
     overlay: Option<Overlay>,
 }
 
-/// Checks the flags, every problem bad input naming its flag.
-fn request(a: &DiagramArgs) -> Result<Request> {
+/// `-o FILE.png`: the image to write.
+pub(super) fn png_output(a: &DiagramArgs) -> Result<PathBuf> {
     let png =
         a.sweep.output.clone().ok_or_else(|| {
             Error::flag_only("--output", "is needed: the PNG to write (-o FILE.png)")
@@ -566,6 +576,12 @@ fn request(a: &DiagramArgs) -> Result<Request> {
             "must name a .png file",
         ));
     }
+    Ok(png)
+}
+
+/// Checks the flags, every problem bad input naming its flag.
+fn request(a: &DiagramArgs) -> Result<Request> {
+    let png = png_output(a)?;
     if let Some(m) = &a.sweep.meta {
         return Err(Error::invalid(
             "--meta",
@@ -747,6 +763,9 @@ fn layers_of(named: &[Named]) -> Vec<Layer<'_>> {
 /// `duffsweep diagram`.
 pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
+    if let Some(from) = &a.from {
+        return Ok(super::diagram_from::run(a, from, t0)?);
+    }
     let r = request(a)?;
     let (cfg, var, param, bins) = (&r.cfg, r.var, r.param, r.bins);
     let meta_path = sidecar_path(&r.png);
@@ -771,19 +790,6 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         );
     }
     let (main, lower) = accumulate(&r, &mut engine)?;
-    for (n, h, _) in &main {
-        if h.outside > 0 && !cfg.quiet {
-            crate::note!(
-                "duffsweep diagram: {} of {} points ({n}) fell outside the y range [{}, {}] \
-                 or were not finite",
-                h.outside,
-                h.total,
-                h.y.0,
-                h.y.1,
-            );
-        }
-    }
-    let psi = cfg.sections.map_or(0.0, |s| s.phase);
     let curves = r
         .overlay
         .map(|o| overlay_curves(cfg, var, r.x, o))
@@ -800,10 +806,68 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
             })
             .collect(),
     });
+    let d = Drawing {
+        png: &r.png,
+        counts: a.counts.as_deref(),
+        quiet: cfg.quiet,
+        model: cfg.model,
+        param,
+        var,
+        bins,
+        psi: cfg.sections.map_or(0.0, |s| s.phase),
+        params: params_line(cfg, param),
+        curves,
+        overlay,
+    };
+    draw(d, (&main, &lower), (cfg, &dev), None, t0)?;
+    Ok(())
+}
+
+/// What a drawing needs beside its layers: from the sweep's flags, or from a file's sidecar
+/// (`diagram --from`).
+pub(super) struct Drawing<'a> {
+    pub(super) png: &'a Path,
+    pub(super) counts: Option<&'a Path>,
+    pub(super) quiet: bool,
+    pub(super) model: Model,
+    pub(super) param: Input,
+    pub(super) var: Var,
+    pub(super) bins: (usize, usize),
+    /// The section's phase ψ, for the axis label.
+    pub(super) psi: f64,
+    /// The figure's second line: the run's fixed parameters.
+    pub(super) params: String,
+    pub(super) curves: Vec<Curve>,
+    pub(super) overlay: Option<OverlayMeta>,
+}
+
+/// Renders the layers (the main panel's and, with `--lyapunov`, the lower panel's) into the PNG,
+/// writes `--counts` and the sidecar: `config` and `device` as the run (or the file's sidecar)
+/// has them, `from` the file drawn with `--from`.
+pub(super) fn draw<C: Serialize, D: Serialize>(
+    d: Drawing,
+    (main, lower): (&[Named], &[Named]),
+    (config, device): (&C, &D),
+    from: Option<serde_json::Value>,
+    t0: Instant,
+) -> Result<()> {
+    let (var, param, bins) = (d.var, d.param, d.bins);
+    for (n, h, _) in main {
+        if h.outside > 0 && !d.quiet {
+            crate::note!(
+                "duffsweep diagram: {} of {} points ({n}) fell outside the y range [{}, {}] \
+                 or were not finite",
+                h.outside,
+                h.total,
+                h.y.0,
+                h.y.1,
+            );
+        }
+    }
     let plot = DensityPlot {
         title: format!(
             "{} model: {} against {}",
-            cfg.model.name(),
+            d.model.name(),
             if var.sections() {
                 "Poincaré section"
             } else {
@@ -811,26 +875,26 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
             },
             symbol(param)
         ),
-        params: params_line(cfg, param),
+        params: d.params,
         x_label: symbol(param).to_string(),
         main: DensityPanel {
-            y_label: var.label(psi),
-            layers: layers_of(&main),
-            curves,
+            y_label: var.label(d.psi),
+            layers: layers_of(main),
+            curves: d.curves,
         },
         lower: (!lower.is_empty()).then(|| DensityPanel {
             y_label: "λ (largest Lyapunov exponent)".into(),
-            layers: layers_of(&lower),
+            layers: layers_of(lower),
             curves: Vec::new(),
         }),
         size: (bins.0 as u32, bins.1 as u32),
         lower_height: LYAP_ROWS as u32,
     };
-    render_density(&plot, &r.png)?;
-    if let Some(cp) = &a.counts {
-        let all: Vec<Layer> = layers_of(&main)
+    render_density(&plot, d.png)?;
+    if let Some(cp) = d.counts {
+        let all: Vec<Layer> = layers_of(main)
             .into_iter()
-            .chain(layers_of(&lower))
+            .chain(layers_of(lower))
             .collect();
         write_counts(&all, param.column(), cp)?;
     }
@@ -839,7 +903,8 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         version: env!("CARGO_PKG_VERSION"),
         build: crate::output::meta::BUILD_ID,
         command: std::env::args().collect(),
-        config: cfg,
+        config,
+        from,
         param: param.column(),
         var,
         bins,
@@ -847,7 +912,7 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         y_range: main[0].1.y,
         layers: main
             .iter()
-            .chain(&lower)
+            .chain(lower)
             .map(|(n, h, _)| LayerMeta {
                 name: n.clone(),
                 points: h.total,
@@ -855,13 +920,12 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
                 max_count: h.counts.iter().copied().max().unwrap_or(0),
             })
             .collect(),
-        device: &dev,
+        device,
         wall_time_s: t0.elapsed().as_secs_f64(),
-        counts_file: a.counts.clone(),
-        overlay,
+        counts_file: d.counts.map(Path::to_path_buf),
+        overlay: d.overlay,
     };
-    write_json(&meta_path, &meta)?;
-    Ok(())
+    write_json(&sidecar_path(d.png), &meta)
 }
 
 /// Every value the parameter takes in the sweep (its range, or its `--points` column).
@@ -876,11 +940,25 @@ fn param_values(cfg: &SweepConfig, param: Input) -> Vec<f64> {
 
 /// The fixed parameters of the run, for the figure's second line.
 fn params_line(cfg: &SweepConfig, param: Input) -> String {
+    let values: Vec<Vec<f64>> = cfg.values.iter().map(|(_, v)| v.clone()).collect();
+    let sections = cfg.sections.map(|s| (s.k as u64, s.t_transient));
+    params_text(cfg.model, param, &values, sections, (cfg.dt, cfg.t_end))
+}
+
+/// The figure's second line: the fixed parameters (`values` per input, in `Input::ALL` order),
+/// the starts per value, the sections (K, from t) and the step and length of the run.
+pub(super) fn params_text(
+    model: Model,
+    param: Input,
+    values: &[Vec<f64>],
+    sections: Option<(u64, f64)>,
+    (dt, t_end): (f64, f64),
+) -> String {
     let mut parts: Vec<String> = Input::ALL[..Input::X0 as usize]
         .iter()
-        .filter(|&&i| i != param && cfg.model.uses(i))
+        .filter(|&&i| i != param && model.uses(i))
         .map(|&i| {
-            let v = &cfg.values[i as usize].1;
+            let v = &values[i as usize];
             if v.len() == 1 {
                 format!("{} = {}", symbol(i), v[0])
             } else {
@@ -888,17 +966,14 @@ fn params_line(cfg: &SweepConfig, param: Input) -> String {
             }
         })
         .collect();
-    let starts: usize = cfg.values[Input::X0 as usize..]
+    let starts: usize = values[Input::X0 as usize..]
         .iter()
-        .map(|(_, v)| v.len())
+        .map(|v| v.len())
         .product();
     parts.push(format!("{starts} starts per value"));
-    if let Some(s) = cfg.sections {
-        parts.push(format!(
-            "last {} sections after t = {:.1}",
-            s.k, s.t_transient
-        ));
+    if let Some((k, t)) = sections {
+        parts.push(format!("last {k} sections after t = {t:.1}"));
     }
-    parts.push(format!("dt = {}, t-end = {}", cfg.dt, cfg.t_end));
+    parts.push(format!("dt = {dt}, t-end = {t_end}"));
     parts.join(", ")
 }

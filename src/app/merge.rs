@@ -259,14 +259,8 @@ fn plan_sections(a: &MergeArgs, parts: &[Part], format: TableFormat) -> Result<O
     let mut inputs = Vec::new();
     for (p, r) in parts.iter().zip(&recorded) {
         let named = PathBuf::from(r.unwrap_or_default());
-        let beside = match (p.csv.parent(), named.file_name()) {
-            (Some(d), Some(n)) => d.join(n),
-            _ => named.clone(),
-        };
-        let print = &p.meta["sections_csv"];
-        let found = [&named, &beside].into_iter().find(|f| {
-            f.is_file() && crate::output::meta::matches_print(f, print).ok() != Some(Some(false))
-        });
+        let (found, beside) =
+            crate::output::meta::find_described(&named, &p.csv, &p.meta["sections_csv"]);
         let Some(f) = found else {
             let looked = if beside == named {
                 named.display().to_string()
@@ -281,7 +275,7 @@ fn plan_sections(a: &MergeArgs, parts: &[Part], format: TableFormat) -> Result<O
                 ),
             ));
         };
-        inputs.push(f.clone());
+        inputs.push(f);
     }
     Ok(Some(Sections {
         out,

@@ -10,6 +10,7 @@ pub mod boundary;
 pub mod checkpoint;
 pub mod cli;
 pub mod diagram;
+pub mod diagram_from;
 pub mod edge;
 pub mod edge_phase;
 pub mod info;

@@ -84,3 +84,22 @@ pub fn matches_print(path: &Path, print: &serde_json::Value) -> std::io::Result<
     };
     Ok(Some(n == bytes && format!("{got:016x}") == want))
 }
+
+/// The file a sidecar names (`named`, with its print `print`): where it names it or, if the
+/// files were moved together, beside `near` under the same name; None where neither is the file
+/// the print describes. Also returns the path looked at beside `near`.
+pub fn find_described(
+    named: &Path,
+    near: &Path,
+    print: &serde_json::Value,
+) -> (Option<PathBuf>, PathBuf) {
+    let beside = match (near.parent(), named.file_name()) {
+        (Some(d), Some(n)) => d.join(n),
+        _ => named.to_path_buf(),
+    };
+    let found = [named, beside.as_path()]
+        .into_iter()
+        .find(|f| f.is_file() && matches_print(f, print).ok() != Some(Some(false)))
+        .map(Path::to_path_buf);
+    (found, beside)
+}
