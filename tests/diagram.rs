@@ -624,4 +624,58 @@ fn a_diagram_from_a_merged_sweep_is_the_diagram_of_the_run() {
     t.push_str("25,8,1,1,1,,\n");
     std::fs::write(p.join("merged.sections.csv"), t).unwrap();
     refused(&["--from", "merged.csv"], "sections file");
+    // Without a print to check, the files' own order is checked as they are read: crossings out
+    // of row order, and crossings of rows the rows file lacks.
+    let side = p.join("merged.csv.json");
+    let mut meta: serde_json::Value = serde_json::from_slice(&read("merged.csv.json")).unwrap();
+    meta.as_object_mut().unwrap().remove("sections_csv");
+    std::fs::write(&side, serde_json::to_vec(&meta).unwrap()).unwrap();
+    let good = std::fs::read_to_string(p.join("merged.sections.csv")).unwrap();
+    let mut lines: Vec<&str> = good.lines().collect();
+    lines.truncate(lines.len() - 1);
+    lines.swap(1, 20);
+    std::fs::write(p.join("merged.sections.csv"), lines.join("\n") + "\n").unwrap();
+    refused(&["--from", "merged.csv"], "out of order");
+    let mut beyond = good
+        .lines()
+        .take(good.lines().count() - 1)
+        .collect::<Vec<_>>()
+        .join("\n");
+    beyond.push_str("\n26,0,1,1,1,,\n");
+    std::fs::write(p.join("merged.sections.csv"), beyond).unwrap();
+    refused(&["--from", "merged.csv"], "not one of the file's 26 rows");
+}
+
+#[test]
+fn a_diagram_from_a_file_reads_it_in_the_runs_chunks() {
+    // 2,500 rows with 1,024 sections each: the CPU's chunks hold 1,024 rows, so the rows and
+    // their crossings are read in three chunks, the first setting the automatic y range.
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let flags = "--model forced --omega 1:2.5:2500 --f0 2 --t-end 80 --t-measure 52 --sections 1024 --t-transient 0 --backend cpu --quiet";
+    let draw = ["--param", "omega_drive", "--bins", "300,200"];
+    let mut a = vec!["diagram"];
+    a.extend(flags.split(' '));
+    a.extend(draw);
+    a.extend(["-o", "direct.png", "--counts", "direct.csv"]);
+    ok(p, &a);
+    std::fs::create_dir(p.join("parts")).unwrap();
+    for i in 0..2 {
+        let (s, o) = (format!("{i}/2"), format!("parts/part-{i}.parquet"));
+        let mut a = vec!["sweep"];
+        a.extend(flags.split(' '));
+        a.extend(["--shard", &s, "-o", &o]);
+        ok(p, &a);
+    }
+    ok(p, &["merge", "parts", "-o", "merged.parquet"]);
+    let mut a = vec!["diagram", "--from", "merged.parquet", "--quiet"];
+    a.extend(draw);
+    a.extend(["-o", "from.png", "--counts", "from.csv"]);
+    ok(p, &a);
+    let read = |f: &str| std::fs::read(p.join(f)).unwrap();
+    assert_eq!(read("from.csv"), read("direct.csv"));
+    assert_eq!(read("from.png"), read("direct.png"));
+    let meta: serde_json::Value = serde_json::from_slice(&read("from.png.json")).unwrap();
+    let points = meta["layers"][0]["points"].as_u64().unwrap();
+    assert!(points > 2500 * 10, "{points}");
 }

@@ -167,7 +167,7 @@ pub struct MergeArgs {
     pub format: Option<TableFormat>,
     /// Where the shards' sections files (sweeps with --sections) are joined [default: OUTPUT
     /// with .sections.csv, or .sections.parquet for Parquet; with the rows on stdout, not joined
-    /// unless given]. Its extension picks its format, else the rows'.
+    /// unless given]. Parquet if it ends in .parquet or .pq, else CSV.
     #[arg(long)]
     pub sections_out: Option<PathBuf>,
 }

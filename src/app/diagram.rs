@@ -671,12 +671,17 @@ fn request(a: &DiagramArgs) -> Result<Request> {
     })
 }
 
+/// The layers' colours: one sweep's, a ramp's way up and its way down.
+pub(super) const ALL_COLOUR: (u8, u8, u8) = (10, 30, 110);
+pub(super) const UP_COLOUR: (u8, u8, u8) = (20, 60, 200);
+pub(super) const DOWN_COLOUR: (u8, u8, u8) = (200, 30, 30);
+
 /// Runs the sweep (once, or a ramp's two directions) into the main layers and, with
 /// `--lyapunov`, the Lyapunov panel's layers, each panel's layers in one box.
 fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named>)> {
     let cfg = &r.cfg;
     let passes: Vec<(&str, SweepConfig, (u8, u8, u8))> = match cfg.ramp {
-        None => vec![("all", cfg.clone(), (10, 30, 110))],
+        None => vec![("all", cfg.clone(), ALL_COLOUR)],
         Some(ramp) => {
             let mut up = cfg.clone();
             let mut down = cfg.clone();
@@ -685,7 +690,7 @@ fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named
                 ..ramp
             });
             down.ramp = Some(crate::config::Ramp { down: true, ..ramp });
-            vec![("up", up, (20, 60, 200)), ("down", down, (200, 30, 30))]
+            vec![("up", up, UP_COLOUR), ("down", down, DOWN_COLOUR)]
         }
     };
     // A ramp's two layers share one box: not cut to their occupied rows.

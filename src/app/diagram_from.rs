@@ -7,7 +7,8 @@
 //! one chunk), and drawn as `diagram` draws a run (`diagram::draw`). No WGSL twin.
 
 use super::diagram::{
-    bins, draw, param_input, png_output, y_range, Accumulator, Drawing, Named, Var, CROP_PAD,
+    bins, draw, param_input, png_output, y_range, Accumulator, Drawing, Named, Var, ALL_COLOUR,
+    CROP_PAD, DOWN_COLOUR, UP_COLOUR,
 };
 use crate::app::cli::DiagramArgs;
 use crate::config::SweepInputs;
@@ -20,10 +21,20 @@ use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Rows read per chunk: the first chunk's points set an automatic y range, as a run's first
-/// chunk does (a run's chunk length depends on its backend, so an automatic range may differ
-/// slightly from the run's; `--y-range` gives the same bins).
-const CHUNK: usize = 65_536;
+/// Rows read per chunk: as many as the CPU backend's chunks of the file's sweep hold (65,536,
+/// fewer with many sections: `engine::backend::Engine::chunk_cap`), so the first chunk's
+/// points, which set an automatic y range, are those of a CPU run's first chunk, and memory is
+/// what a run's chunk takes.
+fn chunk_rows(config: &Value) -> usize {
+    use crate::engine::backend::{section_chunk_cap, SECTION_CHUNK_BYTES_CPU};
+    let k = config["sections"]["k"].as_u64().unwrap_or(0) as u32;
+    let word = if config["precision"].as_str() == Some("f64") {
+        8
+    } else {
+        4
+    };
+    (1usize << 16).min(section_chunk_cap(SECTION_CHUNK_BYTES_CPU, k, word))
+}
 
 fn bad(from: &Path, why: impl ToString) -> Error {
     Error::invalid("--from", from.display(), why)
@@ -73,7 +84,12 @@ fn sweep_flag(inp: &SweepInputs) -> Option<&'static str> {
 /// The sections file of `from`'s sweep: where its sidecar names it, or beside `from` under the
 /// same name (the files moved together), and the one its print describes.
 fn sections_file(from: &Path, side: &Value) -> Result<PathBuf> {
-    let named = PathBuf::from(side["sections_file"].as_str().unwrap_or_default());
+    let Some(named) = side["sections_file"].as_str().map(PathBuf::from) else {
+        return Err(bad(
+            from,
+            "has a sidecar that names no sections file (written before merge joined sections: merge the shards again)",
+        ));
+    };
     let (found, _) = find_described(&named, from, &side["sections_csv"]);
     found.ok_or_else(|| {
         bad(
@@ -91,7 +107,7 @@ fn number(cell: Option<&str>) -> f64 {
     cell.and_then(|c| c.parse().ok()).unwrap_or(f64::NAN)
 }
 
-/// The column `name` of a header.
+/// The column `name` of the rows' header.
 fn column(from: &Path, h: &csv::StringRecord, name: &str) -> Result<usize> {
     h.iter().position(|c| c == name).ok_or_else(|| {
         bad(
@@ -101,10 +117,23 @@ fn column(from: &Path, h: &csv::StringRecord, name: &str) -> Result<usize> {
     })
 }
 
+/// A problem with the sections file `sec` that the sidecar of `from` names.
+fn bad_sections(from: &Path, sec: &Path, why: impl std::fmt::Display) -> Error {
+    bad(
+        from,
+        format!("names the sections file {}, which {why}", sec.display()),
+    )
+}
+
 /// `duffsweep diagram --from FILE`.
 pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     let png = png_output(a)?;
-    if let Some(flag) = sweep_flag(&a.sweep.inputs()) {
+    let given = if a.sweep.shard_from_env {
+        Some("--shard-from-env")
+    } else {
+        sweep_flag(&a.sweep.inputs())
+    };
+    if let Some(flag) = given {
         return Err(Error::flag_only(
             flag,
             "is a sweep's flag: with --from FILE the sweep is the file's (its sidecar says how it ran); leave it out",
@@ -241,9 +270,14 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     let mut records = rows.records();
     let mut sec_reader = match &sections {
         Some(p) => {
-            let r = open(p)?;
+            let r = TableReader::open(p).map_err(|e| bad_sections(from, p, e))?;
             let sh = r.headers().clone();
-            let cols = (column(p, &sh, "row")?, column(p, &sh, var.name())?);
+            let col = |name: &str| {
+                sh.iter()
+                    .position(|c| c == name)
+                    .ok_or_else(|| bad_sections(from, p, format!("has no '{name}' column")))
+            };
+            let cols = (col("row")?, col(var.name())?);
             Some((r, cols))
         }
         None => None,
@@ -251,13 +285,13 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     let mut sec_records = sec_reader
         .as_mut()
         .map(|(r, c)| (r.records().peekable(), *c));
-    let mut first = 0usize;
-    let mut total = 0usize;
+    let chunk = chunk_rows(config);
+    let (mut first, mut total, mut last) = (0usize, 0usize, 0usize);
     loop {
-        let mut px = Vec::with_capacity(CHUNK);
+        let mut px = Vec::with_capacity(chunk);
         let mut pts = Vec::new();
         let mut lp = Vec::new();
-        for rec in records.by_ref().take(CHUNK) {
+        for rec in records.by_ref().take(chunk) {
             let rec = rec.map_err(|e| bad(from, e))?;
             let x = number(rec.get(pcol));
             px.push(x);
@@ -276,15 +310,19 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
                 r.as_ref()
                     .map_or(true, |r| number(r.get(*rc)) < (first + px.len()) as f64)
             }) {
-                let rec = rec.map_err(|e| bad(p, e))?;
+                let rec = rec.map_err(|e| bad_sections(from, p, e))?;
                 let row = rec.get(*rc).and_then(|c| c.parse::<usize>().ok());
                 match row {
-                    Some(r) if r >= first => pts.push((px[r - first], number(rec.get(*vc)))),
+                    Some(r) if r >= first.max(last) => {
+                        last = r;
+                        pts.push((px[r - first], number(rec.get(*vc))));
+                    }
                     _ => {
-                        return Err(bad(
+                        return Err(bad_sections(
+                            from,
                             p,
                             format!(
-                                "has row {:?} out of order (the rows file is at row {first})",
+                                "has a crossing of row {:?} out of order (after row {last})",
                                 rec.get(*rc).unwrap_or("")
                             ),
                         ))
@@ -302,15 +340,15 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
             format!("changed while being read ({n} rows, then {total})"),
         ));
     }
-    if let (Some((it, _)), Some(p)) = (sec_records.as_mut(), &sections) {
+    if let (Some((it, (rc, _))), Some(p)) = (sec_records.as_mut(), &sections) {
         if let Some(rec) = it.next() {
-            let row = rec.ok().and_then(|r| r.get(0).map(str::to_string));
-            return Err(bad(
+            let row = rec.ok().and_then(|r| r.get(*rc).map(str::to_string));
+            return Err(bad_sections(
+                from,
                 p,
                 format!(
-                    "has crossings of row {} beyond the {n} rows of {} (the files are of two runs)",
-                    row.unwrap_or_default(),
-                    from.display()
+                    "has a crossing of row {:?}, not one of the file's {n} rows (the two are of different runs)",
+                    row.unwrap_or_default()
                 ),
             ));
         }
@@ -325,10 +363,17 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     let hist = acc.hist.unwrap_or_else(|| {
         crate::output::density::Histogram::new(bins.0, bins.1, (lo, hi), (-1.0, 1.0))
     });
-    let main: Vec<Named> = vec![("all".into(), cut(hist, y_given.is_some()), (10, 30, 110))];
+    // A ramp's file holds one direction of it: its layer is named and coloured as `diagram
+    // --ramp` draws that direction.
+    let (name, lname, colour) = match config["ramp"]["down"].as_bool() {
+        None => ("all", "lyapunov", ALL_COLOUR),
+        Some(false) => ("up", "lyapunov-up", UP_COLOUR),
+        Some(true) => ("down", "lyapunov-down", DOWN_COLOUR),
+    };
+    let main: Vec<Named> = vec![(name.into(), cut(hist, y_given.is_some()), colour)];
     let lower: Vec<Named> = acc
         .lyap_hist
-        .map(|h| vec![("lyapunov".into(), cut(h, false), (10, 30, 110))])
+        .map(|h| vec![(lname.into(), cut(h, false), colour)])
         .unwrap_or_default();
     let psi = config["sections"]["phase"].as_f64().unwrap_or(0.0);
     let d = Drawing {

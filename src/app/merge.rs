@@ -566,6 +566,16 @@ pub fn run(a: &MergeArgs) -> Result<()> {
         let outs: Vec<(&str, &Path)> = outs.iter().map(|(f, p)| (*f, p.as_path())).collect();
         crate::output::paths::check_outputs(&outs, &ins)?;
     }
+    // The sections first: with the rows on stdout, a bad sections file must stop the merge
+    // before any row is out.
+    let sec_sink = match &sections {
+        Some(s) => {
+            let mut k = TableSink::new(s.format, &columns(&SECTION_COLUMNS), Some(&s.out))?;
+            join_sections(s, &parts, &mut k)?;
+            Some(k)
+        }
+        None => None,
+    };
     let mut sink: Option<TableSink> = None;
     let mut first_header: Option<csv::StringRecord> = None;
     let mut next_row = 0usize;
@@ -645,14 +655,6 @@ pub fn run(a: &MergeArgs) -> Result<()> {
         ));
     }
     let sink = sink.expect("at least one shard");
-    let sec_sink = match &sections {
-        Some(s) => {
-            let mut k = TableSink::new(s.format, &columns(&SECTION_COLUMNS), Some(&s.out))?;
-            join_sections(s, &parts, &mut k)?;
-            Some(k)
-        }
-        None => None,
-    };
     let print = |(bytes, h): (u64, u64)| serde_json::json!({ "bytes": bytes, "xxh64": format!("{h:016x}") });
     let Some(out) = a.output.as_deref() else {
         sink.finish(&[])?;
