@@ -102,11 +102,6 @@ fn sections_file(from: &Path, side: &Value) -> Result<PathBuf> {
     })
 }
 
-/// A cell as a number: NaN where it is empty or not one (a diverged row's observables).
-fn number(cell: Option<&str>) -> f64 {
-    cell.and_then(|c| c.parse().ok()).unwrap_or(f64::NAN)
-}
-
 /// The column `name` of the rows' header.
 fn column(from: &Path, h: &csv::StringRecord, name: &str) -> Result<usize> {
     h.iter().position(|c| c == name).ok_or_else(|| {
@@ -219,9 +214,8 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     let h = rows.headers().clone();
     let pcol = column(from, &h, param.column())?;
     let (mut lo, mut hi, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0usize);
-    for rec in rows.records() {
-        let rec = rec.map_err(|e| bad(from, e))?;
-        let x = number(rec.get(pcol));
+    for rec in rows.numbers([pcol]) {
+        let [x] = rec.map_err(|e| bad(from, e))?;
         if x.is_finite() {
             (lo, hi) = (lo.min(x), hi.max(x));
         }
@@ -266,8 +260,11 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     };
 
     // Second pass: the rows a chunk at a time, the section points of the same rows beside them.
+    // Each row's parameter, y (for an observable) and λ (with --lyapunov); a column not read
+    // is the parameter's again.
+    let (yc, lc) = (ycol.unwrap_or(pcol), lcol.unwrap_or(pcol));
     let mut rows = open(from)?;
-    let mut records = rows.records();
+    let mut records = rows.numbers([pcol, yc, lc]);
     let mut sec_reader = match &sections {
         Some(p) => {
             let r = TableReader::open(p).map_err(|e| bad_sections(from, p, e))?;
@@ -284,7 +281,7 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     };
     let mut sec_records = sec_reader
         .as_mut()
-        .map(|(r, c)| (r.records().peekable(), *c));
+        .map(|(r, (rc, vc))| r.numbers([*rc, *vc]).peekable());
     let chunk = chunk_rows(config);
     let (mut first, mut total, mut last) = (0usize, 0usize, 0usize);
     loop {
@@ -292,42 +289,33 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
         let mut pts = Vec::new();
         let mut lp = Vec::new();
         for rec in records.by_ref().take(chunk) {
-            let rec = rec.map_err(|e| bad(from, e))?;
-            let x = number(rec.get(pcol));
+            let [x, y, l] = rec.map_err(|e| bad(from, e))?;
             px.push(x);
-            if let Some(c) = ycol {
-                pts.push((x, number(rec.get(c))));
+            if ycol.is_some() {
+                pts.push((x, y));
             }
-            if let Some(c) = lcol {
-                lp.push((x, number(rec.get(c))));
+            if lcol.is_some() {
+                lp.push((x, l));
             }
         }
         if px.is_empty() {
             break;
         }
-        if let (Some((it, (rc, vc))), Some(p)) = (sec_records.as_mut(), &sections) {
-            while let Some(rec) = it.next_if(|r| {
-                r.as_ref()
-                    .map_or(true, |r| number(r.get(*rc)) < (first + px.len()) as f64)
-            }) {
-                let rec = rec.map_err(|e| bad_sections(from, p, e))?;
-                let row = rec.get(*rc).and_then(|c| c.parse::<usize>().ok());
-                match row {
-                    Some(r) if r >= first.max(last) => {
-                        last = r;
-                        pts.push((px[r - first], number(rec.get(*vc))));
-                    }
-                    _ => {
-                        return Err(bad_sections(
-                            from,
-                            p,
-                            format!(
-                                "has a crossing of row {:?} out of order (after row {last})",
-                                rec.get(*rc).unwrap_or("")
-                            ),
-                        ))
-                    }
+        if let (Some(it), Some(p)) = (sec_records.as_mut(), &sections) {
+            let end = (first + px.len()) as f64;
+            while let Some(rec) = it.next_if(|r| r.as_ref().map_or(true, |[row, _]| *row < end)) {
+                let [row, y] = rec.map_err(|e| bad_sections(from, p, e))?;
+                // A row number: whole, and not before the last crossing's.
+                let r = row as usize;
+                if !(row >= 0.0 && row.fract() == 0.0 && r >= first.max(last)) {
+                    return Err(bad_sections(
+                        from,
+                        p,
+                        format!("has a crossing of row {row} out of order (after row {last})"),
+                    ));
                 }
+                last = r;
+                pts.push((px[r - first], y));
             }
         }
         total += px.len();
@@ -340,15 +328,14 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
             format!("changed while being read ({n} rows, then {total})"),
         ));
     }
-    if let (Some((it, (rc, _))), Some(p)) = (sec_records.as_mut(), &sections) {
+    if let (Some(it), Some(p)) = (sec_records.as_mut(), &sections) {
         if let Some(rec) = it.next() {
-            let row = rec.ok().and_then(|r| r.get(*rc).map(str::to_string));
+            let row = rec.map_or(f64::NAN, |[row, _]| row);
             return Err(bad_sections(
                 from,
                 p,
                 format!(
-                    "has a crossing of row {:?}, not one of the file's {n} rows (the two are of different runs)",
-                    row.unwrap_or_default()
+                    "has a crossing of row {row}, not one of the file's {n} rows (the two are of different runs)"
                 ),
             ));
         }

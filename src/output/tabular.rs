@@ -560,6 +560,11 @@ impl ParquetSink {
     }
 }
 
+/// A cell's number: NaN where it is empty or not one.
+fn number_of(cell: &str) -> f64 {
+    cell.trim().parse().unwrap_or(f64::NAN)
+}
+
 /// Whether a file is Parquet (its first four bytes are `PAR1`).
 pub fn is_parquet(path: &Path) -> bool {
     use std::io::Read;
@@ -690,8 +695,9 @@ impl ParquetRows {
         Ok(true)
     }
 
-    /// The next row as text cells.
-    fn next_row(&mut self) -> Option<std::result::Result<csv::StringRecord, String>> {
+    /// Steps to the next row, decoding the next row group where the last one ended: its index
+    /// in the decoded group, None at the end, or the error.
+    fn advance(&mut self) -> Option<std::result::Result<usize, String>> {
         while self.row >= self.rows {
             match self.next_group() {
                 Ok(true) => {}
@@ -705,8 +711,33 @@ impl ParquetRows {
                 }
             }
         }
-        let k = self.row;
         self.row += 1;
+        Some(Ok(self.row - 1))
+    }
+
+    /// The next row's cells `cols` as numbers (NaN where null or not a number), not printed.
+    fn next_numbers<const N: usize>(
+        &mut self,
+        cols: &[usize; N],
+    ) -> Option<std::result::Result<[f64; N], String>> {
+        let k = match self.advance()? {
+            Ok(k) => k,
+            Err(e) => return Some(Err(e)),
+        };
+        Some(Ok(cols.map(|c| match self.cols.get(c) {
+            Some(ColData::Num(v)) => v[k].unwrap_or(f64::NAN),
+            Some(ColData::Int(v)) => v[k].map_or(f64::NAN, |x| x as f64),
+            Some(ColData::Text(v)) => number_of(v[k].as_deref().unwrap_or("")),
+            None => f64::NAN,
+        })))
+    }
+
+    /// The next row as text cells.
+    fn next_row(&mut self) -> Option<std::result::Result<csv::StringRecord, String>> {
+        let k = match self.advance()? {
+            Ok(k) => k,
+            Err(e) => return Some(Err(e)),
+        };
         let mut rec = csv::StringRecord::new();
         for c in &self.cols {
             match c {
@@ -784,6 +815,22 @@ impl TableReader {
             .and_then(|kv| kv.value.clone())
     }
 
+    /// The cells `cols` of each row as numbers, in file order: NaN where a cell is empty (null)
+    /// or not a number; whole numbers exact up to 2⁵³. For Parquet the decoded values
+    /// themselves (no text in between), for CSV the cells parsed.
+    pub fn numbers<const N: usize>(
+        &mut self,
+        cols: [usize; N],
+    ) -> Box<dyn Iterator<Item = std::result::Result<[f64; N], String>> + '_> {
+        match &mut self.inner {
+            Reader::Csv(r) => Box::new(r.records().enumerate().map(move |(k, rec)| {
+                let rec = rec.map_err(|e| format!("is not valid CSV at row {} ({e})", k + 1))?;
+                Ok(cols.map(|c| number_of(rec.get(c).unwrap_or(""))))
+            })),
+            Reader::Parquet(p) => Box::new(std::iter::from_fn(move || p.next_numbers(&cols))),
+        }
+    }
+
     /// The rows, in file order; an error names what is wrong ("is not valid CSV at row N (…)").
     pub fn records(
         &mut self,
@@ -823,6 +870,18 @@ mod tests {
         )
     }
 
+    /// Rows 0 … n−1 of [`cells`], cell by cell.
+    fn push_rows(s: &mut TableSink, n: usize) {
+        for r in 0..n {
+            let (i, e, f, t) = cells(r);
+            s.int(i);
+            s.num(e);
+            s.num(f);
+            s.text(t);
+            s.end_row().unwrap();
+        }
+    }
+
     const COLUMNS: [Column; 4] = [
         Column {
             name: "row",
@@ -850,14 +909,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let (a, b) = (dir.path().join("a.parquet"), dir.path().join("b.parquet"));
         let mut s = TableSink::new(TableFormat::Parquet, &COLUMNS, Some(&a)).unwrap();
-        for r in 0..n {
-            let (i, e, f, t) = cells(r);
-            s.int(i);
-            s.num(e);
-            s.num(f);
-            s.text(t);
-            s.end_row().unwrap();
-        }
+        push_rows(&mut s, n);
         let pa = s.finish(&[("k", "v".into())]).unwrap();
         let mut s = TableSink::new(TableFormat::Parquet, &COLUMNS, Some(&b)).unwrap();
         let (mut done, mut size) = (0, 1);
@@ -902,5 +954,54 @@ mod tests {
         assert!(c.end().is_err());
         drop(s);
         assert!(!a.exists());
+    }
+
+    /// `numbers` gives a Parquet file's values themselves and a CSV's cells parsed: for every
+    /// row and column what its text cell (`records`) reads as, NaN for an empty cell or text,
+    /// across row groups.
+    #[test]
+    fn numbers_are_the_cells_read_as_numbers() {
+        let n = ROW_GROUP + 4_321;
+        let dir = tempfile::tempdir().unwrap();
+        for (format, name) in [
+            (TableFormat::Parquet, "t.parquet"),
+            (TableFormat::Csv, "t.csv"),
+        ] {
+            let path = dir.path().join(name);
+            let mut s = TableSink::new(format, &COLUMNS, Some(&path)).unwrap();
+            push_rows(&mut s, n);
+            s.finish(&[]).unwrap();
+            let mut text = TableReader::open(&path).unwrap();
+            let want: Vec<[f64; 4]> = text
+                .records()
+                .map(|r| {
+                    let r = r.unwrap();
+                    std::array::from_fn(|c| r[c].parse().unwrap_or(f64::NAN))
+                })
+                .collect();
+            let mut num = TableReader::open(&path).unwrap();
+            let got: Vec<[f64; 4]> = num.numbers([0, 1, 2, 3]).map(|r| r.unwrap()).collect();
+            assert_eq!(got.len(), n, "{name}");
+            for (r, (g, w)) in got.iter().zip(&want).enumerate() {
+                for c in 0..4 {
+                    assert!(
+                        g[c] == w[c] || (g[c].is_nan() && w[c].is_nan()),
+                        "{name} row {r} column {c}: {} against {}",
+                        g[c],
+                        w[c]
+                    );
+                }
+            }
+            // A column picked twice, and in another order.
+            let mut again = TableReader::open(&path).unwrap();
+            let first = again.numbers([2, 0, 2]).next().unwrap().unwrap();
+            assert!(
+                first[0].is_nan() && first[1].is_nan() && first[2].is_nan(),
+                "{first:?}"
+            );
+            let second = again.numbers([2, 0, 2]).next().unwrap().unwrap();
+            assert_eq!(second[1], 1.0);
+            assert_eq!(second[0].to_bits(), second[2].to_bits());
+        }
     }
 }
