@@ -620,6 +620,19 @@ fn a_diagram_from_a_merged_sweep_is_the_diagram_of_the_run() {
         ],
     );
     refused(&["--from", "plain.csv"], "--sections");
+    // --lyapunov checks that the rows have exponents; diagram itself takes no shard.
+    refused(
+        &["--from", "plain.csv", "--var", "amplitude", "--lyapunov"],
+        "Lyapunov",
+    );
+    let mut lyap = vec!["diagram", "--from", "merged.csv", "--lyapunov", "--quiet"];
+    lyap.extend(draw);
+    lyap.extend(["-o", "lyap.png"]);
+    ok(p, &lyap);
+    refused(
+        &["--model", "forced", "--omega", "1:2:5", "--shard", "0/2"],
+        "--shard",
+    );
     let mut t = std::fs::read_to_string(p.join("merged.sections.csv")).unwrap();
     t.push_str("25,8,1,1,1,,\n");
     std::fs::write(p.join("merged.sections.csv"), t).unwrap();

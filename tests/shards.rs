@@ -390,6 +390,25 @@ fn the_shards_sections_files_merge_into_the_whole_sweeps() {
         merged["merged"]["shards"][1]["sections_file"],
         "parts/part-1.sections.parquet"
     );
+    // A shell glob that takes the sections files along with the rows: they are left to
+    // their shards' sidecars.
+    let mut glob = vec!["merge"];
+    let names: Vec<String> = [
+        "part-0.csv",
+        "part-0.sections.csv",
+        "part-1.parquet",
+        "part-1.sections.parquet",
+        "part-2.csv",
+        "part-2.sections.csv",
+    ]
+    .iter()
+    .map(|f| format!("parts/{f}"))
+    .collect();
+    glob.extend(names.iter().map(String::as_str));
+    glob.extend(["-o", "globbed.csv"]);
+    let (c, e) = duffsweep(d, &glob, &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(read("globbed.sections.csv"), read("whole.sections.csv"));
     // Moved with their shards, the sections files are found beside them.
     std::fs::rename(d.join("parts"), d.join("moved")).unwrap();
     let args = [

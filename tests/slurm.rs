@@ -2,7 +2,8 @@
 //! machine (munged as user munge, slurmctld and slurmd as root, a generated slurm.conf on ports
 //! of its own), submits `scripts/slurm/sweep-array.sh` with 4 shards, waits for its merge job,
 //! checks that the merged CSV and sections file (`--sections 4`) equal the whole sweep's run
-//! here byte for byte, and stops the
+//! here byte for byte, resubmits two lost shards alone (`ARRAY=1,3`) and checks the merge
+//! again, and stops the
 //! daemons it started. It skips, saying why, where Slurm or munge is not installed or the test
 //! does not run as root (`.ci/run` installs `slurm-wlm` and `munge`, so CI runs it).
 
@@ -172,22 +173,28 @@ fn a_sweep_as_a_slurm_job_array_merges_into_the_whole_sweep() {
         "--sections",
         "4",
     ];
-    let st = Command::new("bash")
-        .arg(&script)
-        .args(["4", "atlas", "--"])
-        .args(flags)
-        .current_dir(d)
-        .env("SLURM_CONF", &cluster.conf)
-        .env("DUFFSWEEP", &bin)
-        .env("SBATCH_WAIT", "1")
-        .status()
-        .unwrap();
-    assert!(
-        st.success(),
-        "the job array or its merge failed: {:?}",
-        std::fs::read_dir(d.join("atlas"))
-            .map(|r| r.flatten().map(|e| e.file_name()).collect::<Vec<_>>())
-    );
+    // The script, waiting for its merge job; `array`: the tasks to submit (ARRAY), or all.
+    let submit = |array: Option<&str>| {
+        let mut c = Command::new("bash");
+        c.arg(&script)
+            .args(["4", "atlas", "--"])
+            .args(flags)
+            .current_dir(d)
+            .env("SLURM_CONF", &cluster.conf)
+            .env("DUFFSWEEP", &bin)
+            .env("SBATCH_WAIT", "1");
+        if let Some(a) = array {
+            c.env("ARRAY", a);
+        }
+        let st = c.status().unwrap();
+        assert!(
+            st.success(),
+            "the job array or its merge failed: {:?}",
+            std::fs::read_dir(d.join("atlas"))
+                .map(|r| r.flatten().map(|e| e.file_name()).collect::<Vec<_>>())
+        );
+    };
+    submit(None);
     let st = Command::new(&bin)
         .args(["sweep", "--quiet"])
         .args(flags)
@@ -206,5 +213,27 @@ fn a_sweep_as_a_slurm_job_array_merges_into_the_whole_sweep() {
     for k in 0..4 {
         assert!(d.join(format!("atlas/part-{k}.csv")).exists());
     }
+    // Two lost shards resubmitted alone (ARRAY=1,3): they run as shards 1/4 and 3/4 (an array
+    // of two tasks counts two, which --shard-from-env would take for N), and the merge job
+    // joins them with the others into the whole sweep again.
+    for k in [1, 3] {
+        std::fs::remove_file(d.join(format!("atlas/part-{k}.csv"))).unwrap();
+        std::fs::remove_file(d.join(format!("atlas/part-{k}.csv.json"))).unwrap();
+    }
+    std::fs::remove_file(d.join("atlas/sweep.csv")).unwrap();
+    submit(Some("1,3"));
+    assert_eq!(
+        std::fs::read(d.join("atlas/sweep.csv")).expect("the second merge"),
+        std::fs::read(d.join("whole.csv")).unwrap()
+    );
+    // Flags the script sets itself are refused before anything is submitted.
+    let st = Command::new("bash")
+        .arg(&script)
+        .args(["4", "atlas", "--", "-o", "x.csv"])
+        .current_dir(d)
+        .env("DUFFSWEEP", &bin)
+        .status()
+        .unwrap();
+    assert_eq!(st.code(), Some(2));
     drop(cluster);
 }

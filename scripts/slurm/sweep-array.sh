@@ -8,8 +8,14 @@
 # e.g. scripts/slurm/sweep-array.sh 16 atlas -- --model forced --omega 1:2.2:121 --x0=-8:8:64 --v0=-16:16:64 --t-end 600
 # writes atlas/part-0.csv … atlas/part-15.csv (with their sidecars) and atlas/sweep.csv
 # (with --sections also atlas/part-K.sections.csv and atlas/sweep.sections.csv).
-# Extra sbatch options (partition, time, account) go in SBATCH_OPTS; with SBATCH_WAIT=1 the
-# script returns only when the merge job has ended (its exit status).
+# The environment:
+#   SBATCH_OPTS  extra sbatch options for both jobs (partition, time, account, --cpus-per-task)
+#   SBATCH_WAIT  if set, the script returns only when the merge job has ended (its exit status)
+#   FORMAT       csv (default) or parquet: the shards' and the merged files' format
+#   ARRAY        the task ids to (re)submit, e.g. 3,7 (default 0-(N-1)); each task then runs
+#                shard TASK/N, and the merge job waits for these tasks
+#   DUFFSWEEP    the binary (default: duffsweep on the PATH)
+# SWEEP-FLAGS must not hold -o, --shard or --shard-from-env: the script gives each task its own.
 set -euo pipefail
 if [ $# -lt 3 ] || [ "$3" != "--" ]; then
     echo "usage: $0 N OUTDIR -- SWEEP-FLAGS..." >&2
@@ -18,15 +24,46 @@ fi
 n=$1
 out=$2
 shift 3
-bin=${DUFFSWEEP:-$(command -v duffsweep)}
+case $n in
+    '' | *[!0-9]* | 0) echo "$0: N must be a whole number of shards, at least 1 (got '$n')" >&2; exit 2 ;;
+esac
+for f in "$@"; do
+    case $f in
+        -o | --output | --output=* | -o?* | --shard | --shard=* | --shard-from-env | --shard-count | --shard-count=*)
+            echo "$0: leave $f out of SWEEP-FLAGS: the script gives each task its shard and its file" >&2
+            exit 2
+            ;;
+    esac
+done
+ext=${FORMAT:-csv}
+case $ext in
+    csv | parquet) ;;
+    *) echo "$0: FORMAT must be csv or parquet (got '$ext')" >&2; exit 2 ;;
+esac
+bin=${DUFFSWEEP:-$(command -v duffsweep || true)}
+if [ -z "$bin" ] || [ ! -x "$bin" ]; then
+    echo "$0: no duffsweep binary: put it on the PATH or set DUFFSWEEP=/path/to/duffsweep" >&2
+    exit 2
+fi
 mkdir -p "$out"
 flags=$(printf '%q ' "$@")
+qbin=$(printf '%q' "$bin")
+qout=$(printf '%q' "$out")
+# A whole array takes its shard from Slurm's variables; some of its tasks alone (ARRAY) name
+# theirs, as SLURM_ARRAY_TASK_COUNT then counts only them.
+if [ -n "${ARRAY:-}" ]; then
+    array=$ARRAY
+    shard="--shard \$SLURM_ARRAY_TASK_ID/$n"
+else
+    array=0-$((n - 1))
+    shard=--shard-from-env
+fi
 # shellcheck disable=SC2086
-job=$(sbatch --parsable ${SBATCH_OPTS:-} --array=0-$((n - 1)) --job-name=duffsweep \
+job=$(sbatch --parsable ${SBATCH_OPTS:-} --array="$array" --job-name=duffsweep \
     --output="$out/slurm-%A_%a.out" \
-    --wrap="$bin sweep --quiet $flags --shard-from-env -o $out/part-\$SLURM_ARRAY_TASK_ID.csv")
+    --wrap="$qbin sweep --quiet $flags $shard -o $qout/part-\$SLURM_ARRAY_TASK_ID.$ext")
 # shellcheck disable=SC2086
 sbatch --parsable ${SBATCH_OPTS:-} ${SBATCH_WAIT:+--wait} --dependency=afterok:"$job" --job-name=duffsweep-merge \
     --output="$out/slurm-merge-%j.out" \
-    --wrap="$bin merge $out -o $out/sweep.csv"
-echo "submitted array $job ($n shards) and its merge"
+    --wrap="$qbin merge $qout -o $qout/sweep.$ext"
+echo "submitted array $job (tasks $array of $n shards) and its merge"

@@ -35,6 +35,7 @@ pub enum Command {
     Merge(MergeArgs),
     /// A bifurcation diagram: the section points (or A, Ω) of a sweep against one swept
     /// parameter, as a density image (PNG, log colour scale), in bounded memory.
+    #[command(mut_arg("output", |a| a.help("The PNG to write (its sidecar FILE.png.json beside it)")))]
     Diagram(Box<DiagramArgs>),
     /// Basins across a parameter: attractors and their basin fractions continued along one
     /// parameter, with seeds carried from value to value.
@@ -135,7 +136,8 @@ pub struct DiagramArgs {
     #[arg(long)]
     pub bins: Option<String>,
     /// The y range LO:HI; points outside are counted, not drawn [default: the first chunk's
-    /// span, padded by 5 %, its span doubled towards any later point outside it].
+    /// span, padded by a quarter, its span doubled towards any later point outside it]. The main
+    /// panel's only: a Lyapunov panel's range is always its first chunk's.
     #[arg(long = "y-range", allow_hyphen_values = true)]
     pub y_range: Option<String>,
     /// Also write the histogram's non-empty bins as CSV (layer, parameter, variable, count).
@@ -148,7 +150,8 @@ pub struct DiagramArgs {
     pub overlay: Option<String>,
     /// Draw the rows already in FILE (a sweep's or merge's CSV or Parquet, with its .json
     /// sidecar; section points from the sections file it names) instead of running a sweep:
-    /// give no sweep flags but -o and --quiet.
+    /// the sweep's flags are the file's (of them only -o, --quiet and --lyapunov, a check that
+    /// the rows have their exponents, apply); --param, --var, --bins, --y-range, --counts too.
     #[arg(long, value_name = "FILE")]
     pub from: Option<PathBuf>,
 }

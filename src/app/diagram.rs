@@ -596,6 +596,16 @@ fn request(a: &DiagramArgs) -> Result<Request> {
             "diagram keeps no section file (use sweep --sections for one); leave it out",
         ));
     }
+    if a.sweep.shard.is_some() || a.sweep.shard_from_env {
+        return Err(Error::flag_only(
+            if a.sweep.shard_from_env {
+                "--shard-from-env"
+            } else {
+                "--shard"
+            },
+            "is for sweep: a diagram draws a whole sweep; run the shards with sweep --shard I/N --sections K, merge them, and draw the merged file with diagram --from FILE",
+        ));
+    }
     let var = Var::parse(a.var.as_deref().unwrap_or("x"))?;
     let param = param_input(&a.param)?;
     let bins = bins(a.bins.as_deref().unwrap_or("2000,1200"))?;

@@ -40,8 +40,8 @@ fn bad(from: &Path, why: impl ToString) -> Error {
     Error::invalid("--from", from.display(), why)
 }
 
-/// The first sweep flag given (other than -o and --quiet): with `--from` the file's sidecar
-/// says what the sweep was.
+/// The first sweep flag given (other than -o, --quiet and --lyapunov, which checks the file):
+/// with `--from` the file's sidecar says what the sweep was.
 fn sweep_flag(inp: &SweepInputs) -> Option<&'static str> {
     if inp.model.is_some() {
         return Some("--model");
@@ -68,7 +68,6 @@ fn sweep_flag(inp: &SweepInputs) -> Option<&'static str> {
         ("--sections-out", inp.sections_out.is_some()),
         ("--section-phase", inp.section_phase.is_some()),
         ("--t-transient", inp.t_transient.is_some()),
-        ("--lyapunov", inp.lyapunov),
         ("--sample", inp.sample.is_some()),
         ("--seed", inp.seed.is_some()),
         ("--format", inp.format.is_some()),
@@ -90,14 +89,21 @@ fn sections_file(from: &Path, side: &Value) -> Result<PathBuf> {
             "has a sidecar that names no sections file (written before merge joined sections: merge the shards again)",
         ));
     };
-    let (found, _) = find_described(&named, from, &side["sections_csv"]);
+    let (found, beside) = find_described(&named, from, &side["sections_csv"]);
     found.ok_or_else(|| {
+        let looked = if beside == named {
+            named.display().to_string()
+        } else {
+            format!("{} and {}", named.display(), beside.display())
+        };
+        let why = if named.is_file() || beside.is_file() {
+            "is not the one its sidecar's print describes (written by another run)"
+        } else {
+            "is missing (keep it beside the rows file under its name)"
+        };
         bad(
             from,
-            format!(
-                "has no sections file as its sidecar describes it ({}: missing, or written by another run)",
-                named.display()
-            ),
+            format!("has a sections file that {why}; looked for {looked}"),
         )
     })
 }
@@ -152,7 +158,7 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
             bad(
                 from,
                 format!(
-                    "has no readable sidecar {} (give the rows of duffsweep sweep or merge, with their .json sidecar)",
+                    "has no readable sidecar {} (give the rows of duffsweep sweep -o FILE or merge -o FILE, which write FILE.json beside them; not a sections file)",
                     side_path.display()
                 ),
             )
@@ -188,7 +194,7 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
             return Err(bad(
                 from,
                 format!(
-                    "holds no section points (its sweep ran without --sections); draw --var amplitude or frequency, or sweep with --sections K (--var {})",
+                    "holds no section points for --var {} (its sweep ran without --sections): draw --var amplitude or frequency, or rerun the sweep (or its shards) with --sections K (diagram running a sweep itself records 64)",
                     var.name()
                 ),
             ));
@@ -236,6 +242,12 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
         ));
     }
     let lyap = !config["lyapunov"].is_null();
+    if a.sweep.lyapunov && !lyap {
+        return Err(bad(
+            from,
+            "has no Lyapunov exponents (its sweep ran without --lyapunov): rerun the sweep (or its shards) with --lyapunov, or leave --lyapunov out (the panel is drawn whenever the rows have them)",
+        ));
+    }
     let ycol = match var {
         Var::Amplitude => Some(column(from, &h, "amplitude")?),
         Var::Frequency => Some(column(from, &h, "frequency")?),

@@ -48,7 +48,9 @@ fn shard_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
                 .collect();
             v.sort();
             out.extend(v);
-        } else {
+        } else if sidecar(p).exists() || !is_sections_file(p) {
+            // A shard's sections file (given with its rows, e.g. by a shell glob) is joined
+            // through its shard's sidecar.
             out.push(p.clone());
         }
     }
@@ -59,10 +61,15 @@ fn shard_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
                 .map(|p| p.display().to_string())
                 .collect::<Vec<_>>()
                 .join(" "),
-            "holds no shard CSV (files written by sweep --shard, with their .json sidecars)",
+            "holds no shard CSV (files written by sweep --shard, with their .json sidecars; sections files are joined through their shards' rows files)",
         ));
     }
     Ok(out)
+}
+
+/// A file whose columns are a sections file's (`row`, `k`, `t`, `x`, `v`, `x2`, `v2`).
+fn is_sections_file(f: &Path) -> bool {
+    TableReader::open(f).is_ok_and(|r| r.headers().iter().eq(SECTION_COLUMNS))
 }
 
 /// A CSV whose sidecar records a shard (a folder may hold other sweeps too).
