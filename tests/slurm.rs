@@ -3,7 +3,7 @@
 //! of its own), submits `scripts/slurm/sweep-array.sh` with 4 shards, waits for its merge job,
 //! checks that the merged CSV and sections file (`--sections 4`) equal the whole sweep's run
 //! here byte for byte, resubmits two lost shards alone (`ARRAY=1,3`) and checks the merge
-//! again, and stops the
+//! again, runs it in Parquet (`FORMAT=parquet`), and stops the
 //! daemons it started. It skips, saying why, where Slurm or munge is not installed or the test
 //! does not run as root (`.ci/run` installs `slurm-wlm` and `munge`, so CI runs it).
 
@@ -173,28 +173,27 @@ fn a_sweep_as_a_slurm_job_array_merges_into_the_whole_sweep() {
         "--sections",
         "4",
     ];
-    // The script, waiting for its merge job; `array`: the tasks to submit (ARRAY), or all.
-    let submit = |array: Option<&str>| {
-        let mut c = Command::new("bash");
-        c.arg(&script)
-            .args(["4", "atlas", "--"])
+    // The script (N shards into `dir`), waiting for its merge job, with extra variables.
+    let submit = |n: &str, dir: &str, env: &[(&str, &str)]| {
+        let st = Command::new("bash")
+            .arg(&script)
+            .args([n, dir, "--"])
             .args(flags)
             .current_dir(d)
             .env("SLURM_CONF", &cluster.conf)
             .env("DUFFSWEEP", &bin)
-            .env("SBATCH_WAIT", "1");
-        if let Some(a) = array {
-            c.env("ARRAY", a);
-        }
-        let st = c.status().unwrap();
+            .env("SBATCH_WAIT", "1")
+            .envs(env.iter().copied())
+            .status()
+            .unwrap();
         assert!(
             st.success(),
             "the job array or its merge failed: {:?}",
-            std::fs::read_dir(d.join("atlas"))
+            std::fs::read_dir(d.join(dir))
                 .map(|r| r.flatten().map(|e| e.file_name()).collect::<Vec<_>>())
         );
     };
-    submit(None);
+    submit("4", "atlas", &[]);
     let st = Command::new(&bin)
         .args(["sweep", "--quiet"])
         .args(flags)
@@ -221,9 +220,22 @@ fn a_sweep_as_a_slurm_job_array_merges_into_the_whole_sweep() {
         std::fs::remove_file(d.join(format!("atlas/part-{k}.csv.json"))).unwrap();
     }
     std::fs::remove_file(d.join("atlas/sweep.csv")).unwrap();
-    submit(Some("1,3"));
+    submit("4", "atlas", &[("ARRAY", "1,3")]);
     assert_eq!(
         std::fs::read(d.join("atlas/sweep.csv")).expect("the second merge"),
+        std::fs::read(d.join("whole.csv")).unwrap()
+    );
+    // FORMAT=parquet: Parquet shards and their merge; the shards merge into the whole CSV too.
+    submit("2", "pq", &[("FORMAT", "parquet")]);
+    assert!(d.join("pq/sweep.parquet").exists() && d.join("pq/sweep.sections.parquet").exists());
+    let st = Command::new(&bin)
+        .args(["merge", "pq", "-o", "from-pq.csv"])
+        .current_dir(d)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    assert_eq!(
+        std::fs::read(d.join("from-pq.csv")).unwrap(),
         std::fs::read(d.join("whole.csv")).unwrap()
     );
     // Flags the script sets itself are refused before anything is submitted.
