@@ -44,7 +44,7 @@ impl Var {
         ("frequency", Var::Frequency),
     ];
 
-    pub(super) fn parse(s: &str) -> Result<Var> {
+    fn parse(s: &str) -> Result<Var> {
         Var::ALL
             .iter()
             .find(|(n, _)| *n == s.trim())
@@ -131,7 +131,7 @@ pub(super) fn symbol(i: Input) -> &'static str {
 }
 
 /// The input `--param` names (its column or its flag's name).
-pub(super) fn param_input(s: &str) -> Result<Input> {
+fn param_input(s: &str) -> Result<Input> {
     let want = s.trim().trim_start_matches("--").replace('-', "_");
     Input::ALL
         .into_iter()
@@ -149,7 +149,7 @@ pub(super) fn param_input(s: &str) -> Result<Input> {
 }
 
 /// `--bins NX,NY`.
-pub(super) fn bins(s: &str) -> Result<(usize, usize)> {
+fn bins(s: &str) -> Result<(usize, usize)> {
     let bad = || {
         Error::invalid(
             "--bins",
@@ -170,7 +170,7 @@ pub(super) fn bins(s: &str) -> Result<(usize, usize)> {
 }
 
 /// `--y-range LO:HI`.
-pub(super) fn y_range(s: &str) -> Result<(f64, f64)> {
+fn y_range(s: &str) -> Result<(f64, f64)> {
     let bad = || Error::invalid("--y-range", s, "must be LO:HI with finite LO < HI");
     let (a, b) = s.split_once(':').ok_or_else(bad)?;
     let lo = crate::config::range::parse_number("--y-range", a).map_err(|_| bad())?;
@@ -444,7 +444,7 @@ pub const DEFAULT_SECTIONS: &str = "64";
 /// doubles towards later points outside, and is cut to the occupied rows at the end).
 const Y_PAD: f64 = 0.25;
 /// Margin kept around the occupied rows when an automatic range is cut.
-pub(super) const CROP_PAD: f64 = 0.03;
+const CROP_PAD: f64 = 0.03;
 
 /// Accumulates one sweep's points into a histogram whose y range, unless given, starts as the
 /// first chunk's span (padded) and doubles towards any later point outside it.
@@ -563,8 +563,22 @@ struct Request {
     overlay: Option<Overlay>,
 }
 
+/// The flags of what is drawn, run or file alike: `-o FILE.png`, `--var`, `--param`, `--bins`,
+/// `--y-range`.
+type DrawFlags = (PathBuf, Var, Input, (usize, usize), Option<(f64, f64)>);
+
+/// Checks the flags of what is drawn (`DrawFlags`), each problem bad input naming its flag.
+pub(super) fn draw_flags(a: &DiagramArgs) -> Result<DrawFlags> {
+    let png = png_output(a)?;
+    let var = Var::parse(a.var.as_deref().unwrap_or("x"))?;
+    let param = param_input(&a.param)?;
+    let bins = bins(a.bins.as_deref().unwrap_or("2000,1200"))?;
+    let y_given = a.y_range.as_deref().map(y_range).transpose()?;
+    Ok((png, var, param, bins, y_given))
+}
+
 /// `-o FILE.png`: the image to write.
-pub(super) fn png_output(a: &DiagramArgs) -> Result<PathBuf> {
+fn png_output(a: &DiagramArgs) -> Result<PathBuf> {
     let png =
         a.sweep.output.clone().ok_or_else(|| {
             Error::flag_only("--output", "is needed: the PNG to write (-o FILE.png)")
@@ -581,7 +595,7 @@ pub(super) fn png_output(a: &DiagramArgs) -> Result<PathBuf> {
 
 /// Checks the flags, every problem bad input naming its flag.
 fn request(a: &DiagramArgs) -> Result<Request> {
-    let png = png_output(a)?;
+    let (png, var, param, bins, y_given) = draw_flags(a)?;
     if let Some(m) = &a.sweep.meta {
         return Err(Error::invalid(
             "--meta",
@@ -606,10 +620,6 @@ fn request(a: &DiagramArgs) -> Result<Request> {
             "is for sweep: a diagram draws a whole sweep; run the shards with sweep --shard I/N --sections K, merge them, and draw the merged file with diagram --from FILE",
         ));
     }
-    let var = Var::parse(a.var.as_deref().unwrap_or("x"))?;
-    let param = param_input(&a.param)?;
-    let bins = bins(a.bins.as_deref().unwrap_or("2000,1200"))?;
-    let y_given = a.y_range.as_deref().map(y_range).transpose()?;
     let mut inp = a.sweep.inputs();
     inp.output = None;
     inp.meta = None;
@@ -704,13 +714,7 @@ fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named
         }
     };
     // A ramp's two layers share one box: not cut to their occupied rows.
-    let cut = |h: Histogram, fixed: bool| {
-        if fixed || cfg.ramp.is_some() {
-            h
-        } else {
-            h.crop_rows(CROP_PAD)
-        }
-    };
+    let cut = |h: Histogram, fixed: bool| cropped(h, fixed || cfg.ramp.is_some());
     let (mut main, mut lower): (Vec<Named>, Vec<Named>) = (Vec::new(), Vec::new());
     let (mut y_shared, mut lyap_shared) = (r.y_given, None);
     for (name, c, colour) in passes {
@@ -750,6 +754,16 @@ fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named
     one_box(&mut main);
     one_box(&mut lower);
     Ok((main, lower))
+}
+
+/// An automatic range's histogram cut to its occupied rows (with a margin); `keep`: as it is
+/// (a range given, or shared with other layers).
+pub(super) fn cropped(h: Histogram, keep: bool) -> Histogram {
+    if keep {
+        h
+    } else {
+        h.crop_rows(CROP_PAD)
+    }
 }
 
 /// A ramp's layers in one box: the earlier passes' on the last one's range (which holds them).

@@ -7,13 +7,13 @@
 //! one chunk), and drawn as `diagram` draws a run (`diagram::draw`). No WGSL twin.
 
 use super::diagram::{
-    bins, draw, param_input, png_output, y_range, Accumulator, Drawing, Named, Var, ALL_COLOUR,
-    CROP_PAD, DOWN_COLOUR, UP_COLOUR,
+    cropped, draw, draw_flags, Accumulator, Drawing, Named, Var, ALL_COLOUR, DOWN_COLOUR, UP_COLOUR,
 };
 use crate::app::cli::DiagramArgs;
 use crate::config::SweepInputs;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
+use crate::output::density::Histogram;
 use crate::output::meta::{check_sidecar, find_described, sidecar_path};
 use crate::output::paths::check_outputs;
 use crate::output::tabular::TableReader;
@@ -126,9 +126,24 @@ fn bad_sections(from: &Path, sec: &Path, why: impl std::fmt::Display) -> Error {
     )
 }
 
-/// `duffsweep diagram --from FILE`.
-pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
-    let png = png_output(a)?;
+/// A validated `diagram --from FILE`: what to draw, and the file's sidecar.
+struct Request {
+    png: PathBuf,
+    var: Var,
+    param: Input,
+    bins: (usize, usize),
+    y_given: Option<(f64, f64)>,
+    model: Model,
+    side: Value,
+    side_path: PathBuf,
+    /// The sections file, for a section variable.
+    sections: Option<PathBuf>,
+}
+
+/// Checks the flags against the file and its sidecar, every problem bad input naming its flag
+/// or the file.
+fn request(a: &DiagramArgs, from: &Path) -> Result<Request> {
+    let (png, var, param, bins, y_given) = draw_flags(a)?;
     let given = if a.sweep.shard_from_env {
         Some("--shard-from-env")
     } else {
@@ -146,10 +161,6 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
             "needs the sweep's flags, not a file: leave it out with --from (or draw the sweep itself)",
         ));
     }
-    let var = Var::parse(a.var.as_deref().unwrap_or("x"))?;
-    let param = param_input(&a.param)?;
-    let bins = bins(a.bins.as_deref().unwrap_or("2000,1200"))?;
-    let y_given = a.y_range.as_deref().map(y_range).transpose()?;
     let side_path = sidecar_path(from);
     let side: Value = std::fs::read_to_string(&side_path)
         .ok()
@@ -189,6 +200,12 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
             "x2 and v2 exist in the coupled model only",
         ));
     }
+    if a.sweep.lyapunov && config["lyapunov"].is_null() {
+        return Err(bad(
+            from,
+            "has no Lyapunov exponents (its sweep ran without --lyapunov): rerun the sweep (or its shards) with --lyapunov, or leave --lyapunov out (the panel is drawn whenever the rows have them)",
+        ));
+    }
     let sections = if var.sections() {
         if config["sections"].is_null() {
             return Err(bad(
@@ -203,22 +220,22 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     } else {
         None
     };
-    let meta_path = sidecar_path(&png);
-    let mut outs: Vec<(&str, &Path)> = vec![("--output", &png), ("sidecar", &meta_path)];
-    if let Some(c) = &a.counts {
-        outs.push(("--counts", c));
-    }
-    let mut ins: Vec<(&str, &Path)> = vec![("--from", from), ("--from", &side_path)];
-    if let Some(s) = &sections {
-        ins.push(("--from", s));
-    }
-    check_outputs(&outs, &ins)?;
+    Ok(Request {
+        png,
+        var,
+        param,
+        bins,
+        y_given,
+        model,
+        side,
+        side_path,
+        sections,
+    })
+}
 
-    // First pass: the parameter's range, the x box.
-    let open = |p: &Path| TableReader::open(p).map_err(|e| bad(p, e));
-    let mut rows = open(from)?;
-    let h = rows.headers().clone();
-    let pcol = column(from, &h, param.column())?;
+/// First pass over the rows: the parameter's range (the x box) and the number of rows.
+fn x_range(a: &DiagramArgs, from: &Path, pcol: usize, param: Input) -> Result<((f64, f64), usize)> {
+    let mut rows = TableReader::open(from).map_err(|e| bad(from, e))?;
     let (mut lo, mut hi, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0usize);
     for rec in rows.numbers([pcol]) {
         let [x] = rec.map_err(|e| bad(from, e))?;
@@ -241,61 +258,42 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
             ),
         ));
     }
-    let lyap = !config["lyapunov"].is_null();
-    if a.sweep.lyapunov && !lyap {
-        return Err(bad(
-            from,
-            "has no Lyapunov exponents (its sweep ran without --lyapunov): rerun the sweep (or its shards) with --lyapunov, or leave --lyapunov out (the panel is drawn whenever the rows have them)",
-        ));
-    }
-    let ycol = match var {
-        Var::Amplitude => Some(column(from, &h, "amplitude")?),
-        Var::Frequency => Some(column(from, &h, "frequency")?),
-        _ => None,
-    };
-    let lcol = if lyap {
-        Some(column(from, &h, "lyapunov")?)
-    } else {
-        None
-    };
-    let mut acc = Accumulator {
-        var,
-        param: param as usize,
-        bins,
-        x: (lo, hi),
-        y: y_given,
-        y_fixed: y_given.is_some(),
-        hist: None,
-        lyap,
-        lyap_y: None,
-        lyap_hist: None,
-    };
+    Ok(((lo, hi), n))
+}
 
-    // Second pass: the rows a chunk at a time, the section points of the same rows beside them.
-    // Each row's parameter, y (for an observable) and λ (with --lyapunov); a column not read
-    // is the parameter's again.
+/// Second pass: the `n` rows a chunk at a time into `acc`, the section points of the same rows
+/// read beside them. `cols`: the rows' parameter, y (for an observable) and λ (with
+/// `--lyapunov`) columns, None where not drawn.
+fn accumulate(
+    from: &Path,
+    r: &Request,
+    (pcol, ycol, lcol): (usize, Option<usize>, Option<usize>),
+    n: usize,
+    acc: &mut Accumulator,
+) -> Result<()> {
+    // A column not drawn is read as the parameter's again.
     let (yc, lc) = (ycol.unwrap_or(pcol), lcol.unwrap_or(pcol));
-    let mut rows = open(from)?;
+    let mut rows = TableReader::open(from).map_err(|e| bad(from, e))?;
     let mut records = rows.numbers([pcol, yc, lc]);
-    let mut sec_reader = match &sections {
+    let mut sec_reader = match &r.sections {
         Some(p) => {
-            let r = TableReader::open(p).map_err(|e| bad_sections(from, p, e))?;
-            let sh = r.headers().clone();
+            let sr = TableReader::open(p).map_err(|e| bad_sections(from, p, e))?;
             let col = |name: &str| {
-                sh.iter()
+                sr.headers()
+                    .iter()
                     .position(|c| c == name)
                     .ok_or_else(|| bad_sections(from, p, format!("has no '{name}' column")))
             };
-            let cols = (col("row")?, col(var.name())?);
-            Some((r, cols))
+            let cols = [col("row")?, col(r.var.name())?];
+            Some((sr, cols, p))
         }
         None => None,
     };
-    let mut sec_records = sec_reader
+    let mut sec = sec_reader
         .as_mut()
-        .map(|(r, (rc, vc))| r.numbers([*rc, *vc]).peekable());
-    let chunk = chunk_rows(config);
-    let (mut first, mut total, mut last) = (0usize, 0usize, 0usize);
+        .map(|(sr, cols, p)| (sr.numbers(*cols).peekable(), &**p));
+    let chunk = chunk_rows(&r.side["config"]);
+    let (mut first, mut last) = (0usize, 0usize);
     loop {
         let mut px = Vec::with_capacity(chunk);
         let mut pts = Vec::new();
@@ -313,7 +311,7 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
         if px.is_empty() {
             break;
         }
-        if let (Some(it), Some(p)) = (sec_records.as_mut(), &sections) {
+        if let Some((it, p)) = sec.as_mut() {
             let end = (first + px.len()) as f64;
             while let Some(rec) = it.next_if(|r| r.as_ref().map_or(true, |[row, _]| *row < end)) {
                 let [row, y] = rec.map_err(|e| bad_sections(from, p, e))?;
@@ -330,17 +328,16 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
                 pts.push((px[r - first], y));
             }
         }
-        total += px.len();
         acc.add(pts, lcol.map(|_| lp));
         first += px.len();
     }
-    if total != n {
+    if first != n {
         return Err(bad(
             from,
-            format!("changed while being read ({n} rows, then {total})"),
+            format!("changed while being read ({n} rows, then {first})"),
         ));
     }
-    if let (Some(it), Some(p)) = (sec_records.as_mut(), &sections) {
+    if let Some((it, p)) = sec.as_mut() {
         if let Some(rec) = it.next() {
             let row = rec.map_or(f64::NAN, |[row, _]| row);
             return Err(bad_sections(
@@ -352,16 +349,56 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
             ));
         }
     }
-    let cut = |h: crate::output::density::Histogram, fixed: bool| {
-        if fixed {
-            h
-        } else {
-            h.crop_rows(CROP_PAD)
-        }
+    Ok(())
+}
+
+/// `duffsweep diagram --from FILE`.
+pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
+    let r = request(a, from)?;
+    let meta_path = sidecar_path(&r.png);
+    let mut outs: Vec<(&str, &Path)> = vec![("--output", &r.png), ("sidecar", &meta_path)];
+    if let Some(c) = &a.counts {
+        outs.push(("--counts", c));
+    }
+    let mut ins: Vec<(&str, &Path)> = vec![("--from", from), ("--from", &r.side_path)];
+    if let Some(s) = &r.sections {
+        ins.push(("--from", s));
+    }
+    check_outputs(&outs, &ins)?;
+    let config = &r.side["config"];
+    let h = TableReader::open(from)
+        .map_err(|e| bad(from, e))?
+        .headers()
+        .clone();
+    let pcol = column(from, &h, r.param.column())?;
+    let (x, n) = x_range(a, from, pcol, r.param)?;
+    let lyap = !config["lyapunov"].is_null();
+    let ycol = match r.var {
+        Var::Amplitude => Some(column(from, &h, "amplitude")?),
+        Var::Frequency => Some(column(from, &h, "frequency")?),
+        _ => None,
     };
-    let hist = acc.hist.unwrap_or_else(|| {
-        crate::output::density::Histogram::new(bins.0, bins.1, (lo, hi), (-1.0, 1.0))
-    });
+    let lcol = if lyap {
+        Some(column(from, &h, "lyapunov")?)
+    } else {
+        None
+    };
+    let mut acc = Accumulator {
+        var: r.var,
+        param: r.param as usize,
+        bins: r.bins,
+        x,
+        y: r.y_given,
+        y_fixed: r.y_given.is_some(),
+        hist: None,
+        lyap,
+        lyap_y: None,
+        lyap_hist: None,
+    };
+    accumulate(from, &r, (pcol, ycol, lcol), n, &mut acc)?;
+    let hist = acc
+        .hist
+        .unwrap_or_else(|| Histogram::new(r.bins.0, r.bins.1, x, (-1.0, 1.0)));
     // A ramp's file holds one direction of it: its layer is named and coloured as `diagram
     // --ramp` draws that direction.
     let (name, lname, colour) = match config["ramp"]["down"].as_bool() {
@@ -369,35 +406,34 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
         Some(false) => ("up", "lyapunov-up", UP_COLOUR),
         Some(true) => ("down", "lyapunov-down", DOWN_COLOUR),
     };
-    let main: Vec<Named> = vec![(name.into(), cut(hist, y_given.is_some()), colour)];
+    let main: Vec<Named> = vec![(name.into(), cropped(hist, r.y_given.is_some()), colour)];
     let lower: Vec<Named> = acc
         .lyap_hist
-        .map(|h| vec![(lname.into(), cut(h, false), colour)])
+        .map(|h| vec![(lname.into(), cropped(h, false), colour)])
         .unwrap_or_default();
-    let psi = config["sections"]["phase"].as_f64().unwrap_or(0.0);
     let d = Drawing {
-        png: &png,
+        png: &r.png,
         counts: a.counts.as_deref(),
         quiet: a.sweep.quiet,
-        model,
-        param,
-        var,
-        bins,
-        psi,
-        params: params_line(config, model, param),
+        model: r.model,
+        param: r.param,
+        var: r.var,
+        bins: r.bins,
+        psi: config["sections"]["phase"].as_f64().unwrap_or(0.0),
+        params: params_line(config, r.model, r.param),
         curves: Vec::new(),
         overlay: None,
     };
     let source = json!({
         "file": from.display().to_string(),
-        "csv": side["csv"],
-        "sections_file": sections.as_ref().map(|p| p.display().to_string()),
-        "sections_csv": sections.as_ref().map(|_| side["sections_csv"].clone()),
+        "csv": r.side["csv"],
+        "sections_file": r.sections.as_ref().map(|p| p.display().to_string()),
+        "sections_csv": r.sections.as_ref().map(|_| r.side["sections_csv"].clone()),
     });
     draw(
         d,
         (&main, &lower),
-        (config, &side["device"]),
+        (config, &r.side["device"]),
         Some(source),
         t0,
     )

@@ -474,30 +474,13 @@ fn one_build(parts: &[Part], count: usize, missing: &[usize]) -> Result<()> {
 /// The build of a shard whose sidecar records none (written before build ids).
 const UNRECORDED: &str = "unrecorded";
 
-/// `duffsweep merge`.
-pub fn run(a: &MergeArgs) -> Result<()> {
-    let t0 = std::time::Instant::now();
-    let files = shard_files(&a.inputs)?;
-    // The merged file and its sidecar must be neither a shard nor a shard's sidecar.
-    if let Some(out) = a.output.as_deref() {
-        let sides: Vec<PathBuf> = files.iter().map(|f| sidecar(f)).collect();
-        let ins: Vec<(&str, &Path)> = files
-            .iter()
-            .chain(&sides)
-            .map(|f| ("merge", f.as_path()))
-            .collect();
-        let out_side = sidecar(out);
-        crate::output::paths::check_outputs(
-            &[("--output", out), ("--output's sidecar", &out_side)],
-            &ins,
-        )?;
-    }
-    let mut parts: Vec<Part> = files.iter().map(|f| read_part(f)).collect::<Result<_>>()?;
-    parts.sort_by_key(|p| p.index);
+/// The shards form one whole split: one count, rows hash and row total, each index once, one
+/// build, none missing (else the command that reruns the missing ones).
+fn check_set(a: &MergeArgs, parts: &[Part]) -> Result<()> {
     let first = &parts[0];
-    let (count, hash, total) = (first.count, first.rows_hash.clone(), first.total_rows);
-    for p in &parts {
-        if p.count != count && p.rows_hash == hash {
+    let (count, hash, total) = (first.count, &first.rows_hash, first.total_rows);
+    for p in parts {
+        if p.count != count && p.rows_hash == *hash {
             return Err(bad(
                 p.csv.display(),
                 format!(
@@ -508,7 +491,7 @@ pub fn run(a: &MergeArgs) -> Result<()> {
                 ),
             ));
         }
-        if p.count != count || p.rows_hash != hash || p.total_rows != total {
+        if p.count != count || p.rows_hash != *hash || p.total_rows != total {
             return Err(bad(
                 p.csv.display(),
                 format!(
@@ -537,7 +520,7 @@ pub fn run(a: &MergeArgs) -> Result<()> {
     let missing: Vec<usize> = (0..count)
         .filter(|i| !parts.iter().any(|p| p.index == *i))
         .collect();
-    one_build(&parts, count, &missing)?;
+    one_build(parts, count, &missing)?;
     if !missing.is_empty() {
         return Err(bad(
             a.inputs
@@ -556,37 +539,38 @@ pub fn run(a: &MergeArgs) -> Result<()> {
             ),
         ));
     }
-    let format = TableFormat::resolve(a.format, a.output.as_deref());
-    let sections = plan_sections(a, &parts, format)?;
-    if let Some(s) = &sections {
-        // The merged sections file must be none of the inputs and no other output.
-        let mut ins: Vec<PathBuf> = files.iter().map(|f| sidecar(f)).collect();
-        ins.extend(files.iter().cloned());
+    Ok(())
+}
+
+/// The merged file, its sidecar and the merged sections file must be none of the inputs (the
+/// shards, their sidecars, their sections files) and each other.
+fn check_paths(a: &MergeArgs, files: &[PathBuf], sections: Option<&Sections>) -> Result<()> {
+    let mut ins: Vec<PathBuf> = files.iter().map(|f| sidecar(f)).collect();
+    ins.extend(files.iter().cloned());
+    if let Some(s) = sections {
         ins.extend(s.inputs.iter().cloned());
-        let ins: Vec<(&str, &Path)> = ins.iter().map(|f| ("merge", f.as_path())).collect();
-        let mut outs: Vec<(&str, PathBuf)> = Vec::new();
-        if let Some(o) = a.output.as_deref() {
-            outs.push(("--output", o.to_path_buf()));
-            outs.push(("--output's sidecar", sidecar(o)));
-        }
-        outs.push(("--sections-out", s.out.clone()));
-        let outs: Vec<(&str, &Path)> = outs.iter().map(|(f, p)| (*f, p.as_path())).collect();
-        crate::output::paths::check_outputs(&outs, &ins)?;
     }
-    // The sections first: with the rows on stdout, a bad sections file must stop the merge
-    // before any row is out.
-    let sec_sink = match &sections {
-        Some(s) => {
-            let mut k = TableSink::new(s.format, &columns(&SECTION_COLUMNS), Some(&s.out))?;
-            join_sections(s, &parts, &mut k)?;
-            Some(k)
-        }
-        None => None,
-    };
+    let ins: Vec<(&str, &Path)> = ins.iter().map(|f| ("merge", f.as_path())).collect();
+    let mut outs: Vec<(&str, PathBuf)> = Vec::new();
+    if let Some(o) = a.output.as_deref() {
+        outs.push(("--output", o.to_path_buf()));
+        outs.push(("--output's sidecar", sidecar(o)));
+    }
+    if let Some(s) = sections {
+        outs.push(("--sections-out", s.out.clone()));
+    }
+    let outs: Vec<(&str, &Path)> = outs.iter().map(|(f, p)| (*f, p.as_path())).collect();
+    crate::output::paths::check_outputs(&outs, &ins)
+}
+
+/// The shards' rows, in order and without their `row` column, into a sink of `format` at the
+/// output (stdout without one): each shard's rows numbered on from the last one's, its header
+/// the first shard's, its row count its sidecar's.
+fn write_rows(a: &MergeArgs, parts: &[Part], format: TableFormat) -> Result<TableSink> {
     let mut sink: Option<TableSink> = None;
     let mut first_header: Option<csv::StringRecord> = None;
     let mut next_row = 0usize;
-    for p in &parts {
+    for p in parts {
         if p.first_row != next_row {
             return Err(bad(
                 p.csv.display(),
@@ -655,13 +639,37 @@ pub fn run(a: &MergeArgs) -> Result<()> {
             ));
         }
     }
+    let total = parts[0].total_rows;
     if next_row != total {
         return Err(bad(
             "the shards",
             format!("hold {next_row} rows of the sweep's {total}"),
         ));
     }
-    let sink = sink.expect("at least one shard");
+    Ok(sink.expect("at least one shard"))
+}
+
+/// `duffsweep merge`.
+pub fn run(a: &MergeArgs) -> Result<()> {
+    let t0 = std::time::Instant::now();
+    let files = shard_files(&a.inputs)?;
+    let mut parts: Vec<Part> = files.iter().map(|f| read_part(f)).collect::<Result<_>>()?;
+    parts.sort_by_key(|p| p.index);
+    check_set(a, &parts)?;
+    let format = TableFormat::resolve(a.format, a.output.as_deref());
+    let sections = plan_sections(a, &parts, format)?;
+    check_paths(a, &files, sections.as_ref())?;
+    // The sections first: with the rows on stdout, a bad sections file must stop the merge
+    // before any row is out.
+    let sec_sink = match &sections {
+        Some(s) => {
+            let mut k = TableSink::new(s.format, &columns(&SECTION_COLUMNS), Some(&s.out))?;
+            join_sections(s, &parts, &mut k)?;
+            Some(k)
+        }
+        None => None,
+    };
+    let sink = write_rows(a, &parts, format)?;
     let print = |(bytes, h): (u64, u64)| serde_json::json!({ "bytes": bytes, "xxh64": format!("{h:016x}") });
     let Some(out) = a.output.as_deref() else {
         sink.finish(&[])?;
