@@ -172,12 +172,26 @@ impl SweepSink {
                 *r += k;
             }
             for (j, i) in Input::ALL.iter().enumerate() {
-                let uses = model.uses(*i);
-                b.num(inp.iter().map(|x| uses.then_some(x[j])));
+                if model.uses(*i) {
+                    b.num(inp.iter().map(|x| Some(x[j])));
+                } else {
+                    b.nulls();
+                }
             }
-            for j in 0..MEASURED {
-                b.num(o.iter().map(|o| measured(model, o)[j]));
+            // The cells of `measured`, a column at a time: each column reads its one field.
+            let ok = |o: &Observables| o.status != Status::Diverged;
+            b.num(o.iter().map(|o| ok(o).then_some(o.frequency)));
+            b.num(o.iter().map(|o| ok(o).then_some(o.amplitude)));
+            b.num(o.iter().map(|o| ok(o).then_some(o.peak)));
+            b.num(o.iter().map(|o| ok(o).then_some(o.phase_lag)));
+            if model == Model::Coupled {
+                b.num(o.iter().map(|o| ok(o).then_some(o.amplitude2)));
+            } else {
+                b.nulls();
             }
+            b.num(o.iter().map(|o| ok(o).then_some(o.freq_spread)));
+            b.num(o.iter().map(|o| ok(o).then_some(o.amp_spread)));
+            b.num(o.iter().map(|o| ok(o).then_some(o.settle_estimate)));
             b.int(o.iter().map(|o| o.period.map(|p| p as i64)));
             b.num(o.iter().map(|o| o.lyapunov));
             b.text(o.iter().map(|o| Some(o.status.as_str())));
@@ -279,8 +293,13 @@ impl SectionSink {
                 b.num(pts().map(|(_, _, p)| Some(p.t)));
                 b.num(pts().map(|(_, _, p)| Some(p.x)));
                 b.num(pts().map(|(_, _, p)| Some(p.v)));
-                b.num(pts().map(|(_, _, p)| coupled.then_some(p.x2)));
-                b.num(pts().map(|(_, _, p)| coupled.then_some(p.v2)));
+                if coupled {
+                    b.num(pts().map(|(_, _, p)| Some(p.x2)));
+                    b.num(pts().map(|(_, _, p)| Some(p.v2)));
+                } else {
+                    b.nulls();
+                    b.nulls();
+                }
                 b.end()?;
             }
             (r, k) = (r1, k1);
@@ -324,8 +343,9 @@ mod tests {
         }
     }
 
-    /// The Parquet batches write the very file the cells write: a coupled sweep with a `row`
-    /// column, nulls of every origin, in chunks of uneven sizes over two row groups.
+    /// The Parquet batches write the very file the cells write: each model's sweep (its own
+    /// inputs; `amplitude2` the coupled one's) with a `row` column, nulls of every origin, in
+    /// chunks of uneven sizes over two row groups.
     #[test]
     fn sweep_batches_write_the_file_cells_write() {
         let dir = tempfile::tempdir().unwrap();
@@ -334,22 +354,24 @@ mod tests {
             .map(|r| std::array::from_fn(|k| (r * 31 + k) as f64 * 0.001))
             .collect();
         let o: Vec<Observables> = (0..n).map(obs).collect();
-        let mut files = vec![];
-        for batched in [false, true] {
-            let path = dir.path().join(format!("s{batched}.parquet"));
-            let mut s =
-                SweepSink::new(Model::Coupled, TableFormat::Parquet, Some(&path), Some(5)).unwrap();
-            for (a, b) in [(0, 3), (3, 40_000), (40_000, 40_000), (40_000, n)] {
-                if batched {
-                    s.write_columns(&inputs[a..b], &o[a..b]).unwrap();
-                } else {
-                    s.write_cells(&inputs[a..b], &o[a..b]).unwrap();
+        for model in [Model::Forced, Model::SelfSustained, Model::Coupled] {
+            let mut files = vec![];
+            for batched in [false, true] {
+                let path = dir.path().join(format!("s{batched}.parquet"));
+                let mut s =
+                    SweepSink::new(model, TableFormat::Parquet, Some(&path), Some(5)).unwrap();
+                for (a, b) in [(0, 3), (3, 40_000), (40_000, 40_000), (40_000, n)] {
+                    if batched {
+                        s.write_columns(&inputs[a..b], &o[a..b]).unwrap();
+                    } else {
+                        s.write_cells(&inputs[a..b], &o[a..b]).unwrap();
+                    }
                 }
+                s.finish(&[]).unwrap();
+                files.push(std::fs::read(&path).unwrap());
             }
-            s.finish(&[]).unwrap();
-            files.push(std::fs::read(&path).unwrap());
+            assert_eq!(files[0], files[1], "{model:?}");
         }
-        assert_eq!(files[0], files[1]);
     }
 
     /// Likewise for the sections file: trajectories with no, one and many crossings, batches

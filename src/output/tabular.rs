@@ -292,14 +292,26 @@ impl ColumnBatch<'_> {
         self.col += 1;
     }
 
-    /// The next column: text (None: null).
-    pub fn text<'s>(&mut self, vals: impl Iterator<Item = Option<&'s str>>) {
-        if let Buf::Text(out, def, last) = &mut self.p.bufs[self.col] {
+    /// The next column: all `n` cells null (an input the model lacks).
+    pub fn nulls(&mut self) {
+        let n = self.n;
+        match &mut self.p.bufs[self.col] {
+            Buf::Num(_, def) | Buf::Int(_, def) | Buf::Text(_, def, _) => {
+                def.resize(def.len() + n, 0)
+            }
+        }
+        self.col += 1;
+    }
+
+    /// The next column: text (None: null), from a fixed set of texts (a status): each cell
+    /// refers to the static text, neither copied nor counted.
+    pub fn text(&mut self, vals: impl Iterator<Item = Option<&'static str>>) {
+        if let Buf::Text(out, def, _) = &mut self.p.bufs[self.col] {
             def.reserve(self.n);
             for v in vals.take(self.n) {
                 def.push(v.is_some() as i16);
                 if let Some(t) = v {
-                    out.push(shared_text(last, t));
+                    out.push(ByteArray::from(bytes::Bytes::from_static(t.as_bytes())));
                 }
             }
         }
