@@ -277,7 +277,7 @@ impl CsvSink {
 
     /// Writes one record of `cells`, where only those marked in `text` may need quotes (a
     /// number's text never does, and is copied without a look).
-    pub fn write_cells(&mut self, cells: &[String], text: &[bool]) -> Result<()> {
+    pub fn write_cells(&mut self, cells: &[Vec<u8>], text: &[bool]) -> Result<()> {
         if cells.len() == 1 {
             return self.write_record(cells);
         }
@@ -286,10 +286,10 @@ impl CsvSink {
                 self.buf.push(b',');
             }
             if t {
-                push_field(&mut self.buf, c.as_bytes());
+                push_field(&mut self.buf, c);
             } else {
-                debug_assert!(!c.bytes().any(|b| matches!(b, b',' | b'"' | b'\n' | b'\r')));
-                self.buf.extend_from_slice(c.as_bytes());
+                debug_assert!(!c.iter().any(|b| matches!(b, b',' | b'"' | b'\n' | b'\r')));
+                self.buf.extend_from_slice(c);
             }
         }
         self.buf.push(b'\n');
@@ -413,7 +413,7 @@ mod tests {
         let path = dir.path().join("t.csv");
         let mut s = CsvSink::new(&records[0], Some(&path)).unwrap();
         for r in &records[1..] {
-            let cells: Vec<String> = r.iter().map(|c| c.to_string()).collect();
+            let cells: Vec<Vec<u8>> = r.iter().map(|c| c.as_bytes().to_vec()).collect();
             s.write_cells(&cells, &[false, false, true]).unwrap();
         }
         s.finish().unwrap();

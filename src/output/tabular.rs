@@ -95,8 +95,8 @@ pub struct TableSink {
 enum Sink {
     Csv {
         csv: CsvSink,
-        /// The row's cells, their buffers reused from row to row.
-        cells: Vec<String>,
+        /// The row's cells (their text's bytes), their buffers reused from row to row.
+        cells: Vec<Vec<u8>>,
         /// Per column, the value (bits) whose text `cells` holds, for inputs.
         last: Vec<Option<u64>>,
         /// Per column, whether it is text (the only cells that may need quotes).
@@ -112,7 +112,7 @@ impl TableSink {
         let inner = match (format, path) {
             (TableFormat::Csv, _) => Sink::Csv {
                 csv: CsvSink::new(&columns.iter().map(|c| c.name).collect::<Vec<_>>(), path)?,
-                cells: vec![String::with_capacity(24); columns.len()],
+                cells: vec![Vec::with_capacity(24); columns.len()],
                 last: vec![None; columns.len()],
                 text: columns.iter().map(|c| c.kind == ColKind::Text).collect(),
             },
@@ -136,7 +136,7 @@ impl TableSink {
 
     /// The next cell of the row: a number (None, or not finite: empty / null).
     pub fn num(&mut self, v: Option<f64>) {
-        use std::fmt::Write as _;
+        use std::io::Write as _;
         let v = v.filter(|x| x.is_finite());
         let (col, kind) = (self.col, self.kinds[self.col]);
         match &mut self.inner {
@@ -151,14 +151,13 @@ impl TableSink {
                     (Some(x), ColKind::Exact) if last[col] == Some(x.to_bits()) => {}
                     (Some(x), _) => {
                         cell.clear();
-                        let _ = match kind {
-                            ColKind::Float => {
-                                super::sci::push_sci9(cell, x);
-                                Ok(())
+                        match kind {
+                            ColKind::Float => super::sci::push_sci9(cell, x),
+                            ColKind::Int => {
+                                let _ = write!(cell, "{}", x as i64);
                             }
-                            ColKind::Int => write!(cell, "{}", x as i64),
-                            _ => write!(cell, "{x}"),
-                        };
+                            _ => super::sci::push_shortest(cell, x),
+                        }
                         last[col] = (kind == ColKind::Exact).then_some(x.to_bits());
                     }
                 }
@@ -173,7 +172,7 @@ impl TableSink {
 
     /// The next cell of the row: a whole number.
     pub fn int(&mut self, v: Option<i64>) {
-        use std::fmt::Write as _;
+        use std::io::Write as _;
         match &mut self.inner {
             Sink::Csv { cells, .. } => {
                 let cell = &mut cells[self.col];
@@ -193,7 +192,7 @@ impl TableSink {
             Sink::Csv { cells, .. } => {
                 let cell = &mut cells[self.col];
                 cell.clear();
-                cell.push_str(v.unwrap_or(""));
+                cell.extend_from_slice(v.unwrap_or("").as_bytes());
             }
             Sink::Parquet(p) => p.push_text(self.col, v),
         }
