@@ -309,6 +309,8 @@ where
         .y_desc(&panel.y_label)
         .axis_desc_style(("sans-serif", 18))
         .label_style(("sans-serif", 14))
+        .x_label_formatter(&super::plot::tick_label)
+        .y_label_formatter(&super::plot::tick_label)
         .light_line_style(RGBColor(240, 240, 240))
         .draw()
         .map_err(|x| e(&x))?;

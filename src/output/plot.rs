@@ -101,6 +101,17 @@ impl Figure {
 
 const HEADER: u32 = 70;
 
+/// An axis tick's label: plotters' own text, without the sign of a zero (a tick computed as
+/// −1e-17, or −0.0, reads "0.0", not "-0.0").
+pub(crate) fn tick_label(v: &f64) -> String {
+    use plotters::coord::ranged1d::ValueFormatter;
+    let s = plotters::coord::types::RangedCoordf64::format(v);
+    match s.strip_prefix('-') {
+        Some(rest) if rest.bytes().all(|b| b == b'0' || b == b'.') => rest.to_string(),
+        _ => s,
+    }
+}
+
 fn rgb(c: (u8, u8, u8)) -> RGBColor {
     RGBColor(c.0, c.1, c.2)
 }
@@ -147,6 +158,8 @@ where
         .y_desc(&p.y_label)
         .axis_desc_style(("sans-serif", 18))
         .label_style(("sans-serif", 14))
+        .x_label_formatter(&tick_label)
+        .y_label_formatter(&tick_label)
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|x| e(&x))?;
@@ -396,4 +409,23 @@ pub fn png_size(path: &Path) -> Option<(u32, u32)> {
     let w = u32::from_be_bytes(b[16..20].try_into().ok()?);
     let h = u32::from_be_bytes(b[20..24].try_into().ok()?);
     Some((w, h))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick_label;
+    use plotters::coord::ranged1d::ValueFormatter;
+    use plotters::coord::types::RangedCoordf64;
+
+    /// A zero tick reads "0.0" whatever its sign or rounding dust; others as plotters writes them.
+    #[test]
+    fn a_zero_tick_has_no_sign() {
+        for z in [-0.0, -1e-17, -4e-7] {
+            assert!(RangedCoordf64::format(&z).starts_with("-0"), "{z}");
+            assert_eq!(tick_label(&z), RangedCoordf64::format(&z.abs()), "{z}");
+        }
+        for v in [-0.5, -1.0, -15.0, 0.0, 2.5, -0.00002] {
+            assert_eq!(tick_label(&v), RangedCoordf64::format(&v), "{v}");
+        }
+    }
 }
