@@ -581,7 +581,15 @@ fn a_diagram_from_a_merged_sweep_is_the_diagram_of_the_run() {
     let mut amp = vec!["diagram", "--from", "merged.csv", "--var", "amplitude"];
     amp.extend(draw);
     amp.extend(["-o", "amp.png"]);
-    ok(p, &amp);
+    // Without --quiet, one line says what is drawn.
+    let (c, e) = code(p, &amp);
+    assert_eq!(
+        (c, e.trim_end()),
+        (
+            0,
+            "duffsweep diagram: 26 rows from merged.csv drawn to amp.png"
+        )
+    );
     let meta: serde_json::Value = serde_json::from_slice(&read("amp.png.json")).unwrap();
     assert_eq!(meta["layers"][0]["points"], 13 * 2);
     assert!(meta["from"]["sections_file"].is_null(), "{meta}");

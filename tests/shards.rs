@@ -82,10 +82,18 @@ fn shards_merge_into_the_whole_sweep_byte_for_byte() {
         &[],
     );
     assert_eq!(c, 0, "{e}");
+    // One line says what was merged; --quiet, nothing.
+    assert_eq!(
+        e.trim_end(),
+        "duffsweep merge: 4 shards, 33 rows to merged.csv",
+        "{e}"
+    );
     assert_eq!(
         std::fs::read(d.join("merged.csv")).unwrap(),
         std::fs::read(d.join("whole.csv")).unwrap()
     );
+    let (c, e) = duffsweep(d, &["merge", ".", "--quiet", "-o", "quiet.csv"], &[]);
+    assert_eq!((c, e.as_str()), (0, ""));
     std::fs::create_dir(d.join("slurm")).unwrap();
     for id in 1..=5 {
         let o = format!("slurm/task-{id}.csv");

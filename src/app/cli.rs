@@ -173,6 +173,9 @@ pub struct MergeArgs {
     /// unless given]. Parquet if it ends in .parquet or .pq, else CSV.
     #[arg(long)]
     pub sections_out: Option<PathBuf>,
+    /// No summary line (shards, rows, where they went) on stderr.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Which figures.

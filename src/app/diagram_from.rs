@@ -436,7 +436,19 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
         (config, &r.side["device"]),
         Some(source),
         t0,
-    )
+    )?;
+    if !a.sweep.quiet {
+        let sections = match &r.sections {
+            Some(p) => format!(" and their section points from {}", p.display()),
+            None => String::new(),
+        };
+        crate::note!(
+            "duffsweep diagram: {n} rows from {}{sections} drawn to {}",
+            from.display(),
+            r.png.display()
+        );
+    }
+    Ok(())
 }
 
 /// The figure's second line from a sidecar's configuration, as `diagram` writes a run's.

@@ -671,11 +671,28 @@ pub fn run(a: &MergeArgs) -> Result<()> {
     };
     let sink = write_rows(a, &parts, format)?;
     let print = |(bytes, h): (u64, u64)| serde_json::json!({ "bytes": bytes, "xxh64": format!("{h:016x}") });
+    let done = || {
+        if !a.quiet {
+            let to = a
+                .output
+                .as_deref()
+                .map_or("stdout".into(), |o| o.display().to_string());
+            let sec = sections.as_ref().map_or(String::new(), |s| {
+                format!(", their sections to {}", s.out.display())
+            });
+            crate::note!(
+                "duffsweep merge: {} shards, {} rows to {to}{sec}",
+                parts.len(),
+                parts.iter().map(|p| p.rows).sum::<usize>()
+            );
+        }
+    };
     let Some(out) = a.output.as_deref() else {
         sink.finish(&[])?;
         if let Some(k) = sec_sink {
             k.finish(&[])?;
         }
+        done();
         return Ok(());
     };
     // As a sweep's: the sidecar's copy in a Parquet file's own metadata, then the sidecar.
@@ -694,7 +711,9 @@ pub fn run(a: &MergeArgs) -> Result<()> {
         }
         o.insert("csv".into(), rows_print);
     }
-    crate::output::meta::write_json(&sidecar(out), &meta)
+    crate::output::meta::write_json(&sidecar(out), &meta)?;
+    done();
+    Ok(())
 }
 
 #[cfg(test)]
