@@ -416,6 +416,10 @@ fn the_shards_sections_files_merge_into_the_whole_sweeps() {
     glob.extend(["-o", "globbed.csv"]);
     let (c, e) = duffsweep(d, &glob, &[]);
     assert_eq!(c, 0, "{e}");
+    assert_eq!(
+        e.trim_end(),
+        "duffsweep merge: 3 shards, 33 rows to globbed.csv, their sections to globbed.sections.csv"
+    );
     assert_eq!(read("globbed.sections.csv"), read("whole.sections.csv"));
     // Moved with their shards, the sections files are found beside them.
     std::fs::rename(d.join("parts"), d.join("moved")).unwrap();
@@ -451,6 +455,14 @@ fn the_shards_sections_files_merge_into_the_whole_sweeps() {
     }
     let (c, e) = duffsweep(d, &["merge", "pq", "-o", "pq.parquet"], &[]);
     assert_eq!(c, 0, "{e}");
+    // To stdout the sections are not joined, which the one closing line says.
+    let (c, e) = duffsweep(d, &["merge", "pq"], &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(e.trim().lines().count(), 1, "{e}");
+    assert!(
+        e.contains("33 rows to stdout; their sections files not joined"),
+        "{e}"
+    );
     assert_eq!(
         cells(&d.join("pq.sections.parquet")),
         cells(&d.join("whole.sections.parquet"))

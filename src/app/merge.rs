@@ -252,12 +252,8 @@ fn plan_sections(a: &MergeArgs, parts: &[Part], format: TableFormat) -> Result<O
     let (out, given) = match (&a.sections_out, &a.output) {
         (Some(p), _) => (p.clone(), true),
         (None, Some(o)) => (crate::app::sweep::default_sections_path(o, format), false),
-        (None, None) => {
-            crate::note!(
-                "duffsweep: the shards' sections files were not joined (the rows go to stdout); give --sections-out FILE to join them"
-            );
-            return Ok(None);
-        }
+        // Said in merge's closing line: with the rows on stdout, the sections are not joined.
+        (None, None) => return Ok(None),
     };
     let format = match &a.sections_out {
         Some(p) => TableFormat::of_path(p),
@@ -677,13 +673,21 @@ pub fn run(a: &MergeArgs) -> Result<()> {
                 .output
                 .as_deref()
                 .map_or("stdout".into(), |o| o.display().to_string());
-            let sec = sections.as_ref().map_or(String::new(), |s| {
-                format!(", their sections to {}", s.out.display())
-            });
+            let recorded = parts.iter().any(|p| p.meta["sections_file"].is_string());
+            let sec = match &sections {
+                Some(s) => format!(", their sections to {}", s.out.display()),
+                None if recorded => {
+                    "; their sections files not joined (give --sections-out FILE to join them)"
+                        .into()
+                }
+                None => String::new(),
+            };
+            let (n, rows) = (parts.len(), parts.iter().map(|p| p.rows).sum::<usize>());
+            let s = |k: usize| if k == 1 { "" } else { "s" };
             crate::note!(
-                "duffsweep merge: {} shards, {} rows to {to}{sec}",
-                parts.len(),
-                parts.iter().map(|p| p.rows).sum::<usize>()
+                "duffsweep merge: {n} shard{}, {rows} row{} to {to}{sec}",
+                s(n),
+                s(rows)
             );
         }
     };

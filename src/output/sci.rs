@@ -152,7 +152,8 @@ pub fn push_shortest(out: &mut Vec<u8>, x: f64) {
         false => (int, -(frac.len() as i32)),
     };
     let digits = int.iter().chain(frac);
-    if int.len() + frac.len() > 19
+    let lead = digits.clone().take_while(|&&c| c == b'0').count();
+    if int.len() + frac.len() - lead > 19
         || tie(
             x.abs(),
             digits.fold(0, |v, &c| v * 10 + u64::from(c - b'0')),
@@ -328,6 +329,11 @@ mod tests {
         }
         for k in 0..200_000u64 {
             shortest(k as f64);
+            shortest(f64::from_bits((k as f64).to_bits() + 1));
+            shortest(-f64::from_bits((k as f64).to_bits().saturating_sub(1)));
+            let bits = k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            shortest(f64::from_bits(bits));
+            shortest(-f64::from_bits(bits >> 1));
             shortest((k as f64) * 0.001);
             shortest((k * 1_000_003) as f64 * 1e-9);
             shortest(k.wrapping_mul(0x9E37_79B9_7F4A_7C15) as f64);
@@ -348,6 +354,9 @@ mod tests {
                 shortest(f64::from_bits(t.to_bits().wrapping_sub(1)));
             }
         }
+        // Exactly halfway between two shortest texts in the plain range (17 digits each).
+        assert!(tie(16_777_216.000_976_562_5, 16_777_216_000_976_562, -9));
+        shortest(16_777_216.000_976_562_5);
         for x in [
             f64::MAX,
             f64::MIN,
