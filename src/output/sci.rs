@@ -354,9 +354,10 @@ mod tests {
                 shortest(f64::from_bits(t.to_bits().wrapping_sub(1)));
             }
         }
-        // Exactly halfway between two shortest texts in the plain range (17 digits each).
-        assert!(tie(16_777_216.000_976_562_5, 16_777_216_000_976_562, -9));
-        shortest(16_777_216.000_976_562_5);
+        // Exactly halfway between two shortest texts in the plain range (16777216.0009765625).
+        let halfway = 2f64.powi(24) + 2f64.powi(-10);
+        assert!(tie(halfway, 16_777_216_000_976_562, -9));
+        shortest(halfway);
         for x in [
             f64::MAX,
             f64::MIN,
