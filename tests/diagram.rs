@@ -502,6 +502,20 @@ fn overlay_input_is_checked() {
     );
 }
 
+/// The sweep of `flags` in `n` Parquet shards under `dir/parts`, merged into
+/// `dir/merged.parquet`.
+fn sharded_and_merged(dir: &Path, flags: &str, n: usize) {
+    std::fs::create_dir(dir.join("parts")).unwrap();
+    for i in 0..n {
+        let (s, o) = (format!("{i}/{n}"), format!("parts/part-{i}.parquet"));
+        let mut a = vec!["sweep"];
+        a.extend(flags.split(' '));
+        a.extend(["--shard", &s, "-o", &o]);
+        ok(dir, &a);
+    }
+    ok(dir, &["merge", "parts", "-o", "merged.parquet"]);
+}
+
 /// The output of `args` run in `dir`: exit code and stderr.
 fn code(dir: &Path, args: &[&str]) -> (i32, String) {
     let o = run(dir, args);
@@ -528,15 +542,7 @@ fn a_diagram_from_a_merged_sweep_is_the_diagram_of_the_run() {
     let y = ["--y-range", "-2:4"];
     diagram(&[&y[..], &["-o", "direct-y.png", "--counts", "direct-y.csv"]].concat());
     // The same sweep in three Parquet shards, merged into Parquet (every bit kept) and CSV.
-    std::fs::create_dir(p.join("parts")).unwrap();
-    for i in 0..3 {
-        let (s, o) = (format!("{i}/3"), format!("parts/part-{i}.parquet"));
-        let mut a = vec!["sweep"];
-        a.extend(flags.split(' '));
-        a.extend(["--shard", &s, "-o", &o]);
-        ok(p, &a);
-    }
-    ok(p, &["merge", "parts", "-o", "merged.parquet"]);
+    sharded_and_merged(p, flags, 3);
     ok(p, &["merge", "parts", "-o", "merged.csv"]);
     let from = |file: &'static str, extra: &[&'static str]| {
         let mut a = vec!["diagram", "--from", file, "--quiet"];
@@ -680,15 +686,7 @@ fn a_diagram_from_a_file_reads_it_in_the_runs_chunks() {
     a.extend(draw);
     a.extend(["-o", "direct.png", "--counts", "direct.csv"]);
     ok(p, &a);
-    std::fs::create_dir(p.join("parts")).unwrap();
-    for i in 0..2 {
-        let (s, o) = (format!("{i}/2"), format!("parts/part-{i}.parquet"));
-        let mut a = vec!["sweep"];
-        a.extend(flags.split(' '));
-        a.extend(["--shard", &s, "-o", &o]);
-        ok(p, &a);
-    }
-    ok(p, &["merge", "parts", "-o", "merged.parquet"]);
+    sharded_and_merged(p, flags, 2);
     let mut a = vec!["diagram", "--from", "merged.parquet", "--quiet"];
     a.extend(draw);
     a.extend(["-o", "from.png", "--counts", "from.csv"]);

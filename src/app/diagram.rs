@@ -552,11 +552,7 @@ pub(super) type Named = (String, Histogram, (u8, u8, u8));
 
 /// A validated `duffsweep diagram` command line.
 struct Request {
-    png: PathBuf,
-    var: Var,
-    param: Input,
-    bins: (usize, usize),
-    y_given: Option<(f64, f64)>,
+    draw: DrawFlags,
     cfg: SweepConfig,
     /// The parameter's range (the x box).
     x: (f64, f64),
@@ -565,7 +561,13 @@ struct Request {
 
 /// The flags of what is drawn, run or file alike: `-o FILE.png`, `--var`, `--param`, `--bins`,
 /// `--y-range`.
-type DrawFlags = (PathBuf, Var, Input, (usize, usize), Option<(f64, f64)>);
+pub(super) struct DrawFlags {
+    pub(super) png: PathBuf,
+    pub(super) var: Var,
+    pub(super) param: Input,
+    pub(super) bins: (usize, usize),
+    pub(super) y_given: Option<(f64, f64)>,
+}
 
 /// Checks the flags of what is drawn (`DrawFlags`), each problem bad input naming its flag.
 pub(super) fn draw_flags(a: &DiagramArgs) -> Result<DrawFlags> {
@@ -574,7 +576,13 @@ pub(super) fn draw_flags(a: &DiagramArgs) -> Result<DrawFlags> {
     let param = param_input(&a.param)?;
     let bins = bins(a.bins.as_deref().unwrap_or("2000,1200"))?;
     let y_given = a.y_range.as_deref().map(y_range).transpose()?;
-    Ok((png, var, param, bins, y_given))
+    Ok(DrawFlags {
+        png,
+        var,
+        param,
+        bins,
+        y_given,
+    })
 }
 
 /// `-o FILE.png`: the image to write.
@@ -595,7 +603,8 @@ fn png_output(a: &DiagramArgs) -> Result<PathBuf> {
 
 /// Checks the flags, every problem bad input naming its flag.
 fn request(a: &DiagramArgs) -> Result<Request> {
-    let (png, var, param, bins, y_given) = draw_flags(a)?;
+    let draw = draw_flags(a)?;
+    let (var, param) = (draw.var, draw.param);
     if let Some(m) = &a.sweep.meta {
         return Err(Error::invalid(
             "--meta",
@@ -680,11 +689,7 @@ fn request(a: &DiagramArgs) -> Result<Request> {
     }
     let overlay = overlay_of(a, &cfg, param, var)?;
     Ok(Request {
-        png,
-        var,
-        param,
-        bins,
-        y_given,
+        draw,
         cfg,
         x: (lo, hi),
         overlay,
@@ -716,15 +721,15 @@ fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named
     // A ramp's two layers share one box: not cut to their occupied rows.
     let cut = |h: Histogram, fixed: bool| cropped(h, fixed || cfg.ramp.is_some());
     let (mut main, mut lower): (Vec<Named>, Vec<Named>) = (Vec::new(), Vec::new());
-    let (mut y_shared, mut lyap_shared) = (r.y_given, None);
+    let (mut y_shared, mut lyap_shared) = (r.draw.y_given, None);
     for (name, c, colour) in passes {
         let mut acc = Accumulator {
-            var: r.var,
-            param: r.param as usize,
-            bins: r.bins,
+            var: r.draw.var,
+            param: r.draw.param as usize,
+            bins: r.draw.bins,
             x: r.x,
             y: y_shared,
-            y_fixed: r.y_given.is_some(),
+            y_fixed: r.draw.y_given.is_some(),
             hist: None,
             lyap: cfg.lyapunov.is_some(),
             lyap_y: lyap_shared,
@@ -736,8 +741,8 @@ fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named
         })?;
         let h = acc
             .hist
-            .unwrap_or_else(|| Histogram::new(r.bins.0, r.bins.1, r.x, (-1.0, 1.0)));
-        let h = cut(h, r.y_given.is_some());
+            .unwrap_or_else(|| Histogram::new(r.draw.bins.0, r.draw.bins.1, r.x, (-1.0, 1.0)));
+        let h = cut(h, r.draw.y_given.is_some());
         // A later pass (a ramp's way down) starts from this one's final ranges.
         y_shared = Some(h.y);
         lyap_shared = acc.lyap_hist.as_ref().map(|l| l.y);
@@ -796,9 +801,9 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
         return Ok(super::diagram_from::run(a, from, t0)?);
     }
     let r = request(a)?;
-    let (cfg, var, param, bins) = (&r.cfg, r.var, r.param, r.bins);
-    let meta_path = sidecar_path(&r.png);
-    let mut outs: Vec<(&str, &Path)> = vec![("--output", &r.png), ("sidecar", &meta_path)];
+    let (cfg, var, param, bins) = (&r.cfg, r.draw.var, r.draw.param, r.draw.bins);
+    let meta_path = sidecar_path(&r.draw.png);
+    let mut outs: Vec<(&str, &Path)> = vec![("--output", &r.draw.png), ("sidecar", &meta_path)];
     if let Some(c) = &a.counts {
         outs.push(("--counts", c));
     }
@@ -836,7 +841,7 @@ pub fn run(a: &DiagramArgs) -> anyhow::Result<()> {
             .collect(),
     });
     let d = Drawing {
-        png: &r.png,
+        png: &r.draw.png,
         counts: a.counts.as_deref(),
         quiet: cfg.quiet,
         model: cfg.model,

@@ -7,7 +7,8 @@
 //! one chunk), and drawn as `diagram` draws a run (`diagram::draw`). No WGSL twin.
 
 use super::diagram::{
-    cropped, draw, draw_flags, Accumulator, Drawing, Named, Var, ALL_COLOUR, DOWN_COLOUR, UP_COLOUR,
+    cropped, draw, draw_flags, Accumulator, DrawFlags, Drawing, Named, Var, ALL_COLOUR,
+    DOWN_COLOUR, UP_COLOUR,
 };
 use crate::app::cli::DiagramArgs;
 use crate::config::SweepInputs;
@@ -128,11 +129,7 @@ fn bad_sections(from: &Path, sec: &Path, why: impl std::fmt::Display) -> Error {
 
 /// A validated `diagram --from FILE`: what to draw, and the file's sidecar.
 struct Request {
-    png: PathBuf,
-    var: Var,
-    param: Input,
-    bins: (usize, usize),
-    y_given: Option<(f64, f64)>,
+    draw: DrawFlags,
     model: Model,
     side: Value,
     side_path: PathBuf,
@@ -143,7 +140,8 @@ struct Request {
 /// Checks the flags against the file and its sidecar, every problem bad input naming its flag
 /// or the file.
 fn request(a: &DiagramArgs, from: &Path) -> Result<Request> {
-    let (png, var, param, bins, y_given) = draw_flags(a)?;
+    let draw = draw_flags(a)?;
+    let (var, param) = (draw.var, draw.param);
     let given = if a.sweep.shard_from_env {
         Some("--shard-from-env")
     } else {
@@ -221,11 +219,7 @@ fn request(a: &DiagramArgs, from: &Path) -> Result<Request> {
         None
     };
     Ok(Request {
-        png,
-        var,
-        param,
-        bins,
-        y_given,
+        draw,
         model,
         side,
         side_path,
@@ -284,7 +278,7 @@ fn accumulate(
                     .position(|c| c == name)
                     .ok_or_else(|| bad_sections(from, p, format!("has no '{name}' column")))
             };
-            let cols = [col("row")?, col(r.var.name())?];
+            let cols = [col("row")?, col(r.draw.var.name())?];
             Some((sr, cols, p))
         }
         None => None,
@@ -355,8 +349,8 @@ fn accumulate(
 /// `duffsweep diagram --from FILE`.
 pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     let r = request(a, from)?;
-    let meta_path = sidecar_path(&r.png);
-    let mut outs: Vec<(&str, &Path)> = vec![("--output", &r.png), ("sidecar", &meta_path)];
+    let meta_path = sidecar_path(&r.draw.png);
+    let mut outs: Vec<(&str, &Path)> = vec![("--output", &r.draw.png), ("sidecar", &meta_path)];
     if let Some(c) = &a.counts {
         outs.push(("--counts", c));
     }
@@ -370,10 +364,10 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
         .map_err(|e| bad(from, e))?
         .headers()
         .clone();
-    let pcol = column(from, &h, r.param.column())?;
-    let (x, n) = x_range(a, from, pcol, r.param)?;
+    let pcol = column(from, &h, r.draw.param.column())?;
+    let (x, n) = x_range(a, from, pcol, r.draw.param)?;
     let lyap = !config["lyapunov"].is_null();
-    let ycol = match r.var {
+    let ycol = match r.draw.var {
         Var::Amplitude => Some(column(from, &h, "amplitude")?),
         Var::Frequency => Some(column(from, &h, "frequency")?),
         _ => None,
@@ -384,12 +378,12 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
         None
     };
     let mut acc = Accumulator {
-        var: r.var,
-        param: r.param as usize,
-        bins: r.bins,
+        var: r.draw.var,
+        param: r.draw.param as usize,
+        bins: r.draw.bins,
         x,
-        y: r.y_given,
-        y_fixed: r.y_given.is_some(),
+        y: r.draw.y_given,
+        y_fixed: r.draw.y_given.is_some(),
         hist: None,
         lyap,
         lyap_y: None,
@@ -398,7 +392,7 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     accumulate(from, &r, (pcol, ycol, lcol), n, &mut acc)?;
     let hist = acc
         .hist
-        .unwrap_or_else(|| Histogram::new(r.bins.0, r.bins.1, x, (-1.0, 1.0)));
+        .unwrap_or_else(|| Histogram::new(r.draw.bins.0, r.draw.bins.1, x, (-1.0, 1.0)));
     // A ramp's file holds one direction of it: its layer is named and coloured as `diagram
     // --ramp` draws that direction.
     let (name, lname, colour) = match config["ramp"]["down"].as_bool() {
@@ -406,21 +400,21 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
         Some(false) => ("up", "lyapunov-up", UP_COLOUR),
         Some(true) => ("down", "lyapunov-down", DOWN_COLOUR),
     };
-    let main: Vec<Named> = vec![(name.into(), cropped(hist, r.y_given.is_some()), colour)];
+    let main: Vec<Named> = vec![(name.into(), cropped(hist, r.draw.y_given.is_some()), colour)];
     let lower: Vec<Named> = acc
         .lyap_hist
         .map(|h| vec![(lname.into(), cropped(h, false), colour)])
         .unwrap_or_default();
     let d = Drawing {
-        png: &r.png,
+        png: &r.draw.png,
         counts: a.counts.as_deref(),
         quiet: a.sweep.quiet,
         model: r.model,
-        param: r.param,
-        var: r.var,
-        bins: r.bins,
+        param: r.draw.param,
+        var: r.draw.var,
+        bins: r.draw.bins,
         psi: config["sections"]["phase"].as_f64().unwrap_or(0.0),
-        params: params_line(config, r.model, r.param),
+        params: params_line(config, r.model, r.draw.param),
         curves: Vec::new(),
         overlay: None,
     };
@@ -445,7 +439,7 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
         crate::note!(
             "duffsweep diagram: {n} rows from {}{sections} drawn to {}",
             from.display(),
-            r.png.display()
+            r.draw.png.display()
         );
     }
     Ok(())
