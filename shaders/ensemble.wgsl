@@ -397,12 +397,14 @@ fn sample_clock(t: ptr<function, Traj>, p: TrajParams, sim: Sim, m0: Mech, m1: M
     var ua = u_old;
     var xa = m0.x;
     var x2a = m0.x2;
+    var fz = vec2<real>(cd0, sd0);
     var kcross = one;
     while kcross <= u_new {
         let s = (kcross - u_old) / du;
         let pc = slot_piece(coupled, dt, m0, m1, jx, j2, ba, sa, s, ua, one, xa, x2a);
-        let ang = w * dt * s;
-        let fs = cd0 * rcos(ang) - sd0 * rsin(ang);
+        let fm = rotate(fz.x, fz.y, pc.e.x, pc.e.y);
+        fz = rotate(fm.x, fm.y, pc.e.x, pc.e.y);
+        let fs = fz.x;
         let ts = (real((*t).nloc) + s) * dt;
         fit_push(t, p, sim, pc.jx.x, pc.jx.y, fs, pc.j2.x, pc.j2.y, ts, (one - s) * dt, step);
         jx = vec2<real>(z, z);
@@ -435,6 +437,7 @@ struct Piece {
     jx: vec2<real>,
     j2: vec2<real>,
     b: vec2<real>,
+    e: vec2<real>,
     xb: real,
     x2b: real,
 }
@@ -444,8 +447,9 @@ fn slot_piece(coupled: bool, dt: real, m0: Mech, m1: Mech, jx: vec2<real>, j2: v
     let slot_phase = TWO_PI / real(NFIT);
     let sm = half * (sa + sb);
     let hang = half * slot_phase * (ub - ua);
-    let ec = rcos(hang);
-    let es = rsin(hang);
+    let e = sincos_small(hang);
+    let ec = e.x;
+    let es = e.y;
     let bm = rotate(ba.x, ba.y, ec, es);
     let bb = rotate(bm.x, bm.y, ec, es);
     let q = hang / 3.0;
@@ -459,7 +463,7 @@ fn slot_piece(coupled: bool, dt: real, m0: Mech, m1: Mech, jx: vec2<real>, j2: v
         let x2m = hermite(sm, dt, m0.x2, m0.v2, m1.x2, m1.v2);
         j2n = simpson_add(j2.x, j2.y, q, x2a, x2m, x2b, ba, bm, bb);
     }
-    return Piece(jxn, j2n, bb, xb, x2b);
+    return Piece(jxn, j2n, bb, e, xb, x2b);
 }
 
 struct StepOut {

@@ -99,6 +99,13 @@ pub fn constants_wgsl(precision: Precision) -> String {
         list(&crate::kernels::phase_fit::BASIS_SIN)
     ));
     s.push_str(&format!(
+        "const SMALL_COS = array<real, 6>({});\nconst SMALL_SIN = array<real, 6>({});\n\
+         const SMALL_ANGLE: real = {:?};\n",
+        list(&crate::kernels::phase_fit::SMALL_COS),
+        list(&crate::kernels::phase_fit::SMALL_SIN),
+        crate::kernels::phase_fit::SMALL_ANGLE
+    ));
+    s.push_str(&format!(
         "const TWO_PI: real = {:?};\nconst PI: real = {:?};\nconst FRAC_1_PI: real = {:?};\n\
          const TINY: real = {:e};\nconst REAL_MAX: real = {:e};\nconst LYAP_SCALE: real = {:e};\n",
         std::f64::consts::TAU,

@@ -208,6 +208,19 @@ impl<const N: usize> Real for Dual<N> {
     fn atan2(self, x: Self) -> Self {
         Dual::atan2(self, x)
     }
+    /// The value is an f64, whose kernel functions are libm's: the same as `cos`, `sin`, `atan2`.
+    #[inline(always)]
+    fn kcos(self) -> Self {
+        Dual::cos(self)
+    }
+    #[inline(always)]
+    fn ksin(self) -> Self {
+        Dual::sin(self)
+    }
+    #[inline(always)]
+    fn katan2(self, x: Self) -> Self {
+        Dual::atan2(self, x)
+    }
     /// Piecewise constant: the derivative is zero.
     #[inline(always)]
     fn floor(self) -> Self {

@@ -10,7 +10,9 @@
 //! integrals over the step, and `phase_fit::fit_push` at every crossing of a slot boundary, at
 //! its exact fractional time).
 
-use super::phase_fit::{fit_push, hermite, run_end, simpson_add, slot_step, SlotAcc, TWO_PI};
+use super::phase_fit::{
+    fit_push, hermite, run_end, simpson_add, sincos_small, slot_step, SlotAcc, TWO_PI,
+};
 use super::real::{c, Real};
 use super::rhs::{accel1, accel2, TrajParams};
 use super::stepper::{rotate, step_mech, step_tangent, Mech};
@@ -316,12 +318,16 @@ pub fn sample_clock<F: Real>(
     let mut ba = rotate(cd0, sd0, gc, gs);
     let (mut sa, mut ua) = (z, u_old);
     let (mut xa, mut x2a) = (m0.x, m0.x2);
+    // The force phasor, turned with the basis piece by piece (within the step both advance at
+    // Ω̂): at a boundary it is e^{i(ψ0 + Ω̂·dt·s)}.
+    let mut fz = (cd0, sd0);
     let mut kcross = one;
     while kcross <= u_new {
         let s = (kcross - u_old) / du;
         let pc = slot_piece(coupled, dt, m0, m1, jx, j2, ba, sa, s, ua, one, xa, x2a);
-        let ang = w * dt * s;
-        let fs = cd0 * ang.cos() - sd0 * ang.sin();
+        let fm = rotate(fz.0, fz.1, pc.e.0, pc.e.1);
+        fz = rotate(fm.0, fm.1, pc.e.0, pc.e.1);
+        let fs = fz.0;
         let ts = (F::from_f64(t.nloc as f64) + s) * dt;
         fit_push(
             t,
@@ -374,6 +380,8 @@ pub struct Piece<F> {
     pub j2: (F, F),
     /// The basis phasor at the piece's end.
     pub b: (F, F),
+    /// The half-rotation of the piece: e^{iΔθ/2}, Δθ the piece's basis angle.
+    pub e: (F, F),
     /// x and x2 at the piece's end (x2 = 0 unless coupled).
     pub xb: F,
     pub x2b: F,
@@ -381,7 +389,8 @@ pub struct Piece<F> {
 
 /// The piece [sa, sb] (fractions of the step from `m0` to `m1`) that takes the basis clock from
 /// slot fraction `ua` to `ub`: Simpson's rule on the Hermite interpolant (x = `xa`, `x2a` at its
-/// start), the phasor rotated from `ba` by two halves of the piece's basis angle.
+/// start), the phasor rotated from `ba` by two halves of the piece's basis angle (at most π/16
+/// each: `sincos_small`).
 #[inline(always)]
 pub fn slot_piece<F: Real>(
     coupled: bool,
@@ -402,7 +411,7 @@ pub fn slot_piece<F: Real>(
     let slot_phase = c::<F>(TWO_PI) / F::from_f64(NFIT as f64);
     let sm = half * (sa + sb);
     let hang = half * slot_phase * (ub - ua);
-    let (ec, es) = (hang.cos(), hang.sin());
+    let (ec, es) = sincos_small(hang);
     let bm = rotate(ba.0, ba.1, ec, es);
     let bb = rotate(bm.0, bm.1, ec, es);
     let q = hang / c::<F>(3.0);
@@ -420,6 +429,7 @@ pub fn slot_piece<F: Real>(
         jx,
         j2,
         b: bb,
+        e: (ec, es),
         xb,
         x2b,
     }

@@ -93,6 +93,52 @@ pub const BASIS_SIN: [f64; NFIT] = [
     -0.3826834323650904,
 ];
 
+/// The largest |angle| for which [`sincos_small`] holds: π/16, half a slot's basis angle.
+pub const SMALL_ANGLE: f64 = std::f64::consts::PI / 16.0;
+/// Taylor coefficients of cos a in powers a⁰, a², …, a¹⁰ and of sin a in a¹, a³, …, a¹¹ (the
+/// WGSL gets the same literals from `shaders.rs`).
+pub const SMALL_COS: [f64; 6] = [
+    1.0,
+    -0.5,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40320.0,
+    -1.0 / 3628800.0,
+];
+pub const SMALL_SIN: [f64; 6] = [
+    1.0,
+    -1.0 / 6.0,
+    1.0 / 120.0,
+    -1.0 / 5040.0,
+    1.0 / 362880.0,
+    -1.0 / 39916800.0,
+];
+
+/// (cos a, sin a) for |a| ≤ [`SMALL_ANGLE`] by their Taylor series (the first terms left out,
+/// a¹²/12! and a¹³/13!, are below 7·10⁻¹⁸ and 10⁻¹⁹ there, under half an f64 ulp), in fused
+/// Horner steps: arithmetic alone, no range reduction, no branch; within one ulp of libm's
+/// cos and sin in f32 and f64 (a unit test: at most 0.52 ulp in f32, 1 in f64). A slot's pieces
+/// never turn the basis by more than twice this, so their half-rotations always lie in range.
+#[inline(always)]
+pub fn sincos_small<F: Num>(a: F) -> (F, F) {
+    let a2 = a * a;
+    let k = |v: f64| F::cst(v);
+    let (cc, sc) = (SMALL_COS, SMALL_SIN);
+    let cs = a2
+        .fma(k(cc[5]), k(cc[4]))
+        .fma(a2, k(cc[3]))
+        .fma(a2, k(cc[2]))
+        .fma(a2, k(cc[1]))
+        .fma(a2, k(cc[0]));
+    let sn = a2
+        .fma(k(sc[5]), k(sc[4]))
+        .fma(a2, k(sc[3]))
+        .fma(a2, k(sc[2]))
+        .fma(a2, k(sc[1]))
+        .fma(a2 * a, a);
+    (cs, sn)
+}
+
 /// Cubic Hermite interpolant at fraction s ∈ [0, 1] of a step of length h with end values
 /// (y0, dy0), (y1, dy1).
 #[inline(always)]
@@ -314,7 +360,7 @@ pub fn fit_push<F: Real>(
     if full {
         let mut beta = t.beta_prev;
         if amp2 > F::TINY {
-            beta = b.atan2(a);
+            beta = b.katan2(a);
         }
         if was_full {
             db = wrap_pi(beta - t.beta_prev);
@@ -365,11 +411,15 @@ pub fn fit_push<F: Real>(
         t.omega_hat = w;
         let theta_c = slot_phase * F::from_f64(k as f64) - c::<F>(std::f64::consts::PI);
         let psi = wrap_pi(theta_c - t.beta_prev + p.phi0 + w * (tnow - tc_now + rem));
-        t.cd = psi.cos();
-        t.sd = psi.sin();
+        t.cd = psi.kcos();
+        t.sd = psi.ksin();
+        // The half-step rotation at Ω̂: by the series wherever it is in range (dt·Ω̂ ≤ π/8).
         let hw = w * sim.dt * half;
-        t.rc = hw.cos();
-        t.rs = hw.sin();
+        (t.rc, t.rs) = if hw.abs() <= F::from_f64(SMALL_ANGLE) {
+            sincos_small(hw)
+        } else {
+            (hw.kcos(), hw.ksin())
+        };
     }
 
     // Measurement over the last t-measure, split in two halves for the settling verdict.
@@ -407,5 +457,50 @@ pub fn fit_push<F: Real>(
             t.amin2 = t.amin2.min(t.amp);
             t.amax2 = t.amax2.max(t.amp);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{sincos_small, SMALL_ANGLE};
+
+    /// |got − want| in units of the spacing of f32 (or f64) floats at `want`.
+    fn ulps32(got: f32, want: f64) -> f64 {
+        let w = want as f32;
+        (got as f64 - want).abs() / (w.abs().next_up() - w.abs()) as f64
+    }
+
+    fn ulps64(got: f64, want: f64) -> f64 {
+        (got - want).abs() / (want.abs().next_up() - want.abs())
+    }
+
+    /// The series against libm's cos and sin over the whole range, both signs, its ends and
+    /// the small angles where sin a ≈ a, in f32 (against the f64 values) and in f64; and out
+    /// of range it is visibly wrong, so the range is a real limit.
+    #[test]
+    fn sincos_small_is_within_one_ulp_on_its_range() {
+        let n = 200_000;
+        let mut worst = (0.0f64, 0.0f64);
+        for i in 0..=n {
+            for a in [
+                SMALL_ANGLE * i as f64 / n as f64,
+                -SMALL_ANGLE * i as f64 / n as f64,
+                1e-6 * i as f64 / n as f64,
+            ] {
+                let (c64, s64) = sincos_small(a);
+                worst.1 = worst.1.max(ulps64(c64, a.cos())).max(ulps64(s64, a.sin()));
+                let a32 = a as f32;
+                let (c32, s32) = sincos_small(a32);
+                let e = a32 as f64;
+                worst.0 = worst.0.max(ulps32(c32, e.cos())).max(ulps32(s32, e.sin()));
+            }
+        }
+        assert!(
+            worst.0 <= 1.0 && worst.1 <= 1.0,
+            "worst ulps f32, f64: {worst:?}"
+        );
+        let far = 3.0 * SMALL_ANGLE;
+        let (c, s) = sincos_small(far);
+        assert!(ulps64(c, far.cos()) > 100.0 || ulps64(s, far.sin()) > 100.0);
     }
 }

@@ -58,6 +58,14 @@ pub trait Real: Num + Debug + PartialOrd {
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
     fn atan2(self, x: Self) -> Self;
+    /// The GPU kernel's own cos, sin and atan2, which the WGSL's `rcos`, `rsin`, `ratan2`
+    /// compute: in f32 `kernels::real32`'s (Cephes; for |x| < 2¹⁶·π/2, and faster on the CPU
+    /// than libm's), in f64 libm's (the reference; the f64 WGSL has `real64.rs`). The phase
+    /// fit's slot boundaries (`phase_fit::fit_push`) call these, so that path is the same
+    /// arithmetic on both backends in f32.
+    fn kcos(self) -> Self;
+    fn ksin(self) -> Self;
+    fn katan2(self, x: Self) -> Self;
     fn floor(self) -> Self;
     fn is_finite(self) -> bool;
     #[inline(always)]
@@ -83,7 +91,7 @@ pub trait Real: Num + Debug + PartialOrd {
 }
 
 macro_rules! impl_real {
-    ($t:ty, $name:expr, $width:expr, $tiny:expr) => {
+    ($t:ty, $name:expr, $width:expr, $tiny:expr, $kcos:path, $ksin:path, $katan2:path) => {
         impl Num for $t {
             #[inline(always)]
             fn cst(v: f64) -> Self {
@@ -123,6 +131,18 @@ macro_rules! impl_real {
                 <$t>::atan2(self, x)
             }
             #[inline(always)]
+            fn kcos(self) -> Self {
+                $kcos(self)
+            }
+            #[inline(always)]
+            fn ksin(self) -> Self {
+                $ksin(self)
+            }
+            #[inline(always)]
+            fn katan2(self, x: Self) -> Self {
+                $katan2(self, x)
+            }
+            #[inline(always)]
             fn floor(self) -> Self {
                 <$t>::floor(self)
             }
@@ -134,8 +154,17 @@ macro_rules! impl_real {
     };
 }
 
-impl_real!(f32, "f32", Width::F32, 1.0e-24);
-impl_real!(f64, "f64", Width::F64, 1.0e-60);
+use super::real32::{atan2_32, cos32, sin32};
+impl_real!(f32, "f32", Width::F32, 1.0e-24, cos32, sin32, atan2_32);
+impl_real!(
+    f64,
+    "f64",
+    Width::F64,
+    1.0e-60,
+    f64::cos,
+    f64::sin,
+    f64::atan2
+);
 
 /// Shorthand for a constant in the kernel's float type.
 #[inline(always)]

@@ -5,7 +5,8 @@
 //! thousands of ulp, so a driver may use coarse approximations; lavapipe's moved the f32 kernel's
 //! amplitudes by up to 3e-5 on the Fig. 2 set where the CPU twin is within 8e-6 of the exact
 //! orbits (docs/backends.md). The f32 kernel calls these instead (through `rcos`, `rsin`,
-//! `ratan2`, see `shaders.rs`); the CPU f32 path keeps libm. This twin tests the algorithm
+//! `ratan2`, see `shaders.rs`); the CPU f32 path keeps libm except at the phase fit's slot
+//! boundaries, which call these too (`Real::kcos`, `ksin`, `katan2`). This twin tests the algorithm
 //! against libm (tests/real32.rs: within 2 ulp, or 2⁻²⁴ absolute near a zero) and gives the WGSL
 //! its constants (`shaders.rs` emits the tables below, so they cannot drift).
 //!
@@ -58,6 +59,7 @@ pub struct Reduced32 {
 }
 
 /// Reduces x by the nearest multiple of π/2.
+#[inline]
 pub fn rem_pio2_32(x: f32) -> Reduced32 {
     let k = (x * TWO_OVER_PI + 0.5).floor();
     let r = ((x - k * RED_PIO2[0]) - k * RED_PIO2[1]) - k * RED_PIO2[2];
@@ -68,6 +70,7 @@ pub fn rem_pio2_32(x: f32) -> Reduced32 {
 }
 
 /// sin(r), |r| ≤ π/4.
+#[inline]
 pub fn sin_kernel32(r: f32) -> f32 {
     let s = &SIN_COEF;
     let z = r * r;
@@ -75,6 +78,7 @@ pub fn sin_kernel32(r: f32) -> f32 {
 }
 
 /// cos(r), |r| ≤ π/4.
+#[inline]
 pub fn cos_kernel32(r: f32) -> f32 {
     let c = &COS_COEF;
     let z = r * r;
@@ -82,6 +86,7 @@ pub fn cos_kernel32(r: f32) -> f32 {
 }
 
 /// cos(x).
+#[inline]
 pub fn cos32(x: f32) -> f32 {
     let d = rem_pio2_32(x);
     match d.q {
@@ -93,6 +98,7 @@ pub fn cos32(x: f32) -> f32 {
 }
 
 /// sin(x).
+#[inline]
 pub fn sin32(x: f32) -> f32 {
     let d = rem_pio2_32(x);
     match d.q {
@@ -104,6 +110,7 @@ pub fn sin32(x: f32) -> f32 {
 }
 
 /// atan(t) for 0 ≤ t ≤ 1.
+#[inline]
 pub fn atan_unit32(t: f32) -> f32 {
     let a = &ATAN_COEF;
     let mut x = t;
@@ -121,6 +128,7 @@ pub fn atan_unit32(t: f32) -> f32 {
 
 /// atan2(y, x) in [−π, π]; (0, 0) gives 0 and (0, x < 0) gives π (the sign of a zero is not
 /// looked at; the kernel wraps the result, so ±π are the same to it).
+#[inline]
 pub fn atan2_32(y: f32, x: f32) -> f32 {
     let ax = x.abs();
     let ay = y.abs();
