@@ -93,8 +93,13 @@ pub const BASIS_SIN: [f64; NFIT] = [
     -0.3826834323650904,
 ];
 
-/// The largest |angle| for which [`sincos_small`] holds: π/16, half a slot's basis angle.
+/// The largest |angle| for which [`sincos_small`] holds: π/16 (the series' bound below), which
+/// is half a slot's basis angle π/NFIT.
 pub const SMALL_ANGLE: f64 = std::f64::consts::PI / 16.0;
+const _: () = assert!(
+    NFIT == 16,
+    "a piece's half angle π/NFIT must stay within SMALL_ANGLE"
+);
 /// Taylor coefficients of cos a in powers a⁰, a², …, a¹⁰ and of sin a in a¹, a³, …, a¹¹ (the
 /// WGSL gets the same literals from `shaders.rs`).
 pub const SMALL_COS: [f64; 6] = [
@@ -115,10 +120,10 @@ pub const SMALL_SIN: [f64; 6] = [
 ];
 
 /// (cos a, sin a) for |a| ≤ [`SMALL_ANGLE`] by their Taylor series (the first terms left out,
-/// a¹²/12! and a¹³/13!, are below 7·10⁻¹⁸ and 10⁻¹⁹ there, under half an f64 ulp), in fused
-/// Horner steps: arithmetic alone, no range reduction, no branch; within one ulp of libm's
-/// cos and sin in f32 and f64 (a unit test: at most 0.52 ulp in f32, 1 in f64). A slot's pieces
-/// never turn the basis by more than twice this, so their half-rotations always lie in range.
+/// a¹²/12! and a¹³/13!, are at most 6.9·10⁻¹⁸ and 1.1·10⁻¹⁹ there, under half an f64 ulp), in
+/// fused Horner steps: arithmetic alone, no range reduction, no branch. Against glibc's cos and
+/// sin (a unit test) within 0.52 ulp in f32 and 1 ulp in f64. A slot's pieces never turn the
+/// basis by more than twice this, so their half-rotations always lie in range.
 #[inline(always)]
 pub fn sincos_small<F: Num>(a: F) -> (F, F) {
     let a2 = a * a;
@@ -464,14 +469,17 @@ pub fn fit_push<F: Real>(
 mod tests {
     use super::{sincos_small, SMALL_ANGLE};
 
-    /// |got − want| in units of the spacing of f32 (or f64) floats at `want`.
+    /// |got − want| in ulps of f32 (or f64) at `want`: the smaller of the spacings either side
+    /// of the float nearest `want` (so a value just below a power of two is not let off by 2×).
     fn ulps32(got: f32, want: f64) -> f64 {
-        let w = want as f32;
-        (got as f64 - want).abs() / (w.abs().next_up() - w.abs()) as f64
+        let w = (want as f32).abs();
+        let ulp = (w.next_up() - w).min(w - w.next_down());
+        (got as f64 - want).abs() / ulp as f64
     }
 
     fn ulps64(got: f64, want: f64) -> f64 {
-        (got - want).abs() / (want.abs().next_up() - want.abs())
+        let w = want.abs();
+        (got - want).abs() / (w.next_up() - w).min(w - w.next_down())
     }
 
     /// The series against libm's cos and sin over the whole range, both signs, its ends and
@@ -495,8 +503,10 @@ mod tests {
                 worst.0 = worst.0.max(ulps32(c32, e.cos())).max(ulps32(s32, e.sin()));
             }
         }
+        // f32 against the f64 values; f64 against libm's own, itself within an ulp (glibc: 1
+        // measured), so 2 allowed there.
         assert!(
-            worst.0 <= 1.0 && worst.1 <= 1.0,
+            worst.0 <= 1.0 && worst.1 <= 2.0,
             "worst ulps f32, f64: {worst:?}"
         );
         let far = 3.0 * SMALL_ANGLE;

@@ -58,11 +58,11 @@ pub trait Real: Num + Debug + PartialOrd {
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
     fn atan2(self, x: Self) -> Self;
-    /// The GPU kernel's own cos, sin and atan2, which the WGSL's `rcos`, `rsin`, `ratan2`
-    /// compute: in f32 `kernels::real32`'s (Cephes; for |x| < 2¹⁶·π/2, and faster on the CPU
-    /// than libm's), in f64 libm's (the reference; the f64 WGSL has `real64.rs`). The phase
-    /// fit's slot boundaries (`phase_fit::fit_push`) call these, so that path is the same
-    /// arithmetic on both backends in f32.
+    /// cos, sin and atan2 as the phase fit's slot boundaries (`phase_fit::fit_push`) take them:
+    /// in f32 the GPU kernel's own, `kernels::real32`'s (Cephes, for |x| < 2¹⁶·π/2; what the
+    /// f32 WGSL's `rcos`, `rsin`, `ratan2` compute), so that path is the same arithmetic on
+    /// both backends, and its atan2 shorter than libm's on the CPU; in f64 libm's, the
+    /// reference (the f64 WGSL has `real64.rs`, within an ulp of it).
     fn kcos(self) -> Self;
     fn ksin(self) -> Self;
     fn katan2(self, x: Self) -> Self;
