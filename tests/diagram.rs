@@ -86,14 +86,82 @@ fn a_diagram_writes_its_image_sidecar_and_counts_which_agree() {
         let yr = if &rec[0] == "all" {
             &meta["y_range"]
         } else {
-            &serde_json::Value::Null
+            &meta["lyapunov_range"]
         };
-        if let Some(lo) = yr[0].as_f64() {
-            assert!(y >= lo && y <= yr[1].as_f64().unwrap(), "{y} outside {yr}");
-        }
+        let lo = yr[0].as_f64().expect("both panels' ranges in the sidecar");
+        assert!(y >= lo && y <= yr[1].as_f64().unwrap(), "{y} outside {yr}");
     }
     assert_eq!(sums["all"], 40 * 2 * 32);
     assert_eq!(sums["lyapunov"], 40 * 2);
+}
+
+#[test]
+fn the_lyapunov_panel_takes_a_given_range() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    // The double well's exponents over f0 = 0.2…0.3 run from about −0.15 to 0: a range that cuts
+    // the lower half off keeps its bounds (not cropped to the drawn rows), counts the rest as
+    // outside, and says so.
+    let args = [
+        "diagram",
+        "--model",
+        "forced",
+        "--alpha=-1",
+        "--beta",
+        "1",
+        "--q-inv",
+        "0.3",
+        "--omega",
+        "1.2",
+        "--f0",
+        "0.2:0.3:40",
+        "--x0=-1,1",
+        "--t-end",
+        "600",
+        "--sections",
+        "8",
+        "--lyapunov",
+        "--lyapunov-range=-0.08:0.02",
+        "--param",
+        "f0",
+        "--bins",
+        "200,120",
+        "--backend",
+        "cpu",
+        "-o",
+        "d.png",
+        "--counts",
+        "d-counts.csv",
+    ];
+    let o = run(p, &args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p.join("d.png.json")).unwrap()).unwrap();
+    assert_eq!(meta["lyapunov_range"], serde_json::json!([-0.08, 0.02]));
+    let lyap = &meta["layers"][1];
+    assert_eq!(lyap["name"], "lyapunov");
+    assert_eq!(lyap["points"], 40 * 2);
+    let outside = lyap["outside"].as_u64().unwrap();
+    let mut inside = 0;
+    let mut r = csv::Reader::from_path(p.join("d-counts.csv")).unwrap();
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        if &rec[0] == "lyapunov" {
+            let y: f64 = rec[2].parse().unwrap();
+            assert!((-0.08..=0.02).contains(&y), "{y}");
+            inside += rec[3].parse::<u64>().unwrap();
+        }
+    }
+    assert!(
+        outside > 0 && inside > 0,
+        "inside {inside}, outside {outside}"
+    );
+    assert_eq!(inside + outside, 40 * 2);
+    assert!(
+        err.contains("fell outside the Lyapunov range [-0.08, 0.02]"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -186,6 +254,23 @@ fn bad_diagram_and_section_input_is_refused() {
     rejected(
         &with(&["--param", "f0", "--y-range", "1:0", "-o", "d.png"]),
         "--y-range",
+    );
+    // The Lyapunov panel's range: malformed, or without the exponents to draw.
+    rejected(
+        &with(&[
+            "--param",
+            "f0",
+            "--lyapunov",
+            "--lyapunov-range",
+            "0.1",
+            "-o",
+            "d.png",
+        ]),
+        "--lyapunov-range",
+    );
+    rejected(
+        &with(&["--param", "f0", "--lyapunov-range", "-1:1", "-o", "d.png"]),
+        "--lyapunov-range",
     );
     rejected(
         &with(&[
@@ -638,6 +723,16 @@ fn a_diagram_from_a_merged_sweep_is_the_diagram_of_the_run() {
     refused(
         &["--from", "plain.csv", "--var", "amplitude", "--lyapunov"],
         "Lyapunov",
+    );
+    refused(
+        &[
+            "--from",
+            "plain.csv",
+            "--var",
+            "amplitude",
+            "--lyapunov-range=-1:1",
+        ],
+        "--lyapunov-range",
     );
     let mut lyap = vec!["diagram", "--from", "merged.csv", "--lyapunov", "--quiet"];
     lyap.extend(draw);

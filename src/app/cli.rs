@@ -137,9 +137,17 @@ pub struct DiagramArgs {
     pub bins: Option<String>,
     /// The y range LO:HI; points outside are counted, not drawn [default: the first chunk's
     /// span, padded by a quarter, its span doubled towards any later point outside it]. The main
-    /// panel's only: a Lyapunov panel's range is always its first chunk's.
+    /// panel's; the Lyapunov panel's is --lyapunov-range.
     #[arg(long = "y-range", allow_hyphen_values = true)]
     pub y_range: Option<String>,
+    /// The Lyapunov panel's λ range LO:HI (with exponents to draw), e.g. -0.2:0.3 to compare
+    /// diagrams on one scale; exponents outside are counted, not drawn [default: as --y-range's].
+    #[arg(
+        long = "lyapunov-range",
+        value_name = "LO:HI",
+        allow_hyphen_values = true
+    )]
+    pub lyapunov_range: Option<String>,
     /// Also write the histogram's non-empty bins as CSV (layer, parameter, variable, count).
     #[arg(long)]
     pub counts: Option<PathBuf>,
@@ -151,7 +159,8 @@ pub struct DiagramArgs {
     /// Draw the rows already in FILE (a sweep's or merge's CSV or Parquet, with its .json
     /// sidecar; section points from the sections file it names) instead of running a sweep:
     /// the sweep's flags are the file's (of them only -o, --quiet and --lyapunov, a check that
-    /// the rows have their exponents, apply); --param, --var, --bins, --y-range, --counts too.
+    /// the rows have their exponents, apply); --param, --var, --bins, --y-range, --lyapunov-range,
+    /// --counts too.
     #[arg(long, value_name = "FILE")]
     pub from: Option<PathBuf>,
 }

@@ -169,12 +169,12 @@ fn bins(s: &str) -> Result<(usize, usize)> {
     Ok((p(a)?, p(b)?))
 }
 
-/// `--y-range LO:HI`.
-fn y_range(s: &str) -> Result<(f64, f64)> {
-    let bad = || Error::invalid("--y-range", s, "must be LO:HI with finite LO < HI");
+/// `--y-range LO:HI` or `--lyapunov-range LO:HI` (`flag`).
+fn y_range(flag: &str, s: &str) -> Result<(f64, f64)> {
+    let bad = || Error::invalid(flag, s, "must be LO:HI with finite LO < HI");
     let (a, b) = s.split_once(':').ok_or_else(bad)?;
-    let lo = crate::config::range::parse_number("--y-range", a).map_err(|_| bad())?;
-    let hi = crate::config::range::parse_number("--y-range", b).map_err(|_| bad())?;
+    let lo = crate::config::range::parse_number(flag, a).map_err(|_| bad())?;
+    let hi = crate::config::range::parse_number(flag, b).map_err(|_| bad())?;
     if lo.is_finite() && hi.is_finite() && lo < hi {
         Ok((lo, hi))
     } else {
@@ -198,6 +198,9 @@ struct DiagramMeta<'a, C, D> {
     bins: (usize, usize),
     x_range: (f64, f64),
     y_range: (f64, f64),
+    /// The Lyapunov panel's λ range, where there is one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lyapunov_range: Option<(f64, f64)>,
     /// Per layer (`up`/`down` with a ramp, else `all`): points counted and those outside the
     /// y range (or not finite).
     layers: Vec<LayerMeta>,
@@ -456,6 +459,8 @@ pub(super) struct Accumulator {
     pub(super) y: Option<(f64, f64)>,
     /// `--y-range` given: points outside it are counted as outside, else the range grows.
     pub(super) y_fixed: bool,
+    /// `--lyapunov-range` given: the same for the Lyapunov panel.
+    pub(super) lyap_fixed: bool,
     pub(super) hist: Option<Histogram>,
     /// With `--lyapunov`: each row's exponent against the parameter (rows `LYAP_ROWS`), its
     /// range from the first chunk unless shared from an earlier pass.
@@ -521,7 +526,11 @@ impl Accumulator {
             }
             let h = self.lyap_hist.as_mut().expect("made above");
             for (x, y) in lp {
-                h.add_growing(x, y);
+                if self.lyap_fixed {
+                    h.add(x, y);
+                } else {
+                    h.add_growing(x, y);
+                }
             }
         }
     }
@@ -560,13 +569,14 @@ struct Request {
 }
 
 /// The flags of what is drawn, run or file alike: `-o FILE.png`, `--var`, `--param`, `--bins`,
-/// `--y-range`.
+/// `--y-range`, `--lyapunov-range`.
 pub(super) struct DrawFlags {
     pub(super) png: PathBuf,
     pub(super) var: Var,
     pub(super) param: Input,
     pub(super) bins: (usize, usize),
     pub(super) y_given: Option<(f64, f64)>,
+    pub(super) lyap_given: Option<(f64, f64)>,
 }
 
 /// Checks the flags of what is drawn (`DrawFlags`), each problem bad input naming its flag.
@@ -575,13 +585,23 @@ pub(super) fn draw_flags(a: &DiagramArgs) -> Result<DrawFlags> {
     let var = Var::parse(a.var.as_deref().unwrap_or("x"))?;
     let param = param_input(&a.param)?;
     let bins = bins(a.bins.as_deref().unwrap_or("2000,1200"))?;
-    let y_given = a.y_range.as_deref().map(y_range).transpose()?;
+    let y_given = a
+        .y_range
+        .as_deref()
+        .map(|s| y_range("--y-range", s))
+        .transpose()?;
+    let lyap_given = a
+        .lyapunov_range
+        .as_deref()
+        .map(|s| y_range("--lyapunov-range", s))
+        .transpose()?;
     Ok(DrawFlags {
         png,
         var,
         param,
         bins,
         y_given,
+        lyap_given,
     })
 }
 
@@ -605,6 +625,13 @@ fn png_output(a: &DiagramArgs) -> Result<PathBuf> {
 fn request(a: &DiagramArgs) -> Result<Request> {
     let draw = draw_flags(a)?;
     let (var, param) = (draw.var, draw.param);
+    if let (Some(s), false) = (&a.lyapunov_range, a.sweep.lyapunov) {
+        return Err(Error::invalid(
+            "--lyapunov-range",
+            s,
+            "sets the Lyapunov panel's range, which needs --lyapunov",
+        ));
+    }
     if let Some(m) = &a.sweep.meta {
         return Err(Error::invalid(
             "--meta",
@@ -721,7 +748,7 @@ fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named
     // A ramp's two layers share one box: not cut to their occupied rows.
     let cut = |h: Histogram, fixed: bool| cropped(h, fixed || cfg.ramp.is_some());
     let (mut main, mut lower): (Vec<Named>, Vec<Named>) = (Vec::new(), Vec::new());
-    let (mut y_shared, mut lyap_shared) = (r.draw.y_given, None);
+    let (mut y_shared, mut lyap_shared) = (r.draw.y_given, r.draw.lyap_given);
     for (name, c, colour) in passes {
         let mut acc = Accumulator {
             var: r.draw.var,
@@ -732,6 +759,7 @@ fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named
             y_fixed: r.draw.y_given.is_some(),
             hist: None,
             lyap: cfg.lyapunov.is_some(),
+            lyap_fixed: r.draw.lyap_given.is_some(),
             lyap_y: lyap_shared,
             lyap_hist: None,
         };
@@ -753,7 +781,7 @@ fn accumulate(r: &Request, engine: &mut Engine) -> Result<(Vec<Named>, Vec<Named
             } else {
                 format!("lyapunov-{name}")
             };
-            lower.push((lname, cut(lh, false), colour));
+            lower.push((lname, cut(lh, r.draw.lyap_given.is_some()), colour));
         }
     }
     one_box(&mut main);
@@ -898,6 +926,18 @@ pub(super) fn draw<C: Serialize, D: Serialize>(
             );
         }
     }
+    for (n, h, _) in lower {
+        if h.outside > 0 && !d.quiet {
+            crate::note!(
+                "duffsweep diagram: {} of {} exponents ({n}) fell outside the Lyapunov range \
+                 [{}, {}] or were not finite",
+                h.outside,
+                h.total,
+                h.y.0,
+                h.y.1,
+            );
+        }
+    }
     let plot = DensityPlot {
         title: format!(
             "{} model: {} against {}",
@@ -944,6 +984,7 @@ pub(super) fn draw<C: Serialize, D: Serialize>(
         bins,
         x_range: main[0].1.x,
         y_range: main[0].1.y,
+        lyapunov_range: lower.first().map(|l| l.1.y),
         layers: main
             .iter()
             .chain(lower)

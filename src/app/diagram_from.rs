@@ -198,6 +198,12 @@ fn request(a: &DiagramArgs, from: &Path) -> Result<Request> {
             "x2 and v2 exist in the coupled model only",
         ));
     }
+    if let (Some(s), true) = (&a.lyapunov_range, config["lyapunov"].is_null()) {
+        return Err(bad(
+            from,
+            format!("has no Lyapunov exponents (its sweep ran without --lyapunov) to draw in --lyapunov-range {s}: rerun the sweep (or its shards) with --lyapunov, or leave --lyapunov-range out"),
+        ));
+    }
     if a.sweep.lyapunov && config["lyapunov"].is_null() {
         return Err(bad(
             from,
@@ -384,9 +390,10 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
         x,
         y: r.draw.y_given,
         y_fixed: r.draw.y_given.is_some(),
+        lyap_fixed: r.draw.lyap_given.is_some(),
         hist: None,
         lyap,
-        lyap_y: None,
+        lyap_y: r.draw.lyap_given,
         lyap_hist: None,
     };
     accumulate(from, &r, (pcol, ycol, lcol), n, &mut acc)?;
@@ -403,7 +410,13 @@ pub(super) fn run(a: &DiagramArgs, from: &Path, t0: Instant) -> Result<()> {
     let main: Vec<Named> = vec![(name.into(), cropped(hist, r.draw.y_given.is_some()), colour)];
     let lower: Vec<Named> = acc
         .lyap_hist
-        .map(|h| vec![(lname.into(), cropped(h, false), colour)])
+        .map(|h| {
+            vec![(
+                lname.into(),
+                cropped(h, r.draw.lyap_given.is_some()),
+                colour,
+            )]
+        })
         .unwrap_or_default();
     let d = Drawing {
         png: &r.draw.png,
