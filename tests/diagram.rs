@@ -25,45 +25,18 @@ fn ok(dir: &Path, args: &[&str]) {
     );
 }
 
+/// The double well over f0 = 0.2…0.3 (the period doubling) with λ, on the CPU, to d.png and
+/// its counts; the sections are the caller's.
+const DOUBLE_WELL: &str = "diagram --model forced --alpha=-1 --beta 1 --q-inv 0.3 --omega 1.2 \
+     --f0 0.2:0.3:40 --x0=-1,1 --t-end 600 --lyapunov --param f0 --bins 200,120 --backend cpu \
+     -o d.png --counts d-counts.csv";
+
 #[test]
 fn a_diagram_writes_its_image_sidecar_and_counts_which_agree() {
     let d = tempfile::tempdir().unwrap();
     let p = d.path();
     // The double well over the period doubling: 40 values × 2 starts × 32 sections, and λ.
-    ok(
-        p,
-        &[
-            "diagram",
-            "--model",
-            "forced",
-            "--alpha=-1",
-            "--beta",
-            "1",
-            "--q-inv",
-            "0.3",
-            "--omega",
-            "1.2",
-            "--f0",
-            "0.2:0.3:40",
-            "--x0=-1,1",
-            "--t-end",
-            "600",
-            "--sections",
-            "32",
-            "--lyapunov",
-            "--param",
-            "f0",
-            "--bins",
-            "200,120",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "-o",
-            "d.png",
-            "--counts",
-            "d-counts.csv",
-        ],
-    );
+    ok(p, &args_with(DOUBLE_WELL, &["--sections", "32", "--quiet"]));
     assert_eq!(files(p), ["d-counts.csv", "d.png", "d.png.json"]);
     let size = duffsweep::output::plot::png_size(&p.join("d.png")).unwrap();
     assert!(size.0 > 200 && size.1 > 120 + 120, "{size:?}");
@@ -102,37 +75,10 @@ fn the_lyapunov_panel_takes_a_given_range() {
     // The double well's exponents over f0 = 0.2…0.3 run from about −0.15 to 0: a range that cuts
     // the lower half off keeps its bounds (not cropped to the drawn rows), counts the rest as
     // outside, and says so.
-    let args = [
-        "diagram",
-        "--model",
-        "forced",
-        "--alpha=-1",
-        "--beta",
-        "1",
-        "--q-inv",
-        "0.3",
-        "--omega",
-        "1.2",
-        "--f0",
-        "0.2:0.3:40",
-        "--x0=-1,1",
-        "--t-end",
-        "600",
-        "--sections",
-        "8",
-        "--lyapunov",
-        "--lyapunov-range=-0.08:0.02",
-        "--param",
-        "f0",
-        "--bins",
-        "200,120",
-        "--backend",
-        "cpu",
-        "-o",
-        "d.png",
-        "--counts",
-        "d-counts.csv",
-    ];
+    let args = args_with(
+        DOUBLE_WELL,
+        &["--sections", "8", "--lyapunov-range=-0.08:0.02"],
+    );
     let o = run(p, &args);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
