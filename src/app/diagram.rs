@@ -510,28 +510,29 @@ impl Accumulator {
             self.y = Some(y);
             self.hist = Some(Histogram::new(self.bins.0, self.bins.1, self.x, y));
         }
-        let h = self.hist.as_mut().expect("made above");
-        for (x, y) in pts {
-            if self.y_fixed {
-                h.add(x, y);
-            } else {
-                h.add_growing(x, y);
-            }
-        }
+        put(self.hist.as_mut().expect("made above"), self.y_fixed, pts);
         if let Some(lp) = lyap {
             if self.lyap_hist.is_none() {
                 let y = self.lyap_y.unwrap_or_else(|| auto_range(&lp));
                 self.lyap_y = Some(y);
                 self.lyap_hist = Some(Histogram::new(self.bins.0, LYAP_ROWS, self.x, y));
             }
-            let h = self.lyap_hist.as_mut().expect("made above");
-            for (x, y) in lp {
-                if self.lyap_fixed {
-                    h.add(x, y);
-                } else {
-                    h.add_growing(x, y);
-                }
-            }
+            put(
+                self.lyap_hist.as_mut().expect("made above"),
+                self.lyap_fixed,
+                lp,
+            );
+        }
+    }
+}
+
+/// Adds `pts` to `h`: outside a `fixed` range counted as outside, else the range grows.
+fn put(h: &mut Histogram, fixed: bool, pts: Vec<(f64, f64)>) {
+    for (x, y) in pts {
+        if fixed {
+            h.add(x, y);
+        } else {
+            h.add_growing(x, y);
         }
     }
 }
@@ -914,23 +915,15 @@ pub(super) fn draw<C: Serialize, D: Serialize>(
     t0: Instant,
 ) -> Result<()> {
     let (var, param, bins) = (d.var, d.param, d.bins);
-    for (n, h, _) in main {
-        if h.outside > 0 && !d.quiet {
+    let panels = [
+        (main, "points", "y range"),
+        (lower, "exponents", "Lyapunov range"),
+    ];
+    for (layers, what, range) in panels {
+        for (n, h, _) in layers.iter().filter(|l| l.1.outside > 0 && !d.quiet) {
             crate::note!(
-                "duffsweep diagram: {} of {} points ({n}) fell outside the y range [{}, {}] \
+                "duffsweep diagram: {} of {} {what} ({n}) fell outside the {range} [{}, {}] \
                  or were not finite",
-                h.outside,
-                h.total,
-                h.y.0,
-                h.y.1,
-            );
-        }
-    }
-    for (n, h, _) in lower {
-        if h.outside > 0 && !d.quiet {
-            crate::note!(
-                "duffsweep diagram: {} of {} exponents ({n}) fell outside the Lyapunov range \
-                 [{}, {}] or were not finite",
                 h.outside,
                 h.total,
                 h.y.0,
