@@ -1,7 +1,8 @@
 //! Criterion benchmark of trajectory-steps per second; the bodies are the library's
 //! (`duffsweep::engine::bench`), which `duffsweep bench` also runs for results/bench.md; and
-//! the writer alone: one chunk of the short case's rows through the sweep's own sink
-//! (`app::rows::SweepSink`), CSV and Parquet, rows per second.
+//! the writer alone: one chunk of the short case's rows written 16 times through the sweep's
+//! own sink (`app::rows::SweepSink`) into one file, CSV and Parquet, rows per second (as
+//! `duffsweep bench`'s writer column: a file of many row groups, not one chunk's).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use duffsweep::app::rows::SweepSink;
@@ -48,13 +49,16 @@ fn writer(c: &mut Criterion) {
     let dir = tempfile::tempdir().expect("temporary folder");
     let mut g = c.benchmark_group("writer");
     g.sample_size(10);
-    g.throughput(Throughput::Elements(n as u64));
+    let repeats = 16;
+    g.throughput(Throughput::Elements((n * repeats) as u64));
     for format in [TableFormat::Csv, TableFormat::Parquet] {
         let path = dir.path().join(format!("rows.{}", format.extension()));
         g.bench_function(format.extension(), |b| {
             b.iter(|| {
                 let mut sink = SweepSink::new(cfg.model, format, Some(&path), None).expect("open");
-                sink.write_rows(&inputs, &obs).expect("rows");
+                for _ in 0..repeats {
+                    sink.write_rows(&inputs, &obs).expect("rows");
+                }
                 sink.finish(&[]).expect("finish")
             })
         });

@@ -79,6 +79,12 @@ pub struct Column<'a> {
 /// Rows per Parquet row group: ~13 MB of buffered cells for a sweep's 26 columns.
 pub const ROW_GROUP: usize = 1 << 16;
 
+/// The pages' ZSTD level: −1, zstd's fastest strategy with its literals stored as they are (the
+/// low mantissa bytes of measured values are noise, which level 1's Huffman coding tries and
+/// fails to shrink). Against level 1 on the short case's rows: the writer about 15 % faster,
+/// the file about 4 % larger (docs/performance.md).
+const ZSTD_LEVEL: i32 = -1;
+
 /// The largest dictionary page of a Parquet column chunk, in bytes (8,192 doubles).
 const DICTIONARY_LIMIT: usize = 64 * 1024;
 
@@ -430,7 +436,7 @@ impl ParquetSink {
             parquet::schema::parser::parse_message_type(&schema).map_err(|e| pq_err(path, e))?;
         let mut props = WriterProperties::builder()
             .set_compression(Compression::ZSTD(
-                ZstdLevel::try_new(1).map_err(|e| pq_err(path, e))?,
+                ZstdLevel::try_new(ZSTD_LEVEL).map_err(|e| pq_err(path, e))?,
             ))
             .set_created_by(format!("duffsweep {}", env!("CARGO_PKG_VERSION")));
         // Measured values are all different: a dictionary of them only costs (hashing every
