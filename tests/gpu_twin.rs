@@ -423,6 +423,33 @@ fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
 }
 
 #[test]
+fn lanes_fitting_without_a_tangent_or_sections_equal_the_scalar_twin() {
+    // Without a tangent or sections the lanes loop takes the fitted steps in which no lane's
+    // clock crosses a slot boundary by `cpu::fit_steps`, and hands the others (a crossing, the
+    // forced model's fit start, a lane failing) to its general step: every model and method,
+    // and softening starts that escape inside the measuring window, after their fit began
+    // (some lanes of a group stop while the others fit on).
+    for (name, mut cfg) in cases() {
+        cfg.sections = None;
+        cfg.lyapunov = None;
+        assert_lanes_equal_the_scalar_twin(name, &cfg);
+    }
+    let mut soft = softening_escapes();
+    soft.t_measure = 190.0;
+    let inputs = chunk_inputs(&soft, 0, soft.n_trajectories());
+    let fitted_then_diverged = inputs
+        .iter()
+        .map(|i| cpu::run_one::<f32>(&soft, i))
+        .filter(|t| t.status == duffsweep::layout::STATUS_DIVERGED && t.count > 0)
+        .count();
+    assert!(
+        fitted_then_diverged >= 2,
+        "{fitted_then_diverged} starts diverged after their fit began"
+    );
+    assert_lanes_equal_the_scalar_twin("softening, long window", &soft);
+}
+
+#[test]
 fn integration_only_steps_equal_full_steps_before_the_fit_starts() {
     // The GPU's `main_integrate` runs `advance_integrate` until every trajectory's fit_from;
     // there it must do exactly what `advance` does.

@@ -9,8 +9,10 @@
 //! measurement or the sections begin (the forced model's transient), without a tangent, run in a
 //! loop of their own that does only the mechanics (`quiet_steps`), in blocks that test for
 //! divergence once at their end and are taken again step by step when a lane failed
-//! (`quiet_blocks`). Where every lane runs and fits, the fit's sums and the peak take no
-//! per-lane select. Every lane does exactly the
+//! (`quiet_blocks`). Once every lane fits (and without a tangent or sections), the steps in
+//! which no lane's clock crosses a slot boundary run in `fit_steps`: the mechanics, the slot
+//! sums, the clock and the peak, with nothing kept for a crossing; a crossing, or a lane that
+//! fails, goes to the loop's general step. Every lane does exactly the
 //! arithmetic of `ensemble::advance` (the divergence test
 //! is `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for
 //! bit (tested in tests/gpu_twin.rs).
@@ -276,22 +278,53 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         rec,
     );
     (x, v, x2, v2, cd, sd) = h;
-    for step in quiet_to..to {
+    // From the last lane's first fitted step on, without a tangent and every lane running, the
+    // steps in which no lane's clock crosses a slot boundary (nor starts the forced model's fit)
+    // and before any sections run take `fit_steps`: the arithmetic the loop below does on such
+    // a step, with nothing kept for a crossing. It returns at the first step that is not such
+    // a step, or in which a lane fails `lanes_ok`; the loop takes that step.
+    let fit_max = fit_from.iter().copied().max().unwrap_or(0);
+    let free_to = if sections {
+        sim.sec_from.clamp(quiet_to, to)
+    } else {
+        to
+    };
+    let mut step = quiet_to;
+    while step < to {
+        if !tangent && step >= fit_max && step < free_to && alive.iter().all(|&a| a) {
+            let mut fs = FitHot {
+                x: &mut x,
+                v: &mut v,
+                x2: &mut x2,
+                v2: &mut v2,
+                cd: &mut cd,
+                sd: &mut sd,
+                u: &mut u,
+                acc: &mut acc,
+                peak: &mut peak,
+                pk: &mut pk,
+                nloc: &mut nloc,
+            };
+            let k = (coupled, rk4, dtl, bound);
+            step = fit_steps(
+                &pl,
+                k,
+                (rc, rs),
+                &w,
+                &fit_from,
+                step..free_to,
+                &mut fs,
+                &sim,
+            );
+            if step >= to {
+                break;
+            }
+        }
         if tangent && lyap_due(&sim, step) {
             renorm_lanes(&mut trajs, &mut d, &alive, &sim, step);
         }
-        let m0 = lanes_mech(x, v, x2, v2);
-        let (m1, cd1, sd1) = step_mech(
-            &pl,
-            coupled,
-            rk4,
-            dtl,
-            m0,
-            Lanes(cd),
-            Lanes(sd),
-            Lanes(rc),
-            Lanes(rs),
-        );
+        let (m0, m1, cd1, sd1) =
+            lanes_step(&pl, (coupled, rk4, dtl), (x, v, x2, v2), (cd, sd), (rc, rs));
         let d1 = if tangent {
             step_tangent(
                 &pl,
@@ -388,6 +421,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             let phasors = [cd, sd, cd_old, sd_old, rc_old, rs_old];
             record_lane_sections(&mut trajs, &ok, &ps, &sim, (&m0, &m_now), phasors, step);
         }
+        step += 1;
     }
     for (l, t) in trajs.iter_mut().enumerate() {
         (t.x, t.v, t.x2, t.v2) = (x[l], v[l], x2[l], v2[l]);
@@ -404,6 +438,81 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     }
     trajs.truncate(used);
     trajs
+}
+
+/// The state `fit_steps` advances: a group's mechanics, clock, open slots, peak and local times.
+struct FitHot<'a, F, const L: usize> {
+    x: &'a mut [F; L],
+    v: &'a mut [F; L],
+    x2: &'a mut [F; L],
+    v2: &'a mut [F; L],
+    cd: &'a mut [F; L],
+    sd: &'a mut [F; L],
+    u: &'a mut [F; L],
+    acc: &'a mut SlotAcc<Lanes<F, L>>,
+    peak: &'a mut [[F; L]; 2],
+    pk: &'a mut usize,
+    nloc: &'a mut [u32; L],
+}
+
+/// The fitted steps of `steps` in which no lane's clock crosses a slot boundary, while every
+/// lane runs (see `run_group_as`, whose loop does exactly this arithmetic on such a step:
+/// `step_mech`, the stores, `slot_step` on every lane, the clock, the local time and, in the
+/// measuring window, the peak); returns the first step it did not take: the end of `steps`, a
+/// step in which some lane's clock crosses a boundary or the forced model's fit starts, or one
+/// after which some lane fails `lanes_ok` (nothing of that step is kept).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn fit_steps<F: Real, const L: usize>(
+    pl: &TrajParams<Lanes<F, L>>,
+    (coupled, rk4, dtl, bound): (bool, bool, Lanes<F, L>, F),
+    (rc, rs): ([F; L], [F; L]),
+    w: &[F; L],
+    fit_from: &[u32; L],
+    steps: std::ops::Range<u32>,
+    h: &mut FitHot<'_, F, L>,
+    sim: &Sim<F>,
+) -> u32 {
+    let forced = sim.model == MODEL_FORCED;
+    let per_2pi = F::from_f64(NFIT as f64) / F::from_f64(TWO_PI);
+    let one = F::from_f64(1.0);
+    let dt = sim.dt;
+    let all_running = [true; L];
+    let (mut x, mut v, mut x2, mut v2, mut cd, mut sd) = (*h.x, *h.v, *h.x2, *h.v2, *h.cd, *h.sd);
+    let (mut u, mut acc, mut pk) = (*h.u, *h.acc, *h.pk);
+    let du: [F; L] = std::array::from_fn(|l| w[l] * dt * per_2pi);
+    let mut step = steps.start;
+    while step < steps.end {
+        let mut special = false;
+        for l in 0..L {
+            special |= (u[l] + du[l] >= one) | (forced & (step == fit_from[l]));
+        }
+        if special {
+            break;
+        }
+        let (_, m1, cd1, sd1) =
+            lanes_step(pl, (coupled, rk4, dtl), (x, v, x2, v2), (cd, sd), (rc, rs));
+        if !lanes_ok(&all_running, &m1, bound).iter().all(|&o| o) {
+            break;
+        }
+        (x, v, x2, v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
+        (cd, sd) = (cd1.0, sd1.0);
+        acc = slot_step(acc, coupled, Lanes(cd), Lanes(sd), m1);
+        for l in 0..L {
+            u[l] += du[l];
+        }
+        if step >= sim.measure_step {
+            pk = track_peak(h.peak, pk, &all_running, &x);
+        }
+        step += 1;
+    }
+    let n = step - steps.start;
+    for c in h.nloc.iter_mut() {
+        *c += n;
+    }
+    (*h.x, *h.v, *h.x2, *h.v2, *h.cd, *h.sd) = (x, v, x2, v2, cd, sd);
+    (*h.u, *h.acc, *h.pk) = (u, acc, pk);
+    step
 }
 
 /// Where a group's quiet steps (`quiet_steps`) end: at the first step of any lane's fit or of
@@ -480,18 +589,8 @@ fn quiet_blocks<F: Real, const L: usize>(
             let (mut x, mut v, mut x2, mut v2, mut cd, mut sd) = *hot;
             let (mut hx, mut hx2) = ([zero; L], [zero; L]);
             for _ in 0..n {
-                let m0 = lanes_mech(x, v, x2, v2);
-                let (m1, cd1, sd1) = step_mech(
-                    pl,
-                    coupled,
-                    rk4,
-                    dtl,
-                    m0,
-                    Lanes(cd),
-                    Lanes(sd),
-                    Lanes(rc),
-                    Lanes(rs),
-                );
+                let (_, m1, cd1, sd1) =
+                    lanes_step(pl, (coupled, rk4, dtl), (x, v, x2, v2), (cd, sd), (rc, rs));
                 (x, v, x2, v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
                 (cd, sd) = (cd1.0, sd1.0);
                 max_abs(&mut hx, &x);
@@ -553,18 +652,8 @@ fn quiet_steps<F: Real, const L: usize, const SEC: bool>(
 ) {
     let (mut x, mut v, mut x2, mut v2, mut cd, mut sd) = *hot;
     for step in steps {
-        let m0 = lanes_mech(x, v, x2, v2);
-        let (m1, cd1, sd1) = step_mech(
-            pl,
-            coupled,
-            rk4,
-            dtl,
-            m0,
-            Lanes(cd),
-            Lanes(sd),
-            Lanes(rc),
-            Lanes(rs),
-        );
+        let (m0, m1, cd1, sd1) =
+            lanes_step(pl, (coupled, rk4, dtl), (x, v, x2, v2), (cd, sd), (rc, rs));
         let ok = lanes_ok(alive, &m1, bound);
         *alive = ok;
         let (cd_old, sd_old) = (cd, sd);
@@ -579,6 +668,37 @@ fn quiet_steps<F: Real, const L: usize, const SEC: bool>(
         }
     }
     *hot = (x, v, x2, v2, cd, sd);
+}
+
+/// `step_mech` on a group's lanes from (x, v, x2, v2) with the force phasor (cd, sd) and the
+/// half-step rotation (rc, rs): the state before the step and after it, and the phasor after.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn lanes_step<F: Real, const L: usize>(
+    pl: &TrajParams<Lanes<F, L>>,
+    (coupled, rk4, dtl): (bool, bool, Lanes<F, L>),
+    (x, v, x2, v2): ([F; L], [F; L], [F; L], [F; L]),
+    (cd, sd): ([F; L], [F; L]),
+    (rc, rs): ([F; L], [F; L]),
+) -> (
+    Mech<Lanes<F, L>>,
+    Mech<Lanes<F, L>>,
+    Lanes<F, L>,
+    Lanes<F, L>,
+) {
+    let m0 = lanes_mech(x, v, x2, v2);
+    let (m1, cd1, sd1) = step_mech(
+        pl,
+        coupled,
+        rk4,
+        dtl,
+        m0,
+        Lanes(cd),
+        Lanes(sd),
+        Lanes(rc),
+        Lanes(rs),
+    );
+    (m0, m1, cd1, sd1)
 }
 
 /// Which lanes are still running after the step to `m1`: `ensemble::mech_ok`, lane-wise.
