@@ -424,14 +424,16 @@ fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
 
 #[test]
 fn lanes_fitting_without_a_tangent_or_sections_equal_the_scalar_twin() {
-    // Without a tangent or sections the lanes loop takes the fitted steps in which no lane's
-    // clock crosses a slot boundary by `cpu::fit_steps`, and hands the others (a crossing, the
-    // forced model's fit start, a lane failing) to its general step: every model and method,
-    // and softening starts that escape inside the measuring window, after their fit began
-    // (some lanes of a group stop while the others fit on).
+    // Without a tangent the lanes loop takes the fitted steps before any sections in which no
+    // lane's clock crosses a slot boundary by `cpu::fit_steps`, and hands the others (a
+    // crossing, the forced model's fit start, a lane failing, the sections' steps) to its
+    // general step: every model and method, without sections and with sections over the second
+    // half (`fit_steps` up to their start), and softening starts that escape after their fit
+    // began (their clock closed a slot; the other lanes of their group fit on).
     for (name, mut cfg) in cases() {
-        cfg.sections = None;
         cfg.lyapunov = None;
+        assert_lanes_equal_the_scalar_twin(name, &cfg);
+        cfg.sections = None;
         assert_lanes_equal_the_scalar_twin(name, &cfg);
     }
     let mut soft = softening_escapes();

@@ -9,10 +9,12 @@
 //! measurement or the sections begin (the forced model's transient), without a tangent, run in a
 //! loop of their own that does only the mechanics (`quiet_steps`), in blocks that test for
 //! divergence once at their end and are taken again step by step when a lane failed
-//! (`quiet_blocks`). Once every lane fits (and without a tangent or sections), the steps in
-//! which no lane's clock crosses a slot boundary run in `fit_steps`: the mechanics, the slot
-//! sums, the clock and the peak, with nothing kept for a crossing; a crossing, or a lane that
-//! fails, goes to the loop's general step. Every lane does exactly the
+//! (`quiet_blocks`). Once every lane fits, without a tangent, before any sections and while
+//! every lane of the group runs, the steps in which no lane's clock crosses a slot boundary run
+//! in `fit_steps`: the mechanics, the slot sums, the clock and the peak, with nothing kept for
+//! a crossing. A crossing, the forced model's first fitted step and a step after which a lane
+//! fails go to the loop's general step; a group with a stopped lane takes every later step
+//! there (as fast as before `fit_steps` existed). Every lane does exactly the
 //! arithmetic of `ensemble::advance` (the divergence test
 //! is `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for
 //! bit (tested in tests/gpu_twin.rs).
@@ -284,11 +286,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     // a step, with nothing kept for a crossing. It returns at the first step that is not such
     // a step, or in which a lane fails `lanes_ok`; the loop takes that step.
     let fit_max = fit_from.iter().copied().max().unwrap_or(0);
-    let free_to = if sections {
-        sim.sec_from.clamp(quiet_to, to)
-    } else {
-        to
-    };
+    let free_to = if sections { sim.sec_from.min(to) } else { to };
     let mut step = quiet_to;
     while step < to {
         if !tangent && step >= fit_max && step < free_to && alive.iter().all(|&a| a) {
