@@ -423,18 +423,24 @@ fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
 }
 
 #[test]
-fn lanes_fitting_without_a_tangent_or_sections_equal_the_scalar_twin() {
-    // Without a tangent the lanes loop takes the fitted steps before any sections in which no
-    // lane's clock crosses a slot boundary by `cpu::fit_steps`, and hands the others (a
-    // crossing, the forced model's fit start, a lane failing, the sections' steps) to its
-    // general step: every model and method, without sections and with sections over the second
-    // half (`fit_steps` up to their start), and softening starts that escape after their fit
-    // began (their clock closed a slot; the other lanes of their group fit on).
-    for (name, mut cfg) in cases() {
-        cfg.lyapunov = None;
-        assert_lanes_equal_the_scalar_twin(name, &cfg);
-        cfg.sections = None;
-        assert_lanes_equal_the_scalar_twin(name, &cfg);
+fn lanes_in_fit_steps_equal_the_scalar_twin() {
+    // The lanes loop takes the fitted steps before any sections in which no lane's clock
+    // crosses a slot boundary by `cpu::fit_steps`, and hands the others (a crossing, the forced
+    // model's fit start, the tangent's renormalisation, a lane failing, the sections' steps) to
+    // its general step: every model and method, with and without the tangent, without
+    // sections and with sections over the second half (`fit_steps` up to their start; both
+    // together in `cpu_lanes_equal_the_scalar_twin_bit_for_bit`), and softening starts that
+    // escape after their fit began (their clock closed a slot; the other lanes of their group
+    // fit on).
+    for (name, cfg) in cases() {
+        let mut no_sections = cfg.clone();
+        no_sections.sections = None;
+        assert_lanes_equal_the_scalar_twin(name, &no_sections);
+        let mut no_tangent = cfg;
+        no_tangent.lyapunov = None;
+        assert_lanes_equal_the_scalar_twin(name, &no_tangent);
+        no_tangent.sections = None;
+        assert_lanes_equal_the_scalar_twin(name, &no_tangent);
     }
     let mut soft = softening_escapes();
     soft.t_measure = 190.0;

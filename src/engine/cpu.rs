@@ -9,11 +9,11 @@
 //! measurement or the sections begin (the forced model's transient), without a tangent, run in a
 //! loop of their own that does only the mechanics (`quiet_steps`), in blocks that test for
 //! divergence once at their end and are taken again step by step when a lane failed
-//! (`quiet_blocks`). Once every lane fits, without a tangent, before any sections and while
-//! every lane of the group runs, the steps in which no lane's clock crosses a slot boundary run
-//! in `fit_steps`: the mechanics, the slot sums, the clock and the peak, with nothing kept for
-//! a crossing. A crossing, the forced model's first fitted step and a step after which a lane
-//! fails go to the loop's general step; a group with a stopped lane takes every later step
+//! (`quiet_blocks`). Once every lane fits, before any sections and while every lane of the
+//! group runs, the steps in which no lane's clock crosses a slot boundary run in `fit_steps`:
+//! the mechanics (and the tangent), the slot sums, the clock and the peak, with nothing kept
+//! for a crossing. A crossing, the forced model's first fitted step, the tangent's
+//! renormalisation and a step after which a lane fails go to the loop's general step; a group with a stopped lane takes every later step
 //! there (as fast as before `fit_steps` existed). Every lane does exactly the
 //! arithmetic of `ensemble::advance` (the divergence test
 //! is `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for
@@ -280,16 +280,16 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         rec,
     );
     (x, v, x2, v2, cd, sd) = h;
-    // From the last lane's first fitted step on, without a tangent and every lane running, the
-    // steps in which no lane's clock crosses a slot boundary (nor starts the forced model's fit)
-    // and before any sections run take `fit_steps`: the arithmetic the loop below does on such
-    // a step, with nothing kept for a crossing. It returns at the first step that is not such
-    // a step, or in which a lane fails `lanes_ok`; the loop takes that step.
+    // From the last lane's first fitted step on, every lane running, the steps in which no
+    // lane's clock crosses a slot boundary (nor starts the forced model's fit, nor renormalises
+    // the tangent) and before any sections run take `fit_steps`: the arithmetic the loop below
+    // does on such a step, with nothing kept for a crossing. It returns at the first step that
+    // is not such a step, or in which a lane fails `lanes_ok`; the loop takes that step.
     let fit_max = fit_from.iter().copied().max().unwrap_or(0);
     let free_to = if sections { sim.sec_from.min(to) } else { to };
     let mut step = quiet_to;
     while step < to {
-        if !tangent && step >= fit_max && step < free_to && alive.iter().all(|&a| a) {
+        if step >= fit_max && step < free_to && alive.iter().all(|&a| a) {
             let mut fs = FitHot {
                 x: &mut x,
                 v: &mut v,
@@ -302,18 +302,15 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
                 peak: &mut peak,
                 pk: &mut pk,
                 nloc: &mut nloc,
+                d: &mut d,
             };
             let k = (coupled, rk4, dtl, bound);
-            step = fit_steps(
-                &pl,
-                k,
-                (rc, rs),
-                &w,
-                &fit_from,
-                step..free_to,
-                &mut fs,
-                &sim,
-            );
+            let (r, span) = ((rc, rs), step..free_to);
+            step = if tangent {
+                fit_steps_tangent(&pl, k, r, &w, &fit_from, span, &mut fs, &sim)
+            } else {
+                fit_steps::<F, L, false>(&pl, k, r, &w, &fit_from, span, &mut fs, &sim)
+            };
             if step >= to {
                 break;
             }
@@ -324,18 +321,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         let (m0, m1, cd1, sd1) =
             lanes_step(&pl, (coupled, rk4, dtl), (x, v, x2, v2), (cd, sd), (rc, rs));
         let d1 = if tangent {
-            step_tangent(
-                &pl,
-                coupled,
-                rk4,
-                dtl,
-                m0,
-                d,
-                Lanes(cd),
-                Lanes(sd),
-                Lanes(rc),
-                Lanes(rs),
-            )
+            lanes_tangent(&pl, (coupled, rk4, dtl), m0, d, (cd, sd), (rc, rs))
         } else {
             d
         };
@@ -451,17 +437,20 @@ struct FitHot<'a, F, const L: usize> {
     peak: &'a mut [[F; L]; 2],
     pk: &'a mut usize,
     nloc: &'a mut [u32; L],
+    /// The tangent of `--lyapunov` (advanced with `TANGENT` only).
+    d: &'a mut Mech<Lanes<F, L>>,
 }
 
 /// The fitted steps of `steps` in which no lane's clock crosses a slot boundary, while every
 /// lane runs (see `run_group_as`, whose loop does exactly this arithmetic on such a step:
-/// `step_mech`, the stores, `slot_step` on every lane, the clock, the local time and, in the
-/// measuring window, the peak); returns the first step it did not take: the end of `steps`, a
-/// step in which some lane's clock crosses a boundary or the forced model's fit starts, or one
+/// `step_mech`, with `TANGENT` the tangent's `step_tangent`, the stores, `slot_step` on every
+/// lane, the clock, the local time and, in the measuring window, the peak); returns the first
+/// step it did not take: the end of `steps`, a step in which some lane's clock crosses a
+/// boundary, the forced model's fit starts or the tangent is renormalised (`lyap_due`), or one
 /// after which some lane fails `lanes_ok` (nothing of that step is kept).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn fit_steps<F: Real, const L: usize>(
+fn fit_steps<F: Real, const L: usize, const TANGENT: bool>(
     pl: &TrajParams<Lanes<F, L>>,
     (coupled, rk4, dtl, bound): (bool, bool, Lanes<F, L>, F),
     (rc, rs): ([F; L], [F; L]),
@@ -485,13 +474,20 @@ fn fit_steps<F: Real, const L: usize>(
         for l in 0..L {
             special |= (u[l] + du[l] >= one) | (forced & (step == fit_from[l]));
         }
-        if special {
+        if special || (TANGENT && lyap_due(sim, step)) {
             break;
         }
-        let (_, m1, cd1, sd1) =
+        let (m0, m1, cd1, sd1) =
             lanes_step(pl, (coupled, rk4, dtl), (x, v, x2, v2), (cd, sd), (rc, rs));
+        // The tangent is read and written through `h` only with `TANGENT` (the plain run
+        // measured 5 % slower carrying a copy of it).
+        let d1 =
+            TANGENT.then(|| lanes_tangent(pl, (coupled, rk4, dtl), m0, *h.d, (cd, sd), (rc, rs)));
         if !lanes_ok(&all_running, &m1, bound).iter().all(|&o| o) {
             break;
+        }
+        if let Some(d1) = d1 {
+            *h.d = d1;
         }
         (x, v, x2, v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
         (cd, sd) = (cd1.0, sd1.0);
@@ -511,6 +507,23 @@ fn fit_steps<F: Real, const L: usize>(
     (*h.x, *h.v, *h.x2, *h.v2, *h.cd, *h.sd) = (x, v, x2, v2, cd, sd);
     (*h.u, *h.acc, *h.pk) = (u, acc, pk);
     step
+}
+
+/// `fit_steps` with the tangent, out of line: inlined beside the plain one, it made the plain
+/// run 3 % slower.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn fit_steps_tangent<F: Real, const L: usize>(
+    pl: &TrajParams<Lanes<F, L>>,
+    k: (bool, bool, Lanes<F, L>, F),
+    r: ([F; L], [F; L]),
+    w: &[F; L],
+    fit_from: &[u32; L],
+    steps: std::ops::Range<u32>,
+    h: &mut FitHot<'_, F, L>,
+    sim: &Sim<F>,
+) -> u32 {
+    fit_steps::<F, L, true>(pl, k, r, w, fit_from, steps, h, sim)
 }
 
 /// Where a group's quiet steps (`quiet_steps`) end: at the first step of any lane's fit or of
@@ -697,6 +710,31 @@ fn lanes_step<F: Real, const L: usize>(
         Lanes(rs),
     );
     (m0, m1, cd1, sd1)
+}
+
+/// `step_tangent` on a group's lanes: the tangent `d` carried over the step from `m0` with the
+/// force phasor (cd, sd) and the half-step rotation (rc, rs).
+#[inline(always)]
+fn lanes_tangent<F: Real, const L: usize>(
+    pl: &TrajParams<Lanes<F, L>>,
+    (coupled, rk4, dtl): (bool, bool, Lanes<F, L>),
+    m0: Mech<Lanes<F, L>>,
+    d: Mech<Lanes<F, L>>,
+    (cd, sd): ([F; L], [F; L]),
+    (rc, rs): ([F; L], [F; L]),
+) -> Mech<Lanes<F, L>> {
+    step_tangent(
+        pl,
+        coupled,
+        rk4,
+        dtl,
+        m0,
+        d,
+        Lanes(cd),
+        Lanes(sd),
+        Lanes(rc),
+        Lanes(rs),
+    )
 }
 
 /// Which lanes are still running after the step to `m1`: `ensemble::mech_ok`, lane-wise.
