@@ -424,15 +424,15 @@ fn cpu_lanes_equal_the_scalar_twin_bit_for_bit() {
 
 #[test]
 fn lanes_in_fit_steps_equal_the_scalar_twin() {
-    // The lanes loop takes the fitted steps in which no lane's clock crosses a slot boundary by
-    // `cpu::fit_steps` (with the tangent, also the steps before any fit, without the fit's
-    // work), and hands the others (a crossing, the forced model's fit start, the tangent's
-    // renormalisation, a lane failing, a step that passes the section) to its general step:
-    // every model and method, with and without the tangent, without sections and with
-    // sections over the second half (both together in
-    // `cpu_lanes_equal_the_scalar_twin_bit_for_bit`), softening starts that escape after their
-    // fit began (their clock closed a slot; the other lanes of their group fit on), and the
-    // same starts with the tangent, escaping in its steps before the fit.
+    // The lanes loop takes the fitted steps before any sections in which no lane's clock
+    // crosses a slot boundary by `cpu::fit_steps`, and hands the others (a crossing, the forced
+    // model's fit start, the tangent's renormalisation, a lane failing, the sections' steps) to
+    // its general step: every model and method, with and without the tangent, without
+    // sections and with sections over the second half (`fit_steps` up to their start; both
+    // together in `cpu_lanes_equal_the_scalar_twin_bit_for_bit`), softening starts that
+    // escape after their fit began (their clock closed a slot; the other lanes of their group
+    // fit on), and the same starts with the tangent, escaping in its transient (the general
+    // step, the tangent having no quiet steps) or after their fit began.
     for (name, cfg) in cases() {
         let mut no_sections = cfg.clone();
         no_sections.sections = None;

@@ -5,21 +5,19 @@
 //! (`stepper::step_mech`, arithmetic only) and the phase fit's per-step sums
 //! (`phase_fit::slot_step`) run on [`Lanes`], which the compiler vectorises, and a lane whose
 //! step crosses a slot boundary (or starts the forced model's fit) runs the scalar
-//! `ensemble::sample_clock` on its own `Traj`. The steps before any lane's fit or the
-//! measurement begins (the forced model's transient), without a tangent, run in a loop of
-//! their own that does only the mechanics (`quiet_steps`), in blocks that test for divergence
-//! once at their end and are taken again step by step when a lane failed (`quiet_blocks`);
-//! while sections are recorded a block also ends before a step in which a lane passes the
-//! section, and that step records it. Once every lane fits, and while every lane of the group
-//! runs, the steps in which no lane's clock crosses a slot boundary run in `fit_steps`: the
-//! mechanics (and the tangent), the slot sums, the clock and the peak, with nothing kept for a
-//! crossing; with a tangent, the steps before any fit or measurement run there too, without
-//! the fit's work. A crossing, the forced model's first fitted step, the tangent's
-//! renormalisation, a step that passes the section and a step after which a lane fails go to
-//! the loop's general step; a group with a stopped lane takes every later step there (as fast
-//! as before `fit_steps` existed). Every lane does exactly the arithmetic of
-//! `ensemble::advance` (the divergence test is `ensemble::mech_ok` written lane-wise), so a
-//! group's results equal the scalar twin's bit for bit (tested in tests/gpu_twin.rs).
+//! `ensemble::sample_clock` on its own `Traj`. The steps before any lane's fit, the
+//! measurement or the sections begin (the forced model's transient), without a tangent, run in a
+//! loop of their own that does only the mechanics (`quiet_steps`), in blocks that test for
+//! divergence once at their end and are taken again step by step when a lane failed
+//! (`quiet_blocks`). Once every lane fits, before any sections and while every lane of the
+//! group runs, the steps in which no lane's clock crosses a slot boundary run in `fit_steps`:
+//! the mechanics (and the tangent), the slot sums, the clock and the peak, with nothing kept
+//! for a crossing. A crossing, the forced model's first fitted step, the tangent's
+//! renormalisation and a step after which a lane fails go to the loop's general step; a group with a stopped lane takes every later step
+//! there (as fast as before `fit_steps` existed). Every lane does exactly the
+//! arithmetic of `ensemble::advance` (the divergence test
+//! is `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for
+//! bit (tested in tests/gpu_twin.rs).
 //!
 //! The build targets x86-64-v3 (AVX2, `.cargo/config.toml`); where the CPU also has AVX-512 the
 //! same lanes loop, compiled a second time with AVX-512 enabled (f32 on 16 lanes, f64 on 16), is
@@ -159,21 +157,15 @@ pub fn run_group<F: Real, const L: usize>(
     inputs: &[Inputs],
     starts: &[Traj<F>],
 ) -> Vec<Traj<F>> {
-    // The model's and method's branches in the step fold away when they are constants; the
-    // sections' too (their `fit_steps`, inlined beside the plain one, cost the plain run 4 %).
-    let sec = cfg.sections.is_some();
+    // The model's and method's branches in the step fold away when they are constants.
     match (
         cfg.model == crate::models::Model::Coupled,
         cfg.method == crate::config::Method::Rk4,
     ) {
-        (true, true) if sec => run_group_as::<F, L, true, true, true>(cfg, inputs, starts),
-        (true, false) if sec => run_group_as::<F, L, true, false, true>(cfg, inputs, starts),
-        (false, true) if sec => run_group_as::<F, L, false, true, true>(cfg, inputs, starts),
-        (false, false) if sec => run_group_as::<F, L, false, false, true>(cfg, inputs, starts),
-        (true, true) => run_group_as::<F, L, true, true, false>(cfg, inputs, starts),
-        (true, false) => run_group_as::<F, L, true, false, false>(cfg, inputs, starts),
-        (false, true) => run_group_as::<F, L, false, true, false>(cfg, inputs, starts),
-        (false, false) => run_group_as::<F, L, false, false, false>(cfg, inputs, starts),
+        (true, true) => run_group_as::<F, L, true, true>(cfg, inputs, starts),
+        (true, false) => run_group_as::<F, L, true, false>(cfg, inputs, starts),
+        (false, true) => run_group_as::<F, L, false, true>(cfg, inputs, starts),
+        (false, false) => run_group_as::<F, L, false, false>(cfg, inputs, starts),
     }
 }
 
@@ -220,7 +212,7 @@ pub fn run_group_with<F: Real, const L: usize>(
 }
 
 #[inline(always)]
-fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool, const SEC: bool>(
+fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
     cfg: &SweepConfig,
     inputs: &[Inputs],
     starts: &[Traj<F>],
@@ -256,8 +248,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool, c
     let (coupled, rk4) = (COUPLED, RK4);
     let dt = sim.dt;
     let dtl = Lanes([dt; L]);
-    debug_assert_eq!(SEC, sim.sec_k > 0);
-    let sections = SEC;
+    let sections = sim.sec_k > 0;
     // du = Ω̂·dt·N/2π, evaluated in the order of `sample_clock`.
     let per_2pi = F::from_f64(NFIT as f64) / F::from_f64(TWO_PI);
     let one = F::from_f64(1.0);
@@ -278,7 +269,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool, c
     let quiet_to = quiet_end(&sim, &fit_from, from, to);
     let (mut h, span) = ((x, v, x2, v2, cd, sd), from..quiet_to);
     let rec = (&mut trajs[..], &ps[..], &sim);
-    run_quiet::<F, L, SEC>(
+    run_quiet(
         &pl,
         (coupled, rk4, dtl, bound),
         (rc, rs),
@@ -291,23 +282,14 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool, c
     (x, v, x2, v2, cd, sd) = h;
     // From the last lane's first fitted step on, every lane running, the steps in which no
     // lane's clock crosses a slot boundary (nor starts the forced model's fit, nor renormalises
-    // the tangent, nor passes the section while they are recorded) take `fit_steps`: the
-    // arithmetic the loop below does on such a step, with nothing kept for a crossing. It
-    // returns at the first step that is not such a step, or in which a lane fails `lanes_ok`;
-    // the loop takes that step.
+    // the tangent) and before any sections run take `fit_steps`: the arithmetic the loop below
+    // does on such a step, with nothing kept for a crossing. It returns at the first step that
+    // is not such a step, or in which a lane fails `lanes_ok`; the loop takes that step.
     let fit_max = fit_from.iter().copied().max().unwrap_or(0);
-    // With the tangent (no quiet steps), the steps before any lane's fit and the measurement
-    // take `fit_steps` without the fit's work.
-    let fit_min = fit_from.iter().copied().min().unwrap_or(0);
-    let lean_to = if tangent {
-        fit_min.min(sim.measure_step).min(to)
-    } else {
-        0
-    };
+    let free_to = if sections { sim.sec_from.min(to) } else { to };
     let mut step = quiet_to;
     while step < to {
-        let fit = step >= fit_max;
-        if (fit || step < lean_to) && alive.iter().all(|&a| a) {
+        if step >= fit_max && step < free_to && alive.iter().all(|&a| a) {
             let mut fs = FitHot {
                 x: &mut x,
                 v: &mut v,
@@ -323,25 +305,11 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool, c
                 d: &mut d,
             };
             let k = (coupled, rk4, dtl, bound);
-            let r = (rc, rs);
-            let (pl, w, ff) = (&pl, &w, &fit_from);
-            step = match (fit, tangent) {
-                (true, false) => {
-                    fit_steps::<F, L, true, false, SEC>(pl, k, r, w, ff, step..to, &mut fs, &sim)
-                }
-                (true, true) => {
-                    fit_steps_tangent::<F, L, true, SEC>(pl, k, r, w, ff, step..to, &mut fs, &sim)
-                }
-                (false, _) => fit_steps_tangent::<F, L, false, SEC>(
-                    pl,
-                    k,
-                    r,
-                    w,
-                    ff,
-                    step..lean_to,
-                    &mut fs,
-                    &sim,
-                ),
+            let (r, span) = ((rc, rs), step..free_to);
+            step = if tangent {
+                fit_steps_tangent(&pl, k, r, &w, &fit_from, span, &mut fs, &sim)
+            } else {
+                fit_steps::<F, L, false>(&pl, k, r, &w, &fit_from, span, &mut fs, &sim)
             };
             if step >= to {
                 break;
@@ -473,19 +441,16 @@ struct FitHot<'a, F, const L: usize> {
     d: &'a mut Mech<Lanes<F, L>>,
 }
 
-/// With `FIT`, the fitted steps of `steps` in which no lane's clock crosses a slot boundary;
-/// without, steps before any lane's fit and the measurement (with the tangent, which has no
-/// quiet steps); while every lane runs (see `run_group_as`, whose loop does exactly this
-/// arithmetic on such a step: `step_mech`, with `TANGENT` the tangent's `step_tangent`, the
-/// stores, the local time and, with `FIT`, `slot_step` on every lane, the clock and, in the
-/// measuring window, the peak). Returns the first step it did not take: the end of `steps`, a
-/// step in which (with `FIT`) some lane's clock crosses a boundary or the forced model's fit
-/// starts, the tangent is renormalised (`lyap_due`), one in which (with `SEC`, from
-/// `sim.sec_from` on) some lane's force passes the section (`section_crosses`), or one after
-/// which some lane fails `lanes_ok` (nothing of that step is kept).
+/// The fitted steps of `steps` in which no lane's clock crosses a slot boundary, while every
+/// lane runs (see `run_group_as`, whose loop does exactly this arithmetic on such a step:
+/// `step_mech`, with `TANGENT` the tangent's `step_tangent`, the stores, `slot_step` on every
+/// lane, the clock, the local time and, in the measuring window, the peak); returns the first
+/// step it did not take: the end of `steps`, a step in which some lane's clock crosses a
+/// boundary, the forced model's fit starts or the tangent is renormalised (`lyap_due`), or one
+/// after which some lane fails `lanes_ok` (nothing of that step is kept).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn fit_steps<F: Real, const L: usize, const FIT: bool, const TANGENT: bool, const SEC: bool>(
+fn fit_steps<F: Real, const L: usize, const TANGENT: bool>(
     pl: &TrajParams<Lanes<F, L>>,
     (coupled, rk4, dtl, bound): (bool, bool, Lanes<F, L>, F),
     (rc, rs): ([F; L], [F; L]),
@@ -506,10 +471,8 @@ fn fit_steps<F: Real, const L: usize, const FIT: bool, const TANGENT: bool, cons
     let mut step = steps.start;
     while step < steps.end {
         let mut special = false;
-        if FIT {
-            for l in 0..L {
-                special |= (u[l] + du[l] >= one) | (forced & (step == fit_from[l]));
-            }
+        for l in 0..L {
+            special |= (u[l] + du[l] >= one) | (forced & (step == fit_from[l]));
         }
         if special || (TANGENT && lyap_due(sim, step)) {
             break;
@@ -523,28 +486,17 @@ fn fit_steps<F: Real, const L: usize, const FIT: bool, const TANGENT: bool, cons
         if !lanes_ok(&all_running, &m1, bound).iter().all(|&o| o) {
             break;
         }
-        if SEC && step >= sim.sec_from {
-            let mut hit = [false; L];
-            for l in 0..L {
-                hit[l] = section_crosses(sim, cd[l], sd[l], cd1.0[l], sd1.0[l]);
-            }
-            if hit.iter().fold(false, |a, &h| a | h) {
-                break;
-            }
-        }
         if let Some(d1) = d1 {
             *h.d = d1;
         }
         (x, v, x2, v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
         (cd, sd) = (cd1.0, sd1.0);
-        if FIT {
-            acc = slot_step(acc, coupled, Lanes(cd), Lanes(sd), m1);
-            for l in 0..L {
-                u[l] += du[l];
-            }
-            if step >= sim.measure_step {
-                pk = track_peak(h.peak, pk, &all_running, &x);
-            }
+        acc = slot_step(acc, coupled, Lanes(cd), Lanes(sd), m1);
+        for l in 0..L {
+            u[l] += du[l];
+        }
+        if step >= sim.measure_step {
+            pk = track_peak(h.peak, pk, &all_running, &x);
         }
         step += 1;
     }
@@ -561,7 +513,7 @@ fn fit_steps<F: Real, const L: usize, const FIT: bool, const TANGENT: bool, cons
 /// run 3 % slower.
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn fit_steps_tangent<F: Real, const L: usize, const FIT: bool, const SEC: bool>(
+fn fit_steps_tangent<F: Real, const L: usize>(
     pl: &TrajParams<Lanes<F, L>>,
     k: (bool, bool, Lanes<F, L>, F),
     r: ([F; L], [F; L]),
@@ -571,7 +523,7 @@ fn fit_steps_tangent<F: Real, const L: usize, const FIT: bool, const SEC: bool>(
     h: &mut FitHot<'_, F, L>,
     sim: &Sim<F>,
 ) -> u32 {
-    fit_steps::<F, L, FIT, true, SEC>(pl, k, r, w, fit_from, steps, h, sim)
+    fit_steps::<F, L, true>(pl, k, r, w, fit_from, steps, h, sim)
 }
 
 /// Where a group's quiet steps (`quiet_steps`) end: at the first step of any lane's fit or of
@@ -597,7 +549,7 @@ type Rec<'a, F> = (&'a mut [Traj<F>], &'a [TrajParams<F>], &'a Sim<F>);
 /// without recording, the rest recording the sections.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn run_quiet<F: Real, const L: usize, const SEC: bool>(
+fn run_quiet<F: Real, const L: usize>(
     pl: &TrajParams<Lanes<F, L>>,
     k: (bool, bool, Lanes<F, L>, F),
     rot: ([F; L], [F; L]),
@@ -607,34 +559,29 @@ fn run_quiet<F: Real, const L: usize, const SEC: bool>(
     nloc: &mut [u32; L],
     mut rec: Rec<F>,
 ) {
-    debug_assert_eq!(SEC, rec.2.sec_k > 0);
-    let split = if SEC {
+    let split = if rec.2.sec_k > 0 {
         rec.2.sec_from.clamp(span.start, span.end)
     } else {
         span.end
     };
-    quiet_blocks::<F, L, false>(pl, k, rot, span.start..split, hot, alive, nloc, &mut rec);
-    if SEC {
-        quiet_blocks::<F, L, true>(pl, k, rot, split..span.end, hot, alive, nloc, &mut rec);
-    }
+    quiet_blocks::<F, L>(pl, k, rot, span.start..split, hot, alive, nloc, &mut rec);
+    quiet_steps::<F, L, true>(pl, k, rot, split..span.end, hot, alive, nloc, &mut rec);
 }
 
 /// Steps per block of `quiet_blocks`.
 const QUIET_BLOCK: u32 = 64;
 
-/// The quiet steps `steps` (with `SEC`, recording the sections) in blocks of `QUIET_BLOCK`
-/// steps that test for divergence once, at their end: while every lane runs, a block takes the
-/// steps with nothing but `step_mech` and each lane's largest |x| (and |x2|); it stands if
-/// every lane passes `lanes_ok` at every step, which is exactly when those largest values are
-/// within the bound and the final state is finite (a non-finite state stays non-finite: NaN
-/// and ∞ propagate through the step). Otherwise the block is taken again from its start by
-/// `quiet_steps`, step by step, so a diverging lane still stops at its last state that passes,
-/// and the bits are those of `quiet_steps` either way. With `SEC` a block ends before a step
-/// in which some lane's force passes the section (`section_crosses`), and `quiet_steps` takes
-/// that step.
+/// The quiet steps `steps` without sections, in blocks of `QUIET_BLOCK` steps that test for
+/// divergence once, at their end: while every lane runs, a block takes the steps with nothing
+/// but `step_mech` and each lane's largest |x| (and |x2|); it stands if every lane passes
+/// `lanes_ok` at every step, which is exactly when those largest values are within the bound
+/// and the final state is finite (a non-finite state stays non-finite: NaN and ∞ propagate
+/// through the step). Otherwise the block is taken again from its start by `quiet_steps`, step
+/// by step, so a diverging lane still stops at its last state that passes, and the bits are
+/// those of `quiet_steps` either way.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn quiet_blocks<F: Real, const L: usize, const SEC: bool>(
+fn quiet_blocks<F: Real, const L: usize>(
     pl: &TrajParams<Lanes<F, L>>,
     (coupled, rk4, dtl, bound): (bool, bool, Lanes<F, L>, F),
     (rc, rs): ([F; L], [F; L]),
@@ -652,21 +599,9 @@ fn quiet_blocks<F: Real, const L: usize, const SEC: bool>(
         if alive.iter().all(|&a| a) {
             let (mut x, mut v, mut x2, mut v2, mut cd, mut sd) = *hot;
             let (mut hx, mut hx2) = ([zero; L], [zero; L]);
-            let mut taken = 0;
             for _ in 0..n {
                 let (_, m1, cd1, sd1) =
                     lanes_step(pl, (coupled, rk4, dtl), (x, v, x2, v2), (cd, sd), (rc, rs));
-                if SEC {
-                    let sim = rec.2;
-                    let mut hit = [false; L];
-                    for l in 0..L {
-                        hit[l] = section_crosses(sim, cd[l], sd[l], cd1.0[l], sd1.0[l]);
-                    }
-                    if hit.iter().fold(false, |a, &h| a | h) {
-                        break;
-                    }
-                }
-                taken += 1;
                 (x, v, x2, v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
                 (cd, sd) = (cd1.0, sd1.0);
                 max_abs(&mut hx, &x);
@@ -674,7 +609,6 @@ fn quiet_blocks<F: Real, const L: usize, const SEC: bool>(
                     max_abs(&mut hx2, &x2);
                 }
             }
-            let taken = if SEC { taken } else { n };
             let mut ok = true;
             for l in 0..L {
                 ok &= (hx[l] <= bound)
@@ -688,19 +622,13 @@ fn quiet_blocks<F: Real, const L: usize, const SEC: bool>(
             if ok {
                 *hot = (x, v, x2, v2, cd, sd);
                 for c in nloc.iter_mut() {
-                    *c += taken;
+                    *c += n;
                 }
-                at += taken;
-                if !SEC || taken == n {
-                    continue;
-                }
-                // A section crossing: that step alone, recording it.
-                quiet_steps::<F, L, SEC>(pl, k, (rc, rs), at..at + 1, hot, alive, nloc, rec);
-                at += 1;
+                at += n;
                 continue;
             }
         }
-        quiet_steps::<F, L, SEC>(pl, k, (rc, rs), at..at + n, hot, alive, nloc, rec);
+        quiet_steps::<F, L, false>(pl, k, (rc, rs), at..at + n, hot, alive, nloc, rec);
         at += n;
     }
 }
