@@ -275,22 +275,30 @@ impl CsvSink {
         Ok(())
     }
 
-    /// Writes one record of `cells`, where only those marked in `text` may need quotes (a
-    /// number's text never does, and is copied without a look).
-    pub fn write_cells(&mut self, cells: &[Vec<u8>], text: &[bool]) -> Result<()> {
-        if cells.len() == 1 {
-            return self.write_record(cells);
+    /// The buffer the next cell of the open record is appended to, straight (a comma before
+    /// every cell but the first, `first`). A cell written here is copied as it is: only a text
+    /// cell may need quotes, and [`CsvSink::push_text`] adds them.
+    #[inline(always)]
+    pub fn cell(&mut self, first: bool) -> &mut Vec<u8> {
+        if !first {
+            self.buf.push(b',');
         }
-        for (i, (c, &t)) in cells.iter().zip(text).enumerate() {
-            if i > 0 {
-                self.buf.push(b',');
-            }
-            if t {
-                push_field(&mut self.buf, c);
-            } else {
-                debug_assert!(!c.iter().any(|b| matches!(b, b',' | b'"' | b'\n' | b'\r')));
-                self.buf.extend_from_slice(c);
-            }
+        &mut self.buf
+    }
+
+    /// Appends the text cell `f` to the open record, quoted if it must be.
+    #[inline]
+    pub fn push_text(&mut self, first: bool, f: &[u8]) {
+        let buf = self.cell(first);
+        push_field(buf, f);
+    }
+
+    /// Ends the open record of `fields` cells, which began at byte `start` of the buffer
+    /// ([`CsvSink::record_start`]): a lone empty field is written `""`, as `write_record` does.
+    #[inline]
+    pub fn end_record(&mut self, fields: usize, start: usize) -> Result<()> {
+        if fields == 1 && self.buf.len() == start {
+            self.buf.extend_from_slice(b"\"\"");
         }
         self.buf.push(b'\n');
         if self.buf.len() >= FLUSH_AT {
@@ -298,6 +306,12 @@ impl CsvSink {
             self.buf.clear();
         }
         Ok(())
+    }
+
+    /// Where the next record begins in the buffer (for [`CsvSink::end_record`]).
+    #[inline(always)]
+    pub fn record_start(&self) -> usize {
+        self.buf.len()
     }
 
     /// Flushes and, for a file, moves it into place; returns the bytes written and their XXH64.
@@ -413,11 +427,24 @@ mod tests {
         let path = dir.path().join("t.csv");
         let mut s = CsvSink::new(&records[0], Some(&path)).unwrap();
         for r in &records[1..] {
-            let cells: Vec<Vec<u8>> = r.iter().map(|c| c.as_bytes().to_vec()).collect();
-            s.write_cells(&cells, &[false, false, true]).unwrap();
+            let start = s.record_start();
+            for (i, c) in r.iter().enumerate() {
+                if i == 2 {
+                    s.push_text(false, c.as_bytes());
+                } else {
+                    s.cell(i == 0).extend_from_slice(c.as_bytes());
+                }
+            }
+            s.end_record(r.len(), start).unwrap();
         }
+        // A record of one empty cell, as `write_record` writes it.
+        let start = s.record_start();
+        s.cell(true);
+        s.end_record(1, start).unwrap();
         s.finish().unwrap();
-        assert_eq!(std::fs::read(&path).unwrap(), by_csv_crate(&records));
+        let mut want = by_csv_crate(&records);
+        want.extend_from_slice(b"\"\"\n");
+        assert_eq!(std::fs::read(&path).unwrap(), want);
     }
 
     #[test]

@@ -61,37 +61,47 @@ pub fn push_sci9(out: &mut Vec<u8>, x: f64) {
         let _ = write!(out, "{x:.9e}");
         return;
     };
-    // sign, d, '.', 9 digits, 'e', sign, up to 2 exponent digits: at most 16 bytes.
-    let mut buf = [0u8; 16];
-    let mut n = 0;
-    if x < 0.0 {
-        buf[0] = b'-';
-        n = 1;
-    }
-    // Two independent five-digit halves.
-    let (mut hi, mut lo) = ((m / 100_000) as u32, (m % 100_000) as u32);
-    for i in (0..5).rev() {
-        buf[n + i + usize::from(i > 0)] = b'0' + (hi % 10) as u8;
-        buf[n + i + 6] = b'0' + (lo % 10) as u8;
-        hi /= 10;
-        lo /= 10;
-    }
-    buf[n + 1] = b'.';
-    n += 11;
-    buf[n] = b'e';
-    n += 1;
+    // The text in two words built in registers (digits by SWAR, `ascii8`) and stored whole:
+    // bytes stored one by one into a buffer and read back as one wide word stall the store
+    // buffer (a quarter of this function's time). [d, '.', six digits] and [two digits, the
+    // last, 'e', the exponent: '-'?, one or two digits].
+    let (lead, rest) = (m / 1_000_000_000, (m % 1_000_000_000) as u32);
+    let mid = ascii8(rest / 10);
+    let head = (b'0' as u64 + lead) | (u64::from(b'.') << 8) | (mid << 16);
+    let ea = u64::from(e.unsigned_abs());
+    let (mut exp, mut elen) = if ea >= 10 {
+        ((b'0' as u64 + ea / 10) | ((b'0' as u64 + ea % 10) << 8), 2)
+    } else {
+        (b'0' as u64 + ea, 1)
+    };
     if e < 0 {
-        buf[n] = b'-';
-        n += 1;
+        (exp, elen) = (u64::from(b'-') | (exp << 8), elen + 1);
     }
-    let e = e.unsigned_abs();
-    if e >= 10 {
-        buf[n] = b'0' + (e / 10) as u8;
-        n += 1;
+    let tail = (mid >> 48)
+        | ((b'0' as u64 + u64::from(rest % 10)) << 16)
+        | (u64::from(b'e') << 24)
+        | (exp << 32);
+    if x < 0.0 {
+        out.push(b'-');
     }
-    buf[n] = b'0' + (e % 10) as u8;
-    n += 1;
-    out.extend_from_slice(&buf[..n]);
+    out.extend_from_slice(&head.to_le_bytes());
+    let len = out.len();
+    out.extend_from_slice(&tail.to_le_bytes());
+    out.truncate(len + 4 + elen);
+}
+
+/// The eight decimal digits of `n` < 10⁸ as ASCII, the first in the lowest byte: the two
+/// halves of four digits, then their pairs, then their digits, split in the lanes of one word
+/// (a quotient by 100 of a number below 10⁴ is (v·10486) >> 20, by 10 of one below 100
+/// (v·103) >> 10; a unit test checks every n).
+#[inline(always)]
+fn ascii8(n: u32) -> u64 {
+    let x = u64::from(n / 10_000) | (u64::from(n % 10_000) << 32);
+    let hundreds = ((x * 10_486) >> 20) & 0x0000_007f_0000_007f;
+    let x = hundreds | ((x - hundreds * 100) << 16);
+    let tens = ((x * 103) >> 10) & 0x000f_000f_000f_000f;
+    let x = tens | ((x - tens * 10) << 8);
+    x + 0x3030_3030_3030_3030
 }
 
 /// Digits a shortest text can hold before the point's zeros: 17 significant ones, and zeros
@@ -310,6 +320,21 @@ mod tests {
             1e-7,
         ] {
             check(x);
+        }
+    }
+
+    /// Every n < 10⁸: its eight digits, leading zeros included.
+    #[test]
+    fn ascii8_writes_every_eight_digits() {
+        for n in 0..100_000_000u32 {
+            let got = ascii8(n).to_le_bytes();
+            let mut want = [b'0'; 8];
+            let mut k = n;
+            for b in want.iter_mut().rev() {
+                *b = b'0' + (k % 10) as u8;
+                k /= 10;
+            }
+            assert_eq!(got, want, "{n}");
         }
     }
 

@@ -85,7 +85,7 @@ pub const ROW_GROUP: usize = 1 << 16;
 /// the file about 4 % larger (docs/performance.md).
 const ZSTD_LEVEL: i32 = -1;
 
-/// The largest dictionary page of a Parquet column chunk, in bytes (8,192 doubles).
+/// The largest dictionary page of a Parquet column chunk, in bytes (8,192 whole numbers).
 const DICTIONARY_LIMIT: usize = 64 * 1024;
 
 /// A table streamed to a file (atomically: it appears only when finished) or, CSV only, to
@@ -101,12 +101,12 @@ pub struct TableSink {
 enum Sink {
     Csv {
         csv: CsvSink,
-        /// The row's cells (their text's bytes), their buffers reused from row to row.
-        cells: Vec<Vec<u8>>,
-        /// Per column, the value (bits) whose text `cells` holds, for inputs.
+        /// Per column, an input's text while its value repeats, and that value's bits (the
+        /// other cells are written straight into the record).
+        kept: Vec<Vec<u8>>,
         last: Vec<Option<u64>>,
-        /// Per column, whether it is text (the only cells that may need quotes).
-        text: Vec<bool>,
+        /// Where the open record begins in the sink's buffer.
+        start: usize,
     },
     Parquet(Box<ParquetSink>),
 }
@@ -118,9 +118,9 @@ impl TableSink {
         let inner = match (format, path) {
             (TableFormat::Csv, _) => Sink::Csv {
                 csv: CsvSink::new(&columns.iter().map(|c| c.name).collect::<Vec<_>>(), path)?,
-                cells: vec![Vec::with_capacity(24); columns.len()],
+                kept: vec![Vec::new(); columns.len()],
                 last: vec![None; columns.len()],
-                text: columns.iter().map(|c| c.kind == ColKind::Text).collect(),
+                start: 0,
             },
             (TableFormat::Parquet, Some(p)) => {
                 Sink::Parquet(Box::new(ParquetSink::new(columns, p)?))
@@ -146,26 +146,32 @@ impl TableSink {
         let v = v.filter(|x| x.is_finite());
         let (col, kind) = (self.col, self.kinds[self.col]);
         match &mut self.inner {
-            Sink::Csv { cells, last, .. } => {
-                let cell = &mut cells[col];
+            Sink::Csv {
+                csv,
+                kept,
+                last,
+                start,
+            } => {
+                if col == 0 {
+                    *start = csv.record_start();
+                }
+                let cell = csv.cell(col == 0);
                 match (v, kind) {
-                    (None, _) => {
-                        cell.clear();
-                        last[col] = None;
-                    }
+                    (None, _) => last[col] = None,
                     // An input repeats from row to row: its text is kept while its value does.
-                    (Some(x), ColKind::Exact) if last[col] == Some(x.to_bits()) => {}
-                    (Some(x), _) => {
-                        cell.clear();
-                        match kind {
-                            ColKind::Float => super::sci::push_sci9(cell, x),
-                            ColKind::Int => {
-                                let _ = write!(cell, "{}", x as i64);
-                            }
-                            _ => super::sci::push_shortest(cell, x),
+                    (Some(x), ColKind::Exact) => {
+                        if last[col] != Some(x.to_bits()) {
+                            kept[col].clear();
+                            super::sci::push_shortest(&mut kept[col], x);
+                            last[col] = Some(x.to_bits());
                         }
-                        last[col] = (kind == ColKind::Exact).then_some(x.to_bits());
+                        cell.extend_from_slice(&kept[col]);
                     }
+                    (Some(x), ColKind::Float) => super::sci::push_sci9(cell, x),
+                    (Some(x), ColKind::Int) => {
+                        let _ = write!(cell, "{}", x as i64);
+                    }
+                    (Some(x), ColKind::Text) => super::sci::push_shortest(cell, x),
                 }
             }
             Sink::Parquet(p) => match kind {
@@ -180,9 +186,11 @@ impl TableSink {
     pub fn int(&mut self, v: Option<i64>) {
         use std::io::Write as _;
         match &mut self.inner {
-            Sink::Csv { cells, .. } => {
-                let cell = &mut cells[self.col];
-                cell.clear();
+            Sink::Csv { csv, start, .. } => {
+                if self.col == 0 {
+                    *start = csv.record_start();
+                }
+                let cell = csv.cell(self.col == 0);
                 if let Some(x) = v {
                     let _ = write!(cell, "{x}");
                 }
@@ -195,10 +203,18 @@ impl TableSink {
     /// The next cell of the row: text (None: empty / null).
     pub fn text(&mut self, v: Option<&str>) {
         match &mut self.inner {
-            Sink::Csv { cells, .. } => {
-                let cell = &mut cells[self.col];
-                cell.clear();
-                cell.extend_from_slice(v.unwrap_or("").as_bytes());
+            Sink::Csv { csv, start, .. } => {
+                let first = self.col == 0;
+                if first {
+                    *start = csv.record_start();
+                }
+                let f = v.unwrap_or("").as_bytes();
+                // Only a text column's cells may need quotes (as every cell of a lone column).
+                if self.kinds[self.col] == ColKind::Text || self.kinds.len() == 1 {
+                    csv.push_text(first, f);
+                } else {
+                    csv.cell(first).extend_from_slice(f);
+                }
             }
             Sink::Parquet(p) => p.push_text(self.col, v),
         }
@@ -229,9 +245,7 @@ impl TableSink {
         debug_assert_eq!(self.col, self.kinds.len(), "one cell per column");
         self.col = 0;
         match &mut self.inner {
-            Sink::Csv {
-                csv, cells, text, ..
-            } => csv.write_cells(cells, text),
+            Sink::Csv { csv, start, .. } => csv.end_record(self.kinds.len(), *start),
             Sink::Parquet(p) => p.end_row(),
         }
     }
@@ -282,8 +296,8 @@ impl ColumnBatch<'_> {
     pub fn num(&mut self, vals: impl Iterator<Item = Option<f64>>) {
         let vals = vals.take(self.n).map(|v| v.filter(|x| x.is_finite()));
         match &mut self.p.bufs[self.col] {
-            Buf::Num(out, def) => fill(out, def, self.n, vals),
-            Buf::Int(out, def) => fill(out, def, self.n, vals.map(|v| v.map(|x| x as i64))),
+            Buf::Num(c) => c.fill(self.n, vals),
+            Buf::Int(c) => c.fill(self.n, vals.map(|v| v.map(|x| x as i64))),
             Buf::Text(..) => debug_assert!(false, "a number in a text column"),
         }
         self.col += 1;
@@ -291,8 +305,8 @@ impl ColumnBatch<'_> {
 
     /// The next column: whole numbers.
     pub fn int(&mut self, vals: impl Iterator<Item = Option<i64>>) {
-        if let Buf::Int(out, def) = &mut self.p.bufs[self.col] {
-            fill(out, def, self.n, vals.take(self.n));
+        if let Buf::Int(c) = &mut self.p.bufs[self.col] {
+            c.fill(self.n, vals);
         }
         self.col += 1;
     }
@@ -301,9 +315,9 @@ impl ColumnBatch<'_> {
     pub fn nulls(&mut self) {
         let n = self.n;
         match &mut self.p.bufs[self.col] {
-            Buf::Num(_, def) | Buf::Int(_, def) | Buf::Text(_, def, _) => {
-                def.resize(def.len() + n, 0)
-            }
+            Buf::Num(c) => c.nulls(n),
+            Buf::Int(c) => c.nulls(n),
+            Buf::Text(_, def, _) => def.resize(def.len() + n, 0),
         }
         self.col += 1;
     }
@@ -330,7 +344,9 @@ impl ColumnBatch<'_> {
         self.p.rows += self.n;
         let rows = self.p.rows;
         let full = self.p.bufs.iter().all(|b| match b {
-            Buf::Num(_, d) | Buf::Int(_, d) | Buf::Text(_, d, _) => d.len() == rows,
+            Buf::Num(c) => c.nd == rows,
+            Buf::Int(c) => c.nd == rows,
+            Buf::Text(_, d, _) => d.len() == rows,
         });
         if self.col != self.p.bufs.len() || !full {
             return Err(pq_err(
@@ -350,32 +366,62 @@ impl ColumnBatch<'_> {
     }
 }
 
-/// Appends at most `n` cells to a column buffer: the values, and a definition level per cell.
-/// Written without a branch per cell: every cell stores a value slot, and only a value's slot
-/// is kept (the next cell's overwrites a null's).
-#[inline(always)]
-fn fill<T: Copy + Default>(
-    out: &mut Vec<T>,
-    def: &mut Vec<i16>,
-    n: usize,
-    vals: impl Iterator<Item = Option<T>>,
-) {
-    let (d0, v0) = (def.len(), out.len());
-    def.resize(d0 + n, 0);
-    out.resize(v0 + n, T::default());
-    let (d, o) = (&mut def[d0..], &mut out[v0..]);
-    let (mut i, mut w) = (0, 0);
-    for v in vals.take(n) {
-        let (set, x) = match v {
-            Some(x) => (1, x),
-            None => (0, T::default()),
-        };
-        d[i] = set;
-        o[w] = x;
-        (i, w) = (i + 1, w + set as usize);
+/// A number column's cells of the row group being filled: value slots and definition levels
+/// (1: a value, 0: null) allocated once for a whole row group (zeroed pages, mapped as they
+/// are touched), and how many of each hold cells. A batch writes straight into them: clearing
+/// the slots it was about to overwrite (a `resize`) cost a tenth of the writer.
+struct Slots<T> {
+    vals: Vec<T>,
+    nv: usize,
+    def: Vec<i16>,
+    nd: usize,
+}
+
+impl<T: Copy + Default> Slots<T> {
+    fn new() -> Slots<T> {
+        Slots {
+            vals: vec![T::default(); ROW_GROUP],
+            nv: 0,
+            def: vec![0; ROW_GROUP],
+            nd: 0,
+        }
     }
-    def.truncate(d0 + i);
-    out.truncate(v0 + w);
+
+    /// One cell.
+    fn push(&mut self, v: Option<T>) {
+        self.def[self.nd] = v.is_some() as i16;
+        self.nd += 1;
+        if let Some(x) = v {
+            self.vals[self.nv] = x;
+            self.nv += 1;
+        }
+    }
+
+    /// At most `n` cells (within the row group), without a branch per cell: every cell stores
+    /// a value slot, and only a value's slot is kept (the next cell's overwrites a null's).
+    #[inline(always)]
+    fn fill(&mut self, n: usize, vals: impl Iterator<Item = Option<T>>) {
+        let d = &mut self.def[self.nd..self.nd + n];
+        let o = &mut self.vals[self.nv..self.nv + n];
+        let (mut i, mut w) = (0, 0);
+        for v in vals.take(n) {
+            let (set, x) = match v {
+                Some(x) => (1, x),
+                None => (0, T::default()),
+            };
+            d[i] = set;
+            o[w] = x;
+            (i, w) = (i + 1, w + set as usize);
+        }
+        self.nd += i;
+        self.nv += w;
+    }
+
+    /// `n` null cells.
+    fn nulls(&mut self, n: usize) {
+        self.def[self.nd..self.nd + n].fill(0);
+        self.nd += n;
+    }
 }
 
 /// The text cell `t` as a Parquet value: a shared copy of the column's last one when it repeats
@@ -393,8 +439,8 @@ type Hashing = super::csv_out::Hashing<std::io::BufWriter<std::fs::File>>;
 /// One column's cells of the row group being filled, with their definition levels (1: a
 /// value, 0: null).
 enum Buf {
-    Num(Vec<f64>, Vec<i16>),
-    Int(Vec<i64>, Vec<i16>),
+    Num(Slots<f64>),
+    Int(Slots<i64>),
     /// Text cells, and the last one: a repeated text (a status) is a shared copy of it, not a
     /// new allocation per row.
     Text(Vec<ByteArray>, Vec<i16>, Option<ByteArray>),
@@ -439,19 +485,18 @@ impl ParquetSink {
                 ZstdLevel::try_new(ZSTD_LEVEL).map_err(|e| pq_err(path, e))?,
             ))
             .set_created_by(format!("duffsweep {}", env!("CARGO_PKG_VERSION")));
-        // Measured values are all different: a dictionary of them only costs (hashing every
-        // value, then falling back). Inputs, counts and text repeat, and keep it, up to 8,192
-        // distinct values a row group: a sampled or finely gridded input (all distinct) falls
-        // back there instead of hashing every row. Numbers that are not in a dictionary go
-        // byte-stream-split (byte k of every value together): ZSTD finds the shared exponent
-        // and leading mantissa bytes there, and runs faster on it.
+        // Numbers go without a dictionary, byte-stream-split (byte k of every value together:
+        // ZSTD finds the shared exponent and leading mantissa bytes there, and runs faster on
+        // it). Measured values are all different; the inputs, with a dictionary enabled, were
+        // written byte-stream-split all the same (no dictionary page, whether constant or
+        // sampled) after every value had been hashed into one: disabled, the file is the same
+        // and the encoders' share of the writer's profile fell from 12 % to 3 %. Counts and
+        // text repeat and keep theirs, up to 8,192 distinct values a row group.
         props = props.set_dictionary_page_size_limit(DICTIONARY_LIMIT);
         for c in columns.iter() {
             let path = ColumnPath::from(c.name);
-            if c.kind == ColKind::Float {
-                props = props.set_column_dictionary_enabled(path.clone(), false);
-            }
             if matches!(c.kind, ColKind::Float | ColKind::Exact) {
+                props = props.set_column_dictionary_enabled(path.clone(), false);
                 props = props.set_column_encoding(path, Encoding::BYTE_STREAM_SPLIT);
             }
         }
@@ -471,8 +516,8 @@ impl ParquetSink {
         let bufs = columns
             .iter()
             .map(|c| match c.kind {
-                ColKind::Int => Buf::Int(Vec::new(), Vec::new()),
-                ColKind::Exact | ColKind::Float => Buf::Num(Vec::new(), Vec::new()),
+                ColKind::Int => Buf::Int(Slots::new()),
+                ColKind::Exact | ColKind::Float => Buf::Num(Slots::new()),
                 ColKind::Text => Buf::Text(Vec::new(), Vec::new(), None),
             })
             .collect();
@@ -485,16 +530,14 @@ impl ParquetSink {
     }
 
     fn push_num(&mut self, col: usize, v: Option<f64>) {
-        if let Buf::Num(vals, def) = &mut self.bufs[col] {
-            def.push(v.is_some() as i16);
-            vals.extend(v);
+        if let Buf::Num(c) = &mut self.bufs[col] {
+            c.push(v);
         }
     }
 
     fn push_int(&mut self, col: usize, v: Option<i64>) {
-        if let Buf::Int(vals, def) = &mut self.bufs[col] {
-            def.push(v.is_some() as i16);
-            vals.extend(v);
+        if let Buf::Int(c) = &mut self.bufs[col] {
+            c.push(v);
         }
     }
 
@@ -529,19 +572,17 @@ impl ParquetSink {
                 .map_err(e)?
                 .ok_or_else(|| pq_err(&path, "the schema has fewer columns than the rows"))?;
             match b {
-                Buf::Num(v, d) => {
+                Buf::Num(s) => {
                     c.typed::<DoubleType>()
-                        .write_batch(v, Some(d), None)
+                        .write_batch(&s.vals[..s.nv], Some(&s.def[..s.nd]), None)
                         .map_err(e)?;
-                    v.clear();
-                    d.clear();
+                    (s.nv, s.nd) = (0, 0);
                 }
-                Buf::Int(v, d) => {
+                Buf::Int(s) => {
                     c.typed::<Int64Type>()
-                        .write_batch(v, Some(d), None)
+                        .write_batch(&s.vals[..s.nv], Some(&s.def[..s.nd]), None)
                         .map_err(e)?;
-                    v.clear();
-                    d.clear();
+                    (s.nv, s.nd) = (0, 0);
                 }
                 Buf::Text(v, d, _) => {
                     c.typed::<ByteArrayType>()
