@@ -139,12 +139,19 @@ pub struct ChunkOut {
     pub sections: Vec<Vec<SectionPoint>>,
 }
 
-/// The observables (and section crossings) of a chunk's final states.
+/// Trajectories per task of [`observe_chunk`] at least (a few microseconds each).
+const OBSERVE_BLOCK: usize = 256;
+
+/// The observables (and section crossings) of a chunk's final states, on all cores (each
+/// trajectory's on its own, in order: the same values as one by one). On the GPU this is host
+/// work the device may wait for; on the CPU it would leave a core idle.
 pub fn observe_chunk<F: crate::kernels::real::Real>(cfg: &SweepConfig, st: &[Traj<F>]) -> ChunkOut {
     use crate::engine::observables::{lyapunov_of, observe_with, Status, CHAOS_THRESHOLD};
+    use rayon::prelude::*;
     // Each trajectory's section points, converted once: for its period and for the output.
     let sections: Vec<Vec<SectionPoint>> = st
-        .iter()
+        .par_iter()
+        .with_min_len(OBSERVE_BLOCK)
         .map(|t| {
             if t.sec_step.is_empty() {
                 Vec::new()
@@ -153,23 +160,27 @@ pub fn observe_chunk<F: crate::kernels::real::Real>(cfg: &SweepConfig, st: &[Tra
             }
         })
         .collect();
-    let obs = st.iter().zip(&sections).map(|(t, sec)| {
-        let mut o = observe_with(t, cfg.settle_tol, Some(sec));
-        if let Some(from) = cfg.lyapunov {
-            let from = (from / cfg.dt).round() as u32;
-            o.lyapunov = lyapunov_of(t, from, cfg.total_steps(), cfg.dt);
-            // Under phase control λ is the open loop's (the force taken as given): an orbit the
-            // loop holds can be unstable as a forced one (λ > 0, the same for every dt), so
-            // `chaotic` is the forced model's only.
-            if cfg.model == crate::models::Model::Forced
-                && o.status == Status::Irregular
-                && o.lyapunov.is_some_and(|l| l > CHAOS_THRESHOLD)
-            {
-                o.status = Status::Chaotic;
+    let obs = st
+        .par_iter()
+        .zip(&sections)
+        .with_min_len(OBSERVE_BLOCK)
+        .map(|(t, sec)| {
+            let mut o = observe_with(t, cfg.settle_tol, Some(sec));
+            if let Some(from) = cfg.lyapunov {
+                let from = (from / cfg.dt).round() as u32;
+                o.lyapunov = lyapunov_of(t, from, cfg.total_steps(), cfg.dt);
+                // Under phase control λ is the open loop's (the force taken as given): an orbit the
+                // loop holds can be unstable as a forced one (λ > 0, the same for every dt), so
+                // `chaotic` is the forced model's only.
+                if cfg.model == crate::models::Model::Forced
+                    && o.status == Status::Irregular
+                    && o.lyapunov.is_some_and(|l| l > CHAOS_THRESHOLD)
+                {
+                    o.status = Status::Chaotic;
+                }
             }
-        }
-        o
-    });
+            o
+        });
     let obs = obs.collect();
     ChunkOut {
         obs,

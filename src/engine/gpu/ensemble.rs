@@ -22,6 +22,7 @@ use crate::kernels::ensemble::{Sim, Traj};
 use crate::kernels::real::{Real, Width};
 use crate::layout::*;
 use crate::shaders;
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// Wall time aimed at per dispatch on a hardware GPU.
@@ -586,7 +587,10 @@ fn prepare<F: Real>(
                 format!("{} start states for {n} trajectories", s.len()),
             ))
         }
-        None => inputs.iter().map(|inp| init_one::<F>(cfg, inp)).collect(),
+        None => inputs
+            .par_iter()
+            .map(|inp| init_one::<F>(cfg, inp))
+            .collect(),
     };
     let packed = pack(inputs, &trajs);
     // Until every trajectory's fit starts (and sections are recorded), dispatches run the
@@ -652,27 +656,37 @@ fn pack<F: Real>(inputs: &[Inputs], trajs: &[Traj<F>]) -> Packed<F> {
     let n = inputs.len();
     let zero = F::from_f64(0.0);
     let mut params = vec![zero; PARAM_FIELDS.len() * n];
-    for (i, inp) in inputs.iter().enumerate() {
-        for k in 0..PARAM_FIELDS.len() {
-            params[k * n + i] = F::from_f64(inp[k]);
-        }
-    }
     let nf = STATE_F_FIELDS.len();
     let nu = STATE_U_FIELDS.len();
     let mut state_f = vec![zero; nf * n];
     let mut state_u = vec![0u32; nu * n];
     let mut rings = vec![zero; RING_LEN * n];
-    for (i, t) in trajs.iter().enumerate() {
-        for (k, v) in t.floats().iter().enumerate() {
-            state_f[k * n + i] = *v;
-        }
-        for (k, v) in t.ints().iter().enumerate() {
-            state_u[k * n + i] = *v;
-        }
-        for k in 0..RING_LEN {
-            rings[k * n + i] = t.ring[k];
-        }
-    }
+    let b = PACK_BLOCK;
+    let blocks = soa_blocks(&mut params, n, b)
+        .into_iter()
+        .zip(soa_blocks(&mut state_f, n, b))
+        .zip(soa_blocks(&mut state_u, n, b))
+        .zip(soa_blocks(&mut rings, n, b))
+        .collect::<Vec<_>>();
+    blocks
+        .into_par_iter()
+        .zip(inputs.par_chunks(b).zip(trajs.par_chunks(b)))
+        .for_each(|((((mut pc, mut fc), mut uc), mut rc), (inp, ts))| {
+            for (i, (inp, t)) in inp.iter().zip(ts).enumerate() {
+                for (k, c) in pc.iter_mut().enumerate() {
+                    c[i] = F::from_f64(inp[k]);
+                }
+                for (c, v) in fc.iter_mut().zip(t.floats()) {
+                    c[i] = v;
+                }
+                for (c, v) in uc.iter_mut().zip(t.ints()) {
+                    c[i] = v;
+                }
+                for (c, v) in rc.iter_mut().zip(&t.ring) {
+                    c[i] = *v;
+                }
+            }
+        });
     Packed {
         n,
         params,
@@ -684,35 +698,60 @@ fn pack<F: Real>(inputs: &[Inputs], trajs: &[Traj<F>]) -> Packed<F> {
     }
 }
 
-/// Writes read-back states into the chunk's trajectories.
+/// Trajectories per task of `pack` and `unpack`: their fields' columns stay in the cache
+/// while a task runs through its block.
+const PACK_BLOCK: usize = 1024;
+
+/// A structure-of-arrays buffer (field k of trajectory i at k·n + i) cut into blocks of
+/// `block` trajectories: for each block, its piece of every field's column, so that the
+/// blocks can be filled side by side.
+fn soa_blocks<T>(buf: &mut [T], n: usize, block: usize) -> Vec<Vec<&mut [T]>> {
+    let mut per: Vec<Vec<&mut [T]>> = (0..n.div_ceil(block)).map(|_| Vec::new()).collect();
+    if n > 0 {
+        for col in buf.chunks_mut(n) {
+            for (piece, part) in per.iter_mut().zip(col.chunks_mut(block)) {
+                piece.push(part);
+            }
+        }
+    }
+    per
+}
+
+/// Writes read-back states into the chunk's trajectories, on all cores.
 fn unpack<F: Real>(trajs: &mut [Traj<F>], p: &Packed<F>) {
     let n = p.n;
     let nf = STATE_F_FIELDS.len();
     let nu = STATE_U_FIELDS.len();
-    let mut fv = vec![F::from_f64(0.0); nf];
-    let mut uv = vec![0u32; nu];
-    for (i, t) in trajs.iter_mut().enumerate() {
-        for k in 0..nf {
-            fv[k] = p.state_f[k * n + i];
-        }
-        for k in 0..nu {
-            uv[k] = p.state_u[k * n + i];
-        }
-        t.set_floats(&fv);
-        t.set_ints(&uv);
-        for k in 0..RING_LEN {
-            t.ring[k] = p.rings[k * n + i];
-        }
-        let k = t.sec_step.len();
-        if k > 0 && !p.section_steps.is_empty() {
-            for e in 0..SECTION_FIELDS.len() * k {
-                t.sec[e] = p.sections[e * n + i];
+    trajs
+        .par_chunks_mut(PACK_BLOCK)
+        .enumerate()
+        .for_each(|(b, ts)| {
+            let mut fv = vec![F::from_f64(0.0); nf];
+            let mut uv = vec![0u32; nu];
+            for (j, t) in ts.iter_mut().enumerate() {
+                let i = b * PACK_BLOCK + j;
+                for k in 0..nf {
+                    fv[k] = p.state_f[k * n + i];
+                }
+                for k in 0..nu {
+                    uv[k] = p.state_u[k * n + i];
+                }
+                t.set_floats(&fv);
+                t.set_ints(&uv);
+                for k in 0..RING_LEN {
+                    t.ring[k] = p.rings[k * n + i];
+                }
+                let k = t.sec_step.len();
+                if k > 0 && !p.section_steps.is_empty() {
+                    for e in 0..SECTION_FIELDS.len() * k {
+                        t.sec[e] = p.sections[e * n + i];
+                    }
+                    for j in 0..k {
+                        t.sec_step[j] = p.section_steps[j * n + i];
+                    }
+                }
             }
-            for j in 0..k {
-                t.sec_step[j] = p.section_steps[j * n + i];
-            }
-        }
-    }
+        });
 }
 
 /// The buffers of a run, made once and reused by every chunk that fits their capacity.
@@ -816,5 +855,47 @@ impl Buffers {
             staging,
             bind,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::builder::short_sweep;
+    use crate::engine::grid::chunk_inputs;
+
+    /// Packing (block by block, in parallel) and unpacking give back every field of every
+    /// trajectory, over a chunk that is not a whole number of blocks; each parameter lands at
+    /// k·n + i.
+    #[test]
+    fn pack_then_unpack_is_the_identity() {
+        let n = 2 * PACK_BLOCK + 37;
+        let cfg = short_sweep(n).build().unwrap();
+        let inputs = chunk_inputs(&cfg, 0, n);
+        let mut trajs: Vec<Traj<f32>> = inputs.iter().map(|i| init_one(&cfg, i)).collect();
+        for (i, t) in trajs.iter_mut().enumerate() {
+            let f: Vec<f32> = (0..t.floats().len())
+                .map(|k| (i * 1000 + k) as f32)
+                .collect();
+            let u: Vec<u32> = (0..t.ints().len()).map(|k| (i * 100 + k) as u32).collect();
+            t.set_floats(&f);
+            t.set_ints(&u);
+            for (k, r) in t.ring.iter_mut().enumerate() {
+                *r = -((i * 1000 + k) as f32);
+            }
+        }
+        let p = pack(&inputs, &trajs);
+        for (i, inp) in inputs.iter().enumerate() {
+            for k in 0..PARAM_FIELDS.len() {
+                assert_eq!(p.params[k * n + i], inp[k] as f32);
+            }
+        }
+        let mut back: Vec<Traj<f32>> = inputs.iter().map(|i| init_one(&cfg, i)).collect();
+        unpack(&mut back, &p);
+        for (a, b) in trajs.iter().zip(&back) {
+            assert_eq!(a.floats(), b.floats());
+            assert_eq!(a.ints(), b.ints());
+            assert_eq!(a.ring, b.ring);
+        }
     }
 }
