@@ -6,7 +6,7 @@ use crate::engine::grid::Inputs;
 use crate::engine::observables::{Observables, SectionPoint, Status};
 use crate::error::Result;
 use crate::models::{Input, Model};
-use crate::output::tabular::{ColKind, Column, TableFormat, TableSink};
+use crate::output::tabular::{ColKind, Column, CsvRows, TableFormat, TableSink};
 use std::path::Path;
 
 /// Observable columns, after the 14 input columns.
@@ -96,6 +96,38 @@ fn measured(model: Model, o: &Observables) -> [Option<f64>; MEASURED] {
     ]
 }
 
+/// Rows per task of a sweep's CSV, and rows laid out before they are written (about 10 MB of
+/// text: two tasks a core on 16 cores).
+const CSV_BLOCK: usize = 2048;
+const CSV_WINDOW: usize = 32 * CSV_BLOCK;
+
+/// A sweep's CSV records of `inputs`, `obs` into `out`, numbered from `row` (a shard's `row`
+/// column) if given.
+fn lay_out_rows(
+    rows: &mut CsvRows,
+    out: &mut Vec<u8>,
+    model: Model,
+    row: Option<usize>,
+    inputs: &[Inputs],
+    obs: &[Observables],
+) {
+    for (j, (inp, o)) in inputs.iter().zip(obs).enumerate() {
+        if let Some(r) = row {
+            rows.int(out, Some((r + j) as i64));
+        }
+        for (k, i) in Input::ALL.iter().enumerate() {
+            rows.num(out, model.uses(*i).then_some(inp[k]));
+        }
+        for v in measured(model, o) {
+            rows.num(out, v);
+        }
+        rows.int(out, o.period.map(|p| p as i64));
+        rows.num(out, o.lyapunov);
+        rows.text(out, Some(o.status.as_str()));
+        rows.end_row(out);
+    }
+}
+
 /// A sweep's rows (CSV or Parquet): the header, then one row per trajectory, streamed.
 pub struct SweepSink {
     model: Model,
@@ -130,11 +162,13 @@ impl SweepSink {
         if self.out.room().is_some() {
             self.write_columns(inputs, obs)
         } else {
-            self.write_cells(inputs, obs)
+            self.write_csv(inputs, obs)
         }
     }
 
-    /// [`SweepSink::write_rows`] cell by cell, row by row (CSV).
+    /// [`SweepSink::write_rows`] cell by cell, row by row (either format; the reference the
+    /// tests hold the faster paths to).
+    #[cfg(test)]
     fn write_cells(&mut self, inputs: &[Inputs], obs: &[Observables]) -> Result<()> {
         let out = &mut self.out;
         for (inp, o) in inputs.iter().zip(obs) {
@@ -152,6 +186,44 @@ impl SweepSink {
             out.num(o.lyapunov);
             out.text(Some(o.status.as_str()));
             out.end_row()?;
+        }
+        Ok(())
+    }
+
+    /// [`SweepSink::write_rows`] for CSV: blocks of [`CSV_BLOCK`] rows laid out on all cores,
+    /// each by a formatter of its own (the same bytes as row by row), written in order, at
+    /// most [`CSV_WINDOW`] rows' text held at once.
+    fn write_csv(&mut self, inputs: &[Inputs], obs: &[Observables]) -> Result<()> {
+        use rayon::prelude::*;
+        let n = inputs.len().min(obs.len());
+        let Some(proto) = self.out.csv_rows() else {
+            return Ok(());
+        };
+        let model = self.model;
+        let mut done = 0;
+        while done < n {
+            let k = (n - done).min(CSV_WINDOW);
+            let first = self.row.map(|r| r + done);
+            let (inp, o) = (&inputs[done..done + k], &obs[done..done + k]);
+            let blocks: Vec<Vec<u8>> = inp
+                .par_chunks(CSV_BLOCK)
+                .zip(o.par_chunks(CSV_BLOCK))
+                .enumerate()
+                .map(|(b, (inp, o))| {
+                    let mut rows = proto.fresh();
+                    let mut out = Vec::with_capacity(inp.len() * 160);
+                    let row = first.map(|r| r + b * CSV_BLOCK);
+                    lay_out_rows(&mut rows, &mut out, model, row, inp, o);
+                    out
+                })
+                .collect();
+            for b in &blocks {
+                self.out.append_csv(b)?;
+            }
+            done += k;
+        }
+        if let Some(r) = &mut self.row {
+            *r += n;
         }
         Ok(())
     }
@@ -348,30 +420,63 @@ mod tests {
     /// chunks of uneven sizes over two row groups.
     #[test]
     fn sweep_batches_write_the_file_cells_write() {
-        let dir = tempfile::tempdir().unwrap();
         let n = 70_001;
         let inputs: Vec<Inputs> = (0..n)
             .map(|r| std::array::from_fn(|k| (r * 31 + k) as f64 * 0.001))
             .collect();
         let o: Vec<Observables> = (0..n).map(obs).collect();
+        let cuts = [(0, 3), (3, 40_000), (40_000, 40_000), (40_000, n)];
+        same_both_ways(
+            TableFormat::Parquet,
+            &inputs,
+            &o,
+            &cuts,
+            SweepSink::write_columns,
+        );
+    }
+
+    /// Writes the rows of every model twice, with a `row` column, in the chunks `cuts`: cell by
+    /// cell and by `fast`; the two files are the same bytes.
+    fn same_both_ways(
+        format: TableFormat,
+        inputs: &[Inputs],
+        o: &[Observables],
+        cuts: &[(usize, usize)],
+        fast: fn(&mut SweepSink, &[Inputs], &[Observables]) -> Result<()>,
+    ) {
+        let dir = tempfile::tempdir().unwrap();
         for model in [Model::Forced, Model::SelfSustained, Model::Coupled] {
             let mut files = vec![];
-            for batched in [false, true] {
-                let path = dir.path().join(format!("s{batched}.parquet"));
-                let mut s =
-                    SweepSink::new(model, TableFormat::Parquet, Some(&path), Some(5)).unwrap();
-                for (a, b) in [(0, 3), (3, 40_000), (40_000, 40_000), (40_000, n)] {
-                    if batched {
-                        s.write_columns(&inputs[a..b], &o[a..b]).unwrap();
-                    } else {
+            for by_cells in [true, false] {
+                let path = dir
+                    .path()
+                    .join(format!("s{by_cells}.{}", format.extension()));
+                let mut s = SweepSink::new(model, format, Some(&path), Some(5)).unwrap();
+                for &(a, b) in cuts {
+                    if by_cells {
                         s.write_cells(&inputs[a..b], &o[a..b]).unwrap();
+                    } else {
+                        fast(&mut s, &inputs[a..b], &o[a..b]).unwrap();
                     }
                 }
                 s.finish(&[]).unwrap();
                 files.push(std::fs::read(&path).unwrap());
             }
-            assert_eq!(files[0], files[1], "{model:?}");
+            assert!(files[0] == files[1], "{model:?}");
         }
+    }
+
+    /// The CSV's rows laid out block by block on all cores are the bytes of row by row: every
+    /// model, a `row` column, chunks of uneven sizes, one longer than a window of blocks.
+    #[test]
+    fn parallel_csv_rows_are_the_bytes_of_row_by_row() {
+        let n = CSV_WINDOW + 3 * CSV_BLOCK + 17;
+        let inputs: Vec<Inputs> = (0..n)
+            .map(|r| std::array::from_fn(|k| ((r / 3) * 31 + k) as f64 * 0.001 - 7.0))
+            .collect();
+        let o: Vec<Observables> = (0..n).map(obs).collect();
+        let cuts = [(0, 3), (3, 1000), (1000, 1000), (1000, n)];
+        same_both_ways(TableFormat::Csv, &inputs, &o, &cuts, SweepSink::write_rows);
     }
 
     /// Likewise for the sections file: trajectories with no, one and many crossings, batches

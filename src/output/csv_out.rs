@@ -200,7 +200,7 @@ const FLUSH_AT: usize = 1 << 16;
 
 /// `f` as one CSV field, quoted if it must be.
 #[inline]
-fn push_field(buf: &mut Vec<u8>, f: &[u8]) {
+pub(crate) fn push_field(buf: &mut Vec<u8>, f: &[u8]) {
     if f.iter().any(|&b| matches!(b, b',' | b'"' | b'\n' | b'\r')) {
         buf.push(b'"');
         for &b in f {
@@ -275,32 +275,15 @@ impl CsvSink {
         Ok(())
     }
 
-    /// The buffer the next cell of the open record is appended to, straight (a comma before
-    /// every cell but the first, `first`). A cell written here is copied as it is: only a text
-    /// cell may need quotes, and [`CsvSink::push_text`] adds them.
+    /// The buffer records are laid out in (whole records, then [`CsvSink::flush_full`]).
     #[inline(always)]
-    pub fn cell(&mut self, first: bool) -> &mut Vec<u8> {
-        if !first {
-            self.buf.push(b',');
-        }
+    pub fn buf(&mut self) -> &mut Vec<u8> {
         &mut self.buf
     }
 
-    /// Appends the text cell `f` to the open record, quoted if it must be.
+    /// Writes the buffer out once it holds `FLUSH_AT` bytes; call after a whole record.
     #[inline]
-    pub fn push_text(&mut self, first: bool, f: &[u8]) {
-        let buf = self.cell(first);
-        push_field(buf, f);
-    }
-
-    /// Ends the open record of `fields` cells, which began at byte `start` of the buffer
-    /// ([`CsvSink::record_start`]): a lone empty field is written `""`, as `write_record` does.
-    #[inline]
-    pub fn end_record(&mut self, fields: usize, start: usize) -> Result<()> {
-        if fields == 1 && self.buf.len() == start {
-            self.buf.extend_from_slice(b"\"\"");
-        }
-        self.buf.push(b'\n');
+    pub fn flush_full(&mut self) -> Result<()> {
         if self.buf.len() >= FLUSH_AT {
             self.out.write_all(&self.buf).map_err(io_err)?;
             self.buf.clear();
@@ -308,10 +291,15 @@ impl CsvSink {
         Ok(())
     }
 
-    /// Where the next record begins in the buffer (for [`CsvSink::end_record`]).
-    #[inline(always)]
-    pub fn record_start(&self) -> usize {
-        self.buf.len()
+    /// Appends whole records laid out elsewhere.
+    pub fn append(&mut self, records: &[u8]) -> Result<()> {
+        if self.buf.len() + records.len() < FLUSH_AT {
+            self.buf.extend_from_slice(records);
+            return Ok(());
+        }
+        self.out.write_all(&self.buf).map_err(io_err)?;
+        self.buf.clear();
+        self.out.write_all(records).map_err(io_err)
     }
 
     /// Flushes and, for a file, moves it into place; returns the bytes written and their XXH64.
@@ -416,31 +404,51 @@ mod tests {
 
     #[test]
     fn typed_cells_are_the_same_bytes() {
-        // Numbers unscanned, text quoted where it must be.
+        use crate::output::tabular::{ColKind, Column, CsvRows};
+        // Numbers unscanned, text quoted where it must be; records laid out by a formatter
+        // and appended, as a sweep's rows are.
         let records: Vec<Vec<&str>> = vec![
             vec!["x0", "amplitude", "status"],
             vec!["1.5", "2.000000000e0", "ok"],
             vec!["-3", "", "a,\"b\""],
-            vec!["", "1e-300", ""],
+            vec!["", "1.000000000e-300", ""],
+        ];
+        let cols = [
+            Column {
+                name: "x0",
+                kind: ColKind::Exact,
+            },
+            Column {
+                name: "amplitude",
+                kind: ColKind::Float,
+            },
+            Column {
+                name: "status",
+                kind: ColKind::Text,
+            },
         ];
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.csv");
         let mut s = CsvSink::new(&records[0], Some(&path)).unwrap();
-        for r in &records[1..] {
-            let start = s.record_start();
-            for (i, c) in r.iter().enumerate() {
-                if i == 2 {
-                    s.push_text(false, c.as_bytes());
-                } else {
-                    s.cell(i == 0).extend_from_slice(c.as_bytes());
-                }
-            }
-            s.end_record(r.len(), start).unwrap();
+        let mut rows = CsvRows::new(&cols);
+        let mut out = Vec::new();
+        for (x0, amp, status) in [
+            (Some(1.5), Some(2.0), Some("ok")),
+            (Some(-3.0), None, Some("a,\"b\"")),
+            (None, Some(1e-300), None),
+        ] {
+            rows.num(&mut out, x0);
+            rows.num(&mut out, amp);
+            rows.text(&mut out, status);
+            rows.end_row(&mut out);
         }
+        s.append(&out).unwrap();
         // A record of one empty cell, as `write_record` writes it.
-        let start = s.record_start();
-        s.cell(true);
-        s.end_record(1, start).unwrap();
+        let mut lone = CsvRows::new(&cols[2..]);
+        let mut out = Vec::new();
+        lone.text(&mut out, None);
+        lone.end_row(&mut out);
+        s.append(&out).unwrap();
         s.finish().unwrap();
         let mut want = by_csv_crate(&records);
         want.extend_from_slice(b"\"\"\n");

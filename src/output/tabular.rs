@@ -2,7 +2,9 @@
 //! pages, streamed by row groups through the `parquet` crate of arrow-rs). A writer is told each
 //! column's name and kind once; the rows are then pushed cell by cell, whatever the format, or,
 //! for Parquet, a batch of rows column by column ([`TableSink::batch`]: one tight loop per
-//! column instead of a dispatch per cell; the same file, byte for byte). A reader hands back
+//! column instead of a dispatch per cell; the same file, byte for byte), or, for CSV, whole
+//! records laid out elsewhere by a [`CsvRows`] formatter (on other threads) and appended in
+//! order ([`TableSink::append_csv`]; the same bytes). A reader hands back
 //! the header and the rows as text cells from either format, so every command that reads a
 //! sweep's rows reads both.
 //!
@@ -10,7 +12,7 @@
 //! prints its column ([`ColKind`]); empty in CSV is null in Parquet. Parquet keeps the full
 //! binary value where the CSV prints 10 significant digits.
 
-use super::csv_out::{CsvSink, Xxh64};
+use super::csv_out::{push_field, CsvSink, Xxh64};
 use super::AtomicFile;
 use crate::error::{Error, Result};
 use parquet::basic::{Compression, Encoding, ZstdLevel};
@@ -99,15 +101,7 @@ pub struct TableSink {
 // One sink per table: the size of the CSV variant does not matter.
 #[allow(clippy::large_enum_variant)]
 enum Sink {
-    Csv {
-        csv: CsvSink,
-        /// Per column, an input's text while its value repeats, and that value's bits (the
-        /// other cells are written straight into the record).
-        kept: Vec<Vec<u8>>,
-        last: Vec<Option<u64>>,
-        /// Where the open record begins in the sink's buffer.
-        start: usize,
-    },
+    Csv { csv: CsvSink, rows: CsvRows },
     Parquet(Box<ParquetSink>),
 }
 
@@ -118,9 +112,7 @@ impl TableSink {
         let inner = match (format, path) {
             (TableFormat::Csv, _) => Sink::Csv {
                 csv: CsvSink::new(&columns.iter().map(|c| c.name).collect::<Vec<_>>(), path)?,
-                kept: vec![Vec::new(); columns.len()],
-                last: vec![None; columns.len()],
-                start: 0,
+                rows: CsvRows::new(columns),
             },
             (TableFormat::Parquet, Some(p)) => {
                 Sink::Parquet(Box::new(ParquetSink::new(columns, p)?))
@@ -142,38 +134,10 @@ impl TableSink {
 
     /// The next cell of the row: a number (None, or not finite: empty / null).
     pub fn num(&mut self, v: Option<f64>) {
-        use std::io::Write as _;
         let v = v.filter(|x| x.is_finite());
         let (col, kind) = (self.col, self.kinds[self.col]);
         match &mut self.inner {
-            Sink::Csv {
-                csv,
-                kept,
-                last,
-                start,
-            } => {
-                if col == 0 {
-                    *start = csv.record_start();
-                }
-                let cell = csv.cell(col == 0);
-                match (v, kind) {
-                    (None, _) => last[col] = None,
-                    // An input repeats from row to row: its text is kept while its value does.
-                    (Some(x), ColKind::Exact) => {
-                        if last[col] != Some(x.to_bits()) {
-                            kept[col].clear();
-                            super::sci::push_shortest(&mut kept[col], x);
-                            last[col] = Some(x.to_bits());
-                        }
-                        cell.extend_from_slice(&kept[col]);
-                    }
-                    (Some(x), ColKind::Float) => super::sci::push_sci9(cell, x),
-                    (Some(x), ColKind::Int) => {
-                        let _ = write!(cell, "{}", x as i64);
-                    }
-                    (Some(x), ColKind::Text) => super::sci::push_shortest(cell, x),
-                }
-            }
+            Sink::Csv { csv, rows } => rows.num(csv.buf(), v),
             Sink::Parquet(p) => match kind {
                 ColKind::Int => p.push_int(col, v.map(|x| x as i64)),
                 _ => p.push_num(col, v),
@@ -184,17 +148,8 @@ impl TableSink {
 
     /// The next cell of the row: a whole number.
     pub fn int(&mut self, v: Option<i64>) {
-        use std::io::Write as _;
         match &mut self.inner {
-            Sink::Csv { csv, start, .. } => {
-                if self.col == 0 {
-                    *start = csv.record_start();
-                }
-                let cell = csv.cell(self.col == 0);
-                if let Some(x) = v {
-                    let _ = write!(cell, "{x}");
-                }
-            }
+            Sink::Csv { csv, rows } => rows.int(csv.buf(), v),
             Sink::Parquet(p) => p.push_int(self.col, v),
         }
         self.col += 1;
@@ -203,19 +158,7 @@ impl TableSink {
     /// The next cell of the row: text (None: empty / null).
     pub fn text(&mut self, v: Option<&str>) {
         match &mut self.inner {
-            Sink::Csv { csv, start, .. } => {
-                let first = self.col == 0;
-                if first {
-                    *start = csv.record_start();
-                }
-                let f = v.unwrap_or("").as_bytes();
-                // Only a text column's cells may need quotes (as every cell of a lone column).
-                if self.kinds[self.col] == ColKind::Text || self.kinds.len() == 1 {
-                    csv.push_text(first, f);
-                } else {
-                    csv.cell(first).extend_from_slice(f);
-                }
-            }
+            Sink::Csv { csv, rows } => rows.text(csv.buf(), v),
             Sink::Parquet(p) => p.push_text(self.col, v),
         }
         self.col += 1;
@@ -245,8 +188,34 @@ impl TableSink {
         debug_assert_eq!(self.col, self.kinds.len(), "one cell per column");
         self.col = 0;
         match &mut self.inner {
-            Sink::Csv { csv, start, .. } => csv.end_record(self.kinds.len(), *start),
+            Sink::Csv { csv, rows } => {
+                rows.end_row(csv.buf());
+                csv.flush_full()
+            }
             Sink::Parquet(p) => p.end_row(),
+        }
+    }
+
+    /// For CSV, a formatter of this table's records (fresh, as at its first row) to lay rows
+    /// out elsewhere, on other threads, and hand them to [`TableSink::append_csv`] in order:
+    /// the bytes cell-by-cell rows would write. None for Parquet.
+    pub fn csv_rows(&self) -> Option<CsvRows> {
+        match &self.inner {
+            Sink::Csv { rows, .. } => Some(rows.fresh()),
+            Sink::Parquet(_) => None,
+        }
+    }
+
+    /// Appends whole CSV records laid out by a [`TableSink::csv_rows`] formatter. Call
+    /// between rows.
+    pub fn append_csv(&mut self, records: &[u8]) -> Result<()> {
+        debug_assert_eq!(self.col, 0, "records go in between rows");
+        match &mut self.inner {
+            Sink::Csv { csv, .. } => csv.append(records),
+            Sink::Parquet(_) => Err(Error::Io {
+                path: "a Parquet table".into(),
+                source: std::io::Error::other("CSV records appended to a Parquet table"),
+            }),
         }
     }
 
@@ -279,6 +248,111 @@ impl TableSink {
             Sink::Csv { csv, .. } => csv.finish(),
             Sink::Parquet(p) => p.finish(meta),
         }
+    }
+}
+
+/// Lays a CSV table's records out into a byte buffer, cell by cell: a comma before every cell
+/// but the first, quotes only where a text column's cell needs them (every cell of a lone
+/// column may), a lone empty field as `""`, `\n` at the end: the bytes `csv::Writer` writes
+/// with its defaults. Numbers as their column's kind prints them ([`ColKind`]).
+#[derive(Clone, Debug)]
+pub struct CsvRows {
+    kinds: Arc<[ColKind]>,
+    /// Per column, an input's text while its value repeats, and that value's bits.
+    kept: Vec<Vec<u8>>,
+    last: Vec<Option<u64>>,
+    col: usize,
+    /// Where the open record begins in the buffer.
+    start: usize,
+}
+
+impl CsvRows {
+    /// A formatter of records of `columns`.
+    pub fn new(columns: &[Column]) -> CsvRows {
+        CsvRows {
+            kinds: columns.iter().map(|c| c.kind).collect(),
+            kept: vec![Vec::new(); columns.len()],
+            last: vec![None; columns.len()],
+            col: 0,
+            start: 0,
+        }
+    }
+
+    /// The same formatter, at the start of a record, its kept texts dropped.
+    pub fn fresh(&self) -> CsvRows {
+        CsvRows {
+            kinds: self.kinds.clone(),
+            kept: vec![Vec::new(); self.kinds.len()],
+            last: vec![None; self.kinds.len()],
+            col: 0,
+            start: 0,
+        }
+    }
+
+    /// Starts the next cell in `out`: its kind, and whether it is the record's first.
+    #[inline(always)]
+    fn next(&mut self, out: &mut Vec<u8>) -> (usize, ColKind) {
+        let col = self.col;
+        if col == 0 {
+            self.start = out.len();
+        } else {
+            out.push(b',');
+        }
+        self.col += 1;
+        (col, self.kinds[col])
+    }
+
+    /// The next cell: a number (None, or not finite: empty).
+    pub fn num(&mut self, out: &mut Vec<u8>, v: Option<f64>) {
+        use std::io::Write as _;
+        let (col, kind) = self.next(out);
+        match (v.filter(|x| x.is_finite()), kind) {
+            (None, _) => self.last[col] = None,
+            // An input repeats from row to row: its text is kept while its value does.
+            (Some(x), ColKind::Exact) => {
+                if self.last[col] != Some(x.to_bits()) {
+                    self.kept[col].clear();
+                    super::sci::push_shortest(&mut self.kept[col], x);
+                    self.last[col] = Some(x.to_bits());
+                }
+                out.extend_from_slice(&self.kept[col]);
+            }
+            (Some(x), ColKind::Float) => super::sci::push_sci9(out, x),
+            (Some(x), ColKind::Int) => {
+                let _ = write!(out, "{}", x as i64);
+            }
+            (Some(x), ColKind::Text) => super::sci::push_shortest(out, x),
+        }
+    }
+
+    /// The next cell: a whole number (None: empty).
+    pub fn int(&mut self, out: &mut Vec<u8>, v: Option<i64>) {
+        use std::io::Write as _;
+        self.next(out);
+        if let Some(x) = v {
+            let _ = write!(out, "{x}");
+        }
+    }
+
+    /// The next cell: text (None: empty).
+    pub fn text(&mut self, out: &mut Vec<u8>, v: Option<&str>) {
+        let (_, kind) = self.next(out);
+        let f = v.unwrap_or("").as_bytes();
+        if kind == ColKind::Text || self.kinds.len() == 1 {
+            push_field(out, f);
+        } else {
+            out.extend_from_slice(f);
+        }
+    }
+
+    /// Ends the record (after one cell per column).
+    pub fn end_row(&mut self, out: &mut Vec<u8>) {
+        debug_assert_eq!(self.col, self.kinds.len(), "one cell per column");
+        if self.kinds.len() == 1 && out.len() == self.start {
+            out.extend_from_slice(b"\"\"");
+        }
+        out.push(b'\n');
+        self.col = 0;
     }
 }
 
