@@ -254,9 +254,11 @@ fn short_table(short: &[ShortRow]) -> String {
          of two whole runs, so it carries their noise (on a shared 2-core machine ±0.5 µs). \
          *writer*: the writer alone, measured directly: the rows of one chunk (its inputs and \
          observables, up to 65,536) written through the sweep's own sink again and again to N \
-         rows, the file finished (hashed, moved into place), on one thread; the median of three. \
-         On the CPU backend the writer runs on a thread of its own beside the integration, so on \
-         a machine whose cores the integration fills it costs about its own time.\n\n",
+         rows, the file finished (hashed, moved into place), its wall time; the median of three. \
+         A CSV's rows are laid out on all cores (blocks of 2,048 rows, written in order), a \
+         Parquet file's columns on one thread. Beside the CPU backend's integration, on a \
+         machine whose cores it fills, the writer costs about its CPU time, which for CSV is \
+         more than the wall time here.\n\n",
     );
     md.push_str("| backend | device | trajectories | steps | engine s | CSV s | Parquet s | host µs/traj, CSV | host µs/traj, Parquet | CSV / engine | Parquet / engine | writer µs/row, CSV | writer µs/row, Parquet |\n");
     md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");

@@ -1,6 +1,7 @@
 //! The text of a CSV's number cells, each exactly what `std`'s formatting writes, faster.
 //! [`push_sci9`]: a float column's ten significant digits in scientific notation, as
-//! `format!("{x:.9e}")` (45–70 ns a value against 90–150 ns on the 2-core EPYC): one product
+//! `format!("{x:.9e}")` (45–70 ns a value against 90–150 ns on the 2-core EPYC, and less since
+//! its text is built in two words, docs/performance.md): one product
 //! with (or quotient by) an exact power of ten, a single rounding (error below 1.2e-6 of the
 //! last digit), decides the rounding; where the value lies within 1e-5 of a tie, or the power it
 //! needs is not exact in f64 (decimal exponents outside −13 … 31), it leaves the value to `std`'s

@@ -16,7 +16,7 @@ use super::csv_out::{push_field, CsvSink, Xxh64};
 use super::AtomicFile;
 use crate::error::{Error, Result};
 use parquet::basic::{Compression, Encoding, ZstdLevel};
-use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, Int64Type};
+use parquet::data_type::ByteArray;
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use parquet::file::writer::SerializedFileWriter;
@@ -526,6 +526,9 @@ struct ParquetSink {
     file: AtomicFile,
     bufs: Vec<Buf>,
     rows: usize,
+    /// Row groups written column by column through `next_column`, on this thread: the
+    /// reference a test holds the parallel encoding to (nothing else sets it).
+    serial: bool,
 }
 
 fn pq_err(path: &Path, e: impl std::fmt::Display) -> Error {
@@ -600,6 +603,7 @@ impl ParquetSink {
             file,
             bufs,
             rows: 0,
+            serial: false,
         })
     }
 
@@ -632,43 +636,43 @@ impl ParquetSink {
         Ok(())
     }
 
-    /// Writes the buffered rows as one row group.
+    /// Writes the buffered rows as one row group: each column chunk encoded and compressed
+    /// in memory on a core of its own, then spliced into the file in the columns' order (the
+    /// bytes `next_column` would write there, its offsets rebased).
     fn flush_group(&mut self) -> Result<()> {
+        use rayon::prelude::*;
         if self.rows == 0 {
             return Ok(());
         }
         let path = self.file.path().to_path_buf();
         let e = |e| pq_err(&path, e);
-        let mut g = self.w.next_row_group().map_err(e)?;
+        if self.serial {
+            write_group_serially(&mut self.w, &self.bufs).map_err(e)?;
+        } else {
+            let (schema, props) = (self.w.schema_descr(), self.w.properties());
+            let chunks: Vec<_> = self
+                .bufs
+                .par_iter()
+                .enumerate()
+                .map(|(i, b)| encode_chunk(schema.column(i), props.clone(), b))
+                .collect();
+            let mut g = self.w.next_row_group().map_err(e)?;
+            for c in chunks {
+                let (bytes, close) = c.map_err(e)?;
+                g.append_column(&bytes, close).map_err(e)?;
+            }
+            g.close().map_err(e)?;
+        }
         for b in &mut self.bufs {
-            let mut c = g
-                .next_column()
-                .map_err(e)?
-                .ok_or_else(|| pq_err(&path, "the schema has fewer columns than the rows"))?;
             match b {
-                Buf::Num(s) => {
-                    c.typed::<DoubleType>()
-                        .write_batch(&s.vals[..s.nv], Some(&s.def[..s.nd]), None)
-                        .map_err(e)?;
-                    (s.nv, s.nd) = (0, 0);
-                }
-                Buf::Int(s) => {
-                    c.typed::<Int64Type>()
-                        .write_batch(&s.vals[..s.nv], Some(&s.def[..s.nd]), None)
-                        .map_err(e)?;
-                    (s.nv, s.nd) = (0, 0);
-                }
+                Buf::Num(s) => (s.nv, s.nd) = (0, 0),
+                Buf::Int(s) => (s.nv, s.nd) = (0, 0),
                 Buf::Text(v, d, _) => {
-                    c.typed::<ByteArrayType>()
-                        .write_batch(v, Some(d), None)
-                        .map_err(e)?;
                     v.clear();
                     d.clear();
                 }
             }
-            c.close().map_err(e)?;
         }
-        g.close().map_err(e)?;
         self.rows = 0;
         Ok(())
     }
@@ -690,6 +694,69 @@ impl ParquetSink {
         self.file.commit()?;
         Ok(print)
     }
+}
+
+/// A row group written column by column through the file's own writer (`next_column`).
+fn write_group_serially(
+    w: &mut SerializedFileWriter<Hashing>,
+    bufs: &[Buf],
+) -> parquet::errors::Result<()> {
+    use parquet::data_type::{ByteArrayType, DoubleType, Int64Type};
+    let mut g = w.next_row_group()?;
+    for b in bufs {
+        let Some(mut c) = g.next_column()? else {
+            return Err(parquet::errors::ParquetError::General(
+                "the schema has fewer columns than the rows".into(),
+            ));
+        };
+        match b {
+            Buf::Num(s) => {
+                c.typed::<DoubleType>()
+                    .write_batch(&s.vals[..s.nv], Some(&s.def[..s.nd]), None)?;
+            }
+            Buf::Int(s) => {
+                c.typed::<Int64Type>()
+                    .write_batch(&s.vals[..s.nv], Some(&s.def[..s.nd]), None)?;
+            }
+            Buf::Text(v, d, _) => {
+                c.typed::<ByteArrayType>().write_batch(v, Some(d), None)?;
+            }
+        }
+        c.close()?;
+    }
+    g.close()?;
+    Ok(())
+}
+
+/// One column chunk of a row group, encoded and compressed into memory: its bytes, and what
+/// closing its writer reported (for `append_column`).
+fn encode_chunk(
+    descr: parquet::schema::types::ColumnDescPtr,
+    props: parquet::file::properties::WriterPropertiesPtr,
+    b: &Buf,
+) -> parquet::errors::Result<(bytes::Bytes, parquet::column::writer::ColumnCloseResult)> {
+    use parquet::column::writer::{get_column_writer, ColumnWriter};
+    use parquet::file::writer::{SerializedPageWriter, TrackedWrite};
+    let mut out = TrackedWrite::new(Vec::new());
+    let mut w = get_column_writer(descr, props, Box::new(SerializedPageWriter::new(&mut out)));
+    match (b, &mut w) {
+        (Buf::Num(s), ColumnWriter::DoubleColumnWriter(w)) => {
+            w.write_batch(&s.vals[..s.nv], Some(&s.def[..s.nd]), None)?;
+        }
+        (Buf::Int(s), ColumnWriter::Int64ColumnWriter(w)) => {
+            w.write_batch(&s.vals[..s.nv], Some(&s.def[..s.nd]), None)?;
+        }
+        (Buf::Text(v, d, _), ColumnWriter::ByteArrayColumnWriter(w)) => {
+            w.write_batch(v, Some(d), None)?;
+        }
+        _ => {
+            return Err(parquet::errors::ParquetError::General(
+                "a column's cells are not of its schema's type".into(),
+            ))
+        }
+    }
+    let close = w.close()?;
+    Ok((bytes::Bytes::from(out.into_inner()?), close))
 }
 
 /// A cell's number: NaN where it is empty or not one.
@@ -1064,6 +1131,26 @@ mod tests {
         let c = dir.path().join("c.csv");
         let mut s = TableSink::new(TableFormat::Csv, &COLUMNS, Some(&c)).unwrap();
         assert!(s.room().is_none() && s.batch(1).is_none());
+    }
+
+    /// Column chunks encoded on all cores and spliced into the file are the bytes the file's
+    /// own writer writes column by column: three row groups, nulls, text.
+    #[test]
+    fn parallel_column_chunks_are_the_bytes_of_serial_ones() {
+        let n = 2 * ROW_GROUP + 12_345;
+        let dir = tempfile::tempdir().unwrap();
+        let mut files = vec![];
+        for serial in [true, false] {
+            let path = dir.path().join(format!("{serial}.parquet"));
+            let mut s = TableSink::new(TableFormat::Parquet, &COLUMNS, Some(&path)).unwrap();
+            if let Sink::Parquet(p) = &mut s.inner {
+                p.serial = serial;
+            }
+            push_rows(&mut s, n);
+            let print = s.finish(&[("k", "v".into())]).unwrap();
+            files.push((std::fs::read(&path).unwrap(), print));
+        }
+        assert!(files[0] == files[1]);
     }
 
     #[test]
