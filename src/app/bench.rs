@@ -255,8 +255,8 @@ fn short_table(short: &[ShortRow]) -> String {
          *writer*: the writer alone, measured directly: the rows of one chunk (its inputs and \
          observables, up to 65,536) written through the sweep's own sink again and again to N \
          rows, the file finished (hashed, moved into place), its wall time; the median of three. \
-         A CSV's rows are laid out on all cores (blocks of 2,048 rows, written in order), a \
-         Parquet file's columns on one thread. Beside the CPU backend's integration, on a \
+         A CSV's rows are laid out on all cores (blocks of 2,048 rows, written in order), and \
+         a Parquet row group's column chunks encoded there. Beside the CPU backend's integration, on a \
          machine whose cores it fills, the writer costs about its CPU time, which for CSV is \
          more than the wall time here.\n\n",
     );
