@@ -183,7 +183,8 @@ impl<W: Write> Write for Hashing<W> {
 /// Streams rows to a file (atomically) or to stdout; it may move to another thread (the
 /// file is committed where `finish` is called).
 ///
-/// The records are laid out here, not by the `csv` crate (which reads them back): a field is
+/// The records are laid out here (`write_record`) or by `tabular::CsvRows` and appended, not by
+/// the `csv` crate (which reads them back): a field is
 /// quoted when it holds a comma, a quote, `\n` or `\r` (a quote doubled inside), a record of a
 /// single empty field is written `""`, and records end in `\n`: the bytes `csv::Writer` writes
 /// with its defaults (tested against it), without its per-field state machine, which was the
