@@ -174,8 +174,8 @@ fn several_row_groups_stream_and_read_back() {
         "{:?}",
         col.compression()
     );
-    // Numbers outside a dictionary are byte-stream-split: a measured column (no dictionary)
-    // and a sampled input (all distinct: its dictionary falls back).
+    // Number columns have no dictionary and are byte-stream-split: a measured column and a
+    // sampled input.
     use parquet::basic::Encoding;
     for name in ["frequency", "x0"] {
         let c = m.row_group(0).columns().iter();

@@ -224,10 +224,8 @@ impl TableSink {
     pub fn batch(&mut self, n: usize) -> Option<ColumnBatch<'_>> {
         debug_assert_eq!(self.col, 0, "a batch starts between rows");
         match &mut self.inner {
-            Sink::Parquet(p) => {
-                debug_assert!(n <= ROW_GROUP - p.rows);
-                Some(ColumnBatch { p, col: 0, n })
-            }
+            // More rows than the row group takes is an error at the batch's end.
+            Sink::Parquet(p) => Some(ColumnBatch { p, col: 0, n }),
             Sink::Csv { .. } => None,
         }
     }
@@ -422,11 +420,11 @@ impl ColumnBatch<'_> {
             Buf::Int(c) => c.nd == rows,
             Buf::Text(_, d, _) => d.len() == rows,
         });
-        if self.col != self.p.bufs.len() || !full {
+        if self.col != self.p.bufs.len() || !full || rows > ROW_GROUP {
             return Err(pq_err(
                 self.p.file.path(),
                 format!(
-                    "a batch of {} rows filled {} of the table's {} columns, or not each with all its rows",
+                    "a batch of {} rows filled {} of the table's {} columns, or not each with all its rows, or more rows than the row group takes",
                     self.n,
                     self.col,
                     self.p.bufs.len()
@@ -463,6 +461,7 @@ impl<T: Copy + Default> Slots<T> {
 
     /// One cell.
     fn push(&mut self, v: Option<T>) {
+        // `end_row` closes the row group at ROW_GROUP rows, so a cell always has its slot.
         self.def[self.nd] = v.is_some() as i16;
         self.nd += 1;
         if let Some(x) = v {
@@ -475,6 +474,9 @@ impl<T: Copy + Default> Slots<T> {
     /// a value slot, and only a value's slot is kept (the next cell's overwrites a null's).
     #[inline(always)]
     fn fill(&mut self, n: usize, vals: impl Iterator<Item = Option<T>>) {
+        // Within the row group: a batch of more rows leaves its columns short (an error at
+        // its end), not a write past the slots.
+        let n = n.min(ROW_GROUP - self.nd);
         let d = &mut self.def[self.nd..self.nd + n];
         let o = &mut self.vals[self.nv..self.nv + n];
         let (mut i, mut w) = (0, 0);
@@ -493,6 +495,7 @@ impl<T: Copy + Default> Slots<T> {
 
     /// `n` null cells.
     fn nulls(&mut self, n: usize) {
+        let n = n.min(ROW_GROUP - self.nd);
         self.def[self.nd..self.nd + n].fill(0);
         self.nd += n;
     }
@@ -564,11 +567,10 @@ impl ParquetSink {
             .set_created_by(format!("duffsweep {}", env!("CARGO_PKG_VERSION")));
         // Numbers go without a dictionary, byte-stream-split (byte k of every value together:
         // ZSTD finds the shared exponent and leading mantissa bytes there, and runs faster on
-        // it). Measured values are all different; the inputs, with a dictionary enabled, were
-        // written byte-stream-split all the same (no dictionary page, whether constant or
-        // sampled) after every value had been hashed into one: disabled, the file is the same
-        // and the encoders' share of the writer's profile fell from 12 % to 3 %. Counts and
-        // text repeat and keep theirs, up to 8,192 distinct values a row group.
+        // it). Measured values are all different; the inputs' dictionaries (a sampled input
+        // hashed every value before falling back) took 12 % of the writer's profile for files
+        // of about the same size (docs/performance.md). Counts and text repeat and keep
+        // theirs, up to 8,192 distinct values a row group.
         props = props.set_dictionary_page_size_limit(DICTIONARY_LIMIT);
         for c in columns.iter() {
             let path = ColumnPath::from(c.name);
@@ -1170,6 +1172,17 @@ mod tests {
         c.num((0..2).map(|r| cells(r).1));
         c.num((0..3).map(|r| cells(r).2));
         c.text((0..3).map(|r| cells(r).3));
+        assert!(c.end().is_err());
+        drop(s);
+        assert!(!a.exists());
+        // More rows than a row group takes: an error, not a write past its slots.
+        let mut s = TableSink::new(TableFormat::Parquet, &COLUMNS, Some(&a)).unwrap();
+        let n = ROW_GROUP + 5;
+        let mut c = s.batch(n).unwrap();
+        c.int((0..n).map(|r| cells(r).0));
+        c.nulls();
+        c.num((0..n).map(|r| cells(r).2));
+        c.text((0..n).map(|r| cells(r).3));
         assert!(c.end().is_err());
         drop(s);
         assert!(!a.exists());
