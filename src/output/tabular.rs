@@ -493,6 +493,11 @@ impl<T: Copy + Default> Slots<T> {
         self.nv += w;
     }
 
+    /// Empties it for the next row group (the slots stay).
+    fn clear(&mut self) {
+        (self.nv, self.nd) = (0, 0);
+    }
+
     /// `n` null cells.
     fn nulls(&mut self, n: usize) {
         let n = n.min(ROW_GROUP - self.nd);
@@ -667,8 +672,8 @@ impl ParquetSink {
         }
         for b in &mut self.bufs {
             match b {
-                Buf::Num(s) => (s.nv, s.nd) = (0, 0),
-                Buf::Int(s) => (s.nv, s.nd) = (0, 0),
+                Buf::Num(s) => s.clear(),
+                Buf::Int(s) => s.clear(),
                 Buf::Text(v, d, _) => {
                     v.clear();
                     d.clear();
