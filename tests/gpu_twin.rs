@@ -462,6 +462,47 @@ fn lanes_in_fit_steps_equal_the_scalar_twin() {
 }
 
 #[test]
+fn lanes_crossing_a_boundary_together_equal_the_scalar_twin() {
+    // Where four or more lanes of a group cross a slot boundary in the same step, they take it
+    // together (`engine::cross::cross_lanes`): starts of one parameter set, whose clocks run
+    // together (the forced model's exactly; the self-sustained and coupled ones' nearly, their
+    // estimates Ω̂ and their controllers' phase resets differing in the last digits), for every
+    // model and method, with and without sections; the lanes of the forced group start in both
+    // wells, so after the transient half its lanes cross at other steps than the rest.
+    let groups = [
+        (
+            Model::Forced,
+            (Input::OmegaDrive, "1.2"),
+            (Input::X0, "-1.5:1.5:16"),
+            300.0,
+        ),
+        (
+            Model::SelfSustained,
+            (Input::Phi0, "0.5pi"),
+            (Input::X0, "0.9:1.1:16"),
+            600.0,
+        ),
+        (
+            Model::Coupled,
+            (Input::Phi0, "0.44pi"),
+            (Input::X2_0, "0:0.05:16"),
+            1500.0,
+        ),
+    ];
+    for (model, param, starts, t_end) in groups {
+        let cfg = config(model, &[param, starts], 0.01, t_end, 60.0);
+        assert_eq!(cfg.n_trajectories(), 16, "{model:?}: one group of starts");
+        for m in [Method::Rk4, Method::Rk2] {
+            let mut c = cfg.clone();
+            c.method = m;
+            let name = format!("{model:?} {m:?}, one parameter set");
+            assert_lanes_equal_the_scalar_twin(&name, &c);
+            assert_lanes_equal_the_scalar_twin(&format!("{name}, sections"), &with_sections(c));
+        }
+    }
+}
+
+#[test]
 fn integration_only_steps_equal_full_steps_before_the_fit_starts() {
     // The GPU's `main_integrate` runs `advance_integrate` until every trajectory's fit_from;
     // there it must do exactly what `advance` does.

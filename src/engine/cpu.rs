@@ -3,21 +3,22 @@
 //!
 //! Trajectories go in groups of `LANES_F32` / `LANES_F64` side by side: the mechanical step
 //! (`stepper::step_mech`, arithmetic only) and the phase fit's per-step sums
-//! (`phase_fit::slot_step`) run on [`Lanes`], which the compiler vectorises, and a lane whose
-//! step crosses a slot boundary (or starts the forced model's fit) runs the scalar
-//! `ensemble::sample_clock` on its own `Traj`. The steps before any lane's fit, the
-//! measurement or the sections begin (the forced model's transient), without a tangent, run in a
-//! loop of their own that does only the mechanics (`quiet_steps`), in blocks that test for
-//! divergence once at their end and are taken again step by step when a lane failed
-//! (`quiet_blocks`). Once every lane fits, before any sections and while every lane of the
-//! group runs, the steps in which no lane's clock crosses a slot boundary run in `fit_steps`:
-//! the mechanics (and the tangent), the slot sums, the clock and the peak, with nothing kept
-//! for a crossing. A crossing, the forced model's first fitted step, the tangent's
-//! renormalisation and a step after which a lane fails go to the loop's general step; a group with a stopped lane takes every later step
-//! there (as fast as before `fit_steps` existed). Every lane does exactly the
-//! arithmetic of `ensemble::advance` (the divergence test
-//! is `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for
-//! bit (tested in tests/gpu_twin.rs).
+//! (`phase_fit::slot_step`) run on [`Lanes`], which the compiler vectorises, and a lane whose step
+//! crosses a slot boundary (or starts the forced model's fit) runs the scalar
+//! `ensemble::sample_clock` on its own `Traj`, unless at least `cross::LANEWISE_MIN` lanes cross
+//! one boundary each in that step: those take it together (`cross::cross_lanes`). The steps before
+//! any lane's fit, the measurement or the sections begin (the forced model's transient), without a
+//! tangent, run in a loop of their own that does only the mechanics (`quiet_steps`), in blocks that
+//! test for divergence once at their end and are taken again step by step when a lane failed
+//! (`quiet_blocks`). Once every lane fits, before any sections and while every lane of the group
+//! runs, the steps in which no lane's clock crosses a slot boundary run in `fit_steps`: the
+//! mechanics (and the tangent), the slot sums, the clock and the peak, with nothing kept for a
+//! crossing. A crossing, the forced model's first fitted step, the tangent's renormalisation and a
+//! step after which a lane fails go to the loop's general step; a group with a stopped lane takes
+//! every later step there (as fast as before `fit_steps` existed). Every lane does exactly the
+//! arithmetic of `ensemble::advance` (the divergence test is `ensemble::mech_ok` written
+//! lane-wise), so a group's results equal the scalar twin's bit for bit (tested in
+//! tests/gpu_twin.rs).
 //!
 //! The build targets x86-64-v3 (AVX2, `.cargo/config.toml`); where the CPU also has AVX-512 the
 //! same lanes loop, compiled a second time with AVX-512 enabled (f32 on 16 lanes, f64 on 16), is
@@ -25,6 +26,7 @@
 //! are `mul_add`, one FMA on every lane, and Rust contracts nothing else), so both paths give
 //! the same bits.
 
+use super::cross::{cross_lanes, CrossHot, LANEWISE_MIN};
 use super::setup::{init_one, sim_for};
 use crate::config::SweepConfig;
 use crate::engine::grid::{traj_params, Inputs};
@@ -385,9 +387,34 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
         // The state after the step, as stored (a stopped lane keeps its last state).
         let m_now = lanes_mech(x, v, x2, v2);
         if cross {
-            // Lanes whose clock crossed a slot boundary run the scalar sample clock.
+            // The lanes whose step crosses exactly one slot boundary (past the forced model's
+            // fit start) take the sample clock lane-wise when there are enough of them.
+            let mut lanewise = [false; L];
+            let two = one + one;
             for l in 0..L {
-                if !crossing[l] {
+                lanewise[l] =
+                    crossing[l] & (u[l] >= one) & (u[l] < two) & !(forced & (step == fit_from[l]));
+            }
+            let lanewise_on = lanewise.iter().filter(|&&c| c).count() >= LANEWISE_MIN;
+            if lanewise_on {
+                let hot = CrossHot {
+                    cd: &mut cd,
+                    sd: &mut sd,
+                    rc: &mut rc,
+                    rs: &mut rs,
+                    u: &mut u,
+                    w: &mut w,
+                    nloc: &mut nloc,
+                    acc: &mut acc,
+                };
+                let before = (&m0, (cd_old, sd_old), u_old, &acc0);
+                cross_lanes(
+                    &lanewise, &mut trajs, &ps, &sim, coupled, before, &m_now, hot, step,
+                );
+            }
+            // The other crossing lanes run the scalar sample clock.
+            for l in 0..L {
+                if !crossing[l] || (lanewise_on & lanewise[l]) {
                     continue;
                 }
                 let t = &mut trajs[l];
@@ -496,7 +523,7 @@ fn fit_steps<F: Real, const L: usize, const TANGENT: bool>(
             u[l] += du[l];
         }
         if step >= sim.measure_step {
-            pk = track_peak(h.peak, pk, &all_running, &x);
+            pk = track_peak_all(h.peak, pk, &x);
         }
         step += 1;
     }
@@ -769,6 +796,23 @@ fn track_peak<F: Real, const L: usize>(
     for l in 0..L {
         let p = peak[from][l];
         peak[to][l] = if alive[l] { p.max(x[l].abs()) } else { p };
+    }
+    to
+}
+
+/// `track_peak` with every lane running and `x` not NaN (every lane passed `lanes_ok`): the
+/// running |x| maxima are never NaN either, so the comparison is `max` bit for bit, and
+/// vectorises (`max` itself, which must pass a NaN over, compiled to a scalar `vmaxss` per lane).
+#[inline(always)]
+fn track_peak_all<F: Real, const L: usize>(
+    peak: &mut [[F; L]; 2],
+    from: usize,
+    x: &[F; L],
+) -> usize {
+    let to = from ^ 1;
+    for l in 0..L {
+        let (p, a) = (peak[from][l], x[l].abs());
+        peak[to][l] = if a > p { a } else { p };
     }
     to
 }

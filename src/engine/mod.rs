@@ -1,5 +1,5 @@
 //! The engine: everything that integrates trajectories. [`backend`] chooses and runs the CPU
-//! ([`cpu`]) or GPU ([`gpu`], every `wgpu::` call) backend over the twins in `kernels/`;
+//! ([`cpu`]) or GPU ([`gpu`], every `wgpu::` call) backend over the twins in `kernels/` (the CPU's lane-wise slot boundaries in [`cross`]);
 //! [`setup`] builds the initial states both backends start from; [`grid`] lays out a sweep's
 //! Cartesian product and [`sweep`] runs it chunk by chunk; [`observables`] turns final states
 //! into rows; [`device`] describes what ran; [`decay`] and [`bench`] are experiments that run
@@ -8,6 +8,7 @@
 pub mod backend;
 pub mod bench;
 pub mod cpu;
+pub mod cross;
 pub mod decay;
 pub mod device;
 pub mod gpu;

@@ -13,7 +13,7 @@
 use super::phase_fit::{
     fit_push, hermite, run_end, simpson_add, sincos_small, slot_step, SlotAcc, TWO_PI,
 };
-use super::real::{c, Real};
+use super::real::{c, Num, Real};
 use super::rhs::{accel1, accel2, TrajParams};
 use super::stepper::{rotate, step_mech, step_tangent, Mech};
 use crate::layout::{
@@ -392,7 +392,7 @@ pub struct Piece<F> {
 /// start), the phasor rotated from `ba` by two halves of the piece's basis angle (at most π/16
 /// each: `sincos_small`).
 #[inline(always)]
-pub fn slot_piece<F: Real>(
+pub fn slot_piece<F: Num>(
     coupled: bool,
     dt: F,
     m0: Mech<F>,
@@ -408,7 +408,7 @@ pub fn slot_piece<F: Real>(
     x2a: F,
 ) -> Piece<F> {
     let half = c::<F>(0.5);
-    let slot_phase = c::<F>(TWO_PI) / F::from_f64(NFIT as f64);
+    let slot_phase = c::<F>(TWO_PI) / F::cst(NFIT as f64);
     let sm = half * (sa + sb);
     let hang = half * slot_phase * (ub - ua);
     let (ec, es) = sincos_small(hang);

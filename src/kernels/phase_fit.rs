@@ -147,7 +147,7 @@ pub fn sincos_small<F: Num>(a: F) -> (F, F) {
 /// Cubic Hermite interpolant at fraction s ∈ [0, 1] of a step of length h with end values
 /// (y0, dy0), (y1, dy1).
 #[inline(always)]
-pub fn hermite<F: Real>(s: F, h: F, y0: F, dy0: F, y1: F, dy1: F) -> F {
+pub fn hermite<F: Num>(s: F, h: F, y0: F, dy0: F, y1: F, dy1: F) -> F {
     let s2 = s * s;
     let s3 = s2 * s;
     let h00 = c::<F>(2.0) * s3 - c::<F>(3.0) * s2 + c(1.0);
@@ -227,7 +227,7 @@ pub fn slot_step<F: Num>(a: SlotAcc<F>, coupled: bool, cd1: F, sd1: F, m1: Mech<
 /// E = f/2 + (h/12)·f' for f = y e^{iψ} at a run's end (y, its rate dy, the force phasor
 /// `(cd, sd)`, basis rate `w`, h = w·dt): added to K where a run starts, taken off where it ends.
 #[inline(always)]
-pub fn run_end<F: Real>(y: F, dy: F, cd: F, sd: F, w: F, h: F) -> (F, F) {
+pub fn run_end<F: Num>(y: F, dy: F, cd: F, sd: F, w: F, h: F) -> (F, F) {
     let half = c::<F>(0.5);
     let k = h / c::<F>(12.0);
     let yw = dy / w;
