@@ -465,10 +465,10 @@ fn lanes_in_fit_steps_equal_the_scalar_twin() {
 fn lanes_crossing_a_boundary_together_equal_the_scalar_twin() {
     // Where four or more lanes of a group cross a slot boundary in the same step, they take it
     // together (`engine::cross::cross_lanes`): starts of one parameter set, whose clocks run
-    // together (the forced model's exactly; the self-sustained and coupled ones' nearly, their
-    // estimates Ω̂ and their controllers' phase resets differing in the last digits), for every
-    // model and method, with and without sections; the lanes of the forced group start in both
-    // wells, so after the transient half its lanes cross at other steps than the rest.
+    // together (the forced model's exactly, its clock running at the drive's Ω from both wells;
+    // the self-sustained ones' nearly, from starts 10⁻⁵ apart, and the coupled ones' as long as
+    // their estimates Ω̂ agree, the controllers resetting each lane's phase), for every model
+    // and method, with and without sections.
     let groups = [
         (
             Model::Forced,
@@ -479,7 +479,7 @@ fn lanes_crossing_a_boundary_together_equal_the_scalar_twin() {
         (
             Model::SelfSustained,
             (Input::Phi0, "0.5pi"),
-            (Input::X0, "0.9:1.1:16"),
+            (Input::V0, "0:1e-5:16"),
             600.0,
         ),
         (
