@@ -800,9 +800,9 @@ fn track_peak<F: Real, const L: usize>(
     to
 }
 
-/// `track_peak` with every lane running and `x` not NaN (every lane passed `lanes_ok`): the
-/// running |x| maxima are never NaN either, so the comparison is `max` bit for bit, and
-/// vectorises (`max` itself, which must pass a NaN over, compiled to a scalar `vmaxss` per lane).
+/// `track_peak` with every lane running, without its test of each lane's flag: the same
+/// comparison (`Real::max`), which vectorises here; with the test, even of the constant
+/// all-running flags, `fit_steps` compiled to a scalar `vmaxss` and store per lane.
 #[inline(always)]
 fn track_peak_all<F: Real, const L: usize>(
     peak: &mut [[F; L]; 2],
@@ -811,8 +811,7 @@ fn track_peak_all<F: Real, const L: usize>(
 ) -> usize {
     let to = from ^ 1;
     for l in 0..L {
-        let (p, a) = (peak[from][l], x[l].abs());
-        peak[to][l] = if a > p { a } else { p };
+        peak[to][l] = peak[from][l].max(x[l].abs());
     }
     to
 }
