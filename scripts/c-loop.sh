@@ -29,6 +29,9 @@ flags="-O3 -march=native -ffp-contract=fast -fopenmp"
 gcc $flags "$root/benches/c/forced_rk4.c" -o "$tmp/forced_rk4" -lm
 gcc ${flags/-ffp-contract=fast/-ffp-contract=off} "$root/benches/c/forced_rk4.c" -o "$tmp/no_fma" -lm
 cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')
+# The C loop's vector width (floats per register, 16 with AVX-512, else 8): its last field.
+width=$("$tmp/forced_rk4" 32 1 | awk '{ print $6 }')
+isa=$([ "$width" = 16 ] && echo AVX-512 || echo AVX2)
 threads=$(nproc)
 
 # compare STEPS T_MEASURE: the table of PAIRS pairs, its median and the peaks' agreement.
@@ -79,7 +82,8 @@ cat <<EOF
 Command: \`scripts/c-loop.sh $n $steps $pairs\` on $cpu ($threads threads). The C loop
 (\`benches/c/forced_rk4.c\`, \`gcc $flags\`) integrates the forced f32 case of \`duffsweep bench\`
 ($n trajectories, RK4 with dt = 0.01, Ω = 0.5…3.5, from x0 = 1), with the kernel's phasor
-rotation and the peak |x| over the measuring window: eight-float vectors, two groups
+rotation and the peak |x| over the measuring window: vectors of $width floats (one $isa
+register, the widest this CPU has; duffsweep's lanes loop runs $isa here too), two groups
 interleaved, FMA, OpenMP. It leaves out what the kernel also does: the divergence test, the
 phase fit over the measuring window and its observables, the rows. The other column is the
 whole \`duffsweep sweep\` command (its CSV in a temporary folder). Each pair runs the C loop, the

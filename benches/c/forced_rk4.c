@@ -8,12 +8,13 @@
  * the peak |x| over the last max(S·dt/4, 60) time units (or T_MEASURE). What the loop leaves out
  * that the kernel does: the divergence test, the phase fit and its observables, the rows.
  *
- * How it is written to be fast: GCC vector types of 8 floats (one AVX2 register), two groups
- * interleaved in every step (16 lanes, so two independent dependency chains hide latency), FMA
- * contraction (-ffp-contract=fast), OpenMP over blocks of 16 trajectories.
+ * How it is written to be fast: GCC vector types of one register's floats (16 where the
+ * compiler targets AVX-512, i.e. -march=native on a CPU that has it; else 8, AVX2), two groups
+ * interleaved in every step (two independent dependency chains hide latency), FMA contraction
+ * (-ffp-contract=fast), OpenMP over blocks of two registers' trajectories.
  *
  * Usage: forced_rk4 N STEPS [K [T_MEASURE]]. Output (stdout, one line): trajectories, steps,
- * seconds, trajectory-steps/s, and a checksum, the sum of the peaks; with K > 0, also the peaks
+ * seconds, trajectory-steps/s, a checksum (the sum of the peaks) and the vector width W; with K > 0, also the peaks
  * of every K-th trajectory, one per line, to compare with the sweep's `peak` column. T_MEASURE
  * replaces the peak's window max(STEPS·dt/4, 60).
  */
@@ -22,19 +23,23 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-typedef float v8 __attribute__((vector_size(32)));
-#define G 2 /* interleaved groups of 8 lanes */
-#define LANES (8 * G)
+#ifdef __AVX512F__
+#define W 16 /* floats per vector: one AVX-512 register */
+#else
+#define W 8 /* one AVX2 register */
+#endif
+typedef float vf __attribute__((vector_size(4 * W)));
+typedef int vi __attribute__((vector_size(4 * W)));
+#define G 2 /* interleaved groups of W lanes */
+#define LANES (W * G)
 
-static inline v8 splat(float a) { return (v8){a, a, a, a, a, a, a, a}; }
+static inline vf splat(float a) { return (vf){} + a; }
 
-typedef int vi8 __attribute__((vector_size(32)));
+static inline vf vabs(vf a) { return (vf)((vi)a & 0x7fffffff); }
 
-static inline v8 vabs(v8 a) { return (v8)((vi8)a & 0x7fffffff); }
-
-static inline v8 vmax(v8 a, v8 b) {
-    vi8 m = a > b;
-    return (v8)(((vi8)a & m) | ((vi8)b & ~m));
+static inline vf vmax(vf a, vf b) {
+    vi m = a > b;
+    return (vf)(((vi)a & m) | ((vi)b & ~m));
 }
 
 int main(int argc, char **argv) {
@@ -47,7 +52,7 @@ int main(int argc, char **argv) {
         return 2;
     }
     const float dt = 0.01f, half = dt * 0.5f, w6 = dt * (1.0f / 6.0f);
-    const v8 f0 = splat(1.0f), q = splat(0.1f), al = splat(1.0f), be = splat((float)(0.4 / 3.0));
+    const vf f0 = splat(1.0f), q = splat(0.1f), al = splat(1.0f), be = splat((float)(0.4 / 3.0));
     double t_end = steps * 0.01, t_meas = t_meas_arg > 0.0 ? t_meas_arg : fmax(t_end / 4.0, 60.0);
     if (t_meas > t_end) t_meas = t_end;
     long measure_step = (long)llround((t_end - t_meas) / 0.01);
@@ -55,10 +60,10 @@ int main(int argc, char **argv) {
     double t0 = omp_get_wtime();
 #pragma omp parallel for schedule(static)
     for (long b = 0; b < n / LANES; b++) {
-        v8 x[G], v[G], cd[G], sd[G], rc[G], rs[G], pk[G];
+        vf x[G], v[G], cd[G], sd[G], rc[G], rs[G], pk[G];
         for (int g = 0; g < G; g++) {
-            for (int l = 0; l < 8; l++) {
-                long i = b * LANES + g * 8 + l;
+            for (int l = 0; l < W; l++) {
+                long i = b * LANES + g * W + l;
                 double om = 0.5 + 3.0 * (double)i / (double)(n - 1);
                 rc[g][l] = (float)cos(om * 0.01 * 0.5);
                 rs[g][l] = (float)sin(om * 0.01 * 0.5);
@@ -71,19 +76,19 @@ int main(int argc, char **argv) {
         }
         for (long s = 0; s < steps; s++) {
             for (int g = 0; g < G; g++) {
-                v8 ch = cd[g] * rc[g] - sd[g] * rs[g], sh = sd[g] * rc[g] + cd[g] * rs[g];
-                v8 c1 = ch * rc[g] - sh * rs[g], s1 = sh * rc[g] + ch * rs[g];
-                v8 x0 = x[g], v0 = v[g];
-                v8 a1 = f0 * cd[g] - q * v0 - al * x0 - be * x0 * x0 * x0;
-                v8 xa = x0 + half * v0, va = v0 + half * a1;
-                v8 a2 = f0 * ch - q * va - al * xa - be * xa * xa * xa;
-                v8 xb = x0 + half * va, vb = v0 + half * a2;
-                v8 a3 = f0 * ch - q * vb - al * xb - be * xb * xb * xb;
-                v8 xc = x0 + dt * vb, vc = v0 + dt * a3;
-                v8 a4 = f0 * c1 - q * vc - al * xc - be * xc * xc * xc;
+                vf ch = cd[g] * rc[g] - sd[g] * rs[g], sh = sd[g] * rc[g] + cd[g] * rs[g];
+                vf c1 = ch * rc[g] - sh * rs[g], s1 = sh * rc[g] + ch * rs[g];
+                vf x0 = x[g], v0 = v[g];
+                vf a1 = f0 * cd[g] - q * v0 - al * x0 - be * x0 * x0 * x0;
+                vf xa = x0 + half * v0, va = v0 + half * a1;
+                vf a2 = f0 * ch - q * va - al * xa - be * xa * xa * xa;
+                vf xb = x0 + half * va, vb = v0 + half * a2;
+                vf a3 = f0 * ch - q * vb - al * xb - be * xb * xb * xb;
+                vf xc = x0 + dt * vb, vc = v0 + dt * a3;
+                vf a4 = f0 * c1 - q * vc - al * xc - be * xc * xc * xc;
                 x[g] = x0 + w6 * (v0 + 2.0f * (va + vb) + vc);
                 v[g] = v0 + w6 * (a1 + 2.0f * (a2 + a3) + a4);
-                v8 gn = (3.0f - (c1 * c1 + s1 * s1)) * 0.5f;
+                vf gn = (3.0f - (c1 * c1 + s1 * s1)) * 0.5f;
                 cd[g] = c1 * gn;
                 sd[g] = s1 * gn;
             }
@@ -91,12 +96,12 @@ int main(int argc, char **argv) {
                 for (int g = 0; g < G; g++) pk[g] = vmax(pk[g], vabs(x[g]));
         }
         for (int g = 0; g < G; g++)
-            for (int l = 0; l < 8; l++) peaks[b * LANES + g * 8 + l] = pk[g][l];
+            for (int l = 0; l < W; l++) peaks[b * LANES + g * W + l] = pk[g][l];
     }
     double secs = omp_get_wtime() - t0;
     double sum = 0.0;
     for (long i = 0; i < n; i++) sum += peaks[i];
-    printf("%ld %ld %.4f %.4e %.6e\n", n, steps, secs, (double)n * steps / secs, sum);
+    printf("%ld %ld %.4f %.4e %.6e %d\n", n, steps, secs, (double)n * steps / secs, sum, W);
     if (every > 0)
         for (long i = 0; i < n; i += every) printf("%ld %.7e\n", i, peaks[i]);
     free(peaks);
