@@ -73,8 +73,9 @@ pub const LANES_F32: usize = 16;
 pub const LANES_F64: usize = 8;
 /// Lanes per group on the AVX-512 path: f32 one AVX-512 register's worth (32, two registers, was
 /// faster before FMA, but 32-element groups with `mul_add` are no longer vectorised: the loop's
-/// disassembly had 3.4× the scalar arithmetic and 2.3× the stack traffic of the AVX2 loop's), f64
-/// two registers' worth.
+/// disassembly had 3.4× the scalar arithmetic and 2.3× the stack traffic of the AVX2 loop's; on
+/// a Zen 5 EPYC 3× slower, and vectorised by a raised SLP budget, still slower from spills,
+/// docs/performance.md), f64 two registers' worth.
 pub const LANES_F32_AVX512: usize = 16;
 pub const LANES_F64_AVX512: usize = 16;
 
@@ -152,9 +153,10 @@ fn lanes_of<F: Real, const L: usize>(v: &[F]) -> Lanes<F, L> {
 
 /// Integrates up to `L` trajectories side by side over the whole run (see the module doc), from
 /// the start states `starts[i]` of `inputs[i]` (the initial conditions, or a ramp's
-/// continuation), with the build's own vector instructions.
+/// continuation), with the build's own vector instructions (`AVX512` false) or inside
+/// [`run_group_avx512`] (true: its out-of-line callee then takes its AVX-512 copy too).
 #[inline(always)]
-pub fn run_group<F: Real, const L: usize>(
+fn run_group<F: Real, const L: usize, const AVX512: bool>(
     cfg: &SweepConfig,
     inputs: &[Inputs],
     starts: &[Traj<F>],
@@ -164,10 +166,10 @@ pub fn run_group<F: Real, const L: usize>(
         cfg.model == crate::models::Model::Coupled,
         cfg.method == crate::config::Method::Rk4,
     ) {
-        (true, true) => run_group_as::<F, L, true, true>(cfg, inputs, starts),
-        (true, false) => run_group_as::<F, L, true, false>(cfg, inputs, starts),
-        (false, true) => run_group_as::<F, L, false, true>(cfg, inputs, starts),
-        (false, false) => run_group_as::<F, L, false, false>(cfg, inputs, starts),
+        (true, true) => run_group_as::<F, L, true, true, AVX512>(cfg, inputs, starts),
+        (true, false) => run_group_as::<F, L, true, false, AVX512>(cfg, inputs, starts),
+        (false, true) => run_group_as::<F, L, false, true, AVX512>(cfg, inputs, starts),
+        (false, false) => run_group_as::<F, L, false, false, AVX512>(cfg, inputs, starts),
     }
 }
 
@@ -183,7 +185,7 @@ fn run_group_avx512<F: Real, const L: usize>(
     inputs: &[Inputs],
     starts: &[Traj<F>],
 ) -> Vec<Traj<F>> {
-    run_group::<F, L>(cfg, inputs, starts)
+    run_group::<F, L, true>(cfg, inputs, starts)
 }
 
 /// Integrates up to `L` trajectories side by side, from `starts`, with the lanes loop compiled
@@ -203,9 +205,9 @@ pub fn run_group_with<F: Real, const L: usize>(
         simd.name()
     );
     match simd {
-        Simd::Base => run_group::<F, L>(cfg, inputs, starts),
+        Simd::Base => run_group::<F, L, false>(cfg, inputs, starts),
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: the CPU has the features, checked just above. The crate's only unsafe.
+        // SAFETY: the CPU has the features, checked just above.
         #[allow(unsafe_code)]
         Simd::Avx512 => unsafe { run_group_avx512::<F, L>(cfg, inputs, starts) },
         #[cfg(not(target_arch = "x86_64"))]
@@ -214,7 +216,13 @@ pub fn run_group_with<F: Real, const L: usize>(
 }
 
 #[inline(always)]
-fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
+fn run_group_as<
+    F: Real,
+    const L: usize,
+    const COUPLED: bool,
+    const RK4: bool,
+    const AVX512: bool,
+>(
     cfg: &SweepConfig,
     inputs: &[Inputs],
     starts: &[Traj<F>],
@@ -309,7 +317,7 @@ fn run_group_as<F: Real, const L: usize, const COUPLED: bool, const RK4: bool>(
             let k = (coupled, rk4, dtl, bound);
             let (r, span) = ((rc, rs), step..free_to);
             step = if tangent {
-                fit_steps_tangent(&pl, k, r, &w, &fit_from, span, &mut fs, &sim)
+                fit_steps_tangent::<F, L, AVX512>(&pl, k, r, &w, &fit_from, span, &mut fs, &sim)
             } else {
                 fit_steps::<F, L, false>(&pl, k, r, &w, &fit_from, span, &mut fs, &sim)
             };
@@ -537,10 +545,52 @@ fn fit_steps<F: Real, const L: usize, const TANGENT: bool>(
 }
 
 /// `fit_steps` with the tangent, out of line: inlined beside the plain one, it made the plain
-/// run 3 % slower.
+/// run 3 % slower. Out of line it keeps the crate's target features, so the AVX-512 loop
+/// (`AVX512`) calls a copy compiled for AVX-512.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn fit_steps_tangent<F: Real, const L: usize, const AVX512: bool>(
+    pl: &TrajParams<Lanes<F, L>>,
+    k: (bool, bool, Lanes<F, L>, F),
+    r: ([F; L], [F; L]),
+    w: &[F; L],
+    fit_from: &[u32; L],
+    steps: std::ops::Range<u32>,
+    h: &mut FitHot<'_, F, L>,
+    sim: &Sim<F>,
+) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    if AVX512 {
+        // SAFETY: `AVX512` is true only inside `run_group_avx512`, which runs after the CPU's
+        // AVX-512 F, VL, DQ and BW were checked (`run_group_with`).
+        #[allow(unsafe_code)]
+        return unsafe { fit_steps_tangent_avx512(pl, k, r, w, fit_from, steps, h, sim) };
+    }
+    fit_steps_tangent_base(pl, k, r, w, fit_from, steps, h, sim)
+}
+
+/// [`fit_steps_tangent`]'s copy for the build's own vector instructions.
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn fit_steps_tangent<F: Real, const L: usize>(
+fn fit_steps_tangent_base<F: Real, const L: usize>(
+    pl: &TrajParams<Lanes<F, L>>,
+    k: (bool, bool, Lanes<F, L>, F),
+    r: ([F; L], [F; L]),
+    w: &[F; L],
+    fit_from: &[u32; L],
+    steps: std::ops::Range<u32>,
+    h: &mut FitHot<'_, F, L>,
+    sim: &Sim<F>,
+) -> u32 {
+    fit_steps::<F, L, true>(pl, k, r, w, fit_from, steps, h, sim)
+}
+
+/// [`fit_steps_tangent`]'s copy compiled for AVX-512 (the CPU must have F, VL, DQ and BW).
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw")]
+fn fit_steps_tangent_avx512<F: Real, const L: usize>(
     pl: &TrajParams<Lanes<F, L>>,
     k: (bool, bool, Lanes<F, L>, F),
     r: ([F; L], [F; L]),
