@@ -368,6 +368,56 @@ fn lanes_diverging_inside_a_quiet_block_stop_where_the_scalar_twin_stops() {
 }
 
 #[test]
+fn interleaved_groups_equal_the_scalar_twin() {
+    // On the AVX-512 path, f32, two groups of lanes take the quiet steps they share
+    // interleaved (`cpu::quiet_shared`): 24 softening starts at two drive frequencies make one
+    // group of 16 and a short one of 8 (padded), some escaping inside the shared steps; the same run in two segments, the second from the first's states (as a resumed
+    // checkpoint runs it), starts its shared steps there. Both equal the scalar twin bit for bit.
+    let cfg = config(
+        Model::Forced,
+        &[
+            (Input::OmegaDrive, "1.18,1.22"),
+            (Input::Beta, "-1"),
+            (Input::F0, "0.2"),
+            (Input::X0, "0.6:1.2:12"),
+        ],
+        0.01,
+        200.0,
+        40.0,
+    );
+    let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+    let one: Vec<_> = inputs
+        .iter()
+        .map(|i| cpu::run_one::<f32>(&cfg, i))
+        .collect();
+    let diverged = |ts: &[duffsweep::kernels::ensemble::Traj<f32>]| {
+        ts.iter()
+            .filter(|t| t.status == duffsweep::layout::STATUS_DIVERGED)
+            .count()
+    };
+    assert!(diverged(&one[..16]) > 0 && diverged(&one[16..]) > 0);
+    assert!(diverged(&one) < one.len());
+    assert_lanes_equal_the_scalar_twin("softening, 16 + 8", &cfg);
+    let mut first = cfg.clone();
+    first.stop_at = Some(3000);
+    for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
+        if !simd.available() {
+            eprintln!("{} not available on this CPU, not tested", simd.name());
+            continue;
+        }
+        let mid = cpu::run_chunk_states_with::<f32>(simd, &first, &inputs);
+        assert!(mid.iter().all(|t| t.steps_done == 3000));
+        let end = cpu::run_chunk_states_from::<f32>(simd, &cfg, &inputs, &mid);
+        for (i, (e, o)) in end.iter().zip(&one).enumerate() {
+            let label = format!("{} segments, trajectory {i}", simd.name());
+            assert_eq!(e.floats(), o.floats(), "{label}");
+            assert_eq!(e.ints(), o.ints(), "{label}");
+            assert_eq!(e.ring, o.ring, "{label}");
+        }
+    }
+}
+
+#[test]
 fn lanes_recording_sections_in_the_quiet_steps_equal_the_scalar_twin() {
     // Sections from t = 0 without a tangent: the transient runs in the lanes loop's quiet steps
     // (`cpu::quiet_steps` with the sections), which the other cases, all with a tangent, never

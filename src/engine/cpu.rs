@@ -10,15 +10,16 @@
 //! any lane's fit, the measurement or the sections begin (the forced model's transient), without a
 //! tangent, run in a loop of their own that does only the mechanics (`quiet_steps`), in blocks that
 //! test for divergence once at their end and are taken again step by step when a lane failed
-//! (`quiet_blocks`). Once every lane fits, before any sections and while every lane of the group
-//! runs, the steps in which no lane's clock crosses a slot boundary run in `fit_steps`: the
-//! mechanics (and the tangent), the slot sums, the clock and the peak, with nothing kept for a
-//! crossing. A crossing, the forced model's first fitted step, the tangent's renormalisation and a
-//! step after which a lane fails go to the loop's general step; a group with a stopped lane takes
-//! every later step there (as fast as before `fit_steps` existed). Every lane does exactly the
-//! arithmetic of `ensemble::advance` (the divergence test is `ensemble::mech_ok` written
-//! lane-wise), so a group's results equal the scalar twin's bit for bit (tested in
-//! tests/gpu_twin.rs).
+//! (`quiet_blocks_one`); on the AVX-512 path (f32) two groups take the quiet steps they share
+//! interleaved, two dependency chains in one loop (`quiet_shared`). Once every lane fits, before
+//! any sections and while every lane of the group runs, the steps in which no lane's clock crosses
+//! a slot boundary run in `fit_steps`: the mechanics (and the tangent), the slot sums, the clock
+//! and the peak, with nothing kept for a crossing. A crossing, the forced model's first fitted
+//! step, the tangent's renormalisation and a step after which a lane fails go to the loop's general
+//! step; a group with a stopped lane takes every later step there (as fast as before `fit_steps`
+//! existed). Every lane does exactly the arithmetic of `ensemble::advance` (the divergence test is
+//! `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for bit
+//! (tested in tests/gpu_twin.rs).
 //!
 //! The build targets x86-64-v3 (AVX2, `.cargo/config.toml`); where the CPU also has AVX-512 the
 //! same lanes loop, compiled a second time with AVX-512 enabled (f32 on 16 lanes, f64 on 16), is
@@ -64,6 +65,41 @@ macro_rules! store_running {
     };
 }
 
+/// `n` quiet steps of the groups `$g` of `hot` (`quiet_block`), each group's state and largest
+/// |x|, |x2| in locals of its own (`$x` … `$sd`, `$hx`, `$hx2`), the groups' steps one after the
+/// other in the loop: the groups' flags, whether each block stands (`block_stands`). A macro:
+/// with the groups in arrays indexed by a loop over them, their states stayed in memory.
+macro_rules! quiet_interleave {
+    ($pl:ident, $k:ident, $rot:ident, $n:ident, $hot:ident;
+     $(($g:literal, $x:ident, $v:ident, $x2:ident, $v2:ident, $cd:ident, $sd:ident,
+        $hx:ident, $hx2:ident)),+) => {{
+        let (coupled, rk4, dtl, bound) = $k;
+        let zero = F::from_f64(0.0);
+        $(
+            let (mut $x, mut $v, mut $x2, mut $v2, mut $cd, mut $sd) = $hot[$g];
+            let (mut $hx, mut $hx2) = ([zero; L], [zero; L]);
+        )+
+        for _ in 0..$n {
+            $(
+                let (_, m1, cd1, sd1) = lanes_step(
+                    $pl[$g],
+                    (coupled, rk4, dtl),
+                    ($x, $v, $x2, $v2),
+                    ($cd, $sd),
+                    $rot[$g],
+                );
+                ($x, $v, $x2, $v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
+                ($cd, $sd) = (cd1.0, sd1.0);
+                max_abs(&mut $hx, &$x);
+                if coupled {
+                    max_abs(&mut $hx2, &$x2);
+                }
+            )+
+        }
+        [$(block_stands(&mut $hot[$g], ($x, $v, $x2, $v2, $cd, $sd), &$hx, &$hx2, bound)),+]
+    }};
+}
+
 /// Lanes per group on the AVX2 path: 16 (f32) or 8 (f64), two AVX2 registers' worth. Measured
 /// on the 2-core EPYC (whole forced `sweep`, 65,536 × 20,000 steps): f32 with 16 lanes 3.4–3.6 s,
 /// with 32 lanes 3.8–3.9 s before the kernels fused their multiply-adds and 11–12 s after (the
@@ -75,9 +111,16 @@ pub const LANES_F64: usize = 8;
 /// faster before FMA, but 32-element groups with `mul_add` are no longer vectorised: the loop's
 /// disassembly had 3.4× the scalar arithmetic and 2.3× the stack traffic of the AVX2 loop's; on
 /// a Zen 5 EPYC 3× slower, and vectorised by a raised SLP budget, still slower from spills,
-/// docs/performance.md), f64 two registers' worth.
+/// docs/performance.md; two groups interleave instead, `GROUPS_F32_AVX512`), f64 two registers'
+/// worth.
 pub const LANES_F32_AVX512: usize = 16;
 pub const LANES_F64_AVX512: usize = 16;
+/// Groups of `LANES_F32_AVX512` lanes whose shared quiet steps run interleaved on the AVX-512
+/// path, f32 (`quiet_shared`): one such group is one register per value, one dependency chain,
+/// and the FMA units wait on its latency; two chains hide it, as the C loop's two interleaved
+/// registers do (benches/c/forced_rk4.c). The other paths' groups are two registers per value
+/// already.
+pub const GROUPS_F32_AVX512: usize = 2;
 
 /// The vector instruction set the lanes loop runs with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -151,49 +194,27 @@ fn lanes_of<F: Real, const L: usize>(v: &[F]) -> Lanes<F, L> {
     Lanes(a)
 }
 
-/// Integrates up to `L` trajectories side by side over the whole run (see the module doc), from
-/// the start states `starts[i]` of `inputs[i]` (the initial conditions, or a ramp's
-/// continuation), with the build's own vector instructions (`AVX512` false) or inside
-/// [`run_group_avx512`] (true: its out-of-line callee then takes its AVX-512 copy too).
-#[inline(always)]
-fn run_group<F: Real, const L: usize, const AVX512: bool>(
-    cfg: &SweepConfig,
-    inputs: &[Inputs],
-    starts: &[Traj<F>],
-) -> Vec<Traj<F>> {
-    // The model's and method's branches in the step fold away when they are constants.
-    match (
-        cfg.model == crate::models::Model::Coupled,
-        cfg.method == crate::config::Method::Rk4,
-    ) {
-        (true, true) => run_group_as::<F, L, true, true, AVX512>(cfg, inputs, starts),
-        (true, false) => run_group_as::<F, L, true, false, AVX512>(cfg, inputs, starts),
-        (false, true) => run_group_as::<F, L, false, true, AVX512>(cfg, inputs, starts),
-        (false, false) => run_group_as::<F, L, false, false, AVX512>(cfg, inputs, starts),
-    }
-}
-
-/// [`run_group`] compiled with AVX-512 enabled; everything it calls on the hot path is
+/// [`run_interleaved`] compiled with AVX-512 enabled; everything it calls on the hot path is
 /// `#[inline(always)]`, so the whole lanes loop is generated for AVX-512.
 ///
 /// Calling it needs `unsafe` outside AVX-512 code: the CPU must have AVX-512 F, VL, DQ and BW
 /// ([`Simd::Avx512`]`.available()`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw")]
-fn run_group_avx512<F: Real, const L: usize>(
+fn run_interleaved_avx512<F: Real, const L: usize, const G: usize>(
     cfg: &SweepConfig,
     inputs: &[Inputs],
     starts: &[Traj<F>],
 ) -> Vec<Traj<F>> {
-    run_group::<F, L, true>(cfg, inputs, starts)
+    run_interleaved::<F, L, G, true>(cfg, inputs, starts)
 }
 
-/// Integrates up to `L` trajectories side by side, from `starts`, with the lanes loop compiled
-/// for `simd`.
+/// Integrates up to `G`·`L` trajectories, from `starts`, as groups of `L` lanes, with the lanes
+/// loop compiled for `simd` (see [`run_interleaved`]).
 ///
 /// # Panics
 /// If this CPU cannot run `simd`.
-pub fn run_group_with<F: Real, const L: usize>(
+pub fn run_groups_with<F: Real, const L: usize, const G: usize>(
     simd: Simd,
     cfg: &SweepConfig,
     inputs: &[Inputs],
@@ -205,16 +226,157 @@ pub fn run_group_with<F: Real, const L: usize>(
         simd.name()
     );
     match simd {
-        Simd::Base => run_group::<F, L, false>(cfg, inputs, starts),
+        Simd::Base => run_interleaved::<F, L, G, false>(cfg, inputs, starts),
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU has the features, checked just above.
         #[allow(unsafe_code)]
-        Simd::Avx512 => unsafe { run_group_avx512::<F, L>(cfg, inputs, starts) },
+        Simd::Avx512 => unsafe { run_interleaved_avx512::<F, L, G>(cfg, inputs, starts) },
         #[cfg(not(target_arch = "x86_64"))]
         Simd::Avx512 => unreachable!(),
     }
 }
 
+/// Integrates up to `G`·`L` trajectories from `starts` as groups of `L` lanes: when there are
+/// `G` groups, the quiet steps they all share run interleaved first (`quiet_shared`), then each
+/// group runs the rest alone (`run_group_as`, from the states the shared steps left). Every lane
+/// does the same arithmetic either way, so the bits are the same.
+#[inline(always)]
+fn run_interleaved<F: Real, const L: usize, const G: usize, const AVX512: bool>(
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    starts: &[Traj<F>],
+) -> Vec<Traj<F>> {
+    // The model's and method's branches in the step fold away when they are constants.
+    match (
+        cfg.model == crate::models::Model::Coupled,
+        cfg.method == crate::config::Method::Rk4,
+    ) {
+        (true, true) => run_interleaved_as::<F, L, G, true, true, AVX512>(cfg, inputs, starts),
+        (true, false) => run_interleaved_as::<F, L, G, true, false, AVX512>(cfg, inputs, starts),
+        (false, true) => run_interleaved_as::<F, L, G, false, true, AVX512>(cfg, inputs, starts),
+        (false, false) => run_interleaved_as::<F, L, G, false, false, AVX512>(cfg, inputs, starts),
+    }
+}
+
+#[inline(always)]
+fn run_interleaved_as<
+    F: Real,
+    const L: usize,
+    const G: usize,
+    const COUPLED: bool,
+    const RK4: bool,
+    const AVX512: bool,
+>(
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    starts: &[Traj<F>],
+) -> Vec<Traj<F>> {
+    assert!(!inputs.is_empty() && inputs.len() <= G * L && starts.len() == inputs.len());
+    let range = |g: usize| g * L..((g + 1) * L).min(inputs.len());
+    let advanced;
+    let group_starts: Vec<&[Traj<F>]> = if G > 1 && inputs.len() > (G - 1) * L {
+        advanced = quiet_shared::<F, L, G, COUPLED, RK4>(cfg, inputs, starts);
+        (0..G).map(|g| &advanced[g][..range(g).len()]).collect()
+    } else {
+        (0..inputs.len().div_ceil(L))
+            .map(|g| &starts[range(g)])
+            .collect()
+    };
+    let mut out = Vec::with_capacity(inputs.len());
+    for (g, st) in group_starts.into_iter().enumerate() {
+        out.extend(run_group_as::<F, L, COUPLED, RK4, AVX512>(
+            cfg,
+            &inputs[range(g)],
+            st,
+        ));
+    }
+    out
+}
+
+/// `G` groups' start states (`starts[g·L..]` for `inputs[g·L..]`, each group padded to `L`
+/// lanes with its last trajectory) advanced through the quiet steps without sections that all
+/// their lanes share (from the starts' step to the first step of any lane's fit or of the
+/// measurement or sections: the span `run_group_as` gives `quiet_blocks` first), interleaved
+/// (`quiet_blocks` on the `G` groups); `run_group_as` takes them on from there.
+#[inline(always)]
+fn quiet_shared<F: Real, const L: usize, const G: usize, const COUPLED: bool, const RK4: bool>(
+    cfg: &SweepConfig,
+    inputs: &[Inputs],
+    starts: &[Traj<F>],
+) -> [Vec<Traj<F>>; G] {
+    let sim = sim_for::<F>(cfg);
+    let range = |g: usize| g * L..((g + 1) * L).min(inputs.len());
+    let mut trajs: [Vec<Traj<F>>; G] = std::array::from_fn(|g| {
+        let s = &starts[range(g)];
+        (0..L).map(|l| s[l.min(s.len() - 1)].clone()).collect()
+    });
+    let params: [_; G] = std::array::from_fn(|g| lane_params::<F, L>(&inputs[range(g)]));
+    let from = starts[0].steps_done;
+    debug_assert!(starts.iter().all(|t| t.steps_done == from));
+    let to = cfg.stop_at.unwrap_or(sim.total_steps).min(sim.total_steps);
+    let mut end = to;
+    for t in &trajs {
+        let fit_from: [u32; L] = std::array::from_fn(|l| t[l].fit_from);
+        end = end.min(quiet_end(&sim, &fit_from, from, to));
+    }
+    if sim.sec_k > 0 {
+        end = end.min(sim.sec_from);
+    }
+    if end <= from {
+        return trajs;
+    }
+    let lane =
+        |g: usize, f: fn(&Traj<F>) -> F| -> [F; L] { std::array::from_fn(|l| f(&trajs[g][l])) };
+    let mut hot: [Hot<F, L>; G] = std::array::from_fn(|g| {
+        let (x, v, x2, v2) = (
+            lane(g, |t| t.x),
+            lane(g, |t| t.v),
+            lane(g, |t| t.x2),
+            lane(g, |t| t.v2),
+        );
+        (x, v, x2, v2, lane(g, |t| t.cd), lane(g, |t| t.sd))
+    });
+    let rot: [([F; L], [F; L]); G] =
+        std::array::from_fn(|g| (lane(g, |t| t.rc), lane(g, |t| t.rs)));
+    let mut alive: [[bool; L]; G] =
+        std::array::from_fn(|g| std::array::from_fn(|l| trajs[g][l].status != STATUS_DIVERGED));
+    let mut nloc: [[u32; L]; G] =
+        std::array::from_fn(|g| std::array::from_fn(|l| trajs[g][l].nloc));
+    let pl: [_; G] = std::array::from_fn(|g| &params[g].1);
+    let k = (COUPLED, RK4, Lanes([sim.dt; L]), sim.diverge_bound);
+    let mut ps = params.iter().map(|p| &p.0[..]);
+    let mut rec: [Rec<F>; G] = trajs
+        .each_mut()
+        .map(|t| (&mut t[..], ps.next().unwrap_or(&[]), &sim));
+    quiet_blocks::<F, L, G>(
+        pl,
+        k,
+        rot,
+        from..end,
+        &mut hot,
+        &mut alive,
+        &mut nloc,
+        &mut rec,
+    );
+    for (g, group) in trajs.iter_mut().enumerate() {
+        for (l, t) in group.iter_mut().enumerate() {
+            let h = &hot[g];
+            (t.x, t.v, t.x2, t.v2, t.cd, t.sd) = (h.0[l], h.1[l], h.2[l], h.3[l], h.4[l], h.5[l]);
+            t.nloc = nloc[g][l];
+            if !alive[g][l] {
+                t.status = STATUS_DIVERGED;
+            }
+            t.steps_done = end;
+        }
+    }
+    trajs
+}
+
+/// Integrates up to `L` trajectories side by side (see the module doc), from the start states
+/// `starts[i]` of `inputs[i]` (the initial conditions, a ramp's continuation, a checkpoint's
+/// segment or the states `quiet_shared` left), with the build's own vector instructions
+/// (`AVX512` false) or inside [`run_interleaved_avx512`] (true: its out-of-line callee then takes
+/// its AVX-512 copy too).
 #[inline(always)]
 fn run_group_as<
     F: Real,
@@ -561,8 +723,8 @@ fn fit_steps_tangent<F: Real, const L: usize, const AVX512: bool>(
 ) -> u32 {
     #[cfg(target_arch = "x86_64")]
     if AVX512 {
-        // SAFETY: `AVX512` is true only inside `run_group_avx512`, which runs after the CPU's
-        // AVX-512 F, VL, DQ and BW were checked (`run_group_with`).
+        // SAFETY: `AVX512` is true only inside `run_interleaved_avx512`, which runs after the
+        // CPU's AVX-512 F, VL, DQ and BW were checked (`run_groups_with`).
         #[allow(unsafe_code)]
         return unsafe { fit_steps_tangent_avx512(pl, k, r, w, fit_from, steps, h, sim) };
     }
@@ -641,7 +803,7 @@ fn run_quiet<F: Real, const L: usize>(
     } else {
         span.end
     };
-    quiet_blocks::<F, L>(pl, k, rot, span.start..split, hot, alive, nloc, &mut rec);
+    quiet_blocks_one::<F, L>(pl, k, rot, span.start..split, hot, alive, nloc, &mut rec);
     quiet_steps::<F, L, true>(pl, k, rot, split..span.end, hot, alive, nloc, &mut rec);
 }
 
@@ -658,7 +820,7 @@ const QUIET_BLOCK: u32 = 64;
 /// those of `quiet_steps` either way.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn quiet_blocks<F: Real, const L: usize>(
+fn quiet_blocks_one<F: Real, const L: usize>(
     pl: &TrajParams<Lanes<F, L>>,
     (coupled, rk4, dtl, bound): (bool, bool, Lanes<F, L>, F),
     (rc, rs): ([F; L], [F; L]),
@@ -708,6 +870,118 @@ fn quiet_blocks<F: Real, const L: usize>(
         quiet_steps::<F, L, false>(pl, k, (rc, rs), at..at + n, hot, alive, nloc, rec);
         at += n;
     }
+}
+
+/// The quiet steps `steps` without sections of `G` groups side by side, in the blocks of
+/// `quiet_blocks_one`: while every lane of every group runs, a block takes the groups' steps one
+/// after the other in the same loop (`quiet_block`: `G` independent dependency chains, where
+/// one group of one vector register per value leaves the FMA units waiting on latency), and a
+/// group whose block does not stand takes it again step by step (`quiet_steps`); while some
+/// group has a stopped lane, each group takes the block alone (`quiet_blocks_one`). The bits
+/// are those of `quiet_blocks_one` on each group.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn quiet_blocks<F: Real, const L: usize, const G: usize>(
+    pl: [&TrajParams<Lanes<F, L>>; G],
+    k: (bool, bool, Lanes<F, L>, F),
+    rot: [([F; L], [F; L]); G],
+    steps: std::ops::Range<u32>,
+    hot: &mut [Hot<F, L>; G],
+    alive: &mut [[bool; L]; G],
+    nloc: &mut [[u32; L]; G],
+    rec: &mut [Rec<F>; G],
+) {
+    let mut at = steps.start;
+    while at < steps.end {
+        let n = (steps.end - at).min(QUIET_BLOCK);
+        let span = at..at + n;
+        // Plain loops, no `array::from_fn`: a closure capturing `k` passed it to an out-of-line
+        // call, and the model's and method's flags in it stopped folding (the interleaved loop
+        // kept their tests and ran a third slower).
+        let mut running = true;
+        for a in alive.iter() {
+            running &= a.iter().all(|&a| a);
+        }
+        if running {
+            let stands = quiet_block::<F, L, G>(pl, k, rot, n, hot);
+            for g in 0..G {
+                if stands[g] {
+                    for c in nloc[g].iter_mut() {
+                        *c += n;
+                    }
+                } else {
+                    let (h, a, c) = (&mut hot[g], &mut alive[g], &mut nloc[g]);
+                    quiet_steps::<F, L, false>(
+                        pl[g],
+                        k,
+                        rot[g],
+                        span.clone(),
+                        h,
+                        a,
+                        c,
+                        &mut rec[g],
+                    );
+                }
+            }
+        } else {
+            for g in 0..G {
+                let (h, a, c) = (&mut hot[g], &mut alive[g], &mut nloc[g]);
+                quiet_blocks_one::<F, L>(pl[g], k, rot[g], span.clone(), h, a, c, &mut rec[g]);
+            }
+        }
+        at += n;
+    }
+}
+
+/// `n` quiet steps of `G` groups whose lanes all run, interleaved (see `quiet_blocks`): a
+/// group's new state is stored in `hot` where its block stands (every lane within the bound at
+/// every step, and finite), and the flags say where. Two groups (`quiet_interleave!`).
+#[inline(always)]
+fn quiet_block<F: Real, const L: usize, const G: usize>(
+    pl: [&TrajParams<Lanes<F, L>>; G],
+    k: (bool, bool, Lanes<F, L>, F),
+    rot: [([F; L], [F; L]); G],
+    n: u32,
+    hot: &mut [Hot<F, L>; G],
+) -> [bool; G] {
+    let stands: &[bool] = match G {
+        2 => &quiet_interleave!(pl, k, rot, n, hot;
+            (0, x, v, x2, v2, cd, sd, hx, hx2),
+            (1, y, u, y2, u2, ce, se, hy, hy2)),
+        _ => unreachable!("quiet_block interleaves two groups"),
+    };
+    let mut out = [false; G];
+    out.copy_from_slice(stands);
+    out
+}
+
+/// Whether a block of quiet steps from a group's `hot` to `h` stands, given each lane's largest
+/// |x| (`hx`) and |x2| (`hx2`) over it (see `quiet_blocks`); if it does, `h` is stored. The
+/// same test as `quiet_blocks_one`'s, which keeps its own copy: through this function its AVX2
+/// loop ran 1.5× slower (the long transient, 5.8–6.0 s against 9.1–9.3 s).
+#[inline(always)]
+fn block_stands<F: Real, const L: usize>(
+    hot: &mut Hot<F, L>,
+    h: Hot<F, L>,
+    hx: &[F; L],
+    hx2: &[F; L],
+    bound: F,
+) -> bool {
+    let (x, v, x2, v2, _, _) = h;
+    let mut ok = true;
+    for l in 0..L {
+        ok &= (hx[l] <= bound)
+            & (hx2[l] <= bound)
+            & (x2[l].abs() <= bound)
+            & x[l].is_finite()
+            & v[l].is_finite()
+            & x2[l].is_finite()
+            & v2[l].is_finite();
+    }
+    if ok {
+        *hot = h;
+    }
+    ok
 }
 
 /// Each lane's largest |x| so far, `h`, with `x`.
@@ -1031,33 +1305,34 @@ pub fn run_chunk_states_from<F: Real>(
     })
 }
 
-/// The chunk in groups of the lanes loop's width, on all cores; `start_of(offset, group)` gives
-/// a group's start states. The groups' states are joined in order.
+/// The chunk in groups of the lanes loop's width (`GROUPS_F32_AVX512` groups at a time where
+/// they interleave), on all cores; `start_of(offset, inputs)` gives those inputs' start states.
+/// The groups' states are joined in order.
 fn run_groups<'a, F: Real>(
     simd: Simd,
     cfg: &SweepConfig,
     inputs: &[Inputs],
     start_of: impl Fn(usize, &[Inputs]) -> std::borrow::Cow<'a, [Traj<F>]> + Sync,
 ) -> Vec<Traj<F>> {
-    let lanes = match (simd, F::WIDTH) {
-        (Simd::Base, Width::F32) => LANES_F32,
-        (Simd::Base, Width::F64) => LANES_F64,
-        (Simd::Avx512, Width::F32) => LANES_F32_AVX512,
-        (Simd::Avx512, Width::F64) => LANES_F64_AVX512,
+    let (lanes, per) = match (simd, F::WIDTH) {
+        (Simd::Base, Width::F32) => (LANES_F32, 1),
+        (Simd::Base, Width::F64) => (LANES_F64, 1),
+        (Simd::Avx512, Width::F32) => (LANES_F32_AVX512, GROUPS_F32_AVX512),
+        (Simd::Avx512, Width::F64) => (LANES_F64_AVX512, 1),
     };
     let groups: Vec<Vec<Traj<F>>> = inputs
-        .par_chunks(lanes)
+        .par_chunks(lanes * per)
         .enumerate()
         .map(|(k, g)| {
-            let st = start_of(k * lanes, g);
+            let st = start_of(k * lanes * per, g);
             match (simd, F::WIDTH) {
-                (Simd::Base, Width::F32) => run_group_with::<F, LANES_F32>(simd, cfg, g, &st),
-                (Simd::Base, Width::F64) => run_group_with::<F, LANES_F64>(simd, cfg, g, &st),
+                (Simd::Base, Width::F32) => run_groups_with::<F, LANES_F32, 1>(simd, cfg, g, &st),
+                (Simd::Base, Width::F64) => run_groups_with::<F, LANES_F64, 1>(simd, cfg, g, &st),
                 (Simd::Avx512, Width::F32) => {
-                    run_group_with::<F, LANES_F32_AVX512>(simd, cfg, g, &st)
+                    run_groups_with::<F, LANES_F32_AVX512, GROUPS_F32_AVX512>(simd, cfg, g, &st)
                 }
                 (Simd::Avx512, Width::F64) => {
-                    run_group_with::<F, LANES_F64_AVX512>(simd, cfg, g, &st)
+                    run_groups_with::<F, LANES_F64_AVX512, 1>(simd, cfg, g, &st)
                 }
             }
         })
