@@ -369,17 +369,19 @@ fn lanes_diverging_inside_a_quiet_block_stop_where_the_scalar_twin_stops() {
 
 #[test]
 fn interleaved_groups_equal_the_scalar_twin() {
-    // On the AVX-512 path, f32, two groups of lanes take the quiet steps they share
-    // interleaved (`cpu::quiet_shared`): 24 softening starts at two drive frequencies make one
-    // group of 16 and a short one of 8 (padded), some escaping inside the shared steps; the same run in two segments, the second from the first's states (as a resumed
-    // checkpoint runs it), starts its shared steps there. Both equal the scalar twin bit for bit.
+    // On the AVX-512 path, f32, groups of lanes take the quiet steps they share interleaved
+    // (`cpu::quiet_shared`, `cpu::GROUPS_F32_AVX512` groups at a time): 40 softening starts at
+    // two drive frequencies make two groups of 16 and a short one of 8 (padded), some escaping
+    // inside the shared steps; the same run in two segments, the second from the first's states
+    // (as a resumed checkpoint runs it), starts its shared steps there. Both equal the scalar
+    // twin bit for bit.
     let cfg = config(
         Model::Forced,
         &[
             (Input::OmegaDrive, "1.18,1.22"),
             (Input::Beta, "-1"),
             (Input::F0, "0.2"),
-            (Input::X0, "0.6:1.2:12"),
+            (Input::X0, "0.6:1.2:20"),
         ],
         0.01,
         200.0,
@@ -395,9 +397,13 @@ fn interleaved_groups_equal_the_scalar_twin() {
             .filter(|t| t.status == duffsweep::layout::STATUS_DIVERGED)
             .count()
     };
-    assert!(diverged(&one[..16]) > 0 && diverged(&one[16..]) > 0);
+    assert!(diverged(&one[..16]) > 0 && diverged(&one[32..]) > 0);
+    assert_eq!(
+        one.len(),
+        cpu::GROUPS_F32_AVX512 * cpu::LANES_F32_AVX512 - 8
+    );
     assert!(diverged(&one) < one.len());
-    assert_lanes_equal_the_scalar_twin("softening, 16 + 8", &cfg);
+    assert_lanes_equal_the_scalar_twin("softening, 16 + 16 + 8", &cfg);
     let mut first = cfg.clone();
     first.stop_at = Some(3000);
     for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {

@@ -30,7 +30,9 @@
 #endif
 typedef float vf __attribute__((vector_size(4 * W)));
 typedef int vi __attribute__((vector_size(4 * W)));
-#define G 2 /* interleaved groups of W lanes */
+#ifndef G
+#define G 2 /* interleaved groups of W lanes (-DG=1 for one) */
+#endif
 #define LANES (W * G)
 
 static inline vf splat(float a) { return (vf){} + a; }

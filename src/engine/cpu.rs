@@ -10,16 +10,16 @@
 //! any lane's fit, the measurement or the sections begin (the forced model's transient), without a
 //! tangent, run in a loop of their own that does only the mechanics (`quiet_steps`), in blocks that
 //! test for divergence once at their end and are taken again step by step when a lane failed
-//! (`quiet_blocks_one`); on the AVX-512 path (f32) two groups take the quiet steps they share
-//! interleaved, two dependency chains in one loop (`quiet_shared`). Once every lane fits, before
-//! any sections and while every lane of the group runs, the steps in which no lane's clock crosses
-//! a slot boundary run in `fit_steps`: the mechanics (and the tangent), the slot sums, the clock
-//! and the peak, with nothing kept for a crossing. A crossing, the forced model's first fitted
-//! step, the tangent's renormalisation and a step after which a lane fails go to the loop's general
-//! step; a group with a stopped lane takes every later step there (as fast as before `fit_steps`
-//! existed). Every lane does exactly the arithmetic of `ensemble::advance` (the divergence test is
-//! `ensemble::mech_ok` written lane-wise), so a group's results equal the scalar twin's bit for bit
-//! (tested in tests/gpu_twin.rs).
+//! (`quiet_blocks_one`); on the AVX-512 path (f32) `GROUPS_F32_AVX512` groups take the quiet steps
+//! they share interleaved, one dependency chain each in one loop (`quiet_shared`). Once every lane
+//! fits, before any sections and while every lane of the group runs, the steps in which no lane's
+//! clock crosses a slot boundary run in `fit_steps`: the mechanics (and the tangent), the slot
+//! sums, the clock and the peak, with nothing kept for a crossing. A crossing, the forced model's
+//! first fitted step, the tangent's renormalisation and a step after which a lane fails go to the
+//! loop's general step; a group with a stopped lane takes every later step there (as fast as
+//! before `fit_steps` existed). Every lane does exactly the arithmetic of `ensemble::advance` (the
+//! divergence test is `ensemble::mech_ok` written lane-wise), so a group's results equal the
+//! scalar twin's bit for bit (tested in tests/gpu_twin.rs).
 //!
 //! The build targets x86-64-v3 (AVX2, `.cargo/config.toml`); where the CPU also has AVX-512 the
 //! same lanes loop, compiled a second time with AVX-512 enabled (f32 on 16 lanes, f64 on 16), is
@@ -111,16 +111,17 @@ pub const LANES_F64: usize = 8;
 /// faster before FMA, but 32-element groups with `mul_add` are no longer vectorised: the loop's
 /// disassembly had 3.4× the scalar arithmetic and 2.3× the stack traffic of the AVX2 loop's; on
 /// a Zen 5 EPYC 3× slower, and vectorised by a raised SLP budget, still slower from spills,
-/// docs/performance.md; two groups interleave instead, `GROUPS_F32_AVX512`), f64 two registers'
+/// docs/performance.md; groups interleave instead, `GROUPS_F32_AVX512`), f64 two registers'
 /// worth.
 pub const LANES_F32_AVX512: usize = 16;
 pub const LANES_F64_AVX512: usize = 16;
 /// Groups of `LANES_F32_AVX512` lanes whose shared quiet steps run interleaved on the AVX-512
 /// path, f32 (`quiet_shared`): one such group is one register per value, one dependency chain,
-/// and the FMA units wait on its latency; two chains hide it, as the C loop's two interleaved
-/// registers do (benches/c/forced_rk4.c). The other paths' groups are two registers per value
-/// already.
-pub const GROUPS_F32_AVX512: usize = 2;
+/// and the FMA units wait on its latency; more chains hide it, as the C loop's interleaved
+/// registers do (benches/c/forced_rk4.c). On a Zen 5 EPYC, forced long transient: one group
+/// 5.0–5.1 s, two 3.1–3.5 s, three 2.6–3.1 s, four 2.7–2.9 s (docs/performance.md). The other
+/// paths' groups are two registers per value already.
+pub const GROUPS_F32_AVX512: usize = 3;
 
 /// The vector instruction set the lanes loop runs with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -935,7 +936,7 @@ fn quiet_blocks<F: Real, const L: usize, const G: usize>(
 
 /// `n` quiet steps of `G` groups whose lanes all run, interleaved (see `quiet_blocks`): a
 /// group's new state is stored in `hot` where its block stands (every lane within the bound at
-/// every step, and finite), and the flags say where. Two groups (`quiet_interleave!`).
+/// every step, and finite), and the flags say where. Two to four groups (`quiet_interleave!`).
 #[inline(always)]
 fn quiet_block<F: Real, const L: usize, const G: usize>(
     pl: [&TrajParams<Lanes<F, L>>; G],
@@ -948,7 +949,16 @@ fn quiet_block<F: Real, const L: usize, const G: usize>(
         2 => &quiet_interleave!(pl, k, rot, n, hot;
             (0, x, v, x2, v2, cd, sd, hx, hx2),
             (1, y, u, y2, u2, ce, se, hy, hy2)),
-        _ => unreachable!("quiet_block interleaves two groups"),
+        3 => &quiet_interleave!(pl, k, rot, n, hot;
+            (0, x, v, x2, v2, cd, sd, hx, hx2),
+            (1, y, u, y2, u2, ce, se, hy, hy2),
+            (2, z, w, z2, w2, cf, sf, hz, hz2)),
+        4 => &quiet_interleave!(pl, k, rot, n, hot;
+            (0, x, v, x2, v2, cd, sd, hx, hx2),
+            (1, y, u, y2, u2, ce, se, hy, hy2),
+            (2, z, w, z2, w2, cf, sf, hz, hz2),
+            (3, p, q, p2, q2, cg, sg, hp, hp2)),
+        _ => unreachable!("quiet_block interleaves two to four groups"),
     };
     let mut out = [false; G];
     out.copy_from_slice(stands);
