@@ -48,6 +48,14 @@ fn the_report_has_every_table_with_finite_numbers() {
         ],
     );
     let md = std::fs::read_to_string(d.join("r.md")).unwrap();
+    // The report names the command that reruns it, every option given.
+    assert!(
+        md.contains(
+            "Command: `duffsweep bench --trajectories 256 --steps 5100 --backends cpu \
+             --short-trajectories 3000 --pairs 2 --report r.md`"
+        ),
+        "{md}"
+    );
     let rates = table_after(&md, "# Throughput");
     for name in [
         "forced",

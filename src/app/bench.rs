@@ -40,7 +40,7 @@ impl ShortRow {
 }
 
 /// Times the short case on `backend` (each timing from the engine's selection on, so the
-/// device's start-up is in all three alike).
+/// device's start-up is in all three alike), in `SHORT_ROUNDS` rounds.
 fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
     let io = |e: std::io::Error| crate::error::Error::Io {
         path: "a temporary folder".into(),
@@ -48,21 +48,6 @@ fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
     };
     let base = short_sweep(n).backend(backend);
     let cfg = base.build()?;
-    let t0 = Instant::now();
-    let (mut engine, dev) = match crate::engine::backend::select(&cfg) {
-        Ok(x) => x,
-        Err(e) if backend == BackendChoice::Gpu => {
-            crate::note!("bench: no GPU for the short case ({e})");
-            return Ok(None);
-        }
-        Err(e) => return Err(e),
-    };
-    measure(&mut engine, &cfg)?;
-    let engine_s = t0.elapsed().as_secs_f64();
-    // One chunk's rows, for the writer alone.
-    let inputs = crate::engine::grid::chunk_inputs(&cfg, 0, n.min(WRITER_CHUNK));
-    let obs = engine.run_chunk(&cfg, &inputs)?.obs;
-    drop(engine);
     let dir = tempfile::tempdir().map_err(io)?;
     let whole = |name: &str| -> Result<f64> {
         let c = base.clone().output(dir.path().join(name)).build()?;
@@ -78,14 +63,41 @@ fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
         let _ = std::fs::remove_file(dir.path().join(name));
         Ok(s)
     };
-    let csv_s = whole("short.csv")?;
-    let parquet_s = whole("short.parquet")?;
+    // Rounds of the engine, CSV and Parquet in turn: a machine's drift over the minute they
+    // take falls on all three alike, and each is the median of its rounds.
+    let (mut engine_r, mut csv_r, mut parquet_r) = (Vec::new(), Vec::new(), Vec::new());
+    let mut chunk = None;
+    let mut dev_name = String::new();
+    for _ in 0..SHORT_ROUNDS {
+        let t0 = Instant::now();
+        let (mut engine, dev) = match crate::engine::backend::select(&cfg) {
+            Ok(x) => x,
+            Err(e) if backend == BackendChoice::Gpu => {
+                crate::note!("bench: no GPU for the short case ({e})");
+                return Ok(None);
+            }
+            Err(e) => return Err(e),
+        };
+        measure(&mut engine, &cfg)?;
+        engine_r.push(t0.elapsed().as_secs_f64());
+        if chunk.is_none() {
+            // One chunk's rows, for the writer alone.
+            let inputs = crate::engine::grid::chunk_inputs(&cfg, 0, n.min(WRITER_CHUNK));
+            let obs = engine.run_chunk(&cfg, &inputs)?.obs;
+            chunk = Some((inputs, obs));
+            dev_name = format!("{} ({})", dev.name, dev.backend);
+        }
+        drop(engine);
+        csv_r.push(whole("short.csv")?);
+        parquet_r.push(whole("short.parquet")?);
+    }
+    let (engine_s, csv_s, parquet_s) = (median(engine_r), median(csv_r), median(parquet_r));
+    let (inputs, obs) = chunk.unwrap_or_default();
     let writer = |format: TableFormat, name: &str| -> Result<f64> {
-        let mut us: Vec<f64> = (0..3)
+        let us: Vec<f64> = (0..3)
             .map(|_| writer_us(&cfg, &inputs, &obs, format, &dir.path().join(name), n))
             .collect::<Result<_>>()?;
-        us.sort_by(f64::total_cmp);
-        Ok(us[1])
+        Ok(median(us))
     };
     let writer_csv_us = writer(TableFormat::Csv, "writer.csv")?;
     let writer_parquet_us = writer(TableFormat::Parquet, "writer.parquet")?;
@@ -95,7 +107,7 @@ fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
         } else {
             "cpu"
         },
-        device: format!("{} ({})", dev.name, dev.backend),
+        device: dev_name,
         trajectories: n,
         steps: cfg.total_steps(),
         engine_s,
@@ -112,6 +124,15 @@ fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
         parquet_s
     );
     Ok(Some(row))
+}
+
+/// Rounds of the short case's three whole runs (engine, CSV, Parquet).
+const SHORT_ROUNDS: usize = 3;
+
+/// The median of `v` (not empty; the upper one of an even count).
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 /// Rows per chunk the writer's measurement writes again and again (the CPU backend's chunk).
@@ -176,11 +197,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     };
     let mut md = String::new();
     md.push_str("# Throughput (`duffsweep bench`)\n\n");
+    // The whole command, every option spelled out, so that the report says how to rerun it.
+    let (short_n, pairs_n) = (args.short_trajectories, args.pairs);
     md.push_str(&format!(
-        "Command: `duffsweep bench --trajectories {n} --steps {steps} --backends {backends}`; RK4, dt = 0.01, \
+        "Command: `duffsweep bench --trajectories {n} --steps {steps} --backends {backends} \
+         --short-trajectories {short_n} --pairs {pairs_n} --report {}`; RK4, dt = 0.01, \
          t-measure = max(t-end/4, 60); forced: Ω = 0.5…3.5, self-sustained and coupled: φ0 = 0.01π…0.99π, \
          from x0 = 1. Whole runs timed (initialisation, integration with the phase fit, readback, \
-         observables; not the CSV).\n\n"
+         observables; not the CSV).\n\n",
+        report.display()
     ));
     md.push_str("| model | backend | device | precision | trajectories | steps | seconds | trajectory-steps/s |\n");
     md.push_str("|---|---|---|---|---|---|---|---|\n");
@@ -250,8 +275,9 @@ fn short_table(short: &[ShortRow]) -> String {
          --seed 0`), dt = 0.01, t-end 20, t-measure 13: 2,000 steps each (`config::builder::short_sweep`). \
          *engine*: set-up, integration with the phase fit, readback and observables, the rows \
          dropped; *CSV*, *Parquet*: the whole `sweep` writing them to a file (and its sidecar), \
-         each timed from the backend's selection on. *host* = (whole − engine) / N: a difference \
-         of two whole runs, so it carries their noise (on a shared 2-core machine ±0.5 µs). \
+         each timed from the backend's selection on, in three rounds of the three in turn, each \
+         the median of its rounds. *host* = (whole − engine) / N: a difference of whole runs, \
+         so it carries their noise (on a shared 2-core machine ±0.5 µs). \
          *writer*: the writer alone, measured directly: the rows of one chunk (its inputs and \
          observables, up to 65,536) written through the sweep's own sink again and again to N \
          rows, the file finished (hashed, moved into place), its wall time; the median of three. \
