@@ -373,8 +373,8 @@ fn interleaved_groups_equal_the_scalar_twin() {
     // (`cpu::quiet_shared`, `cpu::GROUPS_F32_AVX512` groups at a time): 40 softening starts at
     // two drive frequencies make two groups of 16 and a short one of 8 (padded), some escaping
     // inside the shared steps; the same run in two segments, the second from the first's states
-    // (as a resumed checkpoint runs it), starts its shared steps there. Both equal the scalar
-    // twin bit for bit.
+    // (as a resumed checkpoint runs it), starts its shared steps there; and both with sections.
+    // All equal the scalar twin bit for bit.
     let cfg = config(
         Model::Forced,
         &[
@@ -404,21 +404,49 @@ fn interleaved_groups_equal_the_scalar_twin() {
     );
     assert!(diverged(&one) < one.len());
     assert_lanes_equal_the_scalar_twin("softening, 16 + 16 + 8", &cfg);
-    let mut first = cfg.clone();
-    first.stop_at = Some(3000);
-    for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
-        if !simd.available() {
-            eprintln!("{} not available on this CPU, not tested", simd.name());
-            continue;
-        }
-        let mid = cpu::run_chunk_states_with::<f32>(simd, &first, &inputs);
-        assert!(mid.iter().all(|t| t.steps_done == 3000));
-        let end = cpu::run_chunk_states_from::<f32>(simd, &cfg, &inputs, &mid);
-        for (i, (e, o)) in end.iter().zip(&one).enumerate() {
-            let label = format!("{} segments, trajectory {i}", simd.name());
-            assert_eq!(e.floats(), o.floats(), "{label}");
-            assert_eq!(e.ints(), o.ints(), "{label}");
-            assert_eq!(e.ring, o.ring, "{label}");
+    // The same with sections from the median escape: the shared steps before them run in
+    // blocks (`cpu::quiet_blocks`), those after step by step, recording (`cpu::quiet_sec_steps`);
+    // some lanes escape in each part (a lane's local time is its steps until then: the fit,
+    // which restarts it, begins after every escape here).
+    let mut escapes: Vec<u32> = one
+        .iter()
+        .filter(|t| t.status == duffsweep::layout::STATUS_DIVERGED)
+        .map(|t| t.nloc)
+        .collect();
+    escapes.sort_unstable();
+    let split = escapes[escapes.len() / 2];
+    assert!(escapes[0] < split && split < 3000, "{escapes:?}");
+    let mut sec = cfg.clone();
+    sec.sections = Some(duffsweep::config::Sections {
+        k: 64,
+        phase: 0.3,
+        t_transient: f64::from(split) * 0.01,
+    });
+    let one_sec: Vec<_> = inputs
+        .iter()
+        .map(|i| cpu::run_one::<f32>(&sec, i))
+        .collect();
+    assert!(one_sec.iter().any(|t| t.sec_n > 0));
+    assert_lanes_equal_the_scalar_twin("softening, sections from the median escape", &sec);
+    for (c, stop, one) in [(&cfg, 3000, &one), (&sec, split + 700, &one_sec)] {
+        let mut first = c.clone();
+        first.stop_at = Some(stop);
+        for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
+            if !simd.available() {
+                eprintln!("{} not available on this CPU, not tested", simd.name());
+                continue;
+            }
+            let mid = cpu::run_chunk_states_with::<f32>(simd, &first, &inputs);
+            assert!(mid.iter().all(|t| t.steps_done == stop));
+            let end = cpu::run_chunk_states_from::<f32>(simd, c, &inputs, &mid);
+            for (i, (e, o)) in end.iter().zip(one).enumerate() {
+                let label = format!("{} segments at {stop}, trajectory {i}", simd.name());
+                assert_eq!(e.floats(), o.floats(), "{label}");
+                assert_eq!(e.ints(), o.ints(), "{label}");
+                assert_eq!(e.ring, o.ring, "{label}");
+                assert_eq!(e.sec, o.sec, "{label} sections");
+                assert_eq!(e.sec_step, o.sec_step, "{label} sections");
+            }
         }
     }
 }
@@ -427,8 +455,10 @@ fn interleaved_groups_equal_the_scalar_twin() {
 fn lanes_recording_sections_in_the_quiet_steps_equal_the_scalar_twin() {
     // Sections from t = 0 without a tangent: the transient runs in the lanes loop's quiet steps
     // (`cpu::quiet_steps` with the sections), which the other cases, all with a tangent, never
-    // reach; with softening (β < 0), lanes also diverge there. Every crossing and every final
-    // state equals the scalar twin's, bit for bit.
+    // reach; with softening (β < 0), lanes also diverge there. On the AVX-512 path the
+    // hardening case's first 48 lanes, all running, take the interleaved groups' plain path
+    // (`cpu::quiet_sec_steps`). Every crossing and every final state equals the scalar twin's,
+    // bit for bit.
     let mut soft = softening_escapes();
     let mut hard = config(
         Model::Forced,

@@ -11,7 +11,8 @@
 //! tangent, run in a loop of their own that does only the mechanics (`quiet_steps`), in blocks that
 //! test for divergence once at their end and are taken again step by step when a lane failed
 //! (`quiet_blocks_one`); on the AVX-512 path (f32) `GROUPS_F32_AVX512` groups take the quiet steps
-//! they share interleaved, one dependency chain each in one loop (`quiet_shared`). Once every lane
+//! they share interleaved, one dependency chain each in one loop (`quiet_shared`), those that
+//! record sections too. Once every lane
 //! fits, before any sections and while every lane of the group runs, the steps in which no lane's
 //! clock crosses a slot boundary run in `fit_steps`: the mechanics (and the tangent), the slot
 //! sums, the clock and the peak, with nothing kept for a crossing. A crossing, the forced model's
@@ -97,6 +98,66 @@ macro_rules! quiet_interleave {
             )+
         }
         [$(block_stands(&mut $hot[$g], ($x, $v, $x2, $v2, $cd, $sd), &$hx, &$hx2, bound)),+]
+    }};
+}
+
+/// The quiet steps `$steps` of the groups `$g` recording their sections (`quiet_sec_steps`):
+/// each group's step exactly as `quiet_steps` with `SEC` takes it, its state, running flags
+/// and local times in locals of its own (`$x` … `$sd`, `$al`, `$nl`), the groups' steps one
+/// after the other in the loop. A macro, as `quiet_interleave!`.
+macro_rules! quiet_sec_interleave {
+    ($pl:ident, $k:ident, $rot:ident, $steps:ident, $hot:ident, $alive:ident, $nloc:ident,
+     $rec:ident;
+     $(($g:literal, $x:ident, $v:ident, $x2:ident, $v2:ident, $cd:ident, $sd:ident,
+        $al:ident, $nl:ident)),+) => {{
+        let (coupled, rk4, dtl, bound) = $k;
+        let sim: &Sim<F> = $rec[0].2;
+        $(
+            let (mut $x, mut $v, mut $x2, mut $v2, mut $cd, mut $sd) = $hot[$g];
+            let (mut $al, mut $nl) = ($alive[$g], $nloc[$g]);
+        )+
+        for step in $steps {
+            $(
+                let (m0, m1, cd1, sd1) = lanes_step(
+                    $pl[$g],
+                    (coupled, rk4, dtl),
+                    ($x, $v, $x2, $v2),
+                    ($cd, $sd),
+                    $rot[$g],
+                );
+                let (cd_old, sd_old) = ($cd, $sd);
+                // While every lane runs and passes (the common case) the step is stored plainly
+                // and its flags stay a single test; otherwise `quiet_steps`' own per-lane path.
+                let all = $al.iter().fold(true, |a, &o| a & o);
+                let ok = if all && lanes_all_ok(&m1, bound) {
+                    ($x, $v, $x2, $v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
+                    ($cd, $sd) = (cd1.0, sd1.0);
+                    for c in $nl.iter_mut() {
+                        *c += 1;
+                    }
+                    None
+                } else {
+                    let ok = lanes_ok(&$al, &m1, bound);
+                    $al = ok;
+                    store_running!(ok, m1, cd1, sd1 => $x, $v, $x2, $v2, $cd, $sd);
+                    for l in 0..L {
+                        $nl[l] += ok[l] as u32;
+                    }
+                    Some(ok)
+                };
+                let phasors = [$cd, $sd, cd_old, sd_old, $rot[$g].0, $rot[$g].1];
+                if any_section_hit(sim, &phasors) {
+                    let ok = ok.unwrap_or([true; L]);
+                    let m_now = lanes_mech($x, $v, $x2, $v2);
+                    let r = &mut $rec[$g];
+                    record_hits_cold(&ok, &mut *r.0, r.1, r.2, (&m0, &m_now), phasors, step);
+                }
+            )+
+        }
+        $(
+            $hot[$g] = ($x, $v, $x2, $v2, $cd, $sd);
+            ($alive[$g], $nloc[$g]) = ($al, $nl);
+        )+
     }};
 }
 
@@ -295,10 +356,11 @@ fn run_interleaved_as<
 }
 
 /// `G` groups' start states (`starts[g·L..]` for `inputs[g·L..]`, each group padded to `L`
-/// lanes with its last trajectory) advanced through the quiet steps without sections that all
-/// their lanes share (from the starts' step to the first step of any lane's fit or of the
-/// measurement or sections: the span `run_group_as` gives `quiet_blocks` first), interleaved
-/// (`quiet_blocks` on the `G` groups); `run_group_as` takes them on from there.
+/// lanes with its last trajectory) advanced through the quiet steps that all their lanes share
+/// (from the starts' step to the first step of any lane's fit or of the measurement: the span
+/// `run_group_as` gives `run_quiet` first), interleaved: `quiet_blocks` on the `G` groups
+/// before the sections begin, `quiet_sec_steps` from there; `run_group_as` takes them on from
+/// there.
 #[inline(always)]
 fn quiet_shared<F: Real, const L: usize, const G: usize, const COUPLED: bool, const RK4: bool>(
     cfg: &SweepConfig,
@@ -320,12 +382,16 @@ fn quiet_shared<F: Real, const L: usize, const G: usize, const COUPLED: bool, co
         let fit_from: [u32; L] = std::array::from_fn(|l| t[l].fit_from);
         end = end.min(quiet_end(&sim, &fit_from, from, to));
     }
-    if sim.sec_k > 0 {
-        end = end.min(sim.sec_from);
-    }
     if end <= from {
         return trajs;
     }
+    // Without sections before `split` (in blocks), recording them from there (step by step),
+    // as `run_quiet` splits a group's quiet steps.
+    let split = if sim.sec_k > 0 {
+        sim.sec_from.clamp(from, end)
+    } else {
+        end
+    };
     let lane =
         |g: usize, f: fn(&Traj<F>) -> F| -> [F; L] { std::array::from_fn(|l| f(&trajs[g][l])) };
     let mut hot: [Hot<F, L>; G] = std::array::from_fn(|g| {
@@ -353,7 +419,17 @@ fn quiet_shared<F: Real, const L: usize, const G: usize, const COUPLED: bool, co
         pl,
         k,
         rot,
-        from..end,
+        from..split,
+        &mut hot,
+        &mut alive,
+        &mut nloc,
+        &mut rec,
+    );
+    quiet_sec_steps::<F, L, G>(
+        pl,
+        k,
+        rot,
+        split..end,
         &mut hot,
         &mut alive,
         &mut nloc,
@@ -965,6 +1041,43 @@ fn quiet_block<F: Real, const L: usize, const G: usize>(
     out
 }
 
+/// The quiet steps `steps` of `G` groups side by side, recording their sections: each group's
+/// step is `quiet_steps`' with `SEC` (the step, the divergence test, the stores of the running
+/// lanes, the local time, the sections), so the bits are the same, and the groups' steps run
+/// one after the other in one loop (`quiet_sec_interleave!`), `G` independent dependency
+/// chains, as `quiet_block`'s. Two to four groups.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn quiet_sec_steps<F: Real, const L: usize, const G: usize>(
+    pl: [&TrajParams<Lanes<F, L>>; G],
+    k: (bool, bool, Lanes<F, L>, F),
+    rot: [([F; L], [F; L]); G],
+    steps: std::ops::Range<u32>,
+    hot: &mut [Hot<F, L>; G],
+    alive: &mut [[bool; L]; G],
+    nloc: &mut [[u32; L]; G],
+    rec: &mut [Rec<F>; G],
+) {
+    if steps.is_empty() {
+        return;
+    }
+    match G {
+        2 => quiet_sec_interleave!(pl, k, rot, steps, hot, alive, nloc, rec;
+            (0, x, v, x2, v2, cd, sd, al, nl),
+            (1, y, u, y2, u2, ce, se, am, nm)),
+        3 => quiet_sec_interleave!(pl, k, rot, steps, hot, alive, nloc, rec;
+            (0, x, v, x2, v2, cd, sd, al, nl),
+            (1, y, u, y2, u2, ce, se, am, nm),
+            (2, z, w, z2, w2, cf, sf, an, nn)),
+        4 => quiet_sec_interleave!(pl, k, rot, steps, hot, alive, nloc, rec;
+            (0, x, v, x2, v2, cd, sd, al, nl),
+            (1, y, u, y2, u2, ce, se, am, nm),
+            (2, z, w, z2, w2, cf, sf, an, nn),
+            (3, p, q, p2, q2, cg, sg, ao, no)),
+        _ => unreachable!("quiet_sec_steps interleaves two to four groups"),
+    }
+}
+
 /// Whether a block of quiet steps from a group's `hot` to `h` stands, given each lane's largest
 /// |x| (`hx`) and |x2| (`hx2`) over it (see `quiet_blocks`); if it does, `h` is stored. The
 /// same test as `quiet_blocks_one`'s, which keeps its own copy: through this function its AVX2
@@ -1116,6 +1229,20 @@ fn lanes_ok<F: Real, const L: usize>(
     ok
 }
 
+/// Whether every lane passes `lanes_ok` after the step to `m1`, all of them running: one
+/// test, no flags kept.
+#[inline(always)]
+fn lanes_all_ok<F: Real, const L: usize>(m1: &Mech<Lanes<F, L>>, bound: F) -> bool {
+    let mut ok = true;
+    for l in 0..L {
+        ok &= (m1.x.0[l].abs() <= bound)
+            & (m1.x2.0[l].abs() <= bound)
+            & m1.v.0[l].is_finite()
+            & m1.v2.0[l].is_finite();
+    }
+    ok
+}
+
 /// The running lanes' largest |x| so far: read from `peak[from]`, written to the other buffer,
 /// whose index it returns. Two buffers, because a select of the very value a store overwrites
 /// (`p = if a > p { a } else { p }`) compiles to a masked store, slow on AMD.
@@ -1190,14 +1317,71 @@ fn record_lane_sections<F: Real, const L: usize>(
     phasors: [[F; L]; 6],
     step: u32,
 ) {
-    let [cd, sd, cd_old, sd_old, rc_old, rs_old] = phasors;
+    let hit = section_hits(ok, sim, &phasors);
+    if !hit.iter().fold(false, |a, &h| a | h) {
+        return;
+    }
+    record_hits(&hit, trajs, ps, sim, m, phasors, step);
+}
+
+/// The running lanes (`ok`) whose force phase passes the section in this step (`phasors` as
+/// `record_lane_sections` takes them).
+#[inline(always)]
+fn section_hits<F: Real, const L: usize>(
+    ok: &[bool; L],
+    sim: &Sim<F>,
+    phasors: &[[F; L]; 6],
+) -> [bool; L] {
+    let [cd, sd, cd_old, sd_old, _, _] = phasors;
     let mut hit = [false; L];
     for l in 0..L {
         hit[l] = ok[l] & section_crosses(sim, cd_old[l], sd_old[l], cd[l], sd[l]);
     }
-    if !hit.iter().fold(false, |a, &h| a | h) {
-        return;
+    hit
+}
+
+/// `record_lane_sections` on the running lanes `ok`, out of line for the interleaved quiet steps
+/// (`quiet_sec_interleave!`), where it is rare (a lane passes the section once a period) and,
+/// inlined, its scalar loop kept the groups' states from staying in registers.
+#[cold]
+#[inline(never)]
+fn record_hits_cold<F: Real, const L: usize>(
+    ok: &[bool; L],
+    trajs: &mut [Traj<F>],
+    ps: &[TrajParams<F>],
+    sim: &Sim<F>,
+    m: (&Mech<Lanes<F, L>>, &Mech<Lanes<F, L>>),
+    phasors: [[F; L]; 6],
+    step: u32,
+) {
+    let hit = section_hits(ok, sim, &phasors);
+    record_hits(&hit, trajs, ps, sim, m, phasors, step);
+}
+
+/// Whether some lane's force phase passes the section in this step, running or not (a stopped
+/// lane's phasor stays; `section_hits` then leaves it out).
+#[inline(always)]
+fn any_section_hit<F: Real, const L: usize>(sim: &Sim<F>, phasors: &[[F; L]; 6]) -> bool {
+    let [cd, sd, cd_old, sd_old, _, _] = phasors;
+    let mut any = false;
+    for l in 0..L {
+        any |= section_crosses(sim, cd_old[l], sd_old[l], cd[l], sd[l]);
     }
+    any
+}
+
+/// The lanes `hit` record the section crossed in this step (see `record_lane_sections`).
+#[inline(always)]
+fn record_hits<F: Real, const L: usize>(
+    hit: &[bool; L],
+    trajs: &mut [Traj<F>],
+    ps: &[TrajParams<F>],
+    sim: &Sim<F>,
+    m: (&Mech<Lanes<F, L>>, &Mech<Lanes<F, L>>),
+    phasors: [[F; L]; 6],
+    step: u32,
+) {
+    let [cd, sd, cd_old, sd_old, rc_old, rs_old] = phasors;
     for l in (0..L).filter(|&l| hit[l]) {
         let t = &mut trajs[l];
         let (l0, l1) = (lane_mech(m.0, l), lane_mech(m.1, l));
