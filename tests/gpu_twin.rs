@@ -456,7 +456,7 @@ fn lanes_recording_sections_in_the_quiet_steps_equal_the_scalar_twin() {
     // Sections from t = 0 without a tangent: the transient runs in the lanes loop's quiet steps
     // (`cpu::quiet_steps` with the sections), which the other cases, all with a tangent, never
     // reach; with softening (β < 0), lanes also diverge there. On the AVX-512 path the
-    // hardening case's first 48 lanes, all running, take the interleaved groups' plain path
+    // hardening case's first 48 lanes take the interleaved groups' steps with every lane running
     // (`cpu::quiet_sec_steps`). Every crossing and every final state equals the scalar twin's,
     // bit for bit.
     let mut soft = softening_escapes();

@@ -9,7 +9,7 @@ use crate::app::rows::SweepSink;
 use crate::config::builder::short_sweep;
 use crate::config::BackendChoice;
 use crate::engine::bench::{
-    fma_peak, measure, measure_all, measure_pairs, BenchRow, PairRow, FORCED_RK4_FLOPS,
+    fma_peak, measure, measure_all, measure_pairs, median, BenchRow, PairRow, FORCED_RK4_FLOPS,
 };
 use crate::error::Result;
 use crate::output::tabular::TableFormat;
@@ -91,13 +91,13 @@ fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
         csv_r.push(whole("short.csv")?);
         parquet_r.push(whole("short.parquet")?);
     }
-    let (engine_s, csv_s, parquet_s) = (median(engine_r), median(csv_r), median(parquet_r));
+    let (engine_s, csv_s, parquet_s) = (median(&engine_r), median(&csv_r), median(&parquet_r));
     let (inputs, obs) = chunk.unwrap_or_default();
     let writer = |format: TableFormat, name: &str| -> Result<f64> {
         let us: Vec<f64> = (0..3)
             .map(|_| writer_us(&cfg, &inputs, &obs, format, &dir.path().join(name), n))
             .collect::<Result<_>>()?;
-        Ok(median(us))
+        Ok(median(&us))
     };
     let writer_csv_us = writer(TableFormat::Csv, "writer.csv")?;
     let writer_parquet_us = writer(TableFormat::Parquet, "writer.parquet")?;
@@ -128,12 +128,6 @@ fn short_case(backend: BackendChoice, n: usize) -> Result<Option<ShortRow>> {
 
 /// Rounds of the short case's three whole runs (engine, CSV, Parquet).
 const SHORT_ROUNDS: usize = 3;
-
-/// The median of `v` (not empty; the upper one of an even count).
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 /// Rows per chunk the writer's measurement writes again and again (the CPU backend's chunk).
 const WRITER_CHUNK: usize = 65_536;

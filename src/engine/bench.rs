@@ -223,16 +223,21 @@ pub struct PairRow {
 }
 
 impl PairRow {
-    /// The median of the ratios (the mean of the middle two for an even count).
+    /// The median of the ratios.
     pub fn median(&self) -> f64 {
-        let mut r = self.ratios.clone();
-        r.sort_by(f64::total_cmp);
-        let m = r.len() / 2;
-        if r.len() % 2 == 1 {
-            r[m]
-        } else {
-            0.5 * (r[m - 1] + r[m])
-        }
+        median(&self.ratios)
+    }
+}
+
+/// The median of `v`, not empty (the mean of the middle two for an even count).
+pub fn median(v: &[f64]) -> f64 {
+    let mut r = v.to_vec();
+    r.sort_by(f64::total_cmp);
+    let m = r.len() / 2;
+    if r.len() % 2 == 1 {
+        r[m]
+    } else {
+        0.5 * (r[m - 1] + r[m])
     }
 }
 

@@ -12,12 +12,11 @@
 //! test for divergence once at their end and are taken again step by step when a lane failed
 //! (`quiet_blocks_one`); on the AVX-512 path (f32) `GROUPS_F32_AVX512` groups take the quiet steps
 //! they share interleaved, one dependency chain each in one loop (`quiet_shared`), those that
-//! record sections too. Once every lane
-//! fits, before any sections and while every lane of the group runs, the steps in which no lane's
-//! clock crosses a slot boundary run in `fit_steps`: the mechanics (and the tangent), the slot
-//! sums, the clock and the peak, with nothing kept for a crossing. A crossing, the forced model's
-//! first fitted step, the tangent's renormalisation and a step after which a lane fails go to the
-//! loop's general step; a group with a stopped lane takes every later step there (as fast as
+//! record sections too. Once every lane fits, before any sections and while every lane of the
+//! group runs, the steps in which no lane's clock crosses a slot boundary run in `fit_steps`: the
+//! mechanics (and the tangent), the slot sums, the clock and the peak, with nothing kept for a
+//! crossing. A crossing, the forced model's first fitted step, the tangent's renormalisation and
+//! a step after which a lane fails go to the loop's general step; a group with a stopped lane takes every later step there (as fast as
 //! before `fit_steps` existed). Every lane does exactly the arithmetic of `ensemble::advance` (the
 //! divergence test is `ensemble::mech_ok` written lane-wise), so a group's results equal the
 //! scalar twin's bit for bit (tested in tests/gpu_twin.rs).
@@ -126,28 +125,14 @@ macro_rules! quiet_sec_interleave {
                     $rot[$g],
                 );
                 let (cd_old, sd_old) = ($cd, $sd);
-                // While every lane runs and passes (the common case) the step is stored plainly
-                // and its flags stay a single test; otherwise `quiet_steps`' own per-lane path.
-                let all = $al.iter().fold(true, |a, &o| a & o);
-                let ok = if all && lanes_all_ok(&m1, bound) {
-                    ($x, $v, $x2, $v2) = (m1.x.0, m1.v.0, m1.x2.0, m1.v2.0);
-                    ($cd, $sd) = (cd1.0, sd1.0);
-                    for c in $nl.iter_mut() {
-                        *c += 1;
-                    }
-                    None
-                } else {
-                    let ok = lanes_ok(&$al, &m1, bound);
-                    $al = ok;
-                    store_running!(ok, m1, cd1, sd1 => $x, $v, $x2, $v2, $cd, $sd);
-                    for l in 0..L {
-                        $nl[l] += ok[l] as u32;
-                    }
-                    Some(ok)
-                };
+                let ok = lanes_ok(&$al, &m1, bound);
+                $al = ok;
+                store_running!(ok, m1, cd1, sd1 => $x, $v, $x2, $v2, $cd, $sd);
+                for l in 0..L {
+                    $nl[l] += ok[l] as u32;
+                }
                 let phasors = [$cd, $sd, cd_old, sd_old, $rot[$g].0, $rot[$g].1];
                 if any_section_hit(sim, &phasors) {
-                    let ok = ok.unwrap_or([true; L]);
                     let m_now = lanes_mech($x, $v, $x2, $v2);
                     let r = &mut $rec[$g];
                     record_hits_cold(&ok, &mut *r.0, r.1, r.2, (&m0, &m_now), phasors, step);
@@ -1222,20 +1207,6 @@ fn lanes_ok<F: Real, const L: usize>(
     for l in 0..L {
         ok[l] = alive[l]
             & (m1.x.0[l].abs() <= bound)
-            & (m1.x2.0[l].abs() <= bound)
-            & m1.v.0[l].is_finite()
-            & m1.v2.0[l].is_finite();
-    }
-    ok
-}
-
-/// Whether every lane passes `lanes_ok` after the step to `m1`, all of them running: one
-/// test, no flags kept.
-#[inline(always)]
-fn lanes_all_ok<F: Real, const L: usize>(m1: &Mech<Lanes<F, L>>, bound: F) -> bool {
-    let mut ok = true;
-    for l in 0..L {
-        ok &= (m1.x.0[l].abs() <= bound)
             & (m1.x2.0[l].abs() <= bound)
             & m1.v.0[l].is_finite()
             & m1.v2.0[l].is_finite();
