@@ -16,10 +16,11 @@
 //! group runs, the steps in which no lane's clock crosses a slot boundary run in `fit_steps`: the
 //! mechanics (and the tangent), the slot sums, the clock and the peak, with nothing kept for a
 //! crossing. A crossing, the forced model's first fitted step, the tangent's renormalisation and
-//! a step after which a lane fails go to the loop's general step; a group with a stopped lane takes every later step there (as fast as
-//! before `fit_steps` existed). Every lane does exactly the arithmetic of `ensemble::advance` (the
-//! divergence test is `ensemble::mech_ok` written lane-wise), so a group's results equal the
-//! scalar twin's bit for bit (tested in tests/gpu_twin.rs).
+//! a step after which a lane fails go to the loop's general step; a group with a stopped lane
+//! takes every later step there (as fast as before `fit_steps` existed). Every lane does exactly
+//! the arithmetic of `ensemble::advance` (the divergence test is `ensemble::mech_ok` written
+//! lane-wise), so a group's results equal the scalar twin's bit for bit (tested in
+//! tests/gpu_twin.rs).
 //!
 //! The build targets x86-64-v3 (AVX2, `.cargo/config.toml`); where the CPU also has AVX-512 the
 //! same lanes loop, compiled a second time with AVX-512 enabled (f32 on 16 lanes, f64 on 16), is
