@@ -1,7 +1,8 @@
 //! `duffsweep bench` through the binary, small: the report has every table (the rates, the
-//! self-sustained uniform/spread pair, the overheads measured in pairs, the short-trajectory case with its host cost per
-//! trajectory, the forced f32 row against the FMA peak) with finite, consistent numbers, and the
-//! short case's rows files are gone afterwards. Speed itself is not asserted.
+//! self-sustained uniform/spread pair, the overheads measured in pairs, the short-trajectory case
+//! with its host cost per trajectory, the forced f32 row against the FMA peak) with finite,
+//! consistent numbers, and the short case's rows files are gone afterwards. Speed itself is not
+//! asserted.
 
 mod common;
 use common::run_ok;

@@ -1,8 +1,8 @@
-//! `sweep --checkpoint FILE` and `--resume FILE` through the binary: a run killed with SIGKILL
-//! (at several moments, and again while resuming) and resumed writes the uninterrupted run's
-//! rows byte for byte, on the CPU (several chunks, so finished rows and a chunk in flight are
-//! both in the checkpoint) and on the GPU backend; SIGTERM saves and exits 143 with no output;
-//! the checkpoint is gone after success; a checkpoint of another sweep or another build, and the combinations a
+//! `sweep --checkpoint FILE` and `--resume FILE` through the binary: a run killed with SIGKILL (at
+//! several moments, and again while resuming) and resumed writes the uninterrupted run's rows byte
+//! for byte, on the CPU (several chunks, so finished rows and a chunk in flight are both in the
+//! checkpoint) and on the GPU backend; SIGTERM saves and exits 143 with no output; the checkpoint
+//! is gone after success; a checkpoint of another sweep or another build, and the combinations a
 //! checkpoint cannot hold, are bad input (exit 2, no output).
 
 mod common;

@@ -1,7 +1,7 @@
-//! `basins refine` through the binary, at Ω = 1.7 (the bistable forced oscillator): the refined
-//! 129 × 129 map (coarse spacing 8 cells; at 16 the tip of a spiral arm entering the box between
-//! coarse nodes is filled over) equals the full grid's labels (the same sweep, every node integrated) at every
-//! node that is not itself uncertain at the finest scale (a 4-neighbour with another label),
+//! `basins refine` through the binary, at Ω = 1.7 (the bistable forced oscillator): the refined 129
+//! × 129 map (coarse spacing 8 cells; at 16 the tip of a spiral arm entering the box between coarse
+//! nodes is filled over) equals the full grid's labels (the same sweep, every node integrated) at
+//! every node that is not itself uncertain at the finest scale (a 4-neighbour with another label),
 //! integrating a fraction of the nodes; the labels file's header and size, its sidecar, the PNG;
 //! bad input is one sentence, exit code 2, no output.
 

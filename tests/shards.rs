@@ -1,8 +1,9 @@
-//! `sweep --shard I/N` and `duffsweep merge` through the binary: N shards merged equal the
-//! whole sweep byte for byte (CPU, and with --shard-from-env under Slurm's variables); a missing
-//! shard is named with a command that reruns it (and running that command completes the set);
-//! a duplicate shard, a shard of another sweep or of another build and a shard CSV that does not match its sidecar
-//! are refused (exit 2, no output); the shards' sections files merge into the whole sweep's.
+//! `sweep --shard I/N` and `duffsweep merge` through the binary: N shards merged equal the whole
+//! sweep byte for byte (CPU, and with --shard-from-env under Slurm's variables); a missing shard is
+//! named with a command that reruns it (and running that command completes the set); a duplicate
+//! shard, a shard of another sweep or of another build and a shard CSV that does not match its
+//! sidecar are refused (exit 2, no output); the shards' sections files merge into the whole
+//! sweep's.
 
 use std::path::Path;
 use std::process::Command;

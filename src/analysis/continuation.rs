@@ -2,14 +2,14 @@
 //! F: R^{n+1} → R^n, z = (p, y) with the parameter p first (φ0 or Ω). Used by every curve of
 //! `duffsweep analyze`: harmonic balance (`hb`) and exact periodic orbits (`periodic`).
 //!
-//! Keller's scheme in scaled coordinates w = z / scale: predictor along the unit tangent t
-//! (the null vector of J, oriented by the previous one), corrector by Newton on
-//! [F(w); tᵀ(w − w_i) − h] = 0. The step h adapts: it halves when Newton needs more than a few
-//! iterations, fails, or the tangent turns by more than `max_turn` radians, and grows by 1.5
-//! (up to `h_max`) after easy steps, so curves are sampled densely near folds and peaks and
-//! sparsely elsewhere. Folds (sign changes of dp/ds) are located by bisection on the arclength
-//! to |dp/ds| < 1e-10, and the points at the requested parameter values are inserted on each
-//! step (Newton at fixed p from the chord, or regula falsi along the arclength). No WGSL twin (host-side analysis).
+//! Keller's scheme in scaled coordinates w = z / scale: predictor along the unit tangent t (the
+//! null vector of J, oriented by the previous one), corrector by Newton on [F(w); tᵀ(w − w_i) − h]
+//! = 0. The step h adapts: it halves when Newton needs more than a few iterations, fails, or the
+//! tangent turns by more than `max_turn` radians, and grows by 1.5 (up to `h_max`) after easy
+//! steps, so curves are sampled densely near folds and peaks and sparsely elsewhere. Folds (sign
+//! changes of dp/ds) are located by bisection on the arclength to |dp/ds| < 1e-10, and the points
+//! at the requested parameter values are inserted on each step (Newton at fixed p from the chord,
+//! or regula falsi along the arclength). No WGSL twin (host-side analysis).
 
 use nalgebra::{DMatrix, DVector};
 

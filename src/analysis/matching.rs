@@ -12,12 +12,12 @@
 //! 2. by distance alone, nearest first, for what is left, only within `threshold`.
 //!
 //! Limitation: if an attractor dies and its seeds land on an attractor born at the same value
-//! (which has no seeds of its own), the newborn inherits the dead one's id. The distance of two points
-//! (frequency, amplitude, amplitude2, phase lag) is the largest of |Δ| / max(|a|, |b|) over the
-//! first three (a coordinate NaN in both is skipped) and the wrapped |Δ lag| / π. So a branch that
-//! persists keeps its id as long as its seeds stay on it (they follow it continuously), and when
-//! an attractor dies its seeds, which land on a survivor, lose the tie against the survivor's own
-//! seeds by distance.
+//! (which has no seeds of its own), the newborn inherits the dead one's id. The distance of two
+//! points (frequency, amplitude, amplitude2, phase lag) is the largest of |Δ| / max(|a|, |b|) over
+//! the first three (a coordinate NaN in both is skipped) and the wrapped |Δ lag| / π. So a branch
+//! that persists keeps its id as long as its seeds stay on it (they follow it continuously), and
+//! when an attractor dies its seeds, which land on a survivor, lose the tie against the survivor's
+//! own seeds by distance.
 
 use super::attractors::COORDS;
 use std::f64::consts::PI;

@@ -1,6 +1,6 @@
 //! Analysis: the analytic and semi-analytic side that the ensemble numerics are checked against
-//! (`duffsweep analyze`). Host-side f64 code, independent of the engine (it never runs it: the closed-loop
-//! decay experiment, which does, is `engine::decay`); no WGSL twins.
+//! (`duffsweep analyze`). Host-side f64 code, independent of the engine (it never runs it: the
+//! closed-loop decay experiment, which does, is `engine::decay`); no WGSL twins.
 //!
 //! - [`hb`]: harmonic balance, all branches, folds, stability (eqs. (algeb), (algebres));
 //! - [`multiple_scales`]: the slow flow (sfinss), its stationary points and trajectories;

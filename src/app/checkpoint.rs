@@ -3,12 +3,12 @@
 //! - `FILE.rows`, append-only: the observables of every finished row, in row order, 78 bytes
 //!   each ([`encode`]);
 //! - `FILE`, replaced atomically at each checkpoint: a versioned header (magic, version, a JSON
-//!   line with the sweep's rows hash, the build, the engine, the finished rows and how many bytes of
-//!   `FILE.rows` hold them) and the full kernel state (rings included) of the chunk in flight.
+//!   line with the sweep's rows hash, the build, the engine, the finished rows and how many bytes
+//!   of `FILE.rows` hold them) and the full kernel state (rings included) of the chunk in flight.
 //!
-//! A resumed run reads both, checks that they belong to this sweep, this build and this engine, hands the
-//! finished rows to the writers again and continues the chunk in flight from its states: the
-//! rows come out as the uninterrupted run's, byte for byte.
+//! A resumed run reads both, checks that they belong to this sweep, this build and this engine,
+//! hands the finished rows to the writers again and continues the chunk in flight from its states:
+//! the rows come out as the uninterrupted run's, byte for byte.
 
 use crate::config::{Precision, SweepConfig};
 use crate::engine::backend::States;

@@ -1,7 +1,8 @@
-//! `duffsweep analyze edge`: the saddle on the boundary between two basins, by edge tracking (Skufca, Yorke and Eckhardt, PRL 96, 174101 (2006); Attractors.jl's
-//! `edgetracking`), on many pairs at once, and its exact periodic orbit. The box of starts (the
-//! initial-condition grid or `--sample`) runs once to find two attractors and pairs of starts
-//! reaching each; then, for every pair together on the ensemble, in f64:
+//! `duffsweep analyze edge`: the saddle on the boundary between two basins, by edge tracking
+//! (Skufca, Yorke and Eckhardt, PRL 96, 174101 (2006); Attractors.jl's `edgetracking`), on many
+//! pairs at once, and its exact periodic orbit. The box of starts (the initial-condition grid or
+//! `--sample`) runs once to find two attractors and pairs of starts reaching each; then, for every
+//! pair together on the ensemble, in f64:
 //!
 //! 1. bisect: [`SECTIONS`] points along the segment run to t-end and are told apart by the
 //!    attractor their (Ω, A) is nearest; the segment shrinks to the two neighbours whose

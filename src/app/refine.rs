@@ -10,12 +10,12 @@
 //! equals the full grid away from the boundary at the resolution the coarse grid resolves
 //! (tests/refine.rs compares them cell for cell).
 //!
-//! Output: `-o FILE` (the labels as a raw array: one text line `duffsweep-labels 1 NX NY
-//! X_COLUMN X_LO X_HI Y_COLUMN Y_LO Y_HI`, then NX·NY bytes, row-major with x fastest; 0 is
-//! never written, 1… are attractor ids, 251 unsettled, 252 irregular, 253 diverged, 254 a
-//! periodic state none of the coarse attractors is near), its sidecar FILE.json (the attractors,
-//! the computed fraction, basin entropy, the parameter set; `analyze boundary` reads both), and `--plot FILE.png`, the map (at most 1024 pixels a
-//! side). No WGSL twin.
+//! Output: `-o FILE` (the labels as a raw array: one text line `duffsweep-labels 1 NX NY X_COLUMN
+//! X_LO X_HI Y_COLUMN Y_LO Y_HI`, then NX·NY bytes, row-major with x fastest; 0 is never written,
+//! 1… are attractor ids, 251 unsettled, 252 irregular, 253 diverged, 254 a periodic state none of
+//! the coarse attractors is near), its sidecar FILE.json (the attractors, the computed fraction,
+//! basin entropy, the parameter set; `analyze boundary` reads both), and `--plot FILE.png`, the map
+//! (at most 1024 pixels a side). No WGSL twin.
 
 use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
 use crate::analysis::basin_entropy::{basin_entropy, uncertainty};

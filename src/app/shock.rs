@@ -16,18 +16,19 @@
 //!   the force's phase go on as they were, and the run continues from there (as a ramp
 //!   continues).
 //!
-//! Directions: D angles θ_k = 2πk/D in the (x, v) plane, or, coupled, D points of a Sobol
-//! sequence mapped to the unit sphere S³ (equal-area Hopf coordinates). Along all of them at
-//! once the kick size is bisected on the ensemble (16 sizes in [lo, hi] run to t-end, the interval
-//! shrinks to the first two neighbours whose end states differ: the smallest size that leaves,
-//! not any) until hi − lo < `--eps`; or, with `--grid-step h`, every size 0, h, 2h, … is run, 16
-//! at a time, up to the first that leaves (the brute force the bisection is tested against). The
-//! result is the smallest size over the directions, its direction and the attractor it tips to;
-//! a direction that does not leave within the box's half-diagonal gives nothing. Only kicks along
-//! the D directions are seen (an upper bound on the minimum over all directions), unless
-//! `--refine R` searches R rounds of directions around the best one ([`refined_kick`]); a tongue of another basin thinner than one sixteenth of the
-//! first interval (or than h) can be stepped over. `basins continue --shock D` runs the same
-//! search at every value, from a member's final state run on to phase zero. No WGSL twin.
+//! Directions: D angles θ_k = 2πk/D in the (x, v) plane, or, coupled, D points of a Sobol sequence
+//! mapped to the unit sphere S³ (equal-area Hopf coordinates). Along all of them at once the kick
+//! size is bisected on the ensemble (16 sizes in [lo, hi] run to t-end, the interval shrinks to the
+//! first two neighbours whose end states differ: the smallest size that leaves, not any) until hi −
+//! lo < `--eps`; or, with `--grid-step h`, every size 0, h, 2h, … is run, 16 at a time, up to the
+//! first that leaves (the brute force the bisection is tested against). The result is the smallest
+//! size over the directions, its direction and the attractor it tips to; a direction that does not
+//! leave within the box's half-diagonal gives nothing. Only kicks along the D directions are seen
+//! (an upper bound on the minimum over all directions), unless `--refine R` searches R rounds of
+//! directions around the best one ([`refined_kick`]); a tongue of another basin thinner than one
+//! sixteenth of the first interval (or than h) can be stepped over. `basins continue --shock D`
+//! runs the same search at every value, from a member's final state run on to phase zero. No WGSL
+//! twin.
 
 use crate::analysis::attractors::COORDS;
 use crate::app::cli::ShockArgs;

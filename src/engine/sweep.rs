@@ -1,5 +1,6 @@
 //! The chunked run of a sweep, which hands each finished chunk's rows to a sink (the app writes
-//! them); with `--ramp`, the ramped parameter's values run one after another from each other's final states.
+//! them); with `--ramp`, the ramped parameter's values run one after another from each other's
+//! final states.
 
 use super::grid::{chunk_inputs, Inputs};
 use crate::config::SweepConfig;

@@ -1,15 +1,16 @@
-//! The sliding one-period trigonometric phase fit, per trajectory. Twin of `shaders/phase_fit.wgsl`.
+//! The sliding one-period trigonometric phase fit, per trajectory. Twin of
+//! `shaders/phase_fit.wgsl`.
 //!
-//! A *basis clock* θ(t) advances at the current estimate Ω̂ (θ = 2π (head + u) / NFIT, with `u`
-//! the fraction of a slot elapsed). The basis period is cut into NFIT slots of 2π/NFIT. Over
-//! the kernel integrates x e^{iθ} dθ over every step: the whole steps between two boundaries by
-//! the end-corrected trapezoidal rule against the force phasor, which advances at the same rate
-//! (`SlotAcc`: one complex multiply-add per step, no rotation or cos); a step in which θ crosses
-//! a slot boundary is split there, at its exact fractional time, and its pieces are integrated
-//! by Simpson's rule on the step's cubic Hermite interpolant against the basis phasor itself. When slot k closes,
-//! its integrals ∫ x cos θ dθ, ∫ x sin θ dθ go to ring slot k, and the force cosine (and the
-//! time) sampled at the boundary, whose basis phase is exactly 2πk/NFIT, go beside them. The
-//! last NFIT slots therefore span exactly one period of the estimate, however Ω̂ moves, and the
+//! A *basis clock* θ(t) advances at the current estimate Ω̂ (θ = 2π (head + u) / NFIT, with `u` the
+//! fraction of a slot elapsed). The basis period is cut into NFIT slots of 2π/NFIT. Over the kernel
+//! integrates x e^{iθ} dθ over every step: the whole steps between two boundaries by the
+//! end-corrected trapezoidal rule against the force phasor, which advances at the same rate
+//! (`SlotAcc`: one complex multiply-add per step, no rotation or cos); a step in which θ crosses a
+//! slot boundary is split there, at its exact fractional time, and its pieces are integrated by
+//! Simpson's rule on the step's cubic Hermite interpolant against the basis phasor itself. When
+//! slot k closes, its integrals ∫ x cos θ dθ, ∫ x sin θ dθ go to ring slot k, and the force cosine
+//! (and the time) sampled at the boundary, whose basis phase is exactly 2πk/NFIT, go beside them.
+//! The last NFIT slots therefore span exactly one period of the estimate, however Ω̂ moves, and the
 //! fit x(s) ≈ a cos θ(s) + b sin θ(s) over that window is the Fourier integral
 //!
 //! ```text
@@ -27,18 +28,18 @@
 //!
 //! Ω̂ is the fitted phase's advance over the last period of slots, 2π − ΣΔβ (Δβ = wrap(β_k −
 //! β_{k−1})), divided by the time between the centroids of the last window and of the window one
-//! period earlier: a fit's phase is unbiased at its window's centroid even while Ω̂ is off, so
-//! the estimate locks in about 1.5 periods instead of ringing (until 1.5 periods of boundary
-//! times exist, the windows' ends are used). Ω̂ is clamped to [omega_lo, omega_hi]. While the ring is
+//! period earlier: a fit's phase is unbiased at its window's centroid even while Ω̂ is off, so the
+//! estimate locks in about 1.5 periods instead of ringing (until 1.5 periods of boundary times
+//! exist, the windows' ends are used). Ω̂ is clamped to [omega_lo, omega_hi]. While the ring is
 //! filling, or when the fitted amplitude is zero (x = v = 0: atan2(0, 0)), Δβ = 0 and the phase
 //! free-runs at Ω̂. Phase control: at each slot boundary the force's phase is set to φ at the
 //! window centroid, carried forward at the new Ω̂, plus φ0.
 //!
-//! f32 safety: phases are a slot index plus a fraction and are wrapped; never Ω̂·t. Boundary
-//! times are `(nloc + s)·dt` in a local frame whose origin is the fit's first step and moves to
-//! the current step every 2·NFIT slots; entries of the time ring written before the move are
-//! read back minus `prev_off` (the move's length), so no loop re-bases them. The force phasor the free steps integrate
-//! against is re-normalised every step, and g is set afresh at every boundary.
+//! f32 safety: phases are a slot index plus a fraction and are wrapped; never Ω̂·t. Boundary times
+//! are `(nloc + s)·dt` in a local frame whose origin is the fit's first step and moves to the
+//! current step every 2·NFIT slots; entries of the time ring written before the move are read back
+//! minus `prev_off` (the move's length), so no loop re-bases them. The force phasor the free steps
+//! integrate against is re-normalised every step, and g is set afresh at every boundary.
 //!
 //! Memory per trajectory: `layout::RING_LEN` = 8·NFIT floats, independent of dt and Ω̂.
 
