@@ -429,24 +429,36 @@ fn interleaved_groups_equal_the_scalar_twin() {
     assert!(one_sec.iter().any(|t| t.sec_n > 0));
     assert_lanes_equal_the_scalar_twin("softening, sections from the median escape", &sec);
     for (c, stop, one) in [(&cfg, 3000, &one), (&sec, split + 700, &one_sec)] {
-        let mut first = c.clone();
-        first.stop_at = Some(stop);
-        for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
-            if !simd.available() {
-                eprintln!("{} not available on this CPU, not tested", simd.name());
-                continue;
-            }
-            let mid = cpu::run_chunk_states_with::<f32>(simd, &first, &inputs);
-            assert!(mid.iter().all(|t| t.steps_done == stop));
-            let end = cpu::run_chunk_states_from::<f32>(simd, c, &inputs, &mid);
-            for (i, (e, o)) in end.iter().zip(one).enumerate() {
-                let label = format!("{} segments at {stop}, trajectory {i}", simd.name());
-                assert_eq!(e.floats(), o.floats(), "{label}");
-                assert_eq!(e.ints(), o.ints(), "{label}");
-                assert_eq!(e.ring, o.ring, "{label}");
-                assert_eq!(e.sec, o.sec, "{label} sections");
-                assert_eq!(e.sec_step, o.sec_step, "{label} sections");
-            }
+        assert_segments_equal_the_scalar_twin("softening", c, &inputs, stop, one);
+    }
+}
+
+/// `cfg` run on the lanes (both compilations, f32) to `stop` and on from those states to its
+/// end, as a resumed checkpoint runs it, equals the scalar twin's whole run `one` bit for bit.
+fn assert_segments_equal_the_scalar_twin(
+    name: &str,
+    cfg: &SweepConfig,
+    inputs: &[duffsweep::engine::grid::Inputs],
+    stop: u32,
+    one: &[duffsweep::kernels::ensemble::Traj<f32>],
+) {
+    let mut first = cfg.clone();
+    first.stop_at = Some(stop);
+    for simd in [cpu::Simd::Base, cpu::Simd::Avx512] {
+        if !simd.available() {
+            eprintln!("{} not available on this CPU, not tested", simd.name());
+            continue;
+        }
+        let mid = cpu::run_chunk_states_with::<f32>(simd, &first, inputs);
+        assert!(mid.iter().all(|t| t.steps_done == stop));
+        let end = cpu::run_chunk_states_from::<f32>(simd, cfg, inputs, &mid);
+        for (i, (e, o)) in end.iter().zip(one).enumerate() {
+            let label = format!("{name}, {} segments at {stop}, trajectory {i}", simd.name());
+            assert_eq!(e.floats(), o.floats(), "{label}");
+            assert_eq!(e.ints(), o.ints(), "{label}");
+            assert_eq!(e.ring, o.ring, "{label}");
+            assert_eq!(e.sec, o.sec, "{label} sections");
+            assert_eq!(e.sec_step, o.sec_step, "{label} sections");
         }
     }
 }
@@ -584,6 +596,41 @@ fn lanes_crossing_a_boundary_together_equal_the_scalar_twin() {
             let name = format!("{model:?} {m:?}, one parameter set");
             assert_lanes_equal_the_scalar_twin(&name, &c);
             assert_lanes_equal_the_scalar_twin(&format!("{name}, sections"), &with_sections(c));
+        }
+    }
+}
+
+#[test]
+fn forced_pushes_put_off_after_a_crossing_equal_the_scalar_twin() {
+    // On the AVX-512 path (f32) the slot-boundary pushes of a forced group's lanes that crossed
+    // together run one after each fitted step that follows (`cross::Deferred`). Groups of one
+    // parameter set at Ω = 1.2 (33 steps a slot: every push has run by the next crossing) and
+    // Ω = 3.5 (11 steps a slot: the next crossing comes with pushes still waiting), each whole
+    // and stopped at twelve steps around crossings (as a checkpoint stops it, some pushes
+    // waiting) and run on from there: all equal the scalar twin bit for bit.
+    for omega in ["1.2", "3.5"] {
+        let cfg = config(
+            Model::Forced,
+            &[(Input::OmegaDrive, omega), (Input::X0, "-1.5:1.5:16")],
+            0.01,
+            300.0,
+            60.0,
+        );
+        assert_lanes_equal_the_scalar_twin(&format!("forced, Ω = {omega}"), &cfg);
+        let inputs = chunk_inputs(&cfg, 0, cfg.n_trajectories());
+        let one: Vec<_> = inputs
+            .iter()
+            .map(|i| cpu::run_one::<f32>(&cfg, i))
+            .collect();
+        let fit = one[0].fit_from;
+        for stop in (0..12).map(|k| fit + 1000 + 3 * k) {
+            assert_segments_equal_the_scalar_twin(
+                &format!("Ω = {omega}"),
+                &cfg,
+                &inputs,
+                stop,
+                &one,
+            );
         }
     }
 }

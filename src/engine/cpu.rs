@@ -17,7 +17,9 @@
 //! mechanics (and the tangent), the slot sums, the clock and the peak, with nothing kept for a
 //! crossing. A crossing, the forced model's first fitted step, the tangent's renormalisation and
 //! a step after which a lane fails go to the loop's general step; a group with a stopped lane
-//! takes every later step there (as fast as before `fit_steps` existed). Every lane does exactly
+//! takes every later step there (as fast as before `fit_steps` existed). On the AVX-512 path
+//! (f32), the forced model's slot-boundary pushes of lanes that crossed together run one after
+//! each of the fitted steps that follow (`cross::Deferred`). Every lane does exactly
 //! the arithmetic of `ensemble::advance` (the divergence test is `ensemble::mech_ok` written
 //! lane-wise), so a group's results equal the scalar twin's bit for bit (tested in
 //! tests/gpu_twin.rs).
@@ -28,7 +30,7 @@
 //! are `mul_add`, one FMA on every lane, and Rust contracts nothing else), so both paths give
 //! the same bits.
 
-use super::cross::{cross_lanes, CrossHot, LANEWISE_MIN};
+use super::cross::{cross_lanes, CrossHot, Deferred, LANEWISE_MIN};
 use super::setup::{init_one, sim_for};
 use crate::config::SweepConfig;
 use crate::engine::grid::{traj_params, Inputs};
@@ -523,6 +525,11 @@ fn run_group_as<
     let fit_max = fit_from.iter().copied().max().unwrap_or(0);
     let free_to = if sections { sim.sec_from.min(to) } else { to };
     let mut step = quiet_to;
+    // The forced model's slot-boundary pushes of lanes that crossed together, put off on the
+    // AVX-512 f32 path (a group is one register per value there, and a step's chain leaves the
+    // core room for a push's; on the AVX2 path and in f64 it made the run slower).
+    let defer_pushes = forced && AVX512 && F::WIDTH == Width::F32;
+    let mut deferred = Deferred::<F, L>::default();
     while step < to {
         if step >= fit_max && step < free_to && alive.iter().all(|&a| a) {
             let mut fs = FitHot {
@@ -540,16 +547,34 @@ fn run_group_as<
                 d: &mut d,
             };
             let k = (coupled, rk4, dtl, bound);
-            let (r, span) = ((rc, rs), step..free_to);
-            step = if tangent {
-                fit_steps_tangent::<F, L, AVX512>(&pl, k, r, &w, &fit_from, span, &mut fs, &sim)
-            } else {
-                fit_steps::<F, L, false>(&pl, k, r, &w, &fit_from, span, &mut fs, &sim)
-            };
+            let r = (rc, rs);
+            macro_rules! fit_span {
+                ($span:expr) => {
+                    if tangent {
+                        fit_steps_tangent::<F, L, AVX512>(
+                            &pl, k, r, &w, &fit_from, $span, &mut fs, &sim,
+                        )
+                    } else {
+                        fit_steps::<F, L, false>(&pl, k, r, &w, &fit_from, $span, &mut fs, &sim)
+                    }
+                };
+            }
+            // The forced model's pushes put off at the last crossing, one after each step.
+            while !deferred.is_empty() && step < free_to {
+                let next = fit_span!(step..step + 1);
+                deferred.run_one(&mut trajs, &ps, &sim);
+                if next == step {
+                    break;
+                }
+                step = next;
+            }
+            step = fit_span!(step..free_to);
             if step >= to {
                 break;
             }
         }
+        // Every push put off runs before the general step reads or crosses anything.
+        deferred.flush(&mut trajs, &ps, &sim);
         if tangent && lyap_due(&sim, step) {
             renorm_lanes(&mut trajs, &mut d, &alive, &sim, step);
         }
@@ -641,8 +666,10 @@ fn run_group_as<
                     acc: &mut acc,
                 };
                 let before = (&m0, (cd_old, sd_old), u_old, &acc0);
+                // Not where sections are recorded: they read the lanes' `Traj`s in this step.
+                let defer = (defer_pushes & (step < free_to)).then_some(&mut deferred);
                 cross_lanes(
-                    &lanewise, &mut trajs, &ps, &sim, coupled, before, &m_now, hot, step,
+                    &lanewise, &mut trajs, &ps, &sim, coupled, before, &m_now, hot, step, defer,
                 );
             }
             // The other crossing lanes run the scalar sample clock.
@@ -667,6 +694,7 @@ fn run_group_as<
         }
         step += 1;
     }
+    deferred.flush(&mut trajs, &ps, &sim);
     for (l, t) in trajs.iter_mut().enumerate() {
         (t.x, t.v, t.x2, t.v2) = (x[l], v[l], x2[l], v2[l]);
         let dl = lane_mech(&d, l);

@@ -8,14 +8,16 @@
 //! every lane doing exactly its arithmetic in its order, so a lane's bits are the scalar twin's
 //! (tests/gpu_twin.rs). A lane crossing in a step of its own (the self-sustained ensembles,
 //! whose clocks run apart), the forced model's first fitted step and a step over two
-//! boundaries stay with the scalar clock.
+//! boundaries stay with the scalar clock. On the AVX-512 f32 path the forced model's pushes
+//! wait for the fitted steps that follow, one after each ([`Deferred`]): a push changes nothing
+//! the mechanics read there, and the core overlaps its chain with a step's.
 
 use crate::kernels::ensemble::{slot_piece, Sim, Traj};
 use crate::kernels::phase_fit::{fit_push, run_end, SlotAcc, TWO_PI};
 use crate::kernels::real::{Lanes, Real};
 use crate::kernels::rhs::TrajParams;
 use crate::kernels::stepper::{rotate, Mech};
-use crate::layout::NFIT;
+use crate::layout::{NFIT, NTIME};
 
 /// The fewest lanes of a group whose crossings in one step [`cross_lanes`] takes; fewer go to
 /// the scalar sample clock one by one.
@@ -43,6 +45,83 @@ pub type Before<'a, F, const L: usize> = (
     &'a SlotAcc<Lanes<F, L>>,
 );
 
+/// The forced model's `fit_push` calls of a group's crossing lanes, put off to the fitted steps
+/// that follow (one after each, `cpu::run_group_as`), where the core runs each push's chain of
+/// divisions and polynomials beside a step's instead of sixteen pushes in a row. The forced
+/// model's push changes nothing the mechanics or the clock read (the force's phase is the
+/// drive's; the local time's reset at the time ring's wrap is done at the crossing), so a push
+/// may wait until the lane's next crossing; every one runs before it, and before anything else
+/// reads the lane's `Traj` (`flush`). The same calls with the same arguments: the same bits.
+pub struct Deferred<F, const L: usize> {
+    /// Lanes with a push waiting, in the order they were put off.
+    queue: [usize; L],
+    len: usize,
+    /// Each lane's push: (jxc, jxs, fs, j2c, j2s, ts, rem), the step, the local time before it.
+    args: [[F; 7]; L],
+    step: [u32; L],
+    nloc: [u32; L],
+}
+
+impl<F: Real, const L: usize> Default for Deferred<F, L> {
+    fn default() -> Self {
+        let z = F::from_f64(0.0);
+        Deferred {
+            queue: [0; L],
+            len: 0,
+            args: [[z; 7]; L],
+            step: [0; L],
+            nloc: [0; L],
+        }
+    }
+}
+
+impl<F: Real, const L: usize> Deferred<F, L> {
+    /// Whether no push is waiting.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    fn push(&mut self, l: usize, args: [F; 7], step: u32, nloc: u32) {
+        debug_assert!(self.len < L && !self.queue[..self.len].contains(&l));
+        self.queue[self.len] = l;
+        self.len += 1;
+        (self.args[l], self.step[l], self.nloc[l]) = (args, step, nloc);
+    }
+
+    /// Runs the newest waiting push, if any.
+    #[inline(never)]
+    pub fn run_one(&mut self, trajs: &mut [Traj<F>], ps: &[TrajParams<F>], sim: &Sim<F>) {
+        if self.len == 0 {
+            return;
+        }
+        self.len -= 1;
+        let l = self.queue[self.len];
+        let t = &mut trajs[l];
+        let [jxc, jxs, fs, j2c, j2s, ts, rem] = self.args[l];
+        t.nloc = self.nloc[l];
+        fit_push(
+            t,
+            &ps[l],
+            sim,
+            jxc,
+            jxs,
+            fs,
+            j2c,
+            j2s,
+            ts,
+            rem,
+            self.step[l],
+        );
+    }
+
+    /// Runs every waiting push.
+    pub fn flush(&mut self, trajs: &mut [Traj<F>], ps: &[TrajParams<F>], sim: &Sim<F>) {
+        while self.len > 0 {
+            self.run_one(trajs, ps, sim);
+        }
+    }
+}
+
 /// `ensemble::sample_clock` on the lanes `on` of a group, each of whose step (from the state
 /// `before` to `m1`, the state after it) crosses exactly one slot boundary and is not the
 /// forced model's first fitted step. The other lanes' values are computed and dropped.
@@ -58,6 +137,7 @@ pub fn cross_lanes<F: Real, const L: usize>(
     m1: &Mech<Lanes<F, L>>,
     h: CrossHot<'_, F, L>,
     step: u32,
+    mut defer: Option<&mut Deferred<F, L>>,
 ) {
     let dt = Lanes([sim.dt; L]);
     let (one, z) = (Lanes([F::from_f64(1.0); L]), Lanes([F::from_f64(0.0); L]));
@@ -90,16 +170,23 @@ pub fn cross_lanes<F: Real, const L: usize>(
     let ts = (Lanes(nl) + s) * dt;
     let rem = (one - s) * dt;
     // The boundary, lane by lane on each lane's own state: `fit_push` (ring, fit, controller,
-    // measurement).
+    // measurement); the forced model's later (`defer`), its local time's reset now.
     for l in 0..L {
         if !on[l] {
             continue;
         }
         let t = &mut trajs[l];
-        (t.cd, t.sd, t.rc, t.rs) = (h.cd[l], h.sd[l], h.rc[l], h.rs[l]);
-        (t.omega_hat, t.nloc) = (h.w[l], h.nloc[l] - 1);
         let (jxc, jxs, j2c, j2s) = (pc.jx.0 .0[l], pc.jx.1 .0[l], pc.j2.0 .0[l], pc.j2.1 .0[l]);
         let (fs, tsl, rl) = (fz.0 .0[l], ts.0[l], rem.0[l]);
+        if let Some(d) = defer.as_deref_mut() {
+            d.push(l, [jxc, jxs, fs, j2c, j2s, tsl, rl], step, h.nloc[l] - 1);
+            if (t.head + 1).is_multiple_of(NTIME as u32) {
+                h.nloc[l] = 1;
+            }
+            continue;
+        }
+        (t.cd, t.sd, t.rc, t.rs) = (h.cd[l], h.sd[l], h.rc[l], h.rs[l]);
+        (t.omega_hat, t.nloc) = (h.w[l], h.nloc[l] - 1);
         fit_push(t, &ps[l], sim, jxc, jxs, fs, j2c, j2s, tsl, rl, step);
         (h.cd[l], h.sd[l], h.rc[l], h.rs[l]) = (t.cd, t.sd, t.rc, t.rs);
         (h.w[l], h.nloc[l]) = (t.omega_hat, t.nloc + 1);
