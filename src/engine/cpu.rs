@@ -547,28 +547,9 @@ fn run_group_as<
                 d: &mut d,
             };
             let k = (coupled, rk4, dtl, bound);
-            let r = (rc, rs);
-            macro_rules! fit_span {
-                ($span:expr) => {
-                    if tangent {
-                        fit_steps_tangent::<F, L, AVX512>(
-                            &pl, k, r, &w, &fit_from, $span, &mut fs, &sim,
-                        )
-                    } else {
-                        fit_steps::<F, L, false>(&pl, k, r, &w, &fit_from, $span, &mut fs, &sim)
-                    }
-                };
-            }
-            // The forced model's pushes put off at the last crossing, one after each step.
-            while !deferred.is_empty() && step < free_to {
-                let next = fit_span!(step..step + 1);
-                deferred.run_one(&mut trajs, &ps, &sim);
-                if next == step {
-                    break;
-                }
-                step = next;
-            }
-            step = fit_span!(step..free_to);
+            let fit = (&pl, k, (rc, rs), &w, &fit_from);
+            let pushes = (&mut deferred, &mut trajs[..], &ps[..]);
+            step = fit_run::<F, L, AVX512>(fit, step..free_to, &mut fs, &sim, pushes);
             if step >= to {
                 break;
             }
@@ -710,6 +691,47 @@ fn run_group_as<
     }
     trajs.truncate(used);
     trajs
+}
+
+/// `fit_steps` (with the tangent, `fit_steps_tangent`) over `steps` of a group that `fit` and
+/// `h` describe, the forced model's pushes put off at the last crossing (`pushes`: the queue,
+/// the group's states and parameters) running one after each of its first steps (see
+/// `cross::Deferred`); returns the first step not taken, as `fit_steps` does.
+#[allow(clippy::type_complexity)]
+#[inline(always)]
+fn fit_run<F: Real, const L: usize, const AVX512: bool>(
+    (pl, k, r, w, fit_from): (
+        &TrajParams<Lanes<F, L>>,
+        (bool, bool, Lanes<F, L>, F),
+        ([F; L], [F; L]),
+        &[F; L],
+        &[u32; L],
+    ),
+    steps: std::ops::Range<u32>,
+    h: &mut FitHot<'_, F, L>,
+    sim: &Sim<F>,
+    (deferred, trajs, ps): (&mut Deferred<F, L>, &mut [Traj<F>], &[TrajParams<F>]),
+) -> u32 {
+    let tangent = sim.lyap != 0;
+    macro_rules! fit_span {
+        ($span:expr) => {
+            if tangent {
+                fit_steps_tangent::<F, L, AVX512>(pl, k, r, w, fit_from, $span, h, sim)
+            } else {
+                fit_steps::<F, L, false>(pl, k, r, w, fit_from, $span, h, sim)
+            }
+        };
+    }
+    let mut step = steps.start;
+    while !deferred.is_empty() && step < steps.end {
+        let next = fit_span!(step..step + 1);
+        deferred.run_one(trajs, ps, sim);
+        if next == step {
+            return step;
+        }
+        step = next;
+    }
+    fit_span!(step..steps.end)
 }
 
 /// The state `fit_steps` advances: a group's mechanics, clock, open slots, peak and local times.
