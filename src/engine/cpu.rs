@@ -460,26 +460,14 @@ fn run_group_as<
     // Pad the group with copies of its last trajectory; their results are dropped.
     let mut trajs: Vec<Traj<F>> = (0..L).map(|l| starts[l.min(used - 1)].clone()).collect();
     let (ps, pl) = lane_params::<F, L>(inputs);
-    let hot = |f: fn(&Traj<F>) -> F| -> [F; L] { std::array::from_fn(|l| f(&trajs[l])) };
-    let (mut x, mut v, mut x2, mut v2) = (hot(|t| t.x), hot(|t| t.v), hot(|t| t.x2), hot(|t| t.v2));
-    let (mut cd, mut sd, mut rc, mut rs) =
-        (hot(|t| t.cd), hot(|t| t.sd), hot(|t| t.rc), hot(|t| t.rs));
-    let (mut u, mut w) = (hot(|t| t.u), hot(|t| t.omega_hat));
-    // The peak in two buffers, read from one and written to the other (see `track_peak`).
-    let (mut peak, mut pk) = ([hot(|t| t.peak); 2], 0);
-    let mut acc = SlotAcc {
-        gc: Lanes(hot(|t| t.gc)),
-        gs: Lanes(hot(|t| t.gs)),
-        kxc: Lanes(hot(|t| t.kxc)),
-        kxs: Lanes(hot(|t| t.kxs)),
-        k2c: Lanes(hot(|t| t.k2c)),
-        k2s: Lanes(hot(|t| t.k2s)),
-    };
+    let (
+        (mut x, mut v, mut x2, mut v2),
+        (mut cd, mut sd, mut rc, mut rs),
+        (mut u, mut w, mut peak, mut acc),
+        (mut nloc, fit_from, mut alive, mut d),
+    ) = load_group::<F, L>(&trajs);
+    let mut pk = 0; // the peak's buffer read from (see `track_peak`)
     let forced = sim.model == MODEL_FORCED;
-    let mut nloc: [u32; L] = std::array::from_fn(|l| trajs[l].nloc);
-    let fit_from: [u32; L] = std::array::from_fn(|l| trajs[l].fit_from);
-    // A start from a checkpoint's segment may hold stopped lanes.
-    let mut alive: [bool; L] = std::array::from_fn(|l| trajs[l].status != STATUS_DIVERGED);
     debug_assert_eq!(COUPLED, sim.model == MODEL_COUPLED);
     debug_assert_eq!(RK4, sim.method == METHOD_RK4);
     let (coupled, rk4) = (COUPLED, RK4);
@@ -488,16 +476,9 @@ fn run_group_as<
     let sections = sim.sec_k > 0;
     // du = Ω̂·dt·N/2π, evaluated in the order of `sample_clock`.
     let per_2pi = F::from_f64(NFIT as f64) / F::from_f64(TWO_PI);
-    let one = F::from_f64(1.0);
-    let zero = F::from_f64(0.0);
+    let (one, zero) = (F::from_f64(1.0), F::from_f64(0.0));
     let bound = sim.diverge_bound;
     let tangent = sim.lyap != 0;
-    let mut d = Mech {
-        x: Lanes(hot(|t| t.tx)),
-        v: Lanes(hot(|t| t.tv)),
-        x2: Lanes(hot(|t| t.tx2)),
-        v2: Lanes(hot(|t| t.tv2)),
-    };
     // From where the starts are (0, or a segment's end) to the end, or to `cfg.stop_at`.
     let from = trajs[0].steps_done;
     debug_assert!(trajs.iter().all(|t| t.steps_done == from));
@@ -506,22 +487,11 @@ fn run_group_as<
     let quiet_to = quiet_end(&sim, &fit_from, from, to);
     let (mut h, span) = ((x, v, x2, v2, cd, sd), from..quiet_to);
     let rec = (&mut trajs[..], &ps[..], &sim);
-    run_quiet(
-        &pl,
-        (coupled, rk4, dtl, bound),
-        (rc, rs),
-        span,
-        &mut h,
-        &mut alive,
-        &mut nloc,
-        rec,
-    );
+    let k = (coupled, rk4, dtl, bound);
+    run_quiet(&pl, k, (rc, rs), span, &mut h, &mut alive, &mut nloc, rec);
     (x, v, x2, v2, cd, sd) = h;
-    // From the last lane's first fitted step on, every lane running, the steps in which no
-    // lane's clock crosses a slot boundary (nor starts the forced model's fit, nor renormalises
-    // the tangent) and before any sections run take `fit_steps`: the arithmetic the loop below
-    // does on such a step, with nothing kept for a crossing. It returns at the first step that
-    // is not such a step, or in which a lane fails `lanes_ok`; the loop takes that step.
+    // From the last lane's first fitted step on, every lane running and before any sections,
+    // `fit_run` takes the steps that cross nothing; the loop below takes the step it stops at.
     let fit_max = fit_from.iter().copied().max().unwrap_or(0);
     let free_to = if sections { sim.sec_from.min(to) } else { to };
     let mut step = quiet_to;
@@ -546,7 +516,6 @@ fn run_group_as<
                 nloc: &mut nloc,
                 d: &mut d,
             };
-            let k = (coupled, rk4, dtl, bound);
             let fit = (&pl, k, (rc, rs), &w, &fit_from);
             let pushes = (&mut deferred, &mut trajs[..], &ps[..]);
             step = fit_run::<F, L, AVX512>(fit, step..free_to, &mut fs, &sim, pushes);
@@ -605,20 +574,9 @@ fn run_group_as<
             // crossing lanes' own values are replaced by their sample clock below.
             acc = slot_step(acc, coupled, Lanes(cd), Lanes(sd), m1);
         } else if free_fit.iter().fold(false, |a, &c| a | c) {
-            // The fit's work on the lanes whose step crosses no slot boundary (`slot_step`),
-            // blended in lane by lane.
+            // The fit's work on the lanes whose step crosses no slot boundary, blended in.
             let a = slot_step(acc, coupled, Lanes(cd), Lanes(sd), m1);
-            let blend = |new: Lanes<F, L>, old: &mut Lanes<F, L>| {
-                for l in 0..L {
-                    old.0[l] = if free_fit[l] { new.0[l] } else { old.0[l] };
-                }
-            };
-            blend(a.kxc, &mut acc.kxc);
-            blend(a.kxs, &mut acc.kxs);
-            if coupled {
-                blend(a.k2c, &mut acc.k2c);
-                blend(a.k2s, &mut acc.k2s);
-            }
+            blend_sums(&mut acc, &a, &free_fit, coupled);
         }
         if step >= sim.measure_step {
             pk = track_peak(&mut peak, pk, &alive, &x);
@@ -628,12 +586,10 @@ fn run_group_as<
         if cross {
             // The lanes whose step crosses exactly one slot boundary (past the forced model's
             // fit start) take the sample clock lane-wise when there are enough of them.
-            let mut lanewise = [false; L];
             let two = one + one;
-            for l in 0..L {
-                lanewise[l] =
-                    crossing[l] & (u[l] >= one) & (u[l] < two) & !(forced & (step == fit_from[l]));
-            }
+            let lanewise: [bool; L] = std::array::from_fn(|l| {
+                crossing[l] & (u[l] >= one) & (u[l] < two) & !(forced & (step == fit_from[l]))
+            });
             let lanewise_on = lanewise.iter().filter(|&&c| c).count() >= LANEWISE_MIN;
             if lanewise_on {
                 let hot = CrossHot {
@@ -676,6 +632,76 @@ fn run_group_as<
         step += 1;
     }
     deferred.flush(&mut trajs, &ps, &sim);
+    let state = (
+        (x, v, x2, v2),
+        (cd, sd, rc, rs),
+        (u, w, peak, acc),
+        (nloc, fit_from, alive, d),
+    );
+    store_group(&mut trajs, state, pk, to.max(from));
+    trajs.truncate(used);
+    trajs
+}
+
+/// A group's state in the lanes loop's own arrays: the mechanics (x, v, x2, v2); the force
+/// phasor and half-step rotation (cd, sd, rc, rs); the clock, Ω̂, the peak (two buffers, see
+/// `track_peak`) and the open slots; the local times, the fit's first steps, the running flags
+/// and the tangent.
+type GroupState<F, const L: usize> = (
+    ([F; L], [F; L], [F; L], [F; L]),
+    ([F; L], [F; L], [F; L], [F; L]),
+    ([F; L], [F; L], [[F; L]; 2], SlotAcc<Lanes<F, L>>),
+    ([u32; L], [u32; L], [bool; L], Mech<Lanes<F, L>>),
+);
+
+/// A group's state from its lanes' `Traj`s (a start from a checkpoint's segment may hold
+/// stopped lanes).
+#[inline(always)]
+fn load_group<F: Real, const L: usize>(trajs: &[Traj<F>]) -> GroupState<F, L> {
+    let hot = |f: fn(&Traj<F>) -> F| -> [F; L] { std::array::from_fn(|l| f(&trajs[l])) };
+    let lanes = |f: fn(&Traj<F>) -> F| Lanes(hot(f));
+    let acc = SlotAcc {
+        gc: lanes(|t| t.gc),
+        gs: lanes(|t| t.gs),
+        kxc: lanes(|t| t.kxc),
+        kxs: lanes(|t| t.kxs),
+        k2c: lanes(|t| t.k2c),
+        k2s: lanes(|t| t.k2s),
+    };
+    let d = Mech {
+        x: lanes(|t| t.tx),
+        v: lanes(|t| t.tv),
+        x2: lanes(|t| t.tx2),
+        v2: lanes(|t| t.tv2),
+    };
+    (
+        (hot(|t| t.x), hot(|t| t.v), hot(|t| t.x2), hot(|t| t.v2)),
+        (hot(|t| t.cd), hot(|t| t.sd), hot(|t| t.rc), hot(|t| t.rs)),
+        (
+            hot(|t| t.u),
+            hot(|t| t.omega_hat),
+            [hot(|t| t.peak); 2],
+            acc,
+        ),
+        (
+            std::array::from_fn(|l| trajs[l].nloc),
+            std::array::from_fn(|l| trajs[l].fit_from),
+            std::array::from_fn(|l| trajs[l].status != STATUS_DIVERGED),
+            d,
+        ),
+    )
+}
+
+/// A group's state back into its lanes' `Traj`s (the peak from buffer `pk`), `steps_done` the
+/// step they reached; a lane that stopped is marked diverged.
+#[inline(always)]
+fn store_group<F: Real, const L: usize>(
+    trajs: &mut [Traj<F>],
+    state: GroupState<F, L>,
+    pk: usize,
+    steps_done: u32,
+) {
+    let ((x, v, x2, v2), (cd, sd, rc, rs), (u, w, peak, acc), (nloc, _, alive, d)) = state;
     for (l, t) in trajs.iter_mut().enumerate() {
         (t.x, t.v, t.x2, t.v2) = (x[l], v[l], x2[l], v2[l]);
         let dl = lane_mech(&d, l);
@@ -687,10 +713,30 @@ fn run_group_as<
             t.status = STATUS_DIVERGED;
         }
         debug_assert!(t.status == STATUS_RUNNING || !alive[l]);
-        t.steps_done = to.max(from);
+        t.steps_done = steps_done;
     }
-    trajs.truncate(used);
-    trajs
+}
+
+/// The open slots' sums `new` into `acc` on the lanes `on` (`slot_step`'s on the lanes whose
+/// fitted step crosses no boundary, where not every lane fits); x2's only if `coupled`.
+#[inline(always)]
+fn blend_sums<F: Real, const L: usize>(
+    acc: &mut SlotAcc<Lanes<F, L>>,
+    new: &SlotAcc<Lanes<F, L>>,
+    on: &[bool; L],
+    coupled: bool,
+) {
+    let blend = |new: &Lanes<F, L>, old: &mut Lanes<F, L>| {
+        for l in 0..L {
+            old.0[l] = if on[l] { new.0[l] } else { old.0[l] };
+        }
+    };
+    blend(&new.kxc, &mut acc.kxc);
+    blend(&new.kxs, &mut acc.kxs);
+    if coupled {
+        blend(&new.k2c, &mut acc.k2c);
+        blend(&new.k2s, &mut acc.k2s);
+    }
 }
 
 /// `fit_steps` (with the tangent, `fit_steps_tangent`) over `steps` of a group that `fit` and
