@@ -193,7 +193,7 @@ fn bad_checkpoint_input_is_refused_with_no_output() {
     assert_bad(
         d,
         &s(&a(&["-o", "o.csv", "--resume", "none"])),
-        "--resume",
+        "invalid value 'none' for --resume: does not exist",
         &["o.csv"],
     );
     assert_bad(
@@ -266,6 +266,19 @@ fn bad_checkpoint_input_is_refused_with_no_output() {
             &["-o", "p.csv", "--shard", "1/2", "--resume", "ck"],
         )),
         "another sweep",
+        &["p.csv"],
+    );
+    // Resumed in another precision: the message says so (before the rows hash, which differs
+    // too).
+    let f64_run = CPU_SWEEP.replace("--backend cpu", "--backend cpu --precision f64");
+    assert_ne!(f64_run, CPU_SWEEP);
+    assert_bad(
+        d,
+        &s(&args(
+            &f64_run,
+            &["-o", "p.csv", "--shard", "0/2", "--resume", "ck"],
+        )),
+        "was integrated on cpu in f32, this run is on cpu in f64",
         &["p.csv"],
     );
     // Resumed on another backend.

@@ -12,6 +12,12 @@ fn duffsweep(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_duffsweep"))
         .args(args)
         .current_dir(dir)
+        // Not the variables of a scheduler these tests might run under.
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("SLURM_ARRAY_TASK_COUNT")
+        .env_remove("SLURM_ARRAY_TASK_MIN")
+        .env_remove("HQ_TASK_ID")
+        .env_remove("JOB_COMPLETION_INDEX")
         .envs(env.iter().copied())
         .output()
         .unwrap();
@@ -164,8 +170,16 @@ fn wrong_sets_of_shards_are_refused() {
     std::fs::copy(d.join("a1.csv"), d.join("c1.csv")).unwrap();
     std::fs::copy(d.join("a1.csv.json"), d.join("c1.csv.json")).unwrap();
     for (files, want) in [
-        (vec!["a0.csv", "b1.csv"], "another sweep"),
+        // The message names the setting in which the two differ.
+        (
+            vec!["a0.csv", "b1.csv"],
+            "another sweep than a0.csv (they differ in t_end (300.0, 400.0))",
+        ),
         (vec!["a0.csv", "a1.csv", "c1.csv"], "again"),
+        (
+            vec!["a0.csv", "nope.csv"],
+            "nope.csv' for merge: does not exist",
+        ),
     ] {
         let mut args = vec!["merge"];
         args.extend(files.iter().copied());
@@ -227,10 +241,13 @@ fn wrong_sets_of_shards_are_refused() {
     let (c, e) = duffsweep(d, &["merge", "a0.csv", "a1.csv", "-o", "m.csv"], &[]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("sidecar"), "{e}");
-    for bad in ["4/4", "1/0", "x/2", "1/2/3", "1"] {
+    for bad in ["4/4", "1/0", "x/2", "1/2/3", "1", "-1/4"] {
         let (c, e) = duffsweep(d, &with(&["--shard", bad, "-o", "z.csv"]), &[]);
         assert_eq!(c, 2, "--shard {bad}: {e}");
-        assert!(e.contains("--shard"), "{e}");
+        assert!(
+            e.contains(&format!("invalid value '{bad}' for --shard")),
+            "{e}"
+        );
     }
     let (c, e) = duffsweep(
         d,
@@ -238,9 +255,156 @@ fn wrong_sets_of_shards_are_refused() {
         &[],
     );
     assert_eq!(c, 2, "{e}");
+    // --shard-from-env where no scheduler's variables are set, or only an index without a
+    // count: one sentence that says what is missing.
     let (c, e) = duffsweep(d, &with(&["--shard-from-env", "-o", "z.csv"]), &[]);
     assert_eq!(c, 2, "{e}");
+    assert!(
+        e.contains("--shard-from-env found no shard: none of SLURM_ARRAY_TASK_ID")
+            && !e.contains("'?"),
+        "{e}"
+    );
+    let (c, e) = duffsweep(
+        d,
+        &with(&["--shard-from-env", "-o", "z.csv"]),
+        &[("HQ_TASK_ID", "1")],
+    );
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("give --shard-count N"), "{e}");
+    // merge's --format must agree with its -o name, as sweep's.
+    let (c, e) = duffsweep(
+        d,
+        &[
+            "merge", "q-0.csv", "q-1.csv", "q-2.csv", "q-3.csv", "--format", "parquet", "-o",
+            "z.csv",
+        ],
+        &[],
+    );
+    assert_eq!(c, 2, "{e}");
+    assert!(
+        e.contains("--format") && e.contains("contradicts -o z.csv"),
+        "{e}"
+    );
     assert!(!d.join("z.csv").exists());
+}
+
+/// `--backend auto` and the backend it picked are one sweep (the rows hash takes the backend
+/// that ran); where auto picks a GPU, a shard of it and a CPU shard are two sweeps, and the
+/// message says so.
+#[test]
+fn the_rows_hash_takes_the_backend_that_ran() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let auto: Vec<&str> = with(&["--shard", "0/2", "-o", "s0.csv"])
+        .into_iter()
+        .map(|w| if w == "cpu" { "auto" } else { w })
+        .collect();
+    assert_eq!(duffsweep(d, &auto, &[]).0, 0);
+    assert_eq!(
+        duffsweep(d, &with(&["--shard", "1/2", "-o", "s1.csv"]), &[]).0,
+        0
+    );
+    let ran = json(&d.join("s0.csv.json"))["device"]["backend"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let (c, e) = duffsweep(d, &["merge", "s0.csv", "s1.csv", "-o", "m.csv"], &[]);
+    if ran == "cpu" {
+        assert_eq!(c, 0, "{e}");
+        assert_eq!(duffsweep(d, &with(&["-o", "whole.csv"]), &[]).0, 0);
+        assert_eq!(
+            std::fs::read(d.join("m.csv")).unwrap(),
+            std::fs::read(d.join("whole.csv")).unwrap()
+        );
+    } else {
+        assert_eq!(c, 2, "{e}");
+        assert!(e.contains("the backend that ran (\"gpu\", \"cpu\")"), "{e}");
+    }
+}
+
+/// Shards moved to another folder after their run: the command that reruns a missing one
+/// writes it beside them, and running it completes the set.
+#[test]
+fn the_rerun_of_moved_shards_writes_beside_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::create_dir(d.join("moved")).unwrap();
+    for i in [0, 2] {
+        let (s, o) = (format!("{i}/3"), format!("part-{i}.csv"));
+        assert_eq!(duffsweep(d, &with(&["--shard", &s, "-o", &o]), &[]).0, 0);
+        for f in [o.clone(), format!("{o}.json")] {
+            std::fs::rename(d.join(&f), d.join("moved").join(&f)).unwrap();
+        }
+    }
+    let (c, e) = duffsweep(d, &["merge", "moved", "-o", "merged.csv"], &[]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("-o \"moved/part-$i.csv\""), "{e}");
+    let cmd = e.split("rerun them with: ").nth(1).unwrap().trim();
+    run_shell(d, cmd);
+    assert!(d.join("moved/part-1.csv").is_file());
+    let (c, e) = duffsweep(d, &["merge", "moved", "-o", "merged.csv"], &[]);
+    assert_eq!(c, 0, "{e}");
+}
+
+/// `sweep --dry-run` checks the flags and the outputs, says what the run would do, and writes
+/// nothing; bad flags and bad paths are refused as by the run itself.
+#[test]
+fn a_dry_run_checks_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+        .args(with(&[
+            "--dry-run",
+            "--shard",
+            "1/4",
+            "-o",
+            "p.csv",
+            "--sections",
+            "4",
+        ]))
+        .current_dir(d)
+        .output()
+        .unwrap();
+    // On stderr (stdout is the rows' without -o), --quiet or not.
+    let out = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && o.stdout.is_empty(), "{out}");
+    // 33 rows, shard 1 of 4: rows 8…15; 30,000 steps.
+    assert!(
+        out.contains("shard 1/4 of 33 rows: rows 8…15 (8 rows), 30000 steps each")
+            && out.contains("rows to p.csv (csv); sidecar p.csv.json; sections to p.sections.csv")
+            && out.contains("nothing was integrated or written"),
+        "{out}"
+    );
+    assert_eq!(std::fs::read_dir(d).unwrap().count(), 0, "it wrote a file");
+    for (args, flag) in [
+        (with(&["--dry-run", "--q-inv", "abc"]), "--q-inv"),
+        (
+            with(&["--dry-run", "-o", "no/such/folder/p.csv"]),
+            "--output",
+        ),
+        (
+            with(&["--dry-run", "--format", "parquet", "-o", "p.csv"]),
+            "--format",
+        ),
+        // The sweep's own check of its outputs against each other.
+        (
+            with(&[
+                "--dry-run",
+                "--sections",
+                "4",
+                "--sections-out",
+                "p.csv",
+                "-o",
+                "p.csv",
+            ]),
+            "--sections-out",
+        ),
+    ] {
+        let (c, e) = duffsweep(d, &args, &[]);
+        assert_eq!(c, 2, "{args:?}: {e}");
+        assert!(e.contains(flag), "{args:?}: {e}");
+    }
+    assert_eq!(std::fs::read_dir(d).unwrap().count(), 0, "it wrote a file");
 }
 
 fn json(path: &Path) -> serde_json::Value {

@@ -5,7 +5,8 @@
 //! here byte for byte, resubmits two lost shards alone (`ARRAY=1,3`) and checks the merge
 //! again, runs it in Parquet (`FORMAT=parquet`), and stops the
 //! daemons it started. It skips, saying why, where Slurm or munge is not installed or the test
-//! does not run as root (`.ci/run` installs `slurm-wlm` and `munge`, so CI runs it).
+//! does not run as root (`.ci/run` installs `slurm-wlm` and `munge`, so CI runs it). The script's
+//! checks before it submits anything need no Slurm and run everywhere.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -248,4 +249,58 @@ fn a_sweep_as_a_slurm_job_array_merges_into_the_whole_sweep() {
         .unwrap();
     assert_eq!(st.code(), Some(2));
     drop(cluster);
+}
+
+/// What the script checks before it submits anything (no Slurm needed): the flags it sets
+/// itself, `--format` (FORMAT sets it), a checkpoint (one file for every task) and a sweep flag
+/// that `sweep --dry-run` refuses each stop it with exit 2, and an OUTDIR it made is gone
+/// again; one that was there before stays.
+#[test]
+fn the_array_script_checks_the_sweep_before_submitting() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let bin = PathBuf::from(env!("CARGO_BIN_EXE_duffsweep"));
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm/sweep-array.sh");
+    let run = |out: &str, flags: &[&str]| {
+        let o = Command::new("bash")
+            .arg(&script)
+            .args(["4", out, "--", "--backend", "cpu", "--model", "forced"])
+            .args(flags)
+            .current_dir(d)
+            .env("DUFFSWEEP", &bin)
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    for (flags, want) in [
+        (&["-o", "x.csv"][..], "leave -o out"),
+        (&["--dry-run"], "the script runs one itself"),
+        (&["--meta", "m.json"], "leave --meta out"),
+        (&["--sections-out", "s.csv"], "leave --sections-out out"),
+        (&["--format", "parquet"], "set FORMAT=csv or FORMAT=parquet"),
+        (
+            &["--checkpoint", "c.ck"],
+            "every task would save to the same file",
+        ),
+        (&["--q-inv", "abc"], "for --q-inv"),
+        (&["--omega", "1:2:3", "--t-end", "-5"], "for --t-end"),
+        // More shards than rows: the sweep's own check of --shard, here on shard 0 of 4.
+        (&["--omega", "1,2"], "N must not exceed the sweep's 2 rows"),
+    ] {
+        let (code, e) = run("atlas", flags);
+        assert_eq!(code, Some(2), "{flags:?}: {e}");
+        assert!(e.contains(want), "{flags:?}: {e}");
+        assert!(!d.join("atlas").exists(), "{flags:?} left atlas/ behind");
+    }
+    // Of a nested OUTDIR, every folder the script made goes again.
+    let (code, e) = run("deep/er/atlas", &["--q-inv", "abc"]);
+    assert_eq!(code, Some(2), "{e}");
+    assert!(!d.join("deep").exists(), "left deep/ behind");
+    std::fs::create_dir(d.join("kept")).unwrap();
+    let (code, e) = run("kept", &["--q-inv", "abc"]);
+    assert_eq!(code, Some(2), "{e}");
+    assert!(d.join("kept").is_dir());
 }

@@ -15,7 +15,10 @@
 #   ARRAY        the task ids to (re)submit, e.g. 3,7 (default 0-(N-1)); each task then runs
 #                shard TASK/N, and the merge job waits for these tasks
 #   DUFFSWEEP    the binary (default: duffsweep on the PATH)
-# SWEEP-FLAGS must not hold -o, --shard or --shard-from-env: the script gives each task its own.
+# SWEEP-FLAGS must not hold -o, --meta, --sections-out, --format, --checkpoint, --resume, --shard,
+# --shard-from-env or --shard-count: the script gives each task its shard and its files (FORMAT
+# sets the format). They are checked (`duffsweep sweep --dry-run`, shard 0) before anything is
+# submitted; a bad flag stops the script there (exit 2), and an OUTDIR it made is removed again.
 set -euo pipefail
 if [ $# -lt 3 ] || [ "$3" != "--" ]; then
     echo "usage: $0 N OUTDIR -- SWEEP-FLAGS..." >&2
@@ -29,8 +32,21 @@ case $n in
 esac
 for f in "$@"; do
     case $f in
-        -o | --output | --output=* | -o?* | --shard | --shard=* | --shard-from-env | --shard-count | --shard-count=*)
-            echo "$0: leave $f out of SWEEP-FLAGS: the script gives each task its shard and its file" >&2
+        -o | --output | --output=* | -o?* | --meta | --meta=* | --sections-out | --sections-out=* | \
+            --shard | --shard=* | --shard-from-env | --shard-count | --shard-count=*)
+            echo "$0: leave $f out of SWEEP-FLAGS: the script gives each task its shard and its files" >&2
+            exit 2
+            ;;
+        --dry-run)
+            echo "$0: leave --dry-run out of SWEEP-FLAGS: the script runs one itself before it submits" >&2
+            exit 2
+            ;;
+        --format | --format=*)
+            echo "$0: leave $f out of SWEEP-FLAGS: set FORMAT=csv or FORMAT=parquet instead" >&2
+            exit 2
+            ;;
+        --checkpoint | --checkpoint=* | --resume | --resume=* | --checkpoint-every | --checkpoint-every=*)
+            echo "$0: leave $f out of SWEEP-FLAGS: every task would save to the same file; split the sweep into more, shorter shards instead" >&2
             exit 2
             ;;
     esac
@@ -45,7 +61,25 @@ if [ -z "$bin" ] || [ ! -x "$bin" ]; then
     echo "$0: no duffsweep binary: put it on the PATH or set DUFFSWEEP=/path/to/duffsweep" >&2
     exit 2
 fi
-mkdir -p "$out"
+# The topmost folder of OUTDIR that this script makes (none if OUTDIR is there).
+made=
+if [ ! -d "$out" ]; then
+    made=$out
+    while [ ! -d "$(dirname -- "$made")" ]; do made=$(dirname -- "$made"); done
+    mkdir -p -- "$out"
+fi
+# Removes the folders this script made, where nothing was submitted (empty ones only).
+undo() {
+    [ -n "$made" ] || return 0
+    local d=$out
+    while rmdir -- "$d" 2>/dev/null && [ "$d" != "$made" ]; do d=$(dirname -- "$d"); done
+}
+if ! check=$("$bin" sweep --dry-run --quiet "$@" --shard "0/$n" -o "$out/part-0.$ext" 2>&1); then
+    printf '%s\n' "$check" >&2
+    echo "$0: the sweep's flags above were refused; nothing was submitted" >&2
+    undo
+    exit 2
+fi
 flags=$(printf '%q ' "$@")
 qbin=$(printf '%q' "$bin")
 qout=$(printf '%q' "$out")
@@ -59,9 +93,13 @@ else
     shard=--shard-from-env
 fi
 # shellcheck disable=SC2086
-job=$(sbatch --parsable ${SBATCH_OPTS:-} --array="$array" --job-name=duffsweep \
+if ! job=$(sbatch --parsable ${SBATCH_OPTS:-} --array="$array" --job-name=duffsweep \
     --output="$out/slurm-%A_%a.out" \
-    --wrap="$qbin sweep --quiet $flags $shard -o $qout/part-\$SLURM_ARRAY_TASK_ID.$ext")
+    --wrap="$qbin sweep --quiet $flags $shard -o $qout/part-\$SLURM_ARRAY_TASK_ID.$ext"); then
+    echo "$0: sbatch refused the array; nothing was submitted" >&2
+    undo
+    exit 1
+fi
 # shellcheck disable=SC2086
 sbatch --parsable ${SBATCH_OPTS:-} ${SBATCH_WAIT:+--wait} --dependency=afterok:"$job" --job-name=duffsweep-merge \
     --output="$out/slurm-merge-%j.out" \

@@ -129,6 +129,10 @@ pub struct Checkpoint {
     rows_hash: String,
     engine: String,
     precision: Precision,
+    /// The sweep's (or the shard's) first row, and whether this run resumed: for the message
+    /// at a signal.
+    first_row: usize,
+    resumed: bool,
     log: std::io::BufWriter<std::fs::File>,
     log_bytes: u64,
     buf: Vec<u8>,
@@ -170,6 +174,8 @@ impl Checkpoint {
                 rows_hash,
                 engine,
                 precision: cfg.precision,
+                first_row: cfg.row_range().start,
+                resumed: spec.resume,
                 log: std::io::BufWriter::with_capacity(1 << 20, f),
                 log_bytes,
                 buf: Vec::new(),
@@ -205,11 +211,24 @@ impl Checkpoint {
         }
         self.save(p)?;
         if let Some(s) = sig {
+            let done = match p.next_row.saturating_sub(self.first_row) {
+                1 => "1 row finished".to_string(),
+                n => format!("{n} rows finished"),
+            };
+            let flight = if p.states.is_some() {
+                ", and the chunk in flight"
+            } else {
+                ""
+            };
+            let how = if self.resumed {
+                "rerun the same command".to_string()
+            } else {
+                let ck = self.path.display();
+                format!("rerun the command with --resume {ck} in place of --checkpoint {ck}")
+            };
             crate::note!(
-                "duffsweep: interrupted; progress saved to {} (rows before {}): rerun the command with --resume {}",
+                "duffsweep: interrupted; progress saved to {} ({done}{flight}): to go on, {how}",
                 self.path.display(),
-                p.next_row,
-                self.path.display()
             );
             std::process::exit(128 + s);
         }
@@ -278,10 +297,11 @@ fn read(cfg: &SweepConfig, path: &Path, rows_hash: &str, engine: &str) -> Result
         .get(16..16 + n)
         .and_then(|j| serde_json::from_slice(j).ok())
         .ok_or_else(|| bad("has a damaged header".into()))?;
-    if h.rows_hash != rows_hash {
+    let precision = format!("{:?}", cfg.precision).to_lowercase();
+    if h.engine != engine || h.precision != precision {
         return Err(bad(format!(
-            "was written by another sweep (rows hash {}, this one {rows_hash}): resume it with the command that wrote it",
-            h.rows_hash
+            "was integrated on {} in {}, this run is on {engine} in {precision}: resume it with the same --backend and --precision",
+            h.engine, h.precision
         )));
     }
     if h.build != crate::output::meta::BUILD_ID {
@@ -291,11 +311,10 @@ fn read(cfg: &SweepConfig, path: &Path, rows_hash: &str, engine: &str) -> Result
             crate::output::meta::BUILD_ID
         )));
     }
-    let precision = format!("{:?}", cfg.precision).to_lowercase();
-    if h.engine != engine || h.precision != precision {
+    if h.rows_hash != rows_hash {
         return Err(bad(format!(
-            "was integrated on {} in {}, this run is on {engine} in {precision}: resume it on the same backend (--backend)",
-            h.engine, h.precision
+            "was written by another sweep (rows hash {}, this one {rows_hash}: other flags or values, or another shard): resume it with the command that wrote it",
+            h.rows_hash
         )));
     }
     let rows = cfg.row_range();

@@ -1,7 +1,9 @@
 //! Command-line interface: the clap derive types (the only ones in the crate), the config's
 //! choices as clap values, and the conversion of `sweep`'s flags into raw config inputs.
 
-use crate::config::{BackendChoice, Choice, Given, Method, Precision, SweepInputs, TableFormat};
+use crate::config::{
+    BackendChoice, Choice, Given, Method, Precision, SweepInputs, TableFormat, SHARD_UNKNOWN,
+};
 use crate::models::{Input, Model};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -20,7 +22,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Integrate the Cartesian product of the given ranges and write one CSV row per trajectory.
-    Sweep(Box<SweepArgs>),
+    Sweep(Box<SweepCommand>),
     /// List the GPU adapters wgpu sees and say which backend `auto` would pick.
     Info,
     /// Measure trajectory-steps per second per model × backend × precision.
@@ -174,7 +176,8 @@ pub struct MergeArgs {
     /// .parquet writes Parquet.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// The output's format [default: by -o's extension].
+    /// The output's format [default: by -o's extension]; it must agree with a .csv or
+    /// .parquet name.
     #[arg(long, value_enum)]
     pub format: Option<TableFormat>,
     /// Where the shards' sections files (sweeps with --sections) are joined [default: OUTPUT
@@ -585,6 +588,17 @@ impl From<ModelArg> for Model {
 /// Every numeric flag takes a RANGE: a value, a comma list, or start:stop:count; a `pi` suffix
 /// multiplies by π.
 #[derive(Args, Debug, Default)]
+pub struct SweepCommand {
+    #[command(flatten)]
+    pub sweep: SweepArgs,
+    /// Check the flags and the output paths, say on stderr what the run would do (rows, steps,
+    /// shard, files) and exit, integrating and writing nothing (e.g. before a job array).
+    #[arg(long = "dry-run")]
+    pub dry_run: bool,
+}
+
+/// The flags of a sweep, which `sweep`, `diagram`, `basins` and `attractors` share.
+#[derive(Args, Debug, Default)]
 pub struct SweepArgs {
     /// Model: forced (drive f0 cos Ωt), self-sustained (f0 cos(φ+φ0), default), coupled.
     #[arg(long, value_enum)]
@@ -632,10 +646,12 @@ pub struct SweepArgs {
     /// Where to run: auto (hardware GPU if any, else CPU), gpu, cpu.
     #[arg(long, value_enum)]
     pub backend: Option<BackendChoice>,
-    /// CSV output file (default: stdout).
+    /// Output file (default: stdout, CSV): CSV, or Parquet where it ends in .parquet or .pq
+    /// (or with --format parquet).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Metadata sidecar path (default: OUTPUT.json next to the CSV; none for stdout unless given).
+    /// Metadata sidecar path (default: OUTPUT.json next to the output; none for stdout unless
+    /// given).
     #[arg(long)]
     pub meta: Option<PathBuf>,
     /// No progress bar and no backend note on stderr.
@@ -660,7 +676,12 @@ pub struct SweepArgs {
     pub points: Option<std::path::PathBuf>,
     /// Run only block I (from 0) of N contiguous blocks of the rows (a `row` column gives each
     /// row's number in the whole sweep); `duffsweep merge` joins the N files.
-    #[arg(long, value_name = "I/N", conflicts_with = "shard_from_env")]
+    #[arg(
+        long,
+        value_name = "I/N",
+        conflicts_with = "shard_from_env",
+        allow_hyphen_values = true
+    )]
     pub shard: Option<String>,
     /// Take the shard from the environment: Slurm job arrays (SLURM_ARRAY_TASK_ID minus
     /// SLURM_ARRAY_TASK_MIN, of SLURM_ARRAY_TASK_COUNT), or HQ_TASK_ID / JOB_COMPLETION_INDEX
@@ -715,7 +736,7 @@ pub struct SweepArgs {
 }
 
 /// `--shard-from-env`: "I/N" from the job scheduler's variables, or a text naming what is
-/// missing (which `--shard`'s check then quotes).
+/// missing, which holds `config::SHARD_UNKNOWN` (the config's check then says it).
 fn shard_from_env(count: Option<usize>) -> String {
     let var = |k: &str| {
         std::env::var(k)
@@ -732,8 +753,8 @@ fn shard_from_env(count: Option<usize>) -> String {
     let id = var("HQ_TASK_ID").or_else(|| var("JOB_COMPLETION_INDEX"));
     match (id, count) {
         (Some(i), Some(n)) => format!("{i}/{n} (HQ_TASK_ID or JOB_COMPLETION_INDEX of --shard-count)"),
-        (Some(i), None) => format!("{i}/? (HQ_TASK_ID or JOB_COMPLETION_INDEX is set: give --shard-count)"),
-        (None, _) => "? (none of SLURM_ARRAY_TASK_ID with SLURM_ARRAY_TASK_COUNT, HQ_TASK_ID, JOB_COMPLETION_INDEX is set)".into(),
+        (Some(i), None) => format!("{i}/{SHARD_UNKNOWN} (HQ_TASK_ID or JOB_COMPLETION_INDEX is {i}, and N is not known: give --shard-count N)"),
+        (None, _) => format!("{SHARD_UNKNOWN} (none of SLURM_ARRAY_TASK_ID with SLURM_ARRAY_TASK_COUNT, HQ_TASK_ID or JOB_COMPLETION_INDEX is set: run it as a task of a job array, or give --shard I/N)"),
     }
 }
 

@@ -81,6 +81,14 @@ fn is_shard(csv: &Path) -> bool {
 }
 
 fn read_part(csv: &Path) -> Result<Part> {
+    if !csv.is_file() {
+        let what = if csv.exists() {
+            "is not a file"
+        } else {
+            "does not exist"
+        };
+        return Err(bad(csv.display(), what));
+    }
     let side = sidecar(csv);
     let text = std::fs::read_to_string(&side).map_err(|e| {
         bad(
@@ -274,7 +282,7 @@ fn plan_sections(a: &MergeArgs, parts: &[Part], format: TableFormat) -> Result<O
                 p.csv.display(),
                 format!(
                     "has no sections file as its sidecar describes it (looked for {looked}: missing, or written by another run); rerun the shard with: {}",
-                    rerun(&p.command, p.index, &[p.index], p.count)
+                    rerun(&p.command, p.index, &[p.index], p.count, Some(&p.csv))
                 ),
             ));
         };
@@ -348,41 +356,77 @@ fn shell_word(w: &str) -> String {
 }
 
 /// An output path of shard `index` made a path of shard `$i`: the index's last occurrence in
-/// the file name replaced (`part-0.csv` → `part-$i.csv`), else `.$i` before the extension.
+/// the file name replaced (`part-0.csv` → `part-$i.csv`), else `.$i` before the extension; in
+/// double quotes, with the characters the shell reads there (`\` `"` `` ` `` `$`) escaped, all
+/// but the `$i`.
 fn per_shard_path(path: &str, index: usize) -> String {
+    let esc = |s: &str| {
+        s.chars().fold(String::new(), |mut o, c| {
+            if "\\\"`$".contains(c) {
+                o.push('\\');
+            }
+            o.push(c);
+            o
+        })
+    };
     let (dir, name) = match path.rfind('/') {
         Some(k) => (&path[..=k], &path[k + 1..]),
         None => ("", path),
     };
     let idx = index.to_string();
-    let name = match name.rfind(&idx) {
-        Some(k) => format!("{}$i{}", &name[..k], &name[k + idx.len()..]),
+    let (head, tail) = match name.rfind(&idx) {
+        Some(k) => (name[..k].to_string(), &name[k + idx.len()..]),
         None => match name.rfind('.') {
-            Some(k) => format!("{}.$i{}", &name[..k], &name[k..]),
-            None => format!("{name}.$i"),
+            Some(k) => (format!("{}.", &name[..k]), &name[k..]),
+            None => (format!("{name}."), ""),
         },
     };
-    format!(
-        "\"{}{}\"",
-        dir.replace('"', "\\\""),
-        name.replace('"', "\\\"")
-    )
+    format!("\"{}{}$i{}\"", esc(dir), esc(&head), esc(tail))
 }
 
 /// The command that reruns the `missing` shards: the recorded command (of shard `index`) with
-/// its shard and its output paths made per shard.
-fn rerun(command: &[String], index: usize, missing: &[usize], count: usize) -> String {
+/// its shard and its output paths made per shard; the rows' path (`-o`) that of `found`, where
+/// the merge found shard `index` (the shards may have moved since, or the merge runs elsewhere).
+fn rerun(
+    command: &[String],
+    index: usize,
+    missing: &[usize],
+    count: usize,
+    found: Option<&Path>,
+) -> String {
     let mut words: Vec<String> = Vec::new();
     let mut skip = false;
     let mut path_next = false;
-    for w in command.iter().skip(1) {
+    // `--output=FILE` and `-oFILE` as two words, so that their paths are made per shard too.
+    let split: Vec<String> = command
+        .iter()
+        .skip(1)
+        .flat_map(|w| {
+            let joined = ["--output=", "--meta=", "--checkpoint=", "--sections-out="]
+                .iter()
+                .find(|p| w.starts_with(*p));
+            match joined {
+                Some(p) => vec![p[..p.len() - 1].to_string(), w[p.len()..].to_string()],
+                None if w.starts_with("-o") && w.len() > 2 => {
+                    vec!["-o".to_string(), w[2..].to_string()]
+                }
+                None => vec![w.clone()],
+            }
+        })
+        .collect();
+    for w in &split {
         if skip {
             skip = false;
             continue;
         }
         if path_next {
             path_next = false;
-            words.push(per_shard_path(w, index));
+            let rows = matches!(words.last().map(String::as_str), Some("-o" | "--output"));
+            let path = match found {
+                Some(f) if rows => f.display().to_string(),
+                _ => w.clone(),
+            };
+            words.push(per_shard_path(&path, index));
             continue;
         }
         if ["-o", "--output", "--meta", "--checkpoint", "--sections-out"].contains(&w.as_str()) {
@@ -462,9 +506,87 @@ fn one_build(parts: &[Part], count: usize, missing: &[usize]) -> Result<()> {
             groups.join("; "),
             list(&redo),
             builds[keep].0,
-            rerun(&model.command, model.index, &redo, count)
+            rerun(&model.command, model.index, &redo, count, Some(&model.csv))
         ),
     ))
+}
+
+/// The settings in which the sweeps of two shards' sidecars `a` and `b` differ, each as
+/// `name (a's, b's)`: the configurations' keys that the rows hash keeps, an input's values by
+/// the input's name, and the backend that ran (for `--backend auto`, the one it picked).
+fn differences(a: &serde_json::Value, b: &serde_json::Value) -> Vec<String> {
+    use serde_json::Value;
+    // Two values briefly: a long list by its length and ends, or, where those agree, by its
+    // first element that differs.
+    let pair = |x: &Value, y: &Value| -> String {
+        let brief = |v: &Value| match v.as_array() {
+            Some(xs) if xs.len() > 3 => format!(
+                "{} values {}…{}",
+                xs.len(),
+                xs[0],
+                xs.last().unwrap_or(&Value::Null)
+            ),
+            _ => v.to_string(),
+        };
+        let (bx, by) = (brief(x), brief(y));
+        match (x.as_array(), y.as_array()) {
+            (Some(xs), Some(ys)) if bx == by => {
+                let k = xs.iter().zip(ys).position(|(p, q)| p != q).unwrap_or(0);
+                format!("value {k}: {}, {}", xs[k], ys[k])
+            }
+            _ => format!("{bx}, {by}"),
+        }
+    };
+    let mut out = Vec::new();
+    let (ca, cb) = (&a["config"], &b["config"]);
+    if !(ca.is_object() && cb.is_object()) {
+        return out;
+    }
+    let mut keys: Vec<&String> = [ca, cb]
+        .iter()
+        .filter_map(|c| c.as_object())
+        .flat_map(|o| o.keys())
+        .collect();
+    keys.sort();
+    keys.dedup();
+    let left_out = [
+        "output",
+        "meta",
+        "shard",
+        "config_file",
+        "sections_out",
+        "format",
+        "backend",
+    ];
+    for k in keys.into_iter().filter(|k| !left_out.contains(&k.as_str())) {
+        if k == "values" {
+            // [[name, [values…]], …]: by input.
+            let by = |c: &Value| -> Vec<(String, Value)> {
+                c["values"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|p| Some((p[0].as_str()?.to_string(), p[1].clone())))
+                    .collect()
+            };
+            let (va, vb) = (by(ca), by(cb));
+            for (name, x) in &va {
+                let y = vb.iter().find(|(n, _)| n == name).map(|(_, y)| y);
+                match y {
+                    Some(y) if y == x => {}
+                    Some(y) => out.push(format!("{name} ({})", pair(x, y))),
+                    None => out.push(format!("{name} ({x}, none)")),
+                }
+            }
+        } else if ca[k] != cb[k] {
+            out.push(format!("{k} ({})", pair(&ca[k], &cb[k])));
+        }
+    }
+    let (da, db) = (&a["device"]["backend"], &b["device"]["backend"]);
+    if da != db {
+        out.push(format!("the backend that ran ({da}, {db})"));
+    }
+    out
 }
 
 /// The build of a shard whose sidecar records none (written before build ids).
@@ -488,15 +610,30 @@ fn check_set(a: &MergeArgs, parts: &[Part]) -> Result<()> {
             ));
         }
         if p.count != count || p.rows_hash != *hash || p.total_rows != total {
+            let diffs = differences(&first.meta, &p.meta);
+            if diffs.is_empty() && p.build != first.build {
+                // Two builds' hashes of one sweep may differ (the hash's inputs changed): the
+                // builds are what to name, with the command that reruns the odd ones.
+                one_build(parts, count, &[])?;
+            }
+            let how = if diffs.is_empty() {
+                format!("rows hash {hash}, this one {}", p.rows_hash)
+            } else {
+                format!("they differ in {}", diffs.join("; "))
+            };
+            let split = if p.count == count {
+                String::new()
+            } else {
+                format!(
+                    ", and it was split into {count} shards, this one into {}",
+                    p.count
+                )
+            };
             return Err(bad(
                 p.csv.display(),
                 format!(
-                    "is a shard of another sweep than {} (shards {} and {}, rows hash {} and {})",
+                    "is a shard of another sweep than {} ({how}{split}): merge the shards of one sweep",
                     first.csv.display(),
-                    p.count,
-                    count,
-                    p.rows_hash,
-                    hash
                 ),
             ));
         }
@@ -531,7 +668,13 @@ fn check_set(a: &MergeArgs, parts: &[Part]) -> Result<()> {
                     .map(|i| i.to_string())
                     .collect::<Vec<_>>()
                     .join(", "),
-                rerun(&first.command, first.index, &missing, count)
+                rerun(
+                    &first.command,
+                    first.index,
+                    &missing,
+                    count,
+                    Some(&first.csv)
+                )
             ),
         ));
     }
@@ -648,11 +791,11 @@ fn write_rows(a: &MergeArgs, parts: &[Part], format: TableFormat) -> Result<Tabl
 /// `duffsweep merge`.
 pub fn run(a: &MergeArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
+    let format = crate::config::table_format(a.format, a.output.as_deref())?;
     let files = shard_files(&a.inputs)?;
     let mut parts: Vec<Part> = files.iter().map(|f| read_part(f)).collect::<Result<_>>()?;
     parts.sort_by_key(|p| p.index);
     check_set(a, &parts)?;
-    let format = TableFormat::resolve(a.format, a.output.as_deref());
     let sections = plan_sections(a, &parts, format)?;
     check_paths(a, &files, sections.as_ref())?;
     // The sections first: with the rows on stdout, a bad sections file must stop the merge
@@ -723,6 +866,7 @@ pub fn run(a: &MergeArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::rerun;
+    use std::path::Path;
 
     /// The rerun command makes every output path a shard's own (`-o`, `--meta`,
     /// `--checkpoint`, `--sections-out`), drops the shard and a resume, and quotes what needs it.
@@ -748,7 +892,7 @@ mod tests {
         .map(|s| s.to_string())
         .collect();
         assert_eq!(
-            rerun(&cmd, 1, &[0, 2], 4),
+            rerun(&cmd, 1, &[0, 2], 4, None),
             "for i in 0 2; do duffsweep sweep --phi0 '0.5 0.6' -o \"out/part-$i.csv\" --sections 8 \
              --sections-out \"sec-$i.csv\" --shard $i/4; done"
         );
@@ -757,8 +901,33 @@ mod tests {
             .map(|s| s.to_string())
             .collect();
         assert_eq!(
-            rerun(&ck, 2, &[1], 3),
+            rerun(&ck, 2, &[1], 3, None),
             "for i in 1; do duffsweep sweep --checkpoint \"c.$i.ck\" --shard $i/3; done"
+        );
+        // Joined forms are split; the rows go where the merge found the shard (its folder's
+        // characters that the shell reads in double quotes escaped).
+        let joined: Vec<String> = [
+            "duffsweep",
+            "sweep",
+            "--output=part-0.csv",
+            "--meta=m-0.json",
+            "--shard=0/3",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        assert_eq!(
+            rerun(&joined, 0, &[1, 2], 3, Some(Path::new("a$b/part-0.csv"))),
+            "for i in 1 2; do duffsweep sweep --output \"a\\$b/part-$i.csv\" --meta \"m-$i.json\" \
+             --shard $i/3; done"
+        );
+        let short: Vec<String> = ["duffsweep", "sweep", "-opart-0.csv", "--shard", "0/2"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        assert_eq!(
+            rerun(&short, 0, &[1], 2, Some(Path::new("moved/part-0.csv"))),
+            "for i in 1; do duffsweep sweep -o \"moved/part-$i.csv\" --shard $i/2; done"
         );
     }
 }

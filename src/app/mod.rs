@@ -37,7 +37,7 @@ pub fn run(cmd: &Command) -> anyhow::Result<()> {
     let i: Vec<(&str, &Path)> = inputs.iter().map(|(f, p)| (*f, p.as_path())).collect();
     check_outputs(&o, &i)?;
     match cmd {
-        Command::Sweep(a) => all_or_nothing(|| sweep::run(&a.inputs())),
+        Command::Sweep(a) => all_or_nothing(|| sweep::run(&a.sweep.inputs(), a.dry_run)),
         Command::Info => info::run(),
         Command::Bench(b) => all_or_nothing(|| Ok(bench::run(b)?)),
         Command::Analyze(a) => all_or_nothing(|| analyze::run(a)),
@@ -75,9 +75,9 @@ fn paths_of(cmd: &Command) -> (Vec<FlagPath>, Vec<FlagPath>) {
     };
     match cmd {
         Command::Sweep(a) => {
-            o("--output", &a.output);
-            o("--meta", &a.meta);
-            sweep_inputs(a, &mut inp);
+            o("--output", &a.sweep.output);
+            o("--meta", &a.sweep.meta);
+            sweep_inputs(&a.sweep, &mut inp);
         }
         Command::Info => {}
         Command::Diagram(d) => {

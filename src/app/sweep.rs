@@ -3,7 +3,7 @@
 
 use super::rows::{SectionSink, SweepSink};
 use crate::app::checkpoint::Checkpoint;
-use crate::config::{SweepConfig, SweepInputs};
+use crate::config::{BackendChoice, Choice, SweepConfig, SweepInputs};
 use crate::engine::backend::{self, Engine};
 use crate::engine::device::DeviceInfo;
 use crate::engine::sweep::{run_sweep, run_sweep_segmented, Chunk};
@@ -84,12 +84,19 @@ impl CsvPrint {
     }
 }
 
-/// A hash of what a sweep's rows are (its configuration without the output paths, the shard
-/// and `quiet`): the shards of one sweep share it, and `merge` checks it.
-pub fn rows_hash(cfg: &SweepConfig) -> String {
+/// A hash of what a sweep's rows are: its configuration without the output paths, the format
+/// and the shard, with the backend that ran (`backend`, "cpu" or "gpu") in place of
+/// `--backend` (so `auto` and the backend it picked give one hash, and `auto` on a GPU node and
+/// on a CPU node two). The shards of one sweep share it, and `merge` checks it.
+pub fn rows_hash(cfg: &SweepConfig, backend: &str) -> String {
     let mut c = cfg.clone();
     (c.output, c.meta, c.shard, c.config_file, c.sections_out) = (None, None, None, None, None);
     c.format = TableFormat::Csv;
+    c.backend = if backend == "gpu" {
+        BackendChoice::Gpu
+    } else {
+        BackendChoice::Cpu
+    };
     let mut h = crate::output::csv_out::Fnv1a::default();
     h.update(serde_json::to_string(&c).unwrap_or_default().as_bytes());
     format!("{:016x}", h.0)
@@ -153,17 +160,75 @@ pub fn default_sections_path(
     }
 }
 
-/// `duffsweep sweep`.
-pub fn run(inp: &SweepInputs) -> anyhow::Result<()> {
-    run_config(&SweepConfig::from_inputs(inp)?)
+/// `duffsweep sweep`; with `dry_run` (`--dry-run`) only its checks of the flags, values and
+/// paths, and what it would do (the backend is not opened, a `--resume` file not read).
+pub fn run(inp: &SweepInputs, dry_run: bool) -> anyhow::Result<()> {
+    let cfg = SweepConfig::from_inputs(inp)?;
+    if dry_run {
+        // On stderr, as the run's own notes (stdout is where rows go without -o), and with
+        // --quiet too: it is what was asked for.
+        let (meta, sections) = outputs(&cfg)?;
+        crate::note!(
+            "{}",
+            dry_run_summary(&cfg, meta.as_deref(), sections.as_deref())
+        );
+        return Ok(());
+    }
+    run_config(&cfg)
 }
 
-/// A validated sweep, run and written: the rows, the sections and the sidecar.
-pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
-    let cfg = cfg.clone();
-    // The outputs as the merged configuration has them (a --config file may name them).
-    let meta_path = default_meta_path(&cfg);
-    let sections_path = sections_path(&cfg, cfg.sections_out.as_deref())?;
+/// What a checked sweep would do, in a few lines: its rows (a shard's block of them), steps,
+/// model, method and precision, the backend asked for, and the files it would write.
+fn dry_run_summary(cfg: &SweepConfig, meta: Option<&Path>, sections: Option<&Path>) -> String {
+    let rows = cfg.row_range();
+    let n = cfg.n_trajectories();
+    let block = match cfg.shard {
+        Some(s) => format!(
+            "shard {}/{} of {n} rows: rows {}…{} ({} rows)",
+            s.index,
+            s.count,
+            rows.start,
+            rows.end.saturating_sub(1),
+            rows.len()
+        ),
+        None => format!("{n} rows"),
+    };
+    let file = |p: Option<&Path>| p.map_or("none".to_string(), |p| p.display().to_string());
+    let rows_to = match &cfg.output {
+        Some(p) => format!("{} ({})", p.display(), cfg.format.extension()),
+        None => "stdout (csv)".to_string(),
+    };
+    let mut s = format!(
+        "duffsweep sweep --dry-run: {block}, {} steps each (t-end {}, dt {}, measured over the last {}); model {}, {}, {}, backend {}\n",
+        cfg.total_steps(),
+        cfg.t_end,
+        cfg.dt,
+        cfg.t_measure,
+        cfg.model.name(),
+        cfg.method.name(),
+        cfg.precision.name(),
+        cfg.backend.name(),
+    );
+    s += &format!("  rows to {rows_to}; sidecar {}", file(meta));
+    if cfg.sections.is_some() {
+        s += &format!("; sections to {}", file(sections));
+    }
+    if let Some(c) = &cfg.checkpoint {
+        let how = if c.resume {
+            "resumed from"
+        } else {
+            "checkpointed to"
+        };
+        s += &format!("; {how} {}", c.path.display());
+    }
+    s + "\n  the flags and paths are good; nothing was integrated or written"
+}
+
+/// The outputs as the merged configuration has them (a --config file may name them), checked
+/// against the file system, the inputs and each other: the sidecar's path and the sections'.
+fn outputs(cfg: &SweepConfig) -> anyhow::Result<(Option<PathBuf>, Option<PathBuf>)> {
+    let meta_path = default_meta_path(cfg);
+    let sections_path = sections_path(cfg, cfg.sections_out.as_deref())?;
     let mut outs: Vec<(&str, &Path)> = Vec::new();
     if let Some(p) = &cfg.output {
         outs.push(("--output", p));
@@ -185,6 +250,13 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
         ins.push(("--config", p));
     }
     check_outputs(&outs, &ins)?;
+    Ok((meta_path, sections_path))
+}
+
+/// A validated sweep, run and written: the rows, the sections and the sidecar.
+pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
+    let cfg = cfg.clone();
+    let (meta_path, sections_path) = outputs(&cfg)?;
     let t0 = Instant::now();
     let (mut engine, dev) = backend::select(&cfg)?;
     if !cfg.quiet {
@@ -223,8 +295,13 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
             };
             // The rows hash names the sweep; a shard's block is part of what it resumes.
             let hash = match cfg.shard {
-                Some(s) => format!("{}-shard-{}-of-{}", rows_hash(&cfg), s.index, s.count),
-                None => rows_hash(&cfg),
+                Some(s) => format!(
+                    "{}-shard-{}-of-{}",
+                    rows_hash(&cfg, &dev.backend),
+                    s.index,
+                    s.count
+                ),
+                None => rows_hash(&cfg, &dev.backend),
             };
             let (ck, resumed) = Checkpoint::open(&cfg, hash, name)?;
             Some((ck, resumed))
@@ -325,7 +402,7 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
             first_row: cfg.row_range().start,
             rows: cfg.row_range().len(),
             total_rows: cfg.n_trajectories(),
-            rows_hash: rows_hash(&cfg),
+            rows_hash: rows_hash(&cfg, &dev.backend),
             command: std::env::args().collect(),
         }),
         csv: None,

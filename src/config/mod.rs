@@ -16,7 +16,7 @@ pub use builder::SweepBuilder;
 pub use range::Given;
 pub use sample::Sample;
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -748,11 +748,16 @@ fn checkpoint_of(inp: &SweepInputs, sections: bool, ramp: bool) -> Result<Option
             }
         },
     };
-    if inp.resume.as_deref().is_some_and(|r| !r.is_file()) {
+    if let Some(r) = inp.resume.as_deref().filter(|r| !r.is_file()) {
+        let what = if r.exists() {
+            "is not a file"
+        } else {
+            "does not exist"
+        };
         return Err(Error::invalid(
             "--resume",
             &shown,
-            "is not a checkpoint file (none there)",
+            format!("{what} (give the file that --checkpoint FILE wrote)"),
         ));
     }
     Ok(Some(Checkpointing {
@@ -765,18 +770,21 @@ fn checkpoint_of(inp: &SweepInputs, sections: bool, ramp: bool) -> Result<Option
 /// The rows' format: `--format`, else the output's extension. Parquet needs a file, and a
 /// `--format` that contradicts the output's `.csv` or `.parquet` is refused.
 fn format_of(inp: &SweepInputs) -> Result<TableFormat> {
-    let by_path = inp.output.as_deref().map(TableFormat::of_path);
-    let explicit = inp
-        .output
-        .as_deref()
-        .and_then(|p| p.extension())
-        .is_some_and(|e| {
-            ["csv", "parquet", "pq"]
-                .iter()
-                .any(|x| e.eq_ignore_ascii_case(x))
-        });
-    let format = TableFormat::resolve(inp.format, inp.output.as_deref());
-    match (inp.format, &inp.output) {
+    table_format(inp.format, inp.output.as_deref())
+}
+
+/// A table's format (`sweep`'s and `merge`'s rows): `format` (`--format`), else the extension
+/// of `output` (`-o`; CSV on stdout). Parquet needs a file, and a `--format` that contradicts
+/// the output's `.csv` or `.parquet` is refused.
+pub fn table_format(format: Option<TableFormat>, output: Option<&Path>) -> Result<TableFormat> {
+    let by_path = output.map(TableFormat::of_path);
+    let explicit = output.and_then(|p| p.extension()).is_some_and(|e| {
+        ["csv", "parquet", "pq"]
+            .iter()
+            .any(|x| e.eq_ignore_ascii_case(x))
+    });
+    let resolved = TableFormat::resolve(format, output);
+    match (format, output) {
         (Some(TableFormat::Parquet), None) => Err(Error::invalid(
             "--format",
             "parquet",
@@ -792,7 +800,7 @@ fn format_of(inp: &SweepInputs) -> Result<TableFormat> {
                 f.extension()
             ),
         )),
-        _ => Ok(format),
+        _ => Ok(resolved),
     }
 }
 
@@ -1122,6 +1130,10 @@ pub fn parameter_named(flag: &str, name: &str, model: Model) -> Result<Input> {
     }
 }
 
+/// What the text of `--shard-from-env` (`I/N (where from)`) holds in place of an index or a
+/// count that the scheduler's variables do not give; the where-from then says what is missing.
+pub const SHARD_UNKNOWN: &str = "?";
+
 /// `--shard` (or `--shard-from-env`) of a sweep of `rows` rows.
 fn shard_of(inp: &SweepInputs, ramp: Option<&Ramp>, rows: usize) -> Result<Option<Shard>> {
     Ok(match &inp.shard {
@@ -1132,6 +1144,12 @@ fn shard_of(inp: &SweepInputs, ramp: Option<&Ramp>, rows: usize) -> Result<Optio
             } else {
                 "--shard"
             };
+            if let Some((value, why)) = t.split_once(" (") {
+                if value.contains(SHARD_UNKNOWN) {
+                    let why = why.strip_suffix(')').unwrap_or(why);
+                    return Err(Error::flag_only(flag, format!("found no shard: {why}")));
+                }
+            }
             let sh = Shard::parse(flag, t)?;
             if let Some(r) = ramp {
                 return Err(Error::invalid(
