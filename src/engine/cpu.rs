@@ -498,7 +498,7 @@ fn run_group_as<
     // The forced model's slot-boundary pushes of lanes that crossed together, put off on the
     // AVX-512 f32 path (a group is one register per value there, and a step's chain leaves the
     // core room for a push's; on the AVX2 path and in f64 it made the run slower).
-    let defer_pushes = forced && AVX512 && F::WIDTH == Width::F32;
+    let defer_pushes = !COUPLED && forced && AVX512 && F::WIDTH == Width::F32;
     let mut deferred = Deferred::<F, L>::default();
     while step < to {
         if step >= fit_max && step < free_to && alive.iter().all(|&a| a) {
@@ -518,7 +518,7 @@ fn run_group_as<
             };
             let fit = (&pl, k, (rc, rs), &w, &fit_from);
             let pushes = (&mut deferred, &mut trajs[..], &ps[..]);
-            step = fit_run::<F, L, AVX512>(fit, step..free_to, &mut fs, &sim, pushes);
+            step = fit_run::<F, L, AVX512>(fit, step..free_to, &mut fs, &sim, pushes, defer_pushes);
             if step >= to {
                 break;
             }
@@ -757,6 +757,7 @@ fn fit_run<F: Real, const L: usize, const AVX512: bool>(
     h: &mut FitHot<'_, F, L>,
     sim: &Sim<F>,
     (deferred, trajs, ps): (&mut Deferred<F, L>, &mut [Traj<F>], &[TrajParams<F>]),
+    defer: bool,
 ) -> u32 {
     let tangent = sim.lyap != 0;
     macro_rules! fit_span {
@@ -769,7 +770,7 @@ fn fit_run<F: Real, const L: usize, const AVX512: bool>(
         };
     }
     let mut step = steps.start;
-    while !deferred.is_empty() && step < steps.end {
+    while defer && !deferred.is_empty() && step < steps.end {
         let next = fit_span!(step..step + 1);
         deferred.run_one(trajs, ps, sim);
         if next == step {
