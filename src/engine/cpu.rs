@@ -497,7 +497,8 @@ fn run_group_as<
     let mut step = quiet_to;
     // The forced model's slot-boundary pushes of lanes that crossed together, put off on the
     // AVX-512 f32 path (a group is one register per value there, and a step's chain leaves the
-    // core room for a push's; on the AVX2 path and in f64 it made the run slower).
+    // core room for a push's; on the AVX2 path and in f64 it made the run slower). Off by a
+    // constant in the coupled instantiation: its queue's code alone made that run slower.
     let defer_pushes = !COUPLED && forced && AVX512 && F::WIDTH == Width::F32;
     let mut deferred = Deferred::<F, L>::default();
     while step < to {
@@ -741,8 +742,8 @@ fn blend_sums<F: Real, const L: usize>(
 
 /// `fit_steps` (with the tangent, `fit_steps_tangent`) over `steps` of a group that `fit` and
 /// `h` describe, the forced model's pushes put off at the last crossing (`pushes`: the queue,
-/// the group's states and parameters) running one after each of its first steps (see
-/// `cross::Deferred`); returns the first step not taken, as `fit_steps` does.
+/// the group's states and parameters) running one after each of its first steps where `defer`
+/// (see `cross::Deferred`); returns the first step not taken, as `fit_steps` does.
 #[allow(clippy::type_complexity)]
 #[inline(always)]
 fn fit_run<F: Real, const L: usize, const AVX512: bool>(
