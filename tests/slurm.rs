@@ -295,6 +295,39 @@ fn the_array_script_checks_the_sweep_before_submitting() {
         assert!(e.contains(want), "{flags:?}: {e}");
         assert!(!d.join("atlas").exists(), "{flags:?} left atlas/ behind");
     }
+    // A --config file that names the sidecar or the sections file (every task's one file).
+    std::fs::write(d.join("meta.toml"), "meta = \"m.json\"\n").unwrap();
+    std::fs::write(
+        d.join("sec.toml"),
+        "sections = 4\nsections-out = \"s.csv\"\n",
+    )
+    .unwrap();
+    std::fs::write(d.join("fine.toml"), "sections = 4\n").unwrap();
+    // One that names neither passes every check and fails only at sbatch, where there is no
+    // Slurm (where there is, it would submit to the cluster the other test may have up: not
+    // run there).
+    let fine: &[(&str, Option<&str>)] = if have("sbatch") {
+        &[]
+    } else {
+        &[("fine.toml", None)]
+    };
+    for &(file, want) in [
+        ("meta.toml", Some("names meta")),
+        ("sec.toml", Some("names sections-out")),
+    ]
+    .iter()
+    .chain(fine)
+    {
+        let (code, e) = run("atlas", &["--omega", "1:2:8", "--config", file]);
+        match want {
+            Some(w) => {
+                assert_eq!(code, Some(2), "{file}: {e}");
+                assert!(e.contains(w), "{file}: {e}");
+            }
+            None => assert!(code == Some(1) && e.contains("sbatch"), "{file}: {e}"),
+        }
+        assert!(!d.join("atlas").exists(), "{file} left atlas/ behind");
+    }
     // Of a nested OUTDIR, every folder the script made goes again.
     let (code, e) = run("deep/er/atlas", &["--q-inv", "abc"]);
     assert_eq!(code, Some(2), "{e}");

@@ -17,8 +17,9 @@
 #   DUFFSWEEP    the binary (default: duffsweep on the PATH)
 # SWEEP-FLAGS must not hold -o, --meta, --sections-out, --format, --checkpoint, --resume, --shard,
 # --shard-from-env or --shard-count: the script gives each task its shard and its files (FORMAT
-# sets the format). They are checked (`duffsweep sweep --dry-run`, shard 0) before anything is
-# submitted; a bad flag stops the script there (exit 2), and an OUTDIR it made is removed again.
+# sets the format), nor a --config file that sets meta, sections-out or a checkpoint. They are
+# checked (`duffsweep sweep --dry-run`, shard 0) before anything is submitted; a bad flag stops
+# the script there (exit 2), and an OUTDIR it made is removed again.
 set -euo pipefail
 if [ $# -lt 3 ] || [ "$3" != "--" ]; then
     echo "usage: $0 N OUTDIR -- SWEEP-FLAGS..." >&2
@@ -77,6 +78,25 @@ undo() {
 if ! check=$("$bin" sweep --dry-run --quiet "$@" --shard "0/$n" -o "$out/part-0.$ext" 2>&1); then
     printf '%s\n' "$check" >&2
     echo "$0: the sweep's flags above were refused; nothing was submitted" >&2
+    undo
+    exit 2
+fi
+# A --config file may name the sidecar or the sections file (every task would write that one)
+# or a checkpoint: the dry run says which files shard 0 would write.
+own=yes
+case $check in
+    *"; sidecar $out/part-0.$ext.json"*) ;;
+    *) own=meta ;;
+esac
+case $check in
+    *"; sections to $out/part-0.sections.$ext"*) ;;
+    *"; sections to "*) own=sections-out ;;
+esac
+case $check in
+    *"; checkpointed to "* | *"; resumed from "*) own=checkpoint ;;
+esac
+if [ "$own" != yes ]; then
+    echo "$0: a --config file names $own: every task would write that one file; leave it out" >&2
     undo
     exit 2
 fi
