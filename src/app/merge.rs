@@ -384,6 +384,9 @@ fn per_shard_path(path: &str, index: usize) -> String {
     format!("\"{}{}$i{}\"", esc(dir), esc(&head), esc(tail))
 }
 
+/// The flags of a sweep's command line that name a file it writes.
+const PATH_FLAGS: [&str; 5] = ["-o", "--output", "--meta", "--checkpoint", "--sections-out"];
+
 /// The command that reruns the `missing` shards: the recorded command (of shard `index`) with
 /// its shard and its output paths made per shard; the rows' path (`-o`) that of `found`, where
 /// the merge found shard `index` (the shards may have moved since, or the merge runs elsewhere).
@@ -402,11 +405,11 @@ fn rerun(
         .iter()
         .skip(1)
         .flat_map(|w| {
-            let joined = ["--output=", "--meta=", "--checkpoint=", "--sections-out="]
+            let joined = PATH_FLAGS
                 .iter()
-                .find(|p| w.starts_with(*p));
+                .find_map(|f| Some((*f, w.strip_prefix(f)?.strip_prefix('=')?)));
             match joined {
-                Some(p) => vec![p[..p.len() - 1].to_string(), w[p.len()..].to_string()],
+                Some((f, path)) => vec![f.to_string(), path.to_string()],
                 None if w.starts_with("-o") && w.len() > 2 => {
                     vec!["-o".to_string(), w[2..].to_string()]
                 }
@@ -429,7 +432,7 @@ fn rerun(
             words.push(per_shard_path(&path, index));
             continue;
         }
-        if ["-o", "--output", "--meta", "--checkpoint", "--sections-out"].contains(&w.as_str()) {
+        if PATH_FLAGS.contains(&w.as_str()) {
             path_next = true;
             words.push(w.clone());
             continue;
@@ -549,15 +552,7 @@ fn differences(a: &serde_json::Value, b: &serde_json::Value) -> Vec<String> {
         .collect();
     keys.sort();
     keys.dedup();
-    let left_out = [
-        "output",
-        "meta",
-        "shard",
-        "config_file",
-        "sections_out",
-        "format",
-        "backend",
-    ];
+    let left_out = crate::app::sweep::NOT_THE_ROWS;
     for k in keys.into_iter().filter(|k| !left_out.contains(&k.as_str())) {
         if k == "values" {
             // [[name, [values…]], …]: by input.

@@ -3,7 +3,7 @@
 
 use super::rows::{SectionSink, SweepSink};
 use crate::app::checkpoint::Checkpoint;
-use crate::config::{BackendChoice, Choice, SweepConfig, SweepInputs};
+use crate::config::{Choice, SweepConfig, SweepInputs};
 use crate::engine::backend::{self, Engine};
 use crate::engine::device::DeviceInfo;
 use crate::engine::sweep::{run_sweep, run_sweep_segmented, Chunk};
@@ -84,21 +84,34 @@ impl CsvPrint {
     }
 }
 
-/// A hash of what a sweep's rows are: its configuration without the output paths, the format
-/// and the shard, with the backend that ran (`backend`, "cpu" or "gpu") in place of
-/// `--backend` (so `auto` and the backend it picked give one hash, and `auto` on a GPU node and
-/// on a CPU node two). The shards of one sweep share it, and `merge` checks it.
+/// The keys of a sweep's configuration (as its sidecar writes it) that are not what its rows
+/// are: the output paths, the format, the shard, and `--backend`, whose place the backend that
+/// ran takes. [`rows_hash`] leaves them out, and `merge` names the other keys where two sweeps
+/// differ.
+pub const NOT_THE_ROWS: [&str; 7] = [
+    "output",
+    "meta",
+    "shard",
+    "config_file",
+    "sections_out",
+    "format",
+    "backend",
+];
+
+/// A hash of what a sweep's rows are: its configuration without [`NOT_THE_ROWS`], with the
+/// backend that ran (`backend`, "cpu" or "gpu") in place of `--backend` (so `auto` and the
+/// backend it picked give one hash, and `auto` on a GPU node and on a CPU node two). The shards
+/// of one sweep share it, and `merge` checks it.
 pub fn rows_hash(cfg: &SweepConfig, backend: &str) -> String {
-    let mut c = cfg.clone();
-    (c.output, c.meta, c.shard, c.config_file, c.sections_out) = (None, None, None, None, None);
-    c.format = TableFormat::Csv;
-    c.backend = if backend == "gpu" {
-        BackendChoice::Gpu
-    } else {
-        BackendChoice::Cpu
-    };
+    let mut c = serde_json::to_value(cfg).unwrap_or_default();
+    if let Some(o) = c.as_object_mut() {
+        for k in NOT_THE_ROWS {
+            o.remove(k);
+        }
+        o.insert("backend_that_ran".into(), backend.into());
+    }
     let mut h = crate::output::csv_out::Fnv1a::default();
-    h.update(serde_json::to_string(&c).unwrap_or_default().as_bytes());
+    h.update(c.to_string().as_bytes());
     format!("{:016x}", h.0)
 }
 
@@ -259,6 +272,7 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
     let (meta_path, sections_path) = outputs(&cfg)?;
     let t0 = Instant::now();
     let (mut engine, dev) = backend::select(&cfg)?;
+    let hash = rows_hash(&cfg, &dev.backend);
     if !cfg.quiet {
         crate::note!(
             "duffsweep: {} trajectories × {} steps on {} ({}): {}",
@@ -295,13 +309,8 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
             };
             // The rows hash names the sweep; a shard's block is part of what it resumes.
             let hash = match cfg.shard {
-                Some(s) => format!(
-                    "{}-shard-{}-of-{}",
-                    rows_hash(&cfg, &dev.backend),
-                    s.index,
-                    s.count
-                ),
-                None => rows_hash(&cfg, &dev.backend),
+                Some(s) => format!("{hash}-shard-{}-of-{}", s.index, s.count),
+                None => hash.clone(),
             };
             let (ck, resumed) = Checkpoint::open(&cfg, hash, name)?;
             Some((ck, resumed))
@@ -402,7 +411,7 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
             first_row: cfg.row_range().start,
             rows: cfg.row_range().len(),
             total_rows: cfg.n_trajectories(),
-            rows_hash: rows_hash(&cfg, &dev.backend),
+            rows_hash: hash,
             command: std::env::args().collect(),
         }),
         csv: None,
