@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
 use crate::output::table::{num, write_table};
-use crate::output::tabular::TableReader;
+use crate::output::tabular::{ColKind, TableFormat, TableReader, TableSink};
 use crate::output::AtomicFile;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -515,6 +515,9 @@ fn write_labels(rows: &mut Rows, c: &Clusters, out: &Path) -> Result<()> {
     let mut h = r.headers().clone();
     drop(r);
     h.push_field("attractor");
+    if TableFormat::of_path(out) == TableFormat::Parquet {
+        return write_labels_parquet(rows, c, out, &h);
+    }
     let mut f = AtomicFile::create(out)?;
     {
         let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f.writer()));
@@ -531,6 +534,41 @@ fn write_labels(rows: &mut Rows, c: &Clusters, out: &Path) -> Result<()> {
         })?;
     }
     f.commit()
+}
+
+/// [`write_labels`] to a Parquet file (`--labels FILE.parquet`): the rows' columns typed as a
+/// sweep's (`rows::kind_of`), `attractor` a whole number.
+fn write_labels_parquet(
+    rows: &mut Rows,
+    c: &Clusters,
+    out: &Path,
+    h: &csv::StringRecord,
+) -> Result<()> {
+    let names: Vec<&str> = h.iter().collect();
+    let mut cols = crate::app::rows::columns(&names);
+    if let Some(last) = cols.last_mut() {
+        last.kind = ColKind::Int;
+    }
+    let mut sink = TableSink::new(TableFormat::Parquet, &cols, Some(out))?;
+    let input = rows.path.display().to_string();
+    rows.pass(|k, rec, row| {
+        for (j, cell) in rec.iter().enumerate() {
+            sink.cell(cell).map_err(|e| {
+                Error::invalid(
+                    "INPUT",
+                    &input,
+                    format!(
+                        "row {}, column {}: {e}, for --labels FILE.parquet",
+                        k + 1,
+                        names[j]
+                    ),
+                )
+            })?;
+        }
+        sink.int(Some(c.label(&row.outcome) as i64));
+        sink.end_row()
+    })?;
+    sink.finish(&[]).map(|_| ())
 }
 
 /// Colours of attractors 1, 2, …, then of the non-periodic kinds.
