@@ -298,6 +298,15 @@ fn backbone_fit_recovers_parameters_and_matches_hb_at_high_q() {
         .collect();
     let f = backbone::fit(&w, &noisy).unwrap();
     assert!(f.a1_err > 0.0 && f.omega1_err > 0.0);
+    // Points that do not determine a1 and ω1 apart are refused, not given errors of 0: all at
+    // one Ω, and on a line A ∝ Ω through the origin (where the fit runs off to a1, ω1 → 0).
+    let one_omega = backbone::fit(&[1.7; 5], &[1.0, 1.1, 0.9, 1.05, 0.95]).unwrap_err();
+    assert!(one_omega.contains("at one Ω"), "{one_omega}");
+    let locked = backbone::fit(&[1.7, 1.7 + 1e-7, 1.7 - 2e-7], &[1.0, 4.4, 0.5]).unwrap_err();
+    assert!(locked.contains("at one Ω"), "{locked}");
+    let line: Vec<f64> = w.iter().map(|&x| 2.0 * x).collect();
+    let on_line = backbone::fit(&w, &line).unwrap_err();
+    assert!(on_line.contains("do not determine"), "{on_line}");
     assert!((f.a1 - a1).abs() < 4.0 * f.a1_err, "{f:?}");
     assert!((f.omega1 - w1).abs() < 4.0 * f.omega1_err, "{f:?}");
     // The HB peak (φ0 = π/2) lies on the backbone: Ω² = 1 + β̃A² exactly.

@@ -39,12 +39,26 @@ fn model(a1: f64, w1: f64, omega: f64) -> (f64, f64, f64) {
     (a1 * s, s, a1 * ds)
 }
 
-/// Fits A = a1 √((Ω/ω1)² − 1) to the points (Ω_i, A_i). Needs at least 3 points with Ω > 0.
+/// Fits A = a1 √((Ω/ω1)² − 1) to the points (Ω_i, A_i). Needs at least 3 points with Ω > 0,
+/// spread over more than 10⁻⁴ of Ω; refused where the points do not determine a1 and ω1 apart (the fit's
+/// two sensitivities parallel, e.g. points on a line A ∝ Ω through the origin, to which the fit
+/// runs off with a1, ω1 → 0 and their ratio fixed).
 pub fn fit(omega: &[f64], amp: &[f64]) -> Result<BackboneFit, String> {
     let n = omega.len();
     if n < 3 || amp.len() != n {
         return Err(format!(
             "a backbone fit needs at least 3 (Ω, A) points, got {n}"
+        ));
+    }
+    let (wmin, wmax) = omega
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &w| {
+            (lo.min(w), hi.max(w))
+        });
+    // A measured frequency locked to a drive varies in its last digits only.
+    if wmax - wmin <= 1e-4 * wmax.abs() {
+        return Err(format!(
+            "all {n} points are at one Ω ({wmin:.6}–{wmax:.6}): a backbone fit needs points along the backbone, at several Ω"
         ));
     }
     // Start: A² = (a1²/ω1²) Ω² − a1² is linear in Ω².
@@ -116,13 +130,22 @@ pub fn fit(omega: &[f64], amp: &[f64]) -> Result<BackboneFit, String> {
         jtj += j * j.transpose();
     }
     let s2 = if n > 2 { cur / (n - 2) as f64 } else { 0.0 };
-    let cov = jtj
-        .try_inverse()
-        .ok_or("the backbone fit is degenerate (the points do not determine a1 and ω1)")?
-        * s2;
     if !(a1.is_finite() && w1.is_finite()) {
         return Err("the backbone fit did not converge".into());
     }
+    // The sensitivities' correlation: 1 where they are parallel (a1 and ω1 trade off exactly).
+    let corr = jtj[(0, 1)].abs() / (jtj[(0, 0)] * jtj[(1, 1)]).sqrt();
+    let degenerate = format!(
+        "the points do not determine a1 and ω1 apart: the fit ran to a1 = {a1:.3e}, ω1 = {w1:.3e}, where only their ratio matters (A ∝ Ω); the points do not follow a backbone A = a1 √((Ω/ω1)² − 1) rising from ω1 below them"
+    );
+    if !(corr < 1.0 - 1e-9) {
+        return Err(degenerate);
+    }
+    let inv = jtj.try_inverse().ok_or(degenerate.clone())?;
+    if !(inv[(0, 0)] > 0.0 && inv[(1, 1)] > 0.0) {
+        return Err(degenerate);
+    }
+    let cov = inv * s2;
     Ok(BackboneFit {
         a1,
         a1_err: cov[(0, 0)].max(0.0).sqrt(),
