@@ -7,6 +7,7 @@ use duffsweep::error::Error;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    duffsweep::engine::gpu::quiet_window_system();
     duffsweep::output::exit_on_interrupt();
     let cli = Cli::parse();
     let res = duffsweep::app::run(&cli.command);
