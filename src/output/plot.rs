@@ -341,10 +341,50 @@ where
     let e = |x: &dyn std::fmt::Display| x.to_string();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let (head, body) = root.split_vertically(HEADER);
-    head.draw(&Text::new(f.title.clone(), (15, 8), ("sans-serif", 24)))
+    // The parameter line; where it is wider than the figure (a coupled model's eight parameters
+    // over one panel), on two lines, broken after a comma.
+    let font = TextStyle::from(("sans-serif", 17).into_font());
+    let room = head.dim_in_pixel().0 as i64 - 30;
+    let fits = |s: &str| {
+        head.estimate_text_size(s, &font)
+            .map_or(true, |(w, _)| i64::from(w) <= room)
+    };
+    let params = if fits(&f.params) {
+        vec![f.params.clone()]
+    } else {
+        let mut first = String::new();
+        let mut items = f.params.split(", ").peekable();
+        while let Some(&item) = items.peek() {
+            let longer = if first.is_empty() {
+                item.to_string()
+            } else {
+                format!("{first}, {item}")
+            };
+            if !first.is_empty() && !fits(&longer) {
+                break;
+            }
+            first = longer;
+            items.next();
+        }
+        let rest: Vec<&str> = items.collect();
+        vec![format!("{first},"), rest.join(", ")]
+    };
+    let title_y = if params.len() > 1 { 4 } else { 8 };
+    head.draw(&Text::new(
+        f.title.clone(),
+        (15, title_y),
+        ("sans-serif", 24),
+    ))
+    .map_err(|x| e(&x))?;
+    let first_y = if params.len() > 1 { 32 } else { 40 };
+    for (i, line) in params.iter().enumerate() {
+        head.draw(&Text::new(
+            line.clone(),
+            (15, first_y + 18 * i as i32),
+            font.clone(),
+        ))
         .map_err(|x| e(&x))?;
-    head.draw(&Text::new(f.params.clone(), (15, 40), ("sans-serif", 17)))
-        .map_err(|x| e(&x))?;
+    }
     let rows = f.panels.len().div_ceil(f.cols);
     let areas = body.split_evenly((rows, f.cols));
     for (a, p) in areas.iter().zip(&f.panels) {
