@@ -344,6 +344,244 @@ fn info_lists_adapters_and_the_auto_choice() {
     assert!(s.contains("cpu: ") && s.contains("threads, "), "{s}");
 }
 
+/// Without a window system (no WAYLAND_DISPLAY, no XDG_RUNTIME_DIR, as in a batch job) looking
+/// for adapters prints nothing about it: libwayland's `XDG_RUNTIME_DIR is invalid` lines, which
+/// lavapipe's Vulkan instance set off, are kept quiet (`engine::gpu::quiet_window_system`).
+#[test]
+fn no_window_system_gives_no_wayland_errors() {
+    let d = tempfile::tempdir().unwrap();
+    let o = Command::new(common::bin())
+        .args(["info"])
+        .current_dir(d.path())
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+}
+
+/// A small `basins refine` (a 9 × 9 grid at Ω = 1.7, coarse spacing 4).
+const REFINE: &[&str] = &[
+    "basins",
+    "refine",
+    "--model",
+    "forced",
+    "--omega",
+    "1.7",
+    "--x0=-8:8:9",
+    "--v0=-16:16:9",
+    "--t-end",
+    "100",
+    "--t-measure",
+    "30",
+    "--coarse",
+    "4",
+    "-o",
+    "r.bin",
+];
+
+/// A sweep flag that a subcommand running sweeps of its own does not take is refused (exit 2,
+/// one sentence naming it and the subcommand, no file), whether given on the command line or in
+/// a --config file, and hidden from that subcommand's --help; before, several were accepted and
+/// silently ignored (`basins refine --checkpoint`, `analyze decay --sections`, `analyze shock
+/// --meta`, …).
+#[test]
+fn sweep_flags_a_subcommand_does_not_take_are_refused_and_hidden() {
+    let cases: [(&[&str], &[&str]); 5] = [
+        (
+            REFINE,
+            &[
+                "--checkpoint",
+                "--lyapunov",
+                "--meta",
+                "--format",
+                "--sections-out",
+            ],
+        ),
+        (
+            &[
+                "basins",
+                "continue",
+                "--param",
+                "omega",
+                "--model",
+                "forced",
+                "--omega",
+                "1.5,1.7",
+                "--x0=-8,8",
+                "--v0=-16,16",
+                "--sample",
+                "sobol:16",
+                "--t-end",
+                "100",
+                "--t-measure",
+                "30",
+                "-o",
+                "c.csv",
+            ],
+            &["--checkpoint", "--meta", "--ramp-down", "--resume"],
+        ),
+        (
+            &[
+                "analyze",
+                "shock",
+                "--model",
+                "forced",
+                "--omega",
+                "1.7",
+                "--x0=-8:8:2",
+                "--v0=-16:16:2",
+                "--t-end",
+                "100",
+                "--t-measure",
+                "30",
+                "-o",
+                "s.csv",
+            ],
+            &["--meta", "--lyapunov", "--precision", "--checkpoint"],
+        ),
+        (
+            &[
+                "analyze",
+                "decay",
+                "--phi0",
+                "0.5pi",
+                "--t-decay",
+                "100",
+                "--t-end",
+                "100",
+                "--t-measure",
+                "30",
+                "-o",
+                "d.csv",
+            ],
+            &[
+                "--sections",
+                "--lyapunov",
+                "--format",
+                "--checkpoint",
+                "--shard",
+            ],
+        ),
+        (
+            &[
+                "diagram",
+                "--model",
+                "forced",
+                "--omega",
+                "1:2:4",
+                "--param",
+                "omega",
+                "--t-end",
+                "60",
+                "--t-measure",
+                "30",
+                "-o",
+                "d.png",
+            ],
+            &["--checkpoint", "--format", "--resume"],
+        ),
+    ];
+    let value = |flag: &str| -> Option<&str> {
+        match flag {
+            "--lyapunov" | "--ramp-down" => None,
+            "--meta" => Some("m.json"),
+            "--format" => Some("csv"),
+            "--sections" => Some("4"),
+            "--sections-out" => Some("s.sections.csv"),
+            "--precision" => Some("f32"),
+            "--shard" => Some("0/1"),
+            _ => Some("ck"),
+        }
+    };
+    for (base, flags) in cases {
+        let cmd = base[..2]
+            .iter()
+            .take_while(|w| !w.starts_with('-'))
+            .copied()
+            .collect::<Vec<_>>()
+            .join(" ");
+        for &flag in flags {
+            let mut all: Vec<&str> = base.to_vec();
+            all.push("--quiet");
+            all.push(flag);
+            all.extend(value(flag));
+            let d = tempfile::tempdir().unwrap();
+            if flag == "--resume" {
+                std::fs::write(d.path().join("ck"), b"x").unwrap();
+            }
+            let o = run(d.path(), &all);
+            let err = String::from_utf8_lossy(&o.stderr).to_string();
+            assert_eq!(o.status.code(), Some(2), "{all:?}: {err}");
+            assert!(
+                err.contains(flag) && err.contains(&format!("not taken by {cmd}")),
+                "{all:?}: {err}"
+            );
+            assert_eq!(err.trim().lines().count(), 1, "{all:?}: {err}");
+            let left: Vec<String> = files(d.path()).into_iter().filter(|f| f != "ck").collect();
+            assert!(left.is_empty(), "{all:?} left {left:?}");
+        }
+        // Hidden from the subcommand's help, which still lists the flags it takes.
+        let mut help: Vec<&str> = base[..2]
+            .iter()
+            .take_while(|w| !w.starts_with('-'))
+            .copied()
+            .collect();
+        help.push("--help");
+        let d = tempfile::tempdir().unwrap();
+        let text = String::from_utf8(run(d.path(), &help).stdout).unwrap();
+        assert!(text.contains("--t-end"), "{help:?}: {text}");
+        for &flag in flags {
+            assert!(
+                !text.contains(&format!("{flag} ")),
+                "{help:?} lists {flag}: {text}"
+            );
+        }
+    }
+    // From a --config file too, which the message names.
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("c.toml"), "lyapunov = true\n").unwrap();
+    let o = run(d.path(), &[REFINE, &["--config", "c.toml"]].concat());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--lyapunov") && err.contains("c.toml"),
+        "{err}"
+    );
+    assert!(!d.path().join("r.bin").exists());
+}
+
+/// `analyze` tables named .parquet are Parquet files (their columns typed), read back by the
+/// same reader with the CSV's values; before, they were CSV text under a .parquet name.
+#[test]
+fn analyze_tables_named_parquet_are_parquet() {
+    let d = tempfile::tempdir().unwrap();
+    for name in ["b.csv", "b.parquet"] {
+        let o = run(
+            d.path(),
+            &["analyze", "backbone", "--omega", "1.2:3:20", "-o", name],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let pq = d.path().join("b.parquet");
+    assert_eq!(&std::fs::read(&pq).unwrap()[..4], b"PAR1");
+    use duffsweep::output::tabular::TableReader;
+    let read = |p: &Path| -> Vec<Vec<f64>> {
+        let mut r = TableReader::open(p).unwrap();
+        r.records()
+            .map(|rec| rec.unwrap().iter().map(|c| c.parse().unwrap()).collect())
+            .collect()
+    };
+    let (a, b) = (read(&d.path().join("b.csv")), read(&pq));
+    assert_eq!(a.len(), 20);
+    assert_eq!(a, b);
+    // And `--fit` reads it.
+    let o = run(d.path(), &["analyze", "backbone", "--fit", "b.parquet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 proptest! {
     #[test]
     fn ranges_are_inclusive_evenly_spaced(start in -100.0f64..100.0, len in 0.0f64..50.0, count in 1usize..200) {

@@ -807,26 +807,11 @@ fn decay_cmd(a: &crate::app::cli::DecayArgs) -> Result<()> {
     use crate::engine::decay;
     use rayon::prelude::*;
     let s = &a.sweep;
-    let flag = |f: &str, given: bool| -> Result<()> {
-        if given {
-            Err(Error::flag_only(
-                f,
-                "is not taken by analyze decay (it runs f64 on the CPU and writes no sidecar); leave it out",
-            ))
-        } else {
-            Ok(())
-        }
-    };
-    flag("--backend", s.backend.is_some())?;
-    flag("--precision", s.precision.is_some())?;
-    flag("--meta", s.meta.is_some())?;
-    if let Some(r) = &s.ramp {
-        return Err(Error::invalid(
-            "--ramp",
-            r,
-            "analyze decay kicks each trajectory on its own; leave it out",
-        ));
-    }
+    s.inputs().refuse(
+        "analyze decay",
+        crate::app::cli::NOT_TAKEN_BY_DECAY,
+        "it runs each trajectory in f64 on the CPU, kicks it on its own and writes one table (-o), with no sidecar",
+    )?;
     let eps = scalar("--eps", &a.eps, 1e-6)?;
     if !(eps > 0.0 && eps <= 1e-2) {
         return Err(Error::invalid("--eps", eps, "must satisfy 0 < eps ≤ 0.01"));
@@ -993,7 +978,9 @@ fn read_seeds(
     Ok((out, skipped))
 }
 
-/// Reads two numeric columns of a CSV (rows with an empty or non-numeric cell are skipped).
+/// Reads two numeric columns of a table (CSV or Parquet): rows with an empty or non-numeric cell
+/// are skipped, and where the table has a `status` column (a sweep's), rows whose status is not
+/// `ok`.
 fn read_columns(path: &std::path::Path, fc: &str, ac: &str) -> Result<(Vec<f64>, Vec<f64>)> {
     let shown = path.display().to_string();
     let bad = |why: String| Error::invalid("--fit", &shown, why);
@@ -1006,9 +993,14 @@ fn read_columns(path: &std::path::Path, fc: &str, ac: &str) -> Result<(Vec<f64>,
         })
     };
     let (i, j) = (find(fc, "--freq-col")?, find(ac, "--amp-col")?);
+    // A sweep's rows: only the settled ones (status ok) are points of a branch.
+    let status = h.iter().position(|c| c == "status");
     let (mut w, mut a) = (Vec::new(), Vec::new());
     for rec in r.records() {
         let rec = rec.map_err(bad)?;
+        if status.is_some_and(|s| rec.get(s).is_some_and(|v| v != "ok")) {
+            continue;
+        }
         let (Some(x), Some(y)) = (rec.get(i), rec.get(j)) else {
             continue;
         };

@@ -13,7 +13,7 @@
 use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
 use crate::analysis::matching::match_attractors;
 use crate::app::attractors::{outcome, tol_of, PALETTE};
-use crate::app::cli::ContinueArgs;
+use crate::app::cli::{ContinueArgs, NOT_TAKEN_BY_CONTINUE};
 use crate::config::range::parse_number;
 use crate::config::MAX_SECTIONS;
 use crate::config::{parameter_named, SweepConfig};
@@ -101,22 +101,13 @@ struct Plan {
 
 fn plan(a: &ContinueArgs) -> Result<Plan> {
     let s = &a.sweep;
-    for (flag, given) in [
-        ("--ramp", s.ramp.is_some() || s.ramp_down),
-        ("--shard", s.shard.is_some() || s.shard_from_env),
-        ("--sections", s.sections.is_some()),
-        ("--lyapunov", s.lyapunov),
-        ("--points", s.points.is_some()),
-    ] {
-        if given {
-            return Err(Error::invalid(
-                flag,
-                "given",
-                "is not used by basins continue, which runs the values of --param in sequence from the box of starts",
-            ));
-        }
-    }
-    let mut cfg = SweepConfig::from_inputs(&s.inputs())?;
+    let inp = s.inputs();
+    inp.refuse(
+        "basins continue",
+        NOT_TAKEN_BY_CONTINUE,
+        "it runs the values of --param in sequence from the box of starts and writes one table (-o)",
+    )?;
+    let mut cfg = SweepConfig::from_inputs(&inp)?;
     let param = parameter_named("--param", &a.param, cfg.model)?;
     let values = cfg.values[param as usize].1.clone();
     if values.len() < 2 {

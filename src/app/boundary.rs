@@ -176,12 +176,16 @@ fn summary(
             .iter()
             .map(|(k, f)| format!("f({k}) = {f:.4}"))
             .collect();
+        // α needs a boundary to count uncertain boxes on, at two scales at least.
+        let alpha = if u.exponent.is_finite() {
+            format!("α = {:.3} ± {:.3}", u.exponent, u.exponent_err)
+        } else {
+            "α not defined (no basin boundary in the map, or too few scales to fit)".to_string()
+        };
         crate::note!(
-            "duffsweep analyze boundary: set {set}: {nx} × {ny}, Sb = {:.4}, Sbb = {:.4}, α = {:.3} ± {:.3}; {}",
+            "duffsweep analyze boundary: set {set}: {nx} × {ny}, Sb = {:.4}, Sbb = {:.4}, {alpha}; {}",
             e.sb,
             e.sbb,
-            u.exponent,
-            u.exponent_err,
             f.join(", ")
         );
     }
@@ -211,12 +215,25 @@ fn run_labels(a: &BoundaryArgs, bytes: &[u8]) -> Result<()> {
         )
     })?;
     let b = box_of(&a.box_size, nx, ny)?;
+    // The sidecar gives the parameter set; without one the cells stay empty, but one that is
+    // there and unreadable is bad input, not silently no parameters.
     let side = crate::output::meta::sidecar_path(&a.input);
-    let params: Vec<(String, f64)> = std::fs::read_to_string(&side)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| serde_json::from_value(v["parameters"].clone()).ok())
-        .unwrap_or_default();
+    let params: Vec<(String, f64)> = match std::fs::read_to_string(&side) {
+        Err(_) => Vec::new(),
+        Ok(t) => serde_json::from_str::<serde_json::Value>(&t)
+            .ok()
+            .and_then(|v| serde_json::from_value(v["parameters"].clone()).ok())
+            .ok_or_else(|| {
+                Error::invalid(
+                    FLAG,
+                    a.input.display(),
+                    format!(
+                        "has a sidecar {} that is not the JSON basins refine writes (its parameters unreadable); restore it, or remove it to leave the parameter cells empty",
+                        side.display()
+                    ),
+                )
+            })?,
+    };
     let key: Vec<String> = Input::ALL[..N_PARAMS]
         .iter()
         .map(|i| {

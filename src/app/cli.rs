@@ -27,8 +27,9 @@ pub enum Command {
     Info,
     /// Measure trajectory-steps per second per model × backend × precision.
     Bench(BenchArgs),
-    /// Theory to check the numerics against: harmonic balance, multiple scales, backbone, gap,
-    /// exact periodic orbits. Each writes a CSV.
+    /// Theory to check the numerics against (harmonic balance, multiple scales, backbone, gap,
+    /// exact periodic orbits) and analyses of a sweep's rows or a box of starts (attractors,
+    /// basin boundary, edge states, critical shocks, decay rates). Each writes a table.
     #[command(subcommand)]
     Analyze(Box<AnalyzeCommand>),
     /// Regenerate the paper's figures (CSV of every series, PNG, SVG) and fig-check.csv.
@@ -37,21 +38,88 @@ pub enum Command {
     Merge(MergeArgs),
     /// A bifurcation diagram: the section points (or A, Ω) of a sweep against one swept
     /// parameter, as a density image (PNG, log colour scale), in bounded memory.
-    #[command(mut_arg("output", |a| a.help("The PNG to write (its sidecar FILE.png.json beside it)")))]
+    #[command(
+        mut_arg("output", |a| a.help("The PNG to write (its sidecar FILE.png.json beside it)")),
+        mut_args(|a| hide_not_taken(a, NOT_TAKEN_BY_DIAGRAM))
+    )]
     Diagram(Box<DiagramArgs>),
-    /// Basins across a parameter: attractors and their basin fractions continued along one
-    /// parameter, with seeds carried from value to value.
+    /// Basins: attractors and their basin fractions continued along one parameter (continue),
+    /// and a basin map at full resolution by refining only its boundary (refine).
     #[command(subcommand)]
     Basins(Box<BasinsCommand>),
+}
+
+/// The sweep flags that each subcommand running sweeps of its own does not take, in groups:
+/// hidden from its `--help` ([`hide_not_taken`]) and refused when given (`SweepInputs::refuse`,
+/// which the subcommand calls first). `--shard` stands for `--shard-from-env` and
+/// `--shard-count` too.
+pub type NotTaken = &'static [&'static [&'static str]];
+
+/// What only `sweep` writes: the sidecar where asked, the format apart from the name, the
+/// sections file, checkpoints, shards.
+const SWEEP_FILES: &[&str] = &[
+    "--meta",
+    "--format",
+    "--sections-out",
+    "--checkpoint",
+    "--checkpoint-every",
+    "--resume",
+    "--shard",
+];
+/// A ramp through one parameter.
+const RAMP: &[&str] = &["--ramp", "--ramp-down"];
+/// Poincaré sections and the Lyapunov exponent.
+const SECTIONS: &[&str] = &[
+    "--sections",
+    "--section-phase",
+    "--t-transient",
+    "--lyapunov",
+];
+
+/// `diagram` (running its sweep).
+pub const NOT_TAKEN_BY_DIAGRAM: NotTaken = &[SWEEP_FILES];
+/// `basins refine`.
+pub const NOT_TAKEN_BY_REFINE: NotTaken = &[
+    SWEEP_FILES,
+    RAMP,
+    SECTIONS,
+    &["--sample", "--seed", "--points"],
+];
+/// `basins continue`.
+pub const NOT_TAKEN_BY_CONTINUE: NotTaken = &[SWEEP_FILES, RAMP, SECTIONS, &["--points"]];
+/// `analyze edge` and `analyze shock` (f64 always).
+pub const NOT_TAKEN_BY_BOX: NotTaken = &[SWEEP_FILES, RAMP, SECTIONS, &["--precision"]];
+/// `analyze decay` (f64 on the CPU always).
+pub const NOT_TAKEN_BY_DECAY: NotTaken =
+    &[SWEEP_FILES, RAMP, SECTIONS, &["--backend", "--precision"]];
+
+/// `a` hidden from the help where it is one of the flags `not_taken`.
+fn hide_not_taken(a: clap::Arg, not_taken: NotTaken) -> clap::Arg {
+    let hidden = a.get_long().is_some_and(|long| {
+        not_taken.iter().flat_map(|g| g.iter()).any(|f| {
+            let f = f.trim_start_matches('-');
+            long == f || (f == "shard" && long.starts_with("shard-"))
+        })
+    });
+    if hidden {
+        a.hide(true)
+    } else {
+        a
+    }
 }
 
 #[derive(Subcommand, Debug)]
 pub enum BasinsCommand {
     /// Continue attractors and basin fractions along --param (its range, in order), from the box
     /// of starts that the initial-condition ranges (or --sample) give.
+    #[command(mut_args(|a| hide_not_taken(a, NOT_TAKEN_BY_CONTINUE)))]
     Continue(Box<ContinueArgs>),
     /// A basin map at full resolution by adaptive refinement of the boundary: coarse nodes
     /// first, then only the squares whose corners differ, halving the spacing down to the grid.
+    #[command(
+        mut_arg("output", |a| a.help("The map to write: FILE.bin, one label byte per grid node (its sidecar FILE.bin.json says how to read it)")),
+        mut_args(|a| hide_not_taken(a, NOT_TAKEN_BY_REFINE))
+    )]
     Refine(Box<RefineArgs>),
 }
 
@@ -240,15 +308,15 @@ pub struct ReproduceArgs {
 
 #[derive(Subcommand, Debug)]
 pub enum AnalyzeCommand {
-    /// Harmonic-balance curves, all branches (eqs. (algeb), (algebres); forced response).
+    /// Harmonic-balance curves, all branches (Eqs. (2), (14) of the paper; the forced response).
     Hb(CurveArgs),
     /// Exact periodic orbits by shooting and continuation, all branches.
     Periodic(CurveArgs),
-    /// Multiple scales (sfinss): stationary points, or trajectories with --a-init/--freq-init.
+    /// Multiple scales (Eqs. (9) of the paper): stationary points, or trajectories with --a-init/--freq-init.
     MultipleScales(MsArgs),
     /// Backbone curve A = √((Ω² − 1)/β̃), or --fit FILE.csv for a1, ω1.
     Backbone(BackboneArgs),
-    /// The internal-resonance gap, eq. (gap), or ν from a measured gap (--gap-width).
+    /// The internal-resonance gap, Eq. (17) of the paper, or ν from a measured gap (--gap-width).
     Gap(GapArgs),
     /// Attractors and basins of a `sweep` CSV: per parameter set, its settled trajectories
     /// clustered by (frequency, amplitude, amplitude2, phase lag), with the share of initial
@@ -263,9 +331,7 @@ pub enum AnalyzeCommand {
     /// multipliers (the closed loop's, under phase control).
     #[command(
         mut_arg("backend", |a| a.hide(true)),
-        mut_arg("precision", |a| a.hide(true)),
-        mut_arg("ramp", |a| a.hide(true)),
-        mut_arg("ramp_down", |a| a.hide(true))
+        mut_args(|a| hide_not_taken(a, NOT_TAKEN_BY_BOX))
     )]
     Edge(Box<EdgeArgs>),
     /// The minimal critical shock of each attractor: the smallest kick of (x, v) (and (x2, v2),
@@ -273,21 +339,12 @@ pub enum AnalyzeCommand {
     /// (sweep's flags: one parameter set, a box of starts).
     #[command(
         mut_arg("backend", |a| a.hide(true)),
-        mut_arg("precision", |a| a.hide(true)),
-        mut_arg("ramp", |a| a.hide(true)),
-        mut_arg("ramp_down", |a| a.hide(true))
+        mut_args(|a| hide_not_taken(a, NOT_TAKEN_BY_BOX))
     )]
     Shock(Box<ShockArgs>),
     /// Closed-loop decay rates: each trajectory of a sweep (same flags) run to t-end in f64 on
     /// the CPU, kicked, and the return of its fitted A and Ω timed: λ < 0 stable, > 0 unstable.
-    // sweep's flags that decay refuses are hidden from its help.
-    #[command(
-        mut_arg("backend", |a| a.hide(true)),
-        mut_arg("precision", |a| a.hide(true)),
-        mut_arg("meta", |a| a.hide(true)),
-        mut_arg("ramp", |a| a.hide(true)),
-        mut_arg("ramp_down", |a| a.hide(true))
-    )]
+    #[command(mut_args(|a| hide_not_taken(a, NOT_TAKEN_BY_DECAY)))]
     Decay(Box<DecayArgs>),
 }
 
@@ -416,7 +473,7 @@ pub struct ParamArgs {
     pub alpha: Option<String>,
 }
 
-/// The linear mode of the coupled model, eq. (adim2) (a RANGE each in `sweep`).
+/// The linear mode of the coupled model, Eq. (13) (a RANGE each in `sweep`).
 #[derive(Args, Debug, Default, Clone)]
 pub struct ModeArgs {
     /// ω2 of the linear mode (coupled) [default: 1.3].
@@ -646,8 +703,7 @@ pub struct SweepArgs {
     /// Where to run: auto (hardware GPU if any, else CPU), gpu, cpu.
     #[arg(long, value_enum)]
     pub backend: Option<BackendChoice>,
-    /// Output file (default: stdout, CSV): CSV, or Parquet where it ends in .parquet or .pq
-    /// (or with --format parquet).
+    /// Output file (default: stdout, CSV): CSV, or Parquet where it ends in .parquet or .pq.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// Metadata sidecar path (default: OUTPUT.json next to the output; none for stdout unless

@@ -658,6 +658,11 @@ fn request(a: &DiagramArgs) -> Result<Request> {
         ));
     }
     let mut inp = a.sweep.inputs();
+    inp.refuse(
+        "diagram",
+        crate::app::cli::NOT_TAKEN_BY_DIAGRAM,
+        "it draws the sweep as a PNG (-o) with its sidecar FILE.png.json (for a file of rows or a checkpointed run, run sweep and draw its file with diagram --from FILE)",
+    )?;
     inp.output = None;
     inp.meta = None;
     if var.sections() && inp.sections.is_none() {

@@ -50,35 +50,10 @@ fn sweep_flag(inp: &SweepInputs) -> Option<&'static str> {
     if let Some((i, _)) = inp.ranges.iter().find(|(_, g)| g.is_some()) {
         return Some(i.flag());
     }
-    [
-        ("--beta-tilde", inp.beta_tilde.is_some()),
-        ("--dt", inp.dt.is_some()),
-        ("--t-end", inp.t_end.is_some()),
-        ("--t-measure", inp.t_measure.is_some()),
-        ("--settle-tol", inp.settle_tol.is_some()),
-        ("--method", inp.method.is_some()),
-        ("--precision", inp.precision.is_some()),
-        ("--backend", inp.backend.is_some()),
-        ("--meta", inp.meta.is_some()),
-        ("--ramp", inp.ramp.is_some()),
-        ("--ramp-down", inp.ramp_down),
-        ("--config", inp.config_file.is_some()),
-        ("--points", inp.points.is_some()),
-        ("--shard", inp.shard.is_some()),
-        ("--sections", inp.sections.is_some()),
-        ("--sections-out", inp.sections_out.is_some()),
-        ("--section-phase", inp.section_phase.is_some()),
-        ("--t-transient", inp.t_transient.is_some()),
-        ("--sample", inp.sample.is_some()),
-        ("--seed", inp.seed.is_some()),
-        ("--format", inp.format.is_some()),
-        ("--checkpoint", inp.checkpoint.is_some()),
-        ("--checkpoint-every", inp.checkpoint_every.is_some()),
-        ("--resume", inp.resume.is_some()),
-    ]
-    .into_iter()
-    .find(|(_, given)| *given)
-    .map(|(f, _)| f)
+    inp.given_flags()
+        .into_iter()
+        .find(|&(f, given)| given && f != "--lyapunov")
+        .map(|(f, _)| f)
 }
 
 /// The sections file of `from`'s sweep: where its sidecar names it, or beside `from` under the

@@ -388,6 +388,11 @@ pub(crate) fn scaled_dist(a: &[f64; 4], b: &[f64; 4], scale: &[f64; 4]) -> f64 {
 /// Runs `analyze edge`.
 pub fn run(a: &EdgeArgs) -> Result<()> {
     let (pairs_n, eps, edge_tol, periods) = options(a)?;
+    a.sweep.inputs().refuse(
+        "analyze edge",
+        crate::app::cli::NOT_TAKEN_BY_BOX,
+        "it runs one box of starts in f64 and writes one table (-o), with no sidecar",
+    )?;
     let mut fb = BoxRun::run(&a.sweep, "analyze edge", true)?;
     let att = [fb.basins[0].mean, fb.basins[1].mean];
     let coupled = fb.model == Model::Coupled;

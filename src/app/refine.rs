@@ -20,7 +20,7 @@
 use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
 use crate::analysis::basin_entropy::{basin_entropy, uncertainty};
 use crate::app::attractors::{outcome, tol_of, PALETTE};
-use crate::app::cli::RefineArgs;
+use crate::app::cli::{RefineArgs, NOT_TAKEN_BY_REFINE};
 use crate::config::SweepConfig;
 use crate::engine::backend::{self, Engine};
 use crate::engine::grid::{inputs_at, Inputs};
@@ -99,22 +99,13 @@ struct Grid {
 }
 
 fn grid_of(a: &RefineArgs) -> Result<Grid> {
-    let mut cfg = SweepConfig::from_inputs(&a.sweep.inputs())?;
-    for (flag, given) in [
-        ("--ramp", a.sweep.ramp.is_some()),
-        ("--shard", a.sweep.shard.is_some() || a.sweep.shard_from_env),
-        ("--sample", a.sweep.sample.is_some()),
-        ("--points", a.sweep.points.is_some()),
-        ("--sections", a.sweep.sections.is_some()),
-    ] {
-        if given {
-            return Err(Error::invalid(
-                flag,
-                "given",
-                "is not used by basins refine, which refines a grid of two initial conditions",
-            ));
-        }
-    }
+    let inp = a.sweep.inputs();
+    inp.refuse(
+        "basins refine",
+        NOT_TAKEN_BY_REFINE,
+        "it refines the map of a grid of two initial conditions at one parameter set, written to -o FILE.bin with its sidecar FILE.bin.json",
+    )?;
+    let mut cfg = SweepConfig::from_inputs(&inp)?;
     for &i in &Input::ALL[..Input::X0 as usize] {
         if cfg.values[i as usize].1.len() > 1 {
             return Err(Error::invalid(
@@ -202,6 +193,25 @@ pub fn run(a: &RefineArgs) -> Result<()> {
             "basins refine writes a file: give -o FILE",
         ));
     };
+    let ext = |p: &std::path::Path| {
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+    };
+    if let Some(e @ ("csv" | "parquet" | "pq" | "png" | "json")) = ext(out).as_deref() {
+        return Err(Error::invalid(
+            "--output",
+            out.display(),
+            format!("is a .{e} name, but basins refine writes its map as raw label bytes (see its sidecar FILE.bin.json): name it FILE.bin (--plot FILE.png draws it)"),
+        ));
+    }
+    if let Some(png) = a.plot.as_ref().filter(|p| ext(p).as_deref() != Some("png")) {
+        return Err(Error::invalid(
+            "--plot",
+            png.display(),
+            "must name a .png file",
+        ));
+    }
     let (mut engine, _) = backend::select(&g.cfg)?;
     let (nx, ny, s0) = (g.xs.len(), g.ys.len(), g.coarse);
     let mut lab = vec![0u8; nx * ny];

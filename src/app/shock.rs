@@ -405,6 +405,11 @@ pub fn run(a: &ShockArgs) -> Result<()> {
         }
     };
     let refine = refine_rounds("--refine", a.refine.as_deref())?;
+    a.sweep.inputs().refuse(
+        "analyze shock",
+        crate::app::cli::NOT_TAKEN_BY_BOX,
+        "it runs one box of starts in f64 and writes one table (-o), with no sidecar",
+    )?;
     let mut fb = BoxRun::run(&a.sweep, "analyze shock", true)?;
     let att: Vec<[f64; COORDS]> = fb.basins.iter().map(|b| b.mean).collect();
     let coupled = fb.model == Model::Coupled;
@@ -447,16 +452,34 @@ pub fn run(a: &ShockArgs) -> Result<()> {
             b.id.to_string(),
             num(b.mean[0]),
             num(b.mean[1]),
-            if coupled { num(b.mean[2]) } else { num(0.0) },
+            if coupled {
+                num(b.mean[2])
+            } else {
+                String::new()
+            },
             num(b.count as f64 / n_box as f64),
         ];
-        row.extend(y.iter().map(|c| format!("{c}")));
+        // The forced model has no x2, v2: their cells are empty, as in `analyze edge`.
+        let dims = if coupled { 4 } else { 2 };
+        row.extend((0..4).map(|c| {
+            if c < dims {
+                format!("{}", y[c])
+            } else {
+                String::new()
+            }
+        }));
         row.push(num(phase));
         match shock {
             Some((r, d, to)) => {
                 row.push(num(r));
                 row.push(num(d[1].atan2(d[0])));
-                row.extend((0..4).map(|c| num(r * d[c] * scale[c])));
+                row.extend((0..4).map(|c| {
+                    if c < dims {
+                        num(r * d[c] * scale[c])
+                    } else {
+                        String::new()
+                    }
+                }));
                 row.push(fb.basins[to].id.to_string());
             }
             None => row.extend(std::iter::repeat_n(String::new(), 7)),

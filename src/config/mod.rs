@@ -240,6 +240,66 @@ fn value_enum<T: Choice>(
 }
 
 impl SweepInputs {
+    /// Whether each flag of the sweep beyond the model, the parameters and the initial
+    /// conditions is given, by its long flag (`-o` and `--quiet` left out).
+    pub fn given_flags(&self) -> [(&'static str, bool); 25] {
+        [
+            ("--beta-tilde", self.beta_tilde.is_some()),
+            ("--dt", self.dt.is_some()),
+            ("--t-end", self.t_end.is_some()),
+            ("--t-measure", self.t_measure.is_some()),
+            ("--settle-tol", self.settle_tol.is_some()),
+            ("--method", self.method.is_some()),
+            ("--precision", self.precision.is_some()),
+            ("--backend", self.backend.is_some()),
+            ("--meta", self.meta.is_some()),
+            ("--ramp", self.ramp.is_some()),
+            ("--ramp-down", self.ramp_down),
+            ("--config", self.config_file.is_some()),
+            ("--points", self.points.is_some()),
+            ("--shard", self.shard.is_some()),
+            ("--sections", self.sections.is_some()),
+            ("--sections-out", self.sections_out.is_some()),
+            ("--section-phase", self.section_phase.is_some()),
+            ("--t-transient", self.t_transient.is_some()),
+            ("--sample", self.sample.is_some()),
+            ("--seed", self.seed.is_some()),
+            ("--format", self.format.is_some()),
+            ("--checkpoint", self.checkpoint.is_some()),
+            ("--checkpoint-every", self.checkpoint_every.is_some()),
+            ("--resume", self.resume.is_some()),
+            ("--lyapunov", self.lyapunov),
+        ]
+    }
+
+    /// Refuses the first of the flags `not_taken` (groups of long flags, e.g. `--checkpoint`)
+    /// that these inputs or their `--config` file give: `cmd` does not take it; `why` says what
+    /// it does instead. Bad input naming the flag (and the file, where it set it).
+    pub fn refuse(&self, cmd: &str, not_taken: &[&[&str]], why: &str) -> Result<()> {
+        let merged = self.with_config_file()?;
+        let given =
+            |inp: &SweepInputs, flag: &str| inp.given_flags().iter().any(|&(f, g)| g && f == flag);
+        for &flag in not_taken.iter().flat_map(|g| g.iter()) {
+            if given(&merged, flag) {
+                let whence = match &self.config_file {
+                    Some(p) if !given(self, flag) => format!(" (set in --config {})", p.display()),
+                    _ => String::new(),
+                };
+                // The shard's text comes from --shard or --shard-from-env alike.
+                let shown = if flag == "--shard" {
+                    "--shard (or --shard-from-env)"
+                } else {
+                    flag
+                };
+                return Err(Error::flag_only(
+                    shown,
+                    format!("is not taken by {cmd}{whence}: {why}; leave it out"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// These inputs with the gaps filled from `config_file`, if one is given: every key must be
     /// one of [`CONFIG_KEYS`], and a value the command line also gives is the command line's.
     pub fn with_config_file(&self) -> Result<SweepInputs> {
