@@ -6,8 +6,27 @@ use duffsweep::app::cli::Cli;
 use duffsweep::error::Error;
 use std::process::ExitCode;
 
+/// Keeps the Vulkan drivers' Wayland code quiet where there is no window system (a batch job,
+/// a container, an ssh shell): with neither `WAYLAND_DISPLAY` nor `WAYLAND_SOCKET` nor a usable
+/// `XDG_RUNTIME_DIR`, libwayland prints `error: XDG_RUNTIME_DIR is invalid or not set in the
+/// environment.` twice whenever a Vulkan instance looks for adapters (lavapipe's does), though
+/// nothing is wrong. There `WAYLAND_DISPLAY` is set to an absolute path that does not exist,
+/// which libwayland tries without looking at `XDG_RUNTIME_DIR`, and fails quietly: there was no
+/// display to find. First thing in `main`, before any thread starts (it sets a variable of the
+/// process).
+fn quiet_window_system() {
+    let var = |k: &str| std::env::var_os(k);
+    let runtime_dir_ok = var("XDG_RUNTIME_DIR").is_some_and(|d| {
+        let d = std::path::Path::new(&d);
+        d.is_absolute() && d.is_dir()
+    });
+    if var("WAYLAND_DISPLAY").is_none() && var("WAYLAND_SOCKET").is_none() && !runtime_dir_ok {
+        std::env::set_var("WAYLAND_DISPLAY", "/nonexistent/duffsweep-no-window-system");
+    }
+}
+
 fn main() -> ExitCode {
-    duffsweep::engine::gpu::quiet_window_system();
+    quiet_window_system();
     duffsweep::output::exit_on_interrupt();
     let cli = Cli::parse();
     let res = duffsweep::app::run(&cli.command);

@@ -4,6 +4,7 @@
 
 use duffsweep::app::rows::header;
 use duffsweep::config::range::parse_range;
+use duffsweep::output::tabular::TableReader;
 use proptest::prelude::*;
 use std::path::Path;
 use std::process::Command;
@@ -389,7 +390,7 @@ const REFINE: &[&str] = &[
 /// --meta`, …).
 #[test]
 fn sweep_flags_a_subcommand_does_not_take_are_refused_and_hidden() {
-    let cases: [(&[&str], &[&str]); 5] = [
+    let cases: [(&[&str], &[&str]); 6] = [
         (
             REFINE,
             &[
@@ -440,7 +441,26 @@ fn sweep_flags_a_subcommand_does_not_take_are_refused_and_hidden() {
                 "-o",
                 "s.csv",
             ],
-            &["--meta", "--lyapunov", "--precision", "--checkpoint"],
+            &["--meta", "--lyapunov", "--checkpoint"],
+        ),
+        (
+            &[
+                "analyze",
+                "edge",
+                "--model",
+                "forced",
+                "--omega",
+                "1.7",
+                "--x0=-8:8:2",
+                "--v0=-16:16:2",
+                "--t-end",
+                "100",
+                "--t-measure",
+                "30",
+                "-o",
+                "e.csv",
+            ],
+            &["--ramp-down", "--sections", "--format"],
         ),
         (
             &[
@@ -533,11 +553,22 @@ fn sweep_flags_a_subcommand_does_not_take_are_refused_and_hidden() {
         let d = tempfile::tempdir().unwrap();
         let text = String::from_utf8(run(d.path(), &help).stdout).unwrap();
         assert!(text.contains("--t-end"), "{help:?}: {text}");
+        // A flag's own help line starts with it (after "-o, " for a short one), followed by a
+        // space, its value's name or the line's end.
+        let listed = |flag: &str| {
+            text.lines().any(|l| {
+                let l = l.trim_start();
+                let l = l
+                    .split_once(", ")
+                    .filter(|(s, _)| s.len() == 2)
+                    .map_or(l, |(_, r)| r);
+                l.strip_prefix(flag)
+                    .is_some_and(|rest| rest.is_empty() || rest.starts_with([' ', '<']))
+            })
+        };
+        assert!(listed("--t-end") && listed("--quiet"), "{help:?}: {text}");
         for &flag in flags {
-            assert!(
-                !text.contains(&format!("{flag} ")),
-                "{help:?} lists {flag}: {text}"
-            );
+            assert!(!listed(flag), "{help:?} lists {flag}: {text}");
         }
     }
     // From a --config file too, which the message names.
@@ -567,7 +598,6 @@ fn analyze_tables_named_parquet_are_parquet() {
     }
     let pq = d.path().join("b.parquet");
     assert_eq!(&std::fs::read(&pq).unwrap()[..4], b"PAR1");
-    use duffsweep::output::tabular::TableReader;
     let read = |p: &Path| -> Vec<Vec<f64>> {
         let mut r = TableReader::open(p).unwrap();
         r.records()
@@ -580,6 +610,109 @@ fn analyze_tables_named_parquet_are_parquet() {
     // And `--fit` reads it.
     let o = run(d.path(), &["analyze", "backbone", "--fit", "b.parquet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // A sweep's labelled rows as Parquet: the CSV's values, the inputs DOUBLE, the labels INT64.
+    let o = run(
+        d.path(),
+        &[
+            "sweep",
+            "--model",
+            "forced",
+            "--omega",
+            "1.7",
+            "--x0=-8:8:4",
+            "--v0=-16:16:4",
+            "--t-end",
+            "300",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "-o",
+            "g.csv",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for labels in ["l.csv", "l.parquet"] {
+        let o = run(
+            d.path(),
+            &[
+                "analyze",
+                "attractors",
+                "g.csv",
+                "--labels",
+                labels,
+                "--quiet",
+                "-o",
+                "a.csv",
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let cells = |p: &Path| -> Vec<Vec<String>> {
+        let mut r = TableReader::open(p).unwrap();
+        r.records()
+            .map(|rec| rec.unwrap().iter().map(str::to_string).collect())
+            .collect()
+    };
+    let (lc, lp) = (
+        cells(&d.path().join("l.csv")),
+        cells(&d.path().join("l.parquet")),
+    );
+    assert_eq!(lc.len(), 16);
+    for (a, b) in lc.iter().zip(&lp) {
+        for (x, y) in a.iter().zip(b) {
+            match (x.parse::<f64>(), y.parse::<f64>()) {
+                (Ok(u), Ok(v)) => assert_eq!(u.to_bits(), v.to_bits(), "{x} {y}"),
+                _ => assert_eq!(x, y),
+            }
+        }
+    }
+    let meta = parquet_schema(&d.path().join("l.parquet"));
+    assert!(
+        meta.contains("DOUBLE x0") && meta.contains("INT64 attractor"),
+        "{meta}"
+    );
+}
+
+/// A Parquet file's schema as text (`OPTIONAL DOUBLE x0;` …).
+fn parquet_schema(p: &Path) -> String {
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    let r = SerializedFileReader::new(std::fs::File::open(p).unwrap()).unwrap();
+    let mut out = Vec::new();
+    parquet::schema::printer::print_schema(
+        &mut out,
+        r.metadata().file_metadata().schema_descr().root_schema(),
+    );
+    String::from_utf8(out).unwrap()
+}
+
+/// `basins refine` writes label bytes: an -o named as a table or an image, and a --plot that
+/// is not a PNG, are refused before anything runs.
+#[test]
+fn refine_refuses_table_and_image_names_for_its_labels() {
+    for name in ["r.csv", "r.parquet", "r.png"] {
+        let mut all = REFINE[..REFINE.len() - 1].to_vec();
+        all.push(name);
+        rejected(&all, "--output", true);
+    }
+    let mut all = REFINE.to_vec();
+    all.extend(["--plot", "map.jpg"]);
+    rejected(&all, "--plot", true);
+    // analyze shock runs f64: --precision f64 is taken (hidden), f32 refused.
+    let shock = [
+        "analyze",
+        "shock",
+        "--model",
+        "forced",
+        "--omega",
+        "1.7",
+        "--x0=-8:8:2",
+        "--v0=-16:16:2",
+        "--precision",
+        "f32",
+        "-o",
+        "s.csv",
+    ];
+    rejected(&shock, "--precision", true);
 }
 
 proptest! {

@@ -40,9 +40,9 @@ fn model(a1: f64, w1: f64, omega: f64) -> (f64, f64, f64) {
 }
 
 /// Fits A = a1 √((Ω/ω1)² − 1) to the points (Ω_i, A_i). Needs at least 3 points with Ω > 0,
-/// spread over more than 10⁻⁴ of Ω; refused where the points do not determine a1 and ω1 apart (the fit's
-/// two sensitivities parallel, e.g. points on a line A ∝ Ω through the origin, to which the fit
-/// runs off with a1, ω1 → 0 and their ratio fixed).
+/// spread over more than 10⁻⁴ of Ω; refused where the points do not determine a1 and ω1 apart
+/// (the fit's two sensitivities parallel, e.g. points on a line A ∝ Ω through the origin, to
+/// which the fit runs off with a1, ω1 → 0 and their ratio fixed).
 pub fn fit(omega: &[f64], amp: &[f64]) -> Result<BackboneFit, String> {
     let n = omega.len();
     if n < 3 || amp.len() != n {
@@ -136,7 +136,7 @@ pub fn fit(omega: &[f64], amp: &[f64]) -> Result<BackboneFit, String> {
     // The sensitivities' correlation: 1 where they are parallel (a1 and ω1 trade off exactly).
     let corr = jtj[(0, 1)].abs() / (jtj[(0, 0)] * jtj[(1, 1)]).sqrt();
     let degenerate = format!(
-        "the points do not determine a1 and ω1 apart: the fit ran to a1 = {a1:.3e}, ω1 = {w1:.3e}, where only their ratio matters (A ∝ Ω); the points do not follow a backbone A = a1 √((Ω/ω1)² − 1) rising from ω1 below them"
+        "the points do not determine a1 and ω1 apart (the fit reached a1 = {a1:.3e}, ω1 = {w1:.3e}, where changes of the two trade off exactly): they do not follow a backbone A = a1 √((Ω/ω1)² − 1) over a range of Ω that fixes both"
     );
     if !(corr < 1.0 - 1e-9) {
         return Err(degenerate);

@@ -6,11 +6,12 @@ use crate::analysis::{backbone, gap, hb, multiple_scales, periodic};
 use crate::app::cli::{
     AnalyzeCommand, BackboneArgs, CurveArgs, GapArgs, ModelArg, MsArgs, ParamArgs,
 };
+use crate::app::rows::write_table;
 use crate::config::flags::{self, default_of, positive};
 use crate::config::range::range_count;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
-use crate::output::table::{num, opt, write_table};
+use crate::output::table::{num, opt};
 use crate::output::tabular::TableReader;
 use std::f64::consts::PI;
 
@@ -157,7 +158,11 @@ fn phi0_range(v: &Option<String>, default: &str) -> Result<Vec<f64>> {
     let vals = grid_range("--phi0", &s)?;
     for &p in &vals {
         if !(p > 0.0 && p < PI) {
-            return Err(Error::invalid("--phi0", p, "each φ0 must lie in (0, π)"));
+            return Err(Error::invalid(
+                "--phi0",
+                &s,
+                format!("each φ0 must lie in (0, π), and {p} does not"),
+            ));
         }
     }
     Ok(vals)

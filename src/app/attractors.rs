@@ -9,13 +9,14 @@ use crate::analysis::attractors::{
     attractors_per_group, not_settled, Basin, Clusters, Kind, Outcome, Scales, COORDS,
 };
 use crate::app::cli::AttractorArgs;
-use crate::config::range::parse_number;
+use crate::app::rows::write_table;
+use crate::config::range::parse_single;
 use crate::engine::grid::N_INPUTS;
 use crate::engine::observables::Observables;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
-use crate::output::table::{num, write_table};
+use crate::output::table::num;
 use crate::output::tabular::{ColKind, TableFormat, TableReader, TableSink};
 use crate::output::AtomicFile;
 use std::collections::HashMap;
@@ -339,7 +340,7 @@ pub(crate) fn outcome(model: Model, o: &Observables) -> Outcome {
 pub(crate) fn tol_of(text: Option<&str>) -> Result<f64> {
     let tol = match text {
         None => 1e-3,
-        Some(s) => parse_number("--tol", s)?,
+        Some(s) => parse_single("--tol", s)?,
     };
     if !(tol > 0.0 && tol <= 0.1) {
         return Err(Error::invalid("--tol", tol, "must satisfy 0 < tol ≤ 0.1"));

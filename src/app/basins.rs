@@ -14,7 +14,8 @@ use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
 use crate::analysis::matching::match_attractors;
 use crate::app::attractors::{outcome, tol_of, PALETTE};
 use crate::app::cli::{ContinueArgs, NOT_TAKEN_BY_CONTINUE};
-use crate::config::range::parse_number;
+use crate::app::rows::write_table;
+use crate::config::range::parse_single;
 use crate::config::MAX_SECTIONS;
 use crate::config::{parameter_named, SweepConfig};
 use crate::engine::backend::{self, Engine, States};
@@ -25,7 +26,7 @@ use crate::engine::observables::{
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
 use crate::output::plot::{render, Figure, Legend, Panel, Series, Style};
-use crate::output::table::{num, write_table};
+use crate::output::table::num;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -150,7 +151,7 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
     let tol = tol_of(a.tol.as_deref())?;
     let threshold = match &a.match_threshold {
         None => 0.25,
-        Some(t) => parse_number("--match-threshold", t)?,
+        Some(t) => parse_single("--match-threshold", t)?,
     };
     if !(threshold > 0.0 && threshold <= 1.0) {
         return Err(Error::invalid(
@@ -162,7 +163,7 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
     let t_basin = match &a.t_basin {
         None => None,
         Some(t) => {
-            let tb = parse_number("--t-basin", t)?;
+            let tb = parse_single("--t-basin", t)?;
             if !(tb > 0.0 && tb <= cfg.t_end) {
                 return Err(Error::invalid(
                     "--t-basin",
@@ -172,7 +173,7 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
             }
             let tol = match &a.conv_tol {
                 None => 1e-3,
-                Some(c) => parse_number("--conv-tol", c)?,
+                Some(c) => parse_single("--conv-tol", c)?,
             };
             if !(tol > 0.0 && tol < 0.1) {
                 return Err(Error::invalid(

@@ -11,9 +11,10 @@ use crate::analysis::attractors::{classify, Kind};
 use crate::analysis::basin_entropy::{basin_entropy, uncertainty};
 use crate::app::attractors::{read, tol_of, Table, N_PARAMS};
 use crate::app::cli::BoundaryArgs;
+use crate::app::rows::write_table;
 use crate::error::{Error, Result};
 use crate::models::Input;
-use crate::output::table::{num, write_table};
+use crate::output::table::num;
 
 const FLAG: &str = "analyze boundary INPUT";
 
@@ -219,9 +220,10 @@ fn run_labels(a: &BoundaryArgs, bytes: &[u8]) -> Result<()> {
     // there and unreadable is bad input, not silently no parameters.
     let side = crate::output::meta::sidecar_path(&a.input);
     let params: Vec<(String, f64)> = match std::fs::read_to_string(&side) {
-        Err(_) => Vec::new(),
-        Ok(t) => serde_json::from_str::<serde_json::Value>(&t)
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        read => read
             .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
             .and_then(|v| serde_json::from_value(v["parameters"].clone()).ok())
             .ok_or_else(|| {
                 Error::invalid(

@@ -87,8 +87,8 @@ pub const NOT_TAKEN_BY_REFINE: NotTaken = &[
 ];
 /// `basins continue`.
 pub const NOT_TAKEN_BY_CONTINUE: NotTaken = &[SWEEP_FILES, RAMP, SECTIONS, &["--points"]];
-/// `analyze edge` and `analyze shock` (f64 always).
-pub const NOT_TAKEN_BY_BOX: NotTaken = &[SWEEP_FILES, RAMP, SECTIONS, &["--precision"]];
+/// `analyze edge` and `analyze shock` (f64 always: `--precision`, hidden, takes only f64).
+pub const NOT_TAKEN_BY_BOX: NotTaken = &[SWEEP_FILES, RAMP, SECTIONS];
 /// `analyze decay` (f64 on the CPU always).
 pub const NOT_TAKEN_BY_DECAY: NotTaken =
     &[SWEEP_FILES, RAMP, SECTIONS, &["--backend", "--precision"]];
@@ -331,6 +331,7 @@ pub enum AnalyzeCommand {
     /// multipliers (the closed loop's, under phase control).
     #[command(
         mut_arg("backend", |a| a.hide(true)),
+        mut_arg("precision", |a| a.hide(true)),
         mut_args(|a| hide_not_taken(a, NOT_TAKEN_BY_BOX))
     )]
     Edge(Box<EdgeArgs>),
@@ -339,6 +340,7 @@ pub enum AnalyzeCommand {
     /// (sweep's flags: one parameter set, a box of starts).
     #[command(
         mut_arg("backend", |a| a.hide(true)),
+        mut_arg("precision", |a| a.hide(true)),
         mut_args(|a| hide_not_taken(a, NOT_TAKEN_BY_BOX))
     )]
     Shock(Box<ShockArgs>),
@@ -722,7 +724,8 @@ pub struct SweepArgs {
     #[arg(long = "ramp-down")]
     pub ramp_down: bool,
     /// A TOML file of flags (keys: the long flag names, e.g. `model = "coupled"`, `phi0 =
-    /// "0.2pi:0.8pi:61"`, `x0 = [0, 5]`, `quiet = true`); flags given here override it.
+    /// "0.2pi:0.8pi:61"`, `x0 = [0, 5]`, `quiet = true`); flags given here override it. A
+    /// subcommand other than sweep refuses the keys it does not take, as it refuses the flags.
     #[arg(long)]
     pub config: Option<std::path::PathBuf>,
     /// A CSV of explicit rows of some inputs (its columns named as the sweep's: phi0 … v2_0;

@@ -21,13 +21,14 @@ use crate::analysis::attractors::{classify, Kind, Outcome, COORDS};
 use crate::analysis::periodic::{Orbit, OrbitModel, OrbitParams};
 use crate::app::attractors::outcome;
 use crate::app::cli::EdgeArgs;
-use crate::config::range::parse_number;
+use crate::app::rows::write_table;
+use crate::config::range::parse_single;
 use crate::config::{Precision, SweepConfig};
 use crate::engine::backend::{self, Engine};
 use crate::engine::grid::{chunk_inputs, Inputs};
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
-use crate::output::table::{num, write_table};
+use crate::output::table::num;
 
 /// Points per segment in one bisection round (the segment shrinks by SECTIONS − 1 per round).
 const SECTIONS: usize = 16;
@@ -180,7 +181,7 @@ fn bisect(
 fn options(a: &EdgeArgs) -> Result<(f64, f64, f64, f64)> {
     let number = |flag: &str, t: &Option<String>, d: f64| match t {
         None => Ok(d),
-        Some(s) => parse_number(flag, s),
+        Some(s) => parse_single(flag, s),
     };
     let whole = |flag: &str, v: f64, hi: f64| {
         if (1.0..=hi).contains(&v) && v.fract() == 0.0 {
@@ -266,6 +267,13 @@ impl BoxRun {
                 "--model",
                 inp.model.map_or("self-sustained", |m| m.name()),
                 format!("{cmd} works on the forced model; give --model forced"),
+            ));
+        }
+        if inp.precision == Some(Precision::F32) {
+            return Err(Error::invalid(
+                "--precision",
+                "f32",
+                format!("{cmd} runs its box in f64 always; leave it out"),
             ));
         }
         inp.precision = Some(Precision::F64);

@@ -59,6 +59,20 @@ pub fn kind_of(column: &str) -> ColKind {
     }
 }
 
+/// A whole table written as `output::table::write_table` writes it, the columns a sweep also
+/// has (its inputs, `status`) typed in a Parquet file as the sweep's are.
+pub fn write_table(
+    path: Option<&std::path::Path>,
+    header: &[&str],
+    rows: &[Vec<String>],
+) -> crate::error::Result<()> {
+    crate::output::table::write_table_typed(path, header, rows, |c| match c {
+        "status" => Some(ColKind::Text),
+        c if Input::ALL.iter().any(|i| i.column() == c) => Some(ColKind::Exact),
+        _ => None,
+    })
+}
+
 /// The columns of `names`, typed by [`kind_of`].
 pub fn columns<'a>(names: &[&'a str]) -> Vec<Column<'a>> {
     names

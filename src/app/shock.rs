@@ -33,14 +33,15 @@
 use crate::analysis::attractors::COORDS;
 use crate::app::cli::ShockArgs;
 use crate::app::edge::{nearest, sides_of, BoxRun};
-use crate::config::range::parse_number;
+use crate::app::rows::write_table;
+use crate::config::range::parse_single;
 use crate::config::sample::sobol_bits;
 use crate::config::SweepConfig;
 use crate::engine::backend::{Engine, States};
 use crate::engine::grid::Inputs;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
-use crate::output::table::{num, write_table};
+use crate::output::table::num;
 
 /// Sizes per interval in one round (and per block of the grid search).
 const SIZES: usize = 16;
@@ -356,7 +357,7 @@ pub(crate) fn search_options(
 ) -> Result<(usize, f64)> {
     let dirs = match directions {
         None => 64.0,
-        Some(t) => parse_number(flag_d, t)?,
+        Some(t) => parse_single(flag_d, t)?,
     };
     if !((4.0..=4096.0).contains(&dirs) && dirs.fract() == 0.0) {
         return Err(Error::invalid(
@@ -367,7 +368,7 @@ pub(crate) fn search_options(
     }
     let eps = match eps {
         None => eps_default,
-        Some(t) => parse_number(flag_e, t)?,
+        Some(t) => parse_single(flag_e, t)?,
     };
     if !(eps > 0.0 && eps < 0.1) {
         return Err(Error::invalid(flag_e, eps, "must satisfy 0 < eps < 0.1"));
@@ -380,7 +381,7 @@ pub(crate) fn refine_rounds(flag: &str, text: Option<&str>) -> Result<usize> {
     let Some(t) = text else {
         return Ok(0);
     };
-    let r = parse_number(flag, t)?;
+    let r = parse_single(flag, t)?;
     if !((0.0..=20.0).contains(&r) && r.fract() == 0.0) {
         return Err(Error::invalid(flag, r, "a whole number from 0 to 20"));
     }
@@ -397,7 +398,7 @@ pub fn run(a: &ShockArgs) -> Result<()> {
     let grid_step = match &a.grid_step {
         None => None,
         Some(t) => {
-            let h = parse_number("--grid-step", t)?;
+            let h = parse_single("--grid-step", t)?;
             if !(h > 0.0 && h < 1.0) {
                 return Err(Error::invalid("--grid-step", h, "must satisfy 0 < h < 1"));
             }

@@ -34,7 +34,13 @@ pub fn parse_single(flag: &str, s: &str) -> Result<f64> {
     if s.contains(',') || s.contains(':') {
         return Err(Error::invalid(flag, s, "a single number is expected here"));
     }
-    parse_number(flag, s)
+    parse_number(flag, s).map_err(|_| {
+        Error::invalid(
+            flag,
+            s,
+            "expected a single finite number (a 'pi' suffix multiplies by π)",
+        )
+    })
 }
 
 /// Parses a RANGE into its values, in order.

@@ -349,7 +349,7 @@ where
         head.estimate_text_size(s, &font)
             .map_or(true, |(w, _)| i64::from(w) <= room)
     };
-    let params = if fits(&f.params) {
+    let params = if fits(&f.params) || !f.params.contains(", ") {
         vec![f.params.clone()]
     } else {
         let mut first = String::new();

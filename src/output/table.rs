@@ -24,8 +24,20 @@ pub fn opt(v: Option<f64>) -> String {
 /// Writes the table; with a path, the file appears only once it is complete. A path ending in
 /// .parquet or .pq gets a Parquet file ([`write_parquet`]), any other CSV.
 pub fn write_table(path: Option<&Path>, header: &[&str], rows: &[Vec<String>]) -> Result<()> {
+    write_table_typed(path, header, rows, |_| None)
+}
+
+/// [`write_table`], where `known` gives the Parquet type of the columns it names (so a column
+/// has the same type in every file, whatever its cells: a sweep input of whole values stays
+/// DOUBLE); the others are typed from their cells.
+pub fn write_table_typed(
+    path: Option<&Path>,
+    header: &[&str],
+    rows: &[Vec<String>],
+    known: fn(&str) -> Option<ColKind>,
+) -> Result<()> {
     if let Some(p) = path.filter(|p| TableFormat::of_path(p) == TableFormat::Parquet) {
-        return write_parquet(p, header, rows);
+        return write_parquet(p, header, rows, known);
     }
     let io = |p: &str, e: std::io::Error| Error::Io {
         path: p.to_string(),
@@ -60,8 +72,16 @@ pub fn write_table(path: Option<&Path>, header: &[&str], rows: &[Vec<String>]) -
 /// The table as Parquet, each column typed from its cells: INT64 where every non-empty cell is
 /// a whole number as `to_string` prints it, DOUBLE where every one is a number (what [`num`]
 /// prints), else UTF8 text; an empty cell is null.
-fn write_parquet(path: &Path, header: &[&str], rows: &[Vec<String>]) -> Result<()> {
-    let kinds = column_kinds(header.len(), rows);
+fn write_parquet(
+    path: &Path,
+    header: &[&str],
+    rows: &[Vec<String>],
+    known: fn(&str) -> Option<ColKind>,
+) -> Result<()> {
+    let mut kinds = column_kinds(header.len(), rows);
+    for (k, name) in kinds.iter_mut().zip(header) {
+        *k = known(name).unwrap_or(*k);
+    }
     let columns: Vec<Column> = header
         .iter()
         .zip(&kinds)
@@ -71,10 +91,11 @@ fn write_parquet(path: &Path, header: &[&str], rows: &[Vec<String>]) -> Result<(
     for r in rows {
         for c in 0..header.len() {
             let cell = r.get(c).map_or("", String::as_str);
-            // The kinds were read off these cells, so every one parses.
+            // The inferred kinds were read off these cells, so they parse; a known kind's
+            // column holding something else is the caller's mistake, reported as a failure.
             sink.cell(cell).map_err(|e| Error::Io {
                 path: path.display().to_string(),
-                source: std::io::Error::other(e),
+                source: std::io::Error::other(format!("column {}: {e}", header[c])),
             })?;
         }
         sink.end_row()?;

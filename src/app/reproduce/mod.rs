@@ -9,6 +9,7 @@ mod fig3;
 mod fig4;
 mod fig5;
 
+use crate::app::rows::write_table;
 use crate::config::{BackendChoice, Precision, SweepBuilder, SweepConfig};
 use crate::engine::backend::{self, Engine};
 use crate::engine::device::DeviceInfo;
@@ -17,7 +18,6 @@ use crate::engine::observables::Observables;
 use crate::engine::sweep::run_sweep;
 use crate::error::{Error, Result};
 use crate::models::{Input, Model};
-use crate::output::table::write_table;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

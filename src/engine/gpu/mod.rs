@@ -52,21 +52,6 @@ fn report(a: &wgpu::Adapter) -> AdapterReport {
     }
 }
 
-/// Keeps the Vulkan drivers' Wayland code quiet where there is no window system (a batch job,
-/// a container, an ssh shell): with neither `WAYLAND_DISPLAY` nor a usable `XDG_RUNTIME_DIR`,
-/// libwayland prints `error: XDG_RUNTIME_DIR is invalid or not set in the environment.` twice
-/// whenever a Vulkan instance looks for adapters (lavapipe's does), though nothing is wrong.
-/// There `WAYLAND_DISPLAY` is set to an absolute path that does not exist, which libwayland
-/// tries without looking at `XDG_RUNTIME_DIR`, and fails quietly: there was no display to find.
-/// Call it first thing, before any thread starts (it sets a variable of the process).
-pub fn quiet_window_system() {
-    let runtime_dir_ok =
-        std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir());
-    if std::env::var_os("WAYLAND_DISPLAY").is_none() && !runtime_dir_ok {
-        std::env::set_var("WAYLAND_DISPLAY", "/nonexistent/duffsweep-no-window-system");
-    }
-}
-
 fn instance() -> wgpu::Instance {
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
 }
