@@ -254,13 +254,19 @@ pub(crate) struct BoxRun {
 
 impl BoxRun {
     /// Runs the box of `a` (one parameter set, f64) and clusters it; `cmd` names the subcommand
-    /// in errors. Only the forced model unless `any_model`.
+    /// in errors. Only the forced model unless `any_model`; the sweep flags it does not take
+    /// (`cli::NOT_TAKEN_BY_BOX`) are refused first.
     pub(crate) fn run(
         a: &crate::app::cli::SweepArgs,
         cmd: &str,
         any_model: bool,
     ) -> Result<BoxRun> {
         let mut inp = a.inputs();
+        inp.refuse(
+            cmd,
+            crate::app::cli::NOT_TAKEN_BY_BOX,
+            "it runs one box of starts in f64 and writes one table (-o), with no sidecar",
+        )?;
         let model = inp.model.unwrap_or(Model::SelfSustained);
         if model != Model::Forced && !any_model {
             return Err(Error::invalid(
@@ -396,11 +402,6 @@ pub(crate) fn scaled_dist(a: &[f64; 4], b: &[f64; 4], scale: &[f64; 4]) -> f64 {
 /// Runs `analyze edge`.
 pub fn run(a: &EdgeArgs) -> Result<()> {
     let (pairs_n, eps, edge_tol, periods) = options(a)?;
-    a.sweep.inputs().refuse(
-        "analyze edge",
-        crate::app::cli::NOT_TAKEN_BY_BOX,
-        "it runs one box of starts in f64 and writes one table (-o), with no sidecar",
-    )?;
     let mut fb = BoxRun::run(&a.sweep, "analyze edge", true)?;
     let att = [fb.basins[0].mean, fb.basins[1].mean];
     let coupled = fb.model == Model::Coupled;

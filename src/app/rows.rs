@@ -59,17 +59,17 @@ pub fn kind_of(column: &str) -> ColKind {
     }
 }
 
-/// A whole table written as `output::table::write_table` writes it, the columns a sweep also
-/// has (its inputs, `status`) typed in a Parquet file as the sweep's are.
+/// A whole table of `analyze`, `basins` or `reproduce` (`output::table::write_table`), the
+/// columns a sweep also has (its inputs, `status`) typed in a Parquet file as [`kind_of`] types
+/// the sweep's; the rest typed from their cells (a name such as `period` may mean other things
+/// there).
 pub fn write_table(
     path: Option<&std::path::Path>,
     header: &[&str],
     rows: &[Vec<String>],
 ) -> crate::error::Result<()> {
-    crate::output::table::write_table_typed(path, header, rows, |c| match c {
-        "status" => Some(ColKind::Text),
-        c if Input::ALL.iter().any(|i| i.column() == c) => Some(ColKind::Exact),
-        _ => None,
+    crate::output::table::write_table(path, header, rows, |c| {
+        Some(kind_of(c)).filter(|k| matches!(k, ColKind::Exact | ColKind::Text))
     })
 }
 

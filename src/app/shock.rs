@@ -406,11 +406,6 @@ pub fn run(a: &ShockArgs) -> Result<()> {
         }
     };
     let refine = refine_rounds("--refine", a.refine.as_deref())?;
-    a.sweep.inputs().refuse(
-        "analyze shock",
-        crate::app::cli::NOT_TAKEN_BY_BOX,
-        "it runs one box of starts in f64 and writes one table (-o), with no sidecar",
-    )?;
     let mut fb = BoxRun::run(&a.sweep, "analyze shock", true)?;
     let att: Vec<[f64; COORDS]> = fb.basins.iter().map(|b| b.mean).collect();
     let coupled = fb.model == Model::Coupled;
@@ -460,27 +455,16 @@ pub fn run(a: &ShockArgs) -> Result<()> {
             },
             num(b.count as f64 / n_box as f64),
         ];
-        // The forced model has no x2, v2: their cells are empty, as in `analyze edge`.
+        // A model without x2, v2 leaves their cells empty, as `analyze edge` does.
         let dims = if coupled { 4 } else { 2 };
-        row.extend((0..4).map(|c| {
-            if c < dims {
-                format!("{}", y[c])
-            } else {
-                String::new()
-            }
-        }));
+        let cell = |c: usize, text: String| if c < dims { text } else { String::new() };
+        row.extend((0..4).map(|c| cell(c, format!("{}", y[c]))));
         row.push(num(phase));
         match shock {
             Some((r, d, to)) => {
                 row.push(num(r));
                 row.push(num(d[1].atan2(d[0])));
-                row.extend((0..4).map(|c| {
-                    if c < dims {
-                        num(r * d[c] * scale[c])
-                    } else {
-                        String::new()
-                    }
-                }));
+                row.extend((0..4).map(|c| cell(c, num(r * d[c] * scale[c]))));
                 row.push(fb.basins[to].id.to_string());
             }
             None => row.extend(std::iter::repeat_n(String::new(), 7)),

@@ -22,15 +22,10 @@ pub fn opt(v: Option<f64>) -> String {
 }
 
 /// Writes the table; with a path, the file appears only once it is complete. A path ending in
-/// .parquet or .pq gets a Parquet file ([`write_parquet`]), any other CSV.
-pub fn write_table(path: Option<&Path>, header: &[&str], rows: &[Vec<String>]) -> Result<()> {
-    write_table_typed(path, header, rows, |_| None)
-}
-
-/// [`write_table`], where `known` gives the Parquet type of the columns it names (so a column
-/// has the same type in every file, whatever its cells: a sweep input of whole values stays
-/// DOUBLE); the others are typed from their cells.
-pub fn write_table_typed(
+/// .parquet or .pq gets a Parquet file ([`write_parquet`]), any other CSV. `known` gives the
+/// Parquet type of the columns it names (so a column has the same type in every file, whatever
+/// its cells: a sweep input of whole values stays DOUBLE); the others are typed from their cells.
+pub fn write_table(
     path: Option<&Path>,
     header: &[&str],
     rows: &[Vec<String>],
@@ -152,8 +147,8 @@ mod tests {
             })
             .collect();
         let (csv, pq) = (dir.path().join("t.csv"), dir.path().join("t.parquet"));
-        write_table(Some(&csv), &header, &rows).unwrap();
-        write_table(Some(&pq), &header, &rows).unwrap();
+        write_table(Some(&csv), &header, &rows, |_| None).unwrap();
+        write_table(Some(&pq), &header, &rows, |_| None).unwrap();
         assert!(is_parquet(&pq) && !is_parquet(&csv));
         assert_eq!(
             column_kinds(header.len(), &rows),
