@@ -154,19 +154,13 @@ fn ramp_runs_rows_in_the_usual_order_and_records_itself() {
     // order (Ω slowest, x0 fastest), the sidecar names the ramp, and both starts keep to the
     // low branch down to Ω = 1.5.
     let d = tempfile::tempdir().unwrap();
-    let o = run(
-        d.path(),
-        &[
-            "sweep",
-            "--model",
-            "forced",
-            "--omega",
-            "1.5:2.5:5",
-            "--x0",
-            "0.5,6",
-            "--ramp",
-            "omega",
-            "--ramp-down",
+    let ramp = |omega: &str, down: &[&str], out: &str| -> Vec<csv::StringRecord> {
+        let mut args = vec![
+            "sweep", "--model", "forced", "--omega", omega, "--x0", "0.5,6",
+        ];
+        args.extend(["--ramp", "omega"]);
+        args.extend(down);
+        args.extend([
             "--t-end",
             "300",
             "--t-measure",
@@ -174,16 +168,16 @@ fn ramp_runs_rows_in_the_usual_order_and_records_itself() {
             "--backend",
             "cpu",
             "--quiet",
-            "-o",
-            "r.csv",
-        ],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let rows: Vec<csv::StringRecord> = csv::Reader::from_path(d.path().join("r.csv"))
-        .unwrap()
-        .records()
-        .map(|x| x.unwrap())
-        .collect();
+        ]);
+        let o = run(d.path(), &[&args[..], &["-o", out]].concat());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        csv::Reader::from_path(d.path().join(out))
+            .unwrap()
+            .records()
+            .map(|x| x.unwrap())
+            .collect()
+    };
+    let rows = ramp("1.5:2.5:5", &["--ramp-down"], "r.csv");
     assert_eq!(rows.len(), 10);
     let col = |k: usize| -> Vec<f64> { rows.iter().map(|r| r[k].parse().unwrap()).collect() };
     assert_eq!(
@@ -204,6 +198,13 @@ fn ramp_runs_rows_in_the_usual_order_and_records_itself() {
             .unwrap();
     assert_eq!(meta["config"]["ramp"]["input"], "omega_drive");
     assert_eq!(meta["config"]["ramp"]["down"], true);
+    // A downward range ramps down without --ramp-down: the same rows, cell for cell, with the
+    // Ω blocks in the range's order.
+    let down = ramp("2.5:1.5:5", &[], "down.csv");
+    assert_eq!(down.len(), rows.len());
+    for (k, r) in down.iter().enumerate() {
+        assert_eq!(r, &rows[(4 - k / 2) * 2 + k % 2], "row {k}");
+    }
 }
 
 #[test]
@@ -730,6 +731,10 @@ proptest! {
                 prop_assert!(w[1] >= w[0]);
                 prop_assert!(((w[1] - w[0]) - h).abs() <= 1e-9 * (1.0 + h.abs() + start.abs()));
             }
+            // Downward, stop:start:count is the same values in reverse, bit for bit.
+            let mut down = parse_range("--x", &format!("{stop}:{start}:{count}")).unwrap();
+            down.reverse();
+            prop_assert_eq!(down, v);
         }
     }
 

@@ -215,7 +215,7 @@ fn cases() -> Vec<(Vec<&'static str>, Vec<Setup>, &'static str)> {
         c(&["sweep", "--phi0", "inf", "-o", "x.csv"], &[], "--phi0"),
         c(&["sweep", "--phi0", "nan", "-o", "x.csv"], &[], "--phi0"),
         c(&["sweep", "--phi0", "1e400", "-o", "x.csv"], &[], "--phi0"),
-        c(&["sweep", "--phi0", "3:1:5", "-o", "x.csv"], &[], "--phi0"),
+        c(&["sweep", "--phi0", "3:1:-5", "-o", "x.csv"], &[], "--phi0"),
         c(&["sweep", "--phi0", "1:2:0", "-o", "x.csv"], &[], "--phi0"),
         c(
             &["sweep", "--phi0", "1:2:1.5", "-o", "x.csv"],

@@ -1,6 +1,7 @@
 //! RANGE values of numeric flags: a value, a comma list, or `start:stop:count` (inclusive, evenly
-//! spaced); every number may carry a `pi` suffix that multiplies it by π (`0.01pi`, `pi`, `-2pi`).
-//! The one place where flag text becomes numbers ([`Given`]), for `sweep` and `analyze` alike.
+//! spaced, upward or downward: `b:a:n` is `a:b:n` reversed, value for value); every number may
+//! carry a `pi` suffix that multiplies it by π (`0.01pi`, `pi`, `-2pi`). The one place where flag
+//! text becomes numbers ([`Given`]), for `sweep` and `analyze` alike.
 
 use crate::error::{Error, Result};
 
@@ -70,13 +71,6 @@ pub fn parse_range(flag: &str, s: &str) -> Result<Vec<f64>> {
                 "the count of start:stop:count must be at least 1",
             ));
         }
-        if stop < start {
-            return Err(Error::invalid(
-                flag,
-                s,
-                "in start:stop:count, stop must not be below start",
-            ));
-        }
         if count > MAX_COUNT {
             return Err(Error::invalid(
                 flag,
@@ -96,6 +90,13 @@ pub fn parse_range(flag: &str, s: &str) -> Result<Vec<f64>> {
                 return Err(Error::invalid(flag, s, "a count of 1 needs start = stop"));
             }
             return Ok(vec![start]);
+        }
+        if stop < start {
+            // Downward: the upward range's values in reverse, so that a sweep down the range
+            // and one up it hold the same parameter cells.
+            let mut v = linspace(stop, start, count);
+            v.reverse();
+            return Ok(v);
         }
         return Ok(linspace(start, stop, count));
     }
