@@ -792,7 +792,7 @@ fn draw_diagram(
             x_label: name.to_string(),
             y_label: label.to_string(),
             series,
-            legend: Some(Legend::UpperLeft),
+            legend: Some(Legend::Best),
             ..Default::default()
         });
     }

@@ -72,10 +72,59 @@ pub struct Panel {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Legend {
     UpperLeft,
+    UpperMiddle,
     UpperRight,
     LowerLeft,
     LowerRight,
     LowerMiddle,
+    /// Of the six places above, the first (in `BEST_ORDER`) whose box covers the fewest of the
+    /// panel's points (the markers and the lines' vertices).
+    Best,
+}
+
+/// The places `Legend::Best` tries, in order of preference.
+const BEST_ORDER: [Legend; 6] = [
+    Legend::UpperLeft,
+    Legend::UpperRight,
+    Legend::UpperMiddle,
+    Legend::LowerRight,
+    Legend::LowerLeft,
+    Legend::LowerMiddle,
+];
+
+/// The legend's box (left, top, right, bottom) at `pos` in a plotting area of `area` pixels, for
+/// a legend of `dim` pixels, as plotters lays it out (5 pixels from the area's edges).
+fn legend_box(pos: Legend, dim: (i32, i32), area: (i32, i32)) -> (i32, i32, i32, i32) {
+    let left = match pos {
+        Legend::UpperLeft | Legend::LowerLeft => 5,
+        Legend::UpperMiddle | Legend::LowerMiddle => (area.0 - dim.0) / 2,
+        _ => area.0 - dim.0 - 5,
+    };
+    let top = match pos {
+        Legend::UpperLeft | Legend::UpperMiddle | Legend::UpperRight | Legend::Best => 5,
+        _ => area.1 - dim.1 - 5,
+    };
+    (left, top, left + dim.0, top + dim.1)
+}
+
+/// Where `Legend::Best` puts a legend of `dim` pixels in an area of `area` pixels over the
+/// points `pts` (pixels from the area's top left; a point within `pad` pixels of the box counts
+/// as covered): the first place of `BEST_ORDER` that covers the fewest.
+fn best_legend(pts: &[(i32, i32)], dim: (i32, i32), area: (i32, i32), pad: i32) -> Legend {
+    let covered = |pos: Legend| {
+        let (l, t, r, b) = legend_box(pos, dim, area);
+        pts.iter()
+            .filter(|&&(x, y)| x >= l - pad && x <= r + pad && y >= t - pad && y <= b + pad)
+            .count()
+    };
+    let mut best = (BEST_ORDER[0], covered(BEST_ORDER[0]));
+    for &pos in &BEST_ORDER[1..] {
+        let n = covered(pos);
+        if n < best.1 {
+            best = (pos, n);
+        }
+    }
+    best.0
 }
 
 /// A figure: a title, a line of parameters, and panels on a grid.
@@ -167,6 +216,10 @@ where
         x >= x0 && x <= x1 && y >= y0 && y <= y1 && x.is_finite() && y.is_finite()
     };
     let mut labelled = std::collections::HashSet::new();
+    let mut labels: Vec<String> = Vec::new();
+    // The points drawn, in pixels from the plotting area's top left (for `Legend::Best`).
+    let base = ch.plotting_area().get_base_pixel();
+    let mut drawn: Vec<(i32, i32)> = Vec::new();
     for s in &p.series {
         let col = rgb(s.color);
         let st = ShapeStyle::from(col).stroke_width(s.width);
@@ -176,6 +229,12 @@ where
             .copied()
             .filter(|q| q.0.is_finite() && q.1.is_finite())
             .collect();
+        if p.legend == Some(Legend::Best) {
+            drawn.extend(pts.iter().filter(|q| inside(q)).map(|q| {
+                let (x, y) = ch.backend_coord(q);
+                (x - base.0, y - base.1)
+            }));
+        }
         // Lines are cut where they leave the axes (pieces inside are drawn separately).
         let pieces = |pts: Vec<(f64, f64)>| -> Vec<Vec<(f64, f64)>> {
             let mut out: Vec<Vec<(f64, f64)>> = vec![vec![]];
@@ -241,6 +300,7 @@ where
         };
         if let Some(l) = &s.label {
             if labelled.insert(l.clone()) {
+                labels.push(l.clone());
                 let style = s.style;
                 ann.label(l)
                     .legend(move |(x, y)| -> DynElement<'static, DB, (i32, i32)> {
@@ -305,8 +365,24 @@ where
             .map_err(|x| e(&x))?;
     }
     if let (false, Some(pos)) = (labelled.is_empty(), p.legend) {
+        let font = ("sans-serif", 13).into_font();
+        let pos = if pos == Legend::Best {
+            // The legend's size as plotters' series labels compute it (text, 30 pixels for the
+            // markers, margins of 10).
+            let style: TextStyle = font.clone().into();
+            let mut text = MultiLineText::<(i32, i32), &str>::new((0, 0), &style);
+            for l in &labels {
+                text.push_line(l.as_str());
+            }
+            let (w, h) = text.estimate_dimension().map_err(|x| e(&x))?;
+            let (aw, ah) = ch.plotting_area().dim_in_pixel();
+            best_legend(&drawn, (w + 50, h + 20), (aw as i32, ah as i32), 4)
+        } else {
+            pos
+        };
         let pos = match pos {
-            Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+            Legend::UpperLeft | Legend::Best => SeriesLabelPosition::UpperLeft,
+            Legend::UpperMiddle => SeriesLabelPosition::UpperMiddle,
             Legend::UpperRight => SeriesLabelPosition::UpperRight,
             Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
             Legend::LowerRight => SeriesLabelPosition::LowerRight,
@@ -315,7 +391,7 @@ where
         ch.configure_series_labels()
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .label_font(("sans-serif", 13))
+            .label_font(font)
             .position(pos)
             .draw()
             .map_err(|x| e(&x))?;
@@ -453,9 +529,55 @@ pub fn png_size(path: &Path) -> Option<(u32, u32)> {
 
 #[cfg(test)]
 mod tests {
-    use super::tick_label;
+    use super::{best_legend, legend_box, tick_label, Legend, BEST_ORDER};
     use plotters::coord::ranged1d::ValueFormatter;
     use plotters::coord::types::RangedCoordf64;
+
+    /// `Legend::Best` takes the first free place in its order, and the least covered one where
+    /// none is free.
+    #[test]
+    fn the_best_legend_place_covers_the_fewest_points() {
+        let (dim, area) = ((200, 80), (600, 400));
+        // One point inside a place's box: the first other place.
+        for &pos in &BEST_ORDER {
+            let (l, t, r, b) = legend_box(pos, dim, area);
+            assert!(
+                l >= 5 && t >= 5 && r <= area.0 - 5 && b <= area.1 - 5,
+                "{pos:?}"
+            );
+            let want = if pos == Legend::UpperLeft {
+                Legend::UpperRight
+            } else {
+                Legend::UpperLeft
+            };
+            assert_eq!(
+                best_legend(&[((l + r) / 2, (t + b) / 2)], dim, area, 4),
+                want
+            );
+        }
+        // A point just outside the pad is not covered, one within it is.
+        let ul = legend_box(Legend::UpperLeft, dim, area);
+        assert_eq!(
+            best_legend(&[(ul.2 + 5, ul.1)], dim, area, 4),
+            Legend::UpperLeft
+        );
+        assert_eq!(
+            best_legend(&[(ul.2 + 3, ul.1)], dim, area, 4),
+            Legend::UpperRight
+        );
+        // The upper corners taken, the upper middle is free.
+        let ur = legend_box(Legend::UpperRight, dim, area);
+        let pts = [(10, 10), (ur.2 - 10, ur.1 + 10)];
+        assert_eq!(best_legend(&pts, dim, area, 4), Legend::UpperMiddle);
+        // Every place covered: the one with the fewest points (two in the lower middle).
+        let mut pts = Vec::new();
+        for (k, &pos) in BEST_ORDER.iter().enumerate() {
+            let (l, t, _, _) = legend_box(pos, dim, area);
+            let n = if pos == Legend::LowerMiddle { 2 } else { 3 + k };
+            pts.extend((0..n as i32).map(|i| (l + 10 + i, t + 10)));
+        }
+        assert_eq!(best_legend(&pts, dim, area, 4), Legend::LowerMiddle);
+    }
 
     /// A zero tick reads "0.0" whatever its sign or rounding dust; others as plotters writes them.
     #[test]
