@@ -191,7 +191,7 @@ fn bad_continuation_input_is_one_sentence_exit_2_and_no_output() {
         ),
         (
             vec!["--param", "omega", "--omega", "1.5,1.7", "--f0", "1,2"],
-            "give the others one value",
+            "'1,2' for --f0: basins continue follows one parameter (--param omega_drive); give the others one value",
         ),
         (
             vec!["--param", "omega", "--omega", "1.5,1.7", "--seeds", "0"],

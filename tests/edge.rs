@@ -129,14 +129,29 @@ fn bad_edge_input_is_one_sentence_exit_2_and_no_output() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     for (args, needle) in [
-        (vec!["--model", "self-sustained"], "one parameter set"),
+        // The refused value as given: the default, or the flag's text.
+        (
+            vec!["--model", "self-sustained"],
+            "'0.01pi:0.99pi:99 (the default)' for --phi0: analyze edge works at one parameter set",
+        ),
         (
             vec!["--model", "self-sustained", "--phi0", "0.5"],
             "two basins",
         ),
         (
             vec!["--model", "forced", "--omega", "1.5,1.7"],
-            "one parameter set",
+            "'1.5,1.7' for --omega: analyze edge works at one parameter set",
+        ),
+        (
+            vec![
+                "--model",
+                "forced",
+                "--omega",
+                "1.7",
+                "--beta-tilde",
+                "0.1,0.2",
+            ],
+            "'0.1,0.2' for --beta-tilde",
         ),
         (
             vec!["--model", "forced", "--omega", "1.7", "--eps", "0.5"],

@@ -159,7 +159,7 @@ fn bad_refine_input_is_one_sentence_exit_2_and_no_output() {
     for (extra, needle) in [
         (
             vec!["--x0=-8:8:100", "--v0=-16:16:129"],
-            "multiple of --coarse 32",
+            "'-8:8:100' for --x0: 100 values; count − 1 must be a multiple of --coarse 32",
         ),
         (
             vec!["--x0=-8:8:129", "--v0=-16:16:129", "--coarse", "12"],
@@ -168,7 +168,7 @@ fn bad_refine_input_is_one_sentence_exit_2_and_no_output() {
         (vec!["--x0=-8:8:129"], "exactly two initial conditions"),
         (
             vec!["--x0=-8:8:129", "--v0=-16:16:129", "--f0", "1,2"],
-            "one parameter set",
+            "'1,2' for --f0: basins refine maps one parameter set",
         ),
     ] {
         let mut a = base.to_vec();

@@ -123,9 +123,10 @@ fn plan(a: &ContinueArgs) -> Result<Plan> {
     }
     for &i in &Input::ALL[..Input::X0 as usize] {
         if i != param && cfg.values[i as usize].1.len() > 1 {
+            let (flag, text) = inp.given_as(i, cfg.model);
             return Err(Error::invalid(
-                i.flag(),
-                format!("{} values", cfg.values[i as usize].1.len()),
+                flag,
+                text,
                 format!(
                     "basins continue follows one parameter (--param {}); give the others one value",
                     param.column()

@@ -287,9 +287,10 @@ impl BoxRun {
         let box_cfg = SweepConfig::from_inputs(&inp)?;
         for &i in &Input::ALL[..Input::X0 as usize] {
             if box_cfg.values[i as usize].1.len() > 1 {
+                let (flag, text) = inp.given_as(i, box_cfg.model);
                 return Err(Error::invalid(
-                    i.flag(),
-                    format!("{} values", box_cfg.values[i as usize].1.len()),
+                    flag,
+                    text,
                     format!("{cmd} works at one parameter set; give every parameter one value"),
                 ));
             }

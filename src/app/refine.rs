@@ -108,9 +108,10 @@ fn grid_of(a: &RefineArgs) -> Result<Grid> {
     let mut cfg = SweepConfig::from_inputs(&inp)?;
     for &i in &Input::ALL[..Input::X0 as usize] {
         if cfg.values[i as usize].1.len() > 1 {
+            let (flag, text) = inp.given_as(i, cfg.model);
             return Err(Error::invalid(
-                i.flag(),
-                format!("{} values", cfg.values[i as usize].1.len()),
+                flag,
+                text,
                 "basins refine maps one parameter set; give every parameter one value",
             ));
         }
@@ -140,11 +141,13 @@ fn grid_of(a: &RefineArgs) -> Result<Grid> {
     let ys = cfg.values[yi as usize].1.clone();
     for (i, v) in [(xi, &xs), (yi, &ys)] {
         if (v.len() - 1) % coarse != 0 {
+            let (flag, text) = inp.given_as(i, cfg.model);
             return Err(Error::invalid(
-                i.flag(),
-                format!("{} values", v.len()),
+                flag,
+                text,
                 format!(
-                    "count − 1 must be a multiple of --coarse {coarse} (e.g. {})",
+                    "{} values; count − 1 must be a multiple of --coarse {coarse} (e.g. {})",
+                    v.len(),
                     coarse * ((v.len() - 1) / coarse).max(1) + 1
                 ),
             ));

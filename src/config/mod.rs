@@ -240,6 +240,19 @@ fn value_enum<T: Choice>(
 }
 
 impl SweepInputs {
+    /// Input `i`'s flag and RANGE as given, for a message: the flag's text (or numbers),
+    /// `--beta-tilde`'s for `beta` where that gave it, or else `model`'s default, said to be one.
+    pub fn given_as(&self, i: Input, model: Model) -> (&'static str, String) {
+        match (i, given_of(self, i), &self.beta_tilde) {
+            (_, Some(g), _) => (i.flag(), g.shown()),
+            (Input::Beta, None, Some(bt)) => ("--beta-tilde", bt.shown()),
+            _ => (
+                i.flag(),
+                format!("{} (the default)", model.default_range(i)),
+            ),
+        }
+    }
+
     /// Whether each flag of the sweep beyond the model, the parameters and the initial
     /// conditions is given, by its long flag (`-o` and `--quiet` left out).
     pub fn given_flags(&self) -> [(&'static str, bool); 25] {
