@@ -587,6 +587,31 @@ fn closed_loop_decay_rates_match_floquet_and_the_weakly_nonlinear_limit() {
 }
 
 #[test]
+fn a_large_orbit_is_found_at_a_single_phi0() {
+    // f0 = 10, φ0 = π/2: harmonic balance's seed (Ω = 5.668, A = 17.64) is 2 % off the exact
+    // orbit, outside plain Newton's reach; damped Newton finds it alone, the same orbit that
+    // continuation from φ0 = 0.6π (whose seed converges) reaches.
+    let p = OrbitParams {
+        steps: 4096,
+        ..orbit_params(OrbitModel::SelfSustained, 0.1, 4.0 / 3.0 * 0.1, 10.0)
+    };
+    let (alone, dropped) = periodic::curves_checked(&p, &[0.5 * PI], 0.05);
+    assert_eq!((alone.len(), dropped), (1, 0), "{alone:?}");
+    let (traced, _) = periodic::curves_checked(&p, &[0.5 * PI, 0.6 * PI], 0.05);
+    let at = traced.iter().find(|r| r.param == 0.5 * PI).unwrap();
+    let (a, b) = (&alone[0].orbit, &at.orbit);
+    assert!(
+        (a.frequency - b.frequency).abs() < 1e-9 * b.frequency,
+        "{a:?} {b:?}"
+    );
+    assert!(
+        (a.amplitude - b.amplitude).abs() < 1e-9 * b.amplitude,
+        "{a:?} {b:?}"
+    );
+    assert!((a.frequency - 5.68535).abs() < 1e-5 && (a.amplitude - 17.2920).abs() < 1e-4);
+}
+
+#[test]
 fn next_to_a_fold_the_inferred_stable_island_is_unstable_under_the_closed_loop() {
     // Fig. 4 as printed, φ0 = 0.626 (the island's fold is at 0.614): harmonic balance's fold
     // alternation calls the island orbit stable; started on it and kicked while still there,

@@ -174,6 +174,45 @@ pub fn solve_at(f: &Eval, guess: &DVector<f64>, tol: f64) -> Option<DVector<f64>
     None
 }
 
+/// [`solve_at`] for a guess outside plain Newton's reach (a large orbit whose harmonic-balance
+/// seed is a few percent off): each Newton step halved, up to 30 times, until it lowers the
+/// residual's norm, for at most 100 steps, then polished by `solve_at` (so its convergence
+/// test is `solve_at`'s).
+pub fn solve_at_damped(f: &Eval, guess: &DVector<f64>, tol: f64) -> Option<DVector<f64>> {
+    let mut z = guess.clone();
+    let n = z.len() - 1;
+    let (mut fz, mut j) = f(&z)?;
+    for _ in 0..100 {
+        let scale = 1.0 + z.rows(1, n).norm();
+        if fz.norm() <= 1e3 * tol * scale {
+            break;
+        }
+        let a = j.view((0, 1), (n, n)).into_owned();
+        let dy = a.lu().solve(&fz)?;
+        let mut lam = 1.0;
+        let mut stepped = false;
+        for _ in 0..30 {
+            let mut zt = z.clone();
+            for i in 0..n {
+                zt[i + 1] -= lam * dy[i];
+            }
+            if zt.iter().all(|v| v.is_finite()) {
+                if let Some((ft, jt)) = f(&zt) {
+                    if ft.norm() < fz.norm() {
+                        (z, fz, j, stepped) = (zt, ft, jt, true);
+                        break;
+                    }
+                }
+            }
+            lam *= 0.5;
+        }
+        if !stepped {
+            return None;
+        }
+    }
+    solve_at(f, &z, tol)
+}
+
 /// Traces the curve through the solution `z0` in one direction (`dir` = ±1 along increasing p
 /// where the curve is not vertical there).
 fn trace_one(f: &Eval, z0: &DVector<f64>, dir: f64, o: &Opts, grid: &[f64]) -> (Vec<Point>, End) {

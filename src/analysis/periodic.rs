@@ -12,10 +12,11 @@
 //!   force by exactly φ0, with a cos φ0 + b sin φ0 > 0): precisely the steady state the sliding
 //!   one-period phase fit converges to. Stability is inferred from the folds (`family`).
 //!
-//! Seeds come from harmonic balance at the requested parameter values; every component a seed
-//! converges onto is traced through its folds within the requested range.
+//! Seeds come from harmonic balance at the requested parameter values (converged by Newton, damped
+//! where plain Newton fails); every component a seed converges onto is traced through its folds
+//! within the requested range.
 
-use super::continuation::{solve_at, Eval, Opts};
+use super::continuation::{solve_at, solve_at_damped, Eval, Opts};
 use super::family::{branches, components, restrict, BranchPoint};
 use super::hb::{ForcedParams, PhaseParams};
 use super::ode::{dopri5_period, stage_theta, STAGES};
@@ -414,10 +415,15 @@ impl OrbitParams {
                             .collect()
                     }
                 };
+                // Plain Newton first; where it fails or lands on an orbit of another phase,
+                // damped Newton from the same guess.
                 guesses
                     .iter()
-                    .filter_map(|gz| solve_at(&f, gz, 1e-12))
-                    .filter(|z| self.accept(z))
+                    .filter_map(|gz| {
+                        solve_at(&f, gz, 1e-12)
+                            .filter(|z| self.accept(z))
+                            .or_else(|| solve_at_damped(&f, gz, 1e-12).filter(|z| self.accept(z)))
+                    })
                     .collect()
             })
             .collect();

@@ -345,6 +345,11 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
                 periodic::RESOLVED_TOL
             );
         }
+        if out.is_empty() && dropped == 0 && !a.quiet {
+            crate::note!(
+                "duffsweep analyze: no exact orbit found: Newton did not converge from harmonic                  balance's seeds (nor from --seeds'); seed it from simulations with --seeds                  FILE (a sweep's rows at these parameters)"
+            );
+        }
         let folds: Vec<f64> = out.iter().filter(|r| r.fold).map(|r| r.param).collect();
         let (h, r) = periodic_table(pcol, &out);
         (h, r, folds)
