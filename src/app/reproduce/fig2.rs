@@ -341,7 +341,7 @@ fn draw(o: &Opts, grid: &[f64], c: &Curves, dots: &[Dot]) -> Result<()> {
         Figure {
             title: "Fig. 2 — self-sustained Duffing oscillator under phase control   [duffsweep reproduce fig2]".into(),
             params: format!(
-            "Q⁻¹ = 0.1, 3β/4 = 0.1, f0 = 1; ensemble: RK4, dt = 0.01, t = 10000, {} φ0 values; {}",
+            "Q⁻¹ = 0.1, 3β/4 = 0.1, f0 = 1; ensemble: RK4, dt = 0.01, t = {T_END}, {} φ0 values; {}",
             grid.len(),
             if o.quick { "quick resolution" } else { "full resolution" }
         ),
