@@ -772,6 +772,90 @@ fn pi_forms() {
     assert!((v[49] - 0.5 * std::f64::consts::PI).abs() < 1e-15);
 }
 
+/// A trajectory whose frequency leaves the phase fit's band [0.05, 20] is named on stderr (its
+/// Ω̂ is clamped there), and only then.
+#[test]
+fn a_run_outside_the_estimator_band_says_so() {
+    let d = tempfile::tempdir().unwrap();
+    let sweep = |f0: &str, out: &str| {
+        let o = Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+            .args([
+                "sweep",
+                "--backend",
+                "cpu",
+                "--phi0",
+                "0.5pi",
+                "--beta",
+                "10",
+            ])
+            .args(["--f0", f0, "--t-end", "2000", "-o", out])
+            .current_dir(d.path())
+            .env("XDG_RUNTIME_DIR", d.path())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let rows = std::fs::read_to_string(d.path().join(out)).unwrap();
+        let row: Vec<String> = rows
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .map(String::from)
+            .collect();
+        (
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+            row[14].parse::<f64>().unwrap(),
+        )
+    };
+    let (err, freq) = sweep("1000", "far.csv");
+    assert!(freq > 20.0, "{freq}");
+    assert!(
+        err.contains("1 trajectories ran at a frequency outside the phase fit's band [0.05, 20]"),
+        "{err}"
+    );
+    let (err, freq) = sweep("1", "near.csv");
+    assert!(freq < 20.0, "{freq}");
+    assert!(!err.contains("band"), "{err}");
+}
+
+/// `DUFFSWEEP_CPU_SIMD` names a level or is refused (exit 2, one sentence, no file); any
+/// level it names gives the same bytes.
+#[test]
+fn the_cpu_simd_override_is_checked() {
+    let d = tempfile::tempdir().unwrap();
+    let sweep = |simd: &str, out: &str| {
+        Command::new(env!("CARGO_BIN_EXE_duffsweep"))
+            .args([
+                "sweep",
+                "--backend",
+                "cpu",
+                "--phi0",
+                "0.3pi",
+                "--t-end",
+                "100",
+            ])
+            .args(["--t-measure", "30", "--quiet", "-o", out])
+            .current_dir(d.path())
+            .env("DUFFSWEEP_CPU_SIMD", simd)
+            .output()
+            .unwrap()
+    };
+    let o = sweep("bogus", "bad.csv");
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("'bogus' for DUFFSWEEP_CPU_SIMD") && err.trim().lines().count() == 1,
+        "{err}"
+    );
+    assert!(files(d.path()).is_empty());
+    for (simd, out) in [("", "best.csv"), ("AVX2", "avx2.csv"), ("base", "base.csv")] {
+        assert!(sweep(simd, out).status.success(), "{simd}");
+    }
+    let read = |f: &str| std::fs::read(d.path().join(f)).unwrap();
+    assert_eq!(read("best.csv"), read("avx2.csv"));
+    assert_eq!(read("base.csv"), read("avx2.csv"));
+}
+
 #[test]
 fn no_adapter_gpu_is_a_clear_error_and_auto_falls_back_to_cpu() {
     // WGPU_BACKEND=metal leaves no adapter on Linux.

@@ -318,74 +318,81 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
     };
     let (tx, rx) = std::sync::mpsc::sync_channel::<Chunk>(1);
     let first = cfg.row_range().start;
-    let (sink, sec_sink, counts) = std::thread::scope(|scope| -> anyhow::Result<_> {
-        let writer = scope.spawn(move || -> crate::error::Result<_> {
-            // Keyed by the status's static name: no allocation per row.
-            let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
-            let mut next_row = first;
-            for (inputs, obs, sections) in rx {
-                for o in &obs {
-                    *counts.entry(o.status.as_str()).or_default() += 1;
-                }
-                if let Some(s) = &mut sec_sink {
-                    s.write_chunk(next_row, &sections)?;
-                }
-                next_row += inputs.len();
-                sink.write_rows(&inputs, &obs)?;
-            }
-            Ok((sink, sec_sink, counts))
-        });
-        // The chunk moves to the writer thread as it is: no copy.
-        let send = |chunk: Chunk| {
-            tx.send(chunk).map_err(|_| crate::error::Error::Io {
-                path: "the rows' writer".into(),
-                source: std::io::Error::other("stopped"),
-            })
-        };
-        let ran = match checkpoint.as_mut() {
-            None => run_sweep(&cfg, &mut engine, send),
-            Some((ck, resumed)) => {
-                let progress = match resumed.take() {
-                    // The rows it had finished go to the writers again, chunk by chunk.
-                    Some(r) => {
-                        let chunk = engine.chunk_len(&cfg);
-                        let mut at = cfg.row_range().start;
-                        for obs in r.rows.chunks(chunk) {
-                            let inputs = crate::engine::grid::chunk_inputs(&cfg, at, obs.len());
-                            send((inputs, obs.to_vec(), vec![Vec::new(); obs.len()]))?;
-                            at += obs.len();
-                        }
-                        r.progress
+    // Under phase control, rows whose measured Ω lies outside the estimator's band, where Ω̂ is
+    // clamped and the loop cannot follow.
+    let (lo, hi) = cfg.omega_band;
+    let band = cfg.model != crate::models::Model::Forced;
+    let (sink, sec_sink, (counts, out_of_band)) =
+        std::thread::scope(|scope| -> anyhow::Result<_> {
+            let writer = scope.spawn(move || -> crate::error::Result<_> {
+                // Keyed by the status's static name: no allocation per row.
+                let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
+                let mut out_of_band = 0usize;
+                let mut next_row = first;
+                for (inputs, obs, sections) in rx {
+                    for o in &obs {
+                        *counts.entry(o.status.as_str()).or_default() += 1;
+                        out_of_band += (band && (o.frequency > hi || o.frequency < lo)) as usize;
                     }
-                    None => crate::engine::sweep::Progress {
-                        next_row: cfg.row_range().start,
-                        states: None,
-                    },
-                };
-                let ck = std::cell::RefCell::new(ck);
-                let seg = ck.borrow().segment_s();
-                run_sweep_segmented(
-                    &cfg,
-                    &mut engine,
-                    progress,
-                    seg,
-                    |chunk| {
-                        ck.borrow_mut().log_rows(&chunk.1)?;
-                        send(chunk)
-                    },
-                    |p| ck.borrow_mut().at_segment(p),
-                )
-            }
-        };
-        drop(tx);
-        let written = writer
-            .join()
-            .map_err(|_| anyhow::anyhow!("the rows' writer stopped unexpectedly"))?;
-        // The writer's error first: it is why a chunk could not be handed over.
-        let w = written?;
-        ran?;
-        Ok(w)
-    })?;
+                    if let Some(s) = &mut sec_sink {
+                        s.write_chunk(next_row, &sections)?;
+                    }
+                    next_row += inputs.len();
+                    sink.write_rows(&inputs, &obs)?;
+                }
+                Ok((sink, sec_sink, (counts, out_of_band)))
+            });
+            // The chunk moves to the writer thread as it is: no copy.
+            let send = |chunk: Chunk| {
+                tx.send(chunk).map_err(|_| crate::error::Error::Io {
+                    path: "the rows' writer".into(),
+                    source: std::io::Error::other("stopped"),
+                })
+            };
+            let ran = match checkpoint.as_mut() {
+                None => run_sweep(&cfg, &mut engine, send),
+                Some((ck, resumed)) => {
+                    let progress = match resumed.take() {
+                        // The rows it had finished go to the writers again, chunk by chunk.
+                        Some(r) => {
+                            let chunk = engine.chunk_len(&cfg);
+                            let mut at = cfg.row_range().start;
+                            for obs in r.rows.chunks(chunk) {
+                                let inputs = crate::engine::grid::chunk_inputs(&cfg, at, obs.len());
+                                send((inputs, obs.to_vec(), vec![Vec::new(); obs.len()]))?;
+                                at += obs.len();
+                            }
+                            r.progress
+                        }
+                        None => crate::engine::sweep::Progress {
+                            next_row: cfg.row_range().start,
+                            states: None,
+                        },
+                    };
+                    let ck = std::cell::RefCell::new(ck);
+                    let seg = ck.borrow().segment_s();
+                    run_sweep_segmented(
+                        &cfg,
+                        &mut engine,
+                        progress,
+                        seg,
+                        |chunk| {
+                            ck.borrow_mut().log_rows(&chunk.1)?;
+                            send(chunk)
+                        },
+                        |p| ck.borrow_mut().at_segment(p),
+                    )
+                }
+            };
+            drop(tx);
+            let written = writer
+                .join()
+                .map_err(|_| anyhow::anyhow!("the rows' writer stopped unexpectedly"))?;
+            // The writer's error first: it is why a chunk could not be handed over.
+            let w = written?;
+            ran?;
+            Ok(w)
+        })?;
     let precision = match &engine {
         Engine::Gpu(g) => format!("{:?}", g.precision).to_lowercase(),
         Engine::Cpu(p, _) => format!("{p:?}").to_lowercase(),
@@ -434,6 +441,14 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
     }
     if let Some((ck, _)) = checkpoint {
         ck.remove();
+    }
+    if out_of_band > 0 && !cfg.quiet {
+        crate::note!(
+            "duffsweep: {out_of_band} trajectories ran at a frequency outside the phase fit's \
+             band [{lo}, {hi}], where its estimate Ω̂ is clamped: their phase control did not \
+             follow them, so those rows are not the model's steady states (see the frequency \
+             column)"
+        );
     }
     Ok(())
 }

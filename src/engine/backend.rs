@@ -25,6 +25,7 @@ pub enum Engine {
 
 /// Chooses the engine for a sweep; the returned reason is printed on stderr by the CLI.
 pub fn select(cfg: &SweepConfig) -> Result<(Engine, DeviceInfo)> {
+    Simd::check_env()?;
     match cfg.backend {
         BackendChoice::Cpu => Ok((
             Engine::Cpu(cfg.precision, Simd::detect()),

@@ -198,6 +198,30 @@ impl Simd {
         })
     }
 
+    /// Checks `DUFFSWEEP_CPU_SIMD`: unset or empty (the best level), `base` or `avx2` (the
+    /// build's own), `avx512` where this CPU has it; anything else is refused, so that a
+    /// comparison never runs on a level it did not ask for.
+    pub fn check_env() -> crate::error::Result<()> {
+        let Ok(v) = std::env::var("DUFFSWEEP_CPU_SIMD") else {
+            return Ok(());
+        };
+        match v.trim().to_ascii_lowercase().as_str() {
+            "" | "base" | "avx2" => Ok(()),
+            "avx512" if Simd::Avx512.available() => Ok(()),
+            "avx512" => Err(crate::error::Error::invalid(
+                "DUFFSWEEP_CPU_SIMD",
+                &v,
+                "this CPU has no AVX-512 (F, VL, DQ and BW); use base, or leave it unset",
+            )),
+            _ => Err(crate::error::Error::invalid(
+                "DUFFSWEEP_CPU_SIMD",
+                &v,
+                "base or avx2 (the build's own vector level), avx512, or unset (the best this \
+                 CPU has)",
+            )),
+        }
+    }
+
     /// Whether this CPU can run this level.
     pub fn available(self) -> bool {
         match self {
