@@ -167,6 +167,10 @@ fn bad_refine_input_is_one_sentence_exit_2_and_no_output() {
         ),
         (vec!["--x0=-8:8:129"], "exactly two initial conditions"),
         (
+            vec!["--x0=8:-8:129", "--v0=-16:16:129"],
+            "'8:-8:129' for --x0: basins refine's grid ascends",
+        ),
+        (
             vec!["--x0=-8:8:129", "--v0=-16:16:129", "--f0", "1,2"],
             "'1,2' for --f0: basins refine maps one parameter set",
         ),

@@ -140,6 +140,16 @@ fn grid_of(a: &RefineArgs) -> Result<Grid> {
     let xs = cfg.values[xi as usize].1.clone();
     let ys = cfg.values[yi as usize].1.clone();
     for (i, v) in [(xi, &xs), (yi, &ys)] {
+        // The labels' header and sidecar give each axis as LO HI, and the map's PNG has y up.
+        if v.windows(2).any(|w| !(w[1] > w[0])) {
+            let (flag, text) = inp.given_as(i, cfg.model);
+            return Err(Error::invalid(
+                flag,
+                text,
+                "basins refine's grid ascends along each initial condition; give the range \
+                 upward (start below stop)",
+            ));
+        }
         if (v.len() - 1) % coarse != 0 {
             let (flag, text) = inp.given_as(i, cfg.model);
             return Err(Error::invalid(

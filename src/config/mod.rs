@@ -1148,8 +1148,14 @@ fn times(
     Ok((dt, t_end, t_measure, settle_tol))
 }
 
-/// `--ramp` and `--ramp-down`.
-fn ramp_of(inp: &SweepInputs, model: Model, points: Option<&Points>) -> Result<Option<Ramp>> {
+/// `--ramp` and `--ramp-down`. The ramped values must ascend: the direction is `--ramp-down`'s,
+/// which the sidecar records and `diagram` names its layers by.
+fn ramp_of(
+    inp: &SweepInputs,
+    model: Model,
+    points: Option<&Points>,
+    values: &[(String, Vec<f64>)],
+) -> Result<Option<Ramp>> {
     if let (Some(name), Some(p)) = (&inp.ramp, points) {
         return Err(Error::invalid(
             "--ramp",
@@ -1168,10 +1174,22 @@ fn ramp_of(inp: &SweepInputs, model: Model, points: Option<&Points>) -> Result<O
             ))
         }
         None => None,
-        Some(name) => Some(Ramp {
-            input: parameter_named("--ramp", name, model)?,
-            down: inp.ramp_down,
-        }),
+        Some(name) => {
+            let input = parameter_named("--ramp", name, model)?;
+            if values[input as usize].1.windows(2).any(|w| !(w[1] > w[0])) {
+                let (flag, text) = inp.given_as(input, model);
+                return Err(Error::invalid(
+                    flag,
+                    text,
+                    "a ramp's values must ascend (to ramp down, give them ascending and add \
+                     --ramp-down)",
+                ));
+            }
+            Some(Ramp {
+                input,
+                down: inp.ramp_down,
+            })
+        }
     })
 }
 
@@ -1261,7 +1279,7 @@ impl SweepConfig {
             * points.as_ref().map_or(1.0, |p| p.rows.len() as f64)
             * sample.as_ref().map_or(1.0, |s| s.n as f64);
         too_many(n)?;
-        let ramp = ramp_of(inp, model, points.as_ref())?;
+        let ramp = ramp_of(inp, model, points.as_ref(), &values)?;
         let shard = shard_of(inp, ramp.as_ref(), n as usize)?;
         let sections = sections_of(inp, model, &values, points.as_ref(), t_end)?;
         let lyapunov = lyapunov_of(inp, sections.as_ref(), t_end)?;
