@@ -590,14 +590,15 @@ fn closed_loop_decay_rates_match_floquet_and_the_weakly_nonlinear_limit() {
 fn a_large_orbit_is_found_at_a_single_phi0() {
     // f0 = 10, φ0 = π/2: harmonic balance's seed (Ω = 5.668, A = 17.64) is 2 % off the exact
     // orbit, outside plain Newton's reach; damped Newton finds it alone, the same orbit that
-    // continuation from φ0 = 0.6π (whose seed converges) reaches.
+    // continuation from φ0 = 0.6π reaches (0.6π first: the trace starts at the first seed, and
+    // the seed at π/2 then joins it as a point already traced).
     let p = OrbitParams {
         steps: 4096,
         ..orbit_params(OrbitModel::SelfSustained, 0.1, 4.0 / 3.0 * 0.1, 10.0)
     };
     let (alone, dropped) = periodic::curves_checked(&p, &[0.5 * PI], 0.05);
     assert_eq!((alone.len(), dropped), (1, 0), "{alone:?}");
-    let (traced, _) = periodic::curves_checked(&p, &[0.5 * PI, 0.6 * PI], 0.05);
+    let (traced, _) = periodic::curves_checked(&p, &[0.6 * PI, 0.5 * PI], 0.05);
     let at = traced.iter().find(|r| r.param == 0.5 * PI).unwrap();
     let (a, b) = (&alone[0].orbit, &at.orbit);
     assert!(

@@ -198,13 +198,22 @@ fn ramp_runs_rows_in_the_usual_order_and_records_itself() {
             .unwrap();
     assert_eq!(meta["config"]["ramp"]["input"], "omega_drive");
     assert_eq!(meta["config"]["ramp"]["down"], true);
-    // A downward range ramps down without --ramp-down: the same rows, cell for cell, with the
-    // Ω blocks in the range's order.
-    let down = ramp("2.5:1.5:5", &[], "down.csv");
-    assert_eq!(down.len(), rows.len());
-    for (k, r) in down.iter().enumerate() {
-        assert_eq!(r, &rows[(4 - k / 2) * 2 + k % 2], "row {k}");
-    }
+    // The direction is --ramp-down's, recorded in the sidecar: a ramp's values must ascend.
+    rejected(
+        &[
+            "sweep",
+            "--model",
+            "forced",
+            "--omega",
+            "2.5:1.5:5",
+            "--ramp",
+            "omega",
+            "-o",
+            "down.csv",
+        ],
+        "'2.5:1.5:5' for --omega: a ramp's values must ascend",
+        true,
+    );
 }
 
 #[test]
@@ -306,7 +315,7 @@ fn bad_input_is_one_sentence_exit_2_and_no_file() {
     bad(&["--t-end", "0"], "--t-end");
     bad(&["--t-end", "100", "--t-measure", "200"], "--t-measure");
     bad(&["--t-measure", "5"], "--t-measure");
-    bad(&["--phi0", "1:0:5"], "--phi0");
+    bad(&["--phi0", "1:0:5", "--ramp", "phi0"], "--phi0");
     bad(&["--phi0", "0:1:0"], "--phi0");
     bad(&["--phi0", "0:1"], "--phi0");
     bad(&["--phi0", "inf"], "--phi0");
@@ -772,6 +781,28 @@ fn pi_forms() {
     assert!((v[49] - 0.5 * std::f64::consts::PI).abs() < 1e-15);
 }
 
+/// `analyze periodic` with no orbit found says so and what to do (here Q⁻¹ = 0.001 at φ0 = 0.99π,
+/// where harmonic balance's seed converges to nothing).
+#[test]
+fn periodic_without_an_orbit_says_why() {
+    let d = tempfile::tempdir().unwrap();
+    let o = run(
+        d.path(),
+        &[
+            "analyze", "periodic", "--f0", "1", "--q-inv", "0.001", "--phi0", "0.99pi", "-o",
+            "p.csv",
+        ],
+    );
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("no exact orbit found: Newton converged from none of harmonic balance's seeds; seed it from simulations with --seeds FILE"),
+        "{err}"
+    );
+    let rows = std::fs::read_to_string(d.path().join("p.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 1, "{rows}");
+}
+
 /// A trajectory whose frequency leaves the phase fit's band [0.05, 20] is named on stderr (its
 /// Ω̂ is clamped there), and only then.
 #[test]
@@ -810,7 +841,7 @@ fn a_run_outside_the_estimator_band_says_so() {
     let (err, freq) = sweep("1000", "far.csv");
     assert!(freq > 20.0, "{freq}");
     assert!(
-        err.contains("1 trajectories ran at a frequency outside the phase fit's band [0.05, 20]"),
+        err.contains("1 trajectory ran faster than the phase fit's band [0.05, 20]"),
         "{err}"
     );
     let (err, freq) = sweep("1", "near.csv");

@@ -346,8 +346,14 @@ fn curves(a: &CurveArgs, exact: bool) -> Result<()> {
             );
         }
         if out.is_empty() && dropped == 0 && !a.quiet {
+            let tried = if a.seeds.is_none() {
+                "harmonic balance's"
+            } else {
+                "harmonic balance's or --seeds'"
+            };
             crate::note!(
-                "duffsweep analyze: no exact orbit found: Newton did not converge from harmonic                  balance's seeds (nor from --seeds'); seed it from simulations with --seeds                  FILE (a sweep's rows at these parameters)"
+                "duffsweep analyze: no exact orbit found: Newton converged from none of {tried} seeds; \
+                 seed it from simulations with --seeds FILE (a sweep's rows at these parameters)"
             );
         }
         let folds: Vec<f64> = out.iter().filter(|r| r.fold).map(|r| r.param).collect();

@@ -5,6 +5,7 @@ use crate::engine::device::cpu_description;
 /// `duffsweep info`.
 pub fn run() -> anyhow::Result<()> {
     use std::fmt::Write as _;
+    crate::engine::cpu::Simd::check_env()?;
     let adapters = crate::engine::gpu::list_adapters();
     // Written in one go, so a closed pipe (`duffsweep info | head`) is an error the binary
     // treats as success rather than a panic in println!.

@@ -318,9 +318,10 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
     };
     let (tx, rx) = std::sync::mpsc::sync_channel::<Chunk>(1);
     let first = cfg.row_range().start;
-    // Under phase control, rows whose measured Ω lies outside the estimator's band, where Ω̂ is
-    // clamped and the loop cannot follow.
-    let (lo, hi) = cfg.omega_band;
+    // Under phase control, rows whose measured Ω lies above the estimator's band, where Ω̂ is
+    // clamped and the loop cannot follow (below it are the decaying runs of φ0 outside (0, π),
+    // whose amplitude the drive removes: explained in docs/sweeps.md, not by the band).
+    let hi = cfg.omega_band.1;
     let band = cfg.model != crate::models::Model::Forced;
     let (sink, sec_sink, (counts, out_of_band)) =
         std::thread::scope(|scope| -> anyhow::Result<_> {
@@ -332,7 +333,7 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
                 for (inputs, obs, sections) in rx {
                     for o in &obs {
                         *counts.entry(o.status.as_str()).or_default() += 1;
-                        out_of_band += (band && (o.frequency > hi || o.frequency < lo)) as usize;
+                        out_of_band += (band && o.frequency > hi) as usize;
                     }
                     if let Some(s) = &mut sec_sink {
                         s.write_chunk(next_row, &sections)?;
@@ -443,11 +444,22 @@ pub fn run_config(cfg: &SweepConfig) -> anyhow::Result<()> {
         ck.remove();
     }
     if out_of_band > 0 && !cfg.quiet {
+        let (lo, n) = (cfg.omega_band.0, out_of_band);
+        let (what, them) = if n == 1 {
+            (
+                "1 trajectory".to_string(),
+                "it; its row is not a steady state",
+            )
+        } else {
+            (
+                format!("{n} trajectories"),
+                "them; their rows are not steady states",
+            )
+        };
         crate::note!(
-            "duffsweep: {out_of_band} trajectories ran at a frequency outside the phase fit's \
-             band [{lo}, {hi}], where its estimate Ω̂ is clamped: their phase control did not \
-             follow them, so those rows are not the model's steady states (see the frequency \
-             column)"
+            "duffsweep: {what} ran faster than the phase fit's band [{lo}, {hi}], where its \
+             estimate Ω̂ is clamped: the phase control did not follow {them} of the model \
+             (see the frequency column)"
         );
     }
     Ok(())

@@ -187,9 +187,7 @@ impl Simd {
     pub fn detect() -> Simd {
         static LEVEL: std::sync::OnceLock<Simd> = std::sync::OnceLock::new();
         *LEVEL.get_or_init(|| {
-            let forced_base = std::env::var("DUFFSWEEP_CPU_SIMD")
-                .map(|v| matches!(v.to_ascii_lowercase().as_str(), "base" | "avx2"))
-                .unwrap_or(false);
+            let forced_base = matches!(simd_env().as_deref(), Some("base" | "avx2"));
             if !forced_base && Simd::Avx512.available() {
                 Simd::Avx512
             } else {
@@ -202,10 +200,12 @@ impl Simd {
     /// build's own), `avx512` where this CPU has it; anything else is refused, so that a
     /// comparison never runs on a level it did not ask for.
     pub fn check_env() -> crate::error::Result<()> {
-        let Ok(v) = std::env::var("DUFFSWEEP_CPU_SIMD") else {
+        let Some(level) = simd_env() else {
             return Ok(());
         };
-        match v.trim().to_ascii_lowercase().as_str() {
+        let v = std::env::var_os("DUFFSWEEP_CPU_SIMD").unwrap_or_default();
+        let v = v.to_string_lossy();
+        match level.as_str() {
             "" | "base" | "avx2" => Ok(()),
             "avx512" if Simd::Avx512.available() => Ok(()),
             "avx512" => Err(crate::error::Error::invalid(
@@ -238,6 +238,17 @@ impl Simd {
             Simd::Base => "baseline SIMD",
         }
     }
+}
+
+/// `DUFFSWEEP_CPU_SIMD` trimmed and in lower case, where it is set (a value that is not
+/// Unicode reads as one no level has, so `check_env` refuses it); `detect` and `check_env`
+/// read it through here alike.
+fn simd_env() -> Option<String> {
+    let v = std::env::var_os("DUFFSWEEP_CPU_SIMD")?;
+    Some(match v.to_str() {
+        Some(t) => t.trim().to_ascii_lowercase(),
+        None => "\u{fffd}".to_string(),
+    })
 }
 
 #[cfg(target_arch = "x86_64")]
