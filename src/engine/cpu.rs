@@ -187,7 +187,7 @@ impl Simd {
     pub fn detect() -> Simd {
         static LEVEL: std::sync::OnceLock<Simd> = std::sync::OnceLock::new();
         *LEVEL.get_or_init(|| {
-            let forced_base = matches!(simd_env().as_deref(), Some("base" | "avx2"));
+            let forced_base = matches!(simd_env().map(|e| e.1).as_deref(), Some("base" | "avx2"));
             if !forced_base && Simd::Avx512.available() {
                 Simd::Avx512
             } else {
@@ -200,11 +200,9 @@ impl Simd {
     /// build's own), `avx512` where this CPU has it; anything else is refused, so that a
     /// comparison never runs on a level it did not ask for.
     pub fn check_env() -> crate::error::Result<()> {
-        let Some(level) = simd_env() else {
+        let Some((v, level)) = simd_env() else {
             return Ok(());
         };
-        let v = std::env::var_os("DUFFSWEEP_CPU_SIMD").unwrap_or_default();
-        let v = v.to_string_lossy();
         match level.as_str() {
             "" | "base" | "avx2" => Ok(()),
             "avx512" if Simd::Avx512.available() => Ok(()),
@@ -240,15 +238,16 @@ impl Simd {
     }
 }
 
-/// `DUFFSWEEP_CPU_SIMD` trimmed and in lower case, where it is set (a value that is not
-/// Unicode reads as one no level has, so `check_env` refuses it); `detect` and `check_env`
-/// read it through here alike.
-fn simd_env() -> Option<String> {
+/// `DUFFSWEEP_CPU_SIMD` where it is set: as given (lossily, for a message), and trimmed in lower
+/// case (a value that is not Unicode reads as one no level has, so `check_env` refuses it);
+/// `detect` and `check_env` read it through here alike.
+fn simd_env() -> Option<(String, String)> {
     let v = std::env::var_os("DUFFSWEEP_CPU_SIMD")?;
-    Some(match v.to_str() {
+    let level = match v.to_str() {
         Some(t) => t.trim().to_ascii_lowercase(),
         None => "\u{fffd}".to_string(),
-    })
+    };
+    Some((v.to_string_lossy().into_owned(), level))
 }
 
 #[cfg(target_arch = "x86_64")]

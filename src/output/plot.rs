@@ -127,6 +127,57 @@ fn best_legend(pts: &[(i32, i32)], dim: (i32, i32), area: (i32, i32), pad: i32) 
     best.0
 }
 
+/// A series' marker in its legend entry at `(x, y)`: its point style, or a piece of its line.
+fn legend_marker<DB: DrawingBackend>(
+    style: Style,
+    col: RGBColor,
+    (x, y): (i32, i32),
+) -> DynElement<'static, DB, (i32, i32)> {
+    match style {
+        Style::Open(r) => Circle::new((x + 10, y), r.max(3) as i32, col.stroke_width(1)).into_dyn(),
+        Style::Filled(r) => Circle::new((x + 10, y), r.max(3) as i32, col.filled()).into_dyn(),
+        Style::Cross(r) => Cross::new((x + 10, y), r.max(3) as i32, col.stroke_width(2)).into_dyn(),
+        Style::Cell(..) => {
+            Rectangle::new([(x + 4, y - 5), (x + 16, y + 5)], col.filled()).into_dyn()
+        }
+        Style::Solid => PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)).into_dyn(),
+        Style::Dashed => PathElement::new(vec![(x, y), (x + 7, y)], col.stroke_width(2)).into_dyn(),
+        Style::Dotted => PathElement::new(vec![(x, y), (x + 2, y)], col.stroke_width(2)).into_dyn(),
+    }
+}
+
+/// Where plotters draws a legend of `labels` in `font`, asked at `pos` (`Legend::Best`
+/// resolved over the points `drawn`, in pixels of a plotting area of `area` pixels).
+fn legend_place(
+    pos: Legend,
+    labels: &[String],
+    drawn: &[(i32, i32)],
+    area: (u32, u32),
+    font: &FontDesc,
+) -> std::result::Result<SeriesLabelPosition, String> {
+    let pos = if pos == Legend::Best {
+        // The legend's size as plotters' series labels compute it (text, 30 pixels for the
+        // markers, margins of 10).
+        let style: TextStyle = font.clone().into();
+        let mut text = MultiLineText::<(i32, i32), &str>::new((0, 0), &style);
+        for l in labels {
+            text.push_line(l.as_str());
+        }
+        let (w, h) = text.estimate_dimension().map_err(|x| x.to_string())?;
+        best_legend(drawn, (w + 50, h + 20), (area.0 as i32, area.1 as i32), 4)
+    } else {
+        pos
+    };
+    Ok(match pos {
+        Legend::UpperLeft | Legend::Best => SeriesLabelPosition::UpperLeft,
+        Legend::UpperMiddle => SeriesLabelPosition::UpperMiddle,
+        Legend::UpperRight => SeriesLabelPosition::UpperRight,
+        Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+        Legend::LowerRight => SeriesLabelPosition::LowerRight,
+        Legend::LowerMiddle => SeriesLabelPosition::LowerMiddle,
+    })
+}
+
 /// A figure: a title, a line of parameters, and panels on a grid.
 #[derive(Clone, Debug)]
 pub struct Figure {
@@ -303,37 +354,7 @@ where
                 labels.push(l.clone());
                 let style = s.style;
                 ann.label(l)
-                    .legend(move |(x, y)| -> DynElement<'static, DB, (i32, i32)> {
-                        match style {
-                            Style::Open(r) => {
-                                Circle::new((x + 10, y), r.max(3) as i32, col.stroke_width(1))
-                                    .into_dyn()
-                            }
-                            Style::Filled(r) => {
-                                Circle::new((x + 10, y), r.max(3) as i32, col.filled()).into_dyn()
-                            }
-                            Style::Cross(r) => {
-                                Cross::new((x + 10, y), r.max(3) as i32, col.stroke_width(2))
-                                    .into_dyn()
-                            }
-                            Style::Cell(..) => {
-                                Rectangle::new([(x + 4, y - 5), (x + 16, y + 5)], col.filled())
-                                    .into_dyn()
-                            }
-                            Style::Solid => {
-                                PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
-                                    .into_dyn()
-                            }
-                            Style::Dashed => {
-                                PathElement::new(vec![(x, y), (x + 7, y)], col.stroke_width(2))
-                                    .into_dyn()
-                            }
-                            Style::Dotted => {
-                                PathElement::new(vec![(x, y), (x + 2, y)], col.stroke_width(2))
-                                    .into_dyn()
-                            }
-                        }
-                    });
+                    .legend(move |q| legend_marker::<DB>(style, col, q));
             }
         }
     }
@@ -366,28 +387,8 @@ where
     }
     if let (false, Some(pos)) = (labelled.is_empty(), p.legend) {
         let font = ("sans-serif", 13).into_font();
-        let pos = if pos == Legend::Best {
-            // The legend's size as plotters' series labels compute it (text, 30 pixels for the
-            // markers, margins of 10).
-            let style: TextStyle = font.clone().into();
-            let mut text = MultiLineText::<(i32, i32), &str>::new((0, 0), &style);
-            for l in &labels {
-                text.push_line(l.as_str());
-            }
-            let (w, h) = text.estimate_dimension().map_err(|x| e(&x))?;
-            let (aw, ah) = ch.plotting_area().dim_in_pixel();
-            best_legend(&drawn, (w + 50, h + 20), (aw as i32, ah as i32), 4)
-        } else {
-            pos
-        };
-        let pos = match pos {
-            Legend::UpperLeft | Legend::Best => SeriesLabelPosition::UpperLeft,
-            Legend::UpperMiddle => SeriesLabelPosition::UpperMiddle,
-            Legend::UpperRight => SeriesLabelPosition::UpperRight,
-            Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
-            Legend::LowerRight => SeriesLabelPosition::LowerRight,
-            Legend::LowerMiddle => SeriesLabelPosition::LowerMiddle,
-        };
+        let area_px = ch.plotting_area().dim_in_pixel();
+        let pos = legend_place(pos, &labels, &drawn, area_px, &font)?;
         ch.configure_series_labels()
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
